@@ -1,0 +1,47 @@
+cmake_minimum_required(VERSION 3.25)
+project(calbench VERSION 0.1.0 LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE RelWithDebInfo)
+endif()
+
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+
+find_program(CCACHE_PROGRAM ccache)
+if(CCACHE_PROGRAM)
+  set(CMAKE_CXX_COMPILER_LAUNCHER ${CCACHE_PROGRAM})
+endif()
+
+# Warnings are errors on our code only; third-party headers come in as SYSTEM.
+add_library(calbench_warnings INTERFACE)
+target_compile_options(calbench_warnings INTERFACE -Wall -Wextra -Werror)
+
+# Boost 1.74's Asio uses std::exchange without including <utility> (GCC 12, C++20).
+add_library(calbench_asio INTERFACE)
+target_compile_options(calbench_asio INTERFACE -include utility)
+target_compile_definitions(calbench_asio INTERFACE BOOST_ASIO_NO_DEPRECATED)
+
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(nlohmann_json 3 REQUIRED)
+find_package(CLI11 REQUIRED)
+find_package(GTest REQUIRED)
+find_package(benchmark REQUIRED)
+find_package(Threads REQUIRED)
+
+set(CALBENCH_VERSION ${PROJECT_VERSION})
+
+include(CTest)
+
+add_subdirectory(calibration)
+foreach(dir instruments sequences simulator daemon)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/CMakeLists.txt)
+    add_subdirectory(${dir})
+  endif()
+endforeach()
+if(BUILD_TESTING)
+  add_subdirectory(tests)
+endif()

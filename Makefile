@@ -1,0 +1,57 @@
+# Thin wrapper: install what is missing, configure, build, run. CMake does the real work.
+BUILD_DIR ?= build
+JOBS ?= $(shell nproc)
+
+# Debian 12 packages the build and the tests need. `dpkg -s` first: apt runs only when one is
+# missing, so a prepared machine is not touched.
+PACKAGES := cmake g++ make pkg-config ccache \
+  libboost-dev libboost-system-dev libmodbus-dev nlohmann-json3-dev libeigen3-dev \
+  libcli11-dev libspdlog-dev libfmt-dev libsystemd-dev \
+  libgtest-dev libgmock-dev libbenchmark-dev \
+  python3 python3-pymodbus python3-serial python3-pyvisa-py socat
+
+# valijson comes as headers only: its Debian package depends on Qt5 and Poco for adapters
+# calbench does not use, so it is unpacked into the build tree instead of installed.
+VALIJSON_DIR := $(BUILD_DIR)/third_party/valijson
+
+.PHONY: all deps configure build demo test bench format clean
+
+all: build
+
+deps:
+	@missing=""; for p in $(PACKAGES); do \
+	  dpkg -s $$p >/dev/null 2>&1 || missing="$$missing $$p"; done; \
+	if [ -n "$$missing" ]; then \
+	  echo "installing:$$missing"; \
+	  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends $$missing; \
+	fi
+	@if [ ! -f $(VALIJSON_DIR)/usr/include/valijson/validator.hpp ]; then \
+	  mkdir -p $(VALIJSON_DIR) && cd $(VALIJSON_DIR) && \
+	  { apt-get download libvalijson-dev >/dev/null 2>&1 || { apt-get update -qq && apt-get download libvalijson-dev; }; } && \
+	  dpkg-deb -x libvalijson-dev_*.deb . && rm -f libvalijson-dev_*.deb; \
+	fi
+
+configure: deps
+	@if [ ! -f $(BUILD_DIR)/CMakeCache.txt ]; then \
+	  cmake -S . -B $(BUILD_DIR) -DVALIJSON_INCLUDE_DIR=$(abspath $(VALIJSON_DIR))/usr/include; fi
+
+build: configure
+	cmake --build $(BUILD_DIR) -j $(JOBS)
+
+# Until the daemon lands: the offline calibration of the shipped example data set
+# (calibration/data/README.md says how it was made).
+demo: build
+	$(BUILD_DIR)/bin/calbench calibrate calibration/data/paper-example.csv --json $(BUILD_DIR)/demo-calibration.json
+	@echo "calibration written to $(BUILD_DIR)/demo-calibration.json"
+
+test: build
+	cd $(BUILD_DIR) && ctest --output-on-failure -j $(JOBS) --timeout 300
+
+bench: build
+	@for b in $(BUILD_DIR)/bin/bench_*; do echo "== $$b"; $$b; done
+
+format:
+	find calibration instruments sequences simulator daemon tests -name '*.cpp' -o -name '*.hpp' | xargs clang-format -i
+
+clean:
+	rm -rf $(BUILD_DIR)

@@ -1,0 +1,70 @@
+// Value types shared by every calibration method. No I/O and no Eigen here: this header is
+// included by the daemon and the simulator, which must not pay for Eigen's compile time.
+#pragma once
+
+#include <array>
+#include <cstddef>
+#include <limits>
+#include <optional>
+#include <span>
+#include <stdexcept>
+#include <string>
+#include <string_view>
+#include <vector>
+
+namespace calbench::calibration {
+
+enum class Axis : int { x = 0, y = 1, z = 2 };
+inline constexpr std::array<Axis, 3> all_axes{Axis::x, Axis::y, Axis::z};
+
+using Vector3 = std::array<double, 3>;
+using Matrix3 = std::array<Vector3, 3>;  // row-major: m[row][column]
+
+constexpr int index_of(Axis axis) { return static_cast<int>(axis); }
+char name_of(Axis axis);
+std::optional<Axis> axis_from_name(std::string_view name);  // "X", "y", ...
+
+// A 34401A reports an overload as +/-9.9E37; such a value is a flag, never a voltage.
+inline constexpr double overload_threshold = 9.9e37;
+bool is_overload(double value);
+
+// Thrown for data a method cannot calibrate; the message names the problem.
+class CalibrationError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+// One row of the readings CSV: one reading of up to three channels at one position.
+struct Reading {
+  std::optional<Axis> axis_under_test;
+  std::optional<double> angle_deg;
+  std::array<std::optional<double>, 3> output{};  // u_x, u_y, u_z
+  std::optional<Vector3> specific_force_g;
+  std::size_t source_line = 0;  // 1-based line in its file, 0 when not read from a file
+};
+
+struct ChannelStats {
+  std::size_t count = 0;
+  double mean = std::numeric_limits<double>::quiet_NaN();
+  double std_dev = std::numeric_limits<double>::quiet_NaN();  // sample (n-1); NaN for n < 2
+};
+
+// All readings taken at one platform position, reduced to per-channel statistics.
+struct Position {
+  std::optional<Axis> axis_under_test;
+  std::optional<double> angle_deg;
+  std::optional<Vector3> specific_force_g;
+  std::array<ChannelStats, 3> channel{};
+  std::size_t first_line = 0;
+
+  bool has_output(Axis c) const { return channel[index_of(c)].count > 0; }
+  bool has_all_outputs() const;
+  std::size_t reading_count() const;
+};
+
+// Groups repeated readings of one position (same axis and angle, or same axis and specific
+// force); rows with neither are positions of their own. Order of first appearance is kept.
+// Throws CalibrationError for NaN, infinity or an overload reading, naming the line.
+std::vector<Position> group_positions(std::span<const Reading> readings);
+
+}  // namespace calbench::calibration

@@ -1,0 +1,8 @@
+include(GoogleTest)
+
+# Each folder below holds the tests of one target; a folder's owner edits only its own file.
+foreach(dir calibration instruments sequences simulator daemon integration benchmarks)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/CMakeLists.txt)
+    add_subdirectory(${dir})
+  endif()
+endforeach()
