@@ -1,0 +1,165 @@
+#include "calbench/calibration/readings_csv.hpp"
+
+#include <cctype>
+#include <charconv>
+#include <cmath>
+#include <fstream>
+#include <map>
+
+namespace calbench::calibration {
+
+namespace {
+
+std::string location(const std::string& source, std::size_t line, std::size_t column) {
+  std::string s = source;
+  if (line) s += ":" + std::to_string(line);
+  if (column) s += ":" + std::to_string(column);
+  return s;
+}
+
+enum class Column { axis, angle_deg, u_x, u_y, u_z, f_x_g, f_y_g, f_z_g };
+
+const std::map<std::string, Column>& known_columns() {
+  static const std::map<std::string, Column> columns{
+      {"axis", Column::axis}, {"angle_deg", Column::angle_deg}, {"u_x", Column::u_x},
+      {"u_y", Column::u_y},   {"u_z", Column::u_z},             {"f_x_g", Column::f_x_g},
+      {"f_y_g", Column::f_y_g}, {"f_z_g", Column::f_z_g}};
+  return columns;
+}
+
+std::string trimmed(const std::string& s) {
+  const auto first = s.find_first_not_of(" \t");
+  if (first == std::string::npos) return {};
+  const auto last = s.find_last_not_of(" \t");
+  return s.substr(first, last - first + 1);
+}
+
+}  // namespace
+
+InputError::InputError(std::string source, std::size_t line, std::size_t column, const std::string& reason)
+    : std::runtime_error(location(source, line, column) + ": " + reason),
+      source_(std::move(source)),
+      line_(line),
+      column_(column) {}
+
+std::vector<std::string> split_csv_line(const std::string& line) {
+  std::vector<std::string> fields(1);
+  bool quoted = false;
+  for (std::size_t i = 0; i < line.size(); ++i) {
+    const char c = line[i];
+    if (quoted) {
+      if (c == '"' && i + 1 < line.size() && line[i + 1] == '"') {
+        fields.back() += '"';
+        ++i;
+      } else if (c == '"') {
+        quoted = false;
+      } else {
+        fields.back() += c;
+      }
+    } else if (c == '"') {
+      quoted = true;
+    } else if (c == ',') {
+      fields.emplace_back();
+    } else {
+      fields.back() += c;
+    }
+  }
+  return fields;
+}
+
+std::vector<Reading> parse_readings_csv(std::istream& in, const std::string& source) {
+  std::vector<Reading> readings;
+  std::vector<std::optional<Column>> layout;  // per field of the header
+  std::vector<std::string> header;
+  std::string line;
+  std::size_t line_number = 0;
+
+  while (std::getline(in, line)) {
+    ++line_number;
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    if (trimmed(line).empty() || line.front() == '#') continue;
+    const std::vector<std::string> fields = split_csv_line(line);
+
+    if (header.empty()) {
+      std::map<Column, std::size_t> seen;
+      for (std::size_t i = 0; i < fields.size(); ++i) {
+        header.push_back(trimmed(fields[i]));
+        const auto it = known_columns().find(header.back());
+        layout.push_back(it == known_columns().end() ? std::nullopt : std::optional(it->second));
+        if (layout.back() && !seen.emplace(*layout.back(), i).second)
+          throw InputError(source, line_number, i + 1, "column \"" + header.back() + "\" appears twice");
+      }
+      if (!seen.contains(Column::u_x) && !seen.contains(Column::u_y) && !seen.contains(Column::u_z))
+        throw InputError(source, line_number, 0,
+                         "the header names no output column (u_x, u_y or u_z); is this a readings CSV?");
+      const int forces = int(seen.contains(Column::f_x_g)) + int(seen.contains(Column::f_y_g)) +
+                         int(seen.contains(Column::f_z_g));
+      if (forces != 0 && forces != 3)
+        throw InputError(source, line_number, 0, "give all of f_x_g, f_y_g, f_z_g or none of them");
+      continue;
+    }
+
+    if (fields.size() != header.size())
+      throw InputError(source, line_number, 0,
+                       std::to_string(fields.size()) + " fields where the header has " +
+                           std::to_string(header.size()));
+    Reading r;
+    r.source_line = line_number;
+    std::array<std::optional<double>, 3> force{};
+    for (std::size_t i = 0; i < fields.size(); ++i) {
+      if (!layout[i]) continue;
+      const std::string text = trimmed(fields[i]);
+      if (text.empty()) continue;
+      const std::string& name = header[i];
+      if (*layout[i] == Column::axis) {
+        r.axis_under_test = axis_from_name(text);
+        if (!r.axis_under_test)
+          throw InputError(source, line_number, i + 1, "axis \"" + text + "\" is not X, Y or Z");
+        continue;
+      }
+      double value = 0;
+      const char* begin = text.data();
+      const char* end = begin + text.size();
+      const auto [ptr, ec] = std::from_chars(begin, end, value);
+      if (ec != std::errc() || ptr != end)
+        throw InputError(source, line_number, i + 1, name + " \"" + text + "\" is not a number");
+      if (!std::isfinite(value))
+        throw InputError(source, line_number, i + 1, name + " \"" + text + "\" is not a finite number");
+      if (is_overload(value))
+        throw InputError(source, line_number, i + 1,
+                         name + " is an overload reading (" + text + "): the meter was above range");
+      switch (*layout[i]) {
+        case Column::angle_deg: r.angle_deg = value; break;
+        case Column::u_x: r.output[0] = value; break;
+        case Column::u_y: r.output[1] = value; break;
+        case Column::u_z: r.output[2] = value; break;
+        case Column::f_x_g: force[0] = value; break;
+        case Column::f_y_g: force[1] = value; break;
+        case Column::f_z_g: force[2] = value; break;
+        case Column::axis: break;
+      }
+    }
+    const int forces = int(force[0].has_value()) + int(force[1].has_value()) + int(force[2].has_value());
+    if (forces == 3) r.specific_force_g = Vector3{*force[0], *force[1], *force[2]};
+    else if (forces != 0)
+      throw InputError(source, line_number, 0, "f_x_g, f_y_g, f_z_g must be all filled or all empty");
+    if (r.axis_under_test && !r.output[std::size_t(index_of(*r.axis_under_test))])
+      throw InputError(source, line_number, 0,
+                       std::string("a row with axis ") + name_of(*r.axis_under_test) + " needs u_" +
+                           char(std::tolower(name_of(*r.axis_under_test))));
+    if (!r.output[0] && !r.output[1] && !r.output[2])
+      throw InputError(source, line_number, 0, "the row has no output value (u_x, u_y, u_z all empty)");
+    readings.push_back(r);
+  }
+  if (header.empty()) throw InputError(source, 0, 0, "the file is empty: no header line");
+  if (readings.empty()) throw InputError(source, 0, 0, "the file has a header but no readings");
+  return readings;
+}
+
+std::vector<Reading> read_readings_csv(const std::filesystem::path& file) {
+  std::ifstream in(file);
+  if (!in) throw InputError(file.string(), 0, 0, "cannot open the file for reading");
+  return parse_readings_csv(in, file.string());
+}
+
+}  // namespace calbench::calibration

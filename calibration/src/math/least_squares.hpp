@@ -1,0 +1,25 @@
+// Internal: the linear least-squares core shared by the tumble and matrix fits.
+#pragma once
+
+#include <Eigen/Dense>
+
+namespace calbench::calibration::detail {
+
+struct LinearFit {
+  Eigen::VectorXd coefficients;
+  Eigen::MatrixXd covariance;  // s^2 (X^T X)^-1
+  Eigen::VectorXd residuals;   // y - X c
+  double residual_variance = 0;  // RSS / (N - p)
+  Eigen::Index degrees_of_freedom = 0;
+};
+
+// Ratio of the smallest to the largest singular value of X with unit-norm columns: 0 for
+// columns that are linearly dependent, 1 for orthogonal ones.
+double column_conditioning(const Eigen::MatrixXd& design);
+
+inline constexpr double rank_tolerance = 1e-8;
+
+// Requires rows > cols and a full-rank design (checked by the callers, who know what to say).
+LinearFit solve_least_squares(const Eigen::MatrixXd& design, const Eigen::VectorXd& observations);
+
+}  // namespace calbench::calibration::detail

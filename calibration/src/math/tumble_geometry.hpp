@@ -1,0 +1,22 @@
+// Internal: the tumble angle of each position, from angle_deg or from the specific force.
+#pragma once
+
+#include <optional>
+#include <vector>
+
+#include "calbench/calibration/types.hpp"
+
+namespace calbench::calibration::detail {
+
+struct TumbleGeometry {
+  std::vector<double> theta_rad;
+  std::vector<double> a_o;  // empty when the data gives no output-axis component
+  std::optional<Axis> pendulous;
+};
+
+// With the specific force given, the pendulous axis is the other sensor axis the tumble swings
+// gravity through most, theta = atan2(a_p, a_i), and a_o is the remaining component.
+// All positions must be alike: all with the force or all with an angle only.
+TumbleGeometry tumble_geometry(const std::vector<const Position*>& used, Axis axis);
+
+}  // namespace calbench::calibration::detail

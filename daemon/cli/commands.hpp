@@ -1,0 +1,20 @@
+// The calbench client's subcommands. Each returns the process exit code (README "Exit codes").
+#pragma once
+
+#include <string>
+
+namespace CLI {
+class App;
+}
+
+namespace calbench::cli {
+
+inline constexpr int exit_done = 0;
+inline constexpr int exit_failure = 1;  // could not write an output file, internal error
+inline constexpr int exit_bad_input = 2;
+
+// Registers the subcommand on `app`; the callback stores the exit code in `exit_code`.
+void add_calibrate_command(CLI::App& app, int& exit_code);
+void add_apply_command(CLI::App& app, int& exit_code);
+
+}  // namespace calbench::cli
