@@ -1,0 +1,12 @@
+# calbench_instruments: endpoint URIs, transports, the SCPI session and 34401A driver, the
+# Modbus stage and its register-map profiles. Asio and libmodbus stay inside src/ (pimpl).
+find_package(Boost 1.74 REQUIRED)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(MODBUS REQUIRED IMPORTED_TARGET GLOBAL libmodbus)
+
+file(GLOB instruments_sources CONFIGURE_DEPENDS src/*.cpp)
+add_library(calbench_instruments STATIC ${instruments_sources})
+target_include_directories(calbench_instruments PUBLIC include)
+target_link_libraries(calbench_instruments
+  PUBLIC calbench_calibration nlohmann_json::nlohmann_json Threads::Threads
+  PRIVATE Boost::headers PkgConfig::MODBUS calbench_asio calbench_warnings)
