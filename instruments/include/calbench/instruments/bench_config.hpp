@@ -1,0 +1,105 @@
+// The bench config (schema "calbench.bench/1"): the stages, the meters, the kinematics that turn
+// stage angles into the specific force on the sensor, and for a simulated bench its time scale
+// and the simulated sensor. One parser shared by calbench-sim and calbenchd; config/README.md
+// documents every field.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <filesystem>
+#include <optional>
+#include <stdexcept>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "calbench/calibration/kinematics.hpp"
+#include "calbench/calibration/sensor_model.hpp"
+#include "calbench/calibration/types.hpp"
+#include "calbench/instruments/register_map.hpp"
+
+namespace calbench::instruments {
+
+// What is wrong, where: "FILE: /stages/1/speed_deg_per_s: must be > 0".
+class BenchConfigError : public std::runtime_error {
+ public:
+  BenchConfigError(std::string source, std::string json_pointer, const std::string& reason);
+  const std::string& source() const { return source_; }
+  const std::string& json_pointer() const { return pointer_; }
+
+ private:
+  std::string source_;
+  std::string pointer_;
+};
+
+struct StageConfig {
+  std::string name;
+  std::string endpoint;        // a modbus-tcp:// or modbus-rtu:// URI (uri.hpp), as written
+  RegisterMapProfile profile;  // built-in or inline; its counts_per_deg is the stage's
+  double counts_per_deg = 1000;
+  std::array<double, 2> soft_limits_deg{-370, 370};
+  double speed_deg_per_s = 30;
+  double acceleration_deg_per_s2 = 60;
+  double tolerance_deg = 0.05;
+  double settle_s = 0.5;            // the daemon's wait after in-position (scaled by time_scale)
+  double response_timeout_s = 0.5;  // Modbus response timeout
+  calibration::Vector3 axis{1, 0, 0};
+  std::optional<std::string> mounted_on;  // nullopt: the sweep stage, mounted on the world
+};
+
+struct MeterConfig {
+  std::string name;
+  std::string endpoint;                              // a tcp:// or serial:// SCPI URI
+  calibration::Axis channel = calibration::Axis::x;  // "u_x" | "u_y" | "u_z"
+  double timeout_s = 5;
+};
+
+// Per-stage options of the simulated stage.
+struct SimStageOptions {
+  double start_deg = 0;  // position at simulator start (not homed)
+  bool homed_at_start = false;
+  double in_position_settle_s = 0.05;  // motion end to the in-position bit, physical seconds
+};
+
+// Options of the simulated meters.
+struct SimMeterOptions {
+  std::string idn = "HEWLETT-PACKARD,34401A,0,11-5-2";
+};
+
+struct SimulationConfig {
+  std::uint64_t seed = 1;
+  calibration::SensorModel sensor;                              // defaults: the paper's multisensor
+  std::vector<std::pair<std::string, SimStageOptions>> stages;  // by stage name
+  SimMeterOptions meter;
+  std::optional<std::string> control;  // tcp://HOST:PORT of the fault control endpoint
+
+  const SimStageOptions& stage_options(std::string_view stage_name) const;
+};
+
+struct BenchConfig {
+  std::string schema = "calbench.bench/1";
+  std::string name;
+  double mains_frequency_hz = 50;
+  std::optional<double> time_scale;  // present for a simulated bench
+  std::vector<StageConfig> stages;   // the sweep stage first, then the index stage if any
+  std::vector<MeterConfig> meters;
+  calibration::Matrix3 sensor_mount = calibration::identity_matrix3;
+  std::optional<SimulationConfig> simulation;
+  std::string source;  // the file name (or label) the config came from
+
+  const StageConfig& sweep_stage() const { return stages.front(); }
+  const StageConfig* index_stage() const { return stages.size() > 1 ? &stages[1] : nullptr; }
+  const StageConfig* find_stage(std::string_view stage_name) const;
+  const MeterConfig* find_meter(std::string_view meter_name) const;
+  const MeterConfig* meter_for(calibration::Axis channel) const;
+  calibration::BenchKinematics kinematics() const;
+  // Specific force in the sensor frame (g) at the stage angles (index_deg ignored without an
+  // index stage).
+  calibration::Vector3 specific_force_g(double sweep_deg, double index_deg) const;
+};
+
+// Throws BenchConfigError naming `source`, the JSON pointer and the reason.
+BenchConfig parse_bench_config(std::string_view json_text, std::string_view source);
+BenchConfig load_bench_config(const std::filesystem::path& path);
+
+}  // namespace calbench::instruments

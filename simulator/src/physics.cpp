@@ -1,0 +1,34 @@
+#include "calbench/simulator/physics.hpp"
+
+#include <limits>
+
+namespace calbench::simulator {
+
+Physics::Physics(calibration::BenchKinematics kinematics, calibration::SensorModel sensor,
+                 std::uint64_t seed)
+    : kinematics_(kinematics),
+      sensor_(sensor),
+      // Distinct, fixed streams per channel; the constant spreads neighbouring seeds apart.
+      noise_{calibration::NormalSource(seed * 0x9E3779B97F4A7C15ULL + 1),
+             calibration::NormalSource(seed * 0x9E3779B97F4A7C15ULL + 2),
+             calibration::NormalSource(seed * 0x9E3779B97F4A7C15ULL + 3)} {}
+
+calibration::Vector3 Physics::specific_force_g(double sweep_deg, double index_deg) const {
+  return calibration::specific_force_g(kinematics_, sweep_deg, index_deg);
+}
+
+double Physics::sample_v(calibration::Axis c, double sweep_deg, double index_deg,
+                         double integration_time_s) {
+  const calibration::Vector3 f = specific_force_g(sweep_deg, index_deg);
+  const double clean = sensor_.noiseless_output_v(c, f);
+  const double sigma = sensor_.reading_noise_v(c, integration_time_s);
+  const double n = noise_[calibration::index_of(c)].next();  // drawn always: streams stay aligned
+  return clean + sigma * n;
+}
+
+double TimeScale::physical_elapsed_s(double real_from_s, double real_to_s) const {
+  if (scale <= 0) return std::numeric_limits<double>::infinity();
+  return (real_to_s - real_from_s) / scale;
+}
+
+}  // namespace calbench::simulator
