@@ -36,8 +36,11 @@ set(CALBENCH_VERSION ${PROJECT_VERSION})
 
 include(CTest)
 
-add_subdirectory(calibration)
-foreach(dir instruments sequences simulator daemon)
+# The folders to build, in dependency order; a developer may build a subset while another
+# folder is in pieces (-DCALBENCH_COMPONENTS="calibration;daemon").
+set(CALBENCH_COMPONENTS "calibration;instruments;sequences;simulator;daemon" CACHE STRING
+    "calbench folders to build")
+foreach(dir ${CALBENCH_COMPONENTS})
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/CMakeLists.txt)
     add_subdirectory(${dir})
   endif()

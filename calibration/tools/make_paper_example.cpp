@@ -1,4 +1,5 @@
-// Writes the example data set to standard output: make-paper-example > calibration/data/paper-example.csv
+// Writes the example data set to standard output: make-paper-example >
+// calibration/data/paper-example.csv
 #include <iostream>
 
 #include "calbench/calibration/paper_example.hpp"

@@ -46,7 +46,8 @@ int run_calibrate(const CalibrateOptions& options) {
     return exit_bad_input;
   }
 
-  std::cout << options.file << ": " << position_count << " positions, " << reading_count << " readings\n\n"
+  std::cout << options.file << ": " << position_count << " positions, " << reading_count
+            << " readings\n\n"
             << calibration_table(result);
   if (!options.json_path.empty()) {
     try {
@@ -67,7 +68,8 @@ void add_calibrate_command(CLI::App& app, int& exit_code) {
   sub->add_option("FILE", options->file, "readings CSV (README: Readings CSV)")->required();
   sub->add_option("--method", options->method, "paper, tumble, matrix, norm or all (default)");
   sub->add_option("--json", options->json_path, "write the calbench.calibration/1 JSON here");
-  sub->add_option("--harmonics", options->harmonics, "highest harmonic of the tumble fit (default 3)")
+  sub->add_option("--harmonics", options->harmonics,
+                  "highest harmonic of the tumble fit (default 3)")
       ->check(CLI::Range(1, 64));
   sub->callback([options, &exit_code] { exit_code = run_calibrate(*options); });
 }

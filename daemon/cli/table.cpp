@@ -22,7 +22,8 @@ std::string with_uncertainty(const std::optional<double>& value, const std::opti
 
 std::string row(const std::string& name, const std::string& unit, const std::string& paper,
                 const std::string& tumble) {
-  return format("  %-24s %-5s %-14s %s\n", name.c_str(), unit.c_str(), paper.c_str(), tumble.c_str());
+  return format("  %-24s %-5s %-14s %s\n", name.c_str(), unit.c_str(), paper.c_str(),
+                tumble.c_str());
 }
 
 }  // namespace
@@ -33,40 +34,49 @@ std::string calibration_table(const calibration::CalibrationResult& result) {
     if (!axis) continue;
     const auto& t = axis->tumble;
     const auto& p = axis->paper;
-    out += format("Axis %c: %zu positions, %zu readings", calibration::name_of(axis->axis), axis->positions,
-                  axis->readings);
-    if (t && t->pendulous_axis) out += format(", pendulous axis %c", calibration::name_of(*t->pendulous_axis));
+    out += format("Axis %c: %zu positions, %zu readings", calibration::name_of(axis->axis),
+                  axis->positions, axis->readings);
+    if (t && t->pendulous_axis)
+      out += format(", pendulous axis %c", calibration::name_of(*t->pendulous_axis));
     out += "\n";
-    out += row("", "", "paper", t ? format("tumble fit, %d harmonic(s), %zu dof", t->harmonics_resolved,
-                                           t->degrees_of_freedom)
-                                      : std::string("tumble fit: not computed"));
+    out += row("", "", "paper",
+               t ? format("tumble fit, %d harmonic(s), %zu dof", t->harmonics_resolved,
+                          t->degrees_of_freedom)
+                 : std::string("tumble fit: not computed"));
     const std::string none;
     out += row("additive (eq. 3)", "V", p ? format("%.6f", p->additive_v) : none, "");
-    out += row("bias at 0 g (K1 K0)", "V", "", t ? with_uncertainty(t->bias_v, t->uncertainty.bias_v) : none);
-    out += row("multiplicative (eq. 6)", "V/g", p ? format("%.6f", p->multiplicative_v_per_g) : none, "");
-    out += row("scale factor K1", "V/g", "",
-               t ? with_uncertainty(t->scale_factor_v_per_g, t->uncertainty.scale_factor_v_per_g) : none);
+    out += row("bias at 0 g (K1 K0)", "V", "",
+               t ? with_uncertainty(t->bias_v, t->uncertainty.bias_v) : none);
+    out += row("multiplicative (eq. 6)", "V/g",
+               p ? format("%.6f", p->multiplicative_v_per_g) : none, "");
+    out += row(
+        "scale factor K1", "V/g", "",
+        t ? with_uncertainty(t->scale_factor_v_per_g, t->uncertainty.scale_factor_v_per_g) : none);
     if (t) {
       out += row("bias K0", "g", "", with_uncertainty(t->bias_g, t->uncertainty.bias_g));
-      out += row("second order K2", "g/g2", "", with_uncertainty(t->k2_g_per_g2, t->uncertainty.k2_g_per_g2));
-      out += row("third order K3", "g/g3", "", with_uncertainty(t->k3_g_per_g3, t->uncertainty.k3_g_per_g3));
+      out += row("second order K2", "g/g2", "",
+                 with_uncertainty(t->k2_g_per_g2, t->uncertainty.k2_g_per_g2));
+      out += row("third order K3", "g/g3", "",
+                 with_uncertainty(t->k3_g_per_g3, t->uncertainty.k3_g_per_g3));
       out += row("misalignment d_p", "rad", "",
                  with_uncertainty(t->misalignment_p_rad, t->uncertainty.misalignment_p_rad));
       if (t->misalignment_o_rad)
         out += row("misalignment d_o", "rad", "",
                    with_uncertainty(t->misalignment_o_rad, t->uncertainty.misalignment_o_rad));
       out += row("cross-coupling K_ip", "g/g2", "",
-                 with_uncertainty(t->cross_coupling_ip_g_per_g2, t->uncertainty.cross_coupling_ip_g_per_g2));
+                 with_uncertainty(t->cross_coupling_ip_g_per_g2,
+                                  t->uncertainty.cross_coupling_ip_g_per_g2));
       out += row("residual RMS", "V", "", format("%.3e", t->residual_rms_v));
     }
     out += "\n";
   }
   if (result.matrix) {
     const auto& m = *result.matrix;
-    out += format("Three-axis linear model (12 parameters): %zu positions, residual RMS %.3e g\n", m.positions,
-                  m.residual_rms_g);
+    out += format("Three-axis linear model (12 parameters): %zu positions, residual RMS %.3e g\n",
+                  m.positions, m.residual_rms_g);
     for (int c = 0; c < 3; ++c) {
-      out += format("  u_%c = %.6f (+/- %.6f) V", "xyz"[c], m.offset_v[c], m.offset_uncertainty_v[c]);
+      out +=
+          format("  u_%c = %.6f (+/- %.6f) V", "xyz"[c], m.offset_v[c], m.offset_uncertainty_v[c]);
       for (int k = 0; k < 3; ++k)
         out += format("  %+.6f (+/- %.6f) f_%c", m.sensitivity_v_per_g[c][k],
                       m.sensitivity_uncertainty_v_per_g[c][k], "xyz"[k]);
@@ -76,10 +86,12 @@ std::string calibration_table(const calibration::CalibrationResult& result) {
   }
   if (result.norm) {
     const auto& n = *result.norm;
-    out += format("Gravity-norm model (9 parameters): %zu positions, %d iterations, residual RMS %.3e g\n",
-                  n.positions, n.iterations, n.residual_rms_g);
+    out += format(
+        "Gravity-norm model (9 parameters): %zu positions, %d iterations, residual RMS %.3e g\n",
+        n.positions, n.iterations, n.residual_rms_g);
     out += format("  bias         %.6f  %.6f  %.6f\n", n.bias[0], n.bias[1], n.bias[2]);
-    out += format("  scale per g  %.6f  %.6f  %.6f\n", n.scale_per_g[0], n.scale_per_g[1], n.scale_per_g[2]);
+    out += format("  scale per g  %.6f  %.6f  %.6f\n", n.scale_per_g[0], n.scale_per_g[1],
+                  n.scale_per_g[2]);
     out += format("  misalignment yz %+.6f  zy %+.6f  zx %+.6f rad\n", n.misalignment_rad.yz,
                   n.misalignment_rad.zy, n.misalignment_rad.zx);
     out += "\n";

@@ -21,8 +21,9 @@ enum class Column { axis, angle_deg, u_x, u_y, u_z, f_x_g, f_y_g, f_z_g };
 
 const std::map<std::string, Column>& known_columns() {
   static const std::map<std::string, Column> columns{
-      {"axis", Column::axis}, {"angle_deg", Column::angle_deg}, {"u_x", Column::u_x},
-      {"u_y", Column::u_y},   {"u_z", Column::u_z},             {"f_x_g", Column::f_x_g},
+      {"axis", Column::axis},   {"angle_deg", Column::angle_deg},
+      {"u_x", Column::u_x},     {"u_y", Column::u_y},
+      {"u_z", Column::u_z},     {"f_x_g", Column::f_x_g},
       {"f_y_g", Column::f_y_g}, {"f_z_g", Column::f_z_g}};
   return columns;
 }
@@ -36,7 +37,8 @@ std::string trimmed(const std::string& s) {
 
 }  // namespace
 
-InputError::InputError(std::string source, std::size_t line, std::size_t column, const std::string& reason)
+InputError::InputError(std::string source, std::size_t line, std::size_t column,
+                       const std::string& reason)
     : std::runtime_error(location(source, line, column) + ": " + reason),
       source_(std::move(source)),
       line_(line),
@@ -87,11 +89,13 @@ std::vector<Reading> parse_readings_csv(std::istream& in, const std::string& sou
         const auto it = known_columns().find(header.back());
         layout.push_back(it == known_columns().end() ? std::nullopt : std::optional(it->second));
         if (layout.back() && !seen.emplace(*layout.back(), i).second)
-          throw InputError(source, line_number, i + 1, "column \"" + header.back() + "\" appears twice");
+          throw InputError(source, line_number, i + 1,
+                           "column \"" + header.back() + "\" appears twice");
       }
       if (!seen.contains(Column::u_x) && !seen.contains(Column::u_y) && !seen.contains(Column::u_z))
-        throw InputError(source, line_number, 0,
-                         "the header names no output column (u_x, u_y or u_z); is this a readings CSV?");
+        throw InputError(
+            source, line_number, 0,
+            "the header names no output column (u_x, u_y or u_z); is this a readings CSV?");
       const int forces = int(seen.contains(Column::f_x_g)) + int(seen.contains(Column::f_y_g)) +
                          int(seen.contains(Column::f_z_g));
       if (forces != 0 && forces != 3)
@@ -119,36 +123,59 @@ std::vector<Reading> parse_readings_csv(std::istream& in, const std::string& sou
       }
       double value = 0;
       const char* begin = text.data();
-      const char* end = begin + text.size();
+      // from_chars takes no leading '+', but a 34401A writes every reading with one.
+      if (text.size() > 1 && text[0] == '+' && text[1] != '-') ++begin;
+      const char* end = text.data() + text.size();
       const auto [ptr, ec] = std::from_chars(begin, end, value);
       if (ec != std::errc() || ptr != end)
         throw InputError(source, line_number, i + 1, name + " \"" + text + "\" is not a number");
       if (!std::isfinite(value))
-        throw InputError(source, line_number, i + 1, name + " \"" + text + "\" is not a finite number");
-      if (is_overload(value))
         throw InputError(source, line_number, i + 1,
-                         name + " is an overload reading (" + text + "): the meter was above range");
+                         name + " \"" + text + "\" is not a finite number");
+      if (is_overload(value))
+        throw InputError(
+            source, line_number, i + 1,
+            name + " is an overload reading (" + text + "): the meter was above range");
       switch (*layout[i]) {
-        case Column::angle_deg: r.angle_deg = value; break;
-        case Column::u_x: r.output[0] = value; break;
-        case Column::u_y: r.output[1] = value; break;
-        case Column::u_z: r.output[2] = value; break;
-        case Column::f_x_g: force[0] = value; break;
-        case Column::f_y_g: force[1] = value; break;
-        case Column::f_z_g: force[2] = value; break;
-        case Column::axis: break;
+        case Column::angle_deg:
+          r.angle_deg = value;
+          break;
+        case Column::u_x:
+          r.output[0] = value;
+          break;
+        case Column::u_y:
+          r.output[1] = value;
+          break;
+        case Column::u_z:
+          r.output[2] = value;
+          break;
+        case Column::f_x_g:
+          force[0] = value;
+          break;
+        case Column::f_y_g:
+          force[1] = value;
+          break;
+        case Column::f_z_g:
+          force[2] = value;
+          break;
+        case Column::axis:
+          break;
       }
     }
-    const int forces = int(force[0].has_value()) + int(force[1].has_value()) + int(force[2].has_value());
-    if (forces == 3) r.specific_force_g = Vector3{*force[0], *force[1], *force[2]};
+    const int forces =
+        int(force[0].has_value()) + int(force[1].has_value()) + int(force[2].has_value());
+    if (forces == 3)
+      r.specific_force_g = Vector3{*force[0], *force[1], *force[2]};
     else if (forces != 0)
-      throw InputError(source, line_number, 0, "f_x_g, f_y_g, f_z_g must be all filled or all empty");
+      throw InputError(source, line_number, 0,
+                       "f_x_g, f_y_g, f_z_g must be all filled or all empty");
     if (r.axis_under_test && !r.output[std::size_t(index_of(*r.axis_under_test))])
       throw InputError(source, line_number, 0,
                        std::string("a row with axis ") + name_of(*r.axis_under_test) + " needs u_" +
                            char(std::tolower(name_of(*r.axis_under_test))));
     if (!r.output[0] && !r.output[1] && !r.output[2])
-      throw InputError(source, line_number, 0, "the row has no output value (u_x, u_y, u_z all empty)");
+      throw InputError(source, line_number, 0,
+                       "the row has no output value (u_x, u_y, u_z all empty)");
     readings.push_back(r);
   }
   if (header.empty()) throw InputError(source, 0, 0, "the file is empty: no header line");

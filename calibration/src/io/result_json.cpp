@@ -20,7 +20,9 @@ json tumble_json(const TumbleFit& t) {
   for (const auto& b : t.harmonic_b_v) harmonics_b.push_back(optional_json(b));
   json residuals = json::array();
   for (std::size_t i = 0; i < t.angle_deg.size(); ++i)
-    residuals.push_back({{"angle_deg", t.angle_deg[i]}, {"output_v", t.output_v[i]}, {"residual_v", t.residual_v[i]}});
+    residuals.push_back({{"angle_deg", t.angle_deg[i]},
+                         {"output_v", t.output_v[i]},
+                         {"residual_v", t.residual_v[i]}});
   return {
       {"scale_factor_v_per_g", t.scale_factor_v_per_g},
       {"bias_g", t.bias_g},
@@ -40,7 +42,8 @@ json tumble_json(const TumbleFit& t) {
         {"misalignment_p_rad", optional_json(t.uncertainty.misalignment_p_rad)},
         {"misalignment_o_rad", optional_json(t.uncertainty.misalignment_o_rad)},
         {"cross_coupling_ip_g_per_g2", optional_json(t.uncertainty.cross_coupling_ip_g_per_g2)}}},
-      {"pendulous_axis", t.pendulous_axis ? json(std::string(1, name_of(*t.pendulous_axis))) : json(nullptr)},
+      {"pendulous_axis",
+       t.pendulous_axis ? json(std::string(1, name_of(*t.pendulous_axis))) : json(nullptr)},
       {"harmonics_requested", t.harmonics_requested},
       {"harmonics_resolved", t.harmonics_resolved},
       {"degrees_of_freedom", t.degrees_of_freedom},
@@ -57,7 +60,8 @@ const json& required(const json& object, const std::string& key, const std::stri
 
 double number(const json& object, const std::string& key, const std::string& path) {
   const json& v = required(object, key, path);
-  if (!v.is_number()) throw std::runtime_error("calibration JSON: " + path + "/" + key + " is not a number");
+  if (!v.is_number())
+    throw std::runtime_error("calibration JSON: " + path + "/" + key + " is not a number");
   return v.get<double>();
 }
 
@@ -67,7 +71,8 @@ std::optional<double> optional_number(const json& object, const std::string& key
 }
 
 Vector3 vector_from(const json& v, const std::string& path) {
-  if (!v.is_array() || v.size() != 3) throw std::runtime_error("calibration JSON: " + path + " is not 3 numbers");
+  if (!v.is_array() || v.size() != 3)
+    throw std::runtime_error("calibration JSON: " + path + " is not 3 numbers");
   return {v[0].get<double>(), v[1].get<double>(), v[2].get<double>()};
 }
 
@@ -102,13 +107,16 @@ json to_json(const CalibrationResult& result) {
                    {"bias", vector_json(n.bias)},
                    {"scale_per_g", vector_json(n.scale_per_g)},
                    {"misalignment_rad",
-                    {{"yz", n.misalignment_rad.yz}, {"zy", n.misalignment_rad.zy}, {"zx", n.misalignment_rad.zx}}},
+                    {{"yz", n.misalignment_rad.yz},
+                     {"zy", n.misalignment_rad.zy},
+                     {"zx", n.misalignment_rad.zx}}},
                    {"residual_rms_g", n.residual_rms_g},
                    {"iterations", n.iterations}};
   }
   if (!result.not_computed.empty()) {
     json skipped = json::array();
-    for (const NotComputed& n : result.not_computed) skipped.push_back({{"method", n.what}, {"reason", n.reason}});
+    for (const NotComputed& n : result.not_computed)
+      skipped.push_back({{"method", n.what}, {"reason", n.reason}});
     doc["not_computed"] = skipped;
   }
   return doc;
@@ -116,15 +124,16 @@ json to_json(const CalibrationResult& result) {
 
 CalibrationResult calibration_from_json(const json& doc) {
   if (!doc.is_object() || doc.value("schema", "") != calibration_schema)
-    throw std::runtime_error(std::string("calibration JSON: /schema is not \"") + calibration_schema + "\"");
+    throw std::runtime_error(std::string("calibration JSON: /schema is not \"") +
+                             calibration_schema + "\"");
   CalibrationResult result;
   if (doc.contains("axes")) {
     for (const auto& [name, a] : doc.at("axes").items()) {
       const auto axis = axis_from_name(name);
       if (!axis) throw std::runtime_error("calibration JSON: /axes/" + name + " is not X, Y or Z");
       const std::string path = "/axes/" + name;
-      AxisCalibration c{*axis, a.value("positions", std::size_t{0}), a.value("readings", std::size_t{0}),
-                        std::nullopt, std::nullopt};
+      AxisCalibration c{*axis, a.value("positions", std::size_t{0}),
+                        a.value("readings", std::size_t{0}), std::nullopt, std::nullopt};
       if (a.contains("paper")) {
         const json& p = a.at("paper");
         c.paper = PaperConstants{number(p, "additive_v", path + "/paper"),
@@ -154,7 +163,8 @@ CalibrationResult calibration_from_json(const json& doc) {
     if (!s.is_array() || s.size() != 3)
       throw std::runtime_error("calibration JSON: /matrix/sensitivity_v_per_g is not a 3x3 matrix");
     for (int r = 0; r < 3; ++r)
-      fit.sensitivity_v_per_g[r] = vector_from(s[r], "/matrix/sensitivity_v_per_g/" + std::to_string(r));
+      fit.sensitivity_v_per_g[r] =
+          vector_from(s[r], "/matrix/sensitivity_v_per_g/" + std::to_string(r));
     fit.residual_rms_g = m.value("residual_rms_g", 0.0);
     result.matrix = fit;
   }
@@ -164,7 +174,8 @@ CalibrationResult calibration_from_json(const json& doc) {
     fit.bias = vector_from(required(n, "bias", "/norm"), "/norm/bias");
     fit.scale_per_g = vector_from(required(n, "scale_per_g", "/norm"), "/norm/scale_per_g");
     const json& mis = required(n, "misalignment_rad", "/norm");
-    fit.misalignment_rad = {number(mis, "yz", "/norm/misalignment_rad"), number(mis, "zy", "/norm/misalignment_rad"),
+    fit.misalignment_rad = {number(mis, "yz", "/norm/misalignment_rad"),
+                            number(mis, "zy", "/norm/misalignment_rad"),
                             number(mis, "zx", "/norm/misalignment_rad")};
     result.norm = fit;
   }

@@ -12,11 +12,16 @@ std::optional<Method> method_from_name(std::string_view name) {
 
 std::string_view name_of(Method method) {
   switch (method) {
-    case Method::all: return "all";
-    case Method::paper: return "paper";
-    case Method::tumble: return "tumble";
-    case Method::matrix: return "matrix";
-    case Method::norm: return "norm";
+    case Method::all:
+      return "all";
+    case Method::paper:
+      return "paper";
+    case Method::tumble:
+      return "tumble";
+    case Method::matrix:
+      return "matrix";
+    case Method::norm:
+      return "norm";
   }
   return "?";
 }
@@ -85,7 +90,8 @@ CalibrationResult calibrate(std::span<const Position> positions, Method method,
     attempt("norm", [&] { result.norm = fit_norm(positions, options.norm); });
 
   if (all && !result.matrix && !result.norm &&
-      std::none_of(result.axes.begin(), result.axes.end(), [](const auto& a) { return a.has_value(); })) {
+      std::none_of(result.axes.begin(), result.axes.end(),
+                   [](const auto& a) { return a.has_value(); })) {
     std::string why = "no calibration method applies to this data";
     for (const NotComputed& n : result.not_computed) why += "; " + n.what + ": " + n.reason;
     throw CalibrationError(why);

@@ -24,8 +24,8 @@ LinearFit solve_least_squares(const Eigen::MatrixXd& design, const Eigen::Vector
   fit.residual_variance =
       fit.degrees_of_freedom > 0 ? fit.residuals.squaredNorm() / double(fit.degrees_of_freedom) : 0;
   const Eigen::MatrixXd normal = design.transpose() * design;
-  fit.covariance = fit.residual_variance * normal.ldlt().solve(
-                                               Eigen::MatrixXd::Identity(design.cols(), design.cols()));
+  fit.covariance = fit.residual_variance *
+                   normal.ldlt().solve(Eigen::MatrixXd::Identity(design.cols(), design.cols()));
   return fit;
 }
 

@@ -7,8 +7,8 @@ namespace calbench::calibration::detail {
 
 struct LinearFit {
   Eigen::VectorXd coefficients;
-  Eigen::MatrixXd covariance;  // s^2 (X^T X)^-1
-  Eigen::VectorXd residuals;   // y - X c
+  Eigen::MatrixXd covariance;    // s^2 (X^T X)^-1
+  Eigen::VectorXd residuals;     // y - X c
   double residual_variance = 0;  // RSS / (N - p)
   Eigen::Index degrees_of_freedom = 0;
 };

@@ -35,9 +35,10 @@ MatrixFit fit_matrix(std::span<const Position> positions) {
     if (p.specific_force_g && p.has_all_outputs()) used.push_back(&p);
   const auto n = static_cast<Eigen::Index>(used.size());
   if (n <= parameters_per_channel)
-    throw CalibrationError("matrix model: " + std::to_string(n) +
-                           " positions with the specific force and all three outputs; it needs at least " +
-                           std::to_string(parameters_per_channel + 1) + " (4 parameters per channel + 1)");
+    throw CalibrationError(
+        "matrix model: " + std::to_string(n) +
+        " positions with the specific force and all three outputs; it needs at least " +
+        std::to_string(parameters_per_channel + 1) + " (4 parameters per channel + 1)");
 
   Eigen::MatrixXd x(n, parameters_per_channel);
   Eigen::MatrixXd u(n, 3);
@@ -51,9 +52,10 @@ MatrixFit fit_matrix(std::span<const Position> positions) {
   }
   const int dimensions = spanned_dimensions(x.rightCols(3));
   if (dimensions < 3 || detail::column_conditioning(x) < detail::rank_tolerance)
-    throw CalibrationError("matrix model: degenerate geometry: the specific force spans " +
-                           std::to_string(dimensions) +
-                           " dimension(s) with an offset; it needs three (tumbles in at least two planes)");
+    throw CalibrationError(
+        "matrix model: degenerate geometry: the specific force spans " +
+        std::to_string(dimensions) +
+        " dimension(s) with an offset; it needs three (tumbles in at least two planes)");
 
   MatrixFit fit;
   fit.positions = used.size();

@@ -48,7 +48,8 @@ double allan_deviation(std::span<const double> data, double tau0_s, std::size_t 
 
 double overlapping_allan_deviation(std::span<const double> data, double tau0_s, std::size_t m) {
   check_series(data, tau0_s, m, 2 * m);
-  // Phase x_i = tau0 * cumulative sum; sigma^2 = sum (x_{i+2m} - 2 x_{i+m} + x_i)^2 / (2 tau^2 (N - 2m)).
+  // Phase x_i = tau0 * cumulative sum; sigma^2 = sum (x_{i+2m} - 2 x_{i+m} + x_i)^2 / (2 tau^2 (N -
+  // 2m)).
   std::vector<double> phase(data.size() + 1, 0.0);
   for (std::size_t i = 0; i < data.size(); ++i) phase[i + 1] = phase[i] + data[i] * tau0_s;
   const std::size_t terms = phase.size() - 2 * m;
@@ -68,7 +69,8 @@ std::vector<AllanPoint> overlapping_allan_curve(std::span<const double> data, do
 }
 
 double noise_density_from_rms(double rms, double integration_time_s) {
-  if (!(integration_time_s > 0)) throw CalibrationError("noise density: the integration time must be positive");
+  if (!(integration_time_s > 0))
+    throw CalibrationError("noise density: the integration time must be positive");
   return rms * std::sqrt(2.0 * integration_time_s);
 }
 

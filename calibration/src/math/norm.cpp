@@ -28,7 +28,8 @@ struct NormResiduals {
   int values() const { return int(u.rows()); }
 
   int operator()(const Eigen::VectorXd& x, Eigen::VectorXd& r) const {
-    for (Eigen::Index j = 0; j < u.rows(); ++j) r(j) = 1.0 - calibrated(x, u.row(j).transpose()).norm();
+    for (Eigen::Index j = 0; j < u.rows(); ++j)
+      r(j) = 1.0 - calibrated(x, u.row(j).transpose()).norm();
     return 0;
   }
 
@@ -36,7 +37,8 @@ struct NormResiduals {
     Eigen::Matrix3d t;
     t << 1, -x(0), x(1), 0, 1, -x(2), 0, 0, 1;
     for (Eigen::Index j = 0; j < u.rows(); ++j) {
-      const Eigen::Vector3d v((u(j, 0) - x(6)) / x(3), (u(j, 1) - x(7)) / x(4), (u(j, 2) - x(8)) / x(5));
+      const Eigen::Vector3d v((u(j, 0) - x(6)) / x(3), (u(j, 1) - x(7)) / x(4),
+                              (u(j, 2) - x(8)) / x(5));
       const Eigen::Vector3d f = t * v;
       const double norm = f.norm();
       const Eigen::RowVector3d dr_df = -f.transpose() / norm;
@@ -100,8 +102,9 @@ NormFit fit_norm(std::span<const Position> positions, const NormOptions& options
   const Eigen::JacobiSVD<Eigen::MatrixXd> svd(jac);
   const auto& s = svd.singularValues();
   if (!(s(s.size() - 1) > 1e-9 * s(0)))
-    throw CalibrationError("norm model: degenerate geometry: the " + std::to_string(n) +
-                           " positions do not determine all nine parameters; spread the orientations");
+    throw CalibrationError(
+        "norm model: degenerate geometry: the " + std::to_string(n) +
+        " positions do not determine all nine parameters; spread the orientations");
 
   NormFit fit;
   fit.positions = used.size();
@@ -119,8 +122,9 @@ NormFit fit_norm(std::span<const Position> positions, const NormOptions& options
 
 Vector3 apply_norm(const NormFit& fit, const Vector3& output) {
   Eigen::VectorXd x(parameter_count);
-  x << fit.misalignment_rad.yz, fit.misalignment_rad.zy, fit.misalignment_rad.zx, fit.scale_per_g[0],
-      fit.scale_per_g[1], fit.scale_per_g[2], fit.bias[0], fit.bias[1], fit.bias[2];
+  x << fit.misalignment_rad.yz, fit.misalignment_rad.zy, fit.misalignment_rad.zx,
+      fit.scale_per_g[0], fit.scale_per_g[1], fit.scale_per_g[2], fit.bias[0], fit.bias[1],
+      fit.bias[2];
   const Eigen::Vector3d f = calibrated(x, Eigen::Vector3d(output[0], output[1], output[2]));
   return {f(0), f(1), f(2)};
 }

@@ -18,15 +18,18 @@ PaperConstants fit_paper(std::span<const Position> positions, Axis axis) {
     used.push_back(&p);
   }
   // The platform angle when given; otherwise the tumble angle the specific force implies.
-  const bool all_angles =
-      std::all_of(used.begin(), used.end(), [](const Position* p) { return p->angle_deg.has_value(); });
+  const bool all_angles = std::all_of(used.begin(), used.end(),
+                                      [](const Position* p) { return p->angle_deg.has_value(); });
   std::vector<double> angles, outputs;
   if (!all_angles) {
-    const bool all_forces = std::all_of(used.begin(), used.end(),
-                                        [](const Position* p) { return p->specific_force_g.has_value(); });
+    const bool all_forces = std::all_of(used.begin(), used.end(), [](const Position* p) {
+      return p->specific_force_g.has_value();
+    });
     if (!all_forces)
-      throw CalibrationError(label + ": give angle_deg (or f_x_g, f_y_g, f_z_g) on every row of the axis");
-    for (double t : detail::tumble_geometry(used, axis).theta_rad) angles.push_back(t * 180.0 / std::numbers::pi);
+      throw CalibrationError(label +
+                             ": give angle_deg (or f_x_g, f_y_g, f_z_g) on every row of the axis");
+    for (double t : detail::tumble_geometry(used, axis).theta_rad)
+      angles.push_back(t * 180.0 / std::numbers::pi);
   }
   for (const Position* p : used) {
     outputs.push_back(p->channel[index_of(axis)].mean);
@@ -55,10 +58,11 @@ PaperConstants fit_paper(std::span<const Position> positions, Axis axis) {
   }
   if (largest - step > tolerance || step - smallest > tolerance) {
     char buffer[200];
-    std::snprintf(buffer, sizeof buffer,
-                  ": the %zu positions are not equally spaced over the full circle (gaps %.4g to %.4g deg, "
-                  "%.4g expected); the mean is biased: use the tumble model",
-                  n, smallest, largest, step);
+    std::snprintf(
+        buffer, sizeof buffer,
+        ": the %zu positions are not equally spaced over the full circle (gaps %.4g to %.4g deg, "
+        "%.4g expected); the mean is biased: use the tumble model",
+        n, smallest, largest, step);
     throw CalibrationError(label + buffer);
   }
 

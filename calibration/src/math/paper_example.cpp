@@ -41,10 +41,11 @@ std::string make_paper_example_csv(const PaperExampleSettings& settings) {
       for (int r = 0; r < settings.readings_per_position; ++r) {
         Vector3 u{};
         for (Axis c : all_axes)
-          u[std::size_t(index_of(c))] = sensor.noiseless_output_v(c, f) +
-                                        sensor.reading_noise_v(c, settings.integration_time_s) * noise.next();
-        std::snprintf(row, sizeof row, "%c,%g,%.7f,%.7f,%.7f,%.9f,%.9f,%.9f\n", name_of(axis), angle_deg,
-                      u[0], u[1], u[2], f[0], f[1], f[2]);
+          u[std::size_t(index_of(c))] =
+              sensor.noiseless_output_v(c, f) +
+              sensor.reading_noise_v(c, settings.integration_time_s) * noise.next();
+        std::snprintf(row, sizeof row, "%c,%g,%.7f,%.7f,%.7f,%.9f,%.9f,%.9f\n", name_of(axis),
+                      angle_deg, u[0], u[1], u[2], f[0], f[1], f[2]);
         csv += row;
       }
     }

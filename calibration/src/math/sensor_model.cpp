@@ -13,7 +13,8 @@ double SensorModel::sensed_g(Axis c, const Vector3& f_g) const {
 double SensorModel::noiseless_output_v(Axis c, const Vector3& f_g) const {
   const ChannelModel& m = channel[index_of(c)];
   const double a = sensed_g(c, f_g);
-  return m.offset_v + m.sensitivity_v_per_g * (a + m.k2_g_per_g2 * a * a + m.k3_g_per_g3 * a * a * a);
+  return m.offset_v +
+         m.sensitivity_v_per_g * (a + m.k2_g_per_g2 * a * a + m.k3_g_per_g3 * a * a * a);
 }
 
 Vector3 SensorModel::noiseless_output_v(const Vector3& f_g) const {

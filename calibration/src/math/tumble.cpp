@@ -1,6 +1,7 @@
 #include "calbench/calibration/tumble.hpp"
 
 #include <cmath>
+#include <complex>
 #include <numbers>
 #include <string>
 
@@ -22,12 +23,19 @@ using Geometry = detail::TumbleGeometry;
 
 std::string axis_label(Axis axis) { return std::string("axis ") + name_of(axis); }
 
+// Harmonic k as Re and Im of (a_i + j a_p)^k: exactly cos(k theta) and sin(k theta) on the
+// unit circle, and for k = 1 exactly a_i and a_p when a tilted plane makes the circle smaller,
+// so that the linear terms stay the physical model wherever gravity comes from.
 double regressor(const Term& t, const Geometry& g, std::size_t row) {
   switch (t.kind) {
-    case Term::constant: return 1.0;
-    case Term::cosine: return std::cos(t.order * g.theta_rad[row]);
-    case Term::sine: return std::sin(t.order * g.theta_rad[row]);
-    case Term::output_axis: return g.a_o[row];
+    case Term::constant:
+      return 1.0;
+    case Term::cosine:
+      return std::pow(std::complex<double>(g.a_i[row], g.a_p[row]), t.order).real();
+    case Term::sine:
+      return std::pow(std::complex<double>(g.a_i[row], g.a_p[row]), t.order).imag();
+    case Term::output_axis:
+      return g.a_o[row];
   }
   return 0;
 }
@@ -36,7 +44,8 @@ Eigen::MatrixXd design_of(const std::vector<Term>& terms, const Geometry& g) {
   Eigen::MatrixXd x(static_cast<Eigen::Index>(g.theta_rad.size()),
                     static_cast<Eigen::Index>(terms.size()));
   for (std::size_t r = 0; r < g.theta_rad.size(); ++r)
-    for (std::size_t c = 0; c < terms.size(); ++c) x(Eigen::Index(r), Eigen::Index(c)) = regressor(terms[c], g, r);
+    for (std::size_t c = 0; c < terms.size(); ++c)
+      x(Eigen::Index(r), Eigen::Index(c)) = regressor(terms[c], g, r);
   return x;
 }
 
@@ -72,7 +81,8 @@ std::optional<double> present(double v) {
 TumbleFit fit_tumble(std::span<const Position> positions, Axis axis, const TumbleOptions& options) {
   const std::string label = axis_label(axis);
   if (options.harmonics < 1)
-    throw CalibrationError(label + ": the tumble fit needs at least the first harmonic (harmonics >= 1)");
+    throw CalibrationError(label +
+                           ": the tumble fit needs at least the first harmonic (harmonics >= 1)");
 
   std::vector<const Position*> used;
   bool any_force = false, any_angle_only = false;
@@ -83,9 +93,11 @@ TumbleFit fit_tumble(std::span<const Position> positions, Axis axis, const Tumbl
     (p.specific_force_g ? any_force : any_angle_only) = true;
   }
   if (used.empty())
-    throw CalibrationError(label + ": no position with this axis under test, an angle and its output");
+    throw CalibrationError(label +
+                           ": no position with this axis under test, an angle and its output");
   if (any_force && any_angle_only)
-    throw CalibrationError(label + ": some positions give the specific force and others only an angle; "
+    throw CalibrationError(label +
+                           ": some positions give the specific force and others only an angle; "
                            "give f_x_g, f_y_g, f_z_g on every row of the axis or on none");
 
   const Geometry g = detail::tumble_geometry(used, axis);
@@ -93,14 +105,17 @@ TumbleFit fit_tumble(std::span<const Position> positions, Axis axis, const Tumbl
   {
     bool one_angle = true;
     for (double t : g.theta_rad)
-      if (std::fabs(std::remainder(t - g.theta_rad.front(), 2 * std::numbers::pi)) > 1e-9) one_angle = false;
+      if (std::fabs(std::remainder(t - g.theta_rad.front(), 2 * std::numbers::pi)) > 1e-9)
+        one_angle = false;
     if (one_angle)
-      throw CalibrationError(label + ": all " + std::to_string(n) +
-                             " positions are at one angle: a tumble needs the axis turned through gravity");
+      throw CalibrationError(
+          label + ": all " + std::to_string(n) +
+          " positions are at one angle: a tumble needs the axis turned through gravity");
   }
   if (n < 3)
-    throw CalibrationError(label + ": " + std::to_string(n) +
-                           " positions are fewer than the tumble fit needs (2 parameters + 1 degree of freedom)");
+    throw CalibrationError(
+        label + ": " + std::to_string(n) +
+        " positions are fewer than the tumble fit needs (2 parameters + 1 degree of freedom)");
 
   // Terms are taken in order of physical importance; one the data cannot separate from those
   // already in, or that would leave no degree of freedom, stays out and its parameter null.
@@ -117,12 +132,14 @@ TumbleFit fit_tumble(std::span<const Position> positions, Axis axis, const Tumbl
     trial.push_back(candidates[c]);
     const bool required = c < 2;
     const bool room = trial.size() < n;
-    const bool separable = room && detail::column_conditioning(design_of(trial, g)) > detail::rank_tolerance;
+    const bool separable =
+        room && detail::column_conditioning(design_of(trial, g)) > detail::rank_tolerance;
     if (separable) {
       terms = std::move(trial);
     } else if (required) {
-      throw CalibrationError(label + ": the angles do not determine the scale factor (degenerate geometry: " +
-                             std::to_string(n) + " positions)");
+      throw CalibrationError(
+          label + ": the angles do not determine the scale factor (degenerate geometry: " +
+          std::to_string(n) + " positions)");
     }
   }
 
@@ -145,7 +162,10 @@ TumbleFit fit_tumble(std::span<const Position> positions, Axis axis, const Tumbl
     const Term& t = terms[c];
     const int i = static_cast<int>(c);
     const double v = lin.coefficients(i);
-    if (t.kind == Term::constant) { slots.a0 = i; fit.harmonic_a_v[0] = v; }
+    if (t.kind == Term::constant) {
+      slots.a0 = i;
+      fit.harmonic_a_v[0] = v;
+    }
     if (t.kind == Term::cosine) {
       fit.harmonic_a_v[std::size_t(t.order)] = v;
       if (t.order == 1) slots.a1 = i;
@@ -160,11 +180,13 @@ TumbleFit fit_tumble(std::span<const Position> positions, Axis axis, const Tumbl
     if (t.kind == Term::output_axis) slots.c_o = i;
   }
   for (int k = 1; k <= options.harmonics; ++k)
-    if (fit.harmonic_a_v[std::size_t(k)] && fit.harmonic_b_v[std::size_t(k)]) fit.harmonics_resolved = k;
+    if (fit.harmonic_a_v[std::size_t(k)] && fit.harmonic_b_v[std::size_t(k)])
+      fit.harmonics_resolved = k;
 
   const Eigen::VectorXd p = parameters_of(lin.coefficients, slots);
   if (!(std::fabs(p(0)) > 0))
-    throw CalibrationError(label + ": the fitted scale factor is zero: the output does not follow the angle");
+    throw CalibrationError(
+        label + ": the fitted scale factor is zero: the output does not follow the angle");
 
   // Uncertainties: propagate the coefficient covariance through the inversion by its Jacobian
   // (central differences; the inversion is a smooth rational function of the coefficients).
@@ -180,7 +202,9 @@ TumbleFit fit_tumble(std::span<const Position> positions, Axis axis, const Tumbl
     if (std::isnan(p(r))) jacobian.row(r).setZero();
   const Eigen::MatrixXd cov = jacobian * lin.covariance * jacobian.transpose();
   const auto u = [&](int r) { return std::sqrt(std::max(0.0, cov(r, r))); };
-  const auto u_if = [&](int r) { return std::isnan(p(r)) ? std::nullopt : std::optional<double>(u(r)); };
+  const auto u_if = [&](int r) {
+    return std::isnan(p(r)) ? std::nullopt : std::optional<double>(u(r));
+  };
 
   fit.scale_factor_v_per_g = p(0);
   fit.bias_g = p(1);

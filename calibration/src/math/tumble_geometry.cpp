@@ -9,7 +9,12 @@ TumbleGeometry tumble_geometry(const std::vector<const Position*>& used, Axis ax
   TumbleGeometry g;
   if (used.empty()) return g;
   if (!used.front()->specific_force_g) {
-    for (const Position* p : used) g.theta_rad.push_back(*p->angle_deg * std::numbers::pi / 180.0);
+    for (const Position* p : used) {
+      const double t = *p->angle_deg * std::numbers::pi / 180.0;
+      g.theta_rad.push_back(t);
+      g.a_i.push_back(std::cos(t));
+      g.a_p.push_back(std::sin(t));
+    }
     return g;
   }
   const int i = index_of(axis);
@@ -26,6 +31,8 @@ TumbleGeometry tumble_geometry(const std::vector<const Position*>& used, Axis ax
   for (const Position* p : used) {
     const Vector3& f = *p->specific_force_g;
     g.theta_rad.push_back(std::atan2(f[pendulous], f[i]));
+    g.a_i.push_back(f[i]);
+    g.a_p.push_back(f[pendulous]);
     g.a_o.push_back(f[output]);
   }
   return g;

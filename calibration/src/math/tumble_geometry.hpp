@@ -10,12 +10,15 @@ namespace calbench::calibration::detail {
 
 struct TumbleGeometry {
   std::vector<double> theta_rad;
+  std::vector<double> a_i;  // input-axis component, cos(theta) for an angle-only position
+  std::vector<double> a_p;  // pendulous component, sin(theta) for an angle-only position
   std::vector<double> a_o;  // empty when the data gives no output-axis component
   std::optional<Axis> pendulous;
 };
 
 // With the specific force given, the pendulous axis is the other sensor axis the tumble swings
 // gravity through most, theta = atan2(a_p, a_i), and a_o is the remaining component.
+// Angle only: a_i = cos(angle), a_p = sin(angle), a_o unknown.
 // All positions must be alike: all with the force or all with an angle only.
 TumbleGeometry tumble_geometry(const std::vector<const Position*>& used, Axis axis);
 

@@ -12,10 +12,14 @@ char name_of(Axis axis) { return "XYZ"[index_of(axis)]; }
 std::optional<Axis> axis_from_name(std::string_view name) {
   if (name.size() != 1) return std::nullopt;
   switch (std::toupper(static_cast<unsigned char>(name[0]))) {
-    case 'X': return Axis::x;
-    case 'Y': return Axis::y;
-    case 'Z': return Axis::z;
-    default: return std::nullopt;
+    case 'X':
+      return Axis::x;
+    case 'Y':
+      return Axis::y;
+    case 'Z':
+      return Axis::z;
+    default:
+      return std::nullopt;
   }
 }
 
@@ -83,12 +87,17 @@ std::vector<Position> group_positions(std::span<const Reading> readings) {
     std::size_t slot;
     if (keyed) {
       const Vector3 f = r.specific_force_g.value_or(Vector3{0, 0, 0});
-      const Key key{index_of(*r.axis_under_test), r.specific_force_g ? 1 : 0,
-                    r.angle_deg.value_or(0.0), f[0], f[1], f[2]};
+      const Key key{index_of(*r.axis_under_test),
+                    r.specific_force_g ? 1 : 0,
+                    r.angle_deg.value_or(0.0),
+                    f[0],
+                    f[1],
+                    f[2]};
       const auto [it, inserted] = index.try_emplace(key, positions.size());
       slot = it->second;
       if (inserted) {
-        positions.push_back({r.axis_under_test, r.angle_deg, r.specific_force_g, {}, r.source_line});
+        positions.push_back(
+            {r.axis_under_test, r.angle_deg, r.specific_force_g, {}, r.source_line});
         sums.emplace_back();
       }
     } else {

@@ -29,7 +29,7 @@ struct AxisCalibration {
 };
 
 struct NotComputed {
-  std::string what;    // "paper X", "matrix", ...
+  std::string what;  // "paper X", "matrix", ...
   std::string reason;
 };
 

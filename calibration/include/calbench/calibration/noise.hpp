@@ -10,8 +10,8 @@ namespace calbench::calibration {
 
 struct AllanPoint {
   double tau_s = 0;
-  double deviation = 0;  // same unit as the data
-  std::size_t terms = 0; // number of squared differences averaged
+  double deviation = 0;   // same unit as the data
+  std::size_t terms = 0;  // number of squared differences averaged
 };
 
 // Non-overlapping Allan deviation at tau = m tau0.

@@ -50,9 +50,9 @@ struct TumbleFit {
   // (b[0] unused); nullopt where the term was not in the fit.
   std::vector<std::optional<double>> harmonic_a_v;
   std::vector<std::optional<double>> harmonic_b_v;
-  std::vector<double> angle_deg;    // the tumble angle of each position used, in fit order
-  std::vector<double> output_v;     // the position means that were fitted
-  std::vector<double> residual_v;   // output minus model, per position
+  std::vector<double> angle_deg;   // the tumble angle of each position used, in fit order
+  std::vector<double> output_v;    // the position means that were fitted
+  std::vector<double> residual_v;  // output minus model, per position
 };
 
 TumbleFit fit_tumble(std::span<const Position> positions, Axis axis,

@@ -1,0 +1,168 @@
+// The calbench CLI as a user runs it: the real executable, its exit codes and messages.
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+namespace {
+
+namespace fs = std::filesystem;
+
+const std::string calbench = CALBENCH_BIN;
+const std::string example =
+    std::string(CALBENCH_SOURCE_DIR) + "/calibration/data/paper-example.csv";
+
+struct CommandResult {
+  int exit_code;
+  std::string out;
+  std::string err;
+};
+
+std::string slurp(const fs::path& p) {
+  std::ifstream in(p);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+class Cli : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = fs::temp_directory_path() /
+           ("calbench-cli-" + std::to_string(::getpid()) + "-" +
+            ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    fs::create_directories(dir_);
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+
+  CommandResult run(const std::string& args) {
+    const fs::path out = dir_ / "stdout", err = dir_ / "stderr";
+    const std::string command = calbench + " " + args + " >" + out.string() + " 2>" + err.string();
+    const int status = std::system(command.c_str());
+    return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, slurp(out), slurp(err)};
+  }
+
+  fs::path write(const std::string& name, const std::string& text) {
+    const fs::path p = dir_ / name;
+    std::ofstream(p) << text;
+    return p;
+  }
+
+  fs::path dir_;
+};
+
+TEST_F(Cli, CalibrateExamplePrintsTheTableAndWritesTheJson) {
+  const fs::path json = dir_ / "cal.json";
+  const CommandResult r = run("calibrate " + example + " --json " + json.string());
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.out.find("108 positions, 540 readings"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("Three-axis linear model"), std::string::npos);
+  EXPECT_NE(r.out.find("Gravity-norm model"), std::string::npos);
+  const auto j = nlohmann::json::parse(slurp(json));
+  EXPECT_EQ(j["schema"], "calbench.calibration/1");
+  EXPECT_NEAR(j["axes"]["Z"]["paper"]["additive_v"].get<double>(), 8.65, 0.005);
+  EXPECT_NEAR(j["axes"]["Y"]["tumble"]["scale_factor_v_per_g"].get<double>(), 1.62, 0.001);
+  EXPECT_FALSE(fs::exists(json.string() + ".tmp"));
+  // The table shows the same numbers as the JSON, beside their labels.
+  const auto shown = [&](const char* label, double value) {
+    char text[64];
+    std::snprintf(text, sizeof text, "%.6f", value);
+    const auto at = r.out.find(label);
+    return at != std::string::npos && r.out.substr(at, 80).find(text) != std::string::npos;
+  };
+  EXPECT_TRUE(shown("additive (eq. 3)", j["axes"]["X"]["paper"]["additive_v"].get<double>()))
+      << r.out;
+  EXPECT_TRUE(shown("multiplicative (eq. 6)",
+                    j["axes"]["X"]["paper"]["multiplicative_v_per_g"].get<double>()));
+  EXPECT_TRUE(
+      shown("scale factor K1", j["axes"]["X"]["tumble"]["scale_factor_v_per_g"].get<double>()));
+}
+
+TEST_F(Cli, NamedMethodWritesOnlyItsSections) {
+  const fs::path json = dir_ / "paper.json";
+  ASSERT_EQ(run("calibrate " + example + " --method paper --json " + json.string()).exit_code, 0);
+  const auto j = nlohmann::json::parse(slurp(json));
+  EXPECT_TRUE(j["axes"]["X"].contains("paper"));
+  EXPECT_FALSE(j["axes"]["X"].contains("tumble"));
+  EXPECT_FALSE(j.contains("matrix"));
+  EXPECT_FALSE(j.contains("norm"));
+  const auto h =
+      run("calibrate " + example + " --method tumble --harmonics 1 --json " + json.string());
+  ASSERT_EQ(h.exit_code, 0) << h.err;
+  const auto t = nlohmann::json::parse(slurp(json));
+  EXPECT_TRUE(t["axes"]["X"]["tumble"]["k2_g_per_g2"].is_null());
+}
+
+TEST_F(Cli, ErrorPathsExitTwoAndSayWhy) {
+  struct Case {
+    std::string args;
+    std::string message;
+  };
+  const fs::path bad_number = write("bad.csv", "axis,angle_deg,u_x\nX,0,8.5\nX,10,eight\n");
+  const fs::path overload =
+      write("over.csv", "axis,angle_deg,u_x\nX,0,8.5\nX,10,+9.90000000E+37\n");
+  const fs::path one_angle = write("one.csv", "axis,angle_deg,u_x\nX,0,8.5\nX,0,8.6\nX,0,8.4\n");
+  const fs::path xsens = write("norm.csv", "u_x,u_y,u_z\n1,2,3\n");
+  const std::vector<Case> cases{
+      {"calibrate /nonexistent.csv", "/nonexistent.csv: cannot open"},
+      {"calibrate " + bad_number.string(),
+       bad_number.string() + ":3:3: u_x \"eight\" is not a number"},
+      {"calibrate " + overload.string(), ":3:3: u_x is an overload reading"},
+      {"calibrate " + one_angle.string(), "one angle"},
+      {"calibrate " + example + " --method nonsense", "--method nonsense is not one of"},
+      {"calibrate " + xsens.string() + " --method tumble", "no row has an axis under test"},
+      {"calibrate " + xsens.string() + " --method norm", "fewer than its 9 parameters"},
+      {"calibrate " + xsens.string() + " --method matrix", "matrix model"},
+      {"calibrate " + example + " --harmonics 0", "harmonics"},
+      {"calibrate", "FILE"},
+      {"frobnicate", "A subcommand is required"},
+      {"apply " + example, "--calibration"},
+      {"apply --calibration " + example + " " + example, "not JSON"},
+      {"apply --calibration /nonexistent.json " + example, "cannot open"},
+  };
+  for (const Case& c : cases) {
+    const CommandResult r = run(c.args);
+    EXPECT_EQ(r.exit_code, 2) << c.args << "\n" << r.err;
+    EXPECT_NE(r.err.find(c.message), std::string::npos) << c.args << "\nstderr: " << r.err;
+  }
+}
+
+TEST_F(Cli, UnwritableJsonIsAFailureNotBadInput) {
+  const CommandResult r = run("calibrate " + example + " --json /nonexistent-dir/cal.json");
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("/nonexistent-dir/cal.json"), std::string::npos) << r.err;
+}
+
+TEST_F(Cli, ApplyWritesCalibratedAccelerations) {
+  const fs::path json = dir_ / "cal.json";
+  ASSERT_EQ(run("calibrate " + example + " --json " + json.string()).exit_code, 0);
+  const fs::path out = dir_ / "calibrated.csv";
+  const CommandResult r =
+      run("apply --calibration " + json.string() + " " + example + " --output " + out.string());
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  std::istringstream csv(slurp(out));
+  std::string header, line;
+  std::getline(csv, header);
+  EXPECT_EQ(header,
+            "line,axis,angle_deg,paper_a_x_g,paper_a_y_g,paper_a_z_g,tumble_a_x_g,tumble_a_y_g,"
+            "tumble_a_z_g,"
+            "matrix_a_x_g,matrix_a_y_g,matrix_a_z_g,norm_a_x_g,norm_a_y_g,norm_a_z_g");
+  // First reading: X up at 0 deg; every method must give about +1 g on x and 0 on y.
+  std::getline(csv, line);
+  std::vector<double> v;
+  std::stringstream fields(line);
+  std::string field;
+  for (int i = 0; std::getline(fields, field, ','); ++i)
+    if (i >= 3) v.push_back(std::stod(field));
+  ASSERT_EQ(v.size(), 12u);
+  EXPECT_NEAR(v[0], 1.0, 2e-3);  // paper x
+  EXPECT_NEAR(v[3], 1.0, 5e-4);  // tumble x
+  EXPECT_NEAR(v[6], 1.0, 5e-3);  // matrix x
+  EXPECT_NEAR(v[7], 0.0, 5e-3);  // matrix y
+  EXPECT_NEAR(v[9], 1.0, 5e-3);  // norm x
+}
+
+}  // namespace

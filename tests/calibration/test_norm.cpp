@@ -1,0 +1,96 @@
+#include <gtest/gtest.h>
+
+#include <filesystem>
+
+#include "calbench/calibration/norm.hpp"
+#include "calbench/calibration/readings_csv.hpp"
+#include "synthetic.hpp"
+
+namespace calbench::calibration {
+namespace {
+
+const std::filesystem::path xsens =
+    std::filesystem::path(CALBENCH_SHARED_DATASETS) / "xsens-mti-static-means.csv";
+
+TEST(NormFit, RealXsensRecordingConvergesFarBelowOneMilliG) {
+  ASSERT_TRUE(std::filesystem::exists(xsens)) << xsens << " (shared/datasets beside the checkout)";
+  const auto positions = group_positions(read_readings_csv(xsens));
+  ASSERT_EQ(positions.size(), 38u);
+  const NormFit fit = fit_norm(positions);
+  // Measured: 0.153 mg over the 38 hand-placed orientations (16-bit counts).
+  EXPECT_LT(fit.residual_rms_g, 0.3e-3) << "residual RMS " << fit.residual_rms_g << " g";
+  EXPECT_GT(fit.iterations, 0);
+  // A 16-bit MEMS accelerometer: bias near mid-scale, a few thousand counts per g.
+  for (int c = 0; c < 3; ++c) {
+    EXPECT_GT(fit.bias[c], 25000);
+    EXPECT_LT(fit.bias[c], 40000);
+    EXPECT_GT(fit.scale_per_g[c], 2000);
+    EXPECT_LT(fit.scale_per_g[c], 8000);
+  }
+  EXPECT_LT(std::fabs(fit.misalignment_rad.yz), 0.05);
+  EXPECT_LT(std::fabs(fit.misalignment_rad.zy), 0.05);
+  EXPECT_LT(std::fabs(fit.misalignment_rad.zx), 0.05);
+  // Every static position must come back to 1 g.
+  for (const Position& p : positions) {
+    const Vector3 f = apply_norm(fit, {p.channel[0].mean, p.channel[1].mean, p.channel[2].mean});
+    EXPECT_NEAR(std::sqrt(f[0] * f[0] + f[1] * f[1] + f[2] * f[2]), 1.0, 1e-3);
+  }
+}
+
+std::vector<Reading> random_orientations(int count, std::uint64_t seed, const NormFit& truth) {
+  NormalSource n(seed);
+  std::vector<Reading> readings;
+  for (int k = 0; k < count; ++k) {
+    Vector3 f{n.next(), n.next(), n.next()};
+    const double norm = std::sqrt(f[0] * f[0] + f[1] * f[1] + f[2] * f[2]);
+    for (double& v : f) v /= norm;
+    // Invert f = T K (u - b): v_z = f_z, v_y = f_y + a_zx v_z, v_x = f_x + a_yz v_y - a_zy v_z.
+    const double vz = f[2];
+    const double vy = f[1] + truth.misalignment_rad.zx * vz;
+    const double vx = f[0] + truth.misalignment_rad.yz * vy - truth.misalignment_rad.zy * vz;
+    Reading r;
+    const double v[3] = {vx, vy, vz};
+    for (int c = 0; c < 3; ++c) r.output[c] = truth.bias[c] + truth.scale_per_g[c] * v[c];
+    readings.push_back(r);
+  }
+  return readings;
+}
+
+TEST(NormFit, NoiseFreeRecoversAllNineParameters) {
+  NormFit truth;
+  truth.bias = {8.58, 8.47, 8.65};
+  truth.scale_per_g = {1.58, 1.62, 1.66};
+  truth.misalignment_rad = {0.004, -0.003, 0.002};
+  const NormFit fit = fit_norm(group_positions(random_orientations(30, 3, truth)));
+  for (int c = 0; c < 3; ++c) {
+    EXPECT_NEAR(fit.bias[c], truth.bias[c], 1e-8);
+    EXPECT_NEAR(fit.scale_per_g[c], truth.scale_per_g[c], 1e-8);
+  }
+  EXPECT_NEAR(fit.misalignment_rad.yz, 0.004, 1e-8);
+  EXPECT_NEAR(fit.misalignment_rad.zy, -0.003, 1e-8);
+  EXPECT_NEAR(fit.misalignment_rad.zx, 0.002, 1e-8);
+  EXPECT_LT(fit.residual_rms_g, 1e-10);
+}
+
+TEST(NormFit, TooFewOrDegeneratePositionsAreErrors) {
+  NormFit truth;
+  truth.bias = {8.58, 8.47, 8.65};
+  truth.scale_per_g = {1.58, 1.62, 1.66};
+  EXPECT_THROW(fit_norm(group_positions(random_orientations(8, 5, truth))), CalibrationError);
+  // Twelve readings at one orientation: nothing to fit.
+  auto same = random_orientations(1, 5, truth);
+  std::vector<Reading> repeated(12, same[0]);
+  EXPECT_THROW(fit_norm(group_positions(repeated)), CalibrationError);
+  // Gravity only in the x-y plane: the z scale and bias are not determined.
+  std::vector<Reading> flat;
+  for (double a : testing::equal_steps_deg(12)) {
+    Reading r;
+    r.output = {8.58 + 1.58 * std::cos(testing::radians(a)),
+                8.47 + 1.62 * std::sin(testing::radians(a)), 8.65 + 1e-6 * a};
+    flat.push_back(r);
+  }
+  EXPECT_THROW(fit_norm(group_positions(flat)), CalibrationError);
+}
+
+}  // namespace
+}  // namespace calbench::calibration
