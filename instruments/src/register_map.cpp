@@ -33,6 +33,8 @@ RegisterMapProfile make_generic() {
                 {StageAction::stop, 3},
                 {StageAction::reset_alarm, 4}};
   p.status_bits = StatusBits{0, 1, 2, 3, 4, std::nullopt};
+  p.alarm_texts = {
+      {1, "soft limit"}, {2, "stall / following error"}, {3, "not homed"}, {4, "bad command"}};
   return p;
 }
 
@@ -237,6 +239,11 @@ std::uint16_t RegisterMapProfile::command_word(StageAction action) const {
   }
   if (command_style == CommandStyle::code) return it->second;
   return static_cast<std::uint16_t>(1u << it->second);
+}
+
+std::string RegisterMapProfile::alarm_text(std::int64_t code) const {
+  const auto it = alarm_texts.find(code);
+  return std::to_string(code) + (it == alarm_texts.end() ? "" : " (" + it->second + ")");
 }
 
 std::vector<StageAction> RegisterMapProfile::decode_command(std::uint32_t word) const {
@@ -544,6 +551,19 @@ RegisterMapProfile profile_from_json(const nlohmann::json& j) {
         }
         p.move_constants[*field] = json_int(v, "move_constants/" + fname);
       }
+    } else if (key == "alarm_texts") {
+      if (!value.is_object())
+        throw ProfileError("register map JSON: 'alarm_texts' must be an object");
+      for (const auto& [code_text, v] : value.items()) {
+        const auto code = json_int(nlohmann::json(code_text), "alarm_texts/" + code_text);
+        if (v.is_null()) {
+          p.alarm_texts.erase(code);
+          continue;
+        }
+        if (!v.is_string())
+          throw ProfileError("register map JSON: 'alarm_texts/" + code_text + "' must be a string");
+        p.alarm_texts[code] = v.get<std::string>();
+      }
     } else {
       throw ProfileError("register map JSON: unknown key '" + key + "'");
     }
@@ -577,6 +597,9 @@ nlohmann::json to_json(const RegisterMapProfile& p) {
   nlohmann::json constants = nlohmann::json::object();
   for (const auto& [f, v] : p.move_constants) constants[std::string(to_string(f))] = v;
   j["move_constants"] = constants;
+  nlohmann::json texts = nlohmann::json::object();
+  for (const auto& [code, text] : p.alarm_texts) texts[std::to_string(code)] = text;
+  j["alarm_texts"] = texts;
   return j;
 }
 

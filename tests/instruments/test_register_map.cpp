@@ -105,6 +105,8 @@ TEST(GenericProfile, MoveWritesSkipReadOnlyPosition) {
   EXPECT_DOUBLE_EQ(p.deg_from_counts(12345), 12.345);
   EXPECT_EQ(p.decode_command(2), std::vector<ci::StageAction>{ci::StageAction::home});
   EXPECT_TRUE(p.decode_command(9).empty());
+  EXPECT_EQ(p.alarm_text(2), "2 (stall / following error)");
+  EXPECT_EQ(p.alarm_text(9), "9");
 }
 
 TEST(OrientalAzProfile, DirectDataBlockIsOneWrite) {
@@ -147,6 +149,7 @@ TEST(ProfileJson, BuiltinByNameAndRoundTrip) {
     EXPECT_EQ(back.move_constants, p.move_constants);
     EXPECT_EQ(back.command_style, p.command_style);
     EXPECT_EQ(back.counts_per_deg, p.counts_per_deg);
+    EXPECT_EQ(back.alarm_texts, p.alarm_texts);
   }
   EXPECT_THROW(ci::builtin_profile("nope"), ci::ProfileError);
 }

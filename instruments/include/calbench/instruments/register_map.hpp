@@ -113,6 +113,8 @@ struct RegisterMapProfile {
   StatusBits status_bits;
   // Written with every move besides target/speed/acceleration/deceleration.
   std::map<StageField, std::int64_t> move_constants;
+  // Meaning of alarm codes, for error messages ("2 (stall / following error)").
+  std::map<std::int64_t, std::string> alarm_texts;
 
   bool has(StageField field) const { return fields.contains(field); }
   const RegisterField& at(StageField field) const;  // ProfileError naming profile and field
@@ -140,6 +142,8 @@ struct RegisterMapProfile {
   // The field that covers a register address, if any (server: is this address read only?).
   std::optional<StageField> field_at(std::uint16_t address) const;
 
+  std::string alarm_text(std::int64_t code) const;  // "2 (stall / following error)"
+
   void validate() const;  // throws ProfileError naming the profile and what is inconsistent
 };
 
@@ -155,7 +159,7 @@ RegisterMapProfile builtin_profile(std::string_view name);  // ProfileError when
 //                        "read_only": false}, ...},
 //  "commands": {"move": 1, "home": 2, "stop": 3, "reset_alarm": 4},
 //  "status_bits": {"ready": 0, "moving": 1, "in_position": 2, "homed": 3, "alarm": 4},
-//  "move_constants": {"trigger": 1}}
+//  "move_constants": {"trigger": 1}, "alarm_texts": {"2": "stall"}}
 // Addresses may be numbers or strings "0x007D". Errors name the JSON key.
 RegisterMapProfile profile_from_json(const nlohmann::json& json);
 nlohmann::json to_json(const RegisterMapProfile& profile);

@@ -1,0 +1,121 @@
+// HP/Agilent 34401A driver (DC volts) over a ScpiSession, per instruments.md.
+//   open:      device clear, *IDN? (must be a 34401A or identify as one), SYST:REM over RS-232,
+//              *RST;*CLS, *OPC?
+//   configure: CONF:VOLT:DC, range/autorange, NPLC, autozero, trigger source/delay, counts;
+//              SYST:ERR? after each command until +0,"No error" (any other entry fails,
+//              naming the command and the error)
+//   measure:   N samples in one exchange (READ?, or INIT now and FETC? later for several
+//              meters integrating at once); the read deadline follows from samples x NPLC /
+//              mains + trigger delay + transfer time + margin; 9.9E37 is flagged, never a value
+//   close:     SYST:LOC over RS-232
+#pragma once
+
+#include <chrono>
+#include <cstddef>
+#include <memory>
+#include <optional>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "calbench/instruments/scpi_session.hpp"
+
+namespace calbench::instruments {
+
+enum class AutoZero { off, once, on };
+enum class TriggerSource { immediate, bus, external };
+
+inline constexpr std::size_t max_samples_34401a = 512;  // reading memory
+bool is_valid_nplc(double nplc);                        // 0.02, 0.2, 1, 10, 100
+
+struct MeterConfig {
+  std::optional<double> range_v;       // nullopt: autorange
+  std::optional<double> resolution_v;  // needs a range
+  double nplc = 10.0;
+  AutoZero autozero = AutoZero::on;
+  TriggerSource trigger_source = TriggerSource::immediate;
+  std::optional<double> trigger_delay_s;  // nullopt: automatic delay
+  std::size_t sample_count = 1;           // 1..512
+
+  void validate() const;  // std::invalid_argument naming the setting
+  bool operator==(const MeterConfig&) const = default;
+};
+
+struct MeterOptions {
+  double mains_hz = 50.0;
+  double deadline_margin_s = 1.0;      // added to every measurement deadline
+  double external_trigger_wait_s = 0;  // how long an EXT trigger may take to come
+  ScpiTimeouts timeouts{};
+  // Scales the integration part of the deadline for a simulated bench running faster; the
+  // margin is not scaled. 1 for real hardware.
+  double time_scale = 1.0;
+};
+
+struct Sample {
+  double value_v = 0.0;
+  bool overload = false;  // the meter sent +/-9.9E37: above range, value_v is meaningless
+};
+
+struct Measurement {
+  std::vector<Sample> samples;
+  std::chrono::system_clock::time_point started;
+  std::chrono::system_clock::time_point finished;
+
+  std::size_t overload_count() const;
+  std::vector<double> valid_values_v() const;  // without overloads
+  double mean_v() const;                       // of valid samples; NaN when none
+  double std_dev_v() const;                    // sample (n-1) of valid samples; NaN for n < 2
+};
+
+class Meter34401A {
+ public:
+  Meter34401A(std::string name, ScpiUri uri, MeterOptions options = {},
+              std::shared_ptr<WireLog> log = {});
+  ~Meter34401A();  // closes (SYST:LOC over RS-232), never throws
+
+  void open();
+  void close() noexcept;
+  bool is_open() const;
+  const std::string& identity() const { return identity_; }  // *IDN? reply of the last open
+
+  void configure(const MeterConfig& config);
+  const std::optional<MeterConfig>& config() const { return config_; }
+
+  // READ?: triggers (IMM) and returns all samples.
+  Measurement measure();
+  // INIT (and *TRG for TRIG:SOUR BUS): the meter integrates while the caller starts others.
+  void start_measurement();
+  // FETC?: waits for the readings of start_measurement(), with the deadline counted from it.
+  Measurement finish_measurement();
+  // Device clear: the meter drops a running INIT.
+  void abort_measurement();
+  bool measurement_started() const { return started_.has_value(); }
+
+  // The deadline of one measurement of the configured sample count.
+  std::chrono::milliseconds measurement_deadline() const;
+
+  // Every SYST:ERR? entry up to +0,"No error" (at most 25). Empty when the queue is empty.
+  std::vector<std::string> drain_errors();
+
+  ScpiSession& session() { return session_; }
+  const std::string& name() const { return session_.name(); }
+
+ private:
+  void command_checked(const std::string& command);
+  Measurement parse_readings(const std::string& reply, const std::string& command,
+                             std::chrono::system_clock::time_point started) const;
+  Measurement read_readings(const std::string& command);
+  void require_config(const char* what) const;
+
+  ScpiSession session_;
+  MeterOptions options_;
+  std::string identity_;
+  std::optional<MeterConfig> config_;
+  std::optional<std::chrono::steady_clock::time_point> started_;
+  std::chrono::system_clock::time_point started_wall_;
+};
+
+// Starts every meter, then collects each: the meters of one position integrate together.
+std::vector<Measurement> measure_together(std::span<Meter34401A* const> meters);
+
+}  // namespace calbench::instruments

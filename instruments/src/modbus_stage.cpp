@@ -1,0 +1,294 @@
+#include "calbench/instruments/modbus_stage.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+
+#include "calbench/instruments/errors.hpp"
+
+namespace calbench::instruments {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+std::string deg_text(double deg) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.4f deg", deg);
+  return buf;
+}
+
+std::string hex(std::uint32_t word) {
+  char buf[16];
+  std::snprintf(buf, sizeof buf, "0x%04X", word);
+  return buf;
+}
+
+double seconds_since(Clock::time_point start) {
+  return std::chrono::duration<double>(Clock::now() - start).count();
+}
+
+bool moving_of(const StageStatus& s) { return s.moving.value_or(false) || s.busy.value_or(false); }
+
+}  // namespace
+
+ModbusStage::ModbusStage(std::string name, ModbusUri uri, RegisterMapProfile profile,
+                         StageOptions options, std::shared_ptr<ModbusLink> link)
+    : name_(std::move(name)),
+      uri_(std::move(uri)),
+      profile_(std::move(profile)),
+      options_(options),
+      link_(link ? std::move(link) : std::make_shared<ModbusLink>(uri_, options.link)) {
+  profile_.validate();
+  if (link_->key() != link_key(uri_)) {
+    throw std::invalid_argument(describe() + ": the shared link is " + link_->key());
+  }
+  set_motion(options_.speed_deg_per_s, options_.acceleration_deg_per_s2);
+  if (!(options_.min_deg <= options_.max_deg)) {
+    throw std::invalid_argument(describe() + ": soft limits min_deg > max_deg");
+  }
+}
+
+void ModbusStage::set_motion(double speed_deg_per_s, double acceleration_deg_per_s2) {
+  if (!(speed_deg_per_s > 0.0) || !(acceleration_deg_per_s2 > 0.0)) {
+    throw std::invalid_argument(describe() + ": speed and acceleration must be positive");
+  }
+  options_.speed_deg_per_s = speed_deg_per_s;
+  options_.acceleration_deg_per_s2 = acceleration_deg_per_s2;
+}
+
+std::string ModbusStage::describe() const {
+  return "stage '" + name_ + "' (unit " + std::to_string(uri_.unit) + " at " + link_key(uri_) + ")";
+}
+
+std::string ModbusStage::context(std::string_view operation, StageField field) const {
+  const auto& f = profile_.at(field);
+  return "stage '" + name_ + "' (unit " + std::to_string(uri_.unit) +
+         "): " + std::string(operation) + " " + std::string(to_string(field)) + " (register " +
+         std::to_string(f.address) + ")";
+}
+
+void ModbusStage::write_field(StageField field, std::int64_t value) {
+  const auto& f = profile_.at(field);
+  const auto words = encode_field(f, value);
+  link_->write_registers(uri_.unit, f.address, words, context("writing", field));
+}
+
+void ModbusStage::issue(StageAction action) {
+  const std::uint16_t word = profile_.command_word(action);
+  write_field(StageField::command, word);
+  // A remote input acts on its edge and must be released, or the next command is ignored.
+  if (profile_.command_style == CommandStyle::bit_pulse) write_field(StageField::command, 0);
+}
+
+StageState ModbusStage::read_state() {
+  const auto& pos = profile_.at(StageField::position);
+  const auto& status = profile_.at(StageField::status);
+  const auto& alarm = profile_.at(StageField::alarm);
+  const std::uint32_t first = std::min({pos.address, status.address, alarm.address});
+  const std::uint32_t end =
+      std::max({pos.address + pos.register_count(), status.address + status.register_count(),
+                alarm.address + alarm.register_count()});
+  const auto decode = [](const RegisterField& f, const std::vector<std::uint16_t>& words,
+                         std::uint32_t base) {
+    return decode_field(f, std::span(words).subspan(f.address - base, f.register_count()));
+  };
+  StageState s;
+  std::int64_t status_word = 0;
+  if (end - first <= 125) {
+    // One request for all three: the usual case, and the values belong to one instant.
+    const auto words = link_->read_registers(uri_.unit, static_cast<std::uint16_t>(first),
+                                             static_cast<std::uint16_t>(end - first),
+                                             context("reading", StageField::status));
+    s.position_counts = decode(pos, words, first);
+    status_word = decode(status, words, first);
+    s.alarm_code = decode(alarm, words, first);
+  } else {
+    const auto read = [&](StageField field) {
+      const auto& f = profile_.at(field);
+      const auto words = link_->read_registers(uri_.unit, f.address, f.register_count(),
+                                               context("reading", field));
+      return decode_field(f, words);
+    };
+    s.position_counts = read(StageField::position);
+    status_word = read(StageField::status);
+    s.alarm_code = read(StageField::alarm);
+  }
+  s.status = profile_.decode_status(static_cast<std::uint32_t>(status_word));
+  s.position_deg = profile_.deg_from_counts(s.position_counts);
+  return s;
+}
+
+double ModbusStage::position_deg() { return read_state().position_deg; }
+
+void ModbusStage::throw_alarm(const StageState& state, const std::string& during) const {
+  const auto& f = profile_.at(StageField::alarm);
+  throw StageAlarmError(describe() + ": alarm " + profile_.alarm_text(state.alarm_code) +
+                            " in register " + std::to_string(f.address) + " (alarm) " + during +
+                            "; position " + deg_text(state.position_deg) + ", status " +
+                            hex(state.status.raw),
+                        f.address, state.alarm_code);
+}
+
+void ModbusStage::request_abort() {
+  {
+    const std::lock_guard lock(abort_mutex_);
+    abort_requested_ = true;
+  }
+  abort_cv_.notify_all();
+}
+
+void ModbusStage::clear_abort() {
+  const std::lock_guard lock(abort_mutex_);
+  abort_requested_ = false;
+}
+
+void ModbusStage::check_abort(const std::string& during) {
+  bool abort = false;
+  {
+    const std::lock_guard lock(abort_mutex_);
+    abort = abort_requested_;
+  }
+  if (abort) {
+    try {
+      issue(StageAction::stop);
+    } catch (const InstrumentError&) {
+      // Reported below either way; the abort is what the caller asked for.
+    }
+    throw StageAbortedError(describe() + ": aborted " + during);
+  }
+}
+
+void ModbusStage::wait_or_abort(Clock::duration interval, const std::string& during) {
+  {
+    std::unique_lock lock(abort_mutex_);
+    abort_cv_.wait_for(lock, interval, [&] { return abort_requested_; });
+  }
+  check_abort(during);
+}
+
+void ModbusStage::stop() { issue(StageAction::stop); }
+
+void ModbusStage::reset_alarm() {
+  issue(StageAction::reset_alarm);
+  const StageState s = read_state();
+  if (s.alarm_code != 0 || s.status.alarm.value_or(false)) throw_alarm(s, "after the reset");
+}
+
+void ModbusStage::home() {
+  const std::string during = "while homing";
+  check_abort(during);
+  StageState s = read_state();
+  if (s.alarm_code != 0 || s.status.alarm.value_or(false)) throw_alarm(s, "before homing");
+  issue(StageAction::home);
+  const auto start = Clock::now();
+  bool seen_moving = false;
+  const auto interval = options_.max_poll;
+  while (true) {
+    wait_or_abort(interval, during);
+    s = read_state();
+    if (s.alarm_code != 0 || s.status.alarm.value_or(false)) throw_alarm(s, during);
+    const bool moving = moving_of(s.status);
+    seen_moving = seen_moving || moving;
+    // Without a homed bit (oriental-az), homing is done at position 0, in position.
+    const bool ok = profile_.status_bits.homed ? s.status.homed.value_or(false)
+                                               : s.status.in_position.value_or(true);
+    if (ok && !moving && (seen_moving || std::fabs(s.position_deg) <= options_.tolerance_deg)) {
+      return;
+    }
+    if (seconds_since(start) > options_.home_timeout_s) {
+      try {
+        issue(StageAction::stop);
+      } catch (const InstrumentError&) {
+      }
+      throw StageTimeoutError(describe() + ": homing did not finish within " +
+                              std::to_string(options_.home_timeout_s) + " s; position " +
+                              deg_text(s.position_deg) + ", status " + hex(s.status.raw));
+    }
+  }
+}
+
+MoveResult ModbusStage::move_to(double target_deg) {
+  if (!std::isfinite(target_deg)) {
+    throw SoftLimitError(describe() + ": move target is not a number");
+  }
+  if (target_deg < options_.min_deg || target_deg > options_.max_deg) {
+    throw SoftLimitError(describe() + ": move to " + deg_text(target_deg) +
+                         " rejected: outside the soft limits [" + deg_text(options_.min_deg) +
+                         ", " + deg_text(options_.max_deg) + "]");
+  }
+  const std::string during = "during the move to " + deg_text(target_deg);
+  check_abort(during);
+  const std::int64_t target_counts = profile_.counts_from_deg(target_deg);
+  const auto speed_counts =
+      std::max<std::int64_t>(1, std::llround(options_.speed_deg_per_s * profile_.counts_per_deg));
+  const auto accel_counts = std::max<std::int64_t>(
+      1, std::llround(options_.acceleration_deg_per_s2 * profile_.counts_per_deg));
+  const auto writes = profile_.move_writes(target_counts, speed_counts, accel_counts);
+
+  StageState s = read_state();
+  if (s.alarm_code != 0 || s.status.alarm.value_or(false)) {
+    throw_alarm(s, "before the move to " + deg_text(target_deg) + " (reset the alarm first)");
+  }
+  const auto move_start = Clock::now();
+  const int attempts_allowed = 1 + std::max(0, options_.max_move_retries);
+  double last_miss_deg = 0;
+  for (int attempt = 1; attempt <= attempts_allowed; ++attempt) {
+    const double distance_deg = std::fabs(target_deg - s.position_deg);
+    const double ramp_s = options_.speed_deg_per_s / options_.acceleration_deg_per_s2;
+    const double expected_s = distance_deg / options_.speed_deg_per_s + ramp_s;
+    const double timeout_s = expected_s + options_.move_margin_s;
+    const auto interval = std::clamp(std::chrono::duration_cast<std::chrono::milliseconds>(
+                                         std::chrono::duration<double>(expected_s / 20.0)),
+                                     options_.min_poll, options_.max_poll);
+
+    for (const auto& w : writes) {
+      const auto field = profile_.field_at(w.address).value_or(StageField::target);
+      link_->write_registers(uri_.unit, w.address, w.words, context("writing", field));
+    }
+    if (profile_.commands.contains(StageAction::move)) issue(StageAction::move);
+
+    const auto start = Clock::now();
+    bool seen_moving = false;
+    while (true) {
+      wait_or_abort(interval, during);
+      s = read_state();
+      if (s.alarm_code != 0 || s.status.alarm.value_or(false)) throw_alarm(s, during);
+      const bool moving = moving_of(s.status);
+      seen_moving = seen_moving || moving;
+      const bool stopped = !moving && s.status.in_position.value_or(true);
+      const double miss_deg = std::fabs(s.position_deg - target_deg);
+      const double elapsed_s = seconds_since(start);
+      if (stopped && miss_deg <= options_.tolerance_deg) {
+        if (options_.settle_s > 0) {
+          wait_or_abort(std::chrono::duration_cast<Clock::duration>(
+                            std::chrono::duration<double>(options_.settle_s)),
+                        during);
+          s = read_state();
+          if (s.alarm_code != 0 || s.status.alarm.value_or(false)) throw_alarm(s, during);
+        }
+        return MoveResult{target_deg, s.position_deg, attempt, seconds_since(move_start)};
+      }
+      // Stopped off target: a miss, once the stage had the chance to start.
+      if (stopped && (seen_moving || elapsed_s >= expected_s)) {
+        last_miss_deg = miss_deg;
+        break;
+      }
+      if (elapsed_s > timeout_s) {
+        try {
+          issue(StageAction::stop);
+        } catch (const InstrumentError&) {
+        }
+        throw StageTimeoutError(
+            describe() + ": did not reach " + deg_text(target_deg) + " within " +
+            std::to_string(timeout_s) + " s (attempt " + std::to_string(attempt) + "); position " +
+            deg_text(s.position_deg) + ", status " + hex(s.status.raw) + "; stopped");
+      }
+    }
+  }
+  throw StageTimeoutError(describe() + ": missed " + deg_text(target_deg) + " by " +
+                          deg_text(last_miss_deg) + " (tolerance " +
+                          deg_text(options_.tolerance_deg) + ") after " +
+                          std::to_string(attempts_allowed) + " attempts");
+}
+
+}  // namespace calbench::instruments

@@ -1,0 +1,147 @@
+#include "calbench/instruments/scpi_session.hpp"
+
+#include <stdexcept>
+#include <thread>
+
+#include "calbench/instruments/errors.hpp"
+
+namespace calbench::instruments {
+
+ScpiSession::ScpiSession(std::string name, ScpiUri uri, ScpiTimeouts timeouts,
+                         std::shared_ptr<WireLog> log)
+    : name_(std::move(name)),
+      uri_(uri),
+      timeouts_(timeouts),
+      log_(std::move(log)),
+      transport_(std::move(uri)) {}
+
+ScpiSession::~ScpiSession() { close(); }
+
+std::string ScpiSession::describe() const { return "meter '" + name_ + "' at " + to_string(uri_); }
+
+void ScpiSession::log(WireDirection direction, std::string_view text) const {
+  if (log_) log_->record(name_, direction, text);
+}
+
+void ScpiSession::ensure_open() const {
+  if (!transport_.is_open()) throw TransportError(describe() + ": not connected");
+}
+
+void ScpiSession::open() {
+  const std::lock_guard lock(mutex_);
+  log(WireDirection::event, "open " + to_string(uri_));
+  try {
+    transport_.open(timeouts_.open);
+  } catch (const InstrumentError& e) {
+    log(WireDirection::event, std::string("open failed: ") + e.what());
+    throw TransportError(describe() + ": " + e.what());
+  }
+  pending_query_.reset();
+  if (uri_.rs232_rules()) device_clear_locked(false);  // a fresh socket needs no reconnect
+}
+
+void ScpiSession::close() noexcept {
+  const std::lock_guard lock(mutex_);
+  if (transport_.is_open()) log(WireDirection::event, "close");
+  transport_.close();
+  pending_query_.reset();
+}
+
+bool ScpiSession::is_open() const {
+  const std::lock_guard lock(mutex_);
+  return transport_.is_open();
+}
+
+bool ScpiSession::reply_pending() const {
+  const std::lock_guard lock(mutex_);
+  return pending_query_.has_value();
+}
+
+void ScpiSession::write(std::string_view command) {
+  const std::lock_guard lock(mutex_);
+  ensure_open();
+  if (pending_query_) {
+    throw std::logic_error(describe() + ": '" + std::string(command) + "' while the reply to '" +
+                           *pending_query_ + "' is due");
+  }
+  log(WireDirection::sent, command);
+  try {
+    transport_.write_line(command, timeouts_.write);
+  } catch (const TimeoutError& e) {
+    log(WireDirection::event, "write timed out");
+    device_clear_locked(true);
+    throw TimeoutError(describe() + ": sending '" + std::string(command) + "': " + e.what());
+  } catch (const TransportError& e) {
+    transport_.close();
+    throw TransportError(describe() + ": sending '" + std::string(command) + "': " + e.what());
+  }
+}
+
+void ScpiSession::send_query(std::string_view command) {
+  write(command);
+  const std::lock_guard lock(mutex_);
+  pending_query_ = std::string(command);
+}
+
+std::string ScpiSession::read_reply(Duration timeout) {
+  const std::lock_guard lock(mutex_);
+  ensure_open();
+  if (!pending_query_) {
+    throw std::logic_error(describe() + ": reading a reply with no query pending (-420)");
+  }
+  const std::string command = *pending_query_;
+  try {
+    std::string reply = transport_.read_line(timeout);
+    pending_query_.reset();
+    log(WireDirection::received, reply);
+    return reply;
+  } catch (const TimeoutError&) {
+    const double timeout_s = std::chrono::duration<double>(timeout).count();
+    log(WireDirection::event,
+        "no reply to '" + command + "' within " + std::to_string(timeout_s) + " s");
+    pending_query_.reset();
+    std::string cleared = "device cleared";
+    try {
+      device_clear_locked(true);
+    } catch (const InstrumentError& e) {
+      cleared = std::string("device clear failed: ") + e.what();
+    }
+    throw TimeoutError(describe() + ": no reply to '" + command + "' within " +
+                       std::to_string(timeout_s) + " s (" + cleared + ")");
+  } catch (const TransportError& e) {
+    pending_query_.reset();
+    transport_.close();
+    log(WireDirection::event, std::string("link lost: ") + e.what());
+    throw TransportError(describe() + ": reading the reply to '" + command + "': " + e.what());
+  }
+}
+
+std::string ScpiSession::query(std::string_view command, std::optional<Duration> timeout) {
+  send_query(command);
+  return read_reply(timeout.value_or(timeouts_.query));
+}
+
+void ScpiSession::device_clear() {
+  const std::lock_guard lock(mutex_);
+  device_clear_locked(true);
+}
+
+void ScpiSession::device_clear_locked(bool reconnect_tcp) {
+  pending_query_.reset();
+  if (uri_.rs232_rules() && transport_.is_open()) {
+    log(WireDirection::event, "device clear: Ctrl-C");
+    transport_.write_raw("\x03", timeouts_.write);
+    // The meter needs the pause to abort and empty its buffers; a timed wait, not polling.
+    std::this_thread::sleep_for(timeouts_.clear_wait);
+    transport_.discard_input();
+  }
+  if (uri_.is_tcp() && reconnect_tcp) {
+    log(WireDirection::event, "device clear: reconnect");
+    transport_.close();
+    transport_.open(timeouts_.open);
+  } else {
+    transport_.discard_input();
+  }
+}
+
+}  // namespace calbench::instruments
