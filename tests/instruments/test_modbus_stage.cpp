@@ -1,0 +1,254 @@
+// The Modbus stage driver against the fake libmodbus stage server, over loopback TCP and over
+// an RTU pseudo-terminal pair, with both built-in profiles.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <thread>
+
+#include "calbench/instruments/errors.hpp"
+#include "calbench/instruments/modbus_stage.hpp"
+#include "fake_stage.hpp"
+
+namespace ci = calbench::instruments;
+using calbench::test::FakeStage;
+
+namespace {
+
+struct StageCase {
+  FakeStage::Link link;
+  const char* profile;
+  const char* name;
+};
+
+ci::StageOptions fast_options() {
+  ci::StageOptions o;
+  o.speed_deg_per_s = 360.0;
+  o.acceleration_deg_per_s2 = 3600.0;
+  o.tolerance_deg = 0.01;
+  o.move_margin_s = 0.5;
+  o.home_timeout_s = 5.0;
+  o.max_poll = std::chrono::milliseconds(20);
+  o.link.response_timeout = std::chrono::milliseconds(300);
+  o.link.reconnect_delay = std::chrono::milliseconds(50);
+  return o;
+}
+
+double since_s(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+class StageLink : public ::testing::TestWithParam<StageCase> {
+ protected:
+  ci::RegisterMapProfile profile = ci::builtin_profile(GetParam().profile);
+  FakeStage fake{GetParam().link, profile};
+  ci::ModbusStage stage{"sweep", ci::parse_modbus_uri(fake.uri(1)), profile, fast_options()};
+  bool has_homed_bit() const { return profile.status_bits.homed.has_value(); }
+  std::int64_t counts(double deg) const { return std::llround(deg * profile.counts_per_deg); }
+};
+
+}  // namespace
+
+TEST_P(StageLink, HomeThenMoveAbsolute) {
+  stage.home();
+  EXPECT_NEAR(stage.position_deg(), 0.0, 1e-9);
+  auto r = stage.move_to(45.0);
+  EXPECT_EQ(r.attempts, 1);
+  EXPECT_NEAR(r.position_deg, 45.0, 0.01);
+  EXPECT_EQ(fake.position_counts(1), counts(45.0));
+  r = stage.move_to(-30.5);  // negative: two's complement across two registers
+  EXPECT_NEAR(r.position_deg, -30.5, 0.01);
+  EXPECT_EQ(fake.position_counts(1), counts(-30.5));
+  EXPECT_GE(r.elapsed_s, 75.5 / 360.0 * 0.9);
+  const auto s = stage.read_state();
+  EXPECT_EQ(s.status.in_position, true);
+  EXPECT_EQ(s.status.moving, false);
+  EXPECT_EQ(s.alarm_code, 0);
+  if (has_homed_bit()) {
+    EXPECT_EQ(s.status.homed, true);
+  }
+  stage.home();  // back from -30.5
+  EXPECT_EQ(fake.position_counts(1), 0);
+}
+
+TEST_P(StageLink, ZeroLengthMoveCompletes) {
+  stage.home();
+  const auto r = stage.move_to(0.0);
+  EXPECT_EQ(r.attempts, 1);
+  EXPECT_NEAR(r.position_deg, 0.0, 1e-9);
+}
+
+TEST_P(StageLink, SoftLimitsRejectBeforeAnythingIsSent) {
+  ci::StageOptions o = fast_options();
+  o.min_deg = -10.0;
+  o.max_deg = 10.0;
+  ci::ModbusStage limited("index", ci::parse_modbus_uri(fake.uri(1)), profile, o);
+  const int writes = fake.writes();
+  try {
+    (void)limited.move_to(20.0);
+    FAIL();
+  } catch (const ci::SoftLimitError& e) {
+    EXPECT_NE(std::string(e.what()).find("index"), std::string::npos);
+    EXPECT_NE(std::string(e.what()).find("20.0000 deg"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW((void)limited.move_to(std::nan("")), ci::SoftLimitError);
+  EXPECT_EQ(fake.writes(), writes);
+  EXPECT_EQ(fake.requests(), 0);
+}
+
+TEST_P(StageLink, AlarmIsAnErrorNamingStageRegisterAndCode) {
+  stage.home();
+  fake.raise_alarm(1, 2);
+  try {
+    (void)stage.move_to(10.0);
+    FAIL();
+  } catch (const ci::StageAlarmError& e) {
+    EXPECT_EQ(e.code(), 2);
+    EXPECT_EQ(e.address(), profile.at(ci::StageField::alarm).address);
+    const std::string what = e.what();
+    EXPECT_NE(what.find("stage 'sweep'"), std::string::npos) << what;
+    EXPECT_NE(what.find("register " + std::to_string(e.address())), std::string::npos) << what;
+  }
+  stage.reset_alarm();
+  EXPECT_EQ(fake.alarm_code(1), 0);
+  EXPECT_NEAR(stage.move_to(10.0).position_deg, 10.0, 0.01);
+}
+
+TEST_P(StageLink, MoveWhileNotHomedRaisesAlarm3) {
+  if (!has_homed_bit()) GTEST_SKIP() << "profile without a homed bit";
+  try {
+    (void)stage.move_to(5.0);
+    FAIL();
+  } catch (const ci::StageAlarmError& e) {
+    EXPECT_EQ(e.code(), 3);
+    EXPECT_NE(std::string(e.what()).find("not homed"), std::string::npos) << e.what();
+  }
+}
+
+TEST_P(StageLink, ModbusExceptionNamesStageRegisterAndCode) {
+  stage.home();
+  fake.set_exception_on_next_write(4);
+  try {
+    (void)stage.move_to(10.0);
+    FAIL();
+  } catch (const ci::ModbusExceptionError& e) {
+    EXPECT_EQ(e.code(), 4);
+    EXPECT_EQ(e.address(), profile.move_writes(0, 1, 1).front().address);
+    const std::string what = e.what();
+    EXPECT_NE(what.find("stage 'sweep'"), std::string::npos) << what;
+    EXPECT_NE(what.find("server device failure"), std::string::npos) << what;
+  }
+  // A write to a read-only register: exception 2.
+  const auto& pos = profile.at(ci::StageField::position);
+  const std::vector<std::uint16_t> words{0, 0};
+  try {
+    stage.link()->write_registers(1, pos.address, words, "test: writing position");
+    FAIL();
+  } catch (const ci::ModbusExceptionError& e) {
+    EXPECT_EQ(e.code(), 2);
+    EXPECT_NE(std::string(e.what()).find("illegal data address"), std::string::npos);
+  }
+}
+
+TEST_P(StageLink, StallTimesOutAndStops) {
+  stage.home();
+  fake.set_stall(1, true);
+  const auto t0 = std::chrono::steady_clock::now();
+  try {
+    (void)stage.move_to(90.0);
+    FAIL();
+  } catch (const ci::StageTimeoutError& e) {
+    EXPECT_NE(std::string(e.what()).find("did not reach 90.0000 deg"), std::string::npos)
+        << e.what();
+  }
+  // timeout = 90/360 + 360/3600 + 0.5 = 0.85 s
+  EXPECT_GE(since_s(t0), 0.85);
+  EXPECT_LT(since_s(t0), 2.0);
+  EXPECT_EQ(stage.read_state().status.moving, false);  // the driver sent stop
+}
+
+TEST_P(StageLink, MissIsRetriedWithinBound) {
+  stage.home();
+  fake.set_miss_counts(1, counts(0.5), 1);
+  const auto r = stage.move_to(20.0);
+  EXPECT_EQ(r.attempts, 2);
+  EXPECT_NEAR(r.position_deg, 20.0, 0.01);
+  fake.set_miss_counts(1, counts(0.5), 10);
+  try {
+    (void)stage.move_to(30.0);
+    FAIL();
+  } catch (const ci::StageTimeoutError& e) {
+    EXPECT_NE(std::string(e.what()).find("after 3 attempts"), std::string::npos) << e.what();
+  }
+}
+
+TEST_P(StageLink, AbortStopsAMoveFromAnotherThread) {
+  stage.home();
+  fake.set_stall(1, true);
+  std::thread aborter([&] {
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    stage.request_abort();
+  });
+  const auto t0 = std::chrono::steady_clock::now();
+  EXPECT_THROW((void)stage.move_to(90.0), ci::StageAbortedError);
+  aborter.join();
+  EXPECT_LT(since_s(t0), 0.5);
+  stage.clear_abort();
+  fake.set_stall(1, false);
+  EXPECT_NEAR(stage.move_to(1.0).position_deg, 1.0, 0.01);
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    Links, StageLink,
+    ::testing::Values(StageCase{FakeStage::Link::tcp, "generic", "TcpGeneric"},
+                      StageCase{FakeStage::Link::rtu, "generic", "RtuGeneric"},
+                      StageCase{FakeStage::Link::tcp, "oriental-az", "TcpOrientalAz"},
+                      StageCase{FakeStage::Link::rtu, "oriental-az", "RtuOrientalAz"}),
+    [](const auto& info) { return std::string(info.param.name); });
+
+TEST(ModbusStage, ReconnectsAfterTheServerDropsTheLink) {
+  FakeStage fake(FakeStage::Link::tcp, ci::generic_profile());
+  ci::ModbusStage stage("sweep", ci::parse_modbus_uri(fake.uri(1)), ci::generic_profile(),
+                        fast_options());
+  stage.home();
+  fake.drop_connection_after(1);
+  const auto r = stage.move_to(15.0);
+  EXPECT_NEAR(r.position_deg, 15.0, 0.01);
+  EXPECT_GE(stage.link()->reconnects(), 1);
+  EXPECT_GE(fake.accepted(), 2);
+}
+
+TEST(ModbusStage, LinkLossFailsAfterBoundedReconnects) {
+  FakeStage fake(FakeStage::Link::tcp, ci::generic_profile());
+  ci::StageOptions o = fast_options();
+  o.link.max_reconnects = 2;
+  ci::ModbusStage stage("sweep", ci::parse_modbus_uri(fake.uri(1)), ci::generic_profile(), o);
+  stage.home();
+  fake.stop_listening();
+  const auto t0 = std::chrono::steady_clock::now();
+  try {
+    (void)stage.read_state();
+    FAIL();
+  } catch (const ci::LinkError& e) {
+    EXPECT_NE(std::string(e.what()).find("2 reconnects failed"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("stage 'sweep'"), std::string::npos) << e.what();
+  }
+  EXPECT_LT(since_s(t0), 3.0);
+}
+
+TEST(ModbusStage, TwoStagesShareOneTcpLink) {
+  FakeStage fake(FakeStage::Link::tcp, ci::generic_profile(), {1, 2});
+  ci::ModbusLinkPool pool;
+  const auto u1 = ci::parse_modbus_uri(fake.uri(1));
+  const auto u2 = ci::parse_modbus_uri(fake.uri(2));
+  const auto link = pool.get(u1);
+  EXPECT_EQ(pool.get(u2), link);
+  ci::ModbusStage sweep("sweep", u1, ci::generic_profile(), fast_options(), link);
+  ci::ModbusStage index("index", u2, ci::generic_profile(), fast_options(), link);
+  sweep.home();
+  index.home();
+  (void)sweep.move_to(30.0);
+  (void)index.move_to(-60.0);
+  EXPECT_EQ(fake.position_counts(1), 30000);
+  EXPECT_EQ(fake.position_counts(2), -60000);
+  EXPECT_EQ(fake.accepted(), 1);  // one connection for both units
+}
