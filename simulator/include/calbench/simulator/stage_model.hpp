@@ -48,6 +48,7 @@ class StageModel {
   // `alarm`, the drive instead stops there with that alarm.
   void arm_freeze(std::optional<double> at_deg, std::optional<double> at_s,
                   StageAlarm alarm = StageAlarm::none);
+  void disarm_freeze() { freeze_.reset(); }
   bool freeze_armed() const { return freeze_.has_value(); }
 
   std::int64_t position_counts(double now_s) const;

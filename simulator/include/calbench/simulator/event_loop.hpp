@@ -1,0 +1,40 @@
+// One thread, one poll(): readable descriptors and deadlines. Every endpoint of the simulator
+// lives on it, so no state is shared across threads and nothing polls busily: poll() sleeps
+// until a descriptor is readable or the next deadline.
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <map>
+#include <set>
+
+namespace calbench::simulator {
+
+class EventLoop {
+ public:
+  using Callback = std::function<void()>;
+  using Clock = std::function<double()>;  // seconds, the bench's clock
+  using TimerId = std::uint64_t;
+
+  explicit EventLoop(Clock clock) : clock_(std::move(clock)) {}
+
+  void watch(int fd, Callback on_readable);
+  void unwatch(int fd);
+  TimerId at(double when_s, Callback callback);
+  void cancel(TimerId id);
+  double now_s() const { return clock_(); }
+
+  // Runs until stop(); SIGTERM and SIGINT (blocked and read through a signalfd) stop it too.
+  void run();
+  void stop() { running_ = false; }
+
+ private:
+  Clock clock_;
+  std::map<int, Callback> watched_;
+  std::multimap<double, TimerId> deadlines_;
+  std::map<TimerId, std::pair<double, Callback>> timers_;
+  TimerId next_id_ = 1;
+  bool running_ = false;
+};
+
+}  // namespace calbench::simulator

@@ -1,0 +1,366 @@
+// Stages on Modbus: a TCP server for many clients (select-style, one libmodbus context, the
+// socket switched per request, dispatch on the unit id) or RTU on a pseudo-terminal. Replies are
+// built by libmodbus into a socketpair, so that a fault can delay, garble or truncate them.
+#include <modbus/modbus.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <spdlog/spdlog.h>
+#include <cerrno>
+#include <cstring>
+#include <map>
+#include <optional>
+#include <stdexcept>
+
+#include "calbench/instruments/register_map.hpp"
+#include "calbench/instruments/uri.hpp"
+#include "calbench/simulator/endpoints.hpp"
+#include "calbench/simulator/net.hpp"
+
+namespace calbench::simulator {
+namespace {
+
+using instruments::RegisterMapProfile;
+using instruments::StageAction;
+using instruments::StageField;
+
+struct ModbusDeleter {
+  void operator()(modbus_t* ctx) const { modbus_free(ctx); }
+};
+struct MappingDeleter {
+  void operator()(modbus_mapping_t* m) const { modbus_mapping_free(m); }
+};
+
+std::uint16_t be16(const std::uint8_t* p) { return static_cast<std::uint16_t>(p[0] << 8 | p[1]); }
+
+// One stage's registers, laid out by its profile.
+class StageRegisters {
+ public:
+  StageRegisters(SimBench::SimStage& stage) : stage_(stage), profile_(stage.config->profile) {
+    first_ = profile_.first_address();
+    end_ = profile_.end_address();
+    mapping_.reset(modbus_mapping_new_start_address(0, 0, 0, 0, first_, end_ - first_, 0, 0));
+    if (!mapping_) throw std::runtime_error("stage " + name() + ": modbus_mapping_new failed");
+    put(StageField::target, stage_.model.target_counts());
+    put(StageField::speed, stage_.model.speed_counts_per_s());
+    put(StageField::acceleration, stage_.model.acceleration_counts_per_s2());
+    put(StageField::deceleration, stage_.model.acceleration_counts_per_s2());
+  }
+
+  const std::string& name() const { return stage_.config->name; }
+  modbus_mapping_t* mapping() { return mapping_.get(); }
+
+  // Exception code for a request that touches bad registers, 0 when it is fine.
+  int check(const std::uint8_t* pdu, int pdu_length) const {
+    const int fc = pdu[0];
+    auto in_map = [&](unsigned addr, unsigned nb) {
+      return nb > 0 && addr >= first_ && addr + nb <= end_;
+    };
+    auto writable = [&](unsigned addr, unsigned nb) {
+      if (!in_map(addr, nb)) return false;
+      for (unsigned a = addr; a < addr + nb; ++a) {
+        const auto f = profile_.field_at(static_cast<std::uint16_t>(a));
+        if (!f || profile_.at(*f).read_only) return false;
+      }
+      return true;
+    };
+    if (pdu_length < 5) return MODBUS_EXCEPTION_ILLEGAL_DATA_VALUE;
+    switch (fc) {
+      case MODBUS_FC_READ_HOLDING_REGISTERS:
+        return in_map(be16(pdu + 1), be16(pdu + 3)) ? 0 : MODBUS_EXCEPTION_ILLEGAL_DATA_ADDRESS;
+      case MODBUS_FC_WRITE_SINGLE_REGISTER:
+        return writable(be16(pdu + 1), 1) ? 0 : MODBUS_EXCEPTION_ILLEGAL_DATA_ADDRESS;
+      case MODBUS_FC_WRITE_MULTIPLE_REGISTERS:
+        return writable(be16(pdu + 1), be16(pdu + 3)) ? 0 : MODBUS_EXCEPTION_ILLEGAL_DATA_ADDRESS;
+      case MODBUS_FC_WRITE_AND_READ_REGISTERS:
+        if (pdu_length < 9) return MODBUS_EXCEPTION_ILLEGAL_DATA_VALUE;
+        return in_map(be16(pdu + 1), be16(pdu + 3)) && writable(be16(pdu + 5), be16(pdu + 7))
+                   ? 0
+                   : MODBUS_EXCEPTION_ILLEGAL_DATA_ADDRESS;
+      default:
+        return MODBUS_EXCEPTION_ILLEGAL_FUNCTION;
+    }
+  }
+
+  // The registers the drive reports, as of now.
+  void refresh(double now_s) {
+    const StageModel& m = stage_.model;
+    put(StageField::position, m.position_counts(now_s));
+    instruments::StageStatus st;
+    st.ready = m.ready(now_s);
+    st.moving = m.moving(now_s);
+    st.in_position = m.in_position(now_s);
+    st.homed = m.homed(now_s);
+    st.alarm = m.alarm(now_s) != StageAlarm::none;
+    st.busy = m.moving(now_s);
+    put(StageField::status, profile_.encode_status(st));
+    put(StageField::alarm, static_cast<std::int64_t>(m.alarm(now_s)));
+  }
+
+  // Acts on what a write put into the registers (addresses [addr, addr + nb)).
+  void written(unsigned addr, unsigned nb, double now_s) {
+    std::map<StageField, bool> touched;
+    for (unsigned a = addr; a < addr + nb; ++a)
+      if (const auto f = profile_.field_at(static_cast<std::uint16_t>(a))) touched[*f] = true;
+    StageModel& m = stage_.model;
+    if (touched.contains(StageField::speed)) m.set_speed(get(StageField::speed));
+    if (touched.contains(StageField::acceleration))
+      m.set_acceleration(get(StageField::acceleration));
+    if (touched.contains(StageField::command)) {
+      const std::uint32_t word = static_cast<std::uint32_t>(get(StageField::command));
+      std::vector<StageAction> actions;
+      if (profile_.command_style == instruments::CommandStyle::code) {
+        actions = profile_.decode_command(word);
+        if (actions.empty() && word != 0) {
+          spdlog::warn("stage {}: bad command {}: alarm 4", name(), word);
+          m.raise_alarm(now_s, StageAlarm::bad_command);
+        }
+        put(StageField::command, 0);  // reads 0 once taken
+      } else {
+        actions = profile_.decode_command(word & ~last_command_word_);  // rising edges
+        last_command_word_ = word;
+      }
+      for (StageAction a : actions) act(a, now_s);
+    }
+    if (touched.contains(StageField::trigger) && get(StageField::trigger) == 1) {
+      act(StageAction::move, now_s);
+      put(StageField::trigger, 0);
+    }
+  }
+
+ private:
+  void act(StageAction a, double now_s) {
+    StageModel& m = stage_.model;
+    StageAlarm alarm = StageAlarm::none;
+    switch (a) {
+      case StageAction::move:
+        alarm = m.move_to(now_s, get(StageField::target));
+        spdlog::info("stage {}: move to {} counts{}", name(), get(StageField::target),
+                     alarm == StageAlarm::none
+                         ? ""
+                         : " refused: alarm " + std::to_string(static_cast<int>(alarm)));
+        break;
+      case StageAction::home:
+        alarm = m.home(now_s);
+        spdlog::info("stage {}: home", name());
+        break;
+      case StageAction::stop:
+        m.stop(now_s);
+        break;
+      case StageAction::reset_alarm:
+        m.reset_alarm(now_s);
+        break;
+    }
+  }
+
+  void put(StageField f, std::int64_t value) {
+    if (!profile_.has(f)) return;
+    const instruments::RegisterField& field = profile_.at(f);
+    std::vector<std::uint16_t> words;
+    try {
+      words = instruments::encode_field(field, value);
+    } catch (const std::exception&) {
+      words = instruments::encode_field(field, 0);
+    }
+    for (std::size_t i = 0; i < words.size(); ++i)
+      mapping_->tab_registers[field.address - first_ + i] = words[i];
+  }
+
+  std::int64_t get(StageField f) const {
+    if (!profile_.has(f)) return 0;
+    const instruments::RegisterField& field = profile_.at(f);
+    return instruments::decode_field(
+        field, std::span<const std::uint16_t>(mapping_->tab_registers + (field.address - first_),
+                                              field.register_count()));
+  }
+
+  SimBench::SimStage& stage_;
+  const RegisterMapProfile& profile_;
+  unsigned first_ = 0, end_ = 0;
+  std::unique_ptr<modbus_mapping_t, MappingDeleter> mapping_;
+  std::uint32_t last_command_word_ = 0;
+};
+
+class ModbusEndpoint final : public Endpoint {
+ public:
+  ModbusEndpoint(EventLoop& loop, SimBench& bench, FaultEngine& faults, const std::string& link_uri,
+                 std::vector<ModbusUnit> units)
+      : loop_(loop), bench_(bench), faults_(faults), uri_(instruments::parse_modbus_uri(link_uri)) {
+    for (const ModbusUnit& u : units) {
+      units_.emplace(u.unit, std::make_unique<StageRegisters>(*u.stage));
+      unit_of_[u.stage->config->name] = u.unit;
+    }
+    int pair[2];
+    if (socketpair(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC | SOCK_NONBLOCK, 0, pair) != 0)
+      throw std::runtime_error(std::string("socketpair: ") + std::strerror(errno));
+    reply_in_ = Fd(pair[0]);
+    reply_out_ = Fd(pair[1]);
+    const std::string what = "Modbus link " + link_uri;
+    if (uri_.is_tcp()) {
+      auto& tcp = std::get<instruments::TcpAddress>(uri_.link);
+      ctx_.reset(modbus_new_tcp("127.0.0.1", 502));  // address unused: we own the sockets
+      listener_ = listen_tcp(tcp.host, tcp.port, what);
+      tcp.port = listener_.port;
+      loop_.watch(listener_.fd.get(), [this] { on_accept(); });
+    } else {
+      if (units.size() != 1)
+        throw std::runtime_error(what +
+                                 ": an RTU pseudo-terminal serves one unit (libmodbus "
+                                 "filters other unit ids); give each stage its own device");
+      auto& serial = std::get<instruments::SerialSettings>(uri_.link);
+      pty_ = open_pty(serial.device, what);
+      const char parity = serial.parity == instruments::Parity::even  ? 'E'
+                          : serial.parity == instruments::Parity::odd ? 'O'
+                                                                      : 'N';
+      ctx_.reset(modbus_new_rtu(pty_->slave_path.c_str(), static_cast<int>(serial.baud), parity,
+                                static_cast<int>(serial.data_bits),
+                                static_cast<int>(serial.stop_bits)));
+      if (ctx_) modbus_set_slave(ctx_.get(), units.front().unit);
+      serial.device = pty_->link_path.empty() ? pty_->slave_path : pty_->link_path;
+      loop_.watch(pty_->master.get(), [this] { on_readable(pty_->master.get()); });
+    }
+    if (!ctx_) throw std::runtime_error(what + ": cannot create a libmodbus context");
+    spdlog::info("Modbus link listening on {}", instruments::link_key(uri_));
+  }
+
+  ~ModbusEndpoint() override {
+    for (auto& [fd, c] : clients_) loop_.unwatch(fd);
+    if (listener_.fd) loop_.unwatch(listener_.fd.get());
+    if (pty_) loop_.unwatch(pty_->master.get());
+    for (auto id : timers_) loop_.cancel(id);
+  }
+
+  std::string bound_uri(const std::string& instrument) const override {
+    instruments::ModbusUri u = uri_;
+    u.unit = unit_of_.at(instrument);
+    return instruments::to_string(u);
+  }
+
+ private:
+  void on_accept() {
+    for (;;) {
+      Fd fd = accept_client(listener_.fd.get());
+      if (!fd) return;
+      const int raw = fd.get();
+      clients_.emplace(raw, std::move(fd));
+      loop_.watch(raw, [this, raw] { on_readable(raw); });
+      spdlog::info("Modbus {}: client connected (fd {})", instruments::link_key(uri_), raw);
+    }
+  }
+
+  void close_client(int fd) {
+    loop_.unwatch(fd);
+    clients_.erase(fd);
+    spdlog::info("Modbus {}: connection closed (fd {})", instruments::link_key(uri_), fd);
+  }
+
+  void on_readable(int fd) {
+    std::uint8_t query[MODBUS_TCP_MAX_ADU_LENGTH];
+    modbus_set_socket(ctx_.get(), fd);
+    const int rc = modbus_receive(ctx_.get(), query);
+    if (rc == 0) return;  // RTU: a frame for another unit
+    if (rc < 0) {
+      if (pty_) {
+        spdlog::warn("Modbus {}: bad frame: {}", instruments::link_key(uri_),
+                     modbus_strerror(errno));
+        modbus_flush(ctx_.get());
+        return;
+      }
+      close_client(fd);
+      return;
+    }
+    handle(fd, std::vector<std::uint8_t>(query, query + rc));
+  }
+
+  void handle(int fd, std::vector<std::uint8_t> query) {
+    const int header = modbus_get_header_length(ctx_.get());
+    const int unit = query[header - 1];
+    const auto it = units_.find(unit);
+    if (it == units_.end()) {
+      spdlog::warn("Modbus {}: request for unit {} which is not on this link",
+                   instruments::link_key(uri_), unit);
+      reply(fd, query, MODBUS_EXCEPTION_GATEWAY_TARGET, {});
+      return;
+    }
+    StageRegisters& regs = *it->second;
+    const double now = bench_.now_s();
+    const FaultAction a = faults_.on_request(regs.name(), now);
+    if (a.drop) {
+      if (pty_) return;  // a serial line cannot be dropped: unanswered
+      close_client(fd);
+      return;
+    }
+    if (a.silence) return;
+    if (a.delay_s > 0) {
+      const EventLoop::TimerId id = loop_.at(now + a.delay_s, [this, fd, query, a]() {
+        if (!pty_ && !clients_.contains(fd)) return;  // the client left meanwhile
+        process(fd, query, a);
+      });
+      timers_.push_back(id);
+      return;
+    }
+    process(fd, query, a);
+  }
+
+  void process(int fd, const std::vector<std::uint8_t>& query, const FaultAction& a) {
+    const int header = modbus_get_header_length(ctx_.get());
+    const int unit = query[header - 1];
+    StageRegisters& regs = *units_.at(unit);
+    const double now = bench_.now_s();
+    const std::uint8_t* pdu = query.data() + header;
+    const int pdu_length = static_cast<int>(query.size()) - header - (pty_ ? 2 : 0);
+    int exception = a.exception_code.value_or(0);
+    if (!exception) exception = regs.check(pdu, pdu_length);
+    if (exception) {
+      spdlog::info("stage {}: exception {} for function {}", regs.name(), exception, pdu[0]);
+      reply(fd, query, exception, a);
+      return;
+    }
+    regs.refresh(now);
+    reply(fd, query, 0, a, regs.mapping());
+    const int fc = pdu[0];
+    if (fc == MODBUS_FC_WRITE_SINGLE_REGISTER) regs.written(be16(pdu + 1), 1, now);
+    if (fc == MODBUS_FC_WRITE_MULTIPLE_REGISTERS) regs.written(be16(pdu + 1), be16(pdu + 3), now);
+    if (fc == MODBUS_FC_WRITE_AND_READ_REGISTERS) regs.written(be16(pdu + 5), be16(pdu + 7), now);
+  }
+
+  // Builds the reply through the socketpair, shapes it, sends it to fd.
+  void reply(int fd, const std::vector<std::uint8_t>& query, int exception, const FaultAction& a,
+             modbus_mapping_t* mapping = nullptr) {
+    modbus_set_socket(ctx_.get(), reply_in_.get());
+    if (exception)
+      modbus_reply_exception(ctx_.get(), query.data(), static_cast<unsigned>(exception));
+    else
+      modbus_reply(ctx_.get(), query.data(), static_cast<int>(query.size()), mapping);
+    std::string bytes;
+    char buf[512];
+    for (ssize_t n; (n = ::read(reply_out_.get(), buf, sizeof buf)) > 0;) bytes.append(buf, n);
+    if (a.garbage)
+      for (std::size_t i = 0; i < bytes.size(); ++i) bytes[i] = static_cast<char>(0xA5 ^ (i * 29));
+    if (a.truncate) bytes.resize(bytes.size() / 2);
+    if (!write_all(fd, bytes) && !pty_) close_client(fd);
+  }
+
+  EventLoop& loop_;
+  SimBench& bench_;
+  FaultEngine& faults_;
+  instruments::ModbusUri uri_;
+  std::unique_ptr<modbus_t, ModbusDeleter> ctx_;
+  std::map<int, std::unique_ptr<StageRegisters>> units_;
+  std::map<std::string, int> unit_of_;
+  Listener listener_;
+  std::optional<Pty> pty_;
+  std::map<int, Fd> clients_;
+  Fd reply_in_, reply_out_;
+  std::vector<EventLoop::TimerId> timers_;
+};
+
+}  // namespace
+
+std::unique_ptr<Endpoint> make_modbus_endpoint(EventLoop& loop, SimBench& bench,
+                                               FaultEngine& faults, const std::string& link_uri,
+                                               std::vector<ModbusUnit> units) {
+  return std::make_unique<ModbusEndpoint>(loop, bench, faults, link_uri, std::move(units));
+}
+
+}  // namespace calbench::simulator
