@@ -1,0 +1,414 @@
+// From a JSON document to the value types, with the checks that need the bench config or the
+// 34401A's limits. Reads defensively: a field the schema rejected is skipped here (its error is
+// already reported, and a second one about the same field would only add noise).
+#include <algorithm>
+#include <cctype>
+#include <cmath>
+#include <optional>
+#include <sstream>
+
+#include "calbench/instruments/bench_config.hpp"
+#include "internal.hpp"
+
+namespace calbench::sequences::detail {
+namespace {
+
+using nlohmann::json;
+
+std::string format_number(double v) {
+  std::ostringstream s;
+  s << v;
+  return s.str();
+}
+
+bool close_to(double a, double b) { return std::abs(a - b) <= 1e-9 * std::max(1.0, std::abs(b)); }
+
+template <std::size_t N>
+bool one_of(double v, const double (&values)[N]) {
+  for (const double allowed : values)
+    if (close_to(v, allowed)) return true;
+  return false;
+}
+
+template <std::size_t N>
+std::string list_of(const double (&values)[N]) {
+  std::string out;
+  for (std::size_t i = 0; i < N; ++i) {
+    if (i > 0) out += i + 1 == N ? " or " : ", ";
+    out += format_number(values[i]);
+  }
+  return out;
+}
+
+class Decoder {
+ public:
+  Decoder(const instruments::BenchConfig& bench, std::string_view source,
+          std::vector<ValidationError>& errors)
+      : bench_(bench), source_(source), errors_(errors) {
+    for (const ValidationError& e : errors) schema_error_paths_.push_back(tokens_of(e.pointer));
+  }
+
+  Sequence decode(const json& doc) {
+    Sequence seq;
+    seq.source = std::string(source_);
+    if (!doc.is_object()) return seq;
+    if (const json* v = string_at(doc, "/name")) seq.name = v->get<std::string>();
+    if (const json* m = object_at(doc, "/metadata")) {
+      if (const json* v = string_at(*m, "/metadata/operator", "operator"))
+        seq.metadata.operator_name = v->get<std::string>();
+      if (const json* v = string_at(*m, "/metadata/sensor_serial", "sensor_serial"))
+        seq.metadata.sensor_serial = v->get<std::string>();
+      if (const json* v = string_at(*m, "/metadata/notes", "notes"))
+        seq.metadata.notes = v->get<std::string>();
+    }
+    if (const json* m = object_at(doc, "/meter")) seq.meter = decode_meter(*m);
+    if (const json* m = object_at(doc, "/motion")) seq.motion = decode_motion(*m);
+    if (const auto it = doc.find("steps"); it != doc.end() && it->is_array() && clean_at("/steps")) {
+      for (std::size_t i = 0; i < it->size(); ++i) {
+        const std::string p = "/steps/" + std::to_string(i);
+        if (std::optional<Step> step = decode_step((*it)[i], p)) seq.steps.push_back(*step);
+      }
+    }
+    return seq;
+  }
+
+ private:
+  void fail(const std::string& pointer, std::string reason) {
+    errors_.push_back({std::string(source_), pointer, std::move(reason)});
+  }
+
+  // No schema error at the pointer, inside it or at one of its parents.
+  bool clean(const std::string& pointer) const {
+    const std::vector<std::string> path = tokens_of(pointer);
+    for (const std::vector<std::string>& e : schema_error_paths_) {
+      const std::size_t n = std::min(e.size(), path.size());
+      if (std::equal(e.begin(), e.begin() + n, path.begin())) return false;
+    }
+    return true;
+  }
+  bool clean_at(const std::string& pointer) const { return clean_container(pointer); }
+  // A container is usable when it has no schema error of its own or above it; errors inside
+  // are the business of its fields.
+  bool clean_container(const std::string& pointer) const {
+    const std::vector<std::string> path = tokens_of(pointer);
+    for (const std::vector<std::string>& e : schema_error_paths_)
+      if (e.size() <= path.size() && std::equal(e.begin(), e.end(), path.begin())) return false;
+    return true;
+  }
+
+  static std::string leaf(const std::string& pointer) {
+    return pointer.substr(pointer.rfind('/') + 1);
+  }
+
+  // The member `key` (default: the pointer's last token) of `object`, when present, clean and of
+  // the right kind.
+  const json* member(const json& object, const std::string& pointer, const char* key) const {
+    const std::string name = key ? std::string(key) : leaf(pointer);
+    const auto it = object.find(name);
+    if (it == object.end() || !clean(pointer)) return nullptr;
+    return &*it;
+  }
+  const json* string_at(const json& object, const std::string& pointer,
+                        const char* key = nullptr) const {
+    const json* v = member(object, pointer, key);
+    return v && v->is_string() ? v : nullptr;
+  }
+  const json* number_at(const json& object, const std::string& pointer,
+                        const char* key = nullptr) const {
+    const json* v = member(object, pointer, key);
+    return v && v->is_number() ? v : nullptr;
+  }
+  const json* object_at(const json& object, const std::string& pointer) const {
+    const auto it = object.find(leaf(pointer));
+    return it != object.end() && it->is_object() && clean_container(pointer) ? &*it : nullptr;
+  }
+
+  std::optional<int> count_in(const json& object, const std::string& pointer, int low, int high,
+                              const std::string& why) {
+    const json* v = number_at(object, pointer);
+    if (!v || !v->is_number_integer()) return std::nullopt;
+    const long long n = v->get<long long>();
+    if (n < low || n > high) {
+      fail(pointer, std::to_string(n) + " is outside " + std::to_string(low) + ".." +
+                        std::to_string(high) + why);
+      return std::nullopt;
+    }
+    return static_cast<int>(n);
+  }
+
+  std::optional<double> positive(const json& object, const std::string& pointer,
+                                 bool zero_allowed) {
+    const json* v = number_at(object, pointer);
+    if (!v) return std::nullopt;
+    const double d = v->get<double>();
+    if (zero_allowed ? d < 0 : !(d > 0)) {
+      fail(pointer, zero_allowed ? "must be >= 0" : "must be > 0");
+      return std::nullopt;
+    }
+    return d;
+  }
+
+  MeterSettings decode_meter(const json& m) {
+    MeterSettings s;
+    bool range_known = true;  // false when range_v is present but unusable
+    if (const auto it = m.find("range_v"); it != m.end()) {
+      range_known = false;
+      if (clean("/meter/range_v") && it->is_number()) {
+        const double r = it->get<double>();
+        if (one_of(r, dc_ranges_v)) {
+          s.range_v = r;
+          range_known = true;
+        } else {
+          fail("/meter/range_v", format_number(r) + " V is not a DC range of the 34401A (" +
+                                     list_of(dc_ranges_v) + " V, or \"auto\")");
+        }
+      } else if (clean("/meter/range_v")) {
+        range_known = true;  // "auto"
+      }
+    }
+    if (const json* v = number_at(m, "/meter/resolution_v")) {
+      const double r = v->get<double>();
+      if (!(r > 0))
+        fail("/meter/resolution_v", "must be > 0");
+      else if (range_known && !s.range_v)
+        fail("/meter/resolution_v",
+             "needs a numeric range_v: the 34401A takes a resolution only with a fixed range");
+      else if (s.range_v)
+        s.resolution_v = r;
+    }
+    if (const json* v = number_at(m, "/meter/nplc")) {
+      const double n = v->get<double>();
+      if (one_of(n, nplc_values))
+        s.nplc = n;
+      else
+        fail("/meter/nplc", format_number(n) + " is not an integration time of the 34401A (NPLC " +
+                                list_of(nplc_values) + ")");
+    }
+    if (const auto n = count_in(m, "/meter/samples_per_position", 1, max_readings,
+                                " (the 34401A's reading memory holds 512)"))
+      s.samples_per_position = *n;
+    if (const json* v = string_at(m, "/meter/autozero")) {
+      const std::string a = v->get<std::string>();
+      s.autozero = a == "off" ? Autozero::off : a == "once" ? Autozero::once : Autozero::on;
+    }
+    if (const json* v = number_at(m, "/meter/trigger_delay_s")) {
+      const double d = v->get<double>();
+      if (d < 0 || d > max_trigger_delay_s)
+        fail("/meter/trigger_delay_s",
+             format_number(d) + " s is outside 0..3600 s (the 34401A's trigger delay)");
+      else
+        s.trigger_delay_s = d;
+    }
+    return s;
+  }
+
+  MotionOverrides decode_motion(const json& m) {
+    MotionOverrides o;
+    o.speed_deg_per_s = positive(m, "/motion/speed_deg_per_s", false);
+    o.acceleration_deg_per_s2 = positive(m, "/motion/acceleration_deg_per_s2", false);
+    o.settle_s = positive(m, "/motion/settle_s", true);
+    o.tolerance_deg = positive(m, "/motion/tolerance_deg", false);
+    return o;
+  }
+
+  std::string bench_label() const {
+    return bench_.name.empty() ? "the bench config " + bench_.source
+                               : "the bench \"" + bench_.name + "\"";
+  }
+
+  std::string stage_list() const {
+    std::string out;
+    for (const instruments::StageConfig& s : bench_.stages)
+      out += (out.empty() ? "" : ", ") + ("\"" + s.name + "\"");
+    return out;
+  }
+
+  const instruments::StageConfig* stage(const json& j, const std::string& pointer) {
+    if (!j.is_string() || !clean(pointer)) return nullptr;
+    const std::string name = j.get<std::string>();
+    const instruments::StageConfig* s = bench_.find_stage(name);
+    if (!s) fail(pointer, "no stage \"" + name + "\" on " + bench_label() + " (it has " +
+                              stage_list() + ")");
+    return s;
+  }
+
+  void check_position(const instruments::StageConfig& s, double position_deg,
+                      const std::string& pointer) {
+    const auto [low, high] = s.soft_limits_deg;
+    if (position_deg < low || position_deg > high)
+      fail(pointer, format_number(position_deg) + " deg is outside the soft limits [" +
+                        format_number(low) + ", " + format_number(high) + "] deg of stage \"" +
+                        s.name + "\"");
+  }
+
+  std::vector<calibration::Axis> channels(const json& step, const std::string& p) {
+    const std::string cp = p + "/channels";
+    const auto it = step.find("channels");
+    if (it == step.end()) return {calibration::all_axes.begin(), calibration::all_axes.end()};
+    std::vector<calibration::Axis> out;
+    if (!it->is_array() || !clean(cp)) return out;
+    for (std::size_t i = 0; i < it->size(); ++i) {
+      const std::string name = (*it)[i].get<std::string>();
+      const calibration::Axis axis = name == "u_x"   ? calibration::Axis::x
+                                     : name == "u_y" ? calibration::Axis::y
+                                                     : calibration::Axis::z;
+      const std::string q = cp + "/" + std::to_string(i);
+      if (std::find(out.begin(), out.end(), axis) != out.end())
+        fail(q, "\"" + name + "\" is listed twice");
+      else if (!bench_.meter_for(axis))
+        fail(q, "no meter reads channel \"" + name + "\" on " + bench_label());
+      out.push_back(axis);
+    }
+    return out;
+  }
+
+  std::optional<Step> decode_step(const json& j, const std::string& p) {
+    if (!j.is_object() || !clean_container(p)) return std::nullopt;
+    const json* type = string_at(j, p + "/type");
+    if (!type) return std::nullopt;
+    const std::string t = type->get<std::string>();
+    if (t == "home") return decode_home(j, p);
+    if (t == "move") return decode_move(j, p);
+    if (t == "sweep") return decode_sweep(j, p);
+    if (t == "dwell") return decode_dwell(j, p);
+    if (t == "prompt") {
+      PromptStep step;
+      if (const json* m = string_at(j, p + "/message")) step.message = m->get<std::string>();
+      return step;
+    }
+    if (t == "park") return decode_park(j, p);
+    return std::nullopt;
+  }
+
+  HomeStep decode_home(const json& j, const std::string& p) {
+    HomeStep step;
+    const auto it = j.find("stages");
+    if (it == j.end()) {
+      for (const instruments::StageConfig& s : bench_.stages) step.stages.push_back(s.name);
+      return step;
+    }
+    if (!it->is_array() || !clean(p + "/stages")) return step;
+    for (std::size_t i = 0; i < it->size(); ++i) {
+      const std::string q = p + "/stages/" + std::to_string(i);
+      const std::string name = (*it)[i].get<std::string>();
+      if (std::find(step.stages.begin(), step.stages.end(), name) != step.stages.end()) {
+        fail(q, "\"" + name + "\" is listed twice");
+        continue;
+      }
+      if (stage((*it)[i], q)) step.stages.push_back(name);
+    }
+    return step;
+  }
+
+  MoveStep decode_move(const json& j, const std::string& p) {
+    MoveStep step;
+    const instruments::StageConfig* s = nullptr;
+    if (j.contains("stage")) s = stage(j.at("stage"), p + "/stage");
+    if (s) step.stage = s->name;
+    if (const json* v = number_at(j, p + "/position_deg")) {
+      step.position_deg = v->get<double>();
+      if (s) check_position(*s, step.position_deg, p + "/position_deg");
+    }
+    return step;
+  }
+
+  SweepStep decode_sweep(const json& j, const std::string& p) {
+    SweepStep step;
+    const instruments::StageConfig* s = nullptr;
+    if (j.contains("stage")) s = stage(j.at("stage"), p + "/stage");
+    if (s && s != &bench_.sweep_stage()) {
+      fail(p + "/stage", "\"" + s->name + "\" is not the sweep stage of " + bench_label() +
+                             " (\"" + bench_.sweep_stage().name +
+                             "\", the one that tilts the sensor through gravity)");
+      s = nullptr;
+    }
+    if (s) step.stage = s->name;
+    if (const json* v = string_at(j, p + "/axis"))
+      step.axis = calibration::axis_from_name(v->get<std::string>()).value_or(calibration::Axis::x);
+    if (const json* v = number_at(j, p + "/start_deg")) step.start_deg = v->get<double>();
+    bool step_ok = false;
+    if (const json* v = number_at(j, p + "/step_deg")) {
+      step.step_deg = v->get<double>();
+      step_ok = step.step_deg != 0;
+      if (!step_ok) fail(p + "/step_deg", "must not be 0");
+    }
+    bool count_ok = false;
+    if (const json* v = number_at(j, p + "/count"); v && v->is_number_integer()) {
+      const long long n = v->get<long long>();
+      count_ok = n >= 1 && n <= 100000;
+      if (n < 1) fail(p + "/count", "must be >= 1");
+      if (n > 100000) fail(p + "/count", "must be <= 100000");
+      if (count_ok) step.count = static_cast<int>(n);
+    }
+    if (const json* v = string_at(j, p + "/direction"))
+      step.direction = v->get<std::string>() == "negative" ? -1 : +1;
+    // Wherever the engine puts the sweep's first position, a sweep wider than the soft limits
+    // cannot fit: say so now rather than at the position that hits the limit.
+    if (s && step_ok && count_ok) {
+      const double span_deg = std::abs(step.step_deg) * (step.count - 1);
+      const double room_deg = s->soft_limits_deg[1] - s->soft_limits_deg[0];
+      if (span_deg > room_deg)
+        fail(p + "/count", "the sweep spans " + format_number(span_deg) +
+                               " deg, more than the " + format_number(room_deg) +
+                               " deg between the soft limits of stage \"" + s->name + "\"");
+    }
+    step.channels = channels(j, p);
+    if (clean(p + "/channels") && clean(p + "/axis") && j.contains("axis") &&
+        std::find(step.channels.begin(), step.channels.end(), step.axis) == step.channels.end() &&
+        j.contains("channels"))
+      fail(p + "/channels", std::string("must include u_") +
+                                static_cast<char>(std::tolower(calibration::name_of(step.axis))) +
+                                ", the output of the axis under test " +
+                                calibration::name_of(step.axis));
+    return step;
+  }
+
+  DwellStep decode_dwell(const json& j, const std::string& p) {
+    DwellStep step;
+    if (const auto n = count_in(j, p + "/readings", 1, max_readings,
+                                " (the 34401A's reading memory holds 512)"))
+      step.readings = *n;
+    step.channels = channels(j, p);
+    if (const json* v = string_at(j, p + "/label")) step.label = v->get<std::string>();
+    return step;
+  }
+
+  ParkStep decode_park(const json& j, const std::string& p) {
+    ParkStep step;
+    const auto it = j.find("positions_deg");
+    if (it == j.end()) {
+      for (const instruments::StageConfig& s : bench_.stages) step.positions_deg.emplace_back(s.name, 0.0);
+      return step;
+    }
+    if (!it->is_object() || !clean_container(p + "/positions_deg")) return step;
+    for (const auto& [name, value] : it->items()) {
+      const std::string q = p + "/positions_deg/" + pointer_of({name}).substr(1);
+      if (!value.is_number() || !clean(q)) continue;
+      const instruments::StageConfig* s = bench_.find_stage(name);
+      if (!s) {
+        fail(q, "no stage \"" + name + "\" on " + bench_label() + " (it has " + stage_list() + ")");
+        continue;
+      }
+      check_position(*s, value.get<double>(), q);
+    }
+    // In the bench's order, whatever the file's order.
+    for (const instruments::StageConfig& s : bench_.stages)
+      if (const auto v = it->find(s.name); v != it->end() && v->is_number())
+        step.positions_deg.emplace_back(s.name, v->get<double>());
+    return step;
+  }
+
+  const instruments::BenchConfig& bench_;
+  std::string_view source_;
+  std::vector<ValidationError>& errors_;
+  std::vector<std::vector<std::string>> schema_error_paths_;
+};
+
+}  // namespace
+
+Sequence decode_sequence(const json& document, const instruments::BenchConfig& bench,
+                         std::string_view source, std::vector<ValidationError>& errors) {
+  return Decoder(bench, source, errors).decode(document);
+}
+
+}  // namespace calbench::sequences::detail
