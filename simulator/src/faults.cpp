@@ -225,7 +225,10 @@ FaultAction FaultEngine::on_request(const std::string& target, double now_s) {
         const StageAlarm alarm = a.spec.kind == FaultKind::alarm
                                      ? static_cast<StageAlarm>(a.spec.code ? a.spec.code : 2)
                                      : StageAlarm::none;
-        s->model.arm_freeze(std::nullopt, now_s, alarm);  // the motion freezes now
+        if (alarm != StageAlarm::none)
+          s->model.raise_alarm(now_s, alarm);  // the drive stops with the alarm now
+        else
+          s->model.arm_freeze(std::nullopt, now_s);  // this motion, or the next, freezes now
         break;
       }
     }

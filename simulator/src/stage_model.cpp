@@ -69,7 +69,14 @@ std::optional<double> StageModel::freeze_elapsed(double /*now_s*/) const {
 }
 
 void StageModel::settle_state(double now_s) {
-  if (!motion_) return;
+  if (!motion_) {
+    // An alarm due at a time comes whether or not the stage moves.
+    if (freeze_ && freeze_->alarm != StageAlarm::none && freeze_->at_s && now_s >= *freeze_->at_s) {
+      alarm_ = freeze_->alarm;
+      freeze_.reset();
+    }
+    return;
+  }
   const Motion& m = *motion_;
   const double e = elapsed(now_s);
   const std::optional<double> fe = freeze_elapsed(now_s);
@@ -174,7 +181,12 @@ double StageModel::position_deg(double now_s) const {
 }
 
 StageAlarm StageModel::alarm(double now_s) const {
-  if (alarm_ != StageAlarm::none || !motion_) return alarm_;
+  if (alarm_ != StageAlarm::none) return alarm_;
+  if (!motion_) {
+    if (freeze_ && freeze_->alarm != StageAlarm::none && freeze_->at_s && now_s >= *freeze_->at_s)
+      return freeze_->alarm;
+    return alarm_;
+  }
   const std::optional<double> fe = freeze_elapsed(now_s);
   if (fe && elapsed(now_s) >= *fe) return freeze_->alarm;
   return StageAlarm::none;

@@ -8,3 +8,13 @@ target_link_libraries(test_simulator_unit PRIVATE calbench_sim calbench_calibrat
 target_compile_definitions(test_simulator_unit PRIVATE
   CALBENCH_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 gtest_discover_tests(test_simulator_unit DISCOVERY_TIMEOUT 30)
+
+# Third-party clients against the real executable: Debian's pymodbus and pyserial live in
+# /usr/bin/python3, not in the pyenv python3 on PATH.
+foreach(script test_pymodbus_stage test_pyserial_meter test_faults test_replay)
+  add_test(NAME simulator.python.${script}
+           COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/python/${script}.py)
+  set_tests_properties(simulator.python.${script} PROPERTIES
+    ENVIRONMENT "CALBENCH_SIM=$<TARGET_FILE:calbench-sim>;CALBENCH_SOURCE_DIR=${CMAKE_SOURCE_DIR};PYTHONDONTWRITEBYTECODE=1"
+    TIMEOUT 120)
+endforeach()
