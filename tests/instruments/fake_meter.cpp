@@ -108,6 +108,12 @@ std::vector<std::string> FakeMeter::commands() const {
   const std::lock_guard lock(mutex_);
   return commands_;
 }
+bool FakeMeter::wait_for_command(const std::string& line, std::chrono::milliseconds timeout) const {
+  std::unique_lock lock(mutex_);
+  return received_.wait_for(lock, timeout, [&] {
+    return std::find(commands_.begin(), commands_.end(), line) != commands_.end();
+  });
+}
 int FakeMeter::connections() const {
   const std::lock_guard lock(mutex_);
   return connections_;
@@ -201,6 +207,7 @@ void FakeMeter::handle_line(const std::string& line, int fd) {
     const std::lock_guard lock(mutex_);
     commands_.push_back(line);
   }
+  received_.notify_all();
   std::size_t start = 0;
   while (start <= line.size()) {
     const auto semi = line.find(';', start);

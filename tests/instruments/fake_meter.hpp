@@ -7,6 +7,8 @@
 #pragma once
 
 #include <atomic>
+#include <chrono>
+#include <condition_variable>
 #include <mutex>
 #include <string>
 #include <thread>
@@ -29,6 +31,8 @@ class FakeMeter {
   void set_garbage_reply(bool garbage);           // the next READ?/FETC? reply is garbage
   void set_undefined_header(std::string prefix);  // commands starting so answer -113
   std::vector<std::string> commands() const;      // every line received, in order
+  // Waits (on a condition variable) until that line has been received.
+  bool wait_for_command(const std::string& line, std::chrono::milliseconds timeout) const;
   int connections() const;
   int ctrl_c_count() const;
   bool remote() const;
@@ -54,6 +58,7 @@ class FakeMeter {
   std::thread thread_;
 
   mutable std::mutex mutex_;
+  mutable std::condition_variable received_;
   std::string identity_ = "HEWLETT-PACKARD,34401A,0,11-5-2";
   std::vector<std::string> commands_;
   std::vector<std::string> errors_;

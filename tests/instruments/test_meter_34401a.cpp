@@ -79,7 +79,10 @@ TEST_P(MeterLink, OpenConfigureMeasure) {
     EXPECT_LT(rem, rst);
   }
   meter.close();
-  EXPECT_EQ(contains(fake.commands(), "SYST:LOC"), GetParam().rs232);
+  // The fake reads on its own thread: wait for the line rather than race it.
+  EXPECT_EQ(
+      fake.wait_for_command("SYST:LOC", std::chrono::milliseconds(GetParam().rs232 ? 2000 : 100)),
+      GetParam().rs232);
 }
 
 TEST_P(MeterLink, ErrorQueueEntryFailsConfigureNamingCommand) {

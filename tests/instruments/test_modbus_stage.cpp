@@ -113,17 +113,6 @@ TEST_P(StageLink, AlarmIsAnErrorNamingStageRegisterAndCode) {
   EXPECT_NEAR(stage.move_to(10.0).position_deg, 10.0, 0.01);
 }
 
-TEST_P(StageLink, MoveWhileNotHomedRaisesAlarm3) {
-  if (!has_homed_bit()) GTEST_SKIP() << "profile without a homed bit";
-  try {
-    (void)stage.move_to(5.0);
-    FAIL();
-  } catch (const ci::StageAlarmError& e) {
-    EXPECT_EQ(e.code(), 3);
-    EXPECT_NE(std::string(e.what()).find("not homed"), std::string::npos) << e.what();
-  }
-}
-
 TEST_P(StageLink, ModbusExceptionNamesStageRegisterAndCode) {
   stage.home();
   fake.set_exception_on_next_write(4);
@@ -251,4 +240,22 @@ TEST(ModbusStage, TwoStagesShareOneTcpLink) {
   EXPECT_EQ(fake.position_counts(1), 30000);
   EXPECT_EQ(fake.position_counts(2), -60000);
   EXPECT_EQ(fake.accepted(), 1);  // one connection for both units
+}
+
+// oriental-az has no homed bit (its absolute encoder keeps the position): generic only.
+TEST(ModbusStage, MoveWhileNotHomedRaisesAlarm3) {
+  for (const auto link : {FakeStage::Link::tcp, FakeStage::Link::rtu}) {
+    FakeStage fake(link, ci::generic_profile());
+    ci::ModbusStage stage("sweep", ci::parse_modbus_uri(fake.uri(1)), ci::generic_profile(),
+                          fast_options());
+    try {
+      (void)stage.move_to(5.0);
+      FAIL();
+    } catch (const ci::StageAlarmError& e) {
+      EXPECT_EQ(e.code(), 3);
+      EXPECT_EQ(e.address(), 10);
+      EXPECT_NE(std::string(e.what()).find("alarm 3 (not homed) in register 10"), std::string::npos)
+          << e.what();
+    }
+  }
 }

@@ -1,0 +1,118 @@
+// The stage driver against an independent peer: a generic-map stage served by Debian's
+// python3-pymodbus (tests/instruments/pymodbus_stage_server.py), run with /usr/bin/python3
+// (the pyenv python3 on PATH lacks Debian's modules) on an ephemeral loopback port.
+#include <gtest/gtest.h>
+
+#include "calbench/instruments/errors.hpp"
+#include "calbench/instruments/modbus_stage.hpp"
+#include "child_process.hpp"
+
+namespace ci = calbench::instruments;
+using calbench::test::ChildProcess;
+
+namespace {
+
+class PymodbusStage : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    server_.emplace(std::vector<std::string>{
+        "/usr/bin/python3",
+        std::string(CALBENCH_INSTRUMENTS_TEST_DIR) + "/pymodbus_stage_server.py", "--port", "0",
+        "--units", "1,2"});
+    const auto line = server_->read_line(std::chrono::seconds(20));
+    ASSERT_TRUE(line.has_value()) << "the pymodbus server did not start (python3-pymodbus "
+                                     "installed? `make deps` installs it)";
+    ASSERT_EQ(line->rfind("PORT ", 0), 0u) << *line;
+    port_ = std::stoi(line->substr(5));
+    ASSERT_GT(port_, 0);
+  }
+  void TearDown() override {
+    if (server_) {
+      const int status = server_->stop();
+      EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0) << "status " << status;
+    }
+  }
+  ci::ModbusUri uri(int unit) const {
+    return ci::parse_modbus_uri("modbus-tcp://127.0.0.1:" + std::to_string(port_) +
+                                "?unit=" + std::to_string(unit));
+  }
+  static ci::StageOptions options() {
+    ci::StageOptions o;
+    o.speed_deg_per_s = 180.0;
+    o.acceleration_deg_per_s2 = 1800.0;
+    o.move_margin_s = 1.0;
+    o.home_timeout_s = 10.0;
+    o.max_poll = std::chrono::milliseconds(25);
+    return o;
+  }
+
+  std::optional<ChildProcess> server_;
+  int port_ = 0;
+};
+
+}  // namespace
+
+TEST_F(PymodbusStage, HomeMoveAndReadBack) {
+  ci::ModbusStage stage("sweep", uri(1), ci::generic_profile(), options());
+  stage.home();
+  auto s = stage.read_state();
+  EXPECT_EQ(s.status.homed, true);
+  EXPECT_EQ(s.status.in_position, true);
+  EXPECT_EQ(s.position_counts, 0);
+  auto r = stage.move_to(45.0);
+  EXPECT_EQ(r.attempts, 1);
+  EXPECT_NEAR(r.position_deg, 45.0, 0.01);
+  EXPECT_GE(r.elapsed_s, 45.0 / 180.0 * 0.9);  // the peer really moved at the set speed
+  r = stage.move_to(-90.25);
+  EXPECT_NEAR(r.position_deg, -90.25, 0.01);
+  s = stage.read_state();
+  EXPECT_EQ(s.position_counts, -90250);  // negative through two registers, high word first
+  // The raw registers, read back independently of the driver's decoding.
+  const auto raw = stage.link()->read_registers(1, 2, 2, "test: position");
+  EXPECT_EQ(raw[0], 0xFFFE);
+  EXPECT_EQ(raw[1], static_cast<std::uint16_t>(-90250 & 0xFFFF));
+}
+
+TEST_F(PymodbusStage, NotHomedAlarmAndReset) {
+  ci::ModbusStage stage("index", uri(2), ci::generic_profile(), options());
+  try {
+    (void)stage.move_to(10.0);
+    FAIL();
+  } catch (const ci::StageAlarmError& e) {
+    EXPECT_EQ(e.code(), 3);
+    EXPECT_EQ(e.address(), 10);
+    EXPECT_NE(std::string(e.what()).find("stage 'index'"), std::string::npos) << e.what();
+  }
+  stage.reset_alarm();
+  stage.home();
+  EXPECT_NEAR(stage.move_to(10.0).position_deg, 10.0, 0.01);
+}
+
+TEST_F(PymodbusStage, ReadOnlyRegisterAnswersException2) {
+  ci::ModbusStage stage("sweep", uri(1), ci::generic_profile(), options());
+  const std::vector<std::uint16_t> words{0, 5};
+  try {
+    stage.link()->write_registers(1, 2, words, "stage 'sweep' (unit 1): writing position");
+    FAIL();
+  } catch (const ci::ModbusExceptionError& e) {
+    EXPECT_EQ(e.code(), 2);
+    EXPECT_EQ(e.address(), 2);
+  }
+}
+
+TEST_F(PymodbusStage, SoftLimitRejectedAndTwoUnitsShareTheLink) {
+  ci::ModbusLinkPool pool;
+  auto o = options();
+  o.min_deg = -180;
+  o.max_deg = 180;
+  ci::ModbusStage sweep("sweep", uri(1), ci::generic_profile(), o, pool.get(uri(1)));
+  ci::ModbusStage index("index", uri(2), ci::generic_profile(), o, pool.get(uri(2)));
+  EXPECT_EQ(sweep.link(), index.link());
+  EXPECT_THROW((void)sweep.move_to(181.0), ci::SoftLimitError);
+  sweep.home();
+  index.home();
+  (void)sweep.move_to(20.0);
+  (void)index.move_to(-20.0);
+  EXPECT_NEAR(sweep.position_deg(), 20.0, 0.01);
+  EXPECT_NEAR(index.position_deg(), -20.0, 0.01);
+}
