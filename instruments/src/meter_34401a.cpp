@@ -90,7 +90,7 @@ bool is_valid_nplc(double nplc) {
                      [&](double v) { return std::fabs(v - nplc) < 1e-9; });
 }
 
-void MeterConfig::validate() const {
+void Meter34401AConfig::validate() const {
   if (range_v && !(*range_v > 0.0 && *range_v <= 1000.0)) {
     throw std::invalid_argument("meter range_v must be in (0, 1000] V, got " + number(*range_v));
   }
@@ -186,7 +186,7 @@ void Meter34401A::open() {
     if (!errors.empty()) {
       throw ScpiError(session_.describe() + ": error after open: " + errors.front(), "*RST;*CLS");
     }
-    config_ = MeterConfig{};  // the *RST state
+    config_ = Meter34401AConfig{};  // the *RST state
   } catch (...) {
     session_.close();
     throw;
@@ -233,7 +233,7 @@ void Meter34401A::command_checked(const std::string& command) {
   }
 }
 
-void Meter34401A::configure(const MeterConfig& config) {
+void Meter34401A::configure(const Meter34401AConfig& config) {
   config.validate();
   if (started_) {
     throw std::logic_error(session_.describe() + ": configure while a measurement is running");
@@ -268,7 +268,7 @@ void Meter34401A::require_config(const char* what) const {
 }
 
 std::chrono::milliseconds Meter34401A::measurement_deadline() const {
-  const MeterConfig c = config_.value_or(MeterConfig{});
+  const Meter34401AConfig c = config_.value_or(Meter34401AConfig{});
   const double n = static_cast<double>(c.sample_count);
   const double integration_s = c.nplc / options_.mains_hz;
   // Autozero on takes a zero reading per reading (about half the rate).
@@ -312,7 +312,7 @@ Measurement Meter34401A::parse_readings(const std::string& reply, const std::str
     if (comma == std::string_view::npos) break;
     rest.remove_prefix(comma + 1);
   }
-  const std::size_t expected = config_.value_or(MeterConfig{}).sample_count;
+  const std::size_t expected = config_.value_or(Meter34401AConfig{}).sample_count;
   if (m.samples.size() != expected) {
     throw ScpiError(session_.describe() + ": '" + command + "' returned " +
                         std::to_string(m.samples.size()) + " readings, expected " +

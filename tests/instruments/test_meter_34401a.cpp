@@ -45,7 +45,7 @@ TEST_P(MeterLink, OpenConfigureMeasure) {
   meter.open();
   EXPECT_EQ(meter.identity(), "HEWLETT-PACKARD,34401A,0,11-5-2");
   EXPECT_EQ(fake.remote(), GetParam().rs232);  // SYST:REM only over RS-232
-  ci::MeterConfig config;
+  ci::Meter34401AConfig config;
   config.range_v = 10.0;
   config.nplc = 1.0;
   config.sample_count = 5;
@@ -88,7 +88,7 @@ TEST_P(MeterLink, OpenConfigureMeasure) {
 TEST_P(MeterLink, ErrorQueueEntryFailsConfigureNamingCommand) {
   meter.open();
   fake.set_undefined_header("ZERO:AUTO");
-  ci::MeterConfig config;
+  ci::Meter34401AConfig config;
   config.autozero = ci::AutoZero::once;
   try {
     meter.configure(config);
@@ -107,7 +107,7 @@ TEST_P(MeterLink, ErrorQueueEntryFailsConfigureNamingCommand) {
 
 TEST_P(MeterLink, TimeoutThenDeviceClearAndRecovery) {
   meter.open();
-  ci::MeterConfig config;
+  ci::Meter34401AConfig config;
   config.sample_count = 3;
   config.nplc = 0.02;
   meter.configure(config);
@@ -138,7 +138,7 @@ TEST_P(MeterLink, TimeoutThenDeviceClearAndRecovery) {
 
 TEST_P(MeterLink, OverloadIsFlaggedNeverAveraged) {
   meter.open();
-  ci::MeterConfig config;
+  ci::Meter34401AConfig config;
   config.sample_count = 5;
   meter.configure(config);
   fake.set_overload_sample(2);
@@ -180,7 +180,7 @@ TEST_P(MeterLink, GarbledReplyIsAnErrorAndTheNextMeasurementWorks) {
 
 TEST_P(MeterLink, InitThenFetch) {
   meter.open();
-  ci::MeterConfig config;
+  ci::Meter34401AConfig config;
   config.sample_count = 4;
   config.trigger_source = ci::TriggerSource::bus;
   meter.configure(config);
@@ -225,7 +225,7 @@ TEST(Meter34401A, SeveralMetersIntegrateTogether) {
   ci::Meter34401A mb("y", ci::parse_scpi_uri(b.uri()), fast_options());
   ma.open();
   mb.open();
-  ci::MeterConfig config;
+  ci::Meter34401AConfig config;
   config.sample_count = 3;
   ma.configure(config);
   mb.configure(config);
@@ -257,8 +257,8 @@ TEST(Meter34401A, DeadlineFollowsSamplesNplcAndLink) {
                 ((0.2 * 2 + 0.0015 + 0.001) * 1.25 + (16.0 + 2.0) * 11 / 9600 + 1.0) * 1000)));
 }
 
-TEST(MeterConfig, ValidatesBeforeSending) {
-  ci::MeterConfig c;
+TEST(Meter34401AConfig, ValidatesBeforeSending) {
+  ci::Meter34401AConfig c;
   c.nplc = 3;
   EXPECT_THROW(c.validate(), std::invalid_argument);
   c.nplc = 0.2;

@@ -28,7 +28,7 @@ enum class TriggerSource { immediate, bus, external };
 inline constexpr std::size_t max_samples_34401a = 512;  // reading memory
 bool is_valid_nplc(double nplc);                        // 0.02, 0.2, 1, 10, 100
 
-struct MeterConfig {
+struct Meter34401AConfig {
   std::optional<double> range_v;       // nullopt: autorange
   std::optional<double> resolution_v;  // needs a range
   double nplc = 10.0;
@@ -38,7 +38,7 @@ struct MeterConfig {
   std::size_t sample_count = 1;           // 1..512
 
   void validate() const;  // std::invalid_argument naming the setting
-  bool operator==(const MeterConfig&) const = default;
+  bool operator==(const Meter34401AConfig&) const = default;
 };
 
 struct MeterOptions {
@@ -78,8 +78,8 @@ class Meter34401A {
   bool is_open() const;
   const std::string& identity() const { return identity_; }  // *IDN? reply of the last open
 
-  void configure(const MeterConfig& config);
-  const std::optional<MeterConfig>& config() const { return config_; }
+  void configure(const Meter34401AConfig& config);
+  const std::optional<Meter34401AConfig>& config() const { return config_; }
 
   // READ?: triggers (IMM) and returns all samples.
   Measurement measure();
@@ -110,7 +110,7 @@ class Meter34401A {
   ScpiSession session_;
   MeterOptions options_;
   std::string identity_;
-  std::optional<MeterConfig> config_;
+  std::optional<Meter34401AConfig> config_;
   std::optional<std::chrono::steady_clock::time_point> started_;
   std::chrono::system_clock::time_point started_wall_;
 };
