@@ -203,10 +203,6 @@ class ModbusEndpoint final : public Endpoint {
       tcp.port = listener_.port;
       loop_.watch(listener_.fd.get(), [this] { on_accept(); });
     } else {
-      if (units.size() != 1)
-        throw std::runtime_error(what +
-                                 ": an RTU pseudo-terminal serves one unit (libmodbus "
-                                 "filters other unit ids); give each stage its own device");
       auto& serial = std::get<instruments::SerialSettings>(uri_.link);
       pty_ = open_pty(serial.device, what);
       const char parity = serial.parity == instruments::Parity::even  ? 'E'
@@ -215,7 +211,6 @@ class ModbusEndpoint final : public Endpoint {
       ctx_.reset(modbus_new_rtu(pty_->slave_path.c_str(), static_cast<int>(serial.baud), parity,
                                 static_cast<int>(serial.data_bits),
                                 static_cast<int>(serial.stop_bits)));
-      if (ctx_) modbus_set_slave(ctx_.get(), units.front().unit);
       serial.device = pty_->link_path.empty() ? pty_->slave_path : pty_->link_path;
       loop_.watch(pty_->master.get(), [this] { on_readable(pty_->master.get()); });
     }
@@ -254,18 +249,85 @@ class ModbusEndpoint final : public Endpoint {
     spdlog::info("Modbus {}: connection closed (fd {})", instruments::link_key(uri_), fd);
   }
 
+  // RTU: requests are framed here (their length follows from the function code), not by
+  // libmodbus, whose RTU receive drops frames for any unit but one: an RS-485 line carries
+  // several stages.
+  void on_rtu_bytes() {
+    std::uint8_t buf[512];
+    const ssize_t n = ::read(pty_->master.get(), buf, sizeof buf);
+    if (n <= 0) return;
+    const double now = bench_.now_s();
+    // A silence longer than a frame gap ends a partial frame (the client gave up on it).
+    if (!rtu_input_.empty() && now - rtu_last_byte_s_ > 0.05) {
+      spdlog::warn("Modbus {}: {} stray bytes dropped", instruments::link_key(uri_),
+                   rtu_input_.size());
+      rtu_input_.clear();
+    }
+    rtu_last_byte_s_ = now;
+    rtu_input_.insert(rtu_input_.end(), buf, buf + n);
+    for (;;) {
+      if (rtu_input_.size() < 2) return;
+      std::size_t length = 0;
+      switch (rtu_input_[1]) {
+        case 1:
+        case 2:
+        case 3:
+        case 4:
+        case 5:
+        case 6:
+          length = 8;
+          break;
+        case 15:
+        case 16:
+          if (rtu_input_.size() < 7) return;
+          length = 9 + rtu_input_[6];
+          break;
+        case 23:
+          if (rtu_input_.size() < 11) return;
+          length = 13 + rtu_input_[10];
+          break;
+        default:
+          spdlog::warn("Modbus {}: function {} cannot be framed: {} bytes dropped",
+                       instruments::link_key(uri_), rtu_input_[1], rtu_input_.size());
+          rtu_input_.clear();
+          return;
+      }
+      if (rtu_input_.size() < length) return;
+      std::vector<std::uint8_t> frame(rtu_input_.begin(),
+                                      rtu_input_.begin() + static_cast<long>(length));
+      rtu_input_.erase(rtu_input_.begin(), rtu_input_.begin() + static_cast<long>(length));
+      if (crc16(frame.data(), length - 2) !=
+          static_cast<std::uint16_t>(frame[length - 2] | frame[length - 1] << 8)) {
+        spdlog::warn("Modbus {}: CRC error: frame dropped", instruments::link_key(uri_));
+        rtu_input_.clear();
+        return;
+      }
+      if (!units_.contains(frame[0])) continue;  // another unit on the line: not ours to answer
+      modbus_set_slave(ctx_.get(), frame[0]);
+      handle(pty_->master.get(), std::move(frame));
+    }
+  }
+
+  static std::uint16_t crc16(const std::uint8_t* p, std::size_t n) {
+    std::uint16_t crc = 0xFFFF;
+    for (std::size_t i = 0; i < n; ++i) {
+      crc ^= p[i];
+      for (int b = 0; b < 8; ++b)
+        crc = (crc & 1) ? static_cast<std::uint16_t>((crc >> 1) ^ 0xA001)
+                        : static_cast<std::uint16_t>(crc >> 1);
+    }
+    return crc;
+  }
+
   void on_readable(int fd) {
+    if (pty_) {
+      on_rtu_bytes();
+      return;
+    }
     std::uint8_t query[MODBUS_TCP_MAX_ADU_LENGTH];
     modbus_set_socket(ctx_.get(), fd);
     const int rc = modbus_receive(ctx_.get(), query);
-    if (rc == 0) return;  // RTU: a frame for another unit
-    if (rc < 0) {
-      if (pty_) {
-        spdlog::warn("Modbus {}: bad frame: {}", instruments::link_key(uri_),
-                     modbus_strerror(errno));
-        modbus_flush(ctx_.get());
-        return;
-      }
+    if (rc <= 0) {
       close_client(fd);
       return;
     }
@@ -306,6 +368,7 @@ class ModbusEndpoint final : public Endpoint {
     const int header = modbus_get_header_length(ctx_.get());
     const int unit = query[header - 1];
     StageRegisters& regs = *units_.at(unit);
+    if (pty_) modbus_set_slave(ctx_.get(), unit);  // a delayed reply may follow another unit's
     const double now = bench_.now_s();
     const std::uint8_t* pdu = query.data() + header;
     const int pdu_length = static_cast<int>(query.size()) - header - (pty_ ? 2 : 0);
@@ -350,6 +413,8 @@ class ModbusEndpoint final : public Endpoint {
   std::map<std::string, int> unit_of_;
   Listener listener_;
   std::optional<Pty> pty_;
+  std::vector<std::uint8_t> rtu_input_;
+  double rtu_last_byte_s_ = 0;
   std::map<int, Fd> clients_;
   Fd reply_in_, reply_out_;
   std::vector<EventLoop::TimerId> timers_;

@@ -154,7 +154,10 @@ class PymodbusRtuOrientalAz(unittest.TestCase):
         index["endpoint"] = "modbus-rtu:///dev/ptmx?baud=19200&data=8&parity=none&stop=1&unit=3"
         index["profile"] = "oriental-az"
         index["counts_per_deg"] = 100
+        # The sweep stage (generic, unit 1) shares the line: RS-485 multi-drop.
+        config["stages"][0]["endpoint"] = index["endpoint"].replace("unit=3", "unit=1")
         self.sim = simharness.Sim(config)
+        self.assertEqual(self.sim.device("sweep"), self.sim.device("index"))
         self.device = self.sim.device("index")
         self.assertTrue(self.device.startswith("/dev/pts/"), self.device)
         self.client = ModbusSerialClient(method="rtu", port=self.device, baudrate=19200,
@@ -190,6 +193,14 @@ class PymodbusRtuOrientalAz(unittest.TestCase):
         self.assertEqual(self.read_i32(0x80), 0)
         r = self.client.write_registers(0xCC, [0, 0], slave=3)  # feedback position: read only
         self.assertEqual(r.exception_code, 2)
+
+    def test_two_units_on_one_line(self):
+        self.assertFalse(self.client.write_register(8, 2, slave=1).isError())  # home the sweep
+        r = self.client.read_holding_registers(0, 11, slave=1)
+        self.assertFalse(r.isError(), r)
+        self.assertEqual(r.registers[9] & (HOMED | IN_POSITION), HOMED | IN_POSITION)
+        self.assertTrue(self.status() & (1 << 5))  # unit 3 answers on the same line
+        self.assertEqual(self.sim.log_text().count("CRC error"), 0)
 
 
 if __name__ == "__main__":
