@@ -96,9 +96,12 @@ StageState ModbusStage::read_state() {
   std::int64_t status_word = 0;
   if (end - first <= 125) {
     // One request for all three: the usual case, and the values belong to one instant.
-    const auto words = link_->read_registers(uri_.unit, static_cast<std::uint16_t>(first),
-                                             static_cast<std::uint16_t>(end - first),
-                                             context("reading", StageField::status));
+    const auto words = link_->read_registers(
+        uri_.unit, static_cast<std::uint16_t>(first), static_cast<std::uint16_t>(end - first),
+        "stage '" + name_ + "' (unit " + std::to_string(uri_.unit) +
+            "): reading position, status and alarm "
+            "(registers " +
+            std::to_string(first) + "-" + std::to_string(end - 1) + ")");
     s.position_counts = decode(pos, words, first);
     status_word = decode(status, words, first);
     s.alarm_code = decode(alarm, words, first);

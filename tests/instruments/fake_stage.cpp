@@ -90,6 +90,10 @@ void FakeStage::drop_connection_after(int requests) {
   const std::lock_guard l(mutex_);
   drop_after_ = requests_ + requests;
 }
+void FakeStage::set_silent_requests(int count) {
+  const std::lock_guard l(mutex_);
+  silent_ = count;
+}
 void FakeStage::set_homed(int unit, bool homed) {
   const std::lock_guard l(mutex_);
   axes_.at(unit).homed = homed;
@@ -243,6 +247,10 @@ void FakeStage::handle(modbus_t* ctx, const std::uint8_t* query, int length) {
   const int address = (query[header + 1] << 8) | query[header + 2];
   const std::lock_guard l(mutex_);
   ++requests_;
+  if (silent_ > 0) {  // a stage that stopped answering: the request is read, never answered
+    --silent_;
+    return;
+  }
   const auto it = axes_.find(unit);
   if (it == axes_.end()) {
     if (link_ == Link::tcp) {

@@ -34,6 +34,7 @@ class FakeStage {
   void set_miss_counts(int unit, std::int64_t counts, int moves);  // next moves end off target
   void set_exception_on_next_write(int code);
   void drop_connection_after(int requests);  // closes the client's socket (TCP)
+  void set_silent_requests(int count);       // the next count requests get no answer
   void set_homed(int unit, bool homed);
   void raise_alarm(int unit, std::int64_t code);
   void stop_listening();  // closes the listening socket and every connection
@@ -79,6 +80,7 @@ class FakeStage {
   int requests_ = 0, writes_ = 0, accepted_ = 0;
   int exception_next_write_ = 0;
   int drop_after_ = -1;
+  int silent_ = 0;
   bool stop_listening_ = false;
 };
 

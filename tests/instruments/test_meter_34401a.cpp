@@ -282,3 +282,16 @@ TEST(ScpiSession, NoCommandWhileAReplyIsDue) {
   EXPECT_NO_THROW(s.write("*CLS"));
   EXPECT_THROW((void)s.read_reply(std::chrono::seconds(1)), std::logic_error);
 }
+
+TEST(Meter34401A, LocalModeOverRs232TimesOutAndNamesError550) {
+  FakeMeter fake(FakeMeter::Link::pty, true);
+  ci::Meter34401A meter("dmm-x", ci::parse_scpi_uri(fake.uri()), fast_options());
+  meter.open();
+  meter.session().write("SYST:LOC");  // someone pressed LOCAL
+  try {
+    (void)meter.measure();
+    FAIL();
+  } catch (const ci::TimeoutError& e) {
+    EXPECT_NE(std::string(e.what()).find("550"), std::string::npos) << e.what();
+  }
+}

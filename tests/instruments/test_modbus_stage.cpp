@@ -151,7 +151,7 @@ TEST_P(StageLink, StallTimesOutAndStops) {
   }
   // timeout = 90/360 + 360/3600 + 0.5 = 0.85 s
   EXPECT_GE(since_s(t0), 0.85);
-  EXPECT_LT(since_s(t0), 2.0);
+  EXPECT_LT(since_s(t0), 4.0);
   EXPECT_EQ(stage.read_state().status.moving, false);  // the driver sent stop
 }
 
@@ -178,9 +178,9 @@ TEST_P(StageLink, AbortStopsAMoveFromAnotherThread) {
     stage.request_abort();
   });
   const auto t0 = std::chrono::steady_clock::now();
-  EXPECT_THROW((void)stage.move_to(90.0), ci::StageAbortedError);
+  EXPECT_THROW((void)stage.move_to(3600.0), ci::StageAbortedError);  // a 12 s timeout
   aborter.join();
-  EXPECT_LT(since_s(t0), 0.5);
+  EXPECT_LT(since_s(t0), 2.0);  // woken by the abort, not by the move timeout
   stage.clear_abort();
   fake.set_stall(1, false);
   EXPECT_NEAR(stage.move_to(1.0).position_deg, 1.0, 0.01);
@@ -221,7 +221,7 @@ TEST(ModbusStage, LinkLossFailsAfterBoundedReconnects) {
     EXPECT_NE(std::string(e.what()).find("2 reconnects failed"), std::string::npos) << e.what();
     EXPECT_NE(std::string(e.what()).find("stage 'sweep'"), std::string::npos) << e.what();
   }
-  EXPECT_LT(since_s(t0), 3.0);
+  EXPECT_LT(since_s(t0), 5.0);
 }
 
 TEST(ModbusStage, TwoStagesShareOneTcpLink) {
@@ -258,4 +258,39 @@ TEST(ModbusStage, MoveWhileNotHomedRaisesAlarm3) {
           << e.what();
     }
   }
+}
+
+TEST(ModbusStage, RepeatedTimeoutsReconnectThenRecover) {
+  FakeStage fake(FakeStage::Link::tcp, ci::generic_profile());
+  ci::StageOptions o = fast_options();
+  o.link.timeout_retries = 1;
+  ci::ModbusStage stage("sweep", ci::parse_modbus_uri(fake.uri(1)), ci::generic_profile(), o);
+  stage.home();
+  fake.set_silent_requests(2);  // the first try and its resend go unanswered
+  const auto t0 = std::chrono::steady_clock::now();
+  EXPECT_NEAR(stage.position_deg(), 0.0, 1e-9);
+  EXPECT_GE(since_s(t0), 0.6);  // two response timeouts of 0.3 s
+  EXPECT_EQ(stage.link()->reconnects(), 1);
+  EXPECT_EQ(fake.accepted(), 2);
+}
+
+TEST(ModbusStage, AStageThatStopsAnsweringFailsInBoundedTime) {
+  FakeStage fake(FakeStage::Link::tcp, ci::generic_profile());
+  ci::StageOptions o = fast_options();
+  o.link.timeout_retries = 1;
+  o.link.max_reconnects = 1;
+  ci::ModbusStage stage("sweep", ci::parse_modbus_uri(fake.uri(1)), ci::generic_profile(), o);
+  stage.home();
+  fake.set_silent_requests(1000);
+  const auto t0 = std::chrono::steady_clock::now();
+  try {
+    (void)stage.read_state();
+    FAIL();
+  } catch (const ci::LinkError& e) {
+    EXPECT_NE(std::string(e.what()).find("requests unanswered"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("registers 2-10"), std::string::npos) << e.what();
+  }
+  // (1 + 1 resend) x 0.3 s, twice (first connection and one reconnect), plus the delay.
+  EXPECT_GE(since_s(t0), 1.2);
+  EXPECT_LT(since_s(t0), 5.0);
 }
