@@ -63,7 +63,8 @@ class Decoder {
     }
     if (const json* m = object_at(doc, "/meter")) seq.meter = decode_meter(*m);
     if (const json* m = object_at(doc, "/motion")) seq.motion = decode_motion(*m);
-    if (const auto it = doc.find("steps"); it != doc.end() && it->is_array() && clean_at("/steps")) {
+    if (const auto it = doc.find("steps");
+        it != doc.end() && it->is_array() && clean_at("/steps")) {
       for (std::size_t i = 0; i < it->size(); ++i) {
         const std::string p = "/steps/" + std::to_string(i);
         if (std::optional<Step> step = decode_step((*it)[i], p)) seq.steps.push_back(*step);
@@ -227,8 +228,9 @@ class Decoder {
     if (!j.is_string() || !clean(pointer)) return nullptr;
     const std::string name = j.get<std::string>();
     const instruments::StageConfig* s = bench_.find_stage(name);
-    if (!s) fail(pointer, "no stage \"" + name + "\" on " + bench_label() + " (it has " +
-                              stage_list() + ")");
+    if (!s)
+      fail(pointer,
+           "no stage \"" + name + "\" on " + bench_label() + " (it has " + stage_list() + ")");
     return s;
   }
 
@@ -244,7 +246,13 @@ class Decoder {
   std::vector<calibration::Axis> channels(const json& step, const std::string& p) {
     const std::string cp = p + "/channels";
     const auto it = step.find("channels");
-    if (it == step.end()) return {calibration::all_axes.begin(), calibration::all_axes.end()};
+    if (it == step.end()) {
+      // Omitted: every channel the bench reads (all three on a full bench).
+      std::vector<calibration::Axis> all;
+      for (const calibration::Axis axis : calibration::all_axes)
+        if (bench_.meter_for(axis)) all.push_back(axis);
+      return all;
+    }
     std::vector<calibration::Axis> out;
     if (!it->is_array() || !clean(cp)) return out;
     for (std::size_t i = 0; i < it->size(); ++i) {
@@ -317,8 +325,8 @@ class Decoder {
     const instruments::StageConfig* s = nullptr;
     if (j.contains("stage")) s = stage(j.at("stage"), p + "/stage");
     if (s && s != &bench_.sweep_stage()) {
-      fail(p + "/stage", "\"" + s->name + "\" is not the sweep stage of " + bench_label() +
-                             " (\"" + bench_.sweep_stage().name +
+      fail(p + "/stage", "\"" + s->name + "\" is not the sweep stage of " + bench_label() + " (\"" +
+                             bench_.sweep_stage().name +
                              "\", the one that tilts the sensor through gravity)");
       s = nullptr;
     }
@@ -348,17 +356,22 @@ class Decoder {
       const double span_deg = std::abs(step.step_deg) * (step.count - 1);
       const double room_deg = s->soft_limits_deg[1] - s->soft_limits_deg[0];
       if (span_deg > room_deg)
-        fail(p + "/count", "the sweep spans " + format_number(span_deg) +
-                               " deg, more than the " + format_number(room_deg) +
+        fail(p + "/count", "the sweep spans " + format_number(span_deg) + " deg, more than the " +
+                               format_number(room_deg) +
                                " deg between the soft limits of stage \"" + s->name + "\"");
     }
     step.channels = channels(j, p);
-    if (clean(p + "/channels") && clean(p + "/axis") && j.contains("axis") &&
-        std::find(step.channels.begin(), step.channels.end(), step.axis) == step.channels.end() &&
-        j.contains("channels"))
-      fail(p + "/channels", std::string("must include u_") +
-                                static_cast<char>(std::tolower(calibration::name_of(step.axis))) +
-                                ", the output of the axis under test " +
+    // The calibration of a sweep needs the output of its axis under test.
+    const std::string output =
+        std::string("u_") + static_cast<char>(std::tolower(calibration::name_of(step.axis)));
+    if (clean(p + "/axis") && j.contains("axis") && !bench_.meter_for(step.axis))
+      fail(p + "/axis", "no meter reads " + output + ", the output of the axis under test " +
+                            calibration::name_of(step.axis) + ", on " + bench_label());
+    else if (clean(p + "/channels") && clean(p + "/axis") && j.contains("axis") &&
+             j.contains("channels") &&
+             std::find(step.channels.begin(), step.channels.end(), step.axis) ==
+                 step.channels.end())
+      fail(p + "/channels", "must include " + output + ", the output of the axis under test " +
                                 calibration::name_of(step.axis));
     return step;
   }
@@ -377,7 +390,8 @@ class Decoder {
     ParkStep step;
     const auto it = j.find("positions_deg");
     if (it == j.end()) {
-      for (const instruments::StageConfig& s : bench_.stages) step.positions_deg.emplace_back(s.name, 0.0);
+      for (const instruments::StageConfig& s : bench_.stages)
+        step.positions_deg.emplace_back(s.name, 0.0);
       return step;
     }
     if (!it->is_object() || !clean_container(p + "/positions_deg")) return step;

@@ -42,9 +42,9 @@ std::vector<std::string> tokens_of(std::string_view pointer) {
 namespace {
 
 bool is_index(const std::string& token) {
-  return !token.empty() && token.size() < 10 &&
-         std::all_of(token.begin(), token.end(),
-                     [](char c) { return std::isdigit(static_cast<unsigned char>(c)); });
+  return !token.empty() && token.size() < 10 && std::all_of(token.begin(), token.end(), [](char c) {
+    return std::isdigit(static_cast<unsigned char>(c));
+  });
 }
 
 }  // namespace

@@ -206,6 +206,7 @@ bool is_summary(std::string_view d) {
   return starts_with(d, "Failed to validate against schema associated with property name") ||
          starts_with(d, "Failed to validate against schema associated with pattern") ||
          starts_with(d, "Failed to validate item #") ||
+         starts_with(d, "Failed to validate against child schema") ||
          starts_with(d, "Failed to validate against a conditional schema") ||
          starts_with(d, "Failed to validate against additional properties schema");
 }
@@ -217,8 +218,7 @@ bool within(const std::vector<std::string>& path, const std::vector<std::string>
 }  // namespace
 
 std::vector<ValidationError> explain_schema_errors(const std::vector<RawSchemaError>& raw,
-                                                   const json& document,
-                                                   std::string_view source) {
+                                                   const json& document, std::string_view source) {
   static constexpr std::string_view any_of_failed =
       "Failed to validate against any schemas allowed by anyOf constraint.";
   // An anyOf reports every branch's complaint; one sentence naming the branches says it better.
@@ -276,8 +276,8 @@ std::vector<ValidationError> explain_schema_errors(const std::vector<RawSchemaEr
     } else if (starts_with(d, "String should be no fewer than")) {
       add(e.path, "must not be empty");
     } else if (starts_with(d, "Array should contain no fewer than")) {
-      add(e.path, "must hold at least " +
-                      count_of(facet_value(place.facets, "minItems"), "item", "items"));
+      add(e.path,
+          "must hold at least " + count_of(facet_value(place.facets, "minItems"), "item", "items"));
     } else if (starts_with(d, "Object should have no fewer than")) {
       add(e.path, "must name at least " +
                       count_of(facet_value(place.facets, "minProperties"), "field", "fields"));

@@ -45,12 +45,13 @@ Outcome run(std::string_view json_text, std::string_view source,
   } catch (const nlohmann::json::parse_error& e) {
     // nlohmann's byte is 1-based: the byte at which the parser gave up.
     const std::size_t byte = e.byte;
+    // what(): "[json.exception.parse_error.101] parse error at line 2, column 13: syntax ...";
+    // the line and column are said below, the rest is the parser's reason.
     std::string what = e.what();
-    if (const auto cut = what.find("] "); cut != std::string::npos) what = what.substr(cut + 2);
+    if (const auto cut = what.find(": "); cut != std::string::npos) what = what.substr(cut + 2);
     out.errors.push_back({std::string(source), "",
                           "not valid JSON at byte " + std::to_string(byte) + " (" +
-                              line_and_column(json_text, byte == 0 ? 0 : byte - 1) +
-                              "): " + what});
+                              line_and_column(json_text, byte == 0 ? 0 : byte - 1) + "): " + what});
     return out;
   }
   out.errors = detail::explain_schema_errors(detail::run_schema(doc), doc, source);

@@ -52,8 +52,8 @@ TEST(ShippedSequences, Paper3AxisSaysWhatTheFileSays) {
   ASSERT_EQ(s.steps.size(), 7u);
   std::vector<std::string> types;
   for (const Step& step : s.steps) types.emplace_back(type_name(step));
-  EXPECT_EQ(types, (std::vector<std::string>{"home", "move", "sweep", "move", "sweep", "sweep",
-                                             "park"}));
+  EXPECT_EQ(types,
+            (std::vector<std::string>{"home", "move", "sweep", "move", "sweep", "sweep", "park"}));
   EXPECT_EQ(std::get<HomeStep>(s.steps[0]).stages, (std::vector<std::string>{"sweep", "index"}));
   const auto& to_x = std::get<MoveStep>(s.steps[1]);
   EXPECT_EQ(to_x.stage, "index");

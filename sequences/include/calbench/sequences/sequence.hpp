@@ -90,14 +90,14 @@ struct SweepStep {
   double step_deg = 0;
   int count = 0;
   int direction = +1;                       // +1 positive, -1 negative
-  std::vector<calibration::Axis> channels;  // x, y, z when omitted
+  std::vector<calibration::Axis> channels;  // the bench's channels (x, y, z) when omitted
   // Tumble angle of position k (0 .. count-1): start_deg + direction * k * step_deg.
   double angle_deg(int k) const { return start_deg + direction * k * step_deg; }
 };
 
 struct DwellStep {
   int readings = 0;
-  std::vector<calibration::Axis> channels;  // x, y, z when omitted
+  std::vector<calibration::Axis> channels;  // the bench's channels (x, y, z) when omitted
   std::string label;
 };
 
