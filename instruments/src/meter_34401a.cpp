@@ -235,10 +235,8 @@ void Meter34401A::command_checked(const std::string& command) {
 
 void Meter34401A::configure(const Meter34401AConfig& config) {
   config.validate();
-  if (started_) {
-    throw std::logic_error(session_.describe() + ": configure while a measurement is running");
-  }
-  config_.reset();  // unknown until every command passed
+  if (started_) abort_measurement();  // a caller that gave up on a measurement
+  config_.reset();                    // unknown until every command passed
   if (config.range_v) {
     std::string conf = "CONF:VOLT:DC " + number(*config.range_v);
     if (config.resolution_v) conf += "," + number(*config.resolution_v);
@@ -361,13 +359,15 @@ Measurement Meter34401A::measure() {
     start_measurement();
     return finish_measurement();
   }
-  if (started_) throw std::logic_error(session_.describe() + ": measure while INIT is running");
+  if (started_) abort_measurement();
   return read_readings("READ?");
 }
 
 void Meter34401A::start_measurement() {
   require_config("start_measurement");
-  if (started_) throw std::logic_error(session_.describe() + ": INIT while INIT is running");
+  // A measurement started and never fetched (the caller failed elsewhere) is dropped first, so
+  // that a retry works.
+  if (started_) abort_measurement();
   started_wall_ = std::chrono::system_clock::now();
   session_.write("INIT");
   if (config_->trigger_source == TriggerSource::bus) session_.write("*TRG");
@@ -383,6 +383,9 @@ Measurement Meter34401A::finish_measurement() {
 
 void Meter34401A::abort_measurement() {
   started_.reset();
+  if (session_.wire_log()) {
+    session_.wire_log()->record(session_.name(), WireDirection::event, "abort measurement");
+  }
   session_.device_clear();
 }
 

@@ -27,17 +27,31 @@ double seconds_since(Clock::time_point start) {
   return std::chrono::duration<double>(Clock::now() - start).count();
 }
 
+// Logs an operation and, when it fails, its error, so the wire log shows why a run stopped.
+template <typename F>
+auto logged(WireLog* log, const std::string& name, const std::string& what, F&& f) {
+  if (log) log->record(name, WireDirection::sent, what);
+  try {
+    return f();
+  } catch (const std::exception& e) {
+    if (log) log->record(name, WireDirection::event, e.what());
+    throw;
+  }
+}
+
 bool moving_of(const StageStatus& s) { return s.moving.value_or(false) || s.busy.value_or(false); }
 
 }  // namespace
 
 ModbusStage::ModbusStage(std::string name, ModbusUri uri, RegisterMapProfile profile,
-                         StageOptions options, std::shared_ptr<ModbusLink> link)
+                         StageOptions options, std::shared_ptr<ModbusLink> link,
+                         std::shared_ptr<WireLog> log)
     : name_(std::move(name)),
       uri_(std::move(uri)),
       profile_(std::move(profile)),
       options_(options),
-      link_(link ? std::move(link) : std::make_shared<ModbusLink>(uri_, options.link)) {
+      link_(link ? std::move(link) : std::make_shared<ModbusLink>(uri_, options.link)),
+      log_(std::move(log)) {
   profile_.validate();
   if (link_->key() != link_key(uri_)) {
     throw std::invalid_argument(describe() + ": the shared link is " + link_->key());
@@ -67,14 +81,28 @@ std::string ModbusStage::context(std::string_view operation, StageField field) c
          std::to_string(f.address) + ")";
 }
 
+void ModbusStage::log(WireDirection direction, const std::string& text) const {
+  if (log_) log_->record(name_, direction, text);
+}
+
+void ModbusStage::write_words(std::uint16_t address, std::span<const std::uint16_t> words,
+                              StageField field) {
+  std::string text = "unit " + std::to_string(uri_.unit) + " write " + std::to_string(address) +
+                     " (" + std::string(to_string(field)) + "):";
+  for (const auto w : words) text += " " + hex(w);
+  log(WireDirection::sent, text);
+  link_->write_registers(uri_.unit, address, words, context("writing", field));
+}
+
 void ModbusStage::write_field(StageField field, std::int64_t value) {
   const auto& f = profile_.at(field);
   const auto words = encode_field(f, value);
-  link_->write_registers(uri_.unit, f.address, words, context("writing", field));
+  write_words(f.address, words, field);
 }
 
 void ModbusStage::issue(StageAction action) {
   const std::uint16_t word = profile_.command_word(action);
+  log(WireDirection::event, "command " + std::string(to_string(action)));
   write_field(StageField::command, word);
   // A remote input acts on its edge and must be released, or the next command is ignored.
   if (profile_.command_style == CommandStyle::bit_pulse) write_field(StageField::command, 0);
@@ -169,15 +197,43 @@ void ModbusStage::wait_or_abort(Clock::duration interval, const std::string& dur
   check_abort(during);
 }
 
-void ModbusStage::stop() { issue(StageAction::stop); }
+void ModbusStage::stop() {
+  logged(log_.get(), name_, "stop", [&] {
+    issue(StageAction::stop);
+    return 0;
+  });
+}
+
+void ModbusStage::home() {
+  logged(log_.get(), name_, "home", [&] {
+    home_impl();
+    return 0;
+  });
+}
 
 void ModbusStage::reset_alarm() {
+  logged(log_.get(), name_, "reset alarm", [&] {
+    reset_alarm_impl();
+    return 0;
+  });
+}
+
+MoveResult ModbusStage::move_to(double target_deg) {
+  return logged(log_.get(), name_, "move to " + deg_text(target_deg), [&] {
+    const MoveResult r = move_to_impl(target_deg);
+    log(WireDirection::received,
+        "at " + deg_text(r.position_deg) + " after " + std::to_string(r.attempts) + " attempt(s)");
+    return r;
+  });
+}
+
+void ModbusStage::reset_alarm_impl() {
   issue(StageAction::reset_alarm);
   const StageState s = read_state();
   if (s.alarm_code != 0 || s.status.alarm.value_or(false)) throw_alarm(s, "after the reset");
 }
 
-void ModbusStage::home() {
+void ModbusStage::home_impl() {
   const std::string during = "while homing";
   check_abort(during);
   StageState s = read_state();
@@ -210,7 +266,7 @@ void ModbusStage::home() {
   }
 }
 
-MoveResult ModbusStage::move_to(double target_deg) {
+MoveResult ModbusStage::move_to_impl(double target_deg) {
   if (!std::isfinite(target_deg)) {
     throw SoftLimitError(describe() + ": move target is not a number");
   }
@@ -246,7 +302,7 @@ MoveResult ModbusStage::move_to(double target_deg) {
 
     for (const auto& w : writes) {
       const auto field = profile_.field_at(w.address).value_or(StageField::target);
-      link_->write_registers(uri_.unit, w.address, w.words, context("writing", field));
+      write_words(w.address, w.words, field);
     }
     if (profile_.commands.contains(StageAction::move)) issue(StageAction::move);
 

@@ -295,3 +295,16 @@ TEST(Meter34401A, LocalModeOverRs232TimesOutAndNamesError550) {
     EXPECT_NE(std::string(e.what()).find("550"), std::string::npos) << e.what();
   }
 }
+
+TEST(Meter34401A, AStaleInitIsAbortedBeforeTheNextMeasurement) {
+  FakeMeter fake(FakeMeter::Link::tcp, false);
+  ci::Meter34401A meter("dmm-x", ci::parse_scpi_uri(fake.uri()), fast_options());
+  meter.open();
+  meter.start_measurement();  // never fetched: the caller failed on another meter
+  const int connections = fake.connections();
+  meter.start_measurement();
+  EXPECT_EQ(meter.finish_measurement().samples.size(), 1u);
+  EXPECT_EQ(fake.connections(), connections + 1);  // device clear over TCP: a reconnect
+  meter.start_measurement();
+  EXPECT_EQ(meter.measure().samples.size(), 1u);
+}

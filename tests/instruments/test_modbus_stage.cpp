@@ -2,6 +2,7 @@
 // an RTU pseudo-terminal pair, with both built-in profiles.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <thread>
 
@@ -293,4 +294,27 @@ TEST(ModbusStage, AStageThatStopsAnsweringFailsInBoundedTime) {
   // (1 + 1 resend) x 0.3 s, twice (first connection and one reconnect), plus the delay.
   EXPECT_GE(since_s(t0), 1.2);
   EXPECT_LT(since_s(t0), 5.0);
+}
+
+TEST(ModbusStage, WireLogRecordsWritesCommandsAndErrors) {
+  FakeStage fake(FakeStage::Link::tcp, ci::generic_profile());
+  auto log = std::make_shared<ci::WireLog>();
+  ci::ModbusStage stage("sweep", ci::parse_modbus_uri(fake.uri(1)), ci::generic_profile(),
+                        fast_options(), nullptr, log);
+  stage.home();
+  (void)stage.move_to(-1.0);
+  fake.raise_alarm(1, 2);
+  EXPECT_THROW((void)stage.move_to(2.0), ci::StageAlarmError);
+  std::vector<std::string> lines;
+  for (const auto& e : log->entries()) lines.push_back(ci::format(e));
+  const auto has = [&](const std::string& part) {
+    return std::any_of(lines.begin(), lines.end(),
+                       [&](const std::string& l) { return l.find(part) != std::string::npos; });
+  };
+  EXPECT_TRUE(has("sweep > home"));
+  EXPECT_TRUE(has("sweep > unit 1 write 8 (command): 0x0002"));
+  EXPECT_TRUE(has("sweep > unit 1 write 0 (target): 0xFFFF 0xFC18"));  // -1000 counts
+  EXPECT_TRUE(has("sweep < at -1.0000 deg after 1 attempt(s)"));
+  EXPECT_TRUE(has("sweep ! stage 'sweep' (unit 1 at"));
+  EXPECT_TRUE(has("alarm 2 (stall / following error) in register 10"));
 }

@@ -84,6 +84,7 @@ class Meter34401A {
   // READ?: triggers (IMM) and returns all samples.
   Measurement measure();
   // INIT (and *TRG for TRIG:SOUR BUS): the meter integrates while the caller starts others.
+  // A measurement started earlier and never fetched is aborted (device clear) first.
   void start_measurement();
   // FETC?: waits for the readings of start_measurement(), with the deadline counted from it.
   Measurement finish_measurement();

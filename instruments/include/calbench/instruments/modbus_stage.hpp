@@ -16,6 +16,7 @@
 #include "calbench/instruments/modbus_link.hpp"
 #include "calbench/instruments/register_map.hpp"
 #include "calbench/instruments/uri.hpp"
+#include "calbench/instruments/wire_log.hpp"
 
 namespace calbench::instruments {
 
@@ -52,7 +53,8 @@ class ModbusStage {
  public:
   // link: the shared connection for this uri's link (ModbusLinkPool); null makes a private one.
   ModbusStage(std::string name, ModbusUri uri, RegisterMapProfile profile,
-              StageOptions options = {}, std::shared_ptr<ModbusLink> link = {});
+              StageOptions options = {}, std::shared_ptr<ModbusLink> link = {},
+              std::shared_ptr<WireLog> log = {});
 
   void home();
   MoveResult move_to(double target_deg);
@@ -73,9 +75,17 @@ class ModbusStage {
   void set_motion(double speed_deg_per_s, double acceleration_deg_per_s2);
   std::string describe() const;  // "stage 'sweep' (unit 1 at modbus-tcp://127.0.0.1:1502)"
   const std::shared_ptr<ModbusLink>& link() const { return link_; }
+  // Records every write (address and words), command, move result and error; status polls
+  // are not logged (ten a second would drown the rest).
+  void set_wire_log(std::shared_ptr<WireLog> log) { log_ = std::move(log); }
 
  private:
+  void home_impl();
+  MoveResult move_to_impl(double target_deg);
+  void reset_alarm_impl();
   void issue(StageAction action);
+  void write_words(std::uint16_t address, std::span<const std::uint16_t> words, StageField field);
+  void log(WireDirection direction, const std::string& text) const;
   void write_field(StageField field, std::int64_t value);
   std::string context(std::string_view operation, StageField field) const;
   [[noreturn]] void throw_alarm(const StageState& state, const std::string& during) const;
@@ -88,6 +98,7 @@ class ModbusStage {
   RegisterMapProfile profile_;
   StageOptions options_;
   std::shared_ptr<ModbusLink> link_;
+  std::shared_ptr<WireLog> log_;
   std::mutex abort_mutex_;
   std::condition_variable abort_cv_;
   bool abort_requested_ = false;
