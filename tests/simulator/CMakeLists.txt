@@ -18,3 +18,12 @@ foreach(script test_pymodbus_stage test_pyserial_meter test_faults test_replay)
     ENVIRONMENT "CALBENCH_SIM=$<TARGET_FILE:calbench-sim>;CALBENCH_SOURCE_DIR=${CMAKE_SOURCE_DIR};PYTHONDONTWRITEBYTECODE=1"
     TIMEOUT 120)
 endforeach()
+
+add_executable(test_simulator_e2e test_sim_end_to_end.cpp)
+target_link_libraries(test_simulator_e2e PRIVATE calbench_instruments calbench_calibration
+                      PkgConfig::MODBUS nlohmann_json::nlohmann_json GTest::gtest_main
+                      calbench_warnings)
+target_compile_definitions(test_simulator_e2e PRIVATE
+  CALBENCH_SOURCE_DIR="${CMAKE_SOURCE_DIR}" CALBENCH_SIM="$<TARGET_FILE:calbench-sim>")
+add_dependencies(test_simulator_e2e calbench-sim)
+gtest_discover_tests(test_simulator_e2e DISCOVERY_TIMEOUT 30)
