@@ -106,5 +106,43 @@ class MeterOverPty(unittest.TestCase):
         self.assertEqual(self.scpi.ask("SYST:ERR?"), b'+0,"No error"')
 
 
+class MeterOverPyvisaPy(unittest.TestCase):
+    """The same through Debian's pyvisa-py: a raw TCP socket and an ASRL pseudo-terminal."""
+
+    def setUp(self):
+        import pyvisa
+        config = simharness.sim_bench_config()
+        config["time_scale"] = 0
+        config["meters"][1]["endpoint"] = "serial:///dev/ptmx?baud=9600&data=8&parity=none&stop=2&flow=none"
+        self.sim = simharness.Sim(config)
+        self.rm = pyvisa.ResourceManager("@py")
+
+    def tearDown(self):
+        self.rm.close()
+        self.sim.__exit__(None, None, None)
+
+    def test_tcp_socket(self):
+        host, port = self.sim.tcp_address("dmm-x")
+        inst = self.rm.open_resource("TCPIP::%s::%d::SOCKET" % (host, port), read_termination="\n",
+                                     write_termination="\n", timeout=2000)
+        self.assertEqual(inst.query("*IDN?"), "HEWLETT-PACKARD,34401A,0,11-5-2")
+        inst.write("CONF:VOLT:DC 10,1e-5")
+        self.assertRegex(inst.query("READ?"), r"^[+-]\d\.\d{8}E[+-]\d{2}$")
+        self.assertEqual(inst.query("SYST:ERR?"), '+0,"No error"')
+        inst.close()
+
+    def test_asrl_pty(self):
+        from pyvisa import constants
+        inst = self.rm.open_resource("ASRL%s::INSTR" % self.sim.device("dmm-y"), baud_rate=9600,
+                                     data_bits=8, stop_bits=constants.StopBits.two,
+                                     parity=constants.Parity.none, read_termination="\r\n",
+                                     write_termination="\n", timeout=2000)
+        inst.write("SYST:REM")
+        inst.write("CONF:VOLT:DC 10,1e-4;:SAMP:COUN 2")
+        self.assertEqual(len(inst.query("READ?").split(",")), 2)
+        self.assertEqual(inst.query("SYST:ERR?"), '+0,"No error"')
+        inst.close()
+
+
 if __name__ == "__main__":
     unittest.main(verbosity=2)
