@@ -64,7 +64,7 @@ class Decoder {
     if (const json* m = object_at(doc, "/meter")) seq.meter = decode_meter(*m);
     if (const json* m = object_at(doc, "/motion")) seq.motion = decode_motion(*m);
     if (const auto it = doc.find("steps");
-        it != doc.end() && it->is_array() && clean_at("/steps")) {
+        it != doc.end() && it->is_array() && clean_container("/steps")) {
       for (std::size_t i = 0; i < it->size(); ++i) {
         const std::string p = "/steps/" + std::to_string(i);
         if (std::optional<Step> step = decode_step((*it)[i], p)) seq.steps.push_back(*step);
@@ -87,7 +87,6 @@ class Decoder {
     }
     return true;
   }
-  bool clean_at(const std::string& pointer) const { return clean_container(pointer); }
   // A container is usable when it has no schema error of its own or above it; errors inside
   // are the business of its fields.
   bool clean_container(const std::string& pointer) const {

@@ -399,3 +399,35 @@ TEST(Validation, ErrorAsJson) {
 
 }  // namespace
 }  // namespace calbench::sequences::test
+
+namespace calbench::sequences::test {
+namespace {
+
+// A hostile body (the HTTP API passes bodies through here) gets errors, not a crash.
+TEST(Validation, DeeplyNestedValuesAreRejectedWithoutRecursingIntoThem) {
+  const std::string deep = std::string(20000, '[') + std::string(20000, ']');
+  const std::string text =
+      R"({"schema": "calbench.sequence/1", "name": "t", "metadata": {"notes": )" + deep +
+      R"(}, "steps": [)" + deep + "]}";
+  const std::vector<ValidationError> errors = validate_sequence(text, "deep.json", sim_bench());
+  ASSERT_EQ(errors.size(), 2u);
+  EXPECT_EQ(errors[0].pointer, "/metadata/notes");
+  EXPECT_THAT(errors[0].reason, ::testing::HasSubstr("must be a string (got an array)"));
+  EXPECT_EQ(errors[1].pointer, "/steps/0");
+  EXPECT_THAT(errors[1].reason, ::testing::HasSubstr("must be an object (got an array)"));
+}
+
+TEST(Validation, NonAsciiAndOddKeysDoNotConfuseThePointers) {
+  nlohmann::json d = valid_sequence();
+  d["steps"][1]["stage"] = "\xc3\xa9tage";  // "étage"
+  d["[x]"] = 1;
+  const std::vector<ValidationError> errors = validate(d);
+  ASSERT_EQ(errors.size(), 2u);
+  EXPECT_EQ(errors[0].pointer, "/[x]");
+  EXPECT_THAT(errors[0].reason, ::testing::HasSubstr("unknown field"));
+  EXPECT_EQ(errors[1].pointer, "/steps/1/stage");
+  EXPECT_THAT(errors[1].reason, ::testing::HasSubstr("no stage \"\xc3\xa9tage\""));
+}
+
+}  // namespace
+}  // namespace calbench::sequences::test
