@@ -37,23 +37,31 @@ void EventLoop::cancel(TimerId id) {
   timers_.erase(it);
 }
 
-void EventLoop::run() {
+EventLoop::EventLoop(Clock clock) : clock_(std::move(clock)) {
+  // Blocked from here on (before any endpoint is announced in the ready file), so that a
+  // SIGTERM that comes early still ends in a clean stop rather than the default action.
   sigset_t mask;
   sigemptyset(&mask);
   sigaddset(&mask, SIGTERM);
   sigaddset(&mask, SIGINT);
   if (sigprocmask(SIG_BLOCK, &mask, nullptr) != 0)
     throw std::runtime_error(std::string("sigprocmask: ") + std::strerror(errno));
-  const int sfd = signalfd(-1, &mask, SFD_CLOEXEC | SFD_NONBLOCK);
-  if (sfd < 0) throw std::runtime_error(std::string("signalfd: ") + std::strerror(errno));
-  watch(sfd, [this, sfd] {
+  signal_fd_ = signalfd(-1, &mask, SFD_CLOEXEC | SFD_NONBLOCK);
+  if (signal_fd_ < 0) throw std::runtime_error(std::string("signalfd: ") + std::strerror(errno));
+  watch(signal_fd_, [this] {
     signalfd_siginfo info{};
-    if (read(sfd, &info, sizeof info) == static_cast<ssize_t>(sizeof info)) {
+    if (read(signal_fd_, &info, sizeof info) == static_cast<ssize_t>(sizeof info)) {
       spdlog::info("signal {}: stopping", info.ssi_signo);
       stop();
     }
   });
+}
 
+EventLoop::~EventLoop() {
+  if (signal_fd_ >= 0) close(signal_fd_);
+}
+
+void EventLoop::run() {
   running_ = true;
   std::vector<pollfd> fds;
   while (running_) {
@@ -86,8 +94,6 @@ void EventLoop::run() {
       if (!running_) break;
     }
   }
-  unwatch(sfd);
-  close(sfd);
 }
 
 }  // namespace calbench::simulator

@@ -327,8 +327,8 @@ void Meter34401A::device_clear() {
 }
 
 void Meter34401A::link_reset() {
-  input_.clear();
-  output_.clear();
+  // A driver recovers a TCP meter by reconnecting: that is its device clear.
+  device_clear();
 }
 
 std::string Meter34401A::take_output(double now_s) {

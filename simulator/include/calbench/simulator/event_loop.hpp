@@ -16,7 +16,11 @@ class EventLoop {
   using Clock = std::function<double()>;  // seconds, the bench's clock
   using TimerId = std::uint64_t;
 
-  explicit EventLoop(Clock clock) : clock_(std::move(clock)) {}
+  // Blocks SIGTERM and SIGINT for the process and reads them through a signalfd.
+  explicit EventLoop(Clock clock);
+  ~EventLoop();
+  EventLoop(const EventLoop&) = delete;
+  EventLoop& operator=(const EventLoop&) = delete;
 
   void watch(int fd, Callback on_readable);
   void unwatch(int fd);
@@ -24,7 +28,7 @@ class EventLoop {
   void cancel(TimerId id);
   double now_s() const { return clock_(); }
 
-  // Runs until stop(); SIGTERM and SIGINT (blocked and read through a signalfd) stop it too.
+  // Runs until stop(); SIGTERM and SIGINT stop it too.
   void run();
   void stop() { running_ = false; }
 
@@ -35,6 +39,7 @@ class EventLoop {
   std::map<TimerId, std::pair<double, Callback>> timers_;
   TimerId next_id_ = 1;
   bool running_ = false;
+  int signal_fd_ = -1;
 };
 
 }  // namespace calbench::simulator

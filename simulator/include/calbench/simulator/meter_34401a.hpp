@@ -65,7 +65,7 @@ class Meter34401A {
   // One complete command line (without its terminator).
   void execute_line(std::string_view line, double now_s, const ReplyShaping& shaping = {});
   void device_clear();
-  void link_reset();  // a new TCP client: partial input and unsent replies are dropped
+  void link_reset();  // the TCP client went away: a device clear
 
   // Reply bytes ready at now_s (in order), removed from the queue.
   std::string take_output(double now_s);
