@@ -268,13 +268,13 @@ void Meter34401A::require_config(const char* what) const {
 std::chrono::milliseconds Meter34401A::measurement_deadline() const {
   const Meter34401AConfig c = config_.value_or(Meter34401AConfig{});
   const double n = static_cast<double>(c.sample_count);
-  const double integration_s = c.nplc / options_.mains_hz;
-  // Autozero on takes a zero reading per reading (about half the rate).
-  const double per_reading_s = integration_s * (c.autozero == AutoZero::on ? 2.0 : 1.0);
+  // 1000 readings/s is the meter's fastest: no reading takes less than 1 ms.
+  const double integration_s = std::max(c.nplc / options_.mains_hz, 1.0e-3);
   const double delay_s = c.trigger_delay_s.value_or(c.nplc >= 1.0 ? 1.5e-3 : 1.0e-3);
-  const double overhead_s = 1.0e-3;  // 1000 readings/s is the meter's fastest
-  const double measuring_s =
-      n * (per_reading_s + delay_s + overhead_s) * 1.25 * options_.time_scale;
+  // Autozero on takes a zero reading per reading (about half the rate).
+  const double per_reading_s =
+      (integration_s + delay_s) * (c.autozero == AutoZero::on ? 2.0 : 1.0) + 1.0e-3;
+  const double measuring_s = n * per_reading_s * 1.25 * options_.time_scale;
   double transfer_s = 0.0;
   if (session_.uri().rs232_rules()) {
     // "+1.23456789E+00," is 16 characters; start + data + parity + stop bits each.

@@ -250,11 +250,11 @@ TEST(Meter34401A, DeadlineFollowsSamplesNplcAndLink) {
   ci::Meter34401A lan("x", ci::parse_scpi_uri("tcp://127.0.0.1:1"), o);
   // *RST state: 1 sample, NPLC 10, autozero on, auto delay 1.5 ms.
   EXPECT_EQ(lan.measurement_deadline().count(),
-            static_cast<long>(std::ceil((1 * (0.2 * 2 + 0.0015 + 0.001) * 1.25 + 1.0) * 1000)));
+            static_cast<long>(std::ceil((1 * ((0.2 + 0.0015) * 2 + 0.001) * 1.25 + 1.0) * 1000)));
   ci::Meter34401A serial("y", ci::parse_scpi_uri("serial:///dev/null"), o);
   EXPECT_EQ(serial.measurement_deadline().count(),
             static_cast<long>(std::ceil(
-                ((0.2 * 2 + 0.0015 + 0.001) * 1.25 + (16.0 + 2.0) * 11 / 9600 + 1.0) * 1000)));
+                (((0.2 + 0.0015) * 2 + 0.001) * 1.25 + (16.0 + 2.0) * 11 / 9600 + 1.0) * 1000)));
 }
 
 TEST(Meter34401AConfig, ValidatesBeforeSending) {
