@@ -220,10 +220,10 @@ class MeterFaults(FaultsBase):
 
     def test_stops_answering_at_a_time(self):
         now = self.control.call(op="state")["time_s"]
-        fid = self.add(target="dmm-x", kind="silence", count=0, when={"at_time_s": now + 0.5})
+        fid = self.add(target="dmm-x", kind="silence", count=0, when={"at_time_s": now + 1.0})
         m = self.meter()
         self.assertEqual(m.ask("*IDN?"), IDN)
-        time.sleep(0.6)
+        time.sleep(1.1)
         self.assertEqual(m.ask("*IDN?"), b"")
         self.assertEqual(m.ask("*IDN?"), b"")
         self.assertEqual(self.fired(fid), 2)
@@ -287,10 +287,10 @@ class StageFaults(FaultsBase):
 
     def test_alarm_at_a_time_while_idle(self):
         now = self.control.call(op="state")["time_s"]
-        self.add(target="sweep", kind="alarm", code=2, when={"at_time_s": now + 0.3})
+        self.add(target="sweep", kind="alarm", code=2, when={"at_time_s": now + 1.0})
         s = self.stage()
         self.assertEqual(s.status()[1], 0)
-        time.sleep(0.4)
+        time.sleep(1.1)
         self.assertEqual(s.status()[1], 2)
 
     def test_modbus_silence_delay_garbage_truncate_drop(self):

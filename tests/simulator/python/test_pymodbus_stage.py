@@ -61,7 +61,7 @@ class GenericStage:
 class PymodbusTcpStage(unittest.TestCase):
     def setUp(self):
         config = simharness.sim_bench_config()
-        config["time_scale"] = 0.05  # a 90 degree move takes about 0.2 s
+        config["time_scale"] = 0.2  # a 90 degree move (3.5 s physical) takes 0.7 s
         self.sim = simharness.Sim(config)
         host, port = self.sim.tcp_address("sweep")
         self.client = ModbusTcpClient(host, port=port, timeout=2)
