@@ -6,3 +6,14 @@ target_link_libraries(test_instruments PRIVATE calbench_instruments GTest::gtest
 target_compile_definitions(test_instruments PRIVATE
   CALBENCH_INSTRUMENTS_TEST_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
 gtest_discover_tests(test_instruments DISCOVERY_TIMEOUT 30 PROPERTIES TIMEOUT 120)
+
+# The drivers against the real simulator (when it is part of the build).
+if(TARGET calbench-sim)
+  add_executable(test_instruments_sim sim/test_drivers_vs_sim.cpp child_process.cpp)
+  add_dependencies(test_instruments_sim calbench-sim)
+  target_link_libraries(test_instruments_sim PRIVATE calbench_instruments GTest::gtest_main
+                        calbench_warnings)
+  target_compile_definitions(test_instruments_sim PRIVATE
+    CALBENCH_SIM_PATH="$<TARGET_FILE:calbench-sim>" CALBENCH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  gtest_discover_tests(test_instruments_sim DISCOVERY_TIMEOUT 30 PROPERTIES TIMEOUT 120)
+endif()
