@@ -1,6 +1,7 @@
 #include "calbench/simulator/replay.hpp"
 
 #include <spdlog/spdlog.h>
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -10,7 +11,8 @@ namespace calbench::simulator {
 
 using nlohmann::json;
 
-Replay::Replay(const std::filesystem::path& run, double tolerance_deg)
+Replay::Replay(const std::filesystem::path& run, double tolerance_deg,
+               const std::vector<std::string>& meter_names)
     : tolerance_deg_(tolerance_deg) {
   const std::filesystem::path file =
       std::filesystem::is_directory(run) ? run / "journal.jsonl" : run;
@@ -26,11 +28,16 @@ Replay::Replay(const std::filesystem::path& run, double tolerance_deg)
     MeterLog& log = meters_[meter];
     if (it == where.end()) {
       it = where.emplace(key, log.entries.size()).first;
-      log.entries.push_back(Entry{step, position, NAN, NAN, {}, {}, 0, 0});
+      Entry e;
+      e.step = step;
+      e.position = position;
+      e.sweep_deg = e.index_deg = NAN;
+      log.entries.push_back(std::move(e));
     }
     return log.entries[it->second];
   };
   std::size_t readings = 0, faults = 0;
+  std::map<std::pair<long, long>, int> failed_attempts, failures_counted;
   for (std::size_t i = 0; i < lines.size(); ++i) {
     const std::string where_text = file.string() + ":" + std::to_string(i + 1);
     if (lines[i].find_first_not_of(" \t\r") == std::string::npos) continue;
@@ -57,19 +64,49 @@ Replay::Replay(const std::filesystem::path& run, double tolerance_deg)
           e.sweep_deg = sweep;
           e.index_deg = index;
           for (const json& v : c.at("samples_v")) e.samples_v.push_back(v.get<double>());
+          // The daemon journals overload readings (9.9E37) as a count, apart from the values.
+          const std::size_t overloads = c.value("overloads", std::size_t{0});
+          e.samples_v.insert(e.samples_v.end(), overloads, 9.9e37);
         }
         ++readings;
       } else if (type == "fault") {
         const std::string instrument = r.at("instrument").get<std::string>();
-        Entry& e = entry_for(r.at("step").get<long>(), r.at("position").get<long>(), instrument);
-        e.faults.push_back(r.value("error", std::string("fault")));
+        const long step = r.at("step").get<long>();
+        const long position = r.at("position").get<long>();
+        const bool meter =
+            std::find(meter_names.begin(), meter_names.end(), instrument) != meter_names.end();
+        if (!meter) {
+          spdlog::warn("replay: {}: fault of {} (not a meter) is not replayed", where_text,
+                       instrument);
+          continue;
+        }
+        const int attempt = r.value("attempt", 0);
+        failed_attempts[{step, position}] =
+            std::max(failed_attempts[{step, position}], attempt > 0 ? attempt : 1);
+        ++failures_counted[{step, position}];
+        Entry& e = entry_for(step, position, instrument);
+        e.faults.emplace_back(attempt, r.value("error", std::string("fault")));
         ++faults;
       }
     } catch (const json::exception& e) {
       throw std::runtime_error("replay: " + where_text + ": " + type + " record: " + e.what());
     }
   }
-  // Faults of stages (or of positions never measured) have no angles to match on.
+  // Attempts per position: one fault record per failed attempt, then the successful one.
+  for (auto& [meter, log] : meters_)
+    for (Entry& e : log.entries) {
+      const std::pair<long, long> key{e.step, e.position};
+      const int failed = std::max(failed_attempts.count(key) ? failed_attempts.at(key) : 0,
+                                  failures_counted.count(key) ? failures_counted.at(key) : 0);
+      e.attempts_total = failed + 1;
+      int next = 1;  // records without an attempt number take the next free one
+      for (auto& [attempt, error] : e.faults)
+        if (attempt <= 0)
+          attempt = next++;
+        else
+          next = attempt + 1;
+    }
+  // Faults at positions never measured have no angles to match on.
   for (auto& [meter, log] : meters_) {
     std::erase_if(log.entries, [&](const Entry& e) {
       if (!std::isnan(e.sweep_deg)) return false;
@@ -122,10 +159,12 @@ std::optional<SampleBatch> Replay::samples(const std::string& meter, std::size_t
                    log.entries[s].position);
   log.cursor = k;
   Entry& e = log.entries[k];
-  if (e.faults_replayed < e.faults.size()) {
+  for (const auto& [attempt, error] : e.faults) {
+    if (attempt != e.attempt || e.used != 0) continue;
     spdlog::warn("replay: {}: step {} position {}: recorded fault \"{}\" (attempt {}): no reply",
-                 meter, e.step, e.position, e.faults[e.faults_replayed], e.faults_replayed + 1);
-    ++e.faults_replayed;
+                 meter, e.step, e.position, error, attempt);
+    ++e.attempt;
+    if (e.done()) ++log.cursor;
     return std::nullopt;
   }
   if (e.used + count > e.samples_v.size()) {
@@ -140,7 +179,11 @@ std::optional<SampleBatch> Replay::samples(const std::string& meter, std::size_t
   batch.values_v.assign(e.samples_v.begin() + static_cast<long>(e.used),
                         e.samples_v.begin() + static_cast<long>(e.used + count));
   e.used += count;
-  if (e.done()) ++log.cursor;
+  if (e.used == e.samples_v.size()) {  // this attempt is complete
+    e.used = 0;
+    ++e.attempt;
+    if (e.done()) ++log.cursor;
+  }
   return batch;
 }
 

@@ -69,7 +69,9 @@ struct Simulator::Impl {
     if (o.replay_run_dir) {
       double tolerance_deg = 1e9;
       for (const auto& s : config.stages) tolerance_deg = std::min(tolerance_deg, s.tolerance_deg);
-      replay.emplace(*o.replay_run_dir, tolerance_deg);
+      std::vector<std::string> meter_names;
+      for (const auto& m : config.meters) meter_names.push_back(m.name);
+      replay.emplace(*o.replay_run_dir, tolerance_deg, meter_names);
       bench.set_recorded(
           [this](const std::string& meter, const SampleRequest& r, double sweep, double index) {
             return replay->samples(meter, r.count, sweep, index);

@@ -26,6 +26,8 @@ class Replay(unittest.TestCase):
                 values = [8.0 + k + sweep / 100 + i * 1.23456e-5 for i in range(3)]
                 self.samples[(meter, sweep)] = values
                 channels[channel] = {"meter": meter, "samples_v": values}
+                if position == 2 and meter == "dmm-z":
+                    channels[channel]["overloads"] = 1  # journaled apart from the values
             if position == 1:  # the first READ? of dmm-x timed out there, the retry worked
                 records.append({"type": "fault", "step": 3, "position": position,
                                 "instrument": "dmm-x", "command": "READ?", "error": "timeout",
@@ -63,11 +65,16 @@ class Replay(unittest.TestCase):
         for m in ("dmm-x", "dmm-y", "dmm-z"):
             self.assertEqual(self.meters[m].ask("READ?"), self.expected(m, 0.0))
         self.stage.move(10000)
-        self.assertEqual(self.meters["dmm-x"].ask("READ?"), b"")  # the recorded timeout
-        self.assertEqual(self.meters["dmm-x"].ask("READ?"), self.expected("dmm-x", 10.0))
+        # Attempt 1: dmm-x timed out (recorded), the other meters measured too.
         self.assertEqual(self.meters["dmm-y"].ask("READ?"), self.expected("dmm-y", 10.0))
+        self.assertEqual(self.meters["dmm-x"].ask("READ?"), b"")  # the recorded timeout
+        # Attempt 2, the retry: every meter answers, with the recorded samples again.
+        self.assertEqual(self.meters["dmm-y"].ask("READ?"), self.expected("dmm-y", 10.0))
+        self.assertEqual(self.meters["dmm-x"].ask("READ?"), self.expected("dmm-x", 10.0))
         self.stage.move(20000)
-        self.assertEqual(self.meters["dmm-z"].ask("READ?"), self.expected("dmm-z", 20.0))
+        self.meters["dmm-z"].ask("SAMP:COUN 4")
+        self.assertEqual(self.meters["dmm-z"].ask("READ?"),
+                         self.expected("dmm-z", 20.0)[:-1] + b",+9.90000000E+37\n")
         self.assertIn("torn last line dropped", self.sim.log_text())
 
     def test_a_position_never_recorded_gets_no_reply_and_a_clear_error(self):

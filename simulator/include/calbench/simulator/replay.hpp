@@ -20,7 +20,9 @@ class Replay {
  public:
   // `run` is the run directory (holding journal.jsonl) or the journal file itself.
   // Throws std::runtime_error naming the file and line for a record it cannot read.
-  Replay(const std::filesystem::path& run, double tolerance_deg);
+  // `meters`: the bench's meter names (faults of other instruments are not meter attempts).
+  Replay(const std::filesystem::path& run, double tolerance_deg,
+         const std::vector<std::string>& meters);
 
   std::optional<SampleBatch> samples(const std::string& meter, std::size_t count, double sweep_deg,
                                      double index_deg);
@@ -28,16 +30,21 @@ class Replay {
   std::size_t positions(const std::string& meter) const;
 
  private:
+  // One meter at one recorded position. The daemon measures a position in attempts (all
+  // meters each time) until one succeeds; every failed attempt left one fault record. So each
+  // meter is served attempts_total times: a recorded fault of its own as no reply, else the
+  // recorded samples (the same for every attempt: only the last one's were journaled).
   struct Entry {
     long step = 0;
     long position = 0;
     double sweep_deg = 0;
     double index_deg = 0;
-    std::vector<double> samples_v;
-    std::vector<std::string> faults;  // errors of the failed attempts, in order
-    std::size_t used = 0;             // samples already served
-    std::size_t faults_replayed = 0;
-    bool done() const { return faults_replayed >= faults.size() && used >= samples_v.size(); }
+    std::vector<double> samples_v;  // with the recorded overloads appended as 9.9E37
+    std::vector<std::pair<int, std::string>> faults;  // (attempt, error) of this meter
+    int attempts_total = 1;
+    int attempt = 1;       // the attempt being served, 1-based
+    std::size_t used = 0;  // samples of this attempt already served
+    bool done() const { return attempt > attempts_total; }
   };
   struct MeterLog {
     std::vector<Entry> entries;
