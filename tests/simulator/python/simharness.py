@@ -42,10 +42,13 @@ class Sim:
         # The ready file appears atomically (rename), so existence means complete.
         while not os.path.exists(self.ready_path):
             if self.proc.poll() is not None:
-                raise RuntimeError("calbench-sim exited with %d:\n%s" % (self.proc.returncode, self.log_text()))
+                message = "calbench-sim exited with %d:\n%s" % (self.proc.returncode, self.log_text())
+                self.__exit__(None, None, None)
+                raise RuntimeError(message)
             if time.monotonic() > deadline:
-                self.stop()
-                raise RuntimeError("calbench-sim not ready after %.0f s" % ready_timeout_s)
+                message = "calbench-sim not ready after %.0f s:\n%s" % (ready_timeout_s, self.log_text())
+                self.__exit__(None, None, None)
+                raise RuntimeError(message)
             time.sleep(0.01)
         with open(self.ready_path) as f:
             self.ready = json.load(f)
