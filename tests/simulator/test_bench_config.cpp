@@ -1,5 +1,6 @@
 #include <gtest/gtest.h>
 
+#include <filesystem>
 #include <nlohmann/json.hpp>
 
 #include "calbench/instruments/bench_config.hpp"
@@ -54,6 +55,16 @@ TEST(BenchConfig, ShippedSimBenchParses) {
   EXPECT_TRUE(c.simulation->control);
   const auto f = c.specific_force_g(90, 90);
   EXPECT_NEAR(f[0], 1, 1e-12);
+}
+
+TEST(BenchConfig, RealBenchExampleParses) {
+  const std::string path = std::string(CALBENCH_SOURCE_DIR) + "/config/bench-example.json";
+  if (!std::filesystem::exists(path)) GTEST_SKIP() << "no " << path;
+  const BenchConfig c = load_bench_config(path);
+  EXPECT_FALSE(c.time_scale);
+  EXPECT_FALSE(c.simulation);
+  EXPECT_EQ(c.stages.size(), 2u);
+  EXPECT_EQ(c.meters.size(), 3u);
 }
 
 TEST(BenchConfig, DefaultsAndOrderingSweepFirst) {

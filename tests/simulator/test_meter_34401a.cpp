@@ -161,3 +161,28 @@ TEST(Meter34401A, DeviceClearDropsThePendingReply) {
   EXPECT_EQ(f.meter.take_output(100), "");
   EXPECT_EQ(f.ask("SYST:ERR?", 100), "+0,\"No error\"\r\n");
 }
+
+TEST(Meter34401A, BusTriggerInitTrgFetchAndDeadlock) {
+  Fixture f(false, 0);
+  f.ask("TRIG:SOUR BUS;:SAMP:COUN 2");
+  EXPECT_EQ(f.ask("READ?"), "");
+  EXPECT_EQ(f.ask("SYST:ERR?"), "-214,\"Trigger deadlock\"\n");
+  f.ask("INIT");
+  EXPECT_TRUE(f.requests.empty());  // waits for the trigger
+  f.ask("*TRG");
+  ASSERT_EQ(f.requests.size(), 1u);
+  EXPECT_EQ(f.ask("FETC?"), "+8.58000000E+00,+8.58000000E+00\n");
+  EXPECT_EQ(f.ask("DATA:POIN?"), "+2\n");
+  EXPECT_EQ(f.ask("SYST:ERR?"), "+0,\"No error\"\n");
+}
+
+TEST(Meter34401A, StatisticsOverTheReadings) {
+  Fixture f(false, 0);
+  f.ask("CALC:FUNC AVER;:CALC:STAT ON;:SAMP:COUN 3");
+  f.ask("READ?");
+  f.value_v = 8.0;
+  f.ask("READ?");
+  EXPECT_EQ(f.ask("CALC:AVER:COUN?"), "+6\n");
+  EXPECT_EQ(f.ask("CALC:AVER:MIN?;MAX?"), "+8.00000000E+00;+8.58000000E+00\n");
+  EXPECT_EQ(f.ask("CALC:AVER:AVER?"), "+8.29000000E+00\n");
+}
