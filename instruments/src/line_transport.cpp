@@ -1,5 +1,6 @@
 #include "calbench/instruments/line_transport.hpp"
 
+#include <sys/ioctl.h>
 #include <termios.h>
 
 #include <boost/asio/connect.hpp>
@@ -8,6 +9,8 @@
 #include <boost/asio/read_until.hpp>
 #include <boost/asio/serial_port.hpp>
 #include <boost/asio/write.hpp>
+#include <cerrno>
+#include <cstring>
 #include <optional>
 
 #include "calbench/instruments/errors.hpp"
@@ -82,6 +85,13 @@ struct LineTransport::Impl {
     if (ec) {
       serial.reset();
       throw TransportError(endpoint() + ": cannot open " + s.device + ": " + ec.message());
+    }
+    // Exclusive: a second program on the same line would interleave its bytes with ours.
+    if (::ioctl(serial->native_handle(), TIOCEXCL) != 0) {
+      const int err = errno;
+      serial.reset();
+      throw TransportError(endpoint() + ": cannot get exclusive use of " + s.device + ": " +
+                           std::strerror(err));
     }
     const auto set = [&](const auto& option, const char* name) {
       error_code e;

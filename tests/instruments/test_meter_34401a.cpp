@@ -2,10 +2,13 @@
 // serial-device server with RS-232 rules) and over a pseudo-terminal pair.
 #include <gtest/gtest.h>
 
+#include <unistd.h>
+
 #include <algorithm>
 #include <cmath>
 
 #include "calbench/instruments/errors.hpp"
+#include "calbench/instruments/line_transport.hpp"
 #include "calbench/instruments/meter_34401a.hpp"
 #include "fake_meter.hpp"
 
@@ -307,4 +310,44 @@ TEST(Meter34401A, AStaleInitIsAbortedBeforeTheNextMeasurement) {
   EXPECT_EQ(fake.connections(), connections + 1);  // device clear over TCP: a reconnect
   meter.start_measurement();
   EXPECT_EQ(meter.measure().samples.size(), 1u);
+}
+
+TEST(Meter34401A, OpenErrorsNameTheEndpoint) {
+  ci::Meter34401A missing("dmm-x", ci::parse_scpi_uri("serial:///dev/calbench-no-such-tty"),
+                          fast_options());
+  try {
+    missing.open();
+    FAIL();
+  } catch (const ci::TransportError& e) {
+    EXPECT_NE(std::string(e.what()).find("/dev/calbench-no-such-tty"), std::string::npos)
+        << e.what();
+    EXPECT_NE(std::string(e.what()).find("dmm-x"), std::string::npos) << e.what();
+  }
+  // A port nobody listens on: take a free one and close it again.
+  int port = 0;
+  {
+    FakeMeter probe(FakeMeter::Link::tcp, false);
+    port = ci::parse_scpi_uri(probe.uri()).is_tcp()
+               ? std::get<ci::TcpAddress>(ci::parse_scpi_uri(probe.uri()).link).port
+               : 0;
+  }
+  ci::Meter34401A refused("dmm-y", ci::parse_scpi_uri("tcp://127.0.0.1:" + std::to_string(port)),
+                          fast_options());
+  try {
+    refused.open();
+    FAIL();
+  } catch (const ci::TransportError& e) {
+    EXPECT_NE(std::string(e.what()).find("tcp://127.0.0.1:" + std::to_string(port)),
+              std::string::npos)
+        << e.what();
+  }
+}
+
+TEST(LineTransport, SerialLineIsExclusive) {
+  if (::geteuid() == 0) GTEST_SKIP() << "TIOCEXCL does not bind root (CAP_SYS_ADMIN)";
+  FakeMeter fake(FakeMeter::Link::pty, true);
+  ci::LineTransport first(ci::parse_scpi_uri(fake.uri()));
+  first.open(std::chrono::seconds(1));
+  ci::LineTransport second(ci::parse_scpi_uri(fake.uri()));
+  EXPECT_THROW(second.open(std::chrono::seconds(1)), ci::TransportError);
 }
