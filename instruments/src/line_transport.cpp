@@ -175,7 +175,12 @@ void LineTransport::open(Duration timeout) {
 
 void LineTransport::close() noexcept {
   error_code ignored;
-  if (impl_->serial) impl_->serial->close(ignored);
+  if (impl_->serial) {
+    // The exclusive flag outlives our fd while another holds the tty open (a pty's master
+    // side keeps its slave): release it, or the next open of the line fails with EBUSY.
+    (void)::ioctl(impl_->serial->native_handle(), TIOCNXCL);
+    impl_->serial->close(ignored);
+  }
   if (impl_->socket) {
     impl_->socket->shutdown(asio::ip::tcp::socket::shutdown_both, ignored);
     impl_->socket->close(ignored);

@@ -350,4 +350,6 @@ TEST(LineTransport, SerialLineIsExclusive) {
   first.open(std::chrono::seconds(1));
   ci::LineTransport second(ci::parse_scpi_uri(fake.uri()));
   EXPECT_THROW(second.open(std::chrono::seconds(1)), ci::TransportError);
+  first.close();  // releases the line: it can be opened again
+  EXPECT_NO_THROW(second.open(std::chrono::seconds(1)));
 }
