@@ -453,7 +453,11 @@ bool Meter34401A::execute_header(std::string_view command, double now_s,
   } publish{matched_tokens, matched_out};
   auto is = [&](std::string_view pattern, bool want_query) {
     if (want_query != query) return false;
-    const std::vector<Node> nodes = compile(pattern);
+    // Patterns are literals: compile each once.
+    static std::map<std::string_view, std::vector<Node>> compiled;
+    auto it = compiled.find(pattern);
+    if (it == compiled.end()) it = compiled.emplace(pattern, compile(pattern)).first;
+    const std::vector<Node>& nodes = it->second;
     if (!relative.empty() && match_nodes(nodes, 0, relative, 0)) {
       matched_tokens = relative;
       return true;
