@@ -17,3 +17,8 @@ if(TARGET calbench-sim)
     CALBENCH_SIM_PATH="$<TARGET_FILE:calbench-sim>" CALBENCH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   gtest_discover_tests(test_instruments_sim DISCOVERY_TIMEOUT 30 PROPERTIES TIMEOUT 120)
 endif()
+
+# make bench: the drivers' overhead per exchange over loopback.
+add_executable(bench_instruments bench/bench_instruments.cpp fake_meter.cpp fake_stage.cpp)
+target_link_libraries(bench_instruments PRIVATE calbench_instruments benchmark::benchmark
+                      PkgConfig::MODBUS calbench_warnings)
