@@ -58,14 +58,7 @@ class DriversVsSim : public ::testing::Test {
     std::ifstream in(std::string(CALBENCH_SOURCE_DIR) + "/config/sim-bench.json");
     ASSERT_TRUE(in) << "config/sim-bench.json missing";
     nlohmann::json config = nlohmann::json::parse(in);
-    // One meter of each link kind, and the index stage as an oriental-az drive on RTU.
-    config["meters"][1]["endpoint"] = "tcp://127.0.0.1:0?rs232=1";
-    config["meters"][2]["endpoint"] =
-        "serial:///dev/ptmx?baud=9600&data=8&parity=none&stop=2&flow=none";
-    config["stages"][1]["endpoint"] =
-        "modbus-rtu:///dev/ptmx?baud=19200&data=8&parity=even&stop=1&unit=2";
-    config["stages"][1]["profile"] = "oriental-az";
-    config["stages"][1]["counts_per_deg"] = 100;
+    customize(config);
     std::ofstream(dir_ / "bench.json") << config.dump(2);
     sim_.emplace(std::vector<std::string>{CALBENCH_SIM_PATH, "--config",
                                           (dir_ / "bench.json").string(), "--time-scale",
@@ -74,6 +67,17 @@ class DriversVsSim : public ::testing::Test {
     ASSERT_TRUE(wait_for_file(dir_, "ready.json", std::chrono::seconds(20)))
         << "calbench-sim did not write its ready file";
     bench_ = ci::load_bench_config(dir_ / "ready.json");
+  }
+
+  // One meter of each link kind, and the index stage as an oriental-az drive on RTU.
+  virtual void customize(nlohmann::json& config) {
+    config["meters"][1]["endpoint"] = "tcp://127.0.0.1:0?rs232=1";
+    config["meters"][2]["endpoint"] =
+        "serial:///dev/ptmx?baud=9600&data=8&parity=none&stop=2&flow=none";
+    config["stages"][1]["endpoint"] =
+        "modbus-rtu:///dev/ptmx?baud=19200&data=8&parity=even&stop=1&unit=2";
+    config["stages"][1]["profile"] = "oriental-az";
+    config["stages"][1]["counts_per_deg"] = 100;
   }
 
   void TearDown() override {
@@ -157,4 +161,33 @@ TEST_F(DriversVsSim, MetersReadThePhysicsAtTheStageAngles) {
     }
   }
   for (auto& m : meters) m->close();
+}
+
+namespace {
+
+// Both stages on one RS-485 line (a pty the simulator links at a path), told apart by unit id.
+class DriversVsSimMultiDrop : public DriversVsSim {
+ protected:
+  void customize(nlohmann::json& config) override {
+    const std::string line =
+        "modbus-rtu://" + (dir_ / "rs485").string() + "?baud=19200&data=8&parity=even&stop=1&unit=";
+    config["stages"][0]["endpoint"] = line + "1";
+    config["stages"][1]["endpoint"] = line + "2";
+    config["stages"][1]["profile"] = "oriental-az";
+    config["stages"][1]["counts_per_deg"] = 100;
+  }
+};
+
+}  // namespace
+
+TEST_F(DriversVsSimMultiDrop, TwoUnitsShareOneRtuLine) {
+  auto sweep = stage(bench_.stages[0]);
+  auto index = stage(bench_.stages[1]);
+  ASSERT_EQ(sweep->link(), index->link());  // one libmodbus context for the line
+  sweep->home();
+  index->home();
+  EXPECT_NEAR(sweep->move_to(30.0).position_deg, 30.0, 0.05);
+  EXPECT_NEAR(index->move_to(60.0).position_deg, 60.0, 0.05);
+  EXPECT_NEAR(sweep->position_deg(), 30.0, 0.05);
+  EXPECT_NEAR(index->position_deg(), 60.0, 0.05);
 }
