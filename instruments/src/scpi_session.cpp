@@ -59,6 +59,10 @@ bool ScpiSession::reply_pending() const {
 
 void ScpiSession::write(std::string_view command) {
   const std::lock_guard lock(mutex_);
+  write_locked(command);
+}
+
+void ScpiSession::write_locked(std::string_view command) {
   ensure_open();
   if (pending_query_) {
     throw std::logic_error(describe() + ": '" + std::string(command) + "' while the reply to '" +
@@ -78,8 +82,8 @@ void ScpiSession::write(std::string_view command) {
 }
 
 void ScpiSession::send_query(std::string_view command) {
-  write(command);
-  const std::lock_guard lock(mutex_);
+  const std::lock_guard lock(mutex_);  // no other command between the query and its flag
+  write_locked(command);
   pending_query_ = std::string(command);
 }
 

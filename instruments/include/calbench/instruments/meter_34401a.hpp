@@ -67,6 +67,7 @@ struct Measurement {
   double std_dev_v() const;                    // sample (n-1) of valid samples; NaN for n < 2
 };
 
+// One thread uses a meter at a time (the daemon's engine); the wire log may be shared.
 class Meter34401A {
  public:
   Meter34401A(std::string name, ScpiUri uri, MeterOptions options = {},

@@ -60,6 +60,7 @@ class ScpiSession {
  private:
   void log(WireDirection direction, std::string_view text) const;
   void device_clear_locked(bool reconnect_tcp);
+  void write_locked(std::string_view command);
   void ensure_open() const;
 
   std::string name_;
