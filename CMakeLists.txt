@@ -18,7 +18,10 @@ endif()
 
 # Warnings are errors on our code only; third-party headers come in as SYSTEM.
 add_library(calbench_warnings INTERFACE)
-target_compile_options(calbench_warnings INTERFACE -Wall -Wextra -Werror)
+# GCC 12 at -O2 reports -Wmaybe-uninitialized inside nlohmann-json's and Eigen's inlined
+# templates (GCC bugs 105562, 107138): false positives in headers we do not own, so that one
+# warning is off; everything else stays an error.
+target_compile_options(calbench_warnings INTERFACE -Wall -Wextra -Werror -Wno-maybe-uninitialized)
 
 # Boost 1.74's Asio uses std::exchange without including <utility> (GCC 12, C++20).
 add_library(calbench_asio INTERFACE)

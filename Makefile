@@ -38,11 +38,10 @@ configure: deps
 build: configure
 	cmake --build $(BUILD_DIR) -j $(JOBS)
 
-# Until the daemon lands: the offline calibration of the shipped example data set
-# (calibration/data/README.md says how it was made).
+# The simulated bench and the daemon on free loopback ports, the paper's sequence through the
+# CLI with its progress bar, the calibration table and the report's path (daemon/demo.sh).
 demo: build
-	$(BUILD_DIR)/bin/calbench calibrate calibration/data/paper-example.csv --json $(BUILD_DIR)/demo-calibration.json
-	@echo "calibration written to $(BUILD_DIR)/demo-calibration.json"
+	@./daemon/demo.sh $(BUILD_DIR)
 
 test: build
 	cd $(BUILD_DIR) && ctest --output-on-failure -j $(JOBS) --timeout 300

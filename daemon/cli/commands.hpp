@@ -12,9 +12,15 @@ namespace calbench::cli {
 inline constexpr int exit_done = 0;
 inline constexpr int exit_failure = 1;  // could not write an output file, internal error
 inline constexpr int exit_bad_input = 2;
+inline constexpr int exit_run_failed = 3;
+inline constexpr int exit_aborted = 4;
 
 // Registers the subcommand on `app`; the callback stores the exit code in `exit_code`.
 void add_calibrate_command(CLI::App& app, int& exit_code);
 void add_apply_command(CLI::App& app, int& exit_code);
+// run, status, runs, pause, resume, abort, ack, report: talk to calbenchd.
+void add_client_commands(CLI::App& app, int& exit_code);
+// replay RUN_DIR: rerun a recorded run against the simulator in replay mode and compare.
+void add_replay_command(CLI::App& app, int& exit_code);
 
 }  // namespace calbench::cli

@@ -10,6 +10,8 @@ int main(int argc, char** argv) {
   int exit_code = calbench::cli::exit_done;
   calbench::cli::add_calibrate_command(app, exit_code);
   calbench::cli::add_apply_command(app, exit_code);
+  calbench::cli::add_client_commands(app, exit_code);
+  calbench::cli::add_replay_command(app, exit_code);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

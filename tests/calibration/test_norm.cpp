@@ -90,6 +90,23 @@ TEST(NormFit, TooFewOrDegeneratePositionsAreErrors) {
     flat.push_back(r);
   }
   EXPECT_THROW(fit_norm(group_positions(flat)), CalibrationError);
+  // Two tumble planes (x-z and y-z, as the paper's sequence turns the sensor): a_yz trades
+  // against s_y, so the fit must refuse rather than return one of the many answers.
+  std::vector<Reading> two_planes;
+  for (double a : testing::equal_steps_deg(36)) {
+    const double c = std::cos(testing::radians(a)), s = std::sin(testing::radians(a));
+    for (const Vector3& f : {Vector3{c, 0, s}, Vector3{0, c, s}}) {
+      Reading r;
+      r.output = {8.58 + 1.58 * (f[0] + 0.003 * f[1]), 8.47 + 1.62 * f[1], 8.65 + 1.66 * f[2]};
+      two_planes.push_back(r);
+    }
+  }
+  try {
+    fit_norm(group_positions(two_planes));
+    FAIL() << "two planes must not give a norm calibration";
+  } catch (const CalibrationError& e) {
+    EXPECT_NE(std::string(e.what()).find("degenerate geometry"), std::string::npos) << e.what();
+  }
 }
 
 }  // namespace

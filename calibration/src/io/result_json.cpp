@@ -149,7 +149,26 @@ CalibrationResult calibration_from_json(const json& doc) {
         fit.k2_g_per_g2 = optional_number(t, "k2_g_per_g2");
         fit.k3_g_per_g3 = optional_number(t, "k3_g_per_g3");
         fit.misalignment_p_rad = optional_number(t, "misalignment_p_rad");
+        fit.misalignment_o_rad = optional_number(t, "misalignment_o_rad");
+        fit.cross_coupling_ip_g_per_g2 = optional_number(t, "cross_coupling_ip_g_per_g2");
         fit.residual_rms_v = t.value("residual_rms_v", 0.0);
+        fit.harmonics_requested = t.value("harmonics_requested", 0);
+        fit.harmonics_resolved = t.value("harmonics_resolved", 0);
+        fit.degrees_of_freedom = t.value("degrees_of_freedom", std::size_t{0});
+        if (t.contains("pendulous_axis") && t.at("pendulous_axis").is_string())
+          fit.pendulous_axis = axis_from_name(t.at("pendulous_axis").get<std::string>());
+        if (t.contains("uncertainty")) {
+          const json& u = t.at("uncertainty");
+          fit.uncertainty.scale_factor_v_per_g = u.value("scale_factor_v_per_g", 0.0);
+          fit.uncertainty.bias_g = u.value("bias_g", 0.0);
+          fit.uncertainty.bias_v = u.value("bias_v", 0.0);
+          fit.uncertainty.k2_g_per_g2 = optional_number(u, "k2_g_per_g2");
+          fit.uncertainty.k3_g_per_g3 = optional_number(u, "k3_g_per_g3");
+          fit.uncertainty.misalignment_p_rad = optional_number(u, "misalignment_p_rad");
+          fit.uncertainty.misalignment_o_rad = optional_number(u, "misalignment_o_rad");
+          fit.uncertainty.cross_coupling_ip_g_per_g2 =
+              optional_number(u, "cross_coupling_ip_g_per_g2");
+        }
         c.tumble = fit;
       }
       result.axes[std::size_t(index_of(*axis))] = c;
@@ -166,6 +185,16 @@ CalibrationResult calibration_from_json(const json& doc) {
       fit.sensitivity_v_per_g[r] =
           vector_from(s[r], "/matrix/sensitivity_v_per_g/" + std::to_string(r));
     fit.residual_rms_g = m.value("residual_rms_g", 0.0);
+    fit.positions = m.value("positions", std::size_t{0});
+    if (m.contains("uncertainty")) {
+      const json& u = m.at("uncertainty");
+      if (u.contains("offset_v"))
+        fit.offset_uncertainty_v = vector_from(u.at("offset_v"), "/matrix/uncertainty/offset_v");
+      if (u.contains("sensitivity_v_per_g"))
+        for (int r = 0; r < 3; ++r)
+          fit.sensitivity_uncertainty_v_per_g[r] = vector_from(
+              u.at("sensitivity_v_per_g")[r], "/matrix/uncertainty/sensitivity_v_per_g");
+    }
     result.matrix = fit;
   }
   if (doc.contains("norm")) {
@@ -177,6 +206,9 @@ CalibrationResult calibration_from_json(const json& doc) {
     fit.misalignment_rad = {number(mis, "yz", "/norm/misalignment_rad"),
                             number(mis, "zy", "/norm/misalignment_rad"),
                             number(mis, "zx", "/norm/misalignment_rad")};
+    fit.residual_rms_g = n.value("residual_rms_g", 0.0);
+    fit.iterations = n.value("iterations", 0);
+    fit.positions = n.value("positions", std::size_t{0});
     result.norm = fit;
   }
   return result;

@@ -3,13 +3,8 @@
 #include <cmath>
 #include <string>
 
-// GCC 12 at -O2 reports Eigen's fixed-size SSE temporaries inside the MINPACK port as
-// "may be used uninitialized"; it is a known false positive in Eigen 3.4, not in our code.
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
 #include <Eigen/Dense>
 #include <unsupported/Eigen/NonLinearOptimization>
-#pragma GCC diagnostic pop
 
 namespace calbench::calibration {
 namespace {
@@ -99,12 +94,19 @@ NormFit fit_norm(std::span<const Position> positions, const NormOptions& options
   // A well-spread set determines all nine parameters; a poor one leaves J^T J singular.
   Eigen::MatrixXd jac(n, parameter_count);
   residuals.df(x, jac);
+  // In units of the scale (per g) for bias and scale, so that counts and volts compare alike.
+  for (int a = 0; a < 3; ++a) {
+    jac.col(3 + a) *= x(3 + a);
+    jac.col(6 + a) *= x(3 + a);
+  }
   const Eigen::JacobiSVD<Eigen::MatrixXd> svd(jac);
   const auto& s = svd.singularValues();
-  if (!(s(s.size() - 1) > 1e-9 * s(0)))
-    throw CalibrationError(
-        "norm model: degenerate geometry: the " + std::to_string(n) +
-        " positions do not determine all nine parameters; spread the orientations");
+  // Measured: 0.055 on the hand-placed Xsens recording, 0.35 on three tumble planes, 2.6e-5 on
+  // the two planes of the paper's sequence (a_yz trades against s_y there).
+  if (!(s(s.size() - 1) > 1e-3 * s(0)))
+    throw CalibrationError("norm model: degenerate geometry: the " + std::to_string(n) +
+                           " positions do not determine all nine parameters (are they on two "
+                           "planes?); spread the orientations");
 
   NormFit fit;
   fit.positions = used.size();

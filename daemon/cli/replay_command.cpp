@@ -1,0 +1,162 @@
+// calbench replay RUN_DIR: serve the recorded run from calbench-sim in replay mode, rerun its
+// sequence on a private calbenchd, and compare readings and calibration.
+#include <unistd.h>
+
+#include <CLI/CLI.hpp>
+#include <fstream>
+#include <iostream>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+#include "child_process.hpp"
+#include "commands.hpp"
+#include "http_client.hpp"
+
+namespace calbench::cli {
+
+namespace {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+std::string slurp(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  if (!in) throw std::runtime_error(p.string() + ": cannot open the file for reading");
+  return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+}
+
+// Every endpoint onto loopback with a free port: the recorded bench may have been real hardware.
+json loopback_bench(json bench) {
+  for (auto& stage : bench["stages"]) {
+    const std::string e = stage.value("endpoint", "");
+    const auto unit = e.find("unit=");
+    stage["endpoint"] =
+        "modbus-tcp://127.0.0.1:0?unit=" + (unit == std::string::npos
+                                                ? std::string("1")
+                                                : e.substr(unit + 5, e.find('&', unit) - unit - 5));
+  }
+  for (auto& meter : bench["meters"]) meter["endpoint"] = "tcp://127.0.0.1:0";
+  bench["time_scale"] = 0;
+  bench.erase("daemon");
+  if (bench.contains("simulation") && bench["simulation"].contains("control"))
+    bench["simulation"].erase("control");
+  return bench;
+}
+
+// The readings CSV without its time column: the only thing a replay may change.
+std::vector<std::string> comparable_rows(const std::string& csv) {
+  std::vector<std::string> rows;
+  std::istringstream in(csv);
+  std::string line;
+  while (std::getline(in, line)) {
+    const auto last = line.rfind(',');
+    rows.push_back(last == std::string::npos ? line : line.substr(0, last));
+  }
+  return rows;
+}
+
+struct ReplayOptions {
+  std::string run_dir;
+  bool keep = false;
+};
+
+int run_replay(const ReplayOptions& o) {
+  const fs::path recorded = o.run_dir;
+  const json run = json::parse(slurp(recorded / "run.json"));
+  const std::string original_csv = slurp(recorded / "readings.csv");
+  const fs::path work =
+      fs::temp_directory_path() / ("calbench-replay-" + std::to_string(::getpid()));
+  fs::create_directories(work / "data");
+  { std::ofstream(work / "bench.json") << loopback_bench(run.at("bench")).dump(2); }
+  const fs::path bin = own_directory();
+  std::cout << "replaying " << recorded.string() << " (work in " << work.string() << ")\n";
+  ChildProcess sim(bin / "calbench-sim",
+                   {"--config", (work / "bench.json").string(), "--replay", recorded.string(),
+                    "--time-scale", "0", "--ready-file", (work / "sim-ready.json").string()},
+                   work / "sim.log");
+  if (!wait_for_file(work / "sim-ready.json", sim, std::chrono::seconds(20)))
+    throw std::runtime_error("calbench-sim did not get ready; see " + (work / "sim.log").string());
+  ChildProcess daemon(
+      bin / "calbenchd",
+      {"--config", (work / "sim-ready.json").string(), "--data-dir", (work / "data").string(),
+       "--listen", "127.0.0.1:0", "--ready-file", (work / "daemon-ready.json").string()},
+      work / "daemon.log");
+  if (!wait_for_file(work / "daemon-ready.json", daemon, std::chrono::seconds(20)))
+    throw std::runtime_error("calbenchd did not get ready; see " + (work / "daemon.log").string());
+  const json ready = json::parse(slurp(work / "daemon-ready.json"));
+  std::string token = slurp(ready.at("token_file").get<std::string>());
+  while (!token.empty() && token.back() == '\n') token.pop_back();
+  const ApiClient client(ready.at("url"), token);
+
+  const HttpResponse submitted =
+      client.post("/api/v1/runs", run.at("sequence_text").get<std::string>());
+  if (submitted.status != 201)
+    throw std::runtime_error("the replay daemon refused the sequence: " + submitted.body);
+  const std::string id = json::parse(submitted.body).at("id");
+  std::string state;
+  client.follow_events([&](const std::string& type, const std::string& data) {
+    const json e = json::parse(data, nullptr, false);
+    if (type == "state" && e.value("run", "") == id) {
+      const std::string s = e.value("state", "");
+      if (s == "completed" || s == "aborted" || s == "failed" || s == "interrupted") {
+        state = s;
+        return false;
+      }
+    }
+    return true;
+  });
+  const fs::path replayed = work / "data" / "runs" / id;
+  const std::string replay_csv =
+      fs::exists(replayed / "readings.csv") ? slurp(replayed / "readings.csv") : "";
+  daemon.stop();
+  sim.stop();
+
+  const auto a = comparable_rows(original_csv), b = comparable_rows(replay_csv);
+  bool identical = a == b;
+  if (!identical) {
+    std::cout << "readings differ (" << a.size() << " rows recorded, " << b.size()
+              << " replayed):\n";
+    for (std::size_t i = 0; i < std::max(a.size(), b.size()); ++i)
+      if (i >= a.size() || i >= b.size() || a[i] != b[i]) {
+        std::cout << "  row " << i << "\n    recorded: " << (i < a.size() ? a[i] : "(none)")
+                  << "\n    replayed: " << (i < b.size() ? b[i] : "(none)") << "\n";
+        break;
+      }
+  }
+  const bool have_cal = fs::exists(recorded / "calibration.json");
+  if (have_cal != fs::exists(replayed / "calibration.json")) {
+    identical = false;
+    std::cout << "calibration: present in only one of the runs\n";
+  } else if (have_cal && json::parse(slurp(recorded / "calibration.json")) !=
+                             json::parse(slurp(replayed / "calibration.json"))) {
+    identical = false;
+    std::cout << "calibration differs\n";
+  }
+  std::cout << "replay run " << id << " " << state << ": "
+            << (identical ? "identical readings and calibration" : "DIFFERENT") << "\n";
+  if (!o.keep) fs::remove_all(work);
+  return identical && state == "completed" ? exit_done : exit_failure;
+}
+
+}  // namespace
+
+void add_replay_command(CLI::App& app, int& exit_code) {
+  auto o = std::make_shared<ReplayOptions>();
+  CLI::App* sub =
+      app.add_subcommand("replay", "rerun a recorded run against the simulator and compare");
+  sub->add_option("RUN_DIR", o->run_dir, "a run directory (DIR/runs/<id>)")
+      ->required()
+      ->check(CLI::ExistingDirectory);
+  sub->add_flag("--keep", o->keep, "keep the replay's working directory");
+  sub->callback([o, &exit_code] {
+    try {
+      exit_code = run_replay(*o);
+    } catch (const std::exception& e) {
+      std::cerr << "calbench replay: " << e.what() << "\n";
+      exit_code = exit_bad_input;
+    }
+  });
+}
+
+}  // namespace calbench::cli

@@ -1,0 +1,128 @@
+// One calibration campaign on the bench: executes a plan, journals every position, hands each
+// completed sweep to the calibration module. Runs on its own thread; the API thread talks to it
+// through pause/resume/abort/ack and snapshot(), never through the instruments.
+#pragma once
+
+#include <chrono>
+#include <condition_variable>
+#include <filesystem>
+#include <memory>
+#include <mutex>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <set>
+#include <string>
+#include <thread>
+
+#include "calbench/instruments/bench_config.hpp"
+#include "calbench/sequences/sequence.hpp"
+#include "plan.hpp"
+
+namespace calbench::daemon {
+
+class BenchIo;
+class EventBus;
+class Journal;
+
+enum class RunState {
+  idle,
+  homing,
+  moving,
+  settling,
+  measuring,
+  paused,
+  waiting_for_operator,
+  completed,
+  aborted,
+  failed,
+  interrupted
+};
+std::string_view name_of(RunState state);
+bool is_terminal(RunState state);
+
+struct RunSnapshot {
+  std::string id;
+  RunState state = RunState::idle;
+  std::size_t done = 0;
+  std::size_t total = 0;
+  std::optional<std::size_t> current_step;
+  std::string current_step_type;
+  std::optional<double> eta_s;
+  std::string last_error;
+  std::string prompt;
+  nlohmann::json calibration;  // latest, null before the first completed sweep
+};
+
+struct CampaignOptions {
+  int max_attempts = 3;  // per position, for timeouts and link losses
+  std::string software_version;
+};
+
+class Campaign {
+ public:
+  // resume: continue the run whose journal is in `run_dir` (homing first).
+  Campaign(std::string id, std::filesystem::path run_dir, sequences::Sequence sequence, Plan plan,
+           instruments::BenchConfig bench, BenchIo& io, EventBus& events, CampaignOptions options,
+           bool resume);
+  ~Campaign();
+
+  void start();
+  void join();
+  void pause();
+  bool resume();  // false when not paused
+  void abort();
+  bool acknowledge();  // false when no prompt is waiting
+  // SIGTERM: finish the position, journal, park, stop; the run stays resumable.
+  void shut_down();
+
+  RunSnapshot snapshot() const;
+  bool finished() const;
+
+ private:
+  void run();
+  void execute();
+  void execute_action(const PlannedAction& action);
+  void measure_position(const PlannedPosition& position);
+  void move_stages(const StageTargets& targets);
+  void complete_sweeps_up_to(std::size_t position);
+  void rewrite_derived_files();
+  void set_state(RunState state);
+  void wait_while_paused();
+  void interruptible_wait(double seconds);
+  void check_stop();
+  void journal(nlohmann::json record);
+  void finish(RunState state, const std::string& error);
+
+  const std::string id_;
+  const std::filesystem::path dir_;
+  const sequences::Sequence sequence_;
+  const Plan plan_;
+  const instruments::BenchConfig bench_;
+  BenchIo& io_;
+  EventBus& events_;
+  const CampaignOptions options_;
+  const bool resume_;
+  std::unique_ptr<Journal> journal_;
+  std::vector<nlohmann::json> records_;  // this run's journal, as written
+  std::set<std::size_t> measured_;
+  std::set<std::size_t> acknowledged_steps_;
+  std::map<std::string, double> measured_deg_;
+  std::chrono::steady_clock::time_point started_;
+  std::size_t measured_this_session_ = 0;
+  std::thread thread_;
+
+  mutable std::mutex mutex_;
+  std::condition_variable wake_;
+  RunSnapshot snapshot_;
+  bool pause_requested_ = false;
+  bool abort_requested_ = false;
+  bool shutdown_requested_ = false;
+  bool ack_pending_ = false;
+  bool acked_ = false;
+  bool finished_ = false;
+};
+
+// The state of a run from its journal alone: the terminal record's state, or interrupted.
+RunState state_from_journal(const std::vector<nlohmann::json>& records);
+
+}  // namespace calbench::daemon

@@ -1,0 +1,40 @@
+// Events for GET /api/v1/events: numbered, kept in a bounded window, waited for without polling.
+#pragma once
+
+#include <chrono>
+#include <condition_variable>
+#include <cstdint>
+#include <deque>
+#include <mutex>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+namespace calbench::daemon {
+
+struct Event {
+  std::uint64_t id = 0;
+  std::string type;  // "progress", "reading", "state", "calibration", "prompt"
+  nlohmann::json data;
+};
+
+class EventBus {
+ public:
+  explicit EventBus(std::size_t window = 2000) : window_(window) {}
+
+  void publish(std::string type, nlohmann::json data);
+  // Events after `after_id`, waiting up to `timeout` for one to come; empty on time-out or close.
+  std::vector<Event> wait_after(std::uint64_t after_id, std::chrono::milliseconds timeout);
+  std::uint64_t last_id() const;
+  void close();  // wakes every waiter for good (daemon shutdown)
+
+ private:
+  mutable std::mutex mutex_;
+  std::condition_variable changed_;
+  std::deque<Event> events_;
+  std::size_t window_;
+  std::uint64_t next_id_ = 1;
+  bool closed_ = false;
+};
+
+}  // namespace calbench::daemon

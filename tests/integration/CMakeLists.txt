@@ -1,0 +1,16 @@
+# End to end: the real calbench-sim, calbenchd and calbench executables on loopback.
+if(TARGET calbench-sim AND TARGET calbenchd)
+  add_executable(test_campaign test_campaign.cpp bench_processes.cpp)
+  target_link_libraries(test_campaign PRIVATE calbench_client nlohmann_json::nlohmann_json GTest::gtest_main
+                        calbench_warnings)
+  target_compile_definitions(test_campaign PRIVATE CALBENCH_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+                             CALBENCH_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
+  add_dependencies(test_campaign calbench-sim calbenchd calbench)
+  gtest_discover_tests(test_campaign DISCOVERY_TIMEOUT 30 PROPERTIES TIMEOUT 240)
+
+  # The engine's overhead per position at --time-scale 0 (median, p99): `make bench` prints it.
+  add_executable(bench_engine bench_engine.cpp bench_processes.cpp)
+  target_link_libraries(bench_engine PRIVATE calbench_client nlohmann_json::nlohmann_json calbench_warnings)
+  target_compile_definitions(bench_engine PRIVATE CALBENCH_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+                             CALBENCH_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
+endif()

@@ -1,0 +1,131 @@
+#include "bench_processes.hpp"
+
+#include <arpa/inet.h>
+#include <netinet/in.h>
+#include <signal.h>
+#include <sys/socket.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <fstream>
+#include <stdexcept>
+
+namespace calbench::testing {
+
+using nlohmann::json;
+
+std::string slurp(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  if (!in) throw std::runtime_error("cannot read " + p.string());
+  return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+}
+
+json read_json(const fs::path& p) { return json::parse(slurp(p)); }
+
+BenchProcesses::BenchProcesses(const std::string& name, double time_scale, json bench) {
+  dir_ = fs::temp_directory_path() / ("calbench-it-" + name + "-" + std::to_string(::getpid()));
+  fs::remove_all(dir_);
+  fs::create_directories(dir_ / "data");
+  if (bench.is_null()) bench = read_json(source_dir / "config" / "sim-bench.json");
+  std::ofstream(dir_ / "bench.json") << bench.dump(2);
+  char scale[32];
+  std::snprintf(scale, sizeof scale, "%g", time_scale);
+  sim_ = std::make_unique<cli::ChildProcess>(
+      bin_dir / "calbench-sim",
+      std::vector<std::string>{"--config", (dir_ / "bench.json").string(), "--time-scale", scale,
+                               "--ready-file", (dir_ / "sim-ready.json").string()},
+      dir_ / "sim.log");
+  if (!cli::wait_for_file(dir_ / "sim-ready.json", *sim_, std::chrono::seconds(20)))
+    throw std::runtime_error("calbench-sim did not get ready: " + slurp(dir_ / "sim.log"));
+  const json ready = read_json(dir_ / "sim-ready.json");
+  if (ready.contains("simulation") && ready["simulation"].contains("control")) {
+    const std::string c = ready["simulation"]["control"];  // tcp://HOST:PORT
+    const auto colon = c.rfind(':');
+    control_host_ = c.substr(6, colon - 6);
+    control_port_ = std::stoi(c.substr(colon + 1));
+  }
+  start_daemon();
+}
+
+BenchProcesses::~BenchProcesses() {
+  daemon_.reset();
+  sim_.reset();
+  if (!std::getenv("CALBENCH_KEEP_TEST_DIRS")) fs::remove_all(dir_);
+}
+
+void BenchProcesses::start_daemon() {
+  fs::remove(dir_ / "daemon-ready.json");
+  daemon_ = std::make_unique<cli::ChildProcess>(
+      bin_dir / "calbenchd",
+      std::vector<std::string>{"--config", (dir_ / "sim-ready.json").string(), "--data-dir",
+                               data_dir().string(), "--listen", "127.0.0.1:0", "--ready-file",
+                               (dir_ / "daemon-ready.json").string(), "--log-level", "debug"},
+      dir_ / "daemon.log");
+  if (!cli::wait_for_file(dir_ / "daemon-ready.json", *daemon_, std::chrono::seconds(20)))
+    throw std::runtime_error("calbenchd did not get ready: " + slurp(dir_ / "daemon.log"));
+  url_ = read_json(dir_ / "daemon-ready.json").at("url");
+}
+
+void BenchProcesses::kill_daemon() {
+  ::kill(daemon_->pid(), SIGKILL);
+  daemon_->stop();  // reaps it
+  daemon_.reset();
+}
+
+std::string BenchProcesses::token() const {
+  std::string t = slurp(data_dir() / "token");
+  while (!t.empty() && t.back() == '\n') t.pop_back();
+  return t;
+}
+
+cli::ApiClient BenchProcesses::api() const { return cli::ApiClient(url_, token()); }
+
+json BenchProcesses::control(const json& request) const {
+  if (control_port_ == 0) throw std::runtime_error("the simulated bench has no control endpoint");
+  const int fd = ::socket(AF_INET, SOCK_STREAM | SOCK_CLOEXEC, 0);
+  sockaddr_in address{};
+  address.sin_family = AF_INET;
+  address.sin_port = htons(std::uint16_t(control_port_));
+  ::inet_pton(AF_INET, control_host_.c_str(), &address.sin_addr);
+  if (::connect(fd, reinterpret_cast<sockaddr*>(&address), sizeof address) != 0) {
+    ::close(fd);
+    throw std::runtime_error("cannot reach the simulator's control endpoint");
+  }
+  const std::string line = request.dump() + "\n";
+  if (::write(fd, line.data(), line.size()) != ssize_t(line.size()))
+    throw std::runtime_error("control write");
+  std::string reply;
+  char c;
+  while (::read(fd, &c, 1) == 1 && c != '\n') reply += c;
+  ::close(fd);
+  return json::parse(reply);
+}
+
+std::string BenchProcesses::submit(const fs::path& sequence) const {
+  const auto r = api().post("/api/v1/runs", slurp(sequence));
+  if (r.status != 201)
+    throw std::runtime_error("submit " + sequence.string() + ": HTTP " + std::to_string(r.status) +
+                             " " + r.body);
+  return json::parse(r.body).at("id");
+}
+
+std::string BenchProcesses::wait_for_end(const std::string& id) const {
+  std::string state;
+  const auto client = api();
+  // Subscribe, then look once: a run that ended before the subscription is seen too.
+  const auto terminal = [](const std::string& s) {
+    return s == "completed" || s == "aborted" || s == "failed" || s == "interrupted";
+  };
+  client.follow_events([&](const std::string& type, const std::string& data) {
+    if (type != "state") return true;
+    const json e = json::parse(data);
+    if (e.value("run", "") == id && terminal(e.value("state", ""))) {
+      state = e["state"];
+      return false;
+    }
+    return true;
+  });
+  return state;
+}
+
+}  // namespace calbench::testing

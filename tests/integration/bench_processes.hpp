@@ -1,0 +1,54 @@
+// A simulated bench and a daemon for the end-to-end tests: calbench-sim and calbenchd started
+// on ephemeral loopback ports in a private directory, stopped by their process ids.
+#pragma once
+
+#include <filesystem>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <string>
+
+#include "child_process.hpp"
+#include "http_client.hpp"
+
+namespace calbench::testing {
+
+namespace fs = std::filesystem;
+
+const fs::path source_dir = CALBENCH_SOURCE_DIR;
+const fs::path bin_dir = CALBENCH_BIN_DIR;
+
+std::string slurp(const fs::path& p);
+nlohmann::json read_json(const fs::path& p);
+
+class BenchProcesses {
+ public:
+  // bench: the simulated bench config (config/sim-bench.json if empty); time_scale for the sim.
+  BenchProcesses(const std::string& name, double time_scale, nlohmann::json bench = nullptr);
+  ~BenchProcesses();
+
+  void start_daemon();
+  void kill_daemon();  // SIGKILL: the crash test
+  cli::ApiClient api() const;
+  std::string token() const;
+  const fs::path& dir() const { return dir_; }
+  fs::path data_dir() const { return dir_ / "data"; }
+  fs::path run_dir(const std::string& id) const { return data_dir() / "runs" / id; }
+  std::string url() const { return url_; }
+  // One line of JSON to the simulator's control endpoint, its one-line reply.
+  nlohmann::json control(const nlohmann::json& request) const;
+
+  // Submits a sequence file; returns the run id (fails the test on anything but 201).
+  std::string submit(const fs::path& sequence) const;
+  // Follows the event stream until the run ends; returns its final state.
+  std::string wait_for_end(const std::string& id) const;
+
+ private:
+  fs::path dir_;
+  std::unique_ptr<cli::ChildProcess> sim_;
+  std::unique_ptr<cli::ChildProcess> daemon_;
+  std::string url_;
+  std::string control_host_;
+  int control_port_ = 0;
+};
+
+}  // namespace calbench::testing

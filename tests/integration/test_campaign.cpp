@@ -1,0 +1,260 @@
+// End to end with the real executables: calbench-sim, calbenchd and the calbench CLI.
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+
+#include <cmath>
+#include <fstream>
+#include <map>
+#include <set>
+#include <sstream>
+
+#include "bench_processes.hpp"
+
+namespace calbench::testing {
+namespace {
+
+using nlohmann::json;
+
+const fs::path paper_sequence = source_dir / "sequences" / "paper-3axis.json";
+const fs::path quick_sequence = source_dir / "sequences" / "quick-check.json";
+
+std::vector<json> journal_records(const fs::path& run_dir) {
+  std::vector<json> records;
+  std::istringstream in(slurp(run_dir / "journal.jsonl"));
+  for (std::string line; std::getline(in, line);)
+    if (!line.empty()) records.push_back(json::parse(line));
+  return records;
+}
+
+std::vector<std::size_t> csv_positions(const fs::path& run_dir) {
+  std::vector<std::size_t> positions;
+  std::istringstream in(slurp(run_dir / "readings.csv"));
+  std::string line;
+  std::getline(in, line);
+  while (std::getline(in, line)) {
+    const auto first = line.find(',');
+    positions.push_back(std::stoul(line.substr(first + 1, line.find(',', first + 1) - first - 1)));
+  }
+  return positions;
+}
+
+int run_cli(const std::string& args, std::string* output = nullptr) {
+  const fs::path out =
+      fs::temp_directory_path() / ("calbench-it-cli-" + std::to_string(::getpid()));
+  const int status = std::system(
+      ((bin_dir / "calbench").string() + " " + args + " >" + out.string() + " 2>&1").c_str());
+  if (output) *output = slurp(out);
+  fs::remove(out);
+  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+}
+
+TEST(Campaign, PaperSequenceCompletesAndRecoversTheSimulatorsSensor) {
+  BenchProcesses bench("paper", 0.0);
+  const json truth = read_json(source_dir / "config" / "sim-bench.json")["simulation"]["sensor"];
+  const std::string id = bench.submit(paper_sequence);
+  ASSERT_EQ(bench.wait_for_end(id), "completed") << slurp(bench.dir() / "daemon.log");
+  const fs::path run = bench.run_dir(id);
+
+  // Every position once, in order.
+  const auto positions = csv_positions(run);
+  ASSERT_EQ(positions.size(), 108u);
+  for (std::size_t i = 0; i < positions.size(); ++i) EXPECT_EQ(positions[i], i);
+
+  const json cal = read_json(run / "calibration.json");
+  for (const auto& [axis, channel] :
+       std::map<std::string, std::string>{{"X", "u_x"}, {"Y", "u_y"}, {"Z", "u_z"}}) {
+    const json& t = cal["axes"][axis]["tumble"];
+    const json& u = t["uncertainty"];
+    const json& s = truth[channel];
+    // The sensed axis is the configured direction: its norm scales the sensitivity a little.
+    EXPECT_NEAR(
+        t["scale_factor_v_per_g"].get<double>(), s["sensitivity_v_per_g"].get<double>(),
+        4 * u["scale_factor_v_per_g"].get<double>() + 2e-5 * s["sensitivity_v_per_g"].get<double>())
+        << axis;
+    EXPECT_NEAR(t["bias_v"].get<double>(), s["offset_v"].get<double>(),
+                4 * u["bias_v"].get<double>())
+        << axis;
+    EXPECT_NEAR(t["k2_g_per_g2"].get<double>(), s["k2_g_per_g2"].get<double>(),
+                4 * u["k2_g_per_g2"].get<double>())
+        << axis;
+    // The paper's additive constant contains K1 K2 / 2, as calibration-models.md says.
+    EXPECT_NEAR(cal["axes"][axis]["paper"]["additive_v"].get<double>(),
+                s["offset_v"].get<double>() +
+                    s["sensitivity_v_per_g"].get<double>() * s["k2_g_per_g2"].get<double>() / 2,
+                5e-4)
+        << axis;
+  }
+  ASSERT_TRUE(cal.contains("matrix"));
+  ASSERT_TRUE(cal.contains("norm"));
+
+  // The run directory: run.json with every instrument's identity, the journal, the report.
+  const json run_json = read_json(run / "run.json");
+  EXPECT_EQ(run_json["state"], "completed");
+  EXPECT_EQ(run_json["instruments"]["dmm-x"], "HEWLETT-PACKARD,34401A,0,11-5-2");
+  const auto records = journal_records(run);
+  EXPECT_EQ(records.back()["type"], "end");
+  EXPECT_EQ(std::count_if(records.begin(), records.end(),
+                          [](const json& r) { return r["type"] == "sweep_complete"; }),
+            3);
+  const std::string report = slurp(run / "report.html");
+  EXPECT_NE(report.find("<svg"), std::string::npos);
+  EXPECT_EQ(report.find("http://"), report.find("http://www.w3.org/2000/svg"))
+      << "no external assets";
+
+  // calbench calibrate on readings.csv reproduces calibration.json exactly.
+  const fs::path again = bench.dir() / "again.json";
+  ASSERT_EQ(run_cli("calibrate " + (run / "readings.csv").string() + " --json " + again.string()),
+            0);
+  EXPECT_EQ(read_json(again), cal);
+
+  // The API serves the same files.
+  const auto api = bench.api();
+  EXPECT_EQ(json::parse(api.get("/api/v1/runs/" + id + "/calibration").body), cal);
+  EXPECT_EQ(api.get("/api/v1/runs/" + id + "/readings.csv").body, slurp(run / "readings.csv"));
+  const json status = json::parse(api.get("/api/v1/runs/" + id).body);
+  EXPECT_EQ(status["progress"]["done"], 108);
+  EXPECT_EQ(status["progress"]["total"], 108);
+
+  // Replay reproduces the run exactly.
+  std::string replay_output;
+  EXPECT_EQ(run_cli("replay " + run.string(), &replay_output), 0) << replay_output;
+  EXPECT_NE(replay_output.find("identical readings and calibration"), std::string::npos)
+      << replay_output;
+}
+
+TEST(Campaign, KillNineThenResumeMeasuresEveryPositionOnce) {
+  BenchProcesses bench("crash", 0.01);
+  const std::string id = bench.submit(paper_sequence);
+  // Wait until a good part of the run is journaled, then crash the daemon.
+  {
+    const auto api = bench.api();
+    api.follow_events([&](const std::string& type, const std::string& data) {
+      if (type != "progress") return true;
+      return json::parse(data).value("done", 0) < 40;
+    });
+  }
+  bench.kill_daemon();
+  const auto before = journal_records(bench.run_dir(id));
+  std::set<std::size_t> measured_before;
+  for (const json& r : before)
+    if (r["type"] == "reading") measured_before.insert(r["position"].get<std::size_t>());
+  EXPECT_GE(measured_before.size(), 40u);
+
+  bench.start_daemon();
+  const auto api = bench.api();
+  EXPECT_EQ(json::parse(api.get("/api/v1/runs/" + id).body)["state"], "interrupted");
+  const auto resumed = api.post("/api/v1/runs/" + id + "/resume", "");
+  ASSERT_EQ(resumed.status, 202) << resumed.body;
+  ASSERT_EQ(bench.wait_for_end(id), "completed") << slurp(bench.dir() / "daemon.log");
+
+  std::map<std::size_t, int> times_measured;
+  for (const json& r : journal_records(bench.run_dir(id)))
+    if (r["type"] == "reading") ++times_measured[r["position"].get<std::size_t>()];
+  ASSERT_EQ(times_measured.size(), 108u);
+  for (const auto& [position, count] : times_measured)
+    EXPECT_EQ(count, 1) << "position " << position;
+  const auto positions = csv_positions(bench.run_dir(id));
+  ASSERT_EQ(positions.size(), 108u);
+  for (std::size_t i = 0; i < positions.size(); ++i) EXPECT_EQ(positions[i], i);
+}
+
+TEST(Campaign, ATransientMeterTimeoutIsRetriedAndJournaled) {
+  json config = read_json(source_dir / "config" / "sim-bench.json");
+  for (auto& m : config["meters"]) m["timeout_s"] = 1;
+  BenchProcesses bench("transient", 0.0, config);
+  const json added = bench.control({{"op", "add_fault"},
+                                    {"fault",
+                                     {{"target", "dmm-y"},
+                                      {"kind", "silence"},
+                                      {"when", {{"after_requests", 40}}},
+                                      {"count", 1}}}});
+  ASSERT_TRUE(added.value("ok", false)) << added.dump();
+  const std::string id = bench.submit(quick_sequence);
+  ASSERT_EQ(bench.wait_for_end(id), "completed") << slurp(bench.dir() / "daemon.log");
+  int faults = 0;
+  for (const json& r : journal_records(bench.run_dir(id)))
+    if (r["type"] == "fault") {
+      ++faults;
+      EXPECT_EQ(r["instrument"], "dmm-y");
+      EXPECT_EQ(r["attempt"], 1);
+    }
+  EXPECT_EQ(faults, 1);
+}
+
+TEST(Campaign, APersistentFaultFailsTheRunNamingTheInstrumentAndKeepsTheReadings) {
+  json config = read_json(source_dir / "config" / "sim-bench.json");
+  for (auto& m : config["meters"]) m["timeout_s"] = 1;
+  BenchProcesses bench("persistent", 0.0, config);
+  const std::string id = bench.submit(quick_sequence);
+  // Let some positions be measured, then the z meter goes silent for good.
+  {
+    const auto api = bench.api();
+    api.follow_events([&](const std::string& type, const std::string& data) {
+      return !(type == "progress" && json::parse(data).value("done", 0) >= 3);
+    });
+  }
+  bench.control(
+      {{"op", "add_fault"}, {"fault", {{"target", "dmm-z"}, {"kind", "silence"}, {"count", 0}}}});
+  ASSERT_EQ(bench.wait_for_end(id), "failed");
+  const json status = json::parse(bench.api().get("/api/v1/runs/" + id).body);
+  EXPECT_NE(status["last_error"].get<std::string>().find("dmm-z"), std::string::npos)
+      << status.dump();
+  const auto records = journal_records(bench.run_dir(id));
+  EXPECT_EQ(records.back()["type"], "end");
+  EXPECT_EQ(records.back()["state"], "failed");
+  EXPECT_GE(csv_positions(bench.run_dir(id)).size(), 3u);
+}
+
+TEST(Api, RefusesUnauthenticatedOversizedAndBadRequestsWithoutHarm) {
+  BenchProcesses bench("api", 0.01);
+  const auto good = bench.api();
+  const cli::ApiClient nobody(bench.url(), "");
+  const cli::ApiClient wrong(bench.url(), "not-the-token");
+  EXPECT_EQ(nobody.get("/api/v1/health").status, 401);
+  EXPECT_EQ(wrong.get("/api/v1/runs").status, 401);
+  EXPECT_EQ(wrong.post("/api/v1/runs", slurp(quick_sequence)).status, 401);
+
+  const std::string id = bench.submit(quick_sequence);
+  EXPECT_EQ(good.post("/api/v1/runs", std::string(2 * 1024 * 1024, ' ')).status, 413);
+  const auto invalid = good.post(
+      "/api/v1/runs", R"({"schema": "calbench.sequence/1", "steps": [{"type": "warp"}]})");
+  EXPECT_EQ(invalid.status, 400);
+  EXPECT_TRUE(json::parse(invalid.body).contains("errors")) << invalid.body;
+  EXPECT_EQ(good.post("/api/v1/runs", "{not json").status, 400);
+  EXPECT_EQ(good.get("/api/v1/runs/../../etc/passwd").status, 404);
+  EXPECT_EQ(good.get("/api/v1/nothing").status, 404);
+  EXPECT_EQ(good.post("/api/v1/runs", slurp(quick_sequence)).status, 409)
+      << "one campaign at a time";
+  EXPECT_EQ(good.get("/api/v1/health").status, 200);
+  EXPECT_EQ(bench.wait_for_end(id), "completed") << "the running campaign must not be harmed";
+  const json bench_status = json::parse(good.get("/api/v1/bench").body);
+  EXPECT_EQ(bench_status["instruments"].size(), 5u);
+}
+
+TEST(Cli, RunExitCodesAndValidationErrorsNameTheFileAndField) {
+  BenchProcesses bench("cli", 0.0);
+  const std::string server =
+      " --server " + bench.url() + " --token-file " + (bench.data_dir() / "token").string();
+  std::string output;
+  EXPECT_EQ(run_cli("run " + quick_sequence.string() + server, &output), 0) << output;
+  EXPECT_NE(output.find("completed"), std::string::npos) << output;
+  EXPECT_NE(output.find("Axis X"), std::string::npos)
+      << "the calibration table at the end: " << output;
+
+  const fs::path bad = bench.dir() / "bad.json";
+  json seq = read_json(quick_sequence);
+  seq["meter"]["nplc"] = 5;
+  seq["steps"][0]["type"] = "teleport";
+  std::ofstream(bad) << seq.dump();
+  EXPECT_EQ(run_cli("run " + bad.string() + server, &output), 2);
+  EXPECT_NE(output.find(bad.string() + ": /meter/nplc"), std::string::npos) << output;
+  EXPECT_NE(output.find("/steps/0"), std::string::npos) << output;
+  EXPECT_EQ(run_cli("run /nonexistent.json" + server, &output), 2);
+  EXPECT_EQ(run_cli("status --server http://127.0.0.1:1 --token-file " +
+                        (bench.data_dir() / "token").string(),
+                    &output),
+            1);
+}
+
+}  // namespace
+}  // namespace calbench::testing
