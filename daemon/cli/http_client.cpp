@@ -43,7 +43,9 @@ HttpResponse ApiClient::request(const std::string& method, const std::string& ta
     req.body() = body;
     req.keep_alive(false);
     req.prepare_payload();
-    http::write(socket, req);
+    // A daemon may answer (413) before taking the whole body: read its answer all the same.
+    beast::error_code write_error;
+    http::write(socket, req, write_error);
     beast::flat_buffer buffer;
     http::response_parser<http::string_body> parser;
     parser.body_limit(256 * 1024 * 1024);

@@ -36,8 +36,12 @@ std::string calibration_table(const calibration::CalibrationResult& result) {
     const auto& p = axis->paper;
     out += format("Axis %c: %zu positions, %zu readings", calibration::name_of(axis->axis),
                   axis->positions, axis->readings);
-    if (t && t->pendulous_axis)
+    if (t && t->pendulous_axis) {
       out += format(", pendulous axis %c", calibration::name_of(*t->pendulous_axis));
+    } else if (t && t->pendulous_direction) {
+      const auto& d = *t->pendulous_direction;
+      out += format(", pendulous direction (%.3f, %.3f, %.3f)", d[0], d[1], d[2]);
+    }
     out += "\n";
     out += row("", "", "paper",
                t ? format("tumble fit, %d harmonic(s), %zu dof", t->harmonics_resolved,

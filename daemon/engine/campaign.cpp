@@ -268,6 +268,16 @@ void Campaign::measure_position(const PlannedPosition& p) {
     try {
       io_.configure_meters(sequence_.meter, p.samples);
       readings = io_.measure(p.channels);
+      // A 34401A keeps its last readings until the next INIT: if an INIT is lost on the line,
+      // FETC? hands back the previous position's samples. Bit-identical noisy samples are that.
+      for (const ChannelReading& r : readings) {
+        const auto last = last_samples_v_.find(r.meter);
+        if (r.samples_v.size() >= 2 && last != last_samples_v_.end() && last->second == r.samples_v)
+          throw BenchFault(
+              r.meter + ": stale readings, identical to the previous measurement (INIT lost?)",
+              r.meter, "FETC?", true);
+      }
+      for (const ChannelReading& r : readings) last_samples_v_[r.meter] = r.samples_v;
       break;
     } catch (const BenchFault& f) {
       journal({{"type", "fault"},

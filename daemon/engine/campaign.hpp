@@ -107,6 +107,7 @@ class Campaign {
   std::set<std::size_t> measured_;
   std::set<std::size_t> acknowledged_steps_;
   std::map<std::string, double> measured_deg_;
+  std::map<std::string, std::vector<double>> last_samples_v_;  // per meter, to catch stale data
   std::chrono::steady_clock::time_point started_;
   std::size_t measured_this_session_ = 0;
   std::thread thread_;

@@ -2,6 +2,7 @@
 
 #include <sys/socket.h>
 
+#include <array>
 #include <atomic>
 #include <boost/asio/ip/tcp.hpp>
 #include <boost/beast/core.hpp>
@@ -167,9 +168,12 @@ struct HttpServer::Impl {
       http::request_parser<http::string_body> parser;
       parser.body_limit(options.body_limit_bytes);
       parser.header_limit(16 * 1024);
-      http::read(*socket, buffer, parser, ec);
+      http::read_header(*socket, buffer, parser, ec);
       if (ec == http::error::end_of_stream || ec == asio::error::connection_reset) break;
-      if (ec == http::error::body_limit) {
+      const bool too_large =
+          !ec && parser.content_length() && *parser.content_length() > options.body_limit_bytes;
+      if (!ec && !too_large) http::read(*socket, buffer, parser, ec);
+      if (too_large || ec == http::error::body_limit) {
         Request req;
         req.version(11);
         auto res = error_reply(req, 413,
@@ -177,6 +181,18 @@ struct HttpServer::Impl {
                                    std::to_string(options.body_limit_bytes) + " bytes");
         res.keep_alive(false);
         http::write(*socket, res, ec);
+        // Read and drop what the client is still sending (bounded), so that it sees the answer
+        // instead of a reset connection.
+        socket->shutdown(tcp::socket::shutdown_send, ec);
+        timeval drain{2, 0};
+        ::setsockopt(socket->native_handle(), SOL_SOCKET, SO_RCVTIMEO, &drain, sizeof drain);
+        std::array<char, 65536> sink;
+        std::size_t dropped = 0;
+        while (dropped < 64 * options.body_limit_bytes) {
+          const std::size_t n = socket->read_some(asio::buffer(sink), ec);
+          if (ec) break;
+          dropped += n;
+        }
         break;
       }
       if (ec) {

@@ -40,7 +40,7 @@ std::vector<std::size_t> csv_positions(const fs::path& run_dir) {
 
 int run_cli(const std::string& args, std::string* output = nullptr) {
   const fs::path out =
-      fs::temp_directory_path() / ("calbench-it-cli-" + std::to_string(::getpid()));
+      fs::temp_directory_path() / ("calbench-cli-output-" + std::to_string(::getpid()) + ".txt");
   const int status = std::system(
       ((bin_dir / "calbench").string() + " " + args + " >" + out.string() + " 2>&1").c_str());
   if (output) *output = slurp(out);
@@ -85,7 +85,12 @@ TEST(Campaign, PaperSequenceCompletesAndRecoversTheSimulatorsSensor) {
         << axis;
   }
   ASSERT_TRUE(cal.contains("matrix"));
-  ASSERT_TRUE(cal.contains("norm"));
+  // Three tumble planes (x-z, y-z and the diagonal one of the Z sweep) determine the norm model.
+  ASSERT_TRUE(cal.contains("norm")) << cal.value("not_computed", json()).dump();
+  EXPECT_LT(cal["norm"]["residual_rms_g"].get<double>(), 1e-3);
+  for (int c = 0; c < 3; ++c)
+    EXPECT_NEAR(cal["norm"]["scale_per_g"][c].get<double>(),
+                cal["matrix"]["sensitivity_v_per_g"][c][c].get<double>(), 2e-3);
 
   // The run directory: run.json with every instrument's identity, the journal, the report.
   const json run_json = read_json(run / "run.json");

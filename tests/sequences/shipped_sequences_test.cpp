@@ -49,18 +49,19 @@ TEST(ShippedSequences, Paper3AxisSaysWhatTheFileSays) {
   EXPECT_FALSE(s.meter.trigger_delay_s.has_value());
   EXPECT_FALSE(s.motion.speed_deg_per_s.has_value());
 
-  ASSERT_EQ(s.steps.size(), 7u);
+  ASSERT_EQ(s.steps.size(), 8u);
   std::vector<std::string> types;
   for (const Step& step : s.steps) types.emplace_back(type_name(step));
-  EXPECT_EQ(types,
-            (std::vector<std::string>{"home", "move", "sweep", "move", "sweep", "sweep", "park"}));
+  EXPECT_EQ(types, (std::vector<std::string>{"home", "move", "sweep", "move", "sweep", "move",
+                                             "sweep", "park"}));
   EXPECT_EQ(std::get<HomeStep>(s.steps[0]).stages, (std::vector<std::string>{"sweep", "index"}));
   const auto& to_x = std::get<MoveStep>(s.steps[1]);
   EXPECT_EQ(to_x.stage, "index");
   EXPECT_EQ(to_x.position_deg, 90);
   EXPECT_EQ(std::get<MoveStep>(s.steps[3]).position_deg, 0);
+  EXPECT_EQ(std::get<MoveStep>(s.steps[5]).position_deg, 45);  // Z in a third plane
   const Axis axes[] = {Axis::x, Axis::y, Axis::z};
-  const std::size_t sweeps[] = {2, 4, 5};
+  const std::size_t sweeps[] = {2, 4, 6};
   for (int i = 0; i < 3; ++i) {
     const auto& sweep = std::get<SweepStep>(s.steps[sweeps[i]]);
     EXPECT_EQ(sweep.stage, "sweep");
@@ -72,7 +73,7 @@ TEST(ShippedSequences, Paper3AxisSaysWhatTheFileSays) {
     EXPECT_EQ(sweep.channels, xyz);
     EXPECT_EQ(sweep.angle_deg(35), 350);
   }
-  const auto& park = std::get<ParkStep>(s.steps[6]);
+  const auto& park = std::get<ParkStep>(s.steps[7]);
   EXPECT_EQ(park.positions_deg,
             (std::vector<std::pair<std::string, double>>{{"sweep", 0}, {"index", 0}}));
   EXPECT_EQ(s.position_count(), 108);

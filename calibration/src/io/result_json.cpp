@@ -44,6 +44,8 @@ json tumble_json(const TumbleFit& t) {
         {"cross_coupling_ip_g_per_g2", optional_json(t.uncertainty.cross_coupling_ip_g_per_g2)}}},
       {"pendulous_axis",
        t.pendulous_axis ? json(std::string(1, name_of(*t.pendulous_axis))) : json(nullptr)},
+      {"pendulous_direction",
+       t.pendulous_direction ? vector_json(*t.pendulous_direction) : json(nullptr)},
       {"harmonics_requested", t.harmonics_requested},
       {"harmonics_resolved", t.harmonics_resolved},
       {"degrees_of_freedom", t.degrees_of_freedom},
@@ -155,6 +157,9 @@ CalibrationResult calibration_from_json(const json& doc) {
         fit.harmonics_requested = t.value("harmonics_requested", 0);
         fit.harmonics_resolved = t.value("harmonics_resolved", 0);
         fit.degrees_of_freedom = t.value("degrees_of_freedom", std::size_t{0});
+        if (t.contains("pendulous_direction") && t.at("pendulous_direction").is_array())
+          fit.pendulous_direction =
+              vector_from(t.at("pendulous_direction"), path + "/tumble/pendulous_direction");
         if (t.contains("pendulous_axis") && t.at("pendulous_axis").is_string())
           fit.pendulous_axis = axis_from_name(t.at("pendulous_axis").get<std::string>());
         if (t.contains("uncertainty")) {

@@ -151,6 +151,7 @@ TumbleFit fit_tumble(std::span<const Position> positions, Axis axis, const Tumbl
   TumbleFit fit;
   fit.axis = axis;
   fit.pendulous_axis = g.pendulous;
+  fit.pendulous_direction = g.pendulous_direction;
   fit.positions = n;
   for (const Position* p : used) fit.readings += p->channel[index_of(axis)].count;
   fit.harmonics_requested = options.harmonics;

@@ -17,23 +17,39 @@ TumbleGeometry tumble_geometry(const std::vector<const Position*>& used, Axis ax
     }
     return g;
   }
+  // The pendulous direction is the principal direction of the force's component across the
+  // input axis: for a tumble in a plane it is where gravity swings, whether or not that is a
+  // sensor axis (a sweep with the index stage at 45 deg), so that (a_i, a_p) stays on the unit
+  // circle the harmonic model assumes; a_o is what is left across it.
   const int i = index_of(axis);
   const int j = (i + 1) % 3;
   const int k = (i + 2) % 3;
-  double sum_j = 0, sum_k = 0;
-  for (const Position* p : used) {
-    sum_j += (*p->specific_force_g)[j] * (*p->specific_force_g)[j];
-    sum_k += (*p->specific_force_g)[k] * (*p->specific_force_g)[k];
-  }
-  const int pendulous = sum_j >= sum_k ? j : k;
-  const int output = pendulous == j ? k : j;
-  g.pendulous = static_cast<Axis>(pendulous);
+  double sjj = 0, skk = 0, sjk = 0;
   for (const Position* p : used) {
     const Vector3& f = *p->specific_force_g;
-    g.theta_rad.push_back(std::atan2(f[pendulous], f[i]));
+    sjj += f[j] * f[j];
+    skk += f[k] * f[k];
+    sjk += f[j] * f[k];
+  }
+  const double angle = 0.5 * std::atan2(2 * sjk, sjj - skk);  // principal axis of the 2x2 scatter
+  double pj = std::cos(angle), pk = std::sin(angle);
+  if (std::fabs(pj) >= std::fabs(pk) ? pj < 0 : pk < 0) {
+    pj = -pj;
+    pk = -pk;
+  }
+  g.pendulous_direction = Vector3{0, 0, 0};
+  (*g.pendulous_direction)[std::size_t(j)] = pj;
+  (*g.pendulous_direction)[std::size_t(k)] = pk;
+  if (std::fabs(pj) > std::cos(1e-3)) g.pendulous = static_cast<Axis>(j);
+  if (std::fabs(pk) > std::cos(1e-3)) g.pendulous = static_cast<Axis>(k);
+  for (const Position* p : used) {
+    const Vector3& f = *p->specific_force_g;
+    const double a_p = pj * f[j] + pk * f[k];
+    const double a_o = -pk * f[j] + pj * f[k];
+    g.theta_rad.push_back(std::atan2(a_p, f[i]));
     g.a_i.push_back(f[i]);
-    g.a_p.push_back(f[pendulous]);
-    g.a_o.push_back(f[output]);
+    g.a_p.push_back(a_p);
+    g.a_o.push_back(a_o);
   }
   return g;
 }

@@ -28,7 +28,11 @@ struct TumbleUncertainty {  // standard uncertainties (k = 1), same units as the
 
 struct TumbleFit {
   Axis axis = Axis::x;
-  std::optional<Axis> pendulous_axis;  // known only when the specific force was given
+  // Known only when the specific force was given: the direction the tumble swings gravity
+  // through across the input axis (d_p is the misalignment towards it), and the sensor axis it
+  // is when it is one (within 1 mrad).
+  std::optional<Axis> pendulous_axis;
+  std::optional<Vector3> pendulous_direction;
   std::size_t positions = 0;
   std::size_t readings = 0;
   int harmonics_requested = 0;
