@@ -26,6 +26,8 @@ class HardwareBench final : public BenchIo {
       o.min_deg = s.soft_limits_deg[0];
       o.max_deg = s.soft_limits_deg[1];
       o.settle_s = 0;  // the engine settles, interruptibly, in its settling state
+      o.time_scale = time_scale;
+      if (time_scale < 1.0) o.min_poll = std::chrono::milliseconds(1);
       o.link.response_timeout = std::chrono::milliseconds(long(s.response_timeout_s * 1000));
       const ModbusUri uri = parse_modbus_uri(s.endpoint);
       RegisterMapProfile profile = s.profile;

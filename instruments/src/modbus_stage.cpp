@@ -294,7 +294,7 @@ MoveResult ModbusStage::move_to_impl(double target_deg) {
   for (int attempt = 1; attempt <= attempts_allowed; ++attempt) {
     const double distance_deg = std::fabs(target_deg - s.position_deg);
     const double ramp_s = options_.speed_deg_per_s / options_.acceleration_deg_per_s2;
-    const double expected_s = distance_deg / options_.speed_deg_per_s + ramp_s;
+    const double expected_s = (distance_deg / options_.speed_deg_per_s + ramp_s) * options_.time_scale;
     const double timeout_s = expected_s + options_.move_margin_s;
     const auto interval = std::clamp(std::chrono::duration_cast<std::chrono::milliseconds>(
                                          std::chrono::duration<double>(expected_s / 20.0)),

@@ -88,6 +88,31 @@ TEST(TumbleFit, SpecificForceColumnsGiveTheOutputAxisMisalignment) {
   EXPECT_FALSE(fit.k3_g_per_g3);
 }
 
+TEST(TumbleFit, APlaneBetweenTwoSensorAxesKeepsTheHarmonicModelExact) {
+  // The Z sweep of the paper sequence at index 45 deg: gravity swings through (x + y) / sqrt(2).
+  TumbleTruth truth = full_truth();
+  std::vector<Reading> readings;
+  for (double a : testing::equal_steps_deg(36)) {
+    const double c = std::cos(testing::radians(a)), s = std::sin(testing::radians(a));
+    Reading r;
+    r.axis_under_test = Axis::z;
+    r.angle_deg = a;
+    r.specific_force_g = Vector3{s * std::sqrt(0.5), s * std::sqrt(0.5), c};
+    r.output[2] = truth.output_v(c, s);
+    readings.push_back(r);
+  }
+  const TumbleFit fit = fit_tumble(group_positions(readings), Axis::z);
+  EXPECT_FALSE(fit.pendulous_axis);
+  ASSERT_TRUE(fit.pendulous_direction);
+  EXPECT_NEAR((*fit.pendulous_direction)[0], std::sqrt(0.5), 1e-12);
+  EXPECT_NEAR((*fit.pendulous_direction)[1], std::sqrt(0.5), 1e-12);
+  expect_relative(truth.k1_v_per_g, fit.scale_factor_v_per_g, 1e-9);
+  expect_relative(truth.k0_g, fit.bias_g, 1e-9);
+  expect_relative(truth.k2_g_per_g2, *fit.k2_g_per_g2, 1e-9);
+  expect_relative(truth.d_p_rad, *fit.misalignment_p_rad, 1e-9);
+  EXPECT_FALSE(fit.misalignment_o_rad) << "a_o is zero up to rounding: d_o is not observable";
+}
+
 TEST(TumbleFit, TermsTheDataCannotDetermineAreNull) {
   const TumbleTruth truth = full_truth();
   // Six equal steps: harmonic 3 aliases onto the constant and harmonic 2 leaves 1 dof at most.

@@ -1,5 +1,6 @@
 #include "calbench/calibration/tumble.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <complex>
 #include <numbers>
@@ -124,7 +125,12 @@ TumbleFit fit_tumble(std::span<const Position> positions, Axis axis, const Tumbl
     candidates.push_back({Term::cosine, k});
     candidates.push_back({Term::sine, k});
   }
-  if (!g.a_o.empty()) candidates.push_back({Term::output_axis, 0});
+  // d_o is observable only where the output-axis component really varies: rounding noise of
+  // a planar tumble (1e-17 g) would otherwise pass the rank test once normalised.
+  if (!g.a_o.empty()) {
+    const auto [lo, hi] = std::minmax_element(g.a_o.begin(), g.a_o.end());
+    if (*hi - *lo > 1e-3) candidates.push_back({Term::output_axis, 0});
+  }
 
   std::vector<Term> terms;
   for (std::size_t c = 0; c < candidates.size(); ++c) {

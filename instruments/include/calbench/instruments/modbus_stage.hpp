@@ -30,6 +30,9 @@ struct StageOptions {
   double move_margin_s = 2.0;  // move timeout = distance/speed + speed/accel + margin
   double home_timeout_s = 120.0;
   double settle_s = 0.0;  // wait after "in position" before the final position read
+  // A simulated stage moves this much faster than its speed registers say (the bench config's
+  // time_scale): the status is read, and the move timed out, on that clock (plus the margin).
+  double time_scale = 1.0;
   std::chrono::milliseconds min_poll{10};
   std::chrono::milliseconds max_poll{200};
   ModbusLinkOptions link{};  // used when the stage makes its own link
