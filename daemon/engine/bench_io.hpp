@@ -75,6 +75,9 @@ class BenchIo {
   virtual double move(const std::string& stage, double target_deg) = 0;  // measured position
   // All meters of the channels integrate at once.
   virtual std::vector<ChannelReading> measure(const std::vector<calibration::Axis>& channels) = 0;
+  // After a retryable fault: reconnect the instrument and restore its settings (a meter is
+  // reopened: device clear, *IDN?, *RST, then its configuration again).
+  virtual void recover(const std::string& instrument) = 0;
   virtual void stop_all() noexcept = 0;
   virtual void request_abort() = 0;  // any thread: a running move stops at once
   virtual void clear_abort() = 0;

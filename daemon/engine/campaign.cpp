@@ -277,6 +277,12 @@ void Campaign::measure_position(const PlannedPosition& p) {
               r.meter + ": stale readings, identical to the previous measurement (INIT lost?)",
               r.meter, "FETC?", true);
       }
+      for (const ChannelReading& r : readings)
+        if (r.samples_v.empty())
+          throw BenchFault(
+              r.meter +
+                  ": every reading above range (9.9E37): the range is too small for this output",
+              r.meter, "FETC?", false);
       for (const ChannelReading& r : readings) last_samples_v_[r.meter] = r.samples_v;
       break;
     } catch (const BenchFault& f) {
@@ -289,6 +295,17 @@ void Campaign::measure_position(const PlannedPosition& p) {
                {"attempt", attempt}});
       if (!f.retryable() || attempt >= options_.max_attempts) throw;
       check_stop();
+      try {
+        io_.recover(f.instrument());
+      } catch (const BenchFault& again) {
+        journal({{"type", "fault"},
+                 {"step", p.step},
+                 {"position", p.index},
+                 {"instrument", again.instrument()},
+                 {"command", "reconnect"},
+                 {"error", again.what()},
+                 {"attempt", attempt}});
+      }
     }
   }
 
@@ -489,7 +506,8 @@ void Campaign::finish(RunState state, const std::string& error) {
   run["state"] = name_of(state);
   run["ended"] = now_iso();
   if (!error.empty()) run["error"] = error;
-  write_atomically(dir_ / "run.json", run.dump(2) + "\n");
+  write_atomically(dir_ / "run.json",
+                   run.dump(2, ' ', false, nlohmann::json::error_handler_t::replace) + "\n");
   write_atomically(dir_ / "report.html", report_html(run, csv, calibration, records_));
   {
     std::lock_guard lock(mutex_);
@@ -521,7 +539,8 @@ void Campaign::run() {
     json run = read_json_file(dir_ / "run.json");
     for (const auto& [name, identity] : io_.identities()) run["instruments"][name] = identity;
     run["state"] = "running";
-    write_atomically(dir_ / "run.json", run.dump(2) + "\n");
+    write_atomically(dir_ / "run.json",
+                     run.dump(2, ' ', false, nlohmann::json::error_handler_t::replace) + "\n");
     execute();
   } catch (const Stop& s) {
     final_state = s.state;

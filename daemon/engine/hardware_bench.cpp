@@ -111,14 +111,26 @@ class HardwareBench final : public BenchIo {
       meters.push_back(it->second.get());
     }
     // Start all, then fetch each: the meters of one position integrate together.
-    for (Meter34401A* m : meters) guarded(m->name(), [&] { m->start_measurement(); });
+    for (Meter34401A* m : meters)
+      guarded(
+          m->name(), [&] { m->start_measurement(); }, true);
     std::vector<ChannelReading> readings;
     for (std::size_t i = 0; i < meters.size(); ++i) {
-      const Measurement m =
-          guarded(meters[i]->name(), [&] { return meters[i]->finish_measurement(); });
+      const Measurement m = guarded(
+          meters[i]->name(), [&] { return meters[i]->finish_measurement(); }, true);
       readings.push_back({channels[i], meters[i]->name(), m.valid_values_v(), m.overload_count()});
     }
     return readings;
+  }
+
+  void recover(const std::string& instrument) override {
+    for (auto& [channel, meter] : meters_) {
+      if (meter->name() != instrument) continue;
+      const std::optional<Meter34401AConfig> settings = meter->config();
+      meter->close();
+      guarded(instrument, [&] { meter->open(); });
+      if (settings) guarded(instrument, [&] { meter->configure(*settings); });
+    }
   }
 
   void stop_all() noexcept override {
@@ -159,7 +171,7 @@ class HardwareBench final : public BenchIo {
 
   // Runs an instrument call, remembering its error for GET /api/v1/bench.
   template <class F>
-  auto guarded(const std::string& name, F&& call) -> decltype(call()) {
+  auto guarded(const std::string& name, F&& call, bool scpi_retryable = false) -> decltype(call()) {
     try {
       if constexpr (std::is_void_v<decltype(call())>) {
         call();
@@ -173,7 +185,7 @@ class HardwareBench final : public BenchIo {
       throw BenchAborted(e.what());
     } catch (const ScpiError& e) {
       set_status(name, [&](InstrumentStatus& s) { s.last_error = e.what(); });
-      throw BenchFault(e.what(), name, e.command(), false);
+      throw BenchFault(e.what(), name, e.command(), scpi_retryable);
     } catch (const TransportError& e) {  // timeouts too
       set_status(name, [&](InstrumentStatus& s) { s.last_error = e.what(); });
       throw BenchFault(e.what(), name, "", true);

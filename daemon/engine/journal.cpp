@@ -44,7 +44,9 @@ Journal::~Journal() {
 }
 
 void Journal::append(const nlohmann::json& record) {
-  const std::string line = record.dump() + "\n";
+  // An instrument's garbled reply may reach an error text: never let it cost the record.
+  const std::string line =
+      record.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace) + "\n";
   std::size_t written = 0;
   while (written < line.size()) {
     const ssize_t n = ::write(fd_, line.data() + written, line.size() - written);

@@ -111,7 +111,8 @@ ApiResult Manager::submit(const std::string& sequence_text) {
     std::strftime(stamp, sizeof stamp, "%Y-%m-%dT%H:%M:%SZ", std::gmtime(&t));
     run["started"] = stamp;
   }
-  write_atomically(dir / "run.json", run.dump(2) + "\n");
+  write_atomically(dir / "run.json",
+                   run.dump(2, ' ', false, json::error_handler_t::replace) + "\n");
   campaign_ =
       std::make_unique<Campaign>(id, dir, std::move(sequence), std::move(plan), bench_, *io_,
                                  events_, CampaignOptions{3, options_.software_version}, false);

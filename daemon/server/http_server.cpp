@@ -41,7 +41,8 @@ Response reply(const Request& req, int status, const std::string& body, const st
 }
 
 Response json_reply(const Request& req, int status, const json& body) {
-  return reply(req, status, body.dump(2) + "\n", "application/json");
+  return reply(req, status, body.dump(2, ' ', false, json::error_handler_t::replace) + "\n",
+               "application/json");
 }
 
 Response error_reply(const Request& req, int status, const std::string& message) {
@@ -148,8 +149,8 @@ struct HttpServer::Impl {
       const auto batch = events.wait_after(last, std::chrono::seconds(15));
       std::string chunk;
       for (const Event& e : batch) {
-        chunk += "id: " + std::to_string(e.id) + "\nevent: " + e.type + "\ndata: " + e.data.dump() +
-                 "\n\n";
+        chunk += "id: " + std::to_string(e.id) + "\nevent: " + e.type +
+                 "\ndata: " + e.data.dump(-1, ' ', false, json::error_handler_t::replace) + "\n\n";
         last = e.id;
       }
       if (batch.empty()) chunk = ": keep-alive\n\n";

@@ -210,6 +210,110 @@ TEST(Campaign, APersistentFaultFailsTheRunNamingTheInstrumentAndKeepsTheReadings
   EXPECT_GE(csv_positions(bench.run_dir(id)).size(), 3u);
 }
 
+// Each simulator fault, armed once the run is under way: a transient one is retried and
+// journaled and the run completes; a persistent or physical one fails the run naming the
+// instrument, and the readings taken stay.
+struct FaultCase {
+  std::string name;
+  json fault;
+  std::string final_state;
+  std::string instrument;
+  std::string message;  // in last_error when the run fails
+};
+
+class SimulatorFault : public ::testing::TestWithParam<FaultCase> {};
+
+TEST_P(SimulatorFault, IsHandledAsTheEngineSays) {
+  const FaultCase& c = GetParam();
+  json config = read_json(source_dir / "config" / "sim-bench.json");
+  for (auto& m : config["meters"]) m["timeout_s"] = 1;
+  BenchProcesses bench("fault-" + c.name, 0.0, config);
+  json fault = c.fault;
+  const json added = bench.control({{"op", "add_fault"}, {"fault", fault}});
+  ASSERT_TRUE(added.value("ok", false)) << added.dump();
+  const std::string id = bench.submit(quick_sequence);
+  ASSERT_EQ(bench.wait_for_end(id), c.final_state) << slurp(bench.dir() / "daemon.log");
+  const auto records = journal_records(bench.run_dir(id));
+  int faults = 0;
+  for (const json& r : records)
+    if (r["type"] == "fault" || r["type"] == "stage_fault") {
+      ++faults;
+      EXPECT_EQ(r["instrument"], c.instrument) << r.dump();
+    }
+  EXPECT_GE(faults, 1) << "the fault is journaled";
+  if (c.final_state == "completed") {
+    EXPECT_EQ(csv_positions(bench.run_dir(id)).size(), 18u);
+  } else {
+    const json status = json::parse(bench.api().get("/api/v1/runs/" + id).body);
+    const std::string error =
+        status["last_error"].is_string() ? status["last_error"].get<std::string>() : "";
+    EXPECT_NE(error.find(c.instrument), std::string::npos) << error;
+    EXPECT_NE(error.find(c.message), std::string::npos) << error;
+    EXPECT_GE(csv_positions(bench.run_dir(id)).size(), 1u)
+        << "readings taken before the fault stay";
+  }
+}
+
+json after(int requests) { return {{"after_requests", requests}}; }
+
+INSTANTIATE_TEST_SUITE_P(
+    Kinds, SimulatorFault,
+    ::testing::Values(
+        FaultCase{"drop",
+                  {{"target", "dmm-x"}, {"kind", "drop"}, {"when", after(40)}, {"count", 1}},
+                  "completed",
+                  "dmm-x",
+                  ""},
+        // count 2: an INIT (no reply to spoil) and the FETC? after it.
+        FaultCase{"garbage",
+                  {{"target", "dmm-x"}, {"kind", "garbage"}, {"when", after(40)}, {"count", 2}},
+                  "completed",
+                  "dmm-x",
+                  ""},
+        FaultCase{"truncate",
+                  {{"target", "dmm-x"}, {"kind", "truncate"}, {"when", after(40)}, {"count", 2}},
+                  "completed",
+                  "dmm-x",
+                  ""},
+        FaultCase{"delay",
+                  {{"target", "dmm-z"},
+                   {"kind", "delay"},
+                   {"delay_s", 3.0},
+                   {"when", after(41)},
+                   {"count", 1}},
+                  "completed",
+                  "dmm-z",
+                  ""},
+        FaultCase{"overload",
+                  {{"target", "dmm-y"}, {"kind", "overload"}, {"when", after(40)}, {"count", 0}},
+                  "failed",
+                  "dmm-y",
+                  "above range"},
+        FaultCase{"stall",
+                  {{"target", "sweep"}, {"kind", "stall"}, {"when", after(30)}, {"count", 1}},
+                  "failed",
+                  "sweep",
+                  "sweep"},
+        FaultCase{"alarm",
+                  {{"target", "sweep"},
+                   {"kind", "alarm"},
+                   {"code", 2},
+                   {"when", after(30)},
+                   {"count", 1}},
+                  "failed",
+                  "sweep",
+                  "alarm"},
+        FaultCase{"exception",
+                  {{"target", "index"},
+                   {"kind", "exception"},
+                   {"code", 4},
+                   {"when", after(12)},
+                   {"count", 0}},
+                  "failed",
+                  "index",
+                  "exception"}),
+    [](const ::testing::TestParamInfo<FaultCase>& info) { return info.param.name; });
+
 TEST(Api, RefusesUnauthenticatedOversizedAndBadRequestsWithoutHarm) {
   BenchProcesses bench("api", 0.01);
   const auto good = bench.api();
