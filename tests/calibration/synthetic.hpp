@@ -28,6 +28,14 @@ struct TumbleTruth {
   }
 };
 
+// Sample standard deviation: the observed scatter a reported uncertainty must match.
+inline double scatter(const std::vector<double>& v) {
+  double m = 0, s = 0;
+  for (double x : v) m += x / double(v.size());
+  for (double x : v) s += (x - m) * (x - m);
+  return std::sqrt(s / double(v.size() - 1));
+}
+
 inline std::vector<double> equal_steps_deg(int count, double start_deg = 0) {
   std::vector<double> angles;
   for (int k = 0; k < count; ++k) angles.push_back(start_deg + 360.0 * k / count);

@@ -80,12 +80,7 @@ TEST(MatrixFit, MonteCarloScatterMatchesReportedUncertaintyWithin20Percent) {
     reported_offset += fit.offset_uncertainty_v[1] / trials;
     reported_s01 += fit.sensitivity_uncertainty_v_per_g[0][1] / trials;
   }
-  const auto scatter = [](const std::vector<double>& v) {
-    double m = 0, s = 0;
-    for (double x : v) m += x / double(v.size());
-    for (double x : v) s += (x - m) * (x - m);
-    return std::sqrt(s / double(v.size() - 1));
-  };
+  using testing::scatter;
   EXPECT_NEAR(reported_offset / scatter(offset), 1.0, 0.2);
   EXPECT_NEAR(reported_s01 / scatter(s01), 1.0, 0.2);
 }

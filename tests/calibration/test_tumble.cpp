@@ -161,12 +161,7 @@ TEST(TumbleFit, MonteCarloScatterMatchesReportedUncertaintyWithin20Percent) {
     reported_k2 += *fit.uncertainty.k2_g_per_g2 / trials;
     reported_dp += *fit.uncertainty.misalignment_p_rad / trials;
   }
-  const auto scatter = [](const std::vector<double>& v) {
-    double m = 0, s = 0;
-    for (double x : v) m += x / double(v.size());
-    for (double x : v) s += (x - m) * (x - m);
-    return std::sqrt(s / double(v.size() - 1));
-  };
+  using testing::scatter;
   EXPECT_NEAR(reported_k1 / scatter(k1), 1.0, 0.2);
   EXPECT_NEAR(reported_k0 / scatter(k0), 1.0, 0.2);
   EXPECT_NEAR(reported_k2 / scatter(k2), 1.0, 0.2);

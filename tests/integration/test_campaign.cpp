@@ -7,6 +7,7 @@
 #include <map>
 #include <set>
 #include <sstream>
+#include <thread>
 
 #include "bench_processes.hpp"
 
@@ -313,6 +314,81 @@ INSTANTIATE_TEST_SUITE_P(
                   "index",
                   "exception"}),
     [](const ::testing::TestParamInfo<FaultCase>& info) { return info.param.name; });
+
+// Waits on the event stream for a state event of the run.
+void wait_for_state(const BenchProcesses& bench, const std::string& id, const std::string& state) {
+  bench.api().follow_events([&](const std::string& type, const std::string& data) {
+    const json e = json::parse(data);
+    return !(type == "state" && e.value("run", "") == id && e.value("state", "") == state);
+  });
+}
+
+TEST(Campaign, PromptWaitsForTheOperatorsAcknowledgementThenDwells) {
+  BenchProcesses bench("prompt", 0.0);
+  const fs::path sequence = bench.dir() / "prompt.json";
+  std::ofstream(sequence) << R"({"schema": "calbench.sequence/1", "name": "prompt-dwell",
+    "meter": {"nplc": 1, "samples_per_position": 3},
+    "steps": [{"type": "home"}, {"type": "prompt", "message": "Check the sensor cable"},
+              {"type": "dwell", "readings": 50, "label": "Z up"}, {"type": "park"}]})";
+  const std::string id = bench.submit(sequence);
+  wait_for_state(bench, id, "waiting-for-operator");
+  const auto api = bench.api();
+  const json waiting = json::parse(api.get("/api/v1/runs/" + id).body);
+  EXPECT_EQ(waiting["state"], "waiting-for-operator");
+  EXPECT_EQ(waiting["prompt"], "Check the sensor cable");
+  EXPECT_EQ(waiting["progress"]["done"], 0);
+  ASSERT_EQ(api.post("/api/v1/runs/" + id + "/ack", "").status, 202);
+  ASSERT_EQ(bench.wait_for_end(id), "completed");
+  const auto records = journal_records(bench.run_dir(id));
+  std::vector<std::string> types;
+  for (const json& r : records) types.push_back(r["type"]);
+  const auto prompt = std::find(types.begin(), types.end(), "prompt");
+  const auto ack = std::find(types.begin(), types.end(), "ack");
+  const auto reading = std::find(types.begin(), types.end(), "reading");
+  EXPECT_TRUE(prompt < ack && ack < reading) << "the dwell only after the acknowledgement";
+  const json& dwell = records[std::size_t(reading - types.begin())];
+  EXPECT_EQ(dwell["channels"]["u_z"]["samples_v"].size(), 50u);
+  EXPECT_NE(slurp(bench.run_dir(id) / "report.html").find("Noise"), std::string::npos);
+}
+
+TEST(Campaign, PauseHoldsBetweenPositionsAndResumeContinues) {
+  BenchProcesses bench("pause", 0.01);
+  const std::string id = bench.submit(quick_sequence);
+  const auto api = bench.api();
+  api.follow_events([&](const std::string& type, const std::string& data) {
+    return !(type == "progress" && json::parse(data).value("done", 0) >= 3);
+  });
+  ASSERT_EQ(api.post("/api/v1/runs/" + id + "/pause", "").status, 202);
+  wait_for_state(bench, id, "paused");
+  const int done = json::parse(api.get("/api/v1/runs/" + id).body)["progress"]["done"];
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));
+  EXPECT_EQ(json::parse(api.get("/api/v1/runs/" + id).body)["progress"]["done"], done)
+      << "nothing measured while paused";
+  EXPECT_EQ(api.post("/api/v1/runs/" + id + "/ack", "").status, 409);
+  ASSERT_EQ(api.post("/api/v1/runs/" + id + "/resume", "").status, 202);
+  ASSERT_EQ(bench.wait_for_end(id), "completed");
+  EXPECT_EQ(csv_positions(bench.run_dir(id)).size(), 18u);
+}
+
+TEST(Cli, AbortEndsTheRunWithExitFour) {
+  BenchProcesses bench("abort", 0.02);
+  const std::string server =
+      " --server " + bench.url() + " --token-file " + (bench.data_dir() / "token").string();
+  std::string output;
+  std::thread aborter([&] {
+    const auto api = bench.api();
+    std::string id;
+    api.follow_events([&](const std::string& type, const std::string& data) {
+      const json e = json::parse(data);
+      if (type == "progress" && e.value("done", 0) >= 2) id = e.value("run", "");
+      return id.empty();
+    });
+    api.post("/api/v1/runs/" + id + "/abort", "");
+  });
+  EXPECT_EQ(run_cli("run " + quick_sequence.string() + server, &output), 4) << output;
+  aborter.join();
+  EXPECT_NE(output.find("aborted"), std::string::npos) << output;
+}
 
 TEST(Api, RefusesUnauthenticatedOversizedAndBadRequestsWithoutHarm) {
   BenchProcesses bench("api", 0.01);
