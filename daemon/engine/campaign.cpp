@@ -110,6 +110,7 @@ Campaign::Campaign(std::string id, std::filesystem::path run_dir, sequences::Seq
   snapshot_.id = id_;
   snapshot_.total = plan_.positions.size();
   snapshot_.calibration = nullptr;
+  run_start_unix_s_ = unix_now_s();
   if (resume_) {
     records_ = read_journal(dir_ / "journal.jsonl").records;
     for (const json& r : records_) {
@@ -117,6 +118,7 @@ Campaign::Campaign(std::string id, std::filesystem::path run_dir, sequences::Seq
       if (type == "reading") measured_.insert(r.at("position").get<std::size_t>());
       if (type == "ack") acknowledged_steps_.insert(r.at("step").get<std::size_t>());
       if (type == "sweep_complete") snapshot_.calibration = r.value("calibration", json());
+      if (type == "start") run_start_unix_s_ = r.value("time_unix_s", run_start_unix_s_);
     }
     snapshot_.done = measured_.size();
   }
@@ -323,9 +325,6 @@ void Campaign::measure_position(const PlannedPosition& p) {
   for (const ChannelReading& r : readings)
     channels[channel_name(r.channel)] = {
         {"meter", r.meter}, {"samples_v", r.samples_v}, {"overloads", r.overloads}};
-  double start_unix_s = unix_now_s();
-  for (const json& r : records_)
-    if (r.value("type", "") == "start") start_unix_s = r.value("time_unix_s", start_unix_s);
   json record{
       {"type", "reading"},
       {"step", p.step},
@@ -339,7 +338,7 @@ void Campaign::measure_position(const PlannedPosition& p) {
       {"measured_deg", {{"sweep", sweep}, {"index", index}}},
       {"f_g", {f[0], f[1], f[2]}},
       {"channels", channels},
-      {"time_s", unix_now_s() - start_unix_s}};
+      {"time_s", unix_now_s() - run_start_unix_s_}};
   for (const ChannelReading& r : readings)
     if (r.overloads > 0)
       journal(
@@ -528,9 +527,10 @@ void Campaign::run() {
     if (resume_) {
       journal({{"type", "resumed"}, {"done", measured_.size()}, {"total", plan_.positions.size()}});
     } else {
+      run_start_unix_s_ = unix_now_s();
       journal({{"type", "start"},
                {"run", id_},
-               {"time_unix_s", unix_now_s()},
+               {"time_unix_s", run_start_unix_s_},
                {"total_positions", plan_.positions.size()}});
     }
     io_.clear_abort();

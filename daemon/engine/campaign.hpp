@@ -109,6 +109,8 @@ class Campaign {
   std::map<std::string, double> measured_deg_;
   std::map<std::string, std::vector<double>> last_samples_v_;  // per meter, to catch stale data
   std::chrono::steady_clock::time_point started_;
+  double run_start_unix_s_ =
+      0;  // the first start of the run: every reading's time_s counts from it
   std::size_t measured_this_session_ = 0;
   std::thread thread_;
 

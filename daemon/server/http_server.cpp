@@ -284,11 +284,7 @@ void HttpServer::stop() {
   ::shutdown(impl_->acceptor.native_handle(), SHUT_RDWR);  // wakes the blocking accept
   if (impl_->accept_thread.joinable()) impl_->accept_thread.join();
   std::lock_guard lock(impl_->connections_mutex);
-  for (auto& [thread, socket] : impl_->connections) {
-    beast::error_code ec;
-    ::shutdown(socket->native_handle(), SHUT_RDWR);
-    (void)ec;
-  }
+  for (auto& [thread, socket] : impl_->connections) ::shutdown(socket->native_handle(), SHUT_RDWR);
   for (auto& [thread, socket] : impl_->connections)
     if (thread.joinable()) thread.join();
   impl_->connections.clear();
