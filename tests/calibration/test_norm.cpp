@@ -13,7 +13,7 @@ const std::filesystem::path xsens =
     std::filesystem::path(CALBENCH_SHARED_DATASETS) / "xsens-mti-static-means.csv";
 
 TEST(NormFit, RealXsensRecordingConvergesFarBelowOneMilliG) {
-  ASSERT_TRUE(std::filesystem::exists(xsens)) << xsens << " (shared/datasets beside the checkout)";
+  ASSERT_TRUE(std::filesystem::exists(xsens)) << xsens;
   const auto positions = group_positions(read_readings_csv(xsens));
   ASSERT_EQ(positions.size(), 38u);
   const NormFit fit = fit_norm(positions);
