@@ -9,8 +9,21 @@
 namespace calbench::calibration {
 namespace {
 
-const std::filesystem::path xsens =
+const std::filesystem::path shared_xsens =
     std::filesystem::path(CALBENCH_SHARED_DATASETS) / "xsens-mti-static-means.csv";
+const std::filesystem::path shipped_xsens =
+    std::filesystem::path(CALBENCH_SOURCE_DIR) / "tests/calibration/data/xsens-mti-static-means.csv";
+// The shared dataset beside the checkout when there is one, the shipped copy otherwise.
+const std::filesystem::path xsens = std::filesystem::exists(shared_xsens) ? shared_xsens : shipped_xsens;
+
+TEST(NormFit, ShippedCopyIsTheSharedDataset) {
+  if (!std::filesystem::exists(shared_xsens)) GTEST_SKIP() << "no shared/ beside this checkout";
+  const auto a = group_positions(read_readings_csv(shared_xsens));
+  const auto b = group_positions(read_readings_csv(shipped_xsens));
+  ASSERT_EQ(a.size(), b.size());
+  for (std::size_t i = 0; i < a.size(); ++i)
+    for (int c = 0; c < 3; ++c) EXPECT_EQ(a[i].channel[c].mean, b[i].channel[c].mean);
+}
 
 TEST(NormFit, RealXsensRecordingConvergesFarBelowOneMilliG) {
   ASSERT_TRUE(std::filesystem::exists(xsens)) << xsens;
