@@ -5,6 +5,7 @@
 #include <cmath>
 #include <fstream>
 #include <map>
+#include <string_view>
 
 namespace calbench::calibration {
 
@@ -16,6 +17,8 @@ std::string location(const std::string& source, std::size_t line, std::size_t co
   if (column) s += ":" + std::to_string(column);
   return s;
 }
+
+constexpr std::string_view utf8_bom = "\xEF\xBB\xBF";
 
 enum class Column { axis, angle_deg, u_x, u_y, u_z, f_x_g, f_y_g, f_z_g };
 
@@ -78,6 +81,9 @@ std::vector<Reading> parse_readings_csv(std::istream& in, const std::string& sou
 
   while (std::getline(in, line)) {
     ++line_number;
+    // Spreadsheets start a UTF-8 CSV with a byte order mark; left in, it would rename the first
+    // column ("\xEF\xBB\xBFaxis" is no known column) and every row would lose its axis.
+    if (line_number == 1 && line.rfind(utf8_bom, 0) == 0) line.erase(0, utf8_bom.size());
     if (!line.empty() && line.back() == '\r') line.pop_back();
     if (trimmed(line).empty() || line.front() == '#') continue;
     const std::vector<std::string> fields = split_csv_line(line);
