@@ -39,6 +39,9 @@ set(CALBENCH_VERSION ${PROJECT_VERSION})
 
 include(CTest)
 
+# Below everything: bounded JSON parsing, which every folder needs (jsonio/CMakeLists.txt).
+add_subdirectory(jsonio)
+
 # The folders to build, in dependency order; a developer may build a subset while another
 # folder is in pieces (-DCALBENCH_COMPONENTS="calibration;daemon").
 set(CALBENCH_COMPONENTS "calibration;instruments;sequences;simulator;daemon" CACHE STRING

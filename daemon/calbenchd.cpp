@@ -16,6 +16,7 @@
 
 #include "calbench/instruments/bench_config.hpp"
 #include "calbench/instruments/wire_log.hpp"
+#include "calbench/jsonio/parse.hpp"
 #include "engine/bench_io.hpp"
 #include "engine/event_bus.hpp"
 #include "engine/manager.hpp"
@@ -118,7 +119,7 @@ int main(int argc, char** argv) {
   try {
     bench_text = read_text(config_path);
     bench = calbench::instruments::parse_bench_config(bench_text, config_path);
-    const json doc = json::parse(bench_text);
+    const json doc = calbench::jsonio::parse(bench_text);
     if (doc.contains("daemon")) daemon_settings = doc.at("daemon");
   } catch (const std::exception& e) {
     spdlog::error("{}", e.what());

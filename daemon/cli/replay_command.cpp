@@ -9,6 +9,7 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 
+#include "calbench/jsonio/parse.hpp"
 #include "child_process.hpp"
 #include "commands.hpp"
 #include "http_client.hpp"
@@ -63,7 +64,7 @@ struct ReplayOptions {
 
 int run_replay(const ReplayOptions& o) {
   const fs::path recorded = o.run_dir;
-  const json run = json::parse(slurp(recorded / "run.json"));
+  const json run = jsonio::parse(slurp(recorded / "run.json"));
   const std::string original_csv = slurp(recorded / "readings.csv");
   const fs::path work =
       fs::temp_directory_path() / ("calbench-replay-" + std::to_string(::getpid()));
@@ -84,7 +85,7 @@ int run_replay(const ReplayOptions& o) {
       work / "daemon.log");
   if (!wait_for_file(work / "daemon-ready.json", daemon, std::chrono::seconds(20)))
     throw std::runtime_error("calbenchd did not get ready; see " + (work / "daemon.log").string());
-  const json ready = json::parse(slurp(work / "daemon-ready.json"));
+  const json ready = jsonio::parse(slurp(work / "daemon-ready.json"));
   std::string token = slurp(ready.at("token_file").get<std::string>());
   while (!token.empty() && token.back() == '\n') token.pop_back();
   const ApiClient client(ready.at("url"), token);
@@ -93,10 +94,10 @@ int run_replay(const ReplayOptions& o) {
       client.post("/api/v1/runs", run.at("sequence_text").get<std::string>());
   if (submitted.status != 201)
     throw std::runtime_error("the replay daemon refused the sequence: " + submitted.body);
-  const std::string id = json::parse(submitted.body).at("id");
+  const std::string id = jsonio::parse(submitted.body).at("id");
   std::string state;
   client.follow_events([&](const std::string& type, const std::string& data) {
-    const json e = json::parse(data, nullptr, false);
+    const json e = jsonio::parse_or_discarded(data);
     if (type == "state" && e.value("run", "") == id) {
       const std::string s = e.value("state", "");
       if (s == "completed" || s == "aborted" || s == "failed" || s == "interrupted") {
@@ -128,8 +129,8 @@ int run_replay(const ReplayOptions& o) {
   if (have_cal != fs::exists(replayed / "calibration.json")) {
     identical = false;
     std::cout << "calibration: present in only one of the runs\n";
-  } else if (have_cal && json::parse(slurp(recorded / "calibration.json")) !=
-                             json::parse(slurp(replayed / "calibration.json"))) {
+  } else if (have_cal && jsonio::parse(slurp(recorded / "calibration.json")) !=
+                             jsonio::parse(slurp(replayed / "calibration.json"))) {
     identical = false;
     std::cout << "calibration differs\n";
   }

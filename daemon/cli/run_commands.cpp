@@ -9,6 +9,7 @@
 #include <nlohmann/json.hpp>
 
 #include "calbench/calibration/result_json.hpp"
+#include "calbench/jsonio/parse.hpp"
 #include "client_options.hpp"
 #include "commands.hpp"
 #include "http_client.hpp"
@@ -21,7 +22,7 @@ namespace {
 using nlohmann::json;
 
 json parse_body(const HttpResponse& r) {
-  const json j = json::parse(r.body, nullptr, false);
+  const json j = jsonio::parse_or_discarded(r.body);
   return j.is_discarded() ? json{{"error", r.body}} : j;
 }
 
@@ -62,7 +63,7 @@ int print_calibration(const ApiClient& client, const std::string& id) {
     std::cout << "no calibration: " << parse_body(r).value("error", r.body) << "\n";
     return exit_done;
   }
-  std::cout << calibration_table(calibration::calibration_from_json(json::parse(r.body)));
+  std::cout << calibration_table(calibration::calibration_from_json(jsonio::parse(r.body)));
   return exit_done;
 }
 
@@ -98,7 +99,7 @@ int run_run(const RunOptions& o) {
   std::string final_state;
   // Subscribe first, then look: a run that ends in between is still seen.
   client.follow_events([&](const std::string& type, const std::string& data) {
-    const json e = json::parse(data, nullptr, false);
+    const json e = jsonio::parse_or_discarded(data);
     if (e.is_discarded()) return true;
     if (final_state.empty() && type == "state" && e.value("run", "") != id) return true;
     if (type == "progress" && e.value("run", "") == id)

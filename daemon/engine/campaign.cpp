@@ -4,6 +4,7 @@
 #include <fstream>
 
 #include "bench_io.hpp"
+#include "calbench/jsonio/parse.hpp"
 #include "event_bus.hpp"
 #include "journal.hpp"
 #include "run_files.hpp"
@@ -44,7 +45,7 @@ json read_json_file(const std::filesystem::path& path) {
   std::ifstream in(path);
   if (!in) return json::object();
   try {
-    return json::parse(in);
+    return jsonio::parse(in);
   } catch (...) {
     return json::object();
   }

@@ -1,3 +1,4 @@
+#include "calbench/jsonio/parse.hpp"
 #include "journal.hpp"
 
 #include <fcntl.h>
@@ -76,7 +77,7 @@ JournalContents read_journal(const std::filesystem::path& path) {
     start = end + 1;
     if (line.empty()) continue;
     try {
-      contents.records.push_back(nlohmann::json::parse(line));
+      contents.records.push_back(jsonio::parse(line));
     } catch (const nlohmann::json::parse_error& e) {
       if (start >= text.size()) {
         contents.torn_tail = true;

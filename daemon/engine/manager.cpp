@@ -5,6 +5,7 @@
 #include <regex>
 
 #include "bench_io.hpp"
+#include "calbench/jsonio/parse.hpp"
 #include "calbench/sequences/sequence.hpp"
 #include "campaign.hpp"
 #include "event_bus.hpp"
@@ -97,10 +98,10 @@ ApiResult Manager::submit(const std::string& sequence_text) {
   json run{
       {"id", id},
       {"schema", "calbench.run/1"},
-      {"sequence", json::parse(sequence_text)},
+      {"sequence", jsonio::parse(sequence_text)},
       {"sequence_text", sequence_text},
       {"bench", options_.bench_text.empty() ? json(nullptr)
-                                            : json::parse(options_.bench_text, nullptr, false)},
+                                            : jsonio::parse_or_discarded(options_.bench_text)},
       {"software_version", options_.software_version},
       {"started", ""},
       {"state", "created"},
@@ -124,7 +125,7 @@ ApiResult Manager::submit(const std::string& sequence_text) {
 ApiResult Manager::start_campaign(const std::string& id, bool resume) {
   const auto text = slurp(run_dir(id) / "run.json");
   if (!text) return {404, {{"error", "run " + id + " has no run.json"}}};
-  const json run = json::parse(*text, nullptr, false);
+  const json run = jsonio::parse_or_discarded(*text);
   if (run.is_discarded() || !run.contains("sequence_text"))
     return {500, {{"error", "run.json of " + id + " is damaged"}}};
   sequences::Sequence sequence;
@@ -160,7 +161,7 @@ json Manager::status_json(const std::string& id) const {
   }
   // Not running: everything from the run's files.
   const fs::path dir = run_dir(id);
-  const json run = json::parse(slurp(dir / "run.json").value_or("{}"), nullptr, false);
+  const json run = jsonio::parse_or_discarded(slurp(dir / "run.json").value_or("{}"));
   const auto records = read_journal(dir / "journal.jsonl").records;
   std::size_t done = 0;
   std::string last_error;
@@ -239,7 +240,7 @@ ApiResult Manager::calibration(const std::string& id) const {
   const auto text = slurp(run_dir(id) / "calibration.json");
   if (!text)
     return {404, {{"error", "run " + id + " has no calibration yet: no sweep has completed"}}};
-  return {200, json::parse(*text)};
+  return {200, jsonio::parse(*text)};
 }
 
 std::optional<std::string> Manager::run_file(const std::string& id, const std::string& name) const {
@@ -247,7 +248,7 @@ std::optional<std::string> Manager::run_file(const std::string& id, const std::s
   if (name == "report.html" && !fs::exists(run_dir(id) / name)) {
     // A running campaign writes its report at the end: make one now from what there is.
     const auto csv = slurp(run_dir(id) / "readings.csv").value_or("");
-    const json run = json::parse(slurp(run_dir(id) / "run.json").value_or("{}"), nullptr, false);
+    const json run = jsonio::parse_or_discarded(slurp(run_dir(id) / "run.json").value_or("{}"));
     const auto records = read_journal(run_dir(id) / "journal.jsonl").records;
     return report_html(run, csv, csv.empty() ? std::nullopt : calibrate_readings_csv(csv), records);
   }

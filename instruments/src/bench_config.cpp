@@ -1,5 +1,6 @@
 #include "calbench/instruments/bench_config.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -7,15 +8,66 @@
 #include <sstream>
 
 #include "calbench/instruments/uri.hpp"
+#include "calbench/jsonio/parse.hpp"
+#include "calbench/jsonio/schema.hpp"
 
 namespace calbench::instruments {
 
+namespace {
+
+std::string describe(const std::string& source, const std::vector<BenchConfigProblem>& problems) {
+  std::string out;
+  for (const BenchConfigProblem& p : problems) {
+    if (!out.empty()) out += "\n";
+    if (p.line)
+      out +=
+          source + ":" + std::to_string(p.line) + ":" + std::to_string(p.column) + ": " + p.reason;
+    else
+      out += source + ": " + (p.pointer.empty() ? "/" : p.pointer) + ": " + p.reason;
+  }
+  return out;
+}
+
+}  // namespace
+
 BenchConfigError::BenchConfigError(std::string source, std::string json_pointer,
                                    const std::string& reason)
-    : std::runtime_error(source + ": " + (json_pointer.empty() ? "/" : json_pointer) + ": " +
-                         reason),
+    : BenchConfigError(std::move(source), {{std::move(json_pointer), reason}}) {}
+
+BenchConfigError::BenchConfigError(std::string source, std::vector<BenchConfigProblem> problems)
+    : std::runtime_error(describe(source, problems)),
       source_(std::move(source)),
-      pointer_(std::move(json_pointer)) {}
+      problems_(std::move(problems)) {
+  if (problems_.empty()) problems_.push_back({"", "invalid bench config"});
+}
+
+ListenAddress parse_listen_address(std::string_view text) {
+  const auto colon = text.rfind(':');
+  if (colon == std::string_view::npos)
+    throw std::invalid_argument("\"" + std::string(text) + "\" is not HOST:PORT");
+  ListenAddress a;
+  std::string_view host = text.substr(0, colon);
+  if (host.size() >= 2 && host.front() == '[' && host.back() == ']')
+    host = host.substr(1, host.size() - 2);
+  else if (host.find(':') != std::string_view::npos)
+    throw std::invalid_argument("\"" + std::string(text) +
+                                "\": an IPv6 address is written [ADDRESS]:PORT");
+  if (host.empty()) throw std::invalid_argument("\"" + std::string(text) + "\" has no host");
+  for (const char c : host)
+    if (!(std::isalnum(static_cast<unsigned char>(c)) || c == '.' || c == '-' || c == ':' ||
+          c == '%' || c == '_'))
+      throw std::invalid_argument("\"" + std::string(host) + "\" is not a host name or address");
+  const std::string_view port = text.substr(colon + 1);
+  if (port.empty() || port.size() > 5 ||
+      !std::all_of(port.begin(), port.end(), [](char c) { return c >= '0' && c <= '9'; }))
+    throw std::invalid_argument("the port \"" + std::string(port) + "\" is not a number 0..65535");
+  const unsigned long n = std::stoul(std::string(port));
+  if (n > 65535)
+    throw std::invalid_argument("the port " + std::to_string(n) + " is outside 0..65535");
+  a.host = std::string(host);
+  a.port = static_cast<std::uint16_t>(n);
+  return a;
+}
 
 const SimStageOptions& SimulationConfig::stage_options(std::string_view stage_name) const {
   static const SimStageOptions defaults;
@@ -324,41 +376,146 @@ SimulationConfig parse_simulation(const Reader& in, const json& j, const std::st
 
 }  // namespace
 
+namespace {
+
+const jsonio::JsonSchema& bench_schema() {
+  static const jsonio::JsonSchema schema(bench_schema_text());
+  return schema;
+}
+
+DaemonConfig parse_daemon(const Reader& in, const json& j, const std::string& p) {
+  DaemonConfig d;
+  if (const auto it = j.find("listen"); it != j.end()) {
+    d.listen = in.string(*it, p + "/listen");
+    try {
+      (void)parse_listen_address(*d.listen);
+    } catch (const std::invalid_argument& e) {
+      in.fail(p + "/listen", e.what());
+    }
+  }
+  if (const auto it = j.find("token"); it != j.end()) {
+    d.token = in.string(*it, p + "/token");
+    if (d.token->empty()) in.fail(p + "/token", "must not be empty");
+    // It travels in an HTTP header: "Authorization: Bearer TOKEN".
+    for (const char c : *d.token)
+      if (c <= ' ' || c > '~')
+        in.fail(p + "/token", "may hold only visible ASCII characters (no spaces)");
+  }
+  if (const auto it = j.find("body_limit_bytes"); it != j.end()) {
+    if (!it->is_number_unsigned() || it->get<std::uint64_t>() < 1 ||
+        it->get<std::uint64_t>() > max_body_limit_bytes)
+      in.fail(p + "/body_limit_bytes",
+              "must be an integer from 1 to " + std::to_string(max_body_limit_bytes));
+    d.body_limit_bytes = it->get<std::uint64_t>();
+  }
+  return d;
+}
+
+std::string number_text(double v) {
+  std::ostringstream s;
+  s.precision(10);
+  s << v;
+  return s.str();
+}
+
+// The largest value a register can hold: what a speed, acceleration or position in counts
+// must fit.
+double register_max(const RegisterMapProfile& profile, StageField field) {
+  return profile.at(field).type == RegisterType::u16 ? 65535.0 : 2147483647.0;
+}
+
+// Speeds, accelerations and soft limits that the stage's registers cannot hold: the drive
+// would be sent a truncated or wrapped value.
+void check_registers(const Reader& in, const StageConfig& s, const std::string& p) {
+  const auto fits = [&](StageField field, double value, const char* key, const char* unit) {
+    if (!s.profile.has(field)) return;
+    const double counts = std::round(value * s.counts_per_deg);
+    const double max = register_max(s.profile, field);
+    if (counts < 1 || counts > max)
+      in.fail(p + "/" + key,
+              number_text(value) + " " + unit + " x " + number_text(s.counts_per_deg) +
+                  " counts/deg is " + number_text(counts) + " counts, which does not fit the " +
+                  std::string(to_string(field)) + " register (1.." + number_text(max) + " counts)");
+  };
+  fits(StageField::speed, s.speed_deg_per_s, "speed_deg_per_s", "deg/s");
+  fits(StageField::acceleration, s.acceleration_deg_per_s2, "acceleration_deg_per_s2", "deg/s^2");
+  const bool u16 = s.profile.at(StageField::target).type == RegisterType::u16;
+  for (int i = 0; i < 2; ++i) {
+    const double counts = std::round(s.soft_limits_deg[i] * s.counts_per_deg);
+    if (u16 ? (counts < 0 || counts > 65535) : std::abs(counts) > 2147483647.0)
+      in.fail(p + "/soft_limits_deg/" + std::to_string(i),
+              "the limit in counts does not fit the target register");
+  }
+}
+
+// Runs one part of the checks; a problem there is recorded and the next part goes on, so that
+// one run reports the problems of every stage, meter and section.
+template <class F>
+void collect(std::vector<BenchConfigProblem>& problems, F&& check) {
+  try {
+    check();
+  } catch (const BenchConfigError& e) {
+    problems.insert(problems.end(), e.problems().begin(), e.problems().end());
+  }
+}
+
+}  // namespace
+
 BenchConfig parse_bench_config(std::string_view json_text, std::string_view source) {
   const Reader in{std::string(source)};
   json doc;
   try {
-    doc = json::parse(json_text);
-  } catch (const json::parse_error& e) {
-    in.fail("", std::string("not valid JSON: ") + e.what());
+    doc = jsonio::parse(json_text);
+  } catch (const jsonio::JsonInputError& e) {
+    BenchConfigProblem problem{e.pointer(), "not valid JSON: " + e.reason(), e.line(), e.column()};
+    // Valid JSON that calbench cannot hold is a bad value: say where it is in the document.
+    if (e.too_deep() || e.number_overflow()) problem.line = problem.column = 0;
+    throw BenchConfigError(std::string(source), {problem});
   }
-  in.require_object(doc, "");
+  {
+    std::vector<BenchConfigProblem> problems;
+    for (jsonio::SchemaError& e : bench_schema().validate(doc))
+      problems.push_back({std::move(e.pointer), std::move(e.reason)});
+    if (!problems.empty()) throw BenchConfigError(std::string(source), std::move(problems));
+  }
+  std::vector<BenchConfigProblem> problems;
   BenchConfig cfg;
   cfg.source = std::string(source);
-  // Unknown top-level keys are left to their users (the daemon's own settings live here).
-  cfg.schema = in.string(in.require(doc, "", "schema"), "/schema");
-  if (cfg.schema != "calbench.bench/1")
-    in.fail("/schema", "\"" + cfg.schema + "\" is not \"calbench.bench/1\"");
+  cfg.schema = doc.at("schema").get<std::string>();
   cfg.name = doc.contains("name") ? in.string(doc.at("name"), "/name") : std::string();
   cfg.mains_frequency_hz = in.number_or(doc, "", "mains_frequency_hz", cfg.mains_frequency_hz);
-  if (cfg.mains_frequency_hz != 50 && cfg.mains_frequency_hz != 60)
-    in.fail("/mains_frequency_hz", "must be 50 or 60");
-  if (const auto it = doc.find("time_scale"); it != doc.end() && !it->is_null()) {
+  if (const auto it = doc.find("time_scale"); it != doc.end() && !it->is_null())
     cfg.time_scale = in.number(*it, "/time_scale");
-    if (*cfg.time_scale < 0) in.fail("/time_scale", "must be >= 0 (0: instant, 1: real time)");
-  }
 
-  const json& stages = in.require(doc, "", "stages");
-  if (!stages.is_array() || stages.empty() || stages.size() > 2)
-    in.fail("/stages", "must be an array of one or two stages (sweep, then index)");
+  const json& stages = doc.at("stages");
   std::vector<StageConfig> parsed;
   std::set<std::string> names;
   for (std::size_t i = 0; i < stages.size(); ++i) {
     const std::string p = "/stages/" + std::to_string(i);
-    parsed.push_back(parse_stage(in, stages[i], p));
-    if (!names.insert(parsed.back().name).second)
-      in.fail(p + "/name", "\"" + parsed.back().name + "\" is used twice");
+    collect(problems, [&] {
+      StageConfig s = parse_stage(in, stages[i], p);
+      check_registers(in, s, p);
+      if (!names.insert(s.name).second) in.fail(p + "/name", "\"" + s.name + "\" is used twice");
+      parsed.push_back(std::move(s));
+    });
   }
+  const json& meters = doc.at("meters");
+  for (std::size_t i = 0; i < meters.size(); ++i) {
+    const std::string p = "/meters/" + std::to_string(i);
+    collect(problems, [&] {
+      MeterConfig m = parse_meter(in, meters[i], p);
+      if (!names.insert(m.name).second)
+        in.fail(p + "/name", "\"" + m.name + "\" is used twice (stage and meter names are unique)");
+      if (cfg.meter_for(m.channel)) in.fail(p + "/channel", "channel read by two meters");
+      cfg.meters.push_back(std::move(m));
+    });
+  }
+  if (const auto it = doc.find("sensor_mount"); it != doc.end())
+    collect(problems, [&] { cfg.sensor_mount = parse_mount(in, *it, "/sensor_mount"); });
+  if (const auto it = doc.find("daemon"); it != doc.end())
+    collect(problems, [&] { cfg.daemon = parse_daemon(in, *it, "/daemon"); });
+  if (!problems.empty()) throw BenchConfigError(std::string(source), std::move(problems));
+
   // The sweep stage is mounted on the world; the index stage, if any, on the sweep stage.
   std::optional<std::size_t> sweep;
   for (std::size_t i = 0; i < parsed.size(); ++i) {
@@ -379,20 +536,6 @@ BenchConfig parse_bench_config(std::string_view json_text, std::string_view sour
                   "\"");
     cfg.stages.push_back(parsed[i]);
   }
-
-  const json& meters = in.require(doc, "", "meters");
-  if (!meters.is_array() || meters.empty()) in.fail("/meters", "must be a non-empty array");
-  for (std::size_t i = 0; i < meters.size(); ++i) {
-    const std::string p = "/meters/" + std::to_string(i);
-    MeterConfig m = parse_meter(in, meters[i], p);
-    if (!names.insert(m.name).second)
-      in.fail(p + "/name", "\"" + m.name + "\" is used twice (stage and meter names are unique)");
-    if (cfg.meter_for(m.channel)) in.fail(p + "/channel", "channel read by two meters");
-    cfg.meters.push_back(std::move(m));
-  }
-
-  if (const auto it = doc.find("sensor_mount"); it != doc.end())
-    cfg.sensor_mount = parse_mount(in, *it, "/sensor_mount");
   if (const std::string why = calibration::check_kinematics(cfg.kinematics()); !why.empty()) {
     std::string where = "/stages/" + std::to_string(*sweep) + "/kinematics/axis";
     if (why.find("mount") != std::string::npos) where = "/sensor_mount";

@@ -5,6 +5,9 @@
 #include <limits>
 #include <nlohmann/json.hpp>
 
+#include "calbench/instruments/bench_config.hpp"
+#include "calbench/jsonio/schema.hpp"
+
 namespace calbench::instruments {
 namespace {
 
@@ -429,7 +432,31 @@ RegisterMapProfile builtin_profile(std::string_view name) {
                      "' (built in: generic, oriental-az)");
 }
 
+namespace {
+
+// The register_map part of the bench-config schema, as a schema of its own: a profile read on
+// its own is checked as one inside a bench config is.
+const jsonio::JsonSchema& register_map_schema() {
+  static const jsonio::JsonSchema schema([] {
+    const nlohmann::json bench = nlohmann::json::parse(bench_schema_text());
+    nlohmann::json root = bench.at("definitions").at("register_map");
+    root["$schema"] = bench.at("$schema");
+    root["definitions"] = bench.at("definitions");
+    return root.dump();
+  }());
+  return schema;
+}
+
+}  // namespace
+
 RegisterMapProfile profile_from_json(const nlohmann::json& j) {
+  if (const auto errors = register_map_schema().validate(j); !errors.empty()) {
+    std::string what;
+    for (const jsonio::SchemaError& e : errors)
+      what += (what.empty() ? "" : "; ") + std::string("register map JSON: ") +
+              (e.pointer.empty() ? "/" : e.pointer) + ": " + e.reason;
+    throw ProfileError(what);
+  }
   if (j.is_string()) return builtin_profile(j.get<std::string>());
   if (!j.is_object()) throw ProfileError("register map JSON: expected a profile name or an object");
   RegisterMapProfile p;

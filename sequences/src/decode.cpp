@@ -21,6 +21,14 @@ std::string format_number(double v) {
   return s.str();
 }
 
+// A count as digits (format_number would write 2.14748e+09).
+std::string count_text(double v) {
+  std::ostringstream s;
+  s.precision(0);
+  s << std::fixed << v;
+  return s.str();
+}
+
 bool close_to(double a, double b) { return std::abs(a - b) <= 1e-9 * std::max(1.0, std::abs(b)); }
 
 template <std::size_t N>
@@ -67,9 +75,14 @@ class Decoder {
         it != doc.end() && it->is_array() && clean_container("/steps")) {
       for (std::size_t i = 0; i < it->size(); ++i) {
         const std::string p = "/steps/" + std::to_string(i);
-        if (std::optional<Step> step = decode_step((*it)[i], p)) seq.steps.push_back(*step);
+        if (std::optional<Step> step = decode_step((*it)[i], p)) {
+          seq.steps.push_back(*step);
+          step_pointers_.push_back(p);
+        }
       }
     }
+    check_motion(seq);
+    check_plan(seq);
     return seq;
   }
 
@@ -342,9 +355,9 @@ class Decoder {
     bool count_ok = false;
     if (const json* v = number_at(j, p + "/count"); v && v->is_number_integer()) {
       const long long n = v->get<long long>();
-      count_ok = n >= 1 && n <= 100000;
+      count_ok = n >= 1 && n <= max_positions;
       if (n < 1) fail(p + "/count", "must be >= 1");
-      if (n > 100000) fail(p + "/count", "must be <= 100000");
+      if (n > max_positions) fail(p + "/count", "must be <= " + std::to_string(max_positions));
       if (count_ok) step.count = static_cast<int>(n);
     }
     if (const json* v = string_at(j, p + "/direction"))
@@ -411,10 +424,109 @@ class Decoder {
     return step;
   }
 
+  // The motion values in effect for the sweep stage: the sequence's override, else the bench's.
+  struct Motion {
+    double speed_deg_per_s, acceleration_deg_per_s2, settle_s, tolerance_deg;
+  };
+  Motion sweep_motion(const Sequence& seq) const {
+    const instruments::StageConfig& s = bench_.sweep_stage();
+    return {seq.motion.speed_deg_per_s.value_or(s.speed_deg_per_s),
+            seq.motion.acceleration_deg_per_s2.value_or(s.acceleration_deg_per_s2),
+            seq.motion.settle_s.value_or(s.settle_s),
+            seq.motion.tolerance_deg.value_or(s.tolerance_deg)};
+  }
+
+  // What the schema cannot know: the overrides must fit every stage's registers (the drive
+  // takes counts/s as a u16 or i32; a speed that rounds to 0 counts/s never arrives), and the
+  // in-position tolerance must be well below the step, or the engine takes a position it has not
+  // left for the next one.
+  void check_motion(const Sequence& seq) {
+    const auto fits = [&](const char* key, std::optional<double> value,
+                          instruments::StageField field, const char* unit) {
+      const std::string p = std::string("/motion/") + key;
+      if (!value || !clean(p)) return;
+      for (const instruments::StageConfig& s : bench_.stages) {
+        if (!s.profile.has(field)) continue;
+        const double counts = *value * s.counts_per_deg;
+        const double max_counts =
+            s.profile.at(field).type == instruments::RegisterType::u16 ? 65535.0 : 2147483647.0;
+        if (std::round(counts) < 1 || std::round(counts) > max_counts) {
+          fail(p, format_number(*value) + " " + unit + " is " + count_text(std::round(counts)) +
+                      " counts for stage \"" + s.name + "\" (" + format_number(s.counts_per_deg) +
+                      " counts/deg); its " + std::string(instruments::to_string(field)) +
+                      " register holds 1.." + count_text(max_counts));
+          return;
+        }
+      }
+    };
+    fits("speed_deg_per_s", seq.motion.speed_deg_per_s, instruments::StageField::speed, "deg/s");
+    fits("acceleration_deg_per_s2", seq.motion.acceleration_deg_per_s2,
+         instruments::StageField::acceleration, "deg/s^2");
+
+    const double tolerance = sweep_motion(seq).tolerance_deg;
+    const bool overridden = seq.motion.tolerance_deg.has_value();
+    if (overridden && !clean("/motion/tolerance_deg")) return;
+    for (std::size_t i = 0; i < seq.steps.size(); ++i) {
+      const auto* sweep = std::get_if<SweepStep>(&seq.steps[i]);
+      if (!sweep || sweep->count < 2 || sweep->step_deg == 0) continue;
+      const double half_step = std::abs(sweep->step_deg) / 2;
+      if (tolerance < half_step) continue;
+      if (overridden)
+        fail("/motion/tolerance_deg",
+             format_number(tolerance) + " deg is not below half the step of " + step_pointers_[i] +
+                 " (" + format_number(std::abs(sweep->step_deg)) +
+                 " deg): the stage would be taken to be at a position it has not reached");
+      else
+        fail(step_pointers_[i] + "/step_deg", format_number(std::abs(sweep->step_deg)) +
+                                                  " deg is not more than twice the "
+                                                  "in-position tolerance of stage \"" +
+                                                  bench_.sweep_stage().name + "\" (" +
+                                                  format_number(tolerance) + " deg)");
+      return;  // one error says it; the others would repeat it
+    }
+  }
+
+  // The plan is made (and held in memory) before the campaign starts: cap its size and length.
+  void check_plan(const Sequence& seq) {
+    long long positions = 0, readings = 0;
+    double seconds = 0;
+    const Motion m = sweep_motion(seq);
+    const double scale = bench_.time_scale.value_or(1.0);
+    const double integration_s =
+        seq.meter.nplc / bench_.mains_frequency_hz * (seq.meter.autozero == Autozero::on ? 2 : 1) +
+        seq.meter.trigger_delay_s.value_or(0);
+    for (const Step& step : seq.steps) {
+      if (const auto* sweep = std::get_if<SweepStep>(&step)) {
+        positions += sweep->count;
+        readings += static_cast<long long>(sweep->count) * seq.meter.samples_per_position;
+        // A lower bound: each step's move (trapezoid profile), the settle and the samples.
+        const double d = std::abs(sweep->step_deg), v = m.speed_deg_per_s,
+                     a = m.acceleration_deg_per_s2;
+        const double move_s = d >= v * v / a ? d / v + v / a : 2 * std::sqrt(d / a);
+        seconds += sweep->count *
+                   ((move_s + m.settle_s) * scale + seq.meter.samples_per_position * integration_s);
+      } else if (const auto* dwell = std::get_if<DwellStep>(&step)) {
+        positions += 1;
+        readings += dwell->readings;
+        seconds += dwell->readings * integration_s;
+      }
+    }
+    if (positions > max_positions)
+      fail("/steps", "the sequence measures " + std::to_string(positions) +
+                         " positions, more than " + std::to_string(max_positions));
+    if (readings > max_total_readings)
+      fail("/steps", "the sequence takes " + std::to_string(readings) + " readings, more than " +
+                         std::to_string(max_total_readings));
+    if (seconds > max_duration_s)
+      fail("/steps", "the sequence would take at least " + format_number(seconds / 86400) +
+                         " days, more than " + format_number(max_duration_s / 86400));
+  }
+
   const instruments::BenchConfig& bench_;
   std::string_view source_;
   std::vector<ValidationError>& errors_;
   std::vector<std::vector<std::string>> schema_error_paths_;
+  std::vector<std::string> step_pointers_;  // of each decoded step
 };
 
 }  // namespace

@@ -6,6 +6,7 @@
 #include <sstream>
 
 #include "calbench/instruments/bench_config.hpp"
+#include "calbench/jsonio/parse.hpp"
 #include "internal.hpp"
 
 namespace calbench::sequences {
@@ -15,20 +16,6 @@ std::string join_errors(const std::vector<ValidationError>& errors) {
   std::string out;
   for (const ValidationError& e : errors) out += (out.empty() ? "" : "\n") + e.to_string();
   return out.empty() ? std::string("invalid sequence") : out;
-}
-
-// "line 3, column 7" of a byte offset (1-based), for people who do not count bytes.
-std::string line_and_column(std::string_view text, std::size_t byte) {
-  std::size_t line = 1, column = 1;
-  for (std::size_t i = 0; i < byte && i < text.size(); ++i) {
-    if (text[i] == '\n') {
-      ++line;
-      column = 1;
-    } else {
-      ++column;
-    }
-  }
-  return "line " + std::to_string(line) + ", column " + std::to_string(column);
 }
 
 struct Outcome {
@@ -41,20 +28,24 @@ Outcome run(std::string_view json_text, std::string_view source,
   Outcome out;
   nlohmann::json doc;
   try {
-    doc = nlohmann::json::parse(json_text);
-  } catch (const nlohmann::json::parse_error& e) {
+    doc = jsonio::parse(json_text);
+  } catch (const jsonio::JsonInputError& e) {
     // nlohmann's byte is 1-based: the byte at which the parser gave up.
-    const std::size_t byte = e.byte;
-    // what(): "[json.exception.parse_error.101] parse error at line 2, column 13: syntax ...";
-    // the line and column are said below, the rest is the parser's reason.
-    std::string what = e.what();
-    if (const auto cut = what.find(": "); cut != std::string::npos) what = what.substr(cut + 2);
-    out.errors.push_back({std::string(source), "",
-                          "not valid JSON at byte " + std::to_string(byte) + " (" +
-                              line_and_column(json_text, byte == 0 ? 0 : byte - 1) + "): " + what});
+    const std::string where =
+        "line " + std::to_string(e.line()) + ", column " + std::to_string(e.column());
+    if (e.number_overflow() || e.too_deep())
+      // Valid JSON that the daemon cannot hold: say where, as for any other bad value.
+      out.errors.push_back({std::string(source), e.pointer(),
+                            e.reason() + " (" + where + ")" +
+                                (e.number_overflow() ? ": beyond the range of a double" : "")});
+    else
+      out.errors.push_back(
+          {std::string(source), "",
+           "not valid JSON at byte " + std::to_string(e.byte) + " (" + where + "): " + e.reason()});
     return out;
   }
-  out.errors = detail::explain_schema_errors(detail::run_schema(doc), doc, source);
+  for (jsonio::SchemaError& e : detail::sequence_schema().validate(doc))
+    out.errors.push_back({std::string(source), std::move(e.pointer), std::move(e.reason)});
   out.sequence = detail::decode_sequence(doc, bench, source, out.errors);
   out.sequence.json_text = std::string(json_text);
   std::stable_sort(out.errors.begin(), out.errors.end(),

@@ -6,6 +6,7 @@
 #include <nlohmann/json.hpp>
 
 #include "calbench/instruments/uri.hpp"
+#include "calbench/jsonio/parse.hpp"
 #include "calbench/simulator/endpoints.hpp"
 #include "calbench/simulator/net.hpp"
 
@@ -99,7 +100,7 @@ class ControlEndpoint final : public Endpoint {
 
   json execute(const std::string& line) {
     try {
-      const json request = json::parse(line);
+      const json request = jsonio::parse(line);
       const std::string op = request.value("op", "");
       if (op == "ping") return {{"ok", true}};
       if (op == "state") return state();

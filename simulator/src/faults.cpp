@@ -1,3 +1,4 @@
+#include "calbench/jsonio/parse.hpp"
 #include "calbench/simulator/faults.hpp"
 
 #include <spdlog/spdlog.h>
@@ -106,7 +107,7 @@ std::vector<FaultSpec> faults_from_file(const std::string& path) {
   text << in.rdbuf();
   json doc;
   try {
-    doc = json::parse(text.str());
+    doc = jsonio::parse(text.str());
   } catch (const json::parse_error& e) {
     throw std::invalid_argument(path + ": not valid JSON: " + e.what());
   }

@@ -1,3 +1,4 @@
+#include "calbench/jsonio/parse.hpp"
 #include "calbench/simulator/replay.hpp"
 
 #include <spdlog/spdlog.h>
@@ -43,7 +44,7 @@ Replay::Replay(const std::filesystem::path& run, double tolerance_deg,
     if (lines[i].find_first_not_of(" \t\r") == std::string::npos) continue;
     json r;
     try {
-      r = json::parse(lines[i]);
+      r = jsonio::parse(lines[i]);
     } catch (const json::parse_error&) {
       if (i + 1 == lines.size()) {  // a torn last line: the daemon died while writing it
         spdlog::warn("replay: {}: torn last line dropped", where_text);

@@ -12,6 +12,7 @@
 
 #include "calbench/instruments/bench_config.hpp"
 #include "calbench/instruments/uri.hpp"
+#include "calbench/jsonio/parse.hpp"
 #include "calbench/simulator/endpoints.hpp"
 #include "calbench/simulator/event_loop.hpp"
 #include "calbench/simulator/faults.hpp"
@@ -109,7 +110,7 @@ struct Simulator::Impl {
   }
 
   std::string bound_config() const {
-    nlohmann::ordered_json doc = nlohmann::ordered_json::parse(config_text);
+    nlohmann::ordered_json doc = jsonio::parse_ordered(config_text);
     for (auto& s : doc["stages"])
       s["endpoint"] = endpoint_of.at(s["name"].get<std::string>())->bound_uri(s["name"]);
     for (auto& m : doc["meters"])

@@ -1,13 +1,13 @@
 add_executable(test_calibration
   test_tumble.cpp test_paper.cpp test_matrix.cpp test_norm.cpp test_noise.cpp
-  test_readings_csv.cpp test_result_json.cpp test_paper_example.cpp)
+  test_readings_csv.cpp test_result_json.cpp test_paper_example.cpp test_readings_bom.cpp)
 target_link_libraries(test_calibration PRIVATE calbench_calibration_io GTest::gtest_main calbench_warnings)
 target_compile_definitions(test_calibration PRIVATE
   CALBENCH_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
   CALBENCH_SHARED_DATASETS="${PROJECT_SOURCE_DIR}/../shared/datasets")
 gtest_discover_tests(test_calibration)
 
-add_executable(test_calbench_cli test_cli.cpp)
+add_executable(test_calbench_cli test_cli.cpp test_apply_constants.cpp)
 target_link_libraries(test_calbench_cli PRIVATE GTest::gtest_main nlohmann_json::nlohmann_json calbench_warnings)
 target_compile_definitions(test_calbench_cli PRIVATE
   CALBENCH_BIN="$<TARGET_FILE:calbench>" CALBENCH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

@@ -114,7 +114,8 @@ TEST(Validation, NumberOrAutoSaysBoth) {
   EXPECT_ONE_ERROR(d, "/meter/range_v", "must be a number or \"auto\" (got \"big\")");
   d = valid_sequence();
   d["meter"]["trigger_delay_s"] = "later";
-  EXPECT_ONE_ERROR(d, "/meter/trigger_delay_s", "must be a number or \"auto\"");
+  EXPECT_ONE_ERROR(d, "/meter/trigger_delay_s",
+                   "must be a number from 0 to 3600 or \"auto\" (got \"later\")");
 }
 
 TEST(Validation, UnknownTopLevelKeyTypo) {
@@ -243,8 +244,8 @@ TEST(Validation, Count0) {
   d["steps"][2]["count"] = 0;
   const ValidationError e = only_error(d);
   EXPECT_EQ(e.pointer, "/steps/2/count");
-  EXPECT_EQ(e.reason, "must be >= 1");
-  EXPECT_EQ(e.to_string(), "t.json: /steps/2/count: must be >= 1");
+  EXPECT_EQ(e.reason, "0 is outside 1..10000");
+  EXPECT_EQ(e.to_string(), "t.json: /steps/2/count: 0 is outside 1..10000");
 }
 
 TEST(Validation, StepDeg0) {
@@ -317,12 +318,13 @@ TEST(Validation, ResolutionCheckIsSkippedWhenTheRangeIsWrong) {
 TEST(Validation, TriggerDelayAndMotion) {
   json d = valid_sequence();
   d["meter"]["trigger_delay_s"] = -1;
-  EXPECT_ONE_ERROR(d, "/meter/trigger_delay_s", "outside 0..3600 s");
+  EXPECT_ONE_ERROR(d, "/meter/trigger_delay_s",
+                   "must be a number from 0 to 3600 or \"auto\" (got -1)");
   d = valid_sequence();
   d["motion"] = {{"speed_deg_per_s", 0}};
   EXPECT_ONE_ERROR(d, "/motion/speed_deg_per_s", "must be > 0");
   d["motion"] = {{"settle_s", -0.1}};
-  EXPECT_ONE_ERROR(d, "/motion/settle_s", "must be >= 0");
+  EXPECT_ONE_ERROR(d, "/motion/settle_s", "-0.1 is outside 0..3600");
 }
 
 TEST(Validation, EmptyThings) {
@@ -410,11 +412,10 @@ TEST(Validation, DeeplyNestedValuesAreRejectedWithoutRecursingIntoThem) {
       R"({"schema": "calbench.sequence/1", "name": "t", "metadata": {"notes": )" + deep +
       R"(}, "steps": [)" + deep + "]}";
   const std::vector<ValidationError> errors = validate_sequence(text, "deep.json", sim_bench());
-  ASSERT_EQ(errors.size(), 2u);
-  EXPECT_EQ(errors[0].pointer, "/metadata/notes");
-  EXPECT_THAT(errors[0].reason, ::testing::HasSubstr("must be a string (got an array)"));
-  EXPECT_EQ(errors[1].pointer, "/steps/0");
-  EXPECT_THAT(errors[1].reason, ::testing::HasSubstr("must be an object (got an array)"));
+  // Refused while parsing, at the first value nested too deep: nothing recursive ever sees it.
+  ASSERT_EQ(errors.size(), 1u);
+  EXPECT_EQ(errors[0].pointer.rfind("/metadata/notes/0/0/", 0), 0u) << errors[0].pointer;
+  EXPECT_THAT(errors[0].reason, ::testing::HasSubstr("nesting deeper than 64 levels"));
 }
 
 TEST(Validation, NonAsciiAndOddKeysDoNotConfuseThePointers) {

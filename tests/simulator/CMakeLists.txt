@@ -11,7 +11,7 @@ gtest_discover_tests(test_simulator_unit DISCOVERY_TIMEOUT 30)
 
 # Third-party clients against the real executable: Debian's pymodbus and pyserial live in
 # /usr/bin/python3, not in the pyenv python3 on PATH.
-foreach(script test_pymodbus_stage test_pyserial_meter test_faults test_replay test_cli)
+foreach(script test_pymodbus_stage test_pyserial_meter test_faults test_replay test_cli test_config_input)
   add_test(NAME simulator.python.${script}
            COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/python/${script}.py)
   set_tests_properties(simulator.python.${script} PROPERTIES

@@ -85,11 +85,12 @@ TEST(BenchConfig, DefaultsAndOrderingSweepFirst) {
 TEST(BenchConfig, ErrorsNameFilePointerAndReason) {
   json j = minimal();
   j["schema"] = "calbench.bench/2";
-  EXPECT_EQ(error_of(j), "bench.json: /schema: \"calbench.bench/2\" is not \"calbench.bench/1\"");
+  EXPECT_EQ(error_of(j),
+            "bench.json: /schema: must be \"calbench.bench/1\" (got \"calbench.bench/2\")");
 
   j = minimal();
   j["stages"][0]["speed_deg_per_s"] = 0;
-  EXPECT_EQ(error_of(j), "bench.json: /stages/0/speed_deg_per_s: must be > 0");
+  EXPECT_EQ(error_of(j), "bench.json: /stages/0/speed_deg_per_s: must be > 0 (got 0)");
 
   j = minimal();
   j["stages"][0]["endpoint"] = "modbus-tcp://127.0.0.1:99999?unit=1";
@@ -98,7 +99,8 @@ TEST(BenchConfig, ErrorsNameFilePointerAndReason) {
   j = minimal();
   j["meters"][0]["channel"] = "u_w";
   EXPECT_EQ(error_of(j),
-            "bench.json: /meters/0/channel: \"u_w\" is not a channel (u_x, u_y or u_z)");
+            "bench.json: /meters/0/channel: must be one of \"u_x\", \"u_y\" or \"u_z\" "
+            "(got \"u_w\")");
 
   j = minimal();
   j["stages"][0]["kinematics"]["axis"] = {0, 0, 1};
@@ -107,7 +109,9 @@ TEST(BenchConfig, ErrorsNameFilePointerAndReason) {
 
   j = minimal();
   j["stages"][0]["speeed_deg_per_s"] = 3;
-  EXPECT_EQ(error_of(j), "bench.json: /stages/0/speeed_deg_per_s: unknown key");
+  EXPECT_EQ(error_of(j),
+            "bench.json: /stages/0/speeed_deg_per_s: unknown field (did you mean "
+            "\"speed_deg_per_s\"?)");
 
   j = minimal();
   j["stages"][0]["profile"] = "nonesuch";
@@ -115,7 +119,7 @@ TEST(BenchConfig, ErrorsNameFilePointerAndReason) {
 
   j = minimal();
   j["mains_frequency_hz"] = 55;
-  EXPECT_EQ(error_of(j), "bench.json: /mains_frequency_hz: must be 50 or 60");
+  EXPECT_EQ(error_of(j), "bench.json: /mains_frequency_hz: must be one of 50 or 60 (got 55)");
 
   j = minimal();
   j["meters"].push_back(j["meters"][0]);
@@ -124,7 +128,8 @@ TEST(BenchConfig, ErrorsNameFilePointerAndReason) {
 
   j = minimal();
   j["simulation"] = {{"sensor", {{"u_x", {{"offset_v", "8"}}}}}};
-  EXPECT_EQ(error_of(j), "bench.json: /simulation/sensor/u_x/offset_v: must be a number");
+  EXPECT_EQ(error_of(j),
+            "bench.json: /simulation/sensor/u_x/offset_v: must be a number (got \"8\")");
 
   j = minimal();
   j["sensor_mount"] = {{"matrix", {{1, 0, 0}, {0, 1, 0}, {0, 0, 2}}}};
@@ -138,7 +143,7 @@ TEST(BenchConfig, ErrorsNameFilePointerAndReason) {
               }
               return std::string();
             }())
-                .find("x.json: /: not valid JSON"),
+                .find("x.json:1:4: not valid JSON: syntax error"),
             std::string::npos);
 }
 

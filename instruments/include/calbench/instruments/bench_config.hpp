@@ -20,17 +20,45 @@
 
 namespace calbench::instruments {
 
-// What is wrong, where: "FILE: /stages/1/speed_deg_per_s: must be > 0".
+// One thing wrong with a bench config: where (a JSON Pointer, or for text that is not JSON a line
+// and column) and why.
+struct BenchConfigProblem {
+  std::string pointer;  // "" for the whole document
+  std::string reason;
+  std::size_t line = 0, column = 0;  // set for JSON syntax errors
+  bool operator==(const BenchConfigProblem&) const = default;
+};
+
+// Every problem found at once, one per line of what():
+// "FILE: /stages/1/speed_deg_per_s: must be > 0 (got 0)", "FILE:3:14: syntax error ...".
 class BenchConfigError : public std::runtime_error {
  public:
   BenchConfigError(std::string source, std::string json_pointer, const std::string& reason);
+  BenchConfigError(std::string source, std::vector<BenchConfigProblem> problems);
   const std::string& source() const { return source_; }
-  const std::string& json_pointer() const { return pointer_; }
+  const std::string& json_pointer() const { return problems_.front().pointer; }  // the first
+  const std::vector<BenchConfigProblem>& problems() const { return problems_; }
 
  private:
   std::string source_;
-  std::string pointer_;
+  std::vector<BenchConfigProblem> problems_;
 };
+
+// "HOST:PORT" or "[IPV6]:PORT", port 0..65535 (0: any free port).
+struct ListenAddress {
+  std::string host;  // without the brackets
+  std::uint16_t port = 0;
+};
+// Throws std::invalid_argument saying what is wrong ("the port 70000 is outside 0..65535").
+ListenAddress parse_listen_address(std::string_view text);
+
+// The `daemon` object: calbenchd's settings (README, calbenchd). Absent members are nullopt.
+struct DaemonConfig {
+  std::optional<std::string> listen;              // checked by parse_listen_address
+  std::optional<std::string> token;               // non-empty, visible ASCII
+  std::optional<std::uint64_t> body_limit_bytes;  // 1 .. max_body_limit_bytes
+};
+inline constexpr std::uint64_t max_body_limit_bytes = 64ull << 20;
 
 struct StageConfig {
   std::string name;
@@ -85,6 +113,7 @@ struct BenchConfig {
   std::vector<MeterConfig> meters;
   calibration::Matrix3 sensor_mount = calibration::identity_matrix3;
   std::optional<SimulationConfig> simulation;
+  std::optional<DaemonConfig> daemon;
   std::string source;  // the file name (or label) the config came from
 
   const StageConfig& sweep_stage() const { return stages.front(); }
@@ -98,8 +127,12 @@ struct BenchConfig {
   calibration::Vector3 specific_force_g(double sweep_deg, double index_deg) const;
 };
 
-// Throws BenchConfigError naming `source`, the JSON pointer and the reason.
+// Validates against the bench-config JSON Schema (instruments/bench.schema.json, embedded), then
+// checks what needs more than the schema (names, URIs, registers, kinematics); throws
+// BenchConfigError naming `source` with every problem found.
 BenchConfig parse_bench_config(std::string_view json_text, std::string_view source);
 BenchConfig load_bench_config(const std::filesystem::path& path);
+
+std::string_view bench_schema_text();  // the embedded schema
 
 }  // namespace calbench::instruments

@@ -33,6 +33,11 @@ inline constexpr double nplc_values[] = {0.02, 0.2, 1, 10, 100};
 inline constexpr double dc_ranges_v[] = {0.1, 1, 10, 100, 1000};
 inline constexpr double max_trigger_delay_s = 3600;
 
+// Caps on what one sequence may ask for: the plan is held in memory and a campaign must end.
+inline constexpr int max_positions = 10'000;
+inline constexpr long long max_total_readings = 1'000'000;  // samples x positions + dwells
+inline constexpr double max_duration_s = 7 * 86400.0;       // estimated, a lower bound
+
 struct ValidationError {
   std::string source;   // file name or label, e.g. "paper-3axis.json"
   std::string pointer;  // RFC 6901 JSON Pointer of the field, "" for the whole document

@@ -5,9 +5,9 @@
 #include <algorithm>
 #include <set>
 
-#include "internal.hpp"
+#include "schema_internal.hpp"
 
-namespace calbench::sequences::detail {
+namespace calbench::jsonio::detail {
 namespace {
 
 using nlohmann::json;
@@ -16,12 +16,12 @@ bool starts_with(std::string_view s, std::string_view prefix) {
   return s.substr(0, prefix.size()) == prefix;
 }
 
-const json& deref(const json& node) {
+const json& deref(const json& root, const json& node) {
   const json* n = &node;
   for (int depth = 0; depth < 16 && n->is_object() && n->contains("$ref"); ++depth) {
     const std::string ref = n->at("$ref").get<std::string>();
     if (!starts_with(ref, "#")) break;
-    n = &schema_document().at(json::json_pointer(ref.substr(1)));
+    n = &root.at(json::json_pointer(ref.substr(1)));
   }
   return *n;
 }
@@ -42,17 +42,17 @@ bool condition_holds(const json& condition, const json& value) {
 
 // The schema objects that apply to `value` at one place: the node itself and the parts of its
 // allOf that apply (the "then" of each "if" that holds).
-std::vector<const json*> facets(const json& node, const json* value) {
-  std::vector<const json*> out{&deref(node)};
+std::vector<const json*> facets(const json& root, const json& node, const json* value) {
+  std::vector<const json*> out{&deref(root, node)};
   for (std::size_t i = 0; i < out.size(); ++i) {
     const json& n = *out[i];
     if (!n.is_object() || !n.contains("allOf")) continue;
     for (const json& part : n.at("allOf")) {
       if (part.contains("if")) {
         if (value && part.contains("then") && condition_holds(part.at("if"), *value))
-          out.push_back(&deref(part.at("then")));
+          out.push_back(&deref(root, part.at("then")));
       } else {
-        out.push_back(&deref(part));
+        out.push_back(&deref(root, part));
       }
     }
   }
@@ -64,8 +64,8 @@ struct Place {
   const json* value = nullptr;      // the document's value there, if any
 };
 
-Place place_of(const json& document, const std::vector<std::string>& path) {
-  Place place{facets(schema_document(), &document), &document};
+Place place_of(const json& root, const json& document, const std::vector<std::string>& path) {
+  Place place{facets(root, root, &document), &document};
   for (const std::string& token : path) {
     const json* child_schema = nullptr;
     for (const json* f : place.facets) {
@@ -88,7 +88,7 @@ Place place_of(const json& document, const std::vector<std::string>& path) {
       child_value = &(*place.value)[std::stoul(token)];
     }
     if (!child_schema) return {{}, child_value};
-    place = {facets(*child_schema, child_value), child_value};
+    place = {facets(root, *child_schema, child_value), child_value};
   }
   return place;
 }
@@ -142,9 +142,29 @@ std::vector<std::string> expected_types(const std::vector<const json*>& facets) 
   return out;
 }
 
+// " from 0 to 3600", " > 0", "" : the numeric range the facets allow, for an anyOf branch.
+std::string range_words(const std::vector<const json*>& facets) {
+  const json *low = nullptr, *high = nullptr;
+  bool low_exclusive = false, high_exclusive = false;
+  for (const json* f : facets) {
+    if (!f->is_object()) continue;
+    if (f->contains("minimum")) low = &f->at("minimum");
+    if (f->contains("exclusiveMinimum")) low = &f->at("exclusiveMinimum"), low_exclusive = true;
+    if (f->contains("maximum")) high = &f->at("maximum");
+    if (f->contains("exclusiveMaximum")) high = &f->at("exclusiveMaximum"), high_exclusive = true;
+  }
+  if (low && high && !low_exclusive && !high_exclusive)
+    return " from " + low->dump() + " to " + high->dump();
+  std::string out;
+  if (low) out += std::string(low_exclusive ? " > " : " >= ") + low->dump();
+  if (high)
+    out += std::string(low ? " and" : "") + (high_exclusive ? " < " : " <= ") + high->dump();
+  return out;
+}
+
 // "a number", "\"auto\"", "one of \"on\", \"off\"" for one branch of an anyOf.
-std::string describe_schema(const json& node) {
-  const json& n = deref(node);
+std::string describe_schema(const json& root, const json& node) {
+  const json& n = deref(root, node);
   if (n.contains("const")) return n.at("const").dump();
   if (n.contains("enum")) {
     std::vector<std::string> values;
@@ -152,7 +172,8 @@ std::string describe_schema(const json& node) {
     return "one of " + join(values, " or ");
   }
   const std::vector<std::string> types = expected_types({&n});
-  return types.empty() ? std::string("valid") : join(types, " or ");
+  if (types.empty()) return "valid";
+  return join(types, " or ") + range_words({&n});
 }
 
 std::set<std::string> known_properties(const std::vector<const json*>& facets) {
@@ -202,6 +223,12 @@ std::string count_of(const json* n, const char* one, const char* many) {
   return std::to_string(v) + " " + (v == 1 ? one : many);
 }
 
+// A bound as the schema writes it ("3600", "0.001"), not as valijson prints a double.
+std::string bound(const std::vector<const json*>& facets, const char* key) {
+  const json* v = facet_value(facets, key);
+  return v ? v->dump() : std::string("the bound");
+}
+
 bool is_summary(std::string_view d) {
   return starts_with(d, "Failed to validate against schema associated with property name") ||
          starts_with(d, "Failed to validate against schema associated with pattern") ||
@@ -217,8 +244,8 @@ bool within(const std::vector<std::string>& path, const std::vector<std::string>
 
 }  // namespace
 
-std::vector<ValidationError> explain_schema_errors(const std::vector<RawSchemaError>& raw,
-                                                   const json& document, std::string_view source) {
+std::vector<SchemaError> explain_schema_errors(const std::vector<RawSchemaError>& raw,
+                                               const json& schema, const json& document) {
   static constexpr std::string_view any_of_failed =
       "Failed to validate against any schemas allowed by anyOf constraint.";
   // An anyOf reports every branch's complaint; one sentence naming the branches says it better.
@@ -226,23 +253,23 @@ std::vector<ValidationError> explain_schema_errors(const std::vector<RawSchemaEr
   for (const RawSchemaError& e : raw)
     if (e.description == any_of_failed) any_of_paths.push_back(e.path);
 
-  std::vector<ValidationError> out;
+  std::vector<SchemaError> out;
   std::set<std::pair<std::string, std::string>> seen;
   const auto add = [&](const std::vector<std::string>& path, std::string reason) {
     std::string pointer = pointer_of(path);
     if (seen.emplace(pointer, reason).second)
-      out.push_back({std::string(source), std::move(pointer), std::move(reason)});
+      out.push_back({std::move(pointer), std::move(reason)});
   };
 
   for (const RawSchemaError& e : raw) {
     const std::string& d = e.description;
     if (is_summary(d)) continue;
-    const Place place = place_of(document, e.path);
+    const Place place = place_of(schema, document, e.path);
     const std::string got = " (got " + describe_value(place.value) + ")";
     if (d == any_of_failed) {
       std::vector<std::string> branches;
       if (const json* any_of = facet_value(place.facets, "anyOf"))
-        for (const json& branch : *any_of) branches.push_back(describe_schema(branch));
+        for (const json& branch : *any_of) branches.push_back(describe_schema(schema, branch));
       add(e.path, "must be " + join(branches, " or ") + got);
       continue;
     }
@@ -273,6 +300,30 @@ std::vector<ValidationError> explain_schema_errors(const std::vector<RawSchemaEr
     } else if (d == "Failed to match expected value set by 'const' constraint.") {
       const json* value = facet_value(place.facets, "const");
       add(e.path, "must be " + (value ? value->dump() : std::string("a fixed value")) + got);
+    } else if (starts_with(d, "Expected number less than or equal to") ||
+               starts_with(d, "Expected number greater than or equal to")) {
+      const json* low = facet_value(place.facets, "minimum");
+      const json* high = facet_value(place.facets, "maximum");
+      if (low && high)
+        add(e.path,
+            describe_value(place.value) + " is outside " + low->dump() + ".." + high->dump());
+      else if (high)
+        add(e.path, "must be <= " + high->dump() + got);
+      else
+        add(e.path, "must be >= " + bound(place.facets, "minimum") + got);
+    } else if (starts_with(d, "Expected number less than")) {
+      add(e.path, "must be < " + bound(place.facets, "exclusiveMaximum") + got);
+    } else if (starts_with(d, "Expected number greater than")) {
+      add(e.path, "must be > " + bound(place.facets, "exclusiveMinimum") + got);
+    } else if (starts_with(d, "Array should contain no more than")) {
+      add(e.path,
+          "must hold at most " + count_of(facet_value(place.facets, "maxItems"), "item", "items"));
+    } else if (starts_with(d, "String should be no more than")) {
+      add(e.path, "must be at most " +
+                      count_of(facet_value(place.facets, "maxLength"), "character", "characters"));
+    } else if (starts_with(d, "Object should have no more than")) {
+      add(e.path, "must name at most " +
+                      count_of(facet_value(place.facets, "maxProperties"), "field", "fields"));
     } else if (starts_with(d, "String should be no fewer than")) {
       add(e.path, "must not be empty");
     } else if (starts_with(d, "Array should contain no fewer than")) {
@@ -288,4 +339,4 @@ std::vector<ValidationError> explain_schema_errors(const std::vector<RawSchemaEr
   return out;
 }
 
-}  // namespace calbench::sequences::detail
+}  // namespace calbench::jsonio::detail

@@ -1,9 +1,9 @@
 #include <algorithm>
 #include <cctype>
 
-#include "internal.hpp"
+#include "calbench/jsonio/schema.hpp"
 
-namespace calbench::sequences::detail {
+namespace calbench::jsonio {
 
 std::string pointer_of(const std::vector<std::string>& tokens) {
   std::string out;
@@ -60,4 +60,4 @@ bool pointer_less(std::string_view a, std::string_view b) {
   return ta.size() < tb.size();
 }
 
-}  // namespace calbench::sequences::detail
+}  // namespace calbench::jsonio

@@ -1,0 +1,3 @@
+add_executable(test_jsonio test_parse.cpp)
+target_link_libraries(test_jsonio PRIVATE calbench_jsonio GTest::gtest_main calbench_warnings)
+gtest_discover_tests(test_jsonio DISCOVERY_TIMEOUT 30)
