@@ -9,9 +9,13 @@
 #include <spdlog/sinks/stdout_sinks.h>
 #include <spdlog/spdlog.h>
 #include <CLI/CLI.hpp>
+#include <boost/asio/io_context.hpp>
+#include <boost/asio/ip/tcp.hpp>
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <random>
 
 #include "calbench/instruments/bench_config.hpp"
@@ -63,8 +67,108 @@ std::string token_from(const fs::path& data_dir) {
   return t;
 }
 
-bool is_loopback(const std::string& address) {
-  return address.rfind("127.", 0) == 0 || address == "::1" || address == "localhost";
+// Thrown for a bad command line or `daemon` object: the message names the flag or FILE: /pointer.
+struct BadInput : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
+struct ListenAddress {
+  std::string address;  // numeric, for the server
+  std::uint16_t port = 0;
+  bool loopback = false;
+};
+
+// HOST:PORT or [V6]:PORT; a host name is resolved (its first IPv4 address, else its first).
+// `where` names the source in messages: "--listen 127.0.0.1:8470" or "FILE: /daemon/listen".
+ListenAddress parse_listen(const std::string& text, const std::string& where) {
+  const auto colon = text.rfind(':');
+  if (colon == std::string::npos || colon == 0)
+    throw BadInput(where + ": expected HOST:PORT (port 0: any free port)");
+  std::string host = text.substr(0, colon);
+  const std::string port_text = text.substr(colon + 1);
+  if (host.size() >= 2 && host.front() == '[' && host.back() == ']')
+    host = host.substr(1, host.size() - 2);
+  if (port_text.empty() || port_text.size() > 5 ||
+      port_text.find_first_not_of("0123456789") != std::string::npos ||
+      std::stoul(port_text) > 65535)
+    throw BadInput(where + ": the port \"" + port_text + "\" is not a number from 0 to 65535");
+  ListenAddress out;
+  out.port = static_cast<std::uint16_t>(std::stoul(port_text));
+  boost::system::error_code ec;
+  auto address = boost::asio::ip::make_address(host, ec);
+  if (ec) {
+    boost::asio::io_context io;
+    boost::asio::ip::tcp::resolver resolver(io);
+    const auto results = resolver.resolve(host, port_text, ec);
+    if (ec || results.empty())
+      throw BadInput(where + ": cannot resolve the host \"" + host +
+                     "\": " + (ec ? ec.message() : std::string("no address")));
+    address = results.begin()->endpoint().address();
+    for (const auto& r : results)
+      if (r.endpoint().address().is_v4()) {
+        address = r.endpoint().address();
+        break;
+      }
+  }
+  out.address = address.to_string();
+  out.loopback = address.is_loopback();
+  return out;
+}
+
+struct DaemonSettings {
+  std::optional<std::string> listen;
+  std::optional<std::string> token;
+  std::optional<std::size_t> body_limit_bytes;
+};
+
+constexpr std::size_t min_body_limit_bytes = 1024;
+constexpr std::size_t max_body_limit_bytes = std::size_t(1) << 30;
+
+// The bench config's `daemon` object. The bench-config schema checks it first; this is the last
+// line of defence, so that a wrong type is a message and exit 2, never an abort.
+DaemonSettings daemon_settings_from(const json& doc, const std::string& file) {
+  DaemonSettings out;
+  if (!doc.is_object() || !doc.contains("daemon")) return out;
+  const json& d = doc.at("daemon");
+  const auto bad = [&](const std::string& key, const std::string& why) {
+    return BadInput(file + ": /daemon" + (key.empty() ? "" : "/" + key) + ": " + why);
+  };
+  if (!d.is_object()) throw bad("", std::string("expected an object, got ") + d.type_name());
+  if (d.contains("listen")) {
+    const json& v = d.at("listen");
+    if (!v.is_string())
+      throw bad("listen", std::string("expected a string \"HOST:PORT\", got ") + v.type_name() +
+                              " " + v.dump());
+    out.listen = v.get<std::string>();
+  }
+  if (d.contains("token")) {
+    const json& v = d.at("token");
+    if (!v.is_string()) throw bad("token", std::string("expected a string, got ") + v.type_name());
+    const std::string t = v.get<std::string>();
+    if (t.empty()) throw bad("token", "the token is empty: it would let anyone drive the bench");
+    for (const unsigned char c : t)
+      if (c <= ' ' || c == 0x7f)
+        throw bad("token",
+                  "the token has a space or control character (it travels in an "
+                  "HTTP header)");
+    out.token = t;
+  }
+  if (d.contains("body_limit_bytes")) {
+    const json& v = d.at("body_limit_bytes");
+    if (!v.is_number_integer())
+      throw bad("body_limit_bytes", std::string("expected an integer number of bytes, got ") +
+                                        v.type_name() + " " + v.dump());
+    const bool in_range = v.is_number_unsigned()
+                              ? v.get<std::uint64_t>() >= min_body_limit_bytes &&
+                                    v.get<std::uint64_t>() <= max_body_limit_bytes
+                              : false;  // a negative integer
+    if (!in_range)
+      throw bad("body_limit_bytes", v.dump() + " is outside " +
+                                        std::to_string(min_body_limit_bytes) + " to " +
+                                        std::to_string(max_body_limit_bytes) + " bytes");
+    out.body_limit_bytes = v.get<std::size_t>();
+  }
+  return out;
 }
 
 std::shared_ptr<spdlog::logger> make_logger(const std::string& file) {
@@ -77,6 +181,8 @@ std::shared_ptr<spdlog::logger> make_logger(const std::string& file) {
         "calbenchd", std::make_shared<spdlog::sinks::basic_file_sink_mt>(file));
   // journald adds its own time stamp; the level is what a reader filters on.
   logger->set_pattern(file.empty() ? "<%l> %v" : "%Y-%m-%dT%H:%M:%S.%e %l %v");
+  // Each line reaches the file at once: a log read during a campaign, or after a crash, is whole.
+  logger->flush_on(spdlog::level::trace);
   return logger;
 }
 
@@ -86,20 +192,42 @@ int main(int argc, char** argv) {
   CLI::App app{"calbenchd: the calbench campaign daemon"};
   std::string config_path, data_dir, listen = "127.0.0.1:8470", ready_file, log_level = "info",
                                      log_file;
+  calbench::daemon::HttpServerOptions http;
+  double header_timeout_s = 10, body_timeout_s = 30, idle_timeout_s = 60;
   app.add_option("--config", config_path, "bench config (calbench.bench/1)")->required();
   app.add_option("--data-dir", data_dir, "where runs and the token live")->required();
-  app.add_option("--listen", listen, "HOST:PORT of the HTTP API (port 0: any free port)");
+  app.add_option("--listen", listen,
+                 "HOST:PORT of the HTTP API (port 0: any free port; a name is resolved)");
   app.add_option("--ready-file", ready_file,
                  "written once the API listens: its URL, pid and token file");
   app.add_option("--log-level", log_level, "trace, debug, info, warn, error")
       ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error"}));
   app.add_option("--log-file", log_file, "log here instead of stderr; SIGHUP reopens it");
+  app.add_option("--max-connections", http.max_connections,
+                 "connections served at once; beyond, only GET /api/v1/health is answered")
+      ->check(CLI::Range(1, 100000));
+  app.add_option("--max-streams-per-client", http.max_streams_per_client,
+                 "GET /api/v1/events streams from one address")
+      ->check(CLI::Range(1, 100000));
+  app.add_option("--header-timeout-s", header_timeout_s,
+                 "a request's header must arrive within this (default 10)")
+      ->check(CLI::Range(0.01, 3600.0));
+  app.add_option("--body-timeout-s", body_timeout_s,
+                 "a request's body must arrive within this after its header (default 30)")
+      ->check(CLI::Range(0.01, 3600.0));
+  app.add_option("--idle-timeout-s", idle_timeout_s,
+                 "a kept-alive connection with no request is closed after this (default 60)")
+      ->check(CLI::Range(0.01, 86400.0));
   app.set_version_flag("--version", std::string("calbenchd ") + CALBENCH_VERSION);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
     return app.exit(e) == 0 ? 0 : exit_bad_input;
   }
+  const auto ms = [](double s) { return std::chrono::milliseconds(std::llround(s * 1000)); };
+  http.header_timeout = ms(header_timeout_s);
+  http.body_timeout = ms(body_timeout_s);
+  http.idle_timeout = ms(idle_timeout_s);
 
   // Signals go to one thread that waits for them; every other thread has them blocked.
   sigset_t signals;
@@ -108,55 +236,41 @@ int main(int argc, char** argv) {
   pthread_sigmask(SIG_BLOCK, &signals, nullptr);
   ::signal(SIGPIPE, SIG_IGN);
 
-  auto logger = make_logger(log_file);
+  std::shared_ptr<spdlog::logger> logger;
+  try {
+    logger = make_logger(log_file);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "calbenchd: --log-file %s: cannot open it for appending: %s\n",
+                 log_file.c_str(), e.what());
+    return exit_bad_input;
+  }
   spdlog::set_default_logger(logger);
   spdlog::set_level(spdlog::level::from_str(log_level));
 
   calbench::instruments::BenchConfig bench;
   std::string bench_text;
-  json daemon_settings = json::object();
+  DaemonSettings daemon_settings;
   try {
     bench_text = read_text(config_path);
     bench = calbench::instruments::parse_bench_config(bench_text, config_path);
-    const json doc = json::parse(bench_text);
-    if (doc.contains("daemon")) daemon_settings = doc.at("daemon");
-  } catch (const std::exception& e) {
-    spdlog::error("{}", e.what());
-    return exit_bad_input;
-  }
-  if (daemon_settings.contains("listen") && !app.count("--listen"))
-    listen = daemon_settings.at("listen");
-
-  const auto colon = listen.rfind(':');
-  if (colon == std::string::npos) {
-    spdlog::error("--listen {}: expected HOST:PORT", listen);
-    return exit_bad_input;
-  }
-  calbench::daemon::HttpServerOptions http;
-  http.address = listen.substr(0, colon);
-  if (http.address.size() > 2 && http.address.front() == '[')
-    http.address = http.address.substr(1, http.address.size() - 2);
-  try {
-    http.port = static_cast<std::uint16_t>(std::stoi(listen.substr(colon + 1)));
-  } catch (...) {
-    spdlog::error("--listen {}: the port is not a number", listen);
-    return exit_bad_input;
-  }
-  http.version = CALBENCH_VERSION;
-  if (daemon_settings.contains("body_limit_bytes"))
-    http.body_limit_bytes = daemon_settings.at("body_limit_bytes");
-
-  try {
+    daemon_settings = daemon_settings_from(json::parse(bench_text), config_path);
+    ListenAddress where;
+    if (daemon_settings.listen && !app.count("--listen"))
+      where = parse_listen(*daemon_settings.listen, config_path + ": /daemon/listen");
+    else
+      where = parse_listen(listen, "--listen " + listen);
+    http.address = where.address;
+    http.port = where.port;
+    http.version = CALBENCH_VERSION;
+    if (daemon_settings.body_limit_bytes) http.body_limit_bytes = *daemon_settings.body_limit_bytes;
     fs::create_directories(data_dir);
-    if (daemon_settings.contains("token")) {
-      http.token = daemon_settings.at("token").get<std::string>();
+    if (daemon_settings.token) {
+      http.token = *daemon_settings.token;
     } else {
-      if (!is_loopback(http.address)) {
-        spdlog::error(
-            "refusing to listen on {} (not loopback) without a token in the config's daemon.token",
-            http.address);
-        return exit_bad_input;
-      }
+      if (!where.loopback)
+        throw BadInput("refusing to listen on " + where.address +
+                       " (not loopback) without a token in the config's daemon.token (" +
+                       config_path + ")");
       http.token = token_from(data_dir);
     }
   } catch (const std::exception& e) {
@@ -197,10 +311,15 @@ int main(int argc, char** argv) {
         {"url", url},
         {"pid", ::getpid()},
         {"data_dir", fs::absolute(data_dir).string()},
-        {"token_file", daemon_settings.contains("token")
+        {"token_file", daemon_settings.token
                            ? json(nullptr)
                            : json(fs::absolute(fs::path(data_dir) / "token").string())}};
-    calbench::daemon::write_atomically(ready_file, ready.dump(2) + "\n");
+    try {
+      calbench::daemon::write_atomically(ready_file, ready.dump(2) + "\n");
+    } catch (const std::exception& e) {
+      spdlog::error("--ready-file {}: {}", ready_file, e.what());
+      return 1;
+    }
   }
   sd_notify(0, "READY=1");
 
@@ -209,8 +328,19 @@ int main(int argc, char** argv) {
     sigwait(&signals, &received);
     if (received == SIGHUP) {
       if (!log_file.empty()) {
-        spdlog::set_default_logger(make_logger(log_file));
-        spdlog::set_level(spdlog::level::from_str(log_level));
+        // A log that cannot be reopened (disk, permissions, a directory in its place) must not
+        // end a campaign: the file already open is kept.
+        try {
+          auto fresh = make_logger(log_file);
+          spdlog::set_default_logger(fresh);
+          spdlog::set_level(spdlog::level::from_str(log_level));
+        } catch (const std::exception& e) {
+          spdlog::error(
+              "SIGHUP: cannot reopen the log file {}: {}; logging on to the file "
+              "opened before",
+              log_file, e.what());
+          continue;
+        }
       }
       spdlog::info("SIGHUP: log reopened");
       continue;
@@ -220,6 +350,8 @@ int main(int argc, char** argv) {
     sd_notify(0, "STOPPING=1");
     break;
   }
+  // No new run or command from here on (503), while GETs still show the campaign parking.
+  server.refuse_mutations();
   manager.shut_down();
   manager.wait_idle();
   events.close();

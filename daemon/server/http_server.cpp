@@ -1,17 +1,29 @@
 #include "http_server.hpp"
 
-#include <sys/socket.h>
+#include <spdlog/spdlog.h>
 
 #include <array>
 #include <atomic>
+#include <boost/asio/dispatch.hpp>
+#include <boost/asio/executor_work_guard.hpp>
+#include <boost/asio/io_context.hpp>
 #include <boost/asio/ip/tcp.hpp>
+#include <boost/asio/post.hpp>
+#include <boost/asio/steady_timer.hpp>
+#include <boost/asio/strand.hpp>
+#include <boost/asio/thread_pool.hpp>
+#include <boost/asio/write.hpp>
 #include <boost/beast/core.hpp>
 #include <boost/beast/http.hpp>
-#include <list>
+#include <map>
 #include <mutex>
 #include <nlohmann/json.hpp>
-#include <regex>
+#include <optional>
+#include <sstream>
+#include <string_view>
 #include <thread>
+#include <unordered_map>
+#include <vector>
 
 #include "../engine/event_bus.hpp"
 #include "../engine/manager.hpp"
@@ -23,11 +35,21 @@ namespace beast = boost::beast;
 namespace http = beast::http;
 using tcp = asio::ip::tcp;
 using nlohmann::json;
+using namespace std::chrono_literals;
 
 namespace {
 
 using Request = http::request<http::string_body>;
 using Response = http::response<http::string_body>;
+
+constexpr std::size_t header_limit_bytes = 16 * 1024;
+// Connections over max_connections that are still read, briefly, to answer the health probe.
+constexpr int overflow_connections = 16;
+constexpr auto overflow_header_timeout = 2s;
+constexpr auto drain_timeout = 2s;  // after a 413: how long the rest of a body is read and dropped
+constexpr std::size_t max_path_segments = 8;
+constexpr std::size_t max_segment_bytes = 256;
+constexpr std::size_t max_run_id_bytes = 64;
 
 Response reply(const Request& req, int status, const std::string& body, const std::string& type) {
   Response res{static_cast<http::status>(status), req.version()};
@@ -49,217 +71,629 @@ Response error_reply(const Request& req, int status, const std::string& message)
   return json_reply(req, status, {{"error", message}, {"status", status}});
 }
 
+// An answer to a request that could not be read whole: the connection ends after it.
+Response closing_error(int status, const std::string& message) {
+  Request req;
+  req.version(11);
+  auto res = error_reply(req, status, message);
+  res.keep_alive(false);
+  return res;
+}
+
 // Compares in time independent of where the strings differ.
-bool same_secret(const std::string& a, const std::string& b) {
+bool same_secret(std::string_view a, std::string_view b) {
   unsigned char diff = a.size() == b.size() ? 0 : 1;
   for (std::size_t i = 0; i < a.size(); ++i)
     diff |= static_cast<unsigned char>(a[i] ^ b[i % (b.size() ? b.size() : 1)]);
   return diff == 0 && !b.empty();
 }
 
+// Beast's string_view is Boost's in 1.74.
+std::string_view view(beast::string_view s) { return {s.data(), s.size()}; }
+
+std::string_view path_of(std::string_view target) {
+  if (const auto q = target.find('?'); q != std::string_view::npos) target = target.substr(0, q);
+  return target;
+}
+
+// A client's text echoed in an error message, cut short: a 100 kB path is not sent back.
+std::string shown(std::string_view s) {
+  constexpr std::size_t max_shown = 80;
+  return s.size() <= max_shown ? std::string(s) : std::string(s.substr(0, max_shown)) + "...";
+}
+
+// "/a/b/c" -> {"a", "b", "c"}; nullopt when there are too many segments or one is too long, so
+// that nothing downstream ever sees unbounded client text.
+std::optional<std::vector<std::string_view>> split_path(std::string_view path) {
+  if (path.empty() || path.front() != '/') return std::nullopt;
+  std::vector<std::string_view> segments;
+  std::size_t start = 1;
+  for (;;) {
+    const auto slash = path.find('/', start);
+    const auto segment =
+        path.substr(start, slash == std::string_view::npos ? path.npos : slash - start);
+    if (segment.size() > max_segment_bytes || segments.size() == max_path_segments)
+      return std::nullopt;
+    segments.push_back(segment);
+    if (slash == std::string_view::npos) return segments;
+    start = slash + 1;
+  }
+}
+
+// The characters of a run id (README "Run directory"), checked before the manager sees it.
+bool plausible_run_id(std::string_view id) {
+  if (id.empty() || id.size() > max_run_id_bytes) return false;
+  const auto alnum = [](char c) {
+    return (c >= '0' && c <= '9') || (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z');
+  };
+  if (!alnum(id.front())) return false;
+  for (const char c : id)
+    if (!alnum(c) && c != '_' && c != '-') return false;
+  return true;
+}
+
+bool lower_case_file_name(std::string_view s) {
+  if (s.empty()) return false;
+  for (const char c : s)
+    if (!((c >= 'a' && c <= 'z') || c == '.')) return false;
+  return true;
+}
+
+std::string seconds_text(std::chrono::milliseconds d) {
+  std::ostringstream out;
+  out << double(d.count()) / 1000.0 << " s";
+  return out.str();
+}
+
 }  // namespace
+
+class Session;
 
 struct HttpServer::Impl {
   Manager& manager;
   EventBus& events;
   HttpServerOptions options;
-  asio::io_context io;
-  tcp::acceptor acceptor{io};
-  std::thread accept_thread;
-  std::mutex connections_mutex;
-  std::list<std::pair<std::thread, std::shared_ptr<tcp::socket>>> connections;
-  std::atomic<int> active{0};
+  std::string expected_authorization;
+
   std::atomic<bool> stopping{false};
+  std::atomic<bool> mutations_refused{false};
+  std::atomic<bool> events_closed{false};
+  std::atomic<int> connections{0};
+
+  std::mutex registry_mutex;
+  std::unordered_map<Session*, std::weak_ptr<Session>> sessions;
+  std::unordered_map<Session*, std::weak_ptr<Session>> streams;
+  std::map<std::string, int> streams_per_client;
+
+  // Declared after the state above: the io_context's destructor destroys pending handlers, and
+  // with them sessions, which still unregister themselves.
+  asio::io_context io;
+  std::optional<asio::executor_work_guard<asio::io_context::executor_type>> work;
+  tcp::acceptor acceptor{asio::make_strand(io)};
+  asio::steady_timer accept_backoff{acceptor.get_executor()};
+  asio::thread_pool workers;
+  std::vector<std::thread> io_threads;
+  std::thread event_pump;
 
   Impl(Manager& m, EventBus& e, HttpServerOptions o)
-      : manager(m), events(e), options(std::move(o)) {}
+      : manager(m),
+        events(e),
+        options(std::move(o)),
+        expected_authorization("Bearer " + options.token),
+        workers(std::size_t(std::max(1, options.worker_threads))) {}
 
-  Response route(const Request& req) {
-    const auto auth = req[http::field::authorization];
-    const std::string expected = "Bearer " + options.token;
-    if (!same_secret(std::string(auth), expected))
-      return error_reply(req, 401,
-                         "missing or wrong token: send \"Authorization: Bearer <token>\"");
-
-    std::string target(req.target());
-    if (const auto q = target.find('?'); q != std::string::npos) target.resize(q);
-    const bool get = req.method() == http::verb::get;
-    const bool post = req.method() == http::verb::post;
-    const auto result = [&](const ApiResult& r) { return json_reply(req, r.status, r.body); };
-    static const std::regex run_path("^/api/v1/runs/([^/]+)(?:/([a-z.]+))?$");
-    std::smatch m;
-
-    if (target == "/api/v1/health") {
-      if (!get) return error_reply(req, 405, "use GET");
-      return json_reply(req, 200, {{"status", "ok"}, {"version", options.version}});
-    }
-    if (target == "/api/v1/bench") {
-      if (!get) return error_reply(req, 405, "use GET");
-      return result(manager.bench_status());
-    }
-    if (target == "/api/v1/runs") {
-      if (post) return result(manager.submit(req.body()));
-      if (get) return result(manager.list_runs());
-      return error_reply(req, 405, "use GET or POST");
-    }
-    if (std::regex_match(target, m, run_path)) {
-      const std::string id = m[1];
-      const std::string what = m[2];
-      if (!manager.valid_run_id(id)) return error_reply(req, 404, "no run " + id);
-      if (what.empty()) {
-        if (!get) return error_reply(req, 405, "use GET");
-        return result(manager.run_status(id));
-      }
-      if (what == "pause" || what == "resume" || what == "abort" || what == "ack") {
-        if (!post) return error_reply(req, 405, "use POST");
-        return result(manager.control(id, what));
-      }
-      if (!get) return error_reply(req, 405, "use GET");
-      if (what == "calibration") return result(manager.calibration(id));
-      if (what == "readings.csv") {
-        const auto csv = manager.run_file(id, "readings.csv");
-        if (!csv) return error_reply(req, 404, "run " + id + " has no readings yet");
-        return reply(req, 200, *csv, "text/csv");
-      }
-      if (what == "report") {
-        const auto html = manager.run_file(id, "report.html");
-        if (!html) return error_reply(req, 404, "run " + id + " has no report");
-        return reply(req, 200, *html, "text/html; charset=utf-8");
-      }
-    }
-    return error_reply(req, 404, "no such resource: " + target);
+  bool authorized(const Request& req) const {
+    return same_secret(view(req[http::field::authorization]), expected_authorization);
   }
 
-  // Server-sent events until the client goes or the daemon stops.
-  void stream_events(tcp::socket& socket, const Request& req) {
+  // GET /api/v1/health, answered on the I/O thread: no token, no manager, so that a probe sees
+  // a live daemon however busy the workers are.
+  Response health(const Request& req) const {
+    if (req.method() != http::verb::get) return error_reply(req, 405, "use GET");
+    return json_reply(req, 200, {{"status", "ok"}, {"version", options.version}});
+  }
+
+  // Every other request, on a worker thread (the Manager's calls take its mutex).
+  Response route(const Request& req) {
+    if (!authorized(req))
+      return error_reply(req, 401,
+                         "missing or wrong token: send \"Authorization: Bearer <token>\"");
+    const bool get = req.method() == http::verb::get;
+    const bool post = req.method() == http::verb::post;
+    if (post && mutations_refused)
+      return error_reply(req, 503,
+                         "calbenchd is shutting down: no new runs or commands (GET still works)");
+    const std::string_view path = path_of(view(req.target()));
+    const auto not_found = [&] {
+      return error_reply(req, 404, "no such resource: " + shown(path));
+    };
+    const auto result = [&](const ApiResult& r) { return json_reply(req, r.status, r.body); };
+
+    const auto segments = split_path(path);
+    if (!segments || segments->size() < 3 || (*segments)[0] != "api" || (*segments)[1] != "v1")
+      return not_found();
+    const auto& s = *segments;
+    if (s.size() == 3) {
+      if (s[2] == "bench") {
+        if (!get) return error_reply(req, 405, "use GET");
+        return result(manager.bench_status());
+      }
+      if (s[2] == "runs") {
+        if (post) return result(manager.submit(req.body()));
+        if (get) return result(manager.list_runs());
+        return error_reply(req, 405, "use GET or POST");
+      }
+      return not_found();
+    }
+    if (s[2] != "runs" || s.size() > 5 || s[3].empty()) return not_found();
+    if (!plausible_run_id(s[3])) return error_reply(req, 404, "no run " + shown(s[3]));
+    const std::string id(s[3]);
+    const std::string what = s.size() == 5 ? std::string(s[4]) : std::string();
+    if (s.size() == 5 && !lower_case_file_name(what)) return not_found();
+    if (!manager.valid_run_id(id)) return error_reply(req, 404, "no run " + id);
+    if (what.empty()) {
+      if (!get) return error_reply(req, 405, "use GET");
+      return result(manager.run_status(id));
+    }
+    if (what == "pause" || what == "resume" || what == "abort" || what == "ack") {
+      if (!post) return error_reply(req, 405, "use POST");
+      return result(manager.control(id, what));
+    }
+    if (!get) return error_reply(req, 405, "use GET");
+    if (what == "calibration") return result(manager.calibration(id));
+    if (what == "readings.csv") {
+      const auto csv = manager.run_file(id, "readings.csv");
+      if (!csv) return error_reply(req, 404, "run " + id + " has no readings yet");
+      return reply(req, 200, *csv, "text/csv");
+    }
+    if (what == "report") {
+      const auto html = manager.run_file(id, "report.html");
+      if (!html) return error_reply(req, 404, "run " + id + " has no report");
+      return reply(req, 200, *html, "text/html; charset=utf-8");
+    }
+    return not_found();
+  }
+
+  // A handler's exception is the server's fault, not the client's: a 500 with the reason, and
+  // the connection stays usable.
+  Response handle(const Request& req) noexcept {
+    try {
+      return route(req);
+    } catch (const std::exception& e) {
+      spdlog::error("HTTP {} {}: {}", std::string(req.method_string()), shown(view(req.target())),
+                    e.what());
+      return error_reply(req, 500, std::string("internal error: ") + e.what());
+    } catch (...) {
+      return error_reply(req, 500, "internal error");
+    }
+  }
+
+  bool acquire_stream(const std::string& client) {
+    std::lock_guard lock(registry_mutex);
+    int& n = streams_per_client[client];
+    if (n >= options.max_streams_per_client) return false;
+    ++n;
+    return true;
+  }
+  void release_stream(const std::string& client) {
+    std::lock_guard lock(registry_mutex);
+    if (const auto it = streams_per_client.find(client);
+        it != streams_per_client.end() && --it->second <= 0)
+      streams_per_client.erase(it);
+  }
+
+  void accept();
+  void pump_events();
+  void for_each_stream(bool keep_alive);
+  void close_all();
+};
+
+// One connection: requests read one at a time (pipelined requests are answered in order), each
+// phase under its deadline; or, after GET /api/v1/events, a stream of server-sent events.
+class Session : public std::enable_shared_from_this<Session> {
+ public:
+  Session(HttpServer::Impl* server, tcp::socket socket, bool overflow)
+      : server_(server),
+        socket_(std::move(socket)),
+        timer_(socket_.get_executor()),
+        overflow_(overflow) {
+    ++server_->connections;
+    beast::error_code ec;
+    const auto remote = socket_.remote_endpoint(ec);
+    client_ = ec ? std::string("unknown") : remote.address().to_string();
+  }
+
+  ~Session() {
+    if (stream_slot_) server_->release_stream(client_);
+    std::lock_guard lock(server_->registry_mutex);
+    server_->sessions.erase(this);
+    server_->streams.erase(this);
+    --server_->connections;
+  }
+
+  void start() {
+    {
+      std::lock_guard lock(server_->registry_mutex);
+      server_->sessions.emplace(this, weak_from_this());
+    }
+    asio::dispatch(socket_.get_executor(), [self = shared_from_this()] { self->read_request(); });
+  }
+
+  // From any thread.
+  void close_soon() {
+    asio::post(socket_.get_executor(), [self = shared_from_this()] { self->close(); });
+  }
+  void events_changed(bool keep_alive) {
+    asio::post(socket_.get_executor(), [self = shared_from_this(), keep_alive] {
+      if (keep_alive) self->keep_alive_due_ = true;
+      self->pull_events();
+    });
+  }
+
+ private:
+  enum class Phase { idle, header, body, handling, writing, draining, streaming };
+
+  void arm(Phase phase, std::chrono::steady_clock::duration d) {
+    phase_ = phase;
+    timed_out_ = false;
+    const auto generation = ++generation_;
+    timer_.expires_after(d);
+    timer_.async_wait([self = shared_from_this(), generation](beast::error_code ec) {
+      if (ec || generation != self->generation_ || self->closed_) return;
+      self->timed_out_ = true;
+      // The pending read or write ends with operation_aborted; its handler decides what to say.
+      beast::error_code ignored;
+      self->socket_.cancel(ignored);
+    });
+  }
+  void disarm(Phase phase) {
+    phase_ = phase;
+    ++generation_;
+    timer_.cancel();
+  }
+
+  void read_request() {
+    if (closed_) return;
+    parser_.emplace();
+    parser_->body_limit(server_->options.body_limit_bytes);
+    parser_->header_limit(header_limit_bytes);
+    if (first_request_ || buffer_.size() > 0) {
+      // The first request's deadline counts from the accept: a client that connects and says
+      // nothing is dropped after header_timeout.
+      arm(Phase::header, overflow_ ? std::min<std::chrono::steady_clock::duration>(
+                                         overflow_header_timeout, server_->options.header_timeout)
+                                   : server_->options.header_timeout);
+      first_request_ = false;
+      read_header();
+      return;
+    }
+    // Kept alive: the client may wait idle_timeout before its next request, then has
+    // header_timeout to send the header.
+    arm(Phase::idle, server_->options.idle_timeout);
+    socket_.async_wait(tcp::socket::wait_read, [self = shared_from_this()](beast::error_code ec) {
+      if (ec || self->closed_) return self->close();
+      self->arm(Phase::header, self->server_->options.header_timeout);
+      self->read_header();
+    });
+  }
+
+  void read_header() {
+    http::async_read_header(
+        socket_, buffer_, *parser_,
+        [self = shared_from_this()](beast::error_code ec, std::size_t) { self->on_header(ec); });
+  }
+
+  // The end of a read that failed: a quiet close where the client left or said nothing, an
+  // answer where it sent something we cannot take.
+  void read_failed(beast::error_code ec, bool in_body) {
+    if (ec == http::error::end_of_stream || ec == http::error::partial_message ||
+        ec == asio::error::eof || ec == asio::error::connection_reset)
+      return close();
+    if (ec == asio::error::operation_aborted) {
+      if (!timed_out_ || closed_) return close();
+      if (!in_body && buffer_.size() == 0) return close();
+      const auto limit =
+          in_body ? server_->options.body_timeout
+                  : (overflow_ ? std::min<std::chrono::milliseconds>(
+                                     overflow_header_timeout, server_->options.header_timeout)
+                               : server_->options.header_timeout);
+      return write_and_close(
+          closing_error(408, std::string("the request ") + (in_body ? "body" : "header") +
+                                 " did not arrive within " + seconds_text(limit)));
+    }
+    if (ec == http::error::body_limit) return too_large();
+    write_and_close(closing_error(400, "bad request: " + ec.message()));
+  }
+
+  void on_header(beast::error_code ec) {
+    if (closed_) return;
+    if (ec) return read_failed(ec, false);
+    const auto& req = parser_->get();
+    if (overflow_) {
+      // Over the connection cap: only the health probe is answered.
+      if (path_of(view(req.target())) == "/api/v1/health") {
+        auto res = server_->health(req);
+        res.keep_alive(false);
+        return write_and_close(std::move(res));
+      }
+      spdlog::warn("HTTP: {} connections open, refusing a request from {}",
+                   server_->connections.load(), client_);
+      return write_and_close(closing_error(503, "too many connections"));
+    }
+    // 413 before the body is read: a client announcing a huge body is not made to send it.
+    if (const auto length = parser_->content_length();
+        length && *length > server_->options.body_limit_bytes)
+      return too_large();
+    if (parser_->is_done()) return on_request();
+    arm(Phase::body, server_->options.body_timeout);
+    if (beast::iequals(req[http::field::expect], "100-continue")) {
+      static const std::string continue_line = "HTTP/1.1 100 Continue\r\n\r\n";
+      asio::async_write(socket_, asio::buffer(continue_line),
+                        [self = shared_from_this()](beast::error_code ec, std::size_t) {
+                          if (ec || self->closed_) return self->close();
+                          self->read_body();
+                        });
+      return;
+    }
+    read_body();
+  }
+
+  void read_body() {
+    http::async_read(socket_, buffer_, *parser_,
+                     [self = shared_from_this()](beast::error_code ec, std::size_t) {
+                       if (self->closed_) return;
+                       if (ec) return self->read_failed(ec, true);
+                       self->on_request();
+                     });
+  }
+
+  void on_request() {
+    disarm(Phase::handling);
+    auto req = std::make_shared<Request>(parser_->release());
+    const std::string_view path = path_of(view(req->target()));
+    if (path == "/api/v1/health") return write(server_->health(*req));
+    if (path == "/api/v1/events" && req->method() == http::verb::get && server_->authorized(*req))
+      return start_stream(*req);
+    // The manager may take a while (its mutex, a plan, the run list): not on an I/O thread.
+    asio::post(server_->workers, [self = shared_from_this(), req] {
+      auto res = std::make_shared<Response>(self->server_->handle(*req));
+      asio::post(self->socket_.get_executor(), [self, res] { self->write(std::move(*res)); });
+    });
+  }
+
+  void write(Response res) {
+    if (closed_) return;
+    response_ = std::move(res);
+    arm(Phase::writing, server_->options.write_timeout);
+    http::async_write(socket_, response_,
+                      [self = shared_from_this()](beast::error_code ec, std::size_t) {
+                        if (self->closed_) return;
+                        if (ec) return self->close();
+                        if (!self->response_.keep_alive() || self->server_->stopping)
+                          return self->close();
+                        self->read_request();
+                      });
+  }
+
+  void write_and_close(Response res) {
+    if (closed_) return;
+    res.keep_alive(false);
+    write(std::move(res));
+  }
+
+  // 413, then the rest of the body is read and dropped (bounded in bytes and time) so that the
+  // client sees the answer instead of a reset connection.
+  void too_large() {
+    response_ =
+        closing_error(413, "request body over the limit of " +
+                               std::to_string(server_->options.body_limit_bytes) + " bytes");
+    arm(Phase::writing, server_->options.write_timeout);
+    http::async_write(socket_, response_,
+                      [self = shared_from_this()](beast::error_code ec, std::size_t) {
+                        if (ec || self->closed_) return self->close();
+                        self->socket_.shutdown(tcp::socket::shutdown_send, ec);
+                        self->drain();
+                      });
+  }
+
+  void drain() {
+    arm(Phase::draining, drain_timeout);
+    socket_.async_read_some(
+        asio::buffer(sink_), [self = shared_from_this()](beast::error_code ec, std::size_t n) {
+          self->drained_bytes_ += n;
+          if (ec || self->closed_ ||
+              self->drained_bytes_ >= 64 * self->server_->options.body_limit_bytes)
+            return self->close();
+          self->drain();
+        });
+  }
+
+  // --- server-sent events -----------------------------------------------------------------
+
+  void start_stream(const Request& req) {
+    if (!server_->acquire_stream(client_))
+      return write(error_reply(req, 429,
+                               "too many event streams from " + client_ + " (at most " +
+                                   std::to_string(server_->options.max_streams_per_client) +
+                                   "): close one first"));
+    stream_slot_ = true;
+    if (const auto it = req.find("Last-Event-ID"); it != req.end())
+      last_event_ = std::strtoull(std::string(it->value()).c_str(), nullptr, 10);
+    else
+      last_event_ = server_->events.last_id();
+    {
+      std::lock_guard lock(server_->registry_mutex);
+      server_->streams.emplace(this, weak_from_this());
+    }
     http::response<http::empty_body> head{http::status::ok, req.version()};
     head.set(http::field::content_type, "text/event-stream");
     head.set(http::field::cache_control, "no-store");
     head.keep_alive(false);
-    http::response_serializer<http::empty_body> sr{head};
-    beast::error_code ec;
-    http::write_header(socket, sr, ec);
-    if (ec) return;
-    std::uint64_t last = 0;
-    if (const auto it = req.find("Last-Event-ID"); it != req.end())
-      last = std::strtoull(std::string(it->value()).c_str(), nullptr, 10);
-    else
-      last = events.last_id();
-    while (!stopping) {
-      const auto batch = events.wait_after(last, std::chrono::seconds(15));
-      std::string chunk;
-      for (const Event& e : batch) {
-        chunk += "id: " + std::to_string(e.id) + "\nevent: " + e.type +
-                 "\ndata: " + e.data.dump(-1, ' ', false, json::error_handler_t::replace) + "\n\n";
-        last = e.id;
-      }
-      if (batch.empty()) chunk = ": keep-alive\n\n";
-      asio::write(socket, asio::buffer(chunk), ec);
-      if (ec) return;
-    }
+    std::ostringstream text;
+    text << head.base();
+    disarm(Phase::streaming);
+    stream_dirty_ = true;  // once the head is out: what came after Last-Event-ID
+    write_stream(text.str());
+    watch_stream_close();
   }
 
-  void serve(std::shared_ptr<tcp::socket> socket) {
-    beast::flat_buffer buffer;
-    beast::error_code ec;
-    // A client that stops talking must not hold a thread for ever.
-    timeval timeout{30, 0};
-    ::setsockopt(socket->native_handle(), SOL_SOCKET, SO_RCVTIMEO, &timeout, sizeof timeout);
-    while (!stopping) {
-      http::request_parser<http::string_body> parser;
-      parser.body_limit(options.body_limit_bytes);
-      parser.header_limit(16 * 1024);
-      http::read_header(*socket, buffer, parser, ec);
-      if (ec == http::error::end_of_stream || ec == asio::error::connection_reset) break;
-      const bool too_large =
-          !ec && parser.content_length() && *parser.content_length() > options.body_limit_bytes;
-      if (!ec && !too_large) http::read(*socket, buffer, parser, ec);
-      if (too_large || ec == http::error::body_limit) {
-        Request req;
-        req.version(11);
-        auto res = error_reply(req, 413,
-                               "request body over the limit of " +
-                                   std::to_string(options.body_limit_bytes) + " bytes");
-        res.keep_alive(false);
-        http::write(*socket, res, ec);
-        // Read and drop what the client is still sending (bounded), so that it sees the answer
-        // instead of a reset connection.
-        socket->shutdown(tcp::socket::shutdown_send, ec);
-        timeval drain{2, 0};
-        ::setsockopt(socket->native_handle(), SOL_SOCKET, SO_RCVTIMEO, &drain, sizeof drain);
-        std::array<char, 65536> sink;
-        std::size_t dropped = 0;
-        while (dropped < 64 * options.body_limit_bytes) {
-          const std::size_t n = socket->read_some(asio::buffer(sink), ec);
-          if (ec) break;
-          dropped += n;
-        }
-        break;
-      }
-      if (ec) {
-        if (ec != asio::error::would_block && ec != asio::error::timed_out &&
-            ec != asio::error::operation_aborted && ec != asio::error::eof) {
-          Request req;
-          req.version(11);
-          auto res = error_reply(req, 400, "bad request: " + ec.message());
-          res.keep_alive(false);
-          http::write(*socket, res, ec);
-        }
-        break;
-      }
-      const Request req = parser.release();
-      std::string target(req.target());
-      if (target == "/api/v1/events" && req.method() == http::verb::get &&
-          same_secret(std::string(req[http::field::authorization]), "Bearer " + options.token)) {
-        stream_events(*socket, req);
-        break;
-      }
-      Response res;
-      try {
-        res = route(req);
-      } catch (const std::exception& e) {
-        res = error_reply(req, 500, std::string("internal error: ") + e.what());
-      }
-      http::write(*socket, res, ec);
-      if (ec || !res.keep_alive()) break;
-    }
-    socket->shutdown(tcp::socket::shutdown_both, ec);
+  // Nothing is expected from the client on a stream: a read that ends means it has gone, and
+  // its slot is freed at once rather than at the next keep-alive.
+  void watch_stream_close() {
+    socket_.async_read_some(asio::buffer(sink_),
+                            [self = shared_from_this()](beast::error_code ec, std::size_t) {
+                              if (self->closed_) return;
+                              if (ec) return self->close();
+                              self->watch_stream_close();
+                            });
   }
 
-  void accept_loop() {
-    while (!stopping) {
-      auto socket = std::make_shared<tcp::socket>(io);
-      beast::error_code ec;
-      acceptor.accept(*socket, ec);
-      if (stopping) break;
-      if (ec) continue;
-      std::lock_guard lock(connections_mutex);
-      // Reap threads of connections that have ended.
-      for (auto it = connections.begin(); it != connections.end();) {
-        if (it->second.use_count() == 1 && it->first.joinable()) {
-          it->first.join();
-          it = connections.erase(it);
-        } else {
-          ++it;
-        }
-      }
-      if (active >= options.max_connections) {
-        Request req;
-        req.version(11);
-        auto res = error_reply(req, 503, "too many connections");
-        res.keep_alive(false);
-        http::write(*socket, res, ec);
-        continue;
-      }
-      ++active;
-      connections.emplace_back(std::thread([this, socket] {
-                                 serve(socket);
-                                 --active;
-                               }),
-                               socket);
+  void pull_events() {
+    if (closed_ || phase_ != Phase::streaming) return;
+    if (stream_writing_) {
+      stream_dirty_ = true;
+      return;
     }
+    if (server_->events_closed) return close();
+    // Non-blocking: the stream takes whatever came after the last event it sent.
+    const auto batch = server_->events.wait_after(last_event_, 0ms);
+    std::string chunk;
+    for (const Event& e : batch) {
+      chunk += "id: " + std::to_string(e.id) + "\nevent: " + e.type +
+               "\ndata: " + e.data.dump(-1, ' ', false, json::error_handler_t::replace) + "\n\n";
+      last_event_ = e.id;
+    }
+    if (chunk.empty() && keep_alive_due_) chunk = ": keep-alive\n\n";
+    keep_alive_due_ = false;
+    if (!chunk.empty()) write_stream(std::move(chunk));
   }
+
+  void write_stream(std::string chunk) {
+    stream_chunk_ = std::move(chunk);
+    stream_writing_ = true;
+    // The timer is the write's: a client that stops reading is dropped after write_timeout.
+    const auto generation = ++generation_;
+    timer_.expires_after(server_->options.write_timeout);
+    timer_.async_wait([self = shared_from_this(), generation](beast::error_code ec) {
+      if (!ec && generation == self->generation_) self->close();
+    });
+    asio::async_write(socket_, asio::buffer(stream_chunk_),
+                      [self = shared_from_this()](beast::error_code ec, std::size_t) {
+                        if (self->closed_) return;
+                        ++self->generation_;
+                        self->timer_.cancel();
+                        self->stream_writing_ = false;
+                        if (ec) return self->close();
+                        if (self->stream_dirty_ || self->server_->events_closed) {
+                          self->stream_dirty_ = false;
+                          self->pull_events();
+                        }
+                      });
+  }
+
+  void close() {
+    if (closed_) return;
+    closed_ = true;
+    ++generation_;
+    timer_.cancel();
+    beast::error_code ec;
+    socket_.shutdown(tcp::socket::shutdown_send, ec);
+    socket_.close(ec);
+  }
+
+  HttpServer::Impl* server_;  // outlives every session (see Impl::io)
+  tcp::socket socket_;
+  asio::steady_timer timer_;
+  beast::flat_buffer buffer_;
+  std::optional<http::request_parser<http::string_body>> parser_;
+  Response response_;
+  std::array<char, 16384> sink_{};
+  std::string client_;
+  std::string stream_chunk_;
+  std::uint64_t last_event_ = 0;
+  std::uint64_t generation_ = 0;
+  std::size_t drained_bytes_ = 0;
+  Phase phase_ = Phase::header;
+  bool overflow_;
+  bool first_request_ = true;
+  bool timed_out_ = false;
+  bool closed_ = false;
+  bool stream_slot_ = false;
+  bool stream_writing_ = false;
+  bool stream_dirty_ = false;
+  bool keep_alive_due_ = false;
 };
+
+void HttpServer::Impl::accept() {
+  acceptor.async_accept(
+      asio::make_strand(io), [self = this](beast::error_code ec, tcp::socket socket) {
+        if (self->stopping || ec == asio::error::operation_aborted) return;
+        if (ec) {
+          // Out of descriptors, say: accepting again at once would spin. Pause, then go on.
+          spdlog::warn("HTTP: accept failed: {}", ec.message());
+          self->accept_backoff.expires_after(100ms);
+          self->accept_backoff.async_wait([self](beast::error_code e) {
+            if (!e && !self->stopping) self->accept();
+          });
+          return;
+        }
+        const int open = self->connections.load();
+        if (open >= self->options.max_connections + overflow_connections) {
+          beast::error_code ignored;
+          socket.close(ignored);  // far over the cap: not even read
+        } else {
+          std::make_shared<Session>(self, std::move(socket), open >= self->options.max_connections)
+              ->start();
+        }
+        self->accept();
+      });
+}
+
+// EventBus waits block; one thread waits on it for every stream and wakes them.
+void HttpServer::Impl::pump_events() {
+  std::uint64_t last = events.last_id();
+  auto quiet_since = std::chrono::steady_clock::now();
+  constexpr auto keep_alive_every = 15s;
+  while (!stopping) {
+    const auto asked = std::chrono::steady_clock::now();
+    // One second, not longer: the bus cannot be woken by the server, and stop() joins this.
+    const auto batch = events.wait_after(last, 1s);
+    const auto now = std::chrono::steady_clock::now();
+    if (!batch.empty()) {
+      last = batch.back().id;
+      quiet_since = now;
+      for_each_stream(false);
+    } else if (now - asked < 500ms) {
+      // An empty answer before the time-out: the bus is closed (daemon shutdown).
+      events_closed = true;
+      for_each_stream(false);
+      return;
+    } else if (now - quiet_since >= keep_alive_every) {
+      quiet_since = now;
+      for_each_stream(true);
+    }
+  }
+}
+
+void HttpServer::Impl::for_each_stream(bool keep_alive) {
+  std::vector<std::shared_ptr<Session>> live;
+  {
+    std::lock_guard lock(registry_mutex);
+    for (auto& [raw, weak] : streams)
+      if (auto s = weak.lock()) live.push_back(std::move(s));
+  }
+  for (auto& s : live) s->events_changed(keep_alive);
+}
+
+void HttpServer::Impl::close_all() {
+  std::vector<std::shared_ptr<Session>> live;
+  {
+    std::lock_guard lock(registry_mutex);
+    for (auto& [raw, weak] : sessions)
+      if (auto s = weak.lock()) live.push_back(std::move(s));
+  }
+  for (auto& s : live) s->close_soon();
+}
 
 HttpServer::HttpServer(Manager& manager, EventBus& events, HttpServerOptions options)
     : impl_(std::make_unique<Impl>(manager, events, std::move(options))) {}
@@ -267,29 +701,46 @@ HttpServer::HttpServer(Manager& manager, EventBus& events, HttpServerOptions opt
 HttpServer::~HttpServer() { stop(); }
 
 void HttpServer::start() {
-  const tcp::endpoint endpoint(asio::ip::make_address(impl_->options.address), impl_->options.port);
-  impl_->acceptor.open(endpoint.protocol());
-  impl_->acceptor.set_option(tcp::acceptor::reuse_address(true));
+  Impl& s = *impl_;
+  const tcp::endpoint endpoint(asio::ip::make_address(s.options.address), s.options.port);
+  s.acceptor.open(endpoint.protocol());
+  s.acceptor.set_option(tcp::acceptor::reuse_address(true));
   beast::error_code ec;
-  impl_->acceptor.bind(endpoint, ec);
+  s.acceptor.bind(endpoint, ec);
   if (ec)
-    throw std::system_error(ec, "cannot listen on " + impl_->options.address + ":" +
-                                    std::to_string(impl_->options.port));
-  impl_->acceptor.listen(asio::socket_base::max_listen_connections);
-  impl_->accept_thread = std::thread([this] { impl_->accept_loop(); });
+    throw std::system_error(
+        ec, "cannot listen on " + s.options.address + ":" + std::to_string(s.options.port));
+  s.acceptor.listen(asio::socket_base::max_listen_connections);
+  s.work.emplace(s.io.get_executor());
+  asio::dispatch(s.acceptor.get_executor(), [impl = impl_.get()] { impl->accept(); });
+  for (int i = 0; i < std::max(1, s.options.io_threads); ++i)
+    s.io_threads.emplace_back([impl = impl_.get()] { impl->io.run(); });
+  s.event_pump = std::thread([impl = impl_.get()] { impl->pump_events(); });
 }
+
+void HttpServer::refuse_mutations() { impl_->mutations_refused = true; }
 
 void HttpServer::stop() {
   if (!impl_ || impl_->stopping.exchange(true)) return;
-  ::shutdown(impl_->acceptor.native_handle(), SHUT_RDWR);  // wakes the blocking accept
-  if (impl_->accept_thread.joinable()) impl_->accept_thread.join();
-  std::lock_guard lock(impl_->connections_mutex);
-  for (auto& [thread, socket] : impl_->connections) ::shutdown(socket->native_handle(), SHUT_RDWR);
-  for (auto& [thread, socket] : impl_->connections)
-    if (thread.joinable()) thread.join();
-  impl_->connections.clear();
+  Impl& s = *impl_;
+  asio::post(s.acceptor.get_executor(), [impl = impl_.get()] {
+    beast::error_code ec;
+    impl->acceptor.close(ec);
+    impl->accept_backoff.cancel();
+  });
+  s.close_all();
+  if (s.event_pump.joinable()) s.event_pump.join();
+  s.workers.join();  // a manager call under way finishes; its answer finds its connection closed
+  s.work.reset();
+  s.io.stop();
+  for (auto& t : s.io_threads)
+    if (t.joinable()) t.join();
+  s.io_threads.clear();
 }
 
-std::uint16_t HttpServer::port() const { return impl_->acceptor.local_endpoint().port(); }
+std::uint16_t HttpServer::port() const {
+  beast::error_code ec;
+  return impl_->acceptor.local_endpoint(ec).port();
+}
 
 }  // namespace calbench::daemon

@@ -395,7 +395,7 @@ TEST(Api, RefusesUnauthenticatedOversizedAndBadRequestsWithoutHarm) {
   const auto good = bench.api();
   const cli::ApiClient nobody(bench.url(), "");
   const cli::ApiClient wrong(bench.url(), "not-the-token");
-  EXPECT_EQ(nobody.get("/api/v1/health").status, 401);
+  EXPECT_EQ(nobody.get("/api/v1/health").status, 200) << "the health probe needs no token";
   EXPECT_EQ(wrong.get("/api/v1/runs").status, 401);
   EXPECT_EQ(wrong.post("/api/v1/runs", slurp(quick_sequence)).status, 401);
 
