@@ -3,12 +3,19 @@ BUILD_DIR ?= build
 JOBS ?= $(shell nproc)
 
 # Debian 12 packages the build and the tests need. `dpkg -s` first: apt runs only when one is
-# missing, so a prepared machine is not touched.
+# missing, so a prepared machine is not touched. Installed with --no-install-recommends, so
+# whatever the tests use must be listed here or be a Depends of something listed: pymodbus 3.0
+# imports serial_asyncio for its serial client and server, but python3-pymodbus only recommends
+# python3-serial-asyncio. The ctest `environment.test_dependencies` checks every module the
+# test scripts import against this list (tests/environment/check_test_dependencies.py).
 PACKAGES := cmake g++ make pkg-config ccache \
   libboost-dev libboost-system-dev libmodbus-dev nlohmann-json3-dev libeigen3-dev \
   libcli11-dev libspdlog-dev libfmt-dev libsystemd-dev \
   libgtest-dev libgmock-dev libbenchmark-dev \
-  python3 python3-pymodbus python3-serial python3-pyvisa-py socat
+  python3 python3-pymodbus python3-serial python3-serial-asyncio python3-pyvisa \
+  python3-pyvisa-py socat
+# Only `make format` needs it (it pulls in LLVM): installed by that target, not by `make deps`.
+FORMAT_PACKAGES := clang-format
 
 # valijson comes as headers only: its Debian package depends on Qt5 and Poco for adapters
 # calbench does not use, so it is unpacked into the build tree instead of installed.
@@ -18,13 +25,19 @@ VALIJSON_DIR := $(BUILD_DIR)/third_party/valijson
 
 all: build
 
+# `dpkg -s` alone is not enough: it succeeds for a package removed but whose conffiles remain.
+define install_missing
+missing=""; for p in $(1); do \
+  [ "$$(dpkg-query -W -f='$${db:Status-Status}' $$p 2>/dev/null)" = installed ] || missing="$$missing $$p"; \
+done; \
+if [ -n "$$missing" ]; then \
+  echo "installing:$$missing"; \
+  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends $$missing; \
+fi
+endef
+
 deps:
-	@missing=""; for p in $(PACKAGES); do \
-	  dpkg -s $$p >/dev/null 2>&1 || missing="$$missing $$p"; done; \
-	if [ -n "$$missing" ]; then \
-	  echo "installing:$$missing"; \
-	  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends $$missing; \
-	fi
+	@$(call install_missing,$(PACKAGES))
 	@if [ ! -f $(VALIJSON_DIR)/usr/include/valijson/validator.hpp ]; then \
 	  mkdir -p $(VALIJSON_DIR) && cd $(VALIJSON_DIR) && \
 	  { apt-get download libvalijson-dev >/dev/null 2>&1 || { apt-get update -qq && apt-get download libvalijson-dev; }; } && \
@@ -50,6 +63,7 @@ bench: build
 	@for b in $(BUILD_DIR)/bin/bench_*; do echo "== $$b"; $$b; done
 
 format:
+	@$(call install_missing,$(FORMAT_PACKAGES))
 	find calibration instruments sequences simulator daemon tests -name '*.cpp' -o -name '*.hpp' | xargs clang-format -i
 
 clean:

@@ -1,8 +1,8 @@
 include(GoogleTest)
 
 # Each folder below holds the tests of one target; a folder's owner edits only its own file.
-foreach(dir calibration instruments sequences simulator daemon integration benchmarks)
-  if(NOT dir IN_LIST CALBENCH_COMPONENTS AND NOT dir MATCHES "integration|benchmarks")
+foreach(dir calibration instruments sequences simulator daemon integration benchmarks environment)
+  if(NOT dir IN_LIST CALBENCH_COMPONENTS AND NOT dir MATCHES "integration|benchmarks|environment")
     continue()
   endif()
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/CMakeLists.txt)
