@@ -15,6 +15,27 @@ namespace beast = boost::beast;
 namespace http = beast::http;
 using tcp = asio::ip::tcp;
 
+namespace {
+
+// Runs one asynchronous operation to its end on `io` (nothing else runs there): the blocking
+// interface, with beast::tcp_stream's timeouts, which blocking socket calls do not have.
+template <class Start>
+beast::error_code run_one(asio::io_context& io, Start&& start) {
+  beast::error_code result = asio::error::would_block;
+  start([&result](const beast::error_code& ec, auto&&...) { result = ec; });
+  io.restart();
+  io.run();
+  return result;
+}
+
+std::string why(const beast::error_code& ec, std::chrono::seconds timeout) {
+  if (ec == beast::error::timeout)
+    return "no answer within " + std::to_string(timeout.count()) + " s";
+  return ec.message();
+}
+
+}  // namespace
+
 ApiClient::ApiClient(std::string server_url, std::string token)
     : url_(std::move(server_url)), token_(std::move(token)) {
   std::string rest = url_;
@@ -28,35 +49,52 @@ ApiClient::ApiClient(std::string server_url, std::string token)
   if (host_.size() > 2 && host_.front() == '[') host_ = host_.substr(1, host_.size() - 2);
 }
 
+namespace {
+
+void connect(asio::io_context& io, beast::tcp_stream& stream, const std::string& host,
+             const std::string& port, const std::string& url) {
+  tcp::resolver resolver(io);
+  beast::error_code ec;
+  const auto endpoints = resolver.resolve(host, port, ec);
+  if (ec) throw ConnectionError("cannot reach calbenchd at " + url + ": " + ec.message());
+  stream.expires_after(ApiClient::connect_timeout);
+  ec = run_one(io, [&](auto handler) { stream.async_connect(endpoints, handler); });
+  if (ec)
+    throw ConnectionError("cannot reach calbenchd at " + url + ": " +
+                          why(ec, ApiClient::connect_timeout));
+}
+
+}  // namespace
+
 HttpResponse ApiClient::request(const std::string& method, const std::string& target,
                                 const std::string& body) const {
-  try {
-    asio::io_context io;
-    tcp::resolver resolver(io);
-    tcp::socket socket(io);
-    asio::connect(socket, resolver.resolve(host_, port_));
-    http::request<http::string_body> req{http::string_to_verb(method), target, 11};
-    req.set(http::field::host, host_);
-    req.set(http::field::authorization, "Bearer " + token_);
-    req.set(http::field::user_agent, "calbench");
-    if (!body.empty()) req.set(http::field::content_type, "application/json");
-    req.body() = body;
-    req.keep_alive(false);
-    req.prepare_payload();
-    // A daemon may answer (413) before taking the whole body: read its answer all the same.
-    beast::error_code write_error;
-    http::write(socket, req, write_error);
-    beast::flat_buffer buffer;
-    http::response_parser<http::string_body> parser;
-    parser.body_limit(256 * 1024 * 1024);
-    http::read(socket, buffer, parser);
-    auto res = parser.release();
-    beast::error_code ec;
-    socket.shutdown(tcp::socket::shutdown_both, ec);
-    return {int(res.result_int()), res.body(), std::string(res[http::field::content_type])};
-  } catch (const boost::system::system_error& e) {
-    throw ConnectionError("cannot talk to calbenchd at " + url_ + ": " + e.code().message());
-  }
+  asio::io_context io;
+  beast::tcp_stream stream(io);
+  connect(io, stream, host_, port_, url_);
+  http::request<http::string_body> req{http::string_to_verb(method), target, 11};
+  req.set(http::field::host, host_);
+  req.set(http::field::authorization, "Bearer " + token_);
+  req.set(http::field::user_agent, "calbench");
+  if (!body.empty()) req.set(http::field::content_type, "application/json");
+  req.body() = body;
+  req.keep_alive(false);
+  req.prepare_payload();
+  stream.expires_after(reply_timeout);
+  // A daemon may answer (413) before taking the whole body: read its answer all the same.
+  run_one(io, [&](auto handler) { http::async_write(stream, req, handler); });
+  beast::flat_buffer buffer;
+  http::response_parser<http::string_body> parser;
+  parser.body_limit(256 * 1024 * 1024);
+  const beast::error_code ec =
+      run_one(io, [&](auto handler) { http::async_read(stream, buffer, parser, handler); });
+  if (ec)
+    throw ConnectionError("cannot reach calbenchd at " + url_ + ": " +
+                          (ec == http::error::end_of_stream ? std::string("no reply")
+                                                            : why(ec, reply_timeout)));
+  auto res = parser.release();
+  beast::error_code ignored;
+  stream.socket().shutdown(tcp::socket::shutdown_both, ignored);
+  return {int(res.result_int()), res.body(), std::string(res[http::field::content_type])};
 }
 
 HttpResponse ApiClient::get(const std::string& target) const { return request("GET", target, ""); }
@@ -65,46 +103,54 @@ HttpResponse ApiClient::post(const std::string& target, const std::string& body)
 }
 
 void ApiClient::follow_events(
-    const std::function<bool(const std::string&, const std::string&)>& on_event) const {
-  try {
-    asio::io_context io;
-    tcp::resolver resolver(io);
-    tcp::socket socket(io);
-    asio::connect(socket, resolver.resolve(host_, port_));
-    http::request<http::empty_body> req{http::verb::get, "/api/v1/events", 11};
-    req.set(http::field::host, host_);
-    req.set(http::field::authorization, "Bearer " + token_);
-    req.set(http::field::accept, "text/event-stream");
-    req.set("Last-Event-ID", "0");
-    http::write(socket, req);
-    asio::streambuf buffer;
-    asio::read_until(socket, buffer, "\r\n\r\n");
-    std::istream in(&buffer);
-    std::string status_line;
-    std::getline(in, status_line);
-    if (status_line.find(" 200") == std::string::npos)
-      throw ConnectionError("calbenchd at " + url_ + " refused the event stream: " + status_line);
-    for (std::string line; std::getline(in, line) && line != "\r";) {
+    const std::function<bool(const std::string&, const std::string&)>& on_event, EventsFrom from,
+    const std::function<void()>& on_open) const {
+  asio::io_context io;
+  beast::tcp_stream stream(io);
+  connect(io, stream, host_, port_, url_);
+  http::request<http::empty_body> req{http::verb::get, "/api/v1/events", 11};
+  req.set(http::field::host, host_);
+  req.set(http::field::authorization, "Bearer " + token_);
+  req.set(http::field::accept, "text/event-stream");
+  if (from == EventsFrom::oldest) req.set("Last-Event-ID", "0");
+  asio::streambuf buffer;
+  std::istream in(&buffer);
+  const auto fail = [&](const beast::error_code& ec) {
+    throw ConnectionError("the event stream from calbenchd at " + url_ + " ended: " +
+                          why(ec, event_silence_timeout));
+  };
+  stream.expires_after(reply_timeout);
+  if (auto ec = run_one(io, [&](auto handler) { http::async_write(stream, req, handler); }))
+    fail(ec);
+  if (auto ec = run_one(io, [&](auto handler) {
+        asio::async_read_until(stream, buffer, "\r\n\r\n", handler);
+      }))
+    fail(ec);
+  std::string status_line;
+  std::getline(in, status_line);
+  if (status_line.find(" 200") == std::string::npos)
+    throw ConnectionError("calbenchd at " + url_ + " refused the event stream: " + status_line);
+  for (std::string line; std::getline(in, line) && line != "\r";) {
+  }
+  if (on_open) on_open();
+  std::string type, data;
+  for (;;) {
+    stream.expires_after(event_silence_timeout);
+    if (auto ec = run_one(
+            io, [&](auto handler) { asio::async_read_until(stream, buffer, "\n", handler); }))
+      fail(ec);
+    std::string line;
+    std::getline(in, line);
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    if (line.empty()) {
+      if (!type.empty() && !on_event(type, data)) return;
+      type.clear();
+      data.clear();
+    } else if (line.rfind("event: ", 0) == 0) {
+      type = line.substr(7);
+    } else if (line.rfind("data: ", 0) == 0) {
+      data += line.substr(6);
     }
-    std::string type, data;
-    for (;;) {
-      asio::read_until(socket, buffer, "\n");
-      std::string line;
-      std::getline(in, line);
-      if (!line.empty() && line.back() == '\r') line.pop_back();
-      if (line.empty()) {
-        if (!type.empty() && !on_event(type, data)) return;
-        type.clear();
-        data.clear();
-      } else if (line.rfind("event: ", 0) == 0) {
-        type = line.substr(7);
-      } else if (line.rfind("data: ", 0) == 0) {
-        data += line.substr(6);
-      }
-    }
-  } catch (const boost::system::system_error& e) {
-    throw ConnectionError("event stream from calbenchd at " + url_ +
-                          " ended: " + e.code().message());
   }
 }
 

@@ -1,6 +1,7 @@
 // A small blocking HTTP client for the calbenchd API (Boost.Beast behind a plain interface).
 #pragma once
 
+#include <chrono>
 #include <functional>
 #include <stdexcept>
 #include <string>
@@ -13,22 +14,36 @@ struct HttpResponse {
   std::string content_type;
 };
 
-// The daemon could not be reached or broke the connection; the message names the URL.
+// The daemon could not be reached, did not answer in time, or broke the connection; the message
+// says "cannot reach calbenchd at URL: why".
 class ConnectionError : public std::runtime_error {
  public:
   using std::runtime_error::runtime_error;
 };
 
+// The events to read: every event the daemon still holds (a run that ended before the stream
+// opened is still seen to end; callers filter on the run id), or only those published after
+// the stream opened (for following a run that is about to be resumed: its earlier end is old).
+enum class EventsFrom { oldest, now };
+
 class ApiClient {
  public:
+  // Bounds on a daemon that does not answer: a connect that gets no SYN-ACK (a host that is
+  // down), and a request or an event stream that goes silent (the daemon sends a keep-alive
+  // comment every 15 s, so 45 s of silence on the stream is a daemon that hangs).
+  static constexpr std::chrono::seconds connect_timeout{5};
+  static constexpr std::chrono::seconds reply_timeout{60};
+  static constexpr std::chrono::seconds event_silence_timeout{45};
+
   ApiClient(std::string server_url, std::string token);
   HttpResponse get(const std::string& target) const;
   HttpResponse post(const std::string& target, const std::string& body) const;
   // Reads GET /api/v1/events, calling on_event(type, data) for each event until it returns
-  // false. It starts from the oldest event the daemon still holds, so that a run that ended
-  // before the stream opened is still seen to end (callers filter on the run id).
-  void follow_events(
-      const std::function<bool(const std::string&, const std::string&)>& on_event) const;
+  // false. on_open, if given, runs once the daemon has accepted the stream (with
+  // EventsFrom::now every event published after that point is delivered).
+  void follow_events(const std::function<bool(const std::string&, const std::string&)>& on_event,
+                     EventsFrom from = EventsFrom::oldest,
+                     const std::function<void()>& on_open = {}) const;
   const std::string& url() const { return url_; }
 
  private:

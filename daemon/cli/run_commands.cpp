@@ -3,9 +3,13 @@
 
 #include <CLI/CLI.hpp>
 #include <cmath>
+#include <cstdio>
 #include <fstream>
+#include <functional>
 #include <iostream>
+#include <map>
 #include <memory>
+#include <optional>
 #include <nlohmann/json.hpp>
 
 #include "calbench/calibration/result_json.hpp"
@@ -38,23 +42,109 @@ int exit_for_state(const std::string& state) {
   return exit_run_failed;
 }
 
-void draw_progress(bool terminal, std::size_t done, std::size_t total, const json& step,
-                   const json& eta) {
-  const std::string eta_text =
-      eta.is_number() ? std::to_string(long(std::lround(eta.get<double>()))) + " s" : "-";
-  const std::string step_text = step.is_number() ? std::to_string(step.get<long>()) : "-";
-  if (terminal) {
-    const int width = 40;
-    const int filled = total ? int(width * done / total) : 0;
-    std::cout << "\r[" << std::string(std::size_t(filled), '#')
-              << std::string(std::size_t(width - filled), '.') << "] " << done << "/" << total
-              << " positions, step " << step_text << ", ETA " << eta_text << "   " << std::flush;
-  } else {
-    std::cout << "progress " << done << "/" << total << " step " << step_text << " eta " << eta_text
-              << "\n"
-              << std::flush;
-  }
+bool is_terminal_state(const std::string& s) {
+  return s == "completed" || s == "aborted" || s == "failed" || s == "interrupted";
 }
+
+// The command that continues run `id` against the same daemon, with the flags this one was given.
+std::string resume_command(const ClientOptions& o, const std::string& id) {
+  std::string command = "calbench resume " + id;
+  if (o.server != default_server) command += " --server " + o.server;
+  if (!o.token_file.empty()) command += " --token-file " + o.token_file;
+  if (o.data_dir != default_data_dir) command += " --data-dir " + o.data_dir;
+  return command;
+}
+
+// The progress display of `run` and `resume`: one redrawn line on a terminal, else a plain line
+// per measured position and per change into or out of homing, paused or waiting for the
+// operator. It shows the positions done, the run's state, the step it is in (its index in the
+// file's "steps", as in the JSON pointer /steps/N, with its type), the axis and tumble angle of
+// the last measured position, and the ETA.
+class ProgressDisplay {
+ public:
+  ProgressDisplay(bool terminal, std::function<std::string(std::size_t)> step_type)
+      : terminal_(terminal), step_type_(std::move(step_type)) {}
+
+  void state(const json& e) {
+    const std::string s = e.value("state", "");
+    if (e.contains("step") && e["step"].is_number_unsigned()) step_ = e["step"].get<std::size_t>();
+    const auto busy = [](const std::string& x) {
+      return x == "moving" || x == "settling" || x == "measuring";
+    };
+    const bool notable = state_.empty() || !busy(s) || !busy(state_);
+    state_ = s;
+    // A plain line for a prompt comes with the prompt event, which names the step.
+    if (is_terminal_state(s) || (!terminal_ && s == "waiting-for-operator")) return;
+    if (terminal_ || notable) draw();
+  }
+  void prompt(const json& e) {
+    if (e.contains("step") && e["step"].is_number_unsigned()) step_ = e["step"].get<std::size_t>();
+    draw();
+  }
+  void counts(std::size_t done, std::size_t total) {
+    done_ = done;
+    total_ = total;
+  }
+  void reading(const json& e) {
+    if (e.contains("axis") && e["axis"].is_string()) {
+      position_ = e["axis"].get<std::string>();
+      if (e.contains("angle_deg") && e["angle_deg"].is_number()) {
+        char angle[32];
+        std::snprintf(angle, sizeof angle, " %g deg", e["angle_deg"].get<double>());
+        position_ += angle;
+      }
+    } else {
+      position_ = "dwell";
+    }
+  }
+  void progress(const json& e) {
+    done_ = e.value("done", std::size_t(0));
+    total_ = e.value("total", std::size_t(0));
+    if (e.contains("step") && e["step"].is_number_unsigned()) step_ = e["step"].get<std::size_t>();
+    eta_ = e.contains("eta_s") && e["eta_s"].is_number()
+               ? std::to_string(long(std::lround(e["eta_s"].get<double>()))) + " s"
+               : "-";
+    draw();
+  }
+  // Ends the redrawn line before other output.
+  void interrupt_line() {
+    if (terminal_ && drawn_) std::cout << "\n";
+    drawn_ = false;
+  }
+
+ private:
+  void draw() {
+    std::string text = std::to_string(done_) + "/" + std::to_string(total_) + " positions";
+    if (!state_.empty())
+      text += ", " + (state_ == "waiting-for-operator" ? std::string("waiting for the operator")
+                                                       : state_);
+    if (step_) {
+      text += ", step " + std::to_string(*step_);
+      if (const std::string type = step_type_(*step_); !type.empty()) text += " (" + type + ")";
+    }
+    if (!position_.empty()) text += ", " + position_;
+    text += ", ETA " + eta_;
+    if (terminal_) {
+      const int width = 30;
+      const int filled = total_ ? int(std::size_t(width) * done_ / total_) : 0;
+      std::cout << "\r[" << std::string(std::size_t(filled), '#')
+                << std::string(std::size_t(width - filled), '.') << "] " << text << "\x1b[K"
+                << std::flush;
+      drawn_ = true;
+    } else {
+      std::cout << "progress " << text << "\n" << std::flush;
+    }
+  }
+
+  bool terminal_;
+  std::function<std::string(std::size_t)> step_type_;
+  std::string state_;
+  std::size_t done_ = 0, total_ = 0;
+  std::optional<std::size_t> step_;
+  std::string position_;
+  std::string eta_ = "-";
+  bool drawn_ = false;
+};
 
 int print_calibration(const ApiClient& client, const std::string& id) {
   const HttpResponse r = client.get("/api/v1/runs/" + id + "/calibration");
@@ -64,6 +154,62 @@ int print_calibration(const ApiClient& client, const std::string& id) {
   }
   std::cout << calibration_table(calibration::calibration_from_json(json::parse(r.body)));
   return exit_done;
+}
+
+// Follows run `id` over the event stream to its end with the progress display, then prints how
+// it ended and its calibration. on_open runs once the stream is open (resume posts there).
+int follow_run(const char* name, const ApiClient& client, const ClientOptions& options,
+               const std::string& id, const json& progress, EventsFrom from,
+               const std::function<void()>& on_open,
+               std::function<std::string(std::size_t)> step_type) {
+  const bool terminal = ::isatty(STDOUT_FILENO);
+  ProgressDisplay display(terminal, std::move(step_type));
+  display.counts(progress.value("done", std::size_t(0)), progress.value("total", std::size_t(0)));
+  std::string final_state, error;
+  try {
+    client.follow_events(
+        [&](const std::string& type, const std::string& data) {
+          const json e = json::parse(data, nullptr, false);
+          if (e.is_discarded() || !e.is_object() || e.value("run", "") != id) return true;
+          if (type == "reading") display.reading(e);
+          if (type == "progress") display.progress(e);
+          if (type == "prompt") {
+            display.prompt(e);
+            display.interrupt_line();
+            std::cout << "operator: " << e.value("message", "") << "  (calbench ack " << id
+                      << ")\n";
+          }
+          if (type == "state") {
+            const std::string s = e.value("state", "");
+            display.state(e);
+            if (is_terminal_state(s)) {
+              final_state = s;
+              if (e.contains("error") && e["error"].is_string()) error = e["error"];
+              return false;
+            }
+          }
+          return true;
+        },
+        from, on_open);
+  } catch (const ConnectionError& e) {
+    display.interrupt_line();
+    std::cerr << "calbench " << name << ": lost calbenchd while following run " << id << ": "
+              << e.what() << "\n";
+    std::cout << "if calbenchd stopped, the run stays resumable; once it is back: "
+              << resume_command(options, id) << "\n";
+    return exit_failure;
+  }
+  display.interrupt_line();
+  if (!error.empty()) std::cerr << "calbench " << name << ": " << error << "\n";
+  std::cout << "run " << id << " " << final_state << "\n";
+  if (final_state == "interrupted") {
+    // The daemon is shutting down (SIGTERM): nothing more to ask it.
+    std::cout << "calbenchd stopped; the run is resumable once calbenchd is back: "
+              << resume_command(options, id) << "\n";
+    return exit_for_state(final_state);
+  }
+  print_calibration(client, id);
+  return exit_for_state(final_state);
 }
 
 struct RunOptions {
@@ -79,7 +225,7 @@ int run_run(const RunOptions& o) {
     return exit_bad_input;
   }
   const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  const ApiClient client(o.client.server, resolve_token(o.client));
+  const ApiClient client = connect_client(o.client);
   const HttpResponse r = client.post("/api/v1/runs", text);
   if (r.status == 400) {
     const json j = parse_body(r);
@@ -90,38 +236,68 @@ int run_run(const RunOptions& o) {
     return exit_bad_input;
   }
   if (r.status != 201) return report_http_error("run", r);
-  const std::string id = parse_body(r).at("id");
+  const json accepted = parse_body(r);
+  const std::string id = accepted.at("id");
   std::cout << "run " << id << " started on " << client.url() << "\n";
   if (o.detach) return exit_done;
 
-  const bool terminal = ::isatty(STDOUT_FILENO);
-  std::string final_state;
-  // Subscribe first, then look: a run that ends in between is still seen.
-  client.follow_events([&](const std::string& type, const std::string& data) {
-    const json e = json::parse(data, nullptr, false);
-    if (e.is_discarded()) return true;
-    if (final_state.empty() && type == "state" && e.value("run", "") != id) return true;
-    if (type == "progress" && e.value("run", "") == id)
-      draw_progress(terminal, e.value("done", 0u), e.value("total", 0u), e["step"], e["eta_s"]);
-    if (type == "prompt" && e.value("run", "") == id)
-      std::cout << (terminal ? "\n" : "") << "operator: " << e.value("message", "")
-                << "  (calbench ack " << id << ")\n";
-    if (type == "state" && e.value("run", "") == id) {
-      const std::string s = e.value("state", "");
-      if (s == "completed" || s == "aborted" || s == "failed" || s == "interrupted") {
-        final_state = s;
-        if (e.contains("error") && !e["error"].get<std::string>().empty())
-          std::cerr << (terminal ? "\n" : "") << "calbench run: " << e["error"].get<std::string>()
-                    << "\n";
-        return false;
-      }
-    }
-    return true;
-  });
-  if (terminal) std::cout << "\n";
-  std::cout << "run " << id << " " << final_state << "\n";
-  print_calibration(client, id);
-  return exit_for_state(final_state);
+  // The daemon accepted the file, so its steps are the run's steps.
+  const json sequence = json::parse(text, nullptr, false);
+  const auto step_type = [sequence](std::size_t step) -> std::string {
+    if (!sequence.is_object() || !sequence.contains("steps") || !sequence["steps"].is_array() ||
+        step >= sequence["steps"].size() || !sequence["steps"][step].is_object())
+      return "";
+    return sequence["steps"][step].value("type", "");
+  };
+  // Every event the daemon holds: a run that ends before the stream opens is still seen.
+  return follow_run("run", client, o.client, id,
+                    {{"done", 0}, {"total", accepted.value("total_positions", 0)}},
+                    EventsFrom::oldest, {}, step_type);
+}
+
+struct ResumeOptions {
+  ClientOptions client;
+  std::string run;
+  bool detach = false;
+};
+
+struct RequestRefused {
+  int exit_code;
+};
+
+int run_resume(const ResumeOptions& o) {
+  const ApiClient client = connect_client(o.client);
+  if (o.detach) {
+    const HttpResponse r = client.post("/api/v1/runs/" + o.run + "/resume", "");
+    if (r.status / 100 != 2) return report_http_error("resume", r);
+    std::cout << "resume requested for run " << o.run << "\n";
+    return exit_done;
+  }
+  // The daemon knows the type of the step it is in; asked once per step.
+  std::map<std::size_t, std::string> types;
+  const auto step_type = [&](std::size_t step) -> std::string {
+    if (const auto it = types.find(step); it != types.end()) return it->second;
+    const HttpResponse r = client.get("/api/v1/runs/" + o.run);
+    const json j = parse_body(r);
+    if (r.status != 200 || !j.contains("current_step") || j["current_step"] != step) return "";
+    return types[step] = j.value("current_step_type", "");
+  };
+  const HttpResponse status = client.get("/api/v1/runs/" + o.run);
+  if (status.status != 200) return report_http_error("resume", status);
+  try {
+    // Only events from now on: the run's earlier end (interrupted, failed) is not this one.
+    return follow_run(
+        "resume", client, o.client, o.run, parse_body(status).value("progress", json::object()),
+        EventsFrom::now,
+        [&] {
+          const HttpResponse r = client.post("/api/v1/runs/" + o.run + "/resume", "");
+          if (r.status / 100 != 2) throw RequestRefused{report_http_error("resume", r)};
+          std::cout << "run " << o.run << " resumed on " << client.url() << "\n";
+        },
+        step_type);
+  } catch (const RequestRefused& refused) {
+    return refused.exit_code;
+  }
 }
 
 struct SimpleOptions {
@@ -131,7 +307,7 @@ struct SimpleOptions {
 };
 
 int run_status(const SimpleOptions& o) {
-  const ApiClient client(o.client.server, resolve_token(o.client));
+  const ApiClient client = connect_client(o.client);
   std::string id = o.run;
   if (id.empty()) {
     const HttpResponse list = client.get("/api/v1/runs");
@@ -150,7 +326,7 @@ int run_status(const SimpleOptions& o) {
 }
 
 int run_runs(const SimpleOptions& o) {
-  const ApiClient client(o.client.server, resolve_token(o.client));
+  const ApiClient client = connect_client(o.client);
   const HttpResponse r = client.get("/api/v1/runs");
   if (r.status != 200) return report_http_error("runs", r);
   for (const auto& run : parse_body(r).value("runs", json::array()))
@@ -161,7 +337,7 @@ int run_runs(const SimpleOptions& o) {
 }
 
 int run_control(const SimpleOptions& o, const std::string& action) {
-  const ApiClient client(o.client.server, resolve_token(o.client));
+  const ApiClient client = connect_client(o.client);
   const HttpResponse r = client.post("/api/v1/runs/" + o.run + "/" + action, "");
   if (r.status / 100 != 2) return report_http_error(action, r);
   std::cout << action << " requested for run " << o.run << "\n";
@@ -169,7 +345,7 @@ int run_control(const SimpleOptions& o, const std::string& action) {
 }
 
 int run_report(const SimpleOptions& o) {
-  const ApiClient client(o.client.server, resolve_token(o.client));
+  const ApiClient client = connect_client(o.client);
   const HttpResponse r = client.get("/api/v1/runs/" + o.run + "/report");
   if (r.status != 200) return report_http_error("report", r);
   if (o.output.empty()) {
@@ -205,7 +381,7 @@ int guarded(const char* name, F&& call) {
 void add_client_commands(CLI::App& app, int& exit_code) {
   {
     auto o = std::make_shared<RunOptions>();
-    CLI::App* sub = app.add_subcommand("run", "submit a sequence to calbenchd and follow it");
+    CLI::App* sub = app.add_subcommand("run");
     sub->add_option("SEQUENCE", o->sequence, "sequence file (calbench.sequence/1)")->required();
     sub->add_flag("--detach", o->detach, "print the run id and return");
     add_client_options(*sub, o->client);
@@ -213,22 +389,30 @@ void add_client_commands(CLI::App& app, int& exit_code) {
   }
   {
     auto o = std::make_shared<SimpleOptions>();
-    CLI::App* sub =
-        app.add_subcommand("status", "a run's state and progress (default: the latest run)");
-    sub->add_option("RUN", o->run, "run id");
+    CLI::App* sub = app.add_subcommand("status");
+    sub->add_option("RUN", o->run, "run id (default: the latest run)");
     add_client_options(*sub, o->client);
     sub->callback(
         [o, &exit_code] { exit_code = guarded("status", [&] { return run_status(*o); }); });
   }
   {
     auto o = std::make_shared<SimpleOptions>();
-    CLI::App* sub = app.add_subcommand("runs", "every run in the daemon's data directory");
+    CLI::App* sub = app.add_subcommand("runs");
     add_client_options(*sub, o->client);
     sub->callback([o, &exit_code] { exit_code = guarded("runs", [&] { return run_runs(*o); }); });
   }
-  for (const char* action : {"pause", "resume", "abort", "ack"}) {
+  {
+    auto o = std::make_shared<ResumeOptions>();
+    CLI::App* sub = app.add_subcommand("resume");
+    sub->add_option("RUN", o->run, "run id")->required();
+    sub->add_flag("--detach", o->detach, "request the resume and return");
+    add_client_options(*sub, o->client);
+    sub->callback(
+        [o, &exit_code] { exit_code = guarded("resume", [&] { return run_resume(*o); }); });
+  }
+  for (const char* action : {"pause", "abort", "ack"}) {
     auto o = std::make_shared<SimpleOptions>();
-    CLI::App* sub = app.add_subcommand(action, std::string(action) + " a run");
+    CLI::App* sub = app.add_subcommand(action);
     sub->add_option("RUN", o->run, "run id")->required();
     add_client_options(*sub, o->client);
     const std::string name = action;
@@ -238,7 +422,7 @@ void add_client_commands(CLI::App& app, int& exit_code) {
   }
   {
     auto o = std::make_shared<SimpleOptions>();
-    CLI::App* sub = app.add_subcommand("report", "a run's report.html");
+    CLI::App* sub = app.add_subcommand("report");
     sub->add_option("RUN", o->run, "run id")->required();
     sub->add_option("--output", o->output, "write it here instead of standard output");
     add_client_options(*sub, o->client);

@@ -186,12 +186,15 @@ bool Campaign::finished() const {
 }
 
 void Campaign::set_state(RunState state) {
+  json event{{"run", id_}, {"state", name_of(state)}};
   {
     std::lock_guard lock(mutex_);
     if (snapshot_.state == state) return;
     snapshot_.state = state;
+    // The step it happens in (index in "steps"): the CLI's progress line shows it.
+    if (snapshot_.current_step) event["step"] = *snapshot_.current_step;
   }
-  events_.publish("state", {{"run", id_}, {"state", name_of(state)}});
+  events_.publish("state", std::move(event));
 }
 
 void Campaign::journal(json record) {
