@@ -88,9 +88,9 @@ HttpResponse ApiClient::request(const std::string& method, const std::string& ta
   const beast::error_code ec =
       run_one(io, [&](auto handler) { http::async_read(stream, buffer, parser, handler); });
   if (ec)
-    throw ConnectionError("cannot reach calbenchd at " + url_ + ": " +
-                          (ec == http::error::end_of_stream ? std::string("no reply")
-                                                            : why(ec, reply_timeout)));
+    throw ConnectionError(
+        "cannot reach calbenchd at " + url_ + ": " +
+        (ec == http::error::end_of_stream ? std::string("no reply") : why(ec, reply_timeout)));
   auto res = parser.release();
   beast::error_code ignored;
   stream.socket().shutdown(tcp::socket::shutdown_both, ignored);
@@ -116,15 +116,14 @@ void ApiClient::follow_events(
   asio::streambuf buffer;
   std::istream in(&buffer);
   const auto fail = [&](const beast::error_code& ec) {
-    throw ConnectionError("the event stream from calbenchd at " + url_ + " ended: " +
-                          why(ec, event_silence_timeout));
+    throw ConnectionError("the event stream from calbenchd at " + url_ +
+                          " ended: " + why(ec, event_silence_timeout));
   };
   stream.expires_after(reply_timeout);
   if (auto ec = run_one(io, [&](auto handler) { http::async_write(stream, req, handler); }))
     fail(ec);
-  if (auto ec = run_one(io, [&](auto handler) {
-        asio::async_read_until(stream, buffer, "\r\n\r\n", handler);
-      }))
+  if (auto ec = run_one(
+          io, [&](auto handler) { asio::async_read_until(stream, buffer, "\r\n\r\n", handler); }))
     fail(ec);
   std::string status_line;
   std::getline(in, status_line);

@@ -9,8 +9,8 @@
 #include <iostream>
 #include <map>
 #include <memory>
-#include <optional>
 #include <nlohmann/json.hpp>
+#include <optional>
 
 #include "calbench/calibration/result_json.hpp"
 #include "client_options.hpp"
@@ -116,8 +116,8 @@ class ProgressDisplay {
   void draw() {
     std::string text = std::to_string(done_) + "/" + std::to_string(total_) + " positions";
     if (!state_.empty())
-      text += ", " + (state_ == "waiting-for-operator" ? std::string("waiting for the operator")
-                                                       : state_);
+      text += ", " +
+              (state_ == "waiting-for-operator" ? std::string("waiting for the operator") : state_);
     if (step_) {
       text += ", step " + std::to_string(*step_);
       if (const std::string type = step_type_(*step_); !type.empty()) text += " (" + type + ")";

@@ -38,13 +38,12 @@ struct CliResult {
 // variables; standard output is a file, so the progress display writes plain lines.
 CliResult calbench(const std::string& args, const std::string& env = "") {
   static int counter = 0;
-  const fs::path base = fs::temp_directory_path() / ("calbench-cli-client-" +
-                                                     std::to_string(::getpid()) + "-" +
-                                                     std::to_string(++counter));
-  const std::string command =
-      "env -u CALBENCH_SERVER -u CALBENCH_DATA_DIR -u CALBENCH_TOKEN " + env + " " +
-      (bin_dir / "calbench").string() + " " + args + " >" + base.string() + ".out 2>" +
-      base.string() + ".err </dev/null";
+  const fs::path base =
+      fs::temp_directory_path() /
+      ("calbench-cli-client-" + std::to_string(::getpid()) + "-" + std::to_string(++counter));
+  const std::string command = "env -u CALBENCH_SERVER -u CALBENCH_DATA_DIR -u CALBENCH_TOKEN " +
+                              env + " " + (bin_dir / "calbench").string() + " " + args + " >" +
+                              base.string() + ".out 2>" + base.string() + ".err </dev/null";
   const int status = std::system(command.c_str());
   CliResult r{WIFEXITED(status) ? WEXITSTATUS(status) : -1, slurp(base.string() + ".out"),
               slurp(base.string() + ".err")};
@@ -86,15 +85,14 @@ TEST(CliWithoutDaemon, EveryClientCommandSaysItCannotReachTheDaemonWhateverTheTo
   TempDir empty("no-daemon");  // a data directory without a token
   const fs::path token_file = empty.path() / "token-file";
   std::ofstream(token_file) << "some-token\n";
-  for (const std::string& command : std::vector<std::string>{"status", "runs", "status 20260101T000000Z-0000",
-                                    "pause 20260101T000000Z-0000", "resume 20260101T000000Z-0000",
-                                    "abort 20260101T000000Z-0000", "ack 20260101T000000Z-0000",
-                                    "report 20260101T000000Z-0000",
-                                    "run " + quick_sequence.string()}) {
+  for (const std::string& command :
+       std::vector<std::string>{"status", "runs", "status 20260101T000000Z-0000",
+                                "pause 20260101T000000Z-0000", "resume 20260101T000000Z-0000",
+                                "abort 20260101T000000Z-0000", "ack 20260101T000000Z-0000",
+                                "report 20260101T000000Z-0000", "run " + quick_sequence.string()}) {
     SCOPED_TRACE(command);
     // No token anywhere, a token file, a token in the environment: the same answer.
-    for (const auto& [token_args, env] :
-         std::vector<std::pair<std::string, std::string>>{
+    for (const auto& [token_args, env] : std::vector<std::pair<std::string, std::string>>{
              {" --data-dir " + empty.path().string(), ""},
              {" --token-file " + token_file.string(), ""},
              {" --data-dir " + empty.path().string(), "CALBENCH_TOKEN=t"}}) {
@@ -133,8 +131,8 @@ TEST(CliHelp, EverySubcommandSaysWhatItDoesWithAnExampleAndItsExitCodes) {
   const std::regex entry(R"(^  ([a-z]+)\s+\S.*)");
   for (std::smatch m; std::getline(in, line) && !line.empty();)
     if (std::regex_match(line, m, entry)) subcommands.push_back(m[1]);
-  const std::vector<std::string> expected{"calibrate", "apply", "run",   "status", "runs",  "resume",
-                                          "pause",     "abort", "ack",   "report", "replay"};
+  const std::vector<std::string> expected{"calibrate", "apply", "run", "status", "runs",  "resume",
+                                          "pause",     "abort", "ack", "report", "replay"};
   for (const auto& name : expected)
     EXPECT_NE(std::find(subcommands.begin(), subcommands.end(), name), subcommands.end())
         << name << " missing from: " << top.out;
@@ -171,8 +169,8 @@ TEST(CliWithDaemon, TokenIsBadInputOnlyOnceTheDaemonAnswersAndDataDirComesFromTh
   EXPECT_NE(r.err.find("no API token: " + (empty.path() / "token").string()), std::string::npos)
       << r.all();
   // CALBENCH_DATA_DIR finds the daemon's token; CALBENCH_SERVER the daemon.
-  r = calbench("runs", "CALBENCH_SERVER=" + bench.url() +
-                           " CALBENCH_DATA_DIR=" + bench.data_dir().string());
+  r = calbench(
+      "runs", "CALBENCH_SERVER=" + bench.url() + " CALBENCH_DATA_DIR=" + bench.data_dir().string());
   EXPECT_EQ(r.exit_code, 0) << r.all();
   // The flag wins over the environment.
   r = calbench("runs" + server + " --data-dir " + empty.path().string(),
@@ -202,8 +200,8 @@ std::vector<ProgressLine> progress_lines(const std::string& out) {
   std::smatch m;
   while (std::getline(in, line))
     if (std::regex_match(line, m, measured))
-      lines.push_back({std::stoi(m[1]), std::stoi(m[2]), m[3], std::stoi(m[4]), m[5], m[6],
-                       std::stod(m[7])});
+      lines.push_back(
+          {std::stoi(m[1]), std::stoi(m[2]), m[3], std::stoi(m[4]), m[5], m[6], std::stod(m[7])});
   return lines;
 }
 
@@ -289,7 +287,8 @@ TEST(CliProgress, ShowsPausedAndWaitingForTheOperator) {
       << r.out;
   EXPECT_NE(r.out.find("operator: Check the sensor cable"), std::string::npos) << r.out;
   EXPECT_TRUE(std::regex_search(
-      r.out, std::regex(R"(progress [2-6]/6 positions, paused, step 3 \(sweep\), X -?[0-9.]+ deg)")))
+      r.out,
+      std::regex(R"(progress [2-6]/6 positions, paused, step 3 \(sweep\), X -?[0-9.]+ deg)")))
       << r.out;
   std::set<int> measured;
   for (const auto& line : progress_lines(r.out))
