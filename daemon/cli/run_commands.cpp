@@ -192,12 +192,25 @@ int follow_run(const char* name, const ApiClient& client, const ClientOptions& o
         },
         from, on_open);
   } catch (const ConnectionError& e) {
-    display.interrupt_line();
-    std::cerr << "calbench " << name << ": lost calbenchd while following run " << id << ": "
-              << e.what() << "\n";
-    std::cout << "if calbenchd stopped, the run stays resumable; once it is back: "
-              << resume_command(options, id) << "\n";
-    return exit_failure;
+    // The stream ended without the run's end: a daemon that still answers may know it.
+    try {
+      const HttpResponse r = client.get("/api/v1/runs/" + id);
+      const json status = parse_body(r);
+      if (r.status == 200 && is_terminal_state(status.value("state", ""))) {
+        final_state = status["state"];
+        if (status.contains("last_error") && status["last_error"].is_string())
+          error = status["last_error"];
+      }
+    } catch (const ConnectionError&) {
+    }
+    if (final_state.empty()) {
+      display.interrupt_line();
+      std::cerr << "calbench " << name << ": lost calbenchd while following run " << id << ": "
+                << e.what() << "\n";
+      std::cout << "if calbenchd stopped, the run stays resumable; once it is back: "
+                << resume_command(options, id) << "\n";
+      return exit_failure;
+    }
   }
   display.interrupt_line();
   if (!error.empty()) std::cerr << "calbench " << name << ": " << error << "\n";

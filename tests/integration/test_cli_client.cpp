@@ -323,8 +323,16 @@ TEST(CliResume, RunSaysHowToResumeAfterSigtermAndResumeFollowsTheRunToItsEnd) {
   const CliResult run = calbench("run " + quick_sequence.string() + server);
   stopper.join();
   ASSERT_FALSE(id.empty());
-  EXPECT_EQ(run.exit_code, 3) << run.all();
-  EXPECT_NE(run.out.find("run " + id + " interrupted"), std::string::npos) << run.all();
+  // The daemon publishes "interrupted" before it closes the streams, but may close a stream
+  // before that last event is written to it (calbenchd stops its server right after the
+  // engine): the client then reports the lost daemon. Both say how to resume.
+  if (run.exit_code == 3) {
+    EXPECT_NE(run.out.find("run " + id + " interrupted"), std::string::npos) << run.all();
+  } else {
+    EXPECT_EQ(run.exit_code, 1) << run.all();
+    EXPECT_NE(run.err.find("lost calbenchd while following run " + id), std::string::npos)
+        << run.all();
+  }
   EXPECT_NE(run.out.find("calbench resume " + id + server), std::string::npos) << run.all();
   ASSERT_TRUE(wait_exit(daemon, 20000)) << "calbenchd did not exit after SIGTERM";
 
@@ -342,6 +350,28 @@ TEST(CliResume, RunSaysHowToResumeAfterSigtermAndResumeFollowsTheRunToItsEnd) {
   EXPECT_NE(resumed.out.find("run " + id + " completed"), std::string::npos) << resumed.out;
   EXPECT_NE(resumed.out.find("Axis X"), std::string::npos) << "the calibration at the end";
   EXPECT_EQ(journal_readings(bench.run_dir(id)).size(), 18u);
+}
+
+TEST(CliResume, ADaemonThatDiesWhileFollowedIsReportedWithTheResumeCommand) {
+  BenchProcesses bench("cli-lost", 0.01);
+  const std::string server =
+      " --server " + bench.url() + " --token-file " + (bench.data_dir() / "token").string();
+  std::string id;
+  std::thread killer([&] {
+    bench.api().follow_events([&](const std::string& type, const std::string& data) {
+      const json e = json::parse(data);
+      if (type == "progress" && e.value("done", 0) >= 2) id = e.value("run", "");
+      return id.empty();
+    });
+    bench.kill_daemon();  // SIGKILL: no interrupted state is ever published
+  });
+  const CliResult run = calbench("run " + quick_sequence.string() + server);
+  killer.join();
+  ASSERT_FALSE(id.empty());
+  EXPECT_EQ(run.exit_code, 1) << run.all();
+  EXPECT_NE(run.err.find("lost calbenchd while following run " + id), std::string::npos)
+      << run.all();
+  EXPECT_NE(run.out.find("calbench resume " + id + server), std::string::npos) << run.all();
 }
 
 }  // namespace
