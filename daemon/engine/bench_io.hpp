@@ -40,6 +40,11 @@ struct InstrumentStatus {
 };
 
 // An instrument call that failed, with what the journal needs to say which and how.
+// instrument() is always the instrument's configured name; command() is never empty: the SCPI
+// command ("READ?", "*IDN?", "SYST:ERR?"), the Modbus register ("write 0x0058 (target)",
+// "read 0x0000-0x0005 (position, status, alarm)") or the operation ("connect", "home").
+// what() names the instrument, the command and the error; after a reconnect that failed too it
+// also carries the first error of the episode ("...; first error: ...").
 class BenchFault : public std::runtime_error {
  public:
   BenchFault(const std::string& message, std::string instrument, std::string command,
@@ -50,7 +55,10 @@ class BenchFault : public std::runtime_error {
         retryable_(retryable) {}
   const std::string& instrument() const { return instrument_; }
   const std::string& command() const { return command_; }
-  // A timeout or a lost link, worth another attempt; an alarm or a refused command is not.
+  // Transient, worth another attempt after recover() and a backoff: a timeout, a lost link, a
+  // refused connection, a garbled reply, a lost trigger, Modbus exceptions 5 and 6 (and 11).
+  // An alarm, a stall, a soft limit, an identity that is not a 34401A, a setting the meter
+  // refuses or a value a register cannot hold is not.
   bool retryable() const { return retryable_; }
 
  private:
@@ -68,21 +76,45 @@ class BenchAborted : public std::runtime_error {
 class BenchIo {
  public:
   virtual ~BenchIo() = default;
-  virtual void open() = 0;  // connects every instrument; the meters answer *IDN?
+  // Connects every instrument; the meters answer *IDN? and are reset. A one-off fault (a
+  // timeout, garbage on *IDN?, *OPC? or SYST:ERR?) is a retryable BenchFault naming the
+  // command: the caller retries (recover(instrument) then open() again, or just open()).
+  virtual void open() = 0;
   virtual std::vector<std::pair<std::string, std::string>> identities() const = 0;
+  // The settings are remembered: recover() restores them. A garbled SYST:ERR? reply is
+  // retryable, a setting the meter refuses is not.
   virtual void configure_meters(const sequences::MeterSettings& settings, int samples) = 0;
+  // The sequence's motion overrides (nullopt: the bench config's value). Validated against
+  // what the drive's registers can hold (BenchFault, not retryable, naming the register), then
+  // written to the drive's speed and acceleration registers (wire log); every move after it
+  // uses them. The engine calls it before the first move and after every recover(stage).
+  virtual void set_motion(const std::string& stage, std::optional<double> speed_deg_per_s,
+                          std::optional<double> acceleration_deg_per_s2) = 0;
   virtual void home(const std::string& stage) = 0;
+  // The drive's homed bit (a restarted drive forgets its home: it answers a move with alarm 3).
+  // A profile without a homed bit (oriental-az) answers false: homing again is always safe.
+  virtual bool homed(const std::string& stage) = 0;
   virtual double move(const std::string& stage, double target_deg) = 0;  // measured position
-  // All meters of the channels integrate at once.
+  // All meters of the channels integrate at once: READ? is sent to every meter (each has its
+  // own link), then each reply is read. A lost trigger is detected by the protocol (no reply
+  // to READ?: a retryable timeout), never by comparing values; readings are never stale.
   virtual std::vector<ChannelReading> measure(const std::vector<calibration::Axis>& channels) = 0;
-  // After a retryable fault: reconnect the instrument and restore its settings (a meter is
-  // reopened: device clear, *IDN?, *RST, then its configuration again).
+  // After a retryable fault: reconnect the instrument and restore its settings. A meter is
+  // reopened (device clear, *IDN?, *RST, then its configuration again), also when it failed in
+  // the middle of open(); a stage's link is closed and connected again and the stage's state
+  // read. Throws a retryable BenchFault if the instrument is still unreachable (keeping the
+  // first error in the message). It does not home: the engine asks homed() and homes.
   virtual void recover(const std::string& instrument) = 0;
   virtual void stop_all() noexcept = 0;
   virtual void request_abort() = 0;  // any thread: a running move stops at once
   virtual void clear_abort() = 0;
   virtual std::vector<InstrumentStatus> status() const = 0;  // any thread
-  virtual void close() noexcept = 0;
+  // Only while no campaign runs (it does nothing while another call is under way): connects
+  // every instrument, reads *IDN? of each meter and the position and alarm of each stage,
+  // updates status() (connected, identity, position_deg, last_error) and closes them again.
+  // Never throws.
+  virtual void probe() = 0;
+  virtual void close() noexcept = 0;  // meters and Modbus links
 };
 
 std::unique_ptr<BenchIo> make_hardware_bench(const instruments::BenchConfig& bench,

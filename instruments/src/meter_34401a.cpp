@@ -48,6 +48,25 @@ std::optional<int> error_code_of(const std::string& entry) {
   return code;
 }
 
+// Device errors that say an exchange slipped, not that a setting is wrong: -410 query
+// interrupted, -420 unterminated, -430 deadlocked, -440 unterminated after indefinite reply,
+// -230 data stale, -213 INIT ignored, -211 trigger ignored.
+bool transient_error_code(int code) {
+  return code == -410 || code == -420 || code == -430 || code == -440 || code == -230 ||
+         code == -213 || code == -211;
+}
+
+bool transient_entry(const std::string& entry) {
+  const auto code = error_code_of(entry);
+  return code && transient_error_code(*code);
+}
+
+// A reply that is printable ASCII, as every 34401A reply is; anything else was garbled on the
+// line (noise, a wrong baud rate, a half-read reply).
+bool printable(std::string_view s) {
+  return std::all_of(s.begin(), s.end(), [](unsigned char c) { return c >= 0x20 && c < 0x7F; });
+}
+
 std::optional<double> parse_reading(std::string_view text) {
   const std::string t = trim(text);
   if (t.empty()) return std::nullopt;
@@ -168,7 +187,12 @@ void Meter34401A::open() {
       if (comma == std::string_view::npos) break;
       rest.remove_prefix(comma + 1);
     }
-    if (fields.size() < 2 || upper(fields[1]) != "34401A") {
+    if (!printable(identity_) || fields.size() < 4) {
+      // Four comma-separated printable fields is what every SCPI instrument answers.
+      throw ScpiError(session_.describe() + ": garbled reply to '*IDN?': '" + identity_ + "'",
+                      "*IDN?", true);
+    }
+    if (upper(fields[1]) != "34401A") {
       throw ScpiError(session_.describe() + ": refused: *IDN? answered '" + identity_ +
                           "', not a 34401A (nor a meter identifying as one)",
                       "*IDN?");
@@ -180,11 +204,12 @@ void Meter34401A::open() {
         "*OPC?", std::chrono::milliseconds(std::max<long>(5000, options_.timeouts.query.count())));
     if (trim(opc) != "1") {
       throw ScpiError(session_.describe() + ": *OPC? after *RST;*CLS answered '" + opc + "'",
-                      "*OPC?");
+                      "*OPC?", true);
     }
     const auto errors = drain_errors();
     if (!errors.empty()) {
-      throw ScpiError(session_.describe() + ": error after open: " + errors.front(), "*RST;*CLS");
+      throw ScpiError(session_.describe() + ": error after open: " + errors.front(), "*RST;*CLS",
+                      transient_entry(errors.front()));
     }
     config_ = Meter34401AConfig{};  // the *RST state
   } catch (...) {
@@ -211,9 +236,9 @@ std::vector<std::string> Meter34401A::drain_errors() {
     const std::string entry = trim(session_.query("SYST:ERR?"));
     const auto code = error_code_of(entry);
     if (!code) {
-      throw ScpiError(
-          session_.describe() + ": SYST:ERR? answered '" + entry + "', not an error entry",
-          "SYST:ERR?");
+      throw ScpiError(session_.describe() + ": garbled reply to 'SYST:ERR?': '" + entry +
+                          "', not an error entry",
+                      "SYST:ERR?", true);
     }
     if (*code == 0) return errors;
     errors.push_back(entry);
@@ -229,7 +254,8 @@ void Meter34401A::command_checked(const std::string& command) {
   if (!errors.empty()) {
     std::string all;
     for (const auto& e : errors) all += (all.empty() ? "" : "; ") + e;
-    throw ScpiError(session_.describe() + ": configure: '" + command + "' failed: " + all, command);
+    throw ScpiError(session_.describe() + ": configure: '" + command + "' failed: " + all, command,
+                    std::all_of(errors.begin(), errors.end(), transient_entry));
   }
 }
 
@@ -304,7 +330,7 @@ Measurement Meter34401A::parse_readings(const std::string& reply, const std::str
     if (!value) {
       throw ScpiError(session_.describe() + ": garbled reply to '" + command + "': '" +
                           std::string(item) + "' is not a reading",
-                      command);
+                      command, true);
     }
     m.samples.push_back(Sample{*value, calibration::is_overload(*value)});
     if (comma == std::string_view::npos) break;
@@ -315,12 +341,12 @@ Measurement Meter34401A::parse_readings(const std::string& reply, const std::str
     throw ScpiError(session_.describe() + ": '" + command + "' returned " +
                         std::to_string(m.samples.size()) + " readings, expected " +
                         std::to_string(expected),
-                    command);
+                    command, true);
   }
   return m;
 }
 
-Measurement Meter34401A::read_readings(const std::string& command) {
+Measurement Meter34401A::read_readings(const std::string& command, bool sent) {
   const auto deadline = measurement_deadline();
   auto left = deadline;
   if (started_) {
@@ -334,16 +360,17 @@ Measurement Meter34401A::read_readings(const std::string& command) {
   started_.reset();
   std::string reply;
   try {
-    reply = session_.query(command, left);
+    reply = sent ? session_.read_reply(left) : session_.query(command, left);
   } catch (const TimeoutError& e) {
-    // The cause is often in the error queue (550 in local, -230 no data): say it.
+    // The cause is often in the error queue (550 in local, -230 no data): say it. A READ? with
+    // no reply is also what a trigger lost on the line looks like.
     std::string cause;
     try {
       const auto errors = drain_errors();
       for (const auto& err : errors) cause += (cause.empty() ? "; error queue: " : ", ") + err;
     } catch (const std::exception&) {
     }
-    throw TimeoutError(e.what() + cause);
+    throw TimeoutError(e.what() + cause, command);
   }
   try {
     return parse_readings(reply, command, wall);
@@ -360,7 +387,7 @@ Measurement Meter34401A::measure() {
     return finish_measurement();
   }
   if (started_) abort_measurement();
-  return read_readings("READ?");
+  return read_readings("READ?", false);
 }
 
 void Meter34401A::start_measurement() {
@@ -369,20 +396,50 @@ void Meter34401A::start_measurement() {
   // that a retry works.
   if (started_) abort_measurement();
   started_wall_ = std::chrono::system_clock::now();
-  session_.write("INIT");
-  if (config_->trigger_source == TriggerSource::bus) session_.write("*TRG");
+  if (config_->trigger_source == TriggerSource::bus) {
+    // READ? is refused with a BUS trigger (-214): INIT, *TRG, and FETC? in finish, which
+    // checks the error queue for a trigger that went nowhere.
+    session_.write("INIT");
+    session_.write("*TRG");
+    pending_ = "FETC?";
+  } else {
+    // READ? (INIT and FETC? in one command) is sent now and its reply read in finish: the
+    // meters of one position still integrate together (each has its own link). Its reply is
+    // new readings or nothing: a READ? lost on the line is a timeout. A lost INIT followed by
+    // FETC? would hand back the previous readings, still in memory, as if they were new.
+    session_.send_query("READ?");
+    pending_ = "READ?";
+  }
   started_ = std::chrono::steady_clock::now();
 }
 
 Measurement Meter34401A::finish_measurement() {
   if (!started_) {
-    throw std::logic_error(session_.describe() + ": FETC? without start_measurement()");
+    throw std::logic_error(session_.describe() + ": reading a measurement never started");
   }
-  return read_readings("FETC?");
+  if (pending_ == "READ?") return read_readings("READ?", true);
+  Measurement m = read_readings("FETC?", false);
+  // A lost INIT leaves *TRG with nothing to trigger (-211) and FETC? with the old memory (or
+  // -230): the readings are not of this trigger.
+  const auto errors = drain_errors();
+  for (const auto& e : errors) {
+    if (transient_entry(e)) {
+      throw ScpiError(session_.describe() +
+                          ": lost trigger: 'FETC?' answered, but the meter "
+                          "reports " +
+                          e + " (the INIT was lost on the line): readings discarded",
+                      "INIT / *TRG / FETC?", true);
+    }
+  }
+  if (!errors.empty()) {
+    throw ScpiError(session_.describe() + ": error after 'FETC?': " + errors.front(), "FETC?");
+  }
+  return m;
 }
 
 void Meter34401A::abort_measurement() {
   started_.reset();
+  pending_.clear();
   if (session_.wire_log()) {
     session_.wire_log()->record(session_.name(), WireDirection::event, "abort measurement");
   }

@@ -3,6 +3,7 @@
 #include <modbus.h>
 
 #include <cerrno>
+#include <cstdio>
 #include <thread>
 
 #include "calbench/instruments/errors.hpp"
@@ -50,6 +51,12 @@ struct ModbusLink::Impl {
   modbus_t* ctx = nullptr;  // owned; closed and freed in close_locked()
   int reconnects = 0;
   bool ever_connected = false;
+  std::shared_ptr<WireLog> log;
+  std::string key;
+
+  void event(const std::string& text) const {
+    if (log) log->record(key, WireDirection::event, text);
+  }
 
   void close_locked() noexcept {
     if (ctx) {
@@ -98,15 +105,21 @@ struct ModbusLink::Impl {
     int timeouts = 0;
     auto delay = options.reconnect_delay;
     std::string last_error;
+    std::string first_error;  // what went wrong first: a failed reconnect must not hide it
     while (true) {
       if (!ctx) {
         if (reconnect_attempts > options.max_reconnects) {
-          throw LinkError(where + ": link lost (" + last_error + "); " +
+          const std::string errors = first_error.empty() || first_error == last_error
+                                         ? last_error
+                                         : "first " + first_error + "; then " + last_error;
+          throw LinkError(where + ": link lost (" + errors + "); " +
                           std::to_string(options.max_reconnects) + " reconnects failed");
         }
         const std::string why = connect_locked();
         if (!why.empty()) {
+          event("connect failed: " + why);
           last_error = why;
+          if (first_error.empty()) first_error = why;
           ++reconnect_attempts;
           if (reconnect_attempts <= options.max_reconnects) std::this_thread::sleep_for(delay);
           delay *= 2;
@@ -119,9 +132,10 @@ struct ModbusLink::Impl {
       const int err = errno;
       if (is_exception(err)) {
         const int code = err - MODBUS_ENOBASE;
+        char reg[16];
+        std::snprintf(reg, sizeof reg, "0x%04X", address);
         throw ModbusExceptionError(where + ": Modbus exception " + std::to_string(code) + " (" +
-                                       modbus_exception_text(code) + ") at register " +
-                                       std::to_string(address),
+                                       modbus_exception_text(code) + ") at register " + reg,
                                    address, code);
       }
       last_error = modbus_strerror(err);
@@ -129,9 +143,14 @@ struct ModbusLink::Impl {
                            err == EMBMDATA || err == EMBBADEXC;
       if (err == ETIMEDOUT || garbled) {
         modbus_flush(ctx);  // a late answer must not be taken for the next one
-        if (++timeouts <= options.timeout_retries) continue;
+        if (++timeouts <= options.timeout_retries) {
+          event(std::string(what) + ": " + last_error + "; sent again");
+          continue;
+        }
         last_error = std::to_string(timeouts) + " requests unanswered (" + last_error + ")";
       }
+      if (first_error.empty()) first_error = last_error;
+      event(std::string(what) + ": " + last_error + "; reconnecting");
       // EPIPE, ECONNRESET, EBADF, ... or repeated timeouts: reopen the link.
       timeouts = 0;
       close_locked();
@@ -146,6 +165,12 @@ ModbusLink::ModbusLink(const ModbusUri& uri, ModbusLinkOptions options)
     : key_(link_key(uri)), impl_(std::make_unique<Impl>()) {
   impl_->uri = uri;
   impl_->options = options;
+  impl_->key = key_;
+}
+
+void ModbusLink::set_wire_log(std::shared_ptr<WireLog> log) {
+  const std::lock_guard lock(impl_->mutex);
+  impl_->log = std::move(log);
 }
 
 ModbusLink::~ModbusLink() { close(); }

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdio>
 
+#include "calbench/instruments/durations.hpp"
 #include "calbench/instruments/errors.hpp"
 
 namespace calbench::instruments {
@@ -23,6 +24,11 @@ std::string hex(std::uint32_t word) {
   return buf;
 }
 
+// "0x0002" or "0x0002-0x000A".
+std::string range_text(std::uint32_t address, std::uint32_t count) {
+  return count <= 1 ? hex(address) : hex(address) + "-" + hex(address + count - 1);
+}
+
 double seconds_since(Clock::time_point start) {
   return std::chrono::duration<double>(Clock::now() - start).count();
 }
@@ -30,7 +36,7 @@ double seconds_since(Clock::time_point start) {
 // Logs an operation and, when it fails, its error, so the wire log shows why a run stopped.
 template <typename F>
 auto logged(WireLog* log, const std::string& name, const std::string& what, F&& f) {
-  if (log) log->record(name, WireDirection::sent, what);
+  if (log) log->record(name, WireDirection::event, what);
   try {
     return f();
   } catch (const std::exception& e) {
@@ -53,6 +59,7 @@ ModbusStage::ModbusStage(std::string name, ModbusUri uri, RegisterMapProfile pro
       link_(link ? std::move(link) : std::make_shared<ModbusLink>(uri_, options.link)),
       log_(std::move(log)) {
   profile_.validate();
+  if (log_) link_->set_wire_log(log_);
   if (link_->key() != link_key(uri_)) {
     throw std::invalid_argument(describe() + ": the shared link is " + link_->key());
   }
@@ -62,12 +69,56 @@ ModbusStage::ModbusStage(std::string name, ModbusUri uri, RegisterMapProfile pro
   }
 }
 
-void ModbusStage::set_motion(double speed_deg_per_s, double acceleration_deg_per_s2) {
-  if (!(speed_deg_per_s > 0.0) || !(acceleration_deg_per_s2 > 0.0)) {
-    throw std::invalid_argument(describe() + ": speed and acceleration must be positive");
+std::int64_t ModbusStage::counts_for(StageField field, double per_deg_value,
+                                     const char* what) const {
+  if (!(per_deg_value > 0.0) || !std::isfinite(per_deg_value)) {
+    throw std::invalid_argument(describe() + ": " + what + " must be a positive number");
   }
+  // Checked in floating point before any conversion: llround of 1e308 is undefined.
+  const double counts = per_deg_value * profile_.counts_per_deg;
+  if (!profile_.has(field)) return std::max<std::int64_t>(1, std::llround(std::min(counts, 1e9)));
+  const RegisterField& f = profile_.at(field);
+  const double max_counts = f.type == RegisterType::u16 ? 65535.0 : 2147483647.0;
+  if (!(counts < max_counts + 0.5)) {
+    char buf[160];
+    std::snprintf(buf, sizeof buf,
+                  "%s %g does not fit the %s register %s (%s: at most %.0f counts = %g)", what,
+                  per_deg_value, std::string(to_string(field)).c_str(),
+                  range_text(f.address, f.register_count()).c_str(),
+                  f.type == RegisterType::u16 ? "u16" : "i32", max_counts,
+                  max_counts / profile_.counts_per_deg);
+    throw std::invalid_argument(describe() + ": " + buf);
+  }
+  return std::max<std::int64_t>(1, std::llround(counts));
+}
+
+void ModbusStage::set_motion(double speed_deg_per_s, double acceleration_deg_per_s2) {
+  (void)counts_for(StageField::speed, speed_deg_per_s, "speed_deg_per_s");
+  (void)counts_for(StageField::acceleration, acceleration_deg_per_s2, "acceleration_deg_per_s2");
+  if (profile_.has(StageField::deceleration))
+    (void)counts_for(StageField::deceleration, acceleration_deg_per_s2, "acceleration_deg_per_s2");
   options_.speed_deg_per_s = speed_deg_per_s;
   options_.acceleration_deg_per_s2 = acceleration_deg_per_s2;
+}
+
+void ModbusStage::write_motion() {
+  char buf[96];
+  std::snprintf(buf, sizeof buf, "set motion: speed %g deg/s, acceleration %g deg/s^2",
+                options_.speed_deg_per_s, options_.acceleration_deg_per_s2);
+  logged(log_.get(), name_, buf, [&] {
+    write_field(StageField::speed,
+                counts_for(StageField::speed, options_.speed_deg_per_s, "speed_deg_per_s"));
+    for (const StageField f : {StageField::acceleration, StageField::deceleration}) {
+      if (profile_.has(f))
+        write_field(f, counts_for(f, options_.acceleration_deg_per_s2, "acceleration_deg_per_s2"));
+    }
+    return 0;
+  });
+}
+
+void ModbusStage::set_wire_log(std::shared_ptr<WireLog> log) {
+  log_ = std::move(log);
+  if (log_ && link_) link_->set_wire_log(log_);
 }
 
 std::string ModbusStage::describe() const {
@@ -78,7 +129,7 @@ std::string ModbusStage::context(std::string_view operation, StageField field) c
   const auto& f = profile_.at(field);
   return "stage '" + name_ + "' (unit " + std::to_string(uri_.unit) +
          "): " + std::string(operation) + " " + std::string(to_string(field)) + " (register " +
-         std::to_string(f.address) + ")";
+         range_text(f.address, f.register_count()) + ")";
 }
 
 void ModbusStage::log(WireDirection direction, const std::string& text) const {
@@ -87,11 +138,49 @@ void ModbusStage::log(WireDirection direction, const std::string& text) const {
 
 void ModbusStage::write_words(std::uint16_t address, std::span<const std::uint16_t> words,
                               StageField field) {
-  std::string text = "unit " + std::to_string(uri_.unit) + " write " + std::to_string(address) +
-                     " (" + std::string(to_string(field)) + "):";
+  const std::string unit = "unit " + std::to_string(uri_.unit) + " FC16 ";
+  const std::string command = "write " + range_text(address, std::uint32_t(words.size())) + " (" +
+                              std::string(to_string(field)) + ")";
+  std::string text = unit + command + ":";
   for (const auto w : words) text += " " + hex(w);
   log(WireDirection::sent, text);
-  link_->write_registers(uri_.unit, address, words, context("writing", field));
+  try {
+    link_->write_registers(
+        uri_.unit, address, words,
+        "stage '" + name_ + "' (unit " + std::to_string(uri_.unit) + "): " + command);
+  } catch (ModbusExceptionError& e) {
+    log(WireDirection::received, unit + "exception " + std::to_string(e.code()) + " (" +
+                                     modbus_exception_text(e.code()) + ")");
+    e.set_command(command);
+    throw;
+  } catch (InstrumentError& e) {
+    log(WireDirection::event, unit + command + ": " + e.what());
+    e.set_command(command);
+    throw;
+  }
+  log(WireDirection::received, unit + "ok");
+}
+
+std::vector<std::uint16_t> ModbusStage::read_words(std::uint16_t address, std::uint16_t count,
+                                                   const std::string& fields) {
+  const std::string unit = "unit " + std::to_string(uri_.unit) + " FC03 ";
+  const std::string command = "read " + range_text(address, count) + " (" + fields + ")";
+  log(WireDirection::sent, unit + command);
+  try {
+    auto words = link_->read_registers(
+        uri_.unit, address, count,
+        "stage '" + name_ + "' (unit " + std::to_string(uri_.unit) + "): " + command);
+    return words;
+  } catch (ModbusExceptionError& e) {
+    log(WireDirection::received, unit + "exception " + std::to_string(e.code()) + " (" +
+                                     modbus_exception_text(e.code()) + ")");
+    e.set_command(command);
+    throw;
+  } catch (InstrumentError& e) {
+    log(WireDirection::event, unit + command + ": " + e.what());
+    e.set_command(command);
+    throw;
+  }
 }
 
 void ModbusStage::write_field(StageField field, std::int64_t value) {
@@ -122,22 +211,23 @@ StageState ModbusStage::read_state() {
   };
   StageState s;
   std::int64_t status_word = 0;
+  std::string raw;
   if (end - first <= 125) {
     // One request for all three: the usual case, and the values belong to one instant.
-    const auto words = link_->read_registers(
-        uri_.unit, static_cast<std::uint16_t>(first), static_cast<std::uint16_t>(end - first),
-        "stage '" + name_ + "' (unit " + std::to_string(uri_.unit) +
-            "): reading position, status and alarm "
-            "(registers " +
-            std::to_string(first) + "-" + std::to_string(end - 1) + ")");
+    const auto words =
+        read_words(static_cast<std::uint16_t>(first), static_cast<std::uint16_t>(end - first),
+                   "position, status, alarm");
+    for (const auto w : words) raw += " " + hex(w);
     s.position_counts = decode(pos, words, first);
     status_word = decode(status, words, first);
     s.alarm_code = decode(alarm, words, first);
+    raw = range_text(first, end - first) + ":" + raw;
   } else {
     const auto read = [&](StageField field) {
       const auto& f = profile_.at(field);
-      const auto words = link_->read_registers(uri_.unit, f.address, f.register_count(),
-                                               context("reading", field));
+      const auto words = read_words(f.address, f.register_count(), std::string(to_string(field)));
+      raw += (raw.empty() ? "" : ", ") + range_text(f.address, f.register_count()) + ":";
+      for (const auto w : words) raw += " " + hex(w);
       return decode_field(f, words);
     };
     s.position_counts = read(StageField::position);
@@ -146,7 +236,21 @@ StageState ModbusStage::read_state() {
   }
   s.status = profile_.decode_status(static_cast<std::uint32_t>(status_word));
   s.position_deg = profile_.deg_from_counts(s.position_counts);
+  log(WireDirection::received, "unit " + std::to_string(uri_.unit) + " FC03 " + raw +
+                                   " = position " + deg_text(s.position_deg) + ", status " +
+                                   hex(s.status.raw) + ", alarm " + std::to_string(s.alarm_code));
   return s;
+}
+
+std::optional<bool> ModbusStage::homed() {
+  if (!profile_.status_bits.homed) return std::nullopt;
+  return read_state().status.homed;
+}
+
+StageState ModbusStage::reconnect() {
+  log(WireDirection::event, "reconnect " + link_key(uri_));
+  link_->close();
+  return read_state();
 }
 
 double ModbusStage::position_deg() { return read_state().position_deg; }
@@ -154,7 +258,7 @@ double ModbusStage::position_deg() { return read_state().position_deg; }
 void ModbusStage::throw_alarm(const StageState& state, const std::string& during) const {
   const auto& f = profile_.at(StageField::alarm);
   throw StageAlarmError(describe() + ": alarm " + profile_.alarm_text(state.alarm_code) +
-                            " in register " + std::to_string(f.address) + " (alarm) " + during +
+                            " in register " + hex(f.address) + " (alarm) " + during +
                             "; position " + deg_text(state.position_deg) + ", status " +
                             hex(state.status.raw),
                         f.address, state.alarm_code);
@@ -221,7 +325,7 @@ void ModbusStage::reset_alarm() {
 MoveResult ModbusStage::move_to(double target_deg) {
   return logged(log_.get(), name_, "move to " + deg_text(target_deg), [&] {
     const MoveResult r = move_to_impl(target_deg);
-    log(WireDirection::received,
+    log(WireDirection::event,
         "at " + deg_text(r.position_deg) + " after " + std::to_string(r.attempts) + " attempt(s)");
     return r;
   });
@@ -259,9 +363,12 @@ void ModbusStage::home_impl() {
         issue(StageAction::stop);
       } catch (const InstrumentError&) {
       }
-      throw StageTimeoutError(describe() + ": homing did not finish within " +
-                              std::to_string(options_.home_timeout_s) + " s; position " +
-                              deg_text(s.position_deg) + ", status " + hex(s.status.raw));
+      throw StageTimeoutError(
+          describe() + ": home (command register " + hex(profile_.at(StageField::command).address) +
+          "): did not finish within " + human_duration(options_.home_timeout_s) + "; position " +
+          deg_text(s.position_deg) + ", status register " +
+          hex(profile_.at(StageField::status).address) + " reads " + hex(s.status.raw) +
+          "; stopped");
     }
   }
 }
@@ -279,14 +386,22 @@ MoveResult ModbusStage::move_to_impl(double target_deg) {
   check_abort(during);
   const std::int64_t target_counts = profile_.counts_from_deg(target_deg);
   const auto speed_counts =
-      std::max<std::int64_t>(1, std::llround(options_.speed_deg_per_s * profile_.counts_per_deg));
-  const auto accel_counts = std::max<std::int64_t>(
-      1, std::llround(options_.acceleration_deg_per_s2 * profile_.counts_per_deg));
+      counts_for(StageField::speed, options_.speed_deg_per_s, "speed_deg_per_s");
+  const auto accel_counts = counts_for(StageField::acceleration, options_.acceleration_deg_per_s2,
+                                       "acceleration_deg_per_s2");
   const auto writes = profile_.move_writes(target_counts, speed_counts, accel_counts);
 
   StageState s = read_state();
   if (s.alarm_code != 0 || s.status.alarm.value_or(false)) {
     throw_alarm(s, "before the move to " + deg_text(target_deg) + " (reset the alarm first)");
+  }
+  if (profile_.status_bits.homed && !s.status.homed.value_or(false)) {
+    throw StageNotHomedError(
+        describe() + ": move to " + deg_text(target_deg) + " refused: not homed (bit " +
+            std::to_string(*profile_.status_bits.homed) + " of status register " +
+            hex(profile_.at(StageField::status).address) + " reads 0, status " + hex(s.status.raw) +
+            "): the drive restarted or was never homed; home it first",
+        "read " + hex(profile_.at(StageField::status).address) + " (status)");
   }
   const auto move_start = Clock::now();
   const int attempts_allowed = 1 + std::max(0, options_.max_move_retries);
@@ -294,7 +409,8 @@ MoveResult ModbusStage::move_to_impl(double target_deg) {
   for (int attempt = 1; attempt <= attempts_allowed; ++attempt) {
     const double distance_deg = std::fabs(target_deg - s.position_deg);
     const double ramp_s = options_.speed_deg_per_s / options_.acceleration_deg_per_s2;
-    const double expected_s = (distance_deg / options_.speed_deg_per_s + ramp_s) * options_.time_scale;
+    const double expected_s =
+        (distance_deg / options_.speed_deg_per_s + ramp_s) * options_.time_scale;
     const double timeout_s = expected_s + options_.move_margin_s;
     const auto interval = std::clamp(std::chrono::duration_cast<std::chrono::milliseconds>(
                                          std::chrono::duration<double>(expected_s / 20.0)),
@@ -338,9 +454,12 @@ MoveResult ModbusStage::move_to_impl(double target_deg) {
         } catch (const InstrumentError&) {
         }
         throw StageTimeoutError(
-            describe() + ": did not reach " + deg_text(target_deg) + " within " +
-            std::to_string(timeout_s) + " s (attempt " + std::to_string(attempt) + "); position " +
-            deg_text(s.position_deg) + ", status " + hex(s.status.raw) + "; stopped");
+            describe() + ": move to " + deg_text(target_deg) + " (target register " +
+            hex(profile_.at(StageField::target).address) + "): did not reach it within " +
+            human_duration(timeout_s) + " (attempt " + std::to_string(attempt) + "); position " +
+            deg_text(s.position_deg) + ", status register " +
+            hex(profile_.at(StageField::status).address) + " reads " + hex(s.status.raw) +
+            "; stopped");
       }
     }
   }

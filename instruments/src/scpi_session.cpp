@@ -3,6 +3,7 @@
 #include <stdexcept>
 #include <thread>
 
+#include "calbench/instruments/durations.hpp"
 #include "calbench/instruments/errors.hpp"
 
 namespace calbench::instruments {
@@ -23,8 +24,13 @@ void ScpiSession::log(WireDirection direction, std::string_view text) const {
   if (log_) log_->record(name_, direction, text);
 }
 
-void ScpiSession::ensure_open() const {
-  if (!transport_.is_open()) throw TransportError(describe() + ": not connected");
+void ScpiSession::ensure_open(std::string_view command) const {
+  if (!transport_.is_open()) {
+    throw TransportError(describe() + ": '" + std::string(command) +
+                             "' not sent: not connected (the link was closed after an earlier "
+                             "error; recover() reopens it)",
+                         std::string(command));
+  }
 }
 
 void ScpiSession::open() {
@@ -34,7 +40,7 @@ void ScpiSession::open() {
     transport_.open(timeouts_.open);
   } catch (const InstrumentError& e) {
     log(WireDirection::event, std::string("open failed: ") + e.what());
-    throw TransportError(describe() + ": " + e.what());
+    throw TransportError(describe() + ": connect: " + e.what(), "connect");
   }
   pending_query_.reset();
   if (uri_.rs232_rules()) device_clear_locked(false);  // a fresh socket needs no reconnect
@@ -63,7 +69,7 @@ void ScpiSession::write(std::string_view command) {
 }
 
 void ScpiSession::write_locked(std::string_view command) {
-  ensure_open();
+  ensure_open(command);
   if (pending_query_) {
     throw std::logic_error(describe() + ": '" + std::string(command) + "' while the reply to '" +
                            *pending_query_ + "' is due");
@@ -74,10 +80,12 @@ void ScpiSession::write_locked(std::string_view command) {
   } catch (const TimeoutError& e) {
     log(WireDirection::event, "write timed out");
     device_clear_locked(true);
-    throw TimeoutError(describe() + ": sending '" + std::string(command) + "': " + e.what());
+    throw TimeoutError(describe() + ": sending '" + std::string(command) + "': " + e.what(),
+                       std::string(command));
   } catch (const TransportError& e) {
     transport_.close();
-    throw TransportError(describe() + ": sending '" + std::string(command) + "': " + e.what());
+    throw TransportError(describe() + ": sending '" + std::string(command) + "': " + e.what(),
+                         std::string(command));
   }
 }
 
@@ -89,7 +97,7 @@ void ScpiSession::send_query(std::string_view command) {
 
 std::string ScpiSession::read_reply(Duration timeout) {
   const std::lock_guard lock(mutex_);
-  ensure_open();
+  ensure_open(pending_query_.value_or("reading a reply"));
   if (!pending_query_) {
     throw std::logic_error(describe() + ": reading a reply with no query pending (-420)");
   }
@@ -100,9 +108,8 @@ std::string ScpiSession::read_reply(Duration timeout) {
     log(WireDirection::received, reply);
     return reply;
   } catch (const TimeoutError&) {
-    const double timeout_s = std::chrono::duration<double>(timeout).count();
-    log(WireDirection::event,
-        "no reply to '" + command + "' within " + std::to_string(timeout_s) + " s");
+    const std::string within = human_duration(timeout);
+    log(WireDirection::event, "no reply to '" + command + "' within " + within);
     pending_query_.reset();
     std::string cleared = "device cleared";
     try {
@@ -110,13 +117,15 @@ std::string ScpiSession::read_reply(Duration timeout) {
     } catch (const InstrumentError& e) {
       cleared = std::string("device clear failed: ") + e.what();
     }
-    throw TimeoutError(describe() + ": no reply to '" + command + "' within " +
-                       std::to_string(timeout_s) + " s (" + cleared + ")");
+    throw TimeoutError(
+        describe() + ": no reply to '" + command + "' within " + within + " (" + cleared + ")",
+        command);
   } catch (const TransportError& e) {
     pending_query_.reset();
     transport_.close();
     log(WireDirection::event, std::string("link lost: ") + e.what());
-    throw TransportError(describe() + ": reading the reply to '" + command + "': " + e.what());
+    throw TransportError(describe() + ": reading the reply to '" + command + "': " + e.what(),
+                         command);
   }
 }
 

@@ -21,6 +21,7 @@ const std::map<int, const char*>& error_texts() {
       {-109, "Missing parameter"},
       {-113, "Undefined header"},
       {-151, "Invalid string data"},
+      {-211, "Trigger ignored"},
       {-213, "Init ignored"},
       {-214, "Trigger deadlock"},
       {-221, "Settings conflict"},
@@ -599,6 +600,8 @@ bool Meter34401A::execute_header(std::string_view command, double now_s,
         const auto values = measure(now_s, end_s, init_shaping_);
         memory_ = values.value_or(std::vector<double>{});
         measuring_until_s_ = end_s;
+      } else if (trigger_source_ == TriggerSource::bus) {
+        push_error(-211);  // a trigger with no INIT waiting for it, as the 34401A reports
       }
     } else {
       push_error(-113);

@@ -22,3 +22,15 @@ endif()
 add_executable(bench_instruments bench/bench_instruments.cpp fake_meter.cpp fake_stage.cpp)
 target_link_libraries(bench_instruments PRIVATE calbench_instruments benchmark::benchmark
                       PkgConfig::MODBUS calbench_warnings)
+
+# The daemon's hardware bench (BenchIo) against the real simulator: wire log, motion overrides,
+# retryable faults, recover after a simulator restart, probe.
+if(TARGET calbench-sim AND TARGET calbench_engine)
+  add_executable(test_hardware_bench sim/test_hardware_bench.cpp child_process.cpp)
+  add_dependencies(test_hardware_bench calbench-sim)
+  target_link_libraries(test_hardware_bench PRIVATE calbench_engine calbench_instruments
+                        GTest::gtest_main calbench_warnings)
+  target_compile_definitions(test_hardware_bench PRIVATE
+    CALBENCH_SIM_PATH="$<TARGET_FILE:calbench-sim>" CALBENCH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  gtest_discover_tests(test_hardware_bench DISCOVERY_TIMEOUT 30 PROPERTIES TIMEOUT 120)
+endif()

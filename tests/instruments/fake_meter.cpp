@@ -96,6 +96,18 @@ void FakeMeter::set_overload_sample(int index) {
   const std::lock_guard lock(mutex_);
   overload_index_ = index;
 }
+void FakeMeter::set_dropped_triggers(int count) {
+  const std::lock_guard lock(mutex_);
+  dropped_triggers_ = count;
+}
+void FakeMeter::set_numbered_measurements(bool numbered) {
+  const std::lock_guard lock(mutex_);
+  numbered_ = numbered;
+}
+int FakeMeter::triggers() const {
+  const std::lock_guard lock(mutex_);
+  return triggers_;
+}
 void FakeMeter::set_garbage_reply(bool garbage) {
   const std::lock_guard lock(mutex_);
   garbage_ = garbage;
@@ -231,7 +243,8 @@ std::string FakeMeter::readings() {
       std::snprintf(buf, sizeof buf, "+9.90000000E+37");
     } else {
       // A distinct, checkable value per sample: 1.5 V + i * 1 mV.
-      std::snprintf(buf, sizeof buf, "%+.8E", 1.5 + 0.001 * static_cast<double>(i));
+      std::snprintf(buf, sizeof buf, "%+.8E",
+                    1.5 + 0.001 * static_cast<double>(i) + (numbered_ ? 0.1 * triggers_ : 0.0));
     }
     out += (i ? "," : "") + std::string(buf);
   }
@@ -263,6 +276,8 @@ void FakeMeter::handle_command(const std::string& raw, int fd) {
       samples_ = 1;
       nplc_ = 10;
       initiated_ = false;
+      bus_ = false;
+      memory_.clear();
     } else if (cmd == "*CLS") {
       errors_.clear();
     } else if (cmd == "*OPC?") {
@@ -289,15 +304,26 @@ void FakeMeter::handle_command(const std::string& raw, int fd) {
       } else {
         errors_.push_back("-222,\"Data out of range\"");
       }
+    } else if (starts_with(cmd, "TRIG:SOUR")) {
+      bus_ = arg("TRIG:SOUR") == "BUS";
+    } else if (cmd == "*TRG") {
+      if (!initiated_ && bus_) errors_.push_back("-211,\"Trigger ignored\"");
     } else if (starts_with(cmd, "VOLT:DC:RANG:AUTO") || starts_with(cmd, "ZERO:AUTO") ||
-               starts_with(cmd, "TRIG:SOUR") || starts_with(cmd, "TRIG:DEL") ||
-               starts_with(cmd, "TRIG:COUN") || cmd == "*TRG") {
+               starts_with(cmd, "TRIG:DEL") || starts_with(cmd, "TRIG:COUN")) {
     } else if (starts_with(cmd, "SAMP:COUN")) {
       samples_ = static_cast<std::size_t>(std::atoi(arg("SAMP:COUN").c_str()));
+    } else if ((cmd == "INIT" || cmd == "READ?") && dropped_triggers_ > 0) {
+      --dropped_triggers_;  // lost on the line: nothing happens, nothing is answered
     } else if (cmd == "INIT") {
       initiated_ = true;
+      ++triggers_;
+      memory_ = readings();
     } else if (measurement_query) {
-      if (cmd != "READ?" && !initiated_) {
+      if (cmd == "READ?") {
+        ++triggers_;
+        memory_ = readings();
+      }
+      if (cmd != "READ?" && !initiated_ && memory_.empty()) {
         errors_.push_back("-230,\"Data stale\"");
       } else if (silent_ > 0) {
         --silent_;
@@ -306,7 +332,7 @@ void FakeMeter::handle_command(const std::string& raw, int fd) {
         reply_text = "+1.5000#E+0@,,";
         has_reply = true;
       } else {
-        reply_text = readings();
+        reply_text = memory_;  // FETC? without a new INIT: the old readings, as a 34401A does
         has_reply = true;
       }
       initiated_ = false;

@@ -30,7 +30,14 @@ class FakeMeter {
   void set_overload_sample(int index);            // that sample of every reading reply is 9.9E37
   void set_garbage_reply(bool garbage);           // the next READ?/FETC? reply is garbage
   void set_undefined_header(std::string prefix);  // commands starting so answer -113
-  std::vector<std::string> commands() const;      // every line received, in order
+  // The next count INIT or READ? lines are lost on the line (received, never executed): the
+  // reading memory keeps the previous readings, which FETC? hands back as a real 34401A does.
+  void set_dropped_triggers(int count);
+  // Each triggered measurement adds 0.1 V x its number (1, 2, ...), so that old readings can
+  // be told from new ones.
+  void set_numbered_measurements(bool numbered);
+  int triggers() const;                       // measurements triggered (INIT or READ? executed)
+  std::vector<std::string> commands() const;  // every line received, in order
   // Waits (on a condition variable) until that line has been received.
   bool wait_for_command(const std::string& line, std::chrono::milliseconds timeout) const;
   int connections() const;
@@ -74,6 +81,11 @@ class FakeMeter {
   std::size_t samples_ = 1;
   double nplc_ = 10;
   int reading_counter_ = 0;
+  int dropped_triggers_ = 0;
+  bool numbered_ = false;
+  bool bus_ = false;
+  int triggers_ = 0;
+  std::string memory_;  // the last triggered readings
 };
 
 }  // namespace calbench::test

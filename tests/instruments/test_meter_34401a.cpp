@@ -161,9 +161,73 @@ TEST_P(MeterLink, NotA34401AIsRefusedWithItsIdentity) {
   } catch (const ci::ScpiError& e) {
     EXPECT_NE(std::string(e.what()).find("MODEL 2000"), std::string::npos) << e.what();
     EXPECT_EQ(e.command(), "*IDN?");
+    EXPECT_FALSE(e.transient());  // another instrument: trying again will not help
   }
   EXPECT_FALSE(meter.is_open());
   EXPECT_FALSE(contains(fake.commands(), "*RST;*CLS"));
+}
+
+TEST_P(MeterLink, AGarbledIdentityIsTransient) {
+  fake.set_identity("HEWLETT-PACK\x01RD 34401A");
+  try {
+    meter.open();
+    FAIL() << "open passed";
+  } catch (const ci::ScpiError& e) {
+    EXPECT_NE(std::string(e.what()).find("garbled reply to '*IDN?'"), std::string::npos)
+        << e.what();
+    EXPECT_EQ(e.command(), "*IDN?");
+    EXPECT_TRUE(e.transient());
+  }
+  fake.set_identity("HEWLETT-PACKARD,34401A,0,11-5-2");
+  meter.open();
+  EXPECT_TRUE(meter.is_open());
+}
+
+// issue 8 §2: a trigger lost on the line must never hand back the previous readings.
+TEST_P(MeterLink, ALostReadTriggerTimesOutNeverReturnsThePreviousReadings) {
+  meter.open();
+  fake.set_numbered_measurements(true);
+  const auto first = meter.measure();  // measurement 1: 1.6 V
+  ASSERT_EQ(first.samples.size(), 1u);
+  EXPECT_NEAR(first.samples[0].value_v, 1.6, 1e-9);
+  fake.set_dropped_triggers(1);
+  meter.start_measurement();
+  try {
+    (void)meter.finish_measurement();
+    FAIL() << "a lost trigger returned readings";
+  } catch (const ci::TimeoutError& e) {
+    EXPECT_EQ(e.command(), "READ?");
+    EXPECT_NE(std::string(e.what()).find("no reply to 'READ?'"), std::string::npos) << e.what();
+  }
+  meter.start_measurement();
+  const auto again = meter.finish_measurement();
+  EXPECT_NEAR(again.samples[0].value_v, 1.5 + 0.1 * fake.triggers(), 1e-9);
+  EXPECT_GT(again.samples[0].value_v, first.samples[0].value_v + 0.05);
+  EXPECT_FALSE(contains(fake.commands(), "INIT"));
+  EXPECT_FALSE(contains(fake.commands(), "FETC?"));
+}
+
+TEST_P(MeterLink, ALostInitWithABusTriggerIsATransientErrorNotOldReadings) {
+  meter.open();
+  fake.set_numbered_measurements(true);
+  ci::Meter34401AConfig config;
+  config.trigger_source = ci::TriggerSource::bus;
+  meter.configure(config);
+  meter.start_measurement();
+  const auto first = meter.finish_measurement();
+  EXPECT_NEAR(first.samples[0].value_v, 1.6, 1e-9);
+  fake.set_dropped_triggers(1);  // the INIT: *TRG finds nothing to trigger, FETC? old memory
+  meter.start_measurement();
+  try {
+    (void)meter.finish_measurement();
+    FAIL() << "the previous readings were taken for new ones";
+  } catch (const ci::ScpiError& e) {
+    EXPECT_TRUE(e.transient());
+    EXPECT_NE(std::string(e.what()).find("lost trigger"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("-211"), std::string::npos) << e.what();
+  }
+  meter.start_measurement();
+  EXPECT_NEAR(meter.finish_measurement().samples[0].value_v, 1.7, 1e-9);
 }
 
 TEST_P(MeterLink, MeterIdentifyingAsA34401AIsAccepted) {
@@ -237,12 +301,12 @@ TEST(Meter34401A, SeveralMetersIntegrateTogether) {
   ASSERT_EQ(results.size(), 2u);
   EXPECT_EQ(results[0].samples.size(), 3u);
   EXPECT_EQ(results[1].samples.size(), 3u);
-  // Both were started before either was read.
+  // READ? to each (it triggers), and no INIT / FETC? whose memory could be stale.
   for (const auto* f : {&a, &b}) {
     const auto cmds = f->commands();
-    const auto init = std::find(cmds.begin(), cmds.end(), "INIT");
-    ASSERT_NE(init, cmds.end());
-    EXPECT_EQ(*(init + 1), "FETC?");
+    EXPECT_TRUE(contains(cmds, "READ?"));
+    EXPECT_FALSE(contains(cmds, "INIT"));
+    EXPECT_FALSE(contains(cmds, "FETC?"));
   }
 }
 

@@ -4,6 +4,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <limits>
 #include <thread>
 
 #include "calbench/instruments/errors.hpp"
@@ -107,7 +109,9 @@ TEST_P(StageLink, AlarmIsAnErrorNamingStageRegisterAndCode) {
     EXPECT_EQ(e.address(), profile.at(ci::StageField::alarm).address);
     const std::string what = e.what();
     EXPECT_NE(what.find("stage 'sweep'"), std::string::npos) << what;
-    EXPECT_NE(what.find("register " + std::to_string(e.address())), std::string::npos) << what;
+    char reg[40];
+    std::snprintf(reg, sizeof reg, "register 0x%04X (alarm)", unsigned(e.address()));
+    EXPECT_NE(what.find(reg), std::string::npos) << what;
   }
   stage.reset_alarm();
   EXPECT_EQ(fake.alarm_code(1), 0);
@@ -147,7 +151,12 @@ TEST_P(StageLink, StallTimesOutAndStops) {
     (void)stage.move_to(90.0);
     FAIL();
   } catch (const ci::StageTimeoutError& e) {
-    EXPECT_NE(std::string(e.what()).find("did not reach 90.0000 deg"), std::string::npos)
+    // Names the register and says the time as people read it: "within 0.85 s", not 0.850000.
+    EXPECT_NE(std::string(e.what()).find("move to 90.0000 deg (target register 0x"),
+              std::string::npos)
+        << e.what();
+    EXPECT_NE(std::string(e.what()).find("did not reach it within 850 ms (attempt 1)"),
+              std::string::npos)
         << e.what();
   }
   // timeout = 90/360 + 360/3600 + 0.5 = 0.85 s
@@ -244,21 +253,99 @@ TEST(ModbusStage, TwoStagesShareOneTcpLink) {
 }
 
 // oriental-az has no homed bit (its absolute encoder keeps the position): generic only.
-TEST(ModbusStage, MoveWhileNotHomedRaisesAlarm3) {
+// The driver reads the homed bit before a move and refuses, writing nothing: a drive that
+// restarted behind a link loss would otherwise latch alarm 3 (not homed).
+TEST(ModbusStage, MoveWhileNotHomedIsRefusedBeforeAnythingIsWritten) {
   for (const auto link : {FakeStage::Link::tcp, FakeStage::Link::rtu}) {
     FakeStage fake(link, ci::generic_profile());
     ci::ModbusStage stage("sweep", ci::parse_modbus_uri(fake.uri(1)), ci::generic_profile(),
                           fast_options());
+    EXPECT_EQ(stage.homed(), false);
     try {
       (void)stage.move_to(5.0);
       FAIL();
-    } catch (const ci::StageAlarmError& e) {
-      EXPECT_EQ(e.code(), 3);
-      EXPECT_EQ(e.address(), 10);
-      EXPECT_NE(std::string(e.what()).find("alarm 3 (not homed) in register 10"), std::string::npos)
+    } catch (const ci::StageNotHomedError& e) {
+      EXPECT_NE(std::string(e.what()).find("not homed (bit 3 of status register 0x0009 reads 0"),
+                std::string::npos)
           << e.what();
+      EXPECT_EQ(e.command(), "read 0x0009 (status)");
+    }
+    EXPECT_EQ(fake.writes(), 0);
+    EXPECT_EQ(fake.alarm_code(1), 0);
+    stage.home();
+    EXPECT_EQ(stage.homed(), true);
+    EXPECT_NEAR(stage.move_to(5.0).position_deg, 5.0, 0.01);
+  }
+  FakeStage az(FakeStage::Link::tcp, ci::oriental_az_profile());
+  ci::ModbusStage stage("index", ci::parse_modbus_uri(az.uri(1)), ci::oriental_az_profile(),
+                        fast_options());
+  EXPECT_EQ(stage.homed(), std::nullopt);
+}
+
+TEST(ModbusStage, SetMotionRefusesWhatTheRegistersCannotHoldAndWritesTheRest) {
+  FakeStage fake(FakeStage::Link::tcp, ci::generic_profile());
+  auto log = std::make_shared<ci::WireLog>();
+  ci::ModbusStage stage("sweep", ci::parse_modbus_uri(fake.uri(1)), ci::generic_profile(),
+                        fast_options(), nullptr, log);
+  // 1e308 deg/s x 1000 counts/deg: llround would be undefined behaviour.
+  for (const double bad : {1e308, 2.2e6, std::numeric_limits<double>::quiet_NaN(), 0.0, -5.0}) {
+    try {
+      stage.set_motion(bad, 100.0);
+      ADD_FAILURE() << bad << " accepted";
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find("speed_deg_per_s"), std::string::npos) << e.what();
     }
   }
+  try {
+    stage.set_motion(100.0, 1e308);
+    FAIL();
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find(
+                  "acceleration_deg_per_s2 1e+308 does not fit the acceleration register "
+                  "0x0006-0x0007 (i32: at most 2147483647 counts"),
+              std::string::npos)
+        << e.what();
+  }
+  EXPECT_EQ(stage.options().speed_deg_per_s, 360.0);  // unchanged by the refusals
+  EXPECT_EQ(fake.writes(), 0);
+  stage.set_motion(2000.0, 50.0);  // 2e6 counts/s fits an i32
+  stage.write_motion();
+  EXPECT_EQ(fake.writes(), 2);
+  std::vector<std::string> lines;
+  for (const auto& e : log->entries()) lines.push_back(ci::format(e));
+  const auto has = [&](const std::string& part) {
+    return std::any_of(lines.begin(), lines.end(),
+                       [&](const std::string& l) { return l.find(part) != std::string::npos; });
+  };
+  EXPECT_TRUE(has("sweep > unit 1 FC16 write 0x0004-0x0005 (speed): 0x001E 0x8480"));  // 2e6
+  EXPECT_TRUE(has("sweep > unit 1 FC16 write 0x0006-0x0007 (acceleration): 0x0000 0xC350"));
+}
+
+TEST(ModbusStage, ExceptionsFiveAndSixAreTransientTheOthersAreNot) {
+  for (int code = 1; code <= 11; ++code) {
+    const ci::ModbusExceptionError e("x", 0, code);
+    EXPECT_EQ(e.transient(), code == 5 || code == 6 || code == 11) << code;
+  }
+  FakeStage fake(FakeStage::Link::tcp, ci::generic_profile());
+  auto log = std::make_shared<ci::WireLog>();
+  ci::ModbusStage stage("sweep", ci::parse_modbus_uri(fake.uri(1)), ci::generic_profile(),
+                        fast_options(), nullptr, log);
+  stage.home();
+  fake.set_exception_on_next_write(6);
+  try {
+    (void)stage.move_to(10.0);
+    FAIL();
+  } catch (const ci::ModbusExceptionError& e) {
+    EXPECT_EQ(e.code(), 6);
+    EXPECT_TRUE(e.transient());
+    EXPECT_EQ(e.command(), "write 0x0000-0x0001 (target)");
+  }
+  EXPECT_NEAR(stage.move_to(10.0).position_deg, 10.0, 0.01);
+  bool logged = false;
+  for (const auto& e : log->entries())
+    logged = logged || ci::format(e).find("sweep < unit 1 FC16 exception 6 (server device busy)") !=
+                           std::string::npos;
+  EXPECT_TRUE(logged);
 }
 
 TEST(ModbusStage, RepeatedTimeoutsReconnectThenRecover) {
@@ -289,14 +376,17 @@ TEST(ModbusStage, AStageThatStopsAnsweringFailsInBoundedTime) {
     FAIL();
   } catch (const ci::LinkError& e) {
     EXPECT_NE(std::string(e.what()).find("requests unanswered"), std::string::npos) << e.what();
-    EXPECT_NE(std::string(e.what()).find("registers 2-10"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("read 0x0002-0x000A (position, status, alarm)"),
+              std::string::npos)
+        << e.what();
+    EXPECT_EQ(e.command(), "read 0x0002-0x000A (position, status, alarm)");
   }
   // (1 + 1 resend) x 0.3 s, twice (first connection and one reconnect), plus the delay.
   EXPECT_GE(since_s(t0), 1.2);
   EXPECT_LT(since_s(t0), 5.0);
 }
 
-TEST(ModbusStage, WireLogRecordsWritesCommandsAndErrors) {
+TEST(ModbusStage, WireLogRecordsEveryRequestAndResponseAndErrors) {
   FakeStage fake(FakeStage::Link::tcp, ci::generic_profile());
   auto log = std::make_shared<ci::WireLog>();
   ci::ModbusStage stage("sweep", ci::parse_modbus_uri(fake.uri(1)), ci::generic_profile(),
@@ -311,10 +401,23 @@ TEST(ModbusStage, WireLogRecordsWritesCommandsAndErrors) {
     return std::any_of(lines.begin(), lines.end(),
                        [&](const std::string& l) { return l.find(part) != std::string::npos; });
   };
-  EXPECT_TRUE(has("sweep > home"));
-  EXPECT_TRUE(has("sweep > unit 1 write 8 (command): 0x0002"));
-  EXPECT_TRUE(has("sweep > unit 1 write 0 (target): 0xFFFF 0xFC18"));  // -1000 counts
-  EXPECT_TRUE(has("sweep < at -1.0000 deg after 1 attempt(s)"));
+  EXPECT_TRUE(has("sweep ! home"));
+  EXPECT_TRUE(has("sweep > unit 1 FC16 write 0x0008 (command): 0x0002"));
+  EXPECT_TRUE(has("sweep < unit 1 FC16 ok"));
+  // The move: the target (-1000 counts), then speed and acceleration in one write.
+  EXPECT_TRUE(has("sweep > unit 1 FC16 write 0x0000-0x0001 (target): 0xFFFF 0xFC18"));
+  // Status polls, request and response with the values.
+  EXPECT_TRUE(has("sweep > unit 1 FC03 read 0x0002-0x000A (position, status, alarm)"));
+  EXPECT_TRUE(has("sweep < unit 1 FC03 0x0002-0x000A: 0xFFFF 0xFC18 0x"));
+  EXPECT_TRUE(has("= position -1.0000 deg, status 0x"));
+  EXPECT_TRUE(has(", alarm 2"));
+  EXPECT_TRUE(has("sweep ! at -1.0000 deg after 1 attempt(s)"));
   EXPECT_TRUE(has("sweep ! stage 'sweep' (unit 1 at"));
-  EXPECT_TRUE(has("alarm 2 (stall / following error) in register 10"));
+  EXPECT_TRUE(has("alarm 2 (stall / following error) in register 0x000A (alarm)"));
+  // Every line carries a UTC time stamp with microseconds.
+  for (const auto& l : lines) {
+    ASSERT_GE(l.size(), 28u) << l;
+    EXPECT_EQ(l[4], '-') << l;
+    EXPECT_EQ(l[26], 'Z') << l;
+  }
 }

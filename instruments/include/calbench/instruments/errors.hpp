@@ -10,7 +10,16 @@ namespace calbench::instruments {
 
 class InstrumentError : public std::runtime_error {
  public:
-  using std::runtime_error::runtime_error;
+  explicit InstrumentError(const std::string& message, std::string command = {})
+      : std::runtime_error(message), command_(std::move(command)) {}
+  // The command or register the instrument was doing ("READ?", "write 0x0058 (target)",
+  // "connect"); empty when the caller must say.
+  const std::string& command() const { return command_; }
+  // Set by the layer that knows it, on the way up (the dynamic type is kept by `throw;`).
+  void set_command(std::string command) { command_ = std::move(command); }
+
+ private:
+  std::string command_;
 };
 
 // The link failed: cannot open or connect, the peer closed, an I/O error.
@@ -26,15 +35,18 @@ class TimeoutError : public TransportError {
 };
 
 // The meter answered, but not as it should: an entry in its error queue, a refused identity,
-// a reply that does not parse. command() is the SCPI command concerned (may be empty).
+// a reply that does not parse. command() is the SCPI command concerned.
+// transient(): a reply garbled on the line, a protocol slip (-410, -420, -230 data stale,
+// -213 INIT ignored) or a lost trigger: another attempt after a device clear may work. An
+// identity that is not a 34401A or a setting the meter refuses is not transient.
 class ScpiError : public InstrumentError {
  public:
-  ScpiError(const std::string& message, std::string command)
-      : InstrumentError(message), command_(std::move(command)) {}
-  const std::string& command() const { return command_; }
+  ScpiError(const std::string& message, std::string command, bool transient = false)
+      : InstrumentError(message, std::move(command)), transient_(transient) {}
+  bool transient() const { return transient_; }
 
  private:
-  std::string command_;
+  bool transient_;
 };
 
 class StageError : public InstrumentError {
@@ -69,10 +81,20 @@ class ModbusExceptionError : public StageError {
       : StageError(message), address_(address), code_(code) {}
   std::uint16_t address() const { return address_; }
   int code() const { return code_; }
+  // 5 (acknowledge: accepted, still working) and 6 (server device busy) ask the client to try
+  // again later (Modbus Application Protocol v1.1b3, section 7); 11 (gateway target failed to
+  // respond) is a timeout behind a gateway.
+  bool transient() const { return code_ == 5 || code_ == 6 || code_ == 11; }
 
  private:
   std::uint16_t address_;
   int code_;
+};
+
+// A move refused because the drive's homed bit reads 0 (it restarted, or was never homed).
+class StageNotHomedError : public StageError {
+ public:
+  using StageError::StageError;
 };
 
 // A move or homing that did not finish in its time (a stall), or a miss after every retry.

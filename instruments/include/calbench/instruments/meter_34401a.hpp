@@ -4,9 +4,12 @@
 //   configure: CONF:VOLT:DC, range/autorange, NPLC, autozero, trigger source/delay, counts;
 //              SYST:ERR? after each command until +0,"No error" (any other entry fails,
 //              naming the command and the error)
-//   measure:   N samples in one exchange (READ?, or INIT now and FETC? later for several
-//              meters integrating at once); the read deadline follows from samples x NPLC /
-//              mains + trigger delay + transfer time + margin; 9.9E37 is flagged, never a value
+//   measure:   N samples in one exchange: READ? (sent by start_measurement() and its reply read
+//              by finish_measurement(), so several meters integrate at once); with a BUS
+//              trigger INIT, *TRG, FETC? and SYST:ERR? (a lost trigger shows as -211/-230).
+//              A lost trigger is a transient error, never the previous readings again. The
+//              read deadline follows from samples x NPLC / mains + trigger delay + transfer
+//              time + margin; 9.9E37 is flagged, never a value
 //   close:     SYST:LOC over RS-232
 #pragma once
 
@@ -84,10 +87,10 @@ class Meter34401A {
 
   // READ?: triggers (IMM) and returns all samples.
   Measurement measure();
-  // INIT (and *TRG for TRIG:SOUR BUS): the meter integrates while the caller starts others.
-  // A measurement started earlier and never fetched is aborted (device clear) first.
+  // Sends READ? (INIT and *TRG for TRIG:SOUR BUS): the meter integrates while the caller
+  // starts others. A measurement started earlier and never read is aborted (device clear).
   void start_measurement();
-  // FETC?: waits for the readings of start_measurement(), with the deadline counted from it.
+  // Reads the reply to READ? (FETC? for BUS), with the deadline counted from the start.
   Measurement finish_measurement();
   // Device clear: the meter drops a running INIT.
   void abort_measurement();
@@ -106,7 +109,7 @@ class Meter34401A {
   void command_checked(const std::string& command);
   Measurement parse_readings(const std::string& reply, const std::string& command,
                              std::chrono::system_clock::time_point started) const;
-  Measurement read_readings(const std::string& command);
+  Measurement read_readings(const std::string& command, bool sent);
   void require_config(const char* what) const;
 
   ScpiSession session_;
@@ -115,6 +118,7 @@ class Meter34401A {
   std::optional<Meter34401AConfig> config_;
   std::optional<std::chrono::steady_clock::time_point> started_;
   std::chrono::system_clock::time_point started_wall_;
+  std::string pending_;  // "READ?" or "FETC?": how finish_measurement() reads the readings
 };
 
 // Starts every meter, then collects each: the meters of one position integrate together.

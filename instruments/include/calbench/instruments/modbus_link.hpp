@@ -17,6 +17,7 @@
 #include <vector>
 
 #include "calbench/instruments/uri.hpp"
+#include "calbench/instruments/wire_log.hpp"
 
 namespace calbench::instruments {
 
@@ -42,7 +43,9 @@ class ModbusLink {
   void write_registers(int unit, std::uint16_t address, std::span<const std::uint16_t> words,
                        std::string_view what);
 
-  void close() noexcept;                           // the next request connects again
+  void close() noexcept;  // the next request connects again
+  // Link events (timeouts resent, reconnects, connect failures) go here under the link key.
+  void set_wire_log(std::shared_ptr<WireLog> log);
   const std::string& key() const { return key_; }  // link_key(uri)
   int reconnects() const;                          // how many times the link was reopened
 

@@ -11,7 +11,9 @@
 #include <limits>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <string>
+#include <vector>
 
 #include "calbench/instruments/modbus_link.hpp"
 #include "calbench/instruments/register_map.hpp"
@@ -60,11 +62,18 @@ class ModbusStage {
               std::shared_ptr<WireLog> log = {});
 
   void home();
+  // Refuses (StageNotHomedError, nothing written) when the profile has a homed bit and it
+  // reads 0: a drive that restarted has forgotten its home and would answer alarm 3.
   MoveResult move_to(double target_deg);
   void stop();
   void reset_alarm();  // StageAlarmError when the alarm stays
   double position_deg();
   StageState read_state();
+  // The homed bit; nullopt when the profile has none (oriental-az).
+  std::optional<bool> homed();
+  // Closes the link (shared with the other units on it) and connects it again by reading the
+  // stage's state. LinkError when the stage cannot be reached.
+  StageState reconnect();
 
   // Thread safe. A running home()/move_to() stops the stage and throws StageAbortedError;
   // later calls do too until clear_abort().
@@ -75,12 +84,19 @@ class ModbusStage {
   const ModbusUri& uri() const { return uri_; }
   const RegisterMapProfile& profile() const { return profile_; }
   const StageOptions& options() const { return options_; }
+  // Validates and keeps speed and acceleration for the next moves: std::invalid_argument naming
+  // the register when a value is not positive or does not fit it in counts (no I/O).
   void set_motion(double speed_deg_per_s, double acceleration_deg_per_s2);
+  // Writes the kept speed and acceleration (and deceleration) into the drive's registers now.
+  void write_motion();
   std::string describe() const;  // "stage 'sweep' (unit 1 at modbus-tcp://127.0.0.1:1502)"
   const std::shared_ptr<ModbusLink>& link() const { return link_; }
-  // Records every write (address and words), command, move result and error; status polls
-  // are not logged (ten a second would drown the rest).
-  void set_wire_log(std::shared_ptr<WireLog> log) { log_ = std::move(log); }
+  // Records every Modbus request and its response, status polls included: "unit 1 FC03 read
+  // 0x0002-0x000A (position, status, alarm)" and "unit 1 FC03 0x0002-0x000A: 0x0000 ...
+  // = position 30.0000 deg, status 0x0016, alarm 0", "unit 1 FC16 write 0x0000-0x0001
+  // (target): 0x0000 0x7530" and "unit 1 FC16 ok", or "unit 1 FC16 exception 6 (server device
+  // busy)"; operations and errors as events. Link events (reconnects) come from the link.
+  void set_wire_log(std::shared_ptr<WireLog> log);
 
  private:
   void home_impl();
@@ -88,6 +104,9 @@ class ModbusStage {
   void reset_alarm_impl();
   void issue(StageAction action);
   void write_words(std::uint16_t address, std::span<const std::uint16_t> words, StageField field);
+  std::vector<std::uint16_t> read_words(std::uint16_t address, std::uint16_t count,
+                                        const std::string& fields);
+  std::int64_t counts_for(StageField field, double per_deg_value, const char* what) const;
   void log(WireDirection direction, const std::string& text) const;
   void write_field(StageField field, std::int64_t value);
   std::string context(std::string_view operation, StageField field) const;

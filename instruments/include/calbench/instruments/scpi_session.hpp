@@ -61,7 +61,7 @@ class ScpiSession {
   void log(WireDirection direction, std::string_view text) const;
   void device_clear_locked(bool reconnect_tcp);
   void write_locked(std::string_view command);
-  void ensure_open() const;
+  void ensure_open(std::string_view command) const;
 
   std::string name_;
   ScpiUri uri_;

@@ -1,0 +1,443 @@
+// The daemon's hardware bench (BenchIo over the instruments/ drivers) against the real
+// calbench-sim on loopback: every Modbus request in the wire log, the sequence's motion
+// overrides, transient faults as retryable BenchFaults naming instrument and command, lost
+// triggers detected by the protocol, a simulator restarted mid-run, probe().
+#include <gtest/gtest.h>
+#include <poll.h>
+#include <sys/inotify.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <regex>
+
+#include "../child_process.hpp"
+#include "calbench/instruments/bench_config.hpp"
+#include "calbench/instruments/scpi_session.hpp"
+#include "calbench/instruments/wire_log.hpp"
+#include "calbench/sequences/sequence.hpp"
+#include "engine/bench_io.hpp"
+
+namespace ci = calbench::instruments;
+namespace fs = std::filesystem;
+using calbench::daemon::BenchFault;
+using calbench::daemon::BenchIo;
+using calbench::test::ChildProcess;
+using nlohmann::json;
+
+namespace {
+
+bool wait_for_file(const fs::path& dir, const std::string& name,
+                   std::chrono::milliseconds timeout) {
+  const int fd = inotify_init1(IN_CLOEXEC);
+  if (fd < 0) return false;
+  inotify_add_watch(fd, dir.c_str(), IN_MOVED_TO | IN_CLOSE_WRITE | IN_CREATE);
+  const auto deadline = std::chrono::steady_clock::now() + timeout;
+  bool found = fs::exists(dir / name);
+  while (!found) {
+    const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(
+        deadline - std::chrono::steady_clock::now());
+    if (left.count() <= 0) break;
+    pollfd p{fd, POLLIN, 0};
+    if (::poll(&p, 1, static_cast<int>(left.count())) > 0) {
+      char buf[4096];
+      (void)::read(fd, buf, sizeof buf);
+    }
+    found = fs::exists(dir / name);
+  }
+  ::close(fd);
+  return found;
+}
+
+bool contains(const std::string& text, const std::string& part) {
+  return text.find(part) != std::string::npos;
+}
+
+class HardwareBenchVsSim : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = fs::temp_directory_path() / ("calbench-hwbench-" + std::to_string(::getpid()));
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+    std::ifstream in(std::string(CALBENCH_SOURCE_DIR) + "/config/sim-bench.json");
+    ASSERT_TRUE(in) << "config/sim-bench.json missing";
+    json config = json::parse(in);
+    config["time_scale"] = time_scale_;
+    for (auto& m : config["meters"]) m["timeout_s"] = 1;
+    std::ofstream(dir_ / "bench.json") << config.dump(2);
+    start_sim(dir_ / "bench.json");
+    bench_ = ci::load_bench_config(dir_ / "ready.json");
+    io_ = calbench::daemon::make_hardware_bench(bench_, log_);
+  }
+
+  void TearDown() override {
+    io_.reset();
+    stop_sim();
+    std::error_code ec;
+    fs::remove_all(dir_, ec);
+  }
+
+  // The ready file names the bound ports: starting from it again listens on the same ones.
+  void start_sim(const fs::path& config) {
+    fs::remove(dir_ / "ready.json");
+    sim_.emplace(std::vector<std::string>{
+        CALBENCH_SIM_PATH, "--config", config.string(), "--time-scale", std::to_string(time_scale_),
+        "--ready-file", (dir_ / "ready.json").string(), "--log-level", "warn"});
+    ASSERT_TRUE(wait_for_file(dir_, "ready.json", std::chrono::seconds(20)))
+        << "calbench-sim did not write its ready file";
+  }
+  void stop_sim() {
+    if (!sim_) return;
+    const int status = sim_->stop();
+    EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0) << "status " << status;
+    sim_.reset();
+  }
+  void restart_sim_on_the_same_ports() {
+    fs::copy_file(dir_ / "ready.json", dir_ / "bound.json", fs::copy_options::overwrite_existing);
+    stop_sim();
+    start_sim(dir_ / "bound.json");
+  }
+
+  // One request to the simulator's control endpoint (a JSON line each way).
+  json control(const json& request) {
+    const json ready = json::parse(std::ifstream(dir_ / "ready.json"));
+    ci::ScpiSession s("control",
+                      ci::parse_scpi_uri(ready["simulation"]["control"].get<std::string>()));
+    s.open();
+    const json reply = json::parse(s.query(request.dump(), std::chrono::seconds(5)));
+    s.close();
+    return reply;
+  }
+  void add_fault(const json& fault) {
+    const json r = control({{"op", "add_fault"}, {"fault", fault}});
+    ASSERT_TRUE(r.value("ok", false)) << r.dump();
+  }
+
+  // How many requests the simulator has counted for an instrument (its fault conditions count
+  // from the simulator's start).
+  std::uint64_t requests_to(const std::string& instrument) {
+    const json st = control({{"op", "state"}});
+    for (const char* kind : {"meters", "stages"})
+      if (st.contains(kind) && st[kind].contains(instrument))
+        return st[kind][instrument]["requests"].get<std::uint64_t>();
+    ADD_FAILURE() << "the simulator's state has no request count: " << st.dump();
+    return 0;
+  }
+
+  std::vector<std::string> log_lines() const {
+    std::vector<std::string> lines;
+    for (const auto& e : log_->entries()) lines.push_back(ci::format(e));
+    return lines;
+  }
+  bool logged(const std::string& pattern) const {
+    const std::regex re(pattern);
+    const auto lines = log_lines();
+    return std::any_of(lines.begin(), lines.end(),
+                       [&](const std::string& l) { return std::regex_search(l, re); });
+  }
+
+  static calbench::sequences::MeterSettings settings() {
+    calbench::sequences::MeterSettings s;
+    s.range_v = 10;
+    s.nplc = 1;
+    s.autozero = calbench::sequences::Autozero::off;
+    return s;
+  }
+
+  double time_scale_ = 0.01;
+  fs::path dir_;
+  std::optional<ChildProcess> sim_;
+  ci::BenchConfig bench_;
+  std::shared_ptr<ci::WireLog> log_ = std::make_shared<ci::WireLog>();
+  std::unique_ptr<BenchIo> io_;
+};
+
+}  // namespace
+
+// issue 8 §2: the stages were missing from the wire log.
+TEST_F(HardwareBenchVsSim, EveryModbusRequestAndResponseOfAMoveIsInTheWireLog) {
+  io_->open();
+  io_->home("sweep");
+  EXPECT_NEAR(io_->move("sweep", 30.0), 30.0, 0.05);
+  // generic profile: target 0x0000 (i32), command 0x0008, position/status/alarm 0x0002-0x000A.
+  // 30 deg = 30000 counts = 0x00007530.
+  const std::string t = R"(^\d{4}-\d\d-\d\dT\d\d:\d\d:\d\d\.\d{6}Z sweep )";
+  EXPECT_TRUE(logged(t + R"(> unit 1 FC16 write 0x0000-0x0001 \(target\): 0x0000 0x7530)"));
+  EXPECT_TRUE(logged(t + R"(< unit 1 FC16 ok)"));
+  EXPECT_TRUE(logged(t + R"(> unit 1 FC16 write 0x0008 \(command\): 0x0001)"));  // move
+  EXPECT_TRUE(logged(t + R"(> unit 1 FC03 read 0x0002-0x000A \(position, status, alarm\))"));
+  EXPECT_TRUE(logged(
+      t +
+      R"(< unit 1 FC03 0x0002-0x000A: 0x0000 0x7530 .* = position 30\.0000 deg, status 0x[0-9A-F]{4}, alarm 0)"));
+  EXPECT_TRUE(logged(t + R"(! move to 30\.0000 deg)"));
+  // The index stage shares the TCP link; its requests carry its unit.
+  EXPECT_TRUE(logged(R"(Z index > unit 2 FC03 read 0x0002-0x000A)"));
+}
+
+// issue 9 §1: the sequence's speed and acceleration were ignored.
+class HardwareBenchSlowClock : public HardwareBenchVsSim {
+ protected:
+  void SetUp() override {
+    time_scale_ = 0.1;
+    HardwareBenchVsSim::SetUp();
+  }
+};
+
+TEST_F(HardwareBenchSlowClock, MotionOverridesChangeTheMoveTime) {
+  io_->open();
+  io_->home("sweep");
+  const auto timed_move = [&](double deg) {
+    const auto t0 = std::chrono::steady_clock::now();
+    EXPECT_NEAR(io_->move("sweep", deg), deg, 0.05);
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  };
+  // 150 deg at 10 deg/s: 15 s + 0.01 s ramp, at 100 deg/s: 1.5 s + 0.1 s (x 0.1 time scale).
+  io_->set_motion("sweep", 10.0, 1000.0);
+  EXPECT_TRUE(logged(R"(sweep > unit 1 FC16 write 0x0004-0x0005 \(speed\): 0x0000 0x2710)"));
+  const double slow_s = timed_move(150.0);
+  io_->set_motion("sweep", 100.0, std::nullopt);  // acceleration: the bench's 60 deg/s^2
+  EXPECT_TRUE(logged(R"(sweep > unit 1 FC16 write 0x0004-0x0005 \(speed\): 0x0001 0x86A0)"));
+  EXPECT_TRUE(logged(R"(sweep > unit 1 FC16 write 0x0006-0x0007 \(acceleration\): 0x0000 0xEA60)"));
+  const double fast_s = timed_move(0.0);
+  // Expected 1.501 s against 0.15 + 100/60 * 0.1 = 0.317 s: a ratio of 4.7.
+  EXPECT_NEAR(slow_s, 1.501, 0.25);
+  EXPECT_NEAR(fast_s, 0.317, 0.15);
+  EXPECT_GT(slow_s / fast_s, 3.5) << slow_s << " s against " << fast_s << " s";
+  EXPECT_LT(slow_s / fast_s, 6.5) << slow_s << " s against " << fast_s << " s";
+}
+
+TEST_F(HardwareBenchVsSim, ASpeedTheRegisterCannotHoldIsRefusedNamingTheRegister) {
+  io_->open();
+  for (const double speed : {1e308, 3e6, std::numeric_limits<double>::infinity(), -1.0}) {
+    try {
+      io_->set_motion("sweep", speed, std::nullopt);
+      ADD_FAILURE() << speed << " accepted";
+    } catch (const BenchFault& f) {
+      EXPECT_FALSE(f.retryable());
+      EXPECT_EQ(f.instrument(), "sweep");
+      EXPECT_TRUE(contains(f.command(), "0x0004 (speed)")) << f.command();
+      EXPECT_TRUE(contains(f.what(), "speed_deg_per_s")) << f.what();
+      if (speed == 3e6) {
+        EXPECT_TRUE(contains(f.what(), "does not fit the speed register")) << f.what();
+      }
+    }
+  }
+  // Nothing was written, and the stage still moves at its configured speed.
+  EXPECT_FALSE(logged("write 0x0004-0x0005 \\(speed\\)"));
+  io_->home("sweep");
+  EXPECT_NEAR(io_->move("sweep", 5.0), 5.0, 0.05);
+}
+
+// issue 9 §2: exceptions 5 and 6 are transient by the Modbus specification.
+TEST_F(HardwareBenchVsSim, ModbusExceptionsFiveAndSixAreRetryableFourIsNot) {
+  io_->open();
+  io_->home("sweep");
+  for (const int code : {6, 5, 4}) {
+    add_fault({{"target", "sweep"}, {"kind", "exception"}, {"code", code}, {"count", 1}});
+    try {
+      (void)io_->move("sweep", 10.0 + code);
+      ADD_FAILURE() << "exception " << code << " not reported";
+    } catch (const BenchFault& f) {
+      EXPECT_EQ(f.retryable(), code != 4) << code;
+      EXPECT_EQ(f.instrument(), "sweep");
+      EXPECT_TRUE(contains(f.command(), "read 0x0002-0x000A")) << f.command();
+      EXPECT_TRUE(contains(f.what(), "Modbus exception " + std::to_string(code))) << f.what();
+    }
+    EXPECT_TRUE(logged("sweep < unit 1 FC03 exception " + std::to_string(code) + " \\("));
+    EXPECT_NEAR(io_->move("sweep", 10.0 + code), 10.0 + code, 0.05);  // once: the next works
+  }
+  EXPECT_TRUE(logged(R"(exception 6 \(server device busy\))"));
+}
+
+// issue 8 §2: a lost trigger is detected by the protocol, not by comparing values.
+TEST_F(HardwareBenchVsSim, ALostReadTriggerIsARetryableFaultNeverAnOldReading) {
+  io_->open();
+  io_->home("sweep");
+  io_->configure_meters(settings(), 4);
+  const auto first = io_->measure({calbench::calibration::Axis::x, calbench::calibration::Axis::z});
+  ASSERT_EQ(first.size(), 2u);
+  EXPECT_EQ(first[0].samples_v.size(), 4u);
+  (void)io_->move("sweep", 90.0);  // u_z goes from +1 g to 0 g: 1.66 V lower
+  // The next request to dmm-z, its READ?, is lost on the line.
+  add_fault({{"target", "dmm-z"}, {"kind", "silence"}, {"count", 1}});
+  try {
+    (void)io_->measure({calbench::calibration::Axis::x, calbench::calibration::Axis::z});
+    FAIL() << "a lost READ? went unnoticed";
+  } catch (const BenchFault& f) {
+    EXPECT_TRUE(f.retryable());
+    EXPECT_EQ(f.instrument(), "dmm-z");
+    EXPECT_EQ(f.command(), "READ?");
+    EXPECT_TRUE(contains(f.what(), "no reply to 'READ?' within")) << f.what();
+  }
+  io_->recover("dmm-z");
+  const auto again = io_->measure({calbench::calibration::Axis::x, calbench::calibration::Axis::z});
+  ASSERT_EQ(again[1].samples_v.size(), 4u);
+  double mean_before = 0, mean_after = 0;
+  for (double v : first[1].samples_v) mean_before += v / 4;
+  for (double v : again[1].samples_v) mean_after += v / 4;
+  EXPECT_NEAR(std::fabs(mean_before - mean_after), 1.66, 0.03);  // the new position's reading
+  EXPECT_TRUE(logged("dmm-z > READ\\?"));
+  EXPECT_FALSE(logged("dmm-z > INIT"));
+}
+
+// issue 9 §2: a drive restarted behind a link loss has lost its home.
+TEST_F(HardwareBenchVsSim, ARestartedSimulatorIsReconnectedAndTheLostHomeIsSeen) {
+  io_->open();
+  io_->home("sweep");
+  EXPECT_TRUE(io_->homed("sweep"));
+  EXPECT_NEAR(io_->move("sweep", 20.0), 20.0, 0.05);
+  restart_sim_on_the_same_ports();
+  // The stage's old connection is gone and the drive is not homed: retryable either way.
+  try {
+    (void)io_->move("sweep", 40.0);
+    FAIL() << "a move on a drive that lost its home went through";
+  } catch (const BenchFault& f) {
+    EXPECT_TRUE(f.retryable()) << f.what();
+    EXPECT_EQ(f.instrument(), "sweep");
+    EXPECT_FALSE(f.command().empty());
+    EXPECT_TRUE(contains(f.what(), "not homed")) << f.what();
+  }
+  io_->recover("sweep");
+  EXPECT_FALSE(io_->homed("sweep"));
+  io_->home("sweep");
+  EXPECT_TRUE(io_->homed("sweep"));
+  EXPECT_NEAR(io_->move("sweep", 40.0), 40.0, 0.05);
+  // The meters' links were lost too: recover() reopens them.
+  EXPECT_THROW(io_->configure_meters(settings(), 2), BenchFault);
+  io_->recover("dmm-x");
+  io_->recover("dmm-y");
+  io_->recover("dmm-z");
+  io_->configure_meters(settings(), 2);
+  EXPECT_EQ(io_->measure({calbench::calibration::Axis::y}).at(0).samples_v.size(), 2u);
+}
+
+// issue 9 §2: after a persistent fault the message kept only "... not connected".
+TEST_F(HardwareBenchVsSim, APersistentFaultKeepsTheFirstErrorAfterAFailedReconnect) {
+  io_->open();
+  io_->configure_meters(settings(), 2);
+  add_fault({{"target", "dmm-y"}, {"kind", "silence"}, {"count", 0}});
+  try {
+    (void)io_->measure({calbench::calibration::Axis::y});
+    FAIL();
+  } catch (const BenchFault& f) {
+    EXPECT_EQ(f.command(), "READ?");
+    EXPECT_TRUE(f.retryable());
+  }
+  stop_sim();  // the meter is gone for good: the reconnect is refused
+  try {
+    io_->recover("dmm-y");
+    FAIL() << "recover() of an unreachable meter succeeded";
+  } catch (const BenchFault& f) {
+    EXPECT_TRUE(f.retryable());
+    EXPECT_EQ(f.instrument(), "dmm-y");
+    EXPECT_EQ(f.command(), "connect");
+    const std::string what = f.what();
+    EXPECT_TRUE(contains(what, "meter 'dmm-y'")) << what;
+    EXPECT_TRUE(contains(what, "refused")) << what;
+    EXPECT_TRUE(contains(what, "first error: ")) << what;
+    EXPECT_TRUE(contains(what, "no reply to 'READ?' within 1 s")) << what;
+  }
+  for (const auto& s : io_->status())
+    if (s.name == "dmm-y") {
+      EXPECT_FALSE(s.connected);
+      EXPECT_TRUE(contains(s.last_error, "no reply to 'READ?'")) << s.last_error;
+    }
+  // A measurement now says what it tried, never only "not connected".
+  try {
+    (void)io_->measure({calbench::calibration::Axis::y});
+    FAIL();
+  } catch (const BenchFault& f) {
+    EXPECT_FALSE(f.command().empty());
+    EXPECT_TRUE(contains(f.what(), "first error: ")) << f.what();
+  }
+}
+
+TEST_F(HardwareBenchVsSim, AStallNamesTheRegisterAndADurationPeopleRead) {
+  io_->open();
+  io_->home("sweep");
+  add_fault({{"target", "sweep"}, {"kind", "stall"}, {"count", 1}});
+  try {
+    (void)io_->move("sweep", 30.0);
+    FAIL();
+  } catch (const BenchFault& f) {
+    EXPECT_FALSE(f.retryable());
+    EXPECT_EQ(f.command(), "move to 30.0000 deg");
+    const std::string what = f.what();
+    EXPECT_TRUE(std::regex_search(
+        what,
+        std::regex(
+            R"(move to 30\.0000 deg \(target register 0x0000\): did not reach it within 2(\.\d\d?)? s \(attempt 1\); position .* status register 0x0009 reads 0x)")))
+        << what;
+  }
+}
+
+// issue 8 §2: GET /api/v1/bench was empty before the first run.
+TEST_F(HardwareBenchVsSim, ProbeFillsTheStatusAndNeverThrows) {
+  io_->probe();
+  const auto status = io_->status();
+  ASSERT_EQ(status.size(), 5u);
+  for (const auto& s : status) {
+    EXPECT_TRUE(s.connected) << s.name << ": " << s.last_error;
+    if (s.kind == "meter") {
+      EXPECT_EQ(s.identity, "HEWLETT-PACKARD,34401A,0,11-5-2") << s.name;
+    }
+    if (s.kind == "stage") {
+      ASSERT_TRUE(s.position_deg.has_value()) << s.name;
+      EXPECT_NEAR(*s.position_deg, 0.0, 1e-9);
+      EXPECT_TRUE(contains(s.identity, "unit")) << s.identity;
+    }
+  }
+  EXPECT_TRUE(logged("dmm-x > \\*IDN\\?"));
+  EXPECT_FALSE(logged("dmm-x > \\*RST"));  // a probe does not reset the meters
+  // The bench is left closed: the simulator sees every client go.
+  EXPECT_TRUE(logged("dmm-x ! close"));
+  stop_sim();
+  EXPECT_NO_THROW(io_->probe());
+  for (const auto& s : io_->status()) {
+    EXPECT_FALSE(s.connected) << s.name;
+    EXPECT_FALSE(s.last_error.empty()) << s.name;
+  }
+}
+
+// issue 9 §2: one-off faults at open and configuration failed the run at once.
+TEST_F(HardwareBenchVsSim, OneOffFaultsAtOpenAndConfigurationAreRetryable) {
+  // dmm-x's requests from the simulator's start: 1 *IDN?, 2 *RST;*CLS, 3 *OPC?, 4 SYST:ERR?.
+  struct Case {
+    int after;
+    const char* command;
+  };
+  for (const Case c : {Case{0, "*IDN?"}, Case{2, "*OPC?"}, Case{3, "SYST:ERR?"}}) {
+    // Garbage on the request `after` requests from now: the earlier ones pass.
+    add_fault({{"target", "dmm-x"},
+               {"kind", "garbage"},
+               {"count", 1},
+               {"when", {{"after_requests", requests_to("dmm-x") + c.after}}}});
+    try {
+      io_->open();
+      FAIL() << c.command << ": garbage went unnoticed";
+    } catch (const BenchFault& f) {
+      EXPECT_TRUE(f.retryable()) << f.what();
+      EXPECT_EQ(f.instrument(), "dmm-x");
+      EXPECT_EQ(f.command(), c.command) << f.what();
+    }
+    io_->recover("dmm-x");  // reopens a meter that failed half-way through open()
+    EXPECT_NO_THROW(io_->open());
+  }
+  // Garbage on the SYST:ERR? reply after a configuration command.
+  add_fault({{"target", "dmm-x"},
+             {"kind", "garbage"},
+             {"count", 1},
+             {"when", {{"after_requests", requests_to("dmm-x") + 1}}}});
+  try {
+    io_->configure_meters(settings(), 3);
+    FAIL() << "garbage on a configuration reply went unnoticed";
+  } catch (const BenchFault& f) {
+    EXPECT_TRUE(f.retryable()) << f.what();
+    EXPECT_EQ(f.command(), "SYST:ERR?");
+  }
+  io_->recover("dmm-x");  // restores the settings asked for
+  EXPECT_EQ(io_->measure({calbench::calibration::Axis::x}).at(0).samples_v.size(), 3u);
+}
