@@ -75,6 +75,15 @@ TEST_F(PymodbusStage, HomeMoveAndReadBack) {
 
 TEST_F(PymodbusStage, NotHomedAlarmAndReset) {
   ci::ModbusStage stage("index", uri(2), ci::generic_profile(), options());
+  // The driver reads the homed bit and refuses before writing anything.
+  EXPECT_EQ(stage.homed(), false);
+  EXPECT_THROW((void)stage.move_to(10.0), ci::StageNotHomedError);
+  EXPECT_EQ(stage.read_state().alarm_code, 0);
+  // A move command sent anyway (another client): the drive answers with alarm 3.
+  const std::vector<std::uint16_t> move{1};
+  stage.link()->write_registers(2, 8, move, "test: move command");
+  const ci::StageState s = stage.read_state();
+  EXPECT_EQ(s.alarm_code, 3);
   try {
     (void)stage.move_to(10.0);
     FAIL();
