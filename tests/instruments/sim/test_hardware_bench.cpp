@@ -16,6 +16,8 @@
 
 #include "../child_process.hpp"
 #include "calbench/instruments/bench_config.hpp"
+#include "calbench/instruments/errors.hpp"
+#include "calbench/instruments/meter_34401a.hpp"
 #include "calbench/instruments/scpi_session.hpp"
 #include "calbench/instruments/wire_log.hpp"
 #include "calbench/sequences/sequence.hpp"
@@ -67,11 +69,14 @@ class HardwareBenchVsSim : public ::testing::Test {
     json config = json::parse(in);
     config["time_scale"] = time_scale_;
     for (auto& m : config["meters"]) m["timeout_s"] = 1;
+    customize(config);
     std::ofstream(dir_ / "bench.json") << config.dump(2);
     start_sim(dir_ / "bench.json");
     bench_ = ci::load_bench_config(dir_ / "ready.json");
     io_ = calbench::daemon::make_hardware_bench(bench_, log_);
   }
+
+  virtual void customize(json&) {}
 
   void TearDown() override {
     io_.reset();
@@ -440,4 +445,56 @@ TEST_F(HardwareBenchVsSim, OneOffFaultsAtOpenAndConfigurationAreRetryable) {
   }
   io_->recover("dmm-x");  // restores the settings asked for
   EXPECT_EQ(io_->measure({calbench::calibration::Axis::x}).at(0).samples_v.size(), 3u);
+}
+
+// issue 9 §1: a meter timeout_s of 1e308 became a 0 s timeout (the conversion overflowed).
+class HardwareBenchHugeTimeout : public HardwareBenchVsSim {
+ protected:
+  void customize(json& config) override {
+    config["meters"][0]["timeout_s"] = 1e308;
+    config["stages"][0]["response_timeout_s"] = 1e308;
+  }
+};
+
+TEST_F(HardwareBenchHugeTimeout, IsClampedToAnHourNotAnImmediateTimeout) {
+  io_->open();  // *IDN?, *OPC?, SYST:ERR? with the query timeout of dmm-x
+  io_->home("sweep");
+  io_->configure_meters(settings(), 2);
+  EXPECT_EQ(io_->measure({calbench::calibration::Axis::x}).at(0).samples_v.size(), 2u);
+  for (const auto& s : io_->status()) EXPECT_TRUE(s.last_error.empty()) << s.name << s.last_error;
+}
+
+// The simulator's lost INIT (a silence fault on it) with a BUS trigger, where READ? cannot be
+// used: *TRG finds nothing to trigger (-211) and FETC? would hand back the old memory.
+TEST_F(HardwareBenchVsSim, ALostInitWithABusTriggerIsDetectedAgainstTheSimulator) {
+  ci::MeterOptions o;
+  o.mains_hz = bench_.mains_frequency_hz;
+  o.time_scale = time_scale_;
+  o.timeouts.query = std::chrono::seconds(1);
+  ci::Meter34401A meter("dmm-x", ci::parse_scpi_uri(bench_.meters[0].endpoint), o, log_);
+  meter.open();
+  ci::Meter34401AConfig c;
+  c.range_v = 10;
+  c.nplc = 1;
+  c.sample_count = 3;
+  c.trigger_source = ci::TriggerSource::bus;
+  meter.configure(c);
+  meter.start_measurement();
+  const auto first = meter.finish_measurement();
+  ASSERT_EQ(first.samples.size(), 3u);
+  add_fault({{"target", "dmm-x"}, {"kind", "silence"}, {"count", 1}});  // the next INIT
+  meter.start_measurement();
+  try {
+    (void)meter.finish_measurement();
+    FAIL() << "the old memory was taken for new readings";
+  } catch (const ci::ScpiError& e) {
+    EXPECT_TRUE(e.transient());
+    EXPECT_EQ(e.command(), "INIT / *TRG / FETC?");
+    EXPECT_TRUE(contains(e.what(), "lost trigger")) << e.what();
+    EXPECT_TRUE(contains(e.what(), "-211,\"Trigger ignored\"")) << e.what();
+  }
+  meter.start_measurement();
+  const auto again = meter.finish_measurement();
+  ASSERT_EQ(again.samples.size(), 3u);
+  EXPECT_NE(again.samples[0].value_v, first.samples[0].value_v);  // noisy: a new measurement
 }
