@@ -97,7 +97,10 @@ class HardwareBench final : public BenchIo {
     for (auto& [name, slot] : stages_) {
       ModbusStage& stage = stage_of(slot);
       const double deg = guarded(name, "read position", [&] { return stage.position_deg(); });
-      set_status(name, [&](InstrumentStatus& s) { s.position_deg = deg; });
+      set_status(name, [&](InstrumentStatus& s) {
+        s.position_deg = deg;
+        s.identity = stage.describe();
+      });
     }
   }
 

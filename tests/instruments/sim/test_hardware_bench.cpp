@@ -9,6 +9,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -167,6 +168,12 @@ TEST_F(HardwareBenchVsSim, EveryModbusRequestAndResponseOfAMoveIsInTheWireLog) {
   io_->open();
   io_->home("sweep");
   EXPECT_NEAR(io_->move("sweep", 30.0), 30.0, 0.05);
+  for (const auto& s : io_->status()) {
+    EXPECT_TRUE(s.connected) << s.name;
+    if (s.kind == "stage") {
+      EXPECT_TRUE(contains(s.identity, "stage '" + s.name + "' (unit ")) << s.identity;
+    }
+  }
   // generic profile: target 0x0000 (i32), command 0x0008, position/status/alarm 0x0002-0x000A.
   // 30 deg = 30000 counts = 0x00007530.
   const std::string t = R"(^\d{4}-\d\d-\d\dT\d\d:\d\d:\d\d\.\d{6}Z sweep )";
@@ -208,6 +215,8 @@ TEST_F(HardwareBenchSlowClock, MotionOverridesChangeTheMoveTime) {
   EXPECT_TRUE(logged(R"(sweep > unit 1 FC16 write 0x0006-0x0007 \(acceleration\): 0x0000 0xEA60)"));
   const double fast_s = timed_move(0.0);
   // Expected 1.501 s against 0.15 + 100/60 * 0.1 = 0.317 s: a ratio of 4.7.
+  std::printf("150 deg at 10 deg/s: %.3f s, at 100 deg/s: %.3f s, ratio %.2f\n", slow_s, fast_s,
+              slow_s / fast_s);
   EXPECT_NEAR(slow_s, 1.501, 0.25);
   EXPECT_NEAR(fast_s, 0.317, 0.15);
   EXPECT_GT(slow_s / fast_s, 3.5) << slow_s << " s against " << fast_s << " s";
