@@ -421,3 +421,24 @@ TEST(ModbusStage, WireLogRecordsEveryRequestAndResponseAndErrors) {
     EXPECT_EQ(l[26], 'Z') << l;
   }
 }
+
+// issue 9 §2: after a link loss, the refused reconnects must not hide what went wrong first.
+TEST(ModbusStage, ALostLinkKeepsItsFirstErrorBesideTheRefusedReconnects) {
+  FakeStage fake(FakeStage::Link::tcp, ci::generic_profile());
+  ci::StageOptions o = fast_options();
+  o.link.max_reconnects = 2;
+  o.link.reconnect_delay = std::chrono::milliseconds(10);
+  ci::ModbusStage stage("sweep", ci::parse_modbus_uri(fake.uri(1)), ci::generic_profile(), o);
+  stage.home();
+  fake.stop_listening();
+  try {
+    (void)stage.read_state();
+    FAIL();
+  } catch (const ci::LinkError& e) {
+    const std::string what = e.what();
+    EXPECT_NE(what.find("link lost (first "), std::string::npos) << what;
+    EXPECT_NE(what.find("; then cannot connect: Connection refused"), std::string::npos) << what;
+    EXPECT_NE(what.find("2 reconnects failed"), std::string::npos) << what;
+    EXPECT_EQ(e.command(), "read 0x0002-0x000A (position, status, alarm)");
+  }
+}
