@@ -402,10 +402,11 @@ DaemonConfig parse_daemon(const Reader& in, const json& j, const std::string& p)
         in.fail(p + "/token", "may hold only visible ASCII characters (no spaces)");
   }
   if (const auto it = j.find("body_limit_bytes"); it != j.end()) {
-    if (!it->is_number_unsigned() || it->get<std::uint64_t>() < 1 ||
-        it->get<std::uint64_t>() > max_body_limit_bytes)
-      in.fail(p + "/body_limit_bytes",
-              "must be an integer from 1 to " + std::to_string(max_body_limit_bytes));
+    if (!it->is_number_unsigned() || it->get<std::uint64_t>() < min_daemon_body_limit_bytes ||
+        it->get<std::uint64_t>() > max_daemon_body_limit_bytes)
+      in.fail(p + "/body_limit_bytes", "must be an integer from " +
+                                           std::to_string(min_daemon_body_limit_bytes) + " to " +
+                                           std::to_string(max_daemon_body_limit_bytes));
     d.body_limit_bytes = it->get<std::uint64_t>();
   }
   return d;

@@ -172,7 +172,7 @@ TEST(Campaign, ATransientMeterTimeoutIsRetriedAndJournaled) {
                                     {"fault",
                                      {{"target", "dmm-y"},
                                       {"kind", "silence"},
-                                      {"when", {{"after_requests", 40}}},
+                                      {"when", {{"after_requests", 28}}},
                                       {"count", 1}}}});
   ASSERT_TRUE(added.value("ok", false)) << added.dump();
   const std::string id = bench.submit(quick_sequence);
@@ -261,18 +261,18 @@ INSTANTIATE_TEST_SUITE_P(
     Kinds, SimulatorFault,
     ::testing::Values(
         FaultCase{"drop",
-                  {{"target", "dmm-x"}, {"kind", "drop"}, {"when", after(40)}, {"count", 1}},
+                  {{"target", "dmm-x"}, {"kind", "drop"}, {"when", after(28)}, {"count", 1}},
                   "completed",
                   "dmm-x",
                   ""},
         // count 2: an INIT (no reply to spoil) and the FETC? after it.
         FaultCase{"garbage",
-                  {{"target", "dmm-x"}, {"kind", "garbage"}, {"when", after(40)}, {"count", 2}},
+                  {{"target", "dmm-x"}, {"kind", "garbage"}, {"when", after(28)}, {"count", 2}},
                   "completed",
                   "dmm-x",
                   ""},
         FaultCase{"truncate",
-                  {{"target", "dmm-x"}, {"kind", "truncate"}, {"when", after(40)}, {"count", 2}},
+                  {{"target", "dmm-x"}, {"kind", "truncate"}, {"when", after(28)}, {"count", 2}},
                   "completed",
                   "dmm-x",
                   ""},
@@ -280,13 +280,13 @@ INSTANTIATE_TEST_SUITE_P(
                   {{"target", "dmm-z"},
                    {"kind", "delay"},
                    {"delay_s", 3.0},
-                   {"when", after(41)},
+                   {"when", after(29)},
                    {"count", 1}},
                   "completed",
                   "dmm-z",
                   ""},
         FaultCase{"overload",
-                  {{"target", "dmm-y"}, {"kind", "overload"}, {"when", after(40)}, {"count", 0}},
+                  {{"target", "dmm-y"}, {"kind", "overload"}, {"when", after(28)}, {"count", 0}},
                   "failed",
                   "dmm-y",
                   "above range"},
@@ -395,7 +395,7 @@ TEST(Api, RefusesUnauthenticatedOversizedAndBadRequestsWithoutHarm) {
   const auto good = bench.api();
   const cli::ApiClient nobody(bench.url(), "");
   const cli::ApiClient wrong(bench.url(), "not-the-token");
-  EXPECT_EQ(nobody.get("/api/v1/health").status, 401);
+  EXPECT_EQ(nobody.get("/api/v1/health").status, 200) << "the health probe needs no token";
   EXPECT_EQ(wrong.get("/api/v1/runs").status, 401);
   EXPECT_EQ(wrong.post("/api/v1/runs", slurp(quick_sequence)).status, 401);
 

@@ -56,9 +56,10 @@ ListenAddress parse_listen_address(std::string_view text);
 struct DaemonConfig {
   std::optional<std::string> listen;              // checked by parse_listen_address
   std::optional<std::string> token;               // non-empty, visible ASCII
-  std::optional<std::uint64_t> body_limit_bytes;  // 1 .. max_body_limit_bytes
+  std::optional<std::uint64_t> body_limit_bytes;  // 1 KiB .. 1 GiB
 };
-inline constexpr std::uint64_t max_body_limit_bytes = 64ull << 20;
+inline constexpr std::uint64_t min_daemon_body_limit_bytes = 1024;
+inline constexpr std::uint64_t max_daemon_body_limit_bytes = 1ull << 30;
 
 struct StageConfig {
   std::string name;
