@@ -74,10 +74,13 @@ class HardwareBenchVsSim : public ::testing::Test {
     std::ofstream(dir_ / "bench.json") << config.dump(2);
     start_sim(dir_ / "bench.json");
     bench_ = ci::load_bench_config(dir_ / "ready.json");
+    customize_bench(bench_);
     io_ = calbench::daemon::make_hardware_bench(bench_, log_);
   }
 
   virtual void customize(json&) {}
+  // Values a bench config may no longer hold (its schema), given to the drivers directly.
+  virtual void customize_bench(ci::BenchConfig&) {}
 
   void TearDown() override {
     io_.reset();
@@ -459,9 +462,9 @@ TEST_F(HardwareBenchVsSim, OneOffFaultsAtOpenAndConfigurationAreRetryable) {
 // issue 9 §1: a meter timeout_s of 1e308 became a 0 s timeout (the conversion overflowed).
 class HardwareBenchHugeTimeout : public HardwareBenchVsSim {
  protected:
-  void customize(json& config) override {
-    config["meters"][0]["timeout_s"] = 1e308;
-    config["stages"][0]["response_timeout_s"] = 1e308;
+  void customize_bench(ci::BenchConfig& bench) override {
+    bench.meters[0].timeout_s = 1e308;
+    bench.stages[0].response_timeout_s = 1e308;
   }
 };
 
