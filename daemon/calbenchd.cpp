@@ -101,6 +101,10 @@ int main(int argc, char** argv) {
     return app.exit(e) == 0 ? 0 : exit_bad_input;
   }
 
+  // The data directory (runs, journals, wire log) is for the daemon's user and group only:
+  // directories 0750, files 0640; the token file is created 0600.
+  ::umask(027);
+
   // Signals go to one thread that waits for them; every other thread has them blocked.
   sigset_t signals;
   sigemptyset(&signals);
@@ -164,17 +168,19 @@ int main(int argc, char** argv) {
     return exit_bad_input;
   }
 
-  auto wire_log = std::make_shared<calbench::instruments::WireLog>();
-  {
-    // Every instrument exchange also goes to DIR/wire.log, appended as it happens.
-    auto stream = std::make_shared<std::ofstream>(fs::path(data_dir) / "wire.log", std::ios::app);
-    auto mutex = std::make_shared<std::mutex>();
-    wire_log->set_sink([stream, mutex](const calbench::instruments::WireLogEntry& e) {
-      std::lock_guard lock(*mutex);
-      *stream << calbench::instruments::format(e) << "\n";
-      stream->flush();
-    });
+  // Every instrument exchange goes to DIR/wire.log as it happens (rotated by size: wire.log.1
+  // ... .3); nothing is kept in memory, so a daemon that runs for months stays flat.
+  std::shared_ptr<calbench::instruments::WireLogFile> wire_file;
+  try {
+    wire_file =
+        std::make_shared<calbench::instruments::WireLogFile>(fs::path(data_dir) / "wire.log");
+  } catch (const std::exception& e) {
+    spdlog::error("{}", e.what());
+    return exit_bad_input;
   }
+  auto wire_log = std::make_shared<calbench::instruments::WireLog>(0);
+  wire_log->set_sink(
+      [wire_file](const calbench::instruments::WireLogEntry& e) { wire_file->write(e); });
   calbench::daemon::EventBus events;
   calbench::daemon::ManagerOptions manager_options{data_dir, CALBENCH_VERSION, bench_text};
   calbench::daemon::Manager manager(bench, manager_options,

@@ -1,8 +1,12 @@
 #include "manager.hpp"
 
+#include <sys/stat.h>
+
+#include <algorithm>
+#include <cctype>
 #include <fstream>
 #include <random>
-#include <regex>
+#include <set>
 
 #include "bench_io.hpp"
 #include "calbench/sequences/sequence.hpp"
@@ -19,6 +23,13 @@ using nlohmann::json;
 
 namespace {
 
+// Run directories are private to the daemon's user and group: the journal, the readings and
+// the bench's identity are not for every local account.
+constexpr fs::perms run_dir_perms =
+    fs::perms::owner_all | fs::perms::group_read | fs::perms::group_exec;
+
+const char* const shutting_down = "calbenchd is shutting down";
+
 std::string new_run_id() {
   const std::time_t t = std::time(nullptr);
   char stamp[32];
@@ -27,6 +38,13 @@ std::string new_run_id() {
   char suffix[8];
   std::snprintf(suffix, sizeof suffix, "%04x", unsigned(rd() & 0xffff));
   return std::string(stamp) + "-" + suffix;
+}
+
+std::string now_iso() {
+  const std::time_t t = std::time(nullptr);
+  char stamp[32];
+  std::strftime(stamp, sizeof stamp, "%Y-%m-%dT%H:%M:%SZ", std::gmtime(&t));
+  return stamp;
 }
 
 std::optional<std::string> slurp(const fs::path& p) {
@@ -42,12 +60,60 @@ json errors_json(const std::vector<sequences::ValidationError>& errors) {
   return list;
 }
 
+bool names_a_secret(const std::string& key) {
+  std::string k = key;
+  std::transform(k.begin(), k.end(), k.begin(), [](unsigned char c) { return std::tolower(c); });
+  for (const char* word : {"token", "password", "passwd", "secret"})
+    if (k.find(word) != std::string::npos) return true;
+  return false;
+}
+
+void redact(json& j) {
+  if (j.is_object()) {
+    for (auto it = j.begin(); it != j.end(); ++it) {
+      if (names_a_secret(it.key()))
+        it.value() = "<redacted>";
+      else
+        redact(it.value());
+    }
+  } else if (j.is_array()) {
+    for (json& element : j) redact(element);
+  }
+}
+
+const json* member(const json& object, const char* key) {
+  const auto it = object.find(key);
+  return it == object.end() ? nullptr : &*it;
+}
+
+// Why a run's files cannot be trusted; thrown inside compute_summary only.
+struct Damaged {
+  std::string reason;
+};
+
 }  // namespace
+
+json redacted_config(const std::string& config_text) {
+  json doc = json::parse(config_text, nullptr, false);
+  if (doc.is_discarded()) return nullptr;
+  redact(doc);
+  return doc;
+}
+
+struct Manager::Prepared {
+  sequences::Sequence sequence;
+  Plan plan;
+};
 
 Manager::Manager(instruments::BenchConfig bench, ManagerOptions options,
                  std::unique_ptr<BenchIo> io, EventBus& events)
     : bench_(std::move(bench)), options_(std::move(options)), io_(std::move(io)), events_(events) {
-  fs::create_directories(options_.data_dir / "runs");
+  if (!options_.planner) options_.planner = make_plan;
+  const fs::path runs = options_.data_dir / "runs";
+  fs::create_directories(runs);
+  fs::permissions(runs, run_dir_perms);
+  std::lock_guard lock(mutex_);
+  start_probe_locked();
 }
 
 Manager::~Manager() {
@@ -56,205 +122,441 @@ Manager::~Manager() {
 }
 
 bool Manager::valid_run_id(const std::string& id) const {
-  static const std::regex pattern("[0-9A-Za-z][0-9A-Za-z_-]{0,63}");
-  return std::regex_match(id, pattern) && fs::is_directory(run_dir(id));
+  // [0-9A-Za-z][0-9A-Za-z_-]{0,63}, checked by hand: the id comes from the request line.
+  if (id.empty() || id.size() > 64 || !std::isalnum(static_cast<unsigned char>(id[0])))
+    return false;
+  for (const char c : id)
+    if (!std::isalnum(static_cast<unsigned char>(c)) && c != '_' && c != '-') return false;
+  return fs::is_directory(run_dir(id));
 }
 
 fs::path Manager::run_dir(const std::string& id) const { return options_.data_dir / "runs" / id; }
 
-void Manager::reap_finished() {
+std::size_t Manager::summaries_computed() const {
+  std::lock_guard lock(summaries_mutex_);
+  return summaries_computed_;
+}
+
+void Manager::join_campaign(const std::shared_ptr<Campaign>& c) {
+  std::lock_guard lock(join_mutex_);
+  c->join();
+}
+
+void Manager::reap_finished_locked() {
   if (campaign_ && campaign_->finished()) {
-    campaign_->join();
+    join_campaign(campaign_);
     campaign_.reset();
     campaign_id_.clear();
   }
 }
 
-ApiResult Manager::submit(const std::string& sequence_text) {
+std::optional<ApiResult> Manager::refuse_start_locked() const {
+  if (closing_) return ApiResult{503, {{"error", shutting_down}}};
+  if (campaign_)
+    return ApiResult{409,
+                     {{"error", "a campaign is running on this bench"}, {"run", campaign_id_}}};
+  if (starting_) return ApiResult{409, {{"error", "a campaign is being started on this bench"}}};
+  return std::nullopt;
+}
+
+void Manager::start_probe_locked() {
+  if (probing_ || closing_ || campaign_ || starting_) return;
+  // The previous probe thread has ended its work (probing_ is false); only its exit is left.
+  if (probe_thread_.joinable()) probe_thread_.join();
+  probing_ = true;
+  last_probe_start_ = std::chrono::steady_clock::now();
+  probe_thread_ = std::thread([this] {
+    try {
+      io_->probe();
+    } catch (...) {
+      // probe() reports through status(); nothing may escape this thread.
+    }
+    std::lock_guard lock(mutex_);
+    probing_ = false;
+    last_probe_end_ = now_iso();
+    probe_done_.notify_all();
+  });
+}
+
+std::shared_ptr<Campaign> Manager::running(const std::string& id) const {
   std::lock_guard lock(mutex_);
-  reap_finished();
-  sequences::Sequence sequence;
+  return campaign_ && campaign_id_ == id ? campaign_ : nullptr;
+}
+
+ApiResult Manager::submit(const std::string& sequence_text) {
+  // Busy and closing come first, before the body is even parsed: a big sequence sent while a
+  // campaign runs costs nothing.
+  {
+    std::lock_guard lock(mutex_);
+    reap_finished_locked();
+    if (auto refused = refuse_start_locked()) return *refused;
+    starting_ = true;
+  }
+  struct Release {
+    Manager& m;
+    ~Release() {
+      std::lock_guard lock(m.mutex_);
+      m.starting_ = false;
+    }
+  } release{*this};
+
+  // Parsing and planning without the lock: every other request is answered meanwhile.
+  Prepared prepared;
   try {
-    sequence = sequences::parse_sequence(sequence_text, "request body", bench_);
+    prepared.sequence = sequences::parse_sequence(sequence_text, "request body", bench_);
   } catch (const sequences::SequenceError& e) {
     return {400, {{"error", "invalid sequence"}, {"errors", errors_json(e.errors())}}};
   }
-  Plan plan;
   try {
-    plan = make_plan(sequence, bench_);
+    prepared.plan = options_.planner(prepared.sequence, bench_);
   } catch (const PlanError& e) {
     json list = json::array();
     for (const auto& p : e.problems())
       list.push_back({{"source", "request body"}, {"pointer", p.pointer}, {"reason", p.reason}});
     return {400, {{"error", "the sequence cannot run on this bench"}, {"errors", list}}};
+  } catch (const std::bad_alloc&) {
+    return {400,
+            {{"error", "the sequence cannot run on this bench"},
+             {"errors",
+              json::array({{{"source", "request body"},
+                            {"pointer", "/steps"},
+                            {"reason", "the plan does not fit in memory: too many positions"}}})}}};
   }
-  if (campaign_)
-    return {409, {{"error", "a campaign is running on this bench"}, {"run", campaign_id_}}};
-
-  const std::string id = new_run_id();
-  const fs::path dir = run_dir(id);
-  fs::create_directories(dir);
+  const std::size_t total = prepared.plan.positions.size();
   json run{
-      {"id", id},
       {"schema", "calbench.run/1"},
-      {"sequence", json::parse(sequence_text)},
+      {"sequence", json::parse(sequence_text, nullptr, false)},
       {"sequence_text", sequence_text},
-      {"bench", options_.bench_text.empty() ? json(nullptr)
-                                            : json::parse(options_.bench_text, nullptr, false)},
+      {"bench", options_.bench_text.empty() ? json(nullptr) : redacted_config(options_.bench_text)},
       {"software_version", options_.software_version},
       {"started", ""},
       {"state", "created"},
-      {"total_positions", plan.positions.size()}};
-  {
-    const std::time_t t = std::time(nullptr);
-    char stamp[32];
-    std::strftime(stamp, sizeof stamp, "%Y-%m-%dT%H:%M:%SZ", std::gmtime(&t));
-    run["started"] = stamp;
+      {"total_positions", total}};
+
+  std::unique_lock lock(mutex_);
+  if (closing_) return {503, {{"error", shutting_down}}};
+  // The probe uses the instruments from its own thread: the campaign waits until it is done.
+  probe_done_.wait(lock, [&] { return !probing_; });
+  if (closing_) return {503, {{"error", shutting_down}}};
+  std::string id = new_run_id();
+  while (fs::exists(run_dir(id))) id = new_run_id();
+  const fs::path dir = run_dir(id);
+  try {
+    fs::create_directories(dir);
+    fs::permissions(dir, run_dir_perms);
+    run["id"] = id;
+    run["started"] = now_iso();
+    write_atomically(dir / "run.json",
+                     run.dump(2, ' ', false, json::error_handler_t::replace) + "\n");
+    campaign_ = std::make_shared<Campaign>(id, dir, std::move(prepared.sequence),
+                                           std::move(prepared.plan), bench_, *io_, events_,
+                                           CampaignOptions{3, options_.software_version}, false);
+  } catch (const std::exception& e) {
+    return {500, {{"error", "cannot create run " + id + ": " + e.what()}}};
   }
-  write_atomically(dir / "run.json",
-                   run.dump(2, ' ', false, json::error_handler_t::replace) + "\n");
-  campaign_ =
-      std::make_unique<Campaign>(id, dir, std::move(sequence), std::move(plan), bench_, *io_,
-                                 events_, CampaignOptions{3, options_.software_version}, false);
   campaign_id_ = id;
   campaign_->start();
-  return {201, {{"id", id}, {"total_positions", run["total_positions"]}}};
+  return {201, {{"id", id}, {"total_positions", total}}};
 }
 
-ApiResult Manager::start_campaign(const std::string& id, bool resume) {
-  const auto text = slurp(run_dir(id) / "run.json");
-  if (!text) return {404, {{"error", "run " + id + " has no run.json"}}};
-  const json run = json::parse(*text, nullptr, false);
-  if (run.is_discarded() || !run.contains("sequence_text"))
-    return {500, {{"error", "run.json of " + id + " is damaged"}}};
-  sequences::Sequence sequence;
-  Plan plan;
+ApiResult Manager::resume_run(const std::string& id) {
+  const json summary = summary_of(id);
+  if (summary.contains("damaged"))
+    return {409,
+            {{"error", "run " + id + " is damaged and cannot be resumed: " +
+                           summary["damaged"].get<std::string>()},
+             {"damaged", summary["damaged"]}}};
+  const std::string state = summary.value("state", "");
+  if (state != "interrupted" && state != "failed")
+    return {409,
+            {{"error", "run " + id + " is " + state +
+                           ": only an interrupted, paused or failed run can be resumed"}}};
+  // compute_summary checked run.json's sequence_text; a race with a hand edit still ends here.
+  const json run = json::parse(slurp(run_dir(id) / "run.json").value_or(""), nullptr, false);
+  if (!run.is_object() || !run.contains("sequence_text") || !run["sequence_text"].is_string())
+    return {409, {{"error", "run " + id + " is damaged: run.json has no sequence_text"}}};
+  Prepared prepared;
   try {
-    sequence = sequences::parse_sequence(run["sequence_text"].get<std::string>(), id + "/run.json",
-                                         bench_);
-    plan = make_plan(sequence, bench_);
+    prepared.sequence = sequences::parse_sequence(run["sequence_text"].get<std::string>(),
+                                                  id + "/run.json", bench_);
+    prepared.plan = options_.planner(prepared.sequence, bench_);
   } catch (const std::exception& e) {
     return {409,
             {{"error", std::string("the run's sequence no longer fits this bench: ") + e.what()}}};
   }
-  campaign_ = std::make_unique<Campaign>(id, run_dir(id), std::move(sequence), std::move(plan),
-                                         bench_, *io_, events_,
-                                         CampaignOptions{3, options_.software_version}, resume);
+
+  std::unique_lock lock(mutex_);
+  if (closing_) return {503, {{"error", shutting_down}}};
+  probe_done_.wait(lock, [&] { return !probing_; });
+  if (closing_) return {503, {{"error", shutting_down}}};
+  try {
+    campaign_ = std::make_shared<Campaign>(id, run_dir(id), std::move(prepared.sequence),
+                                           std::move(prepared.plan), bench_, *io_, events_,
+                                           CampaignOptions{3, options_.software_version}, true);
+  } catch (const std::exception& e) {
+    return {409, {{"error", "run " + id + " cannot be resumed: " + e.what()}}};
+  }
   campaign_id_ = id;
   campaign_->start();
   return {202, {{"id", id}, {"state", "resuming"}}};
 }
 
-json Manager::status_json(const std::string& id) const {
-  if (campaign_ && campaign_id_ == id) {
-    const RunSnapshot s = campaign_->snapshot();
-    json j{{"id", id},
-           {"state", name_of(s.state)},
-           {"progress", {{"done", s.done}, {"total", s.total}}},
-           {"current_step", s.current_step ? json(*s.current_step) : json(nullptr)},
-           {"current_step_type", s.current_step_type},
-           {"eta_s", s.eta_s ? json(*s.eta_s) : json(nullptr)},
-           {"last_error", s.last_error.empty() ? json(nullptr) : json(s.last_error)}};
-    if (!s.prompt.empty()) j["prompt"] = s.prompt;
-    return j;
-  }
-  // Not running: everything from the run's files.
+json Manager::live_status(const std::string& id, const Campaign& c) const {
+  const RunSnapshot s = c.snapshot();
+  json j{{"id", id},
+         {"state", name_of(s.state)},
+         {"progress", {{"done", s.done}, {"total", s.total}}},
+         {"current_step", s.current_step ? json(*s.current_step) : json(nullptr)},
+         {"current_step_type", s.current_step_type},
+         {"eta_s", s.eta_s ? json(*s.eta_s) : json(nullptr)},
+         {"last_error", s.last_error.empty() ? json(nullptr) : json(s.last_error)}};
+  if (!s.prompt.empty()) j["prompt"] = s.prompt;
+  return j;
+}
+
+Manager::RunFilesStamp Manager::stamp_of(const std::string& id) const {
+  const auto stamp = [](const fs::path& p) {
+    struct stat st {};
+    if (::stat(p.c_str(), &st) != 0) return FileStamp{};
+    return FileStamp{true, std::uintmax_t(st.st_size),
+                     std::int64_t(st.st_mtim.tv_sec) * 1'000'000'000 + st.st_mtim.tv_nsec};
+  };
   const fs::path dir = run_dir(id);
-  const json run = json::parse(slurp(dir / "run.json").value_or("{}"), nullptr, false);
-  const auto records = read_journal(dir / "journal.jsonl").records;
-  std::size_t done = 0;
-  std::string last_error;
-  for (const auto& r : records) {
-    if (r.value("type", "") == "reading") ++done;
-    if (r.value("type", "") == "fault") last_error = r.value("error", "");
-    if (r.value("type", "") == "end" && r.contains("error")) last_error = r.value("error", "");
+  return {stamp(dir / "run.json"), stamp(dir / "journal.jsonl"), stamp(dir / "calibration.json")};
+}
+
+json Manager::summary_of(const std::string& id) const {
+  const RunFilesStamp stamp = stamp_of(id);
+  {
+    std::lock_guard lock(summaries_mutex_);
+    const auto it = summaries_.find(id);
+    if (it != summaries_.end() && it->second.stamp == stamp) return it->second.summary;
   }
-  return {{"id", id},
-          {"state", name_of(state_from_journal(records))},
-          {"progress",
-           {{"done", done}, {"total", run.is_object() ? run.value("total_positions", 0) : 0}}},
-          {"current_step", nullptr},
-          {"eta_s", nullptr},
-          {"last_error", last_error.empty() ? json(nullptr) : json(last_error)},
-          {"started", run.is_object() ? run.value("started", "") : ""},
-          {"ended", run.is_object() ? run.value("ended", "") : ""}};
+  // A file that changes while it is read leaves a stamp older than what was read: the next
+  // request reads it again, never the other way round.
+  json summary = compute_summary(id);
+  std::lock_guard lock(summaries_mutex_);
+  summaries_[id] = {stamp, summary};
+  ++summaries_computed_;
+  return summary;
+}
+
+json Manager::compute_summary(const std::string& id) const {
+  const fs::path dir = run_dir(id);
+  json out{{"id", id},
+           {"state", "damaged"},
+           {"progress", {{"done", 0}, {"total", 0}}},
+           {"current_step", nullptr},
+           {"eta_s", nullptr},
+           {"last_error", nullptr},
+           {"started", ""},
+           {"ended", ""}};
+  try {
+    const auto run_text = slurp(dir / "run.json");
+    if (!run_text) throw Damaged{"run.json is missing"};
+    json run;
+    try {
+      run = json::parse(*run_text);
+    } catch (const json::exception& e) {
+      throw Damaged{std::string("run.json: ") + e.what()};
+    }
+    if (!run.is_object()) throw Damaged{"run.json: not a JSON object"};
+    const json* total = member(run, "total_positions");
+    if (!total || !total->is_number_unsigned())
+      throw Damaged{"run.json: /total_positions: expected a whole number of positions"};
+    const json* text = member(run, "sequence_text");
+    if (!text || !text->is_string()) throw Damaged{"run.json: /sequence_text: expected a string"};
+    for (const char* key : {"started", "ended"}) {
+      const json* v = member(run, key);
+      if (v && !v->is_string())
+        throw Damaged{std::string("run.json: /") + key + ": expected a string"};
+      if (v) out[key] = *v;
+    }
+    out["progress"]["total"] = *total;
+    const std::size_t total_positions = total->get<std::size_t>();
+
+    if (!fs::exists(dir / "journal.jsonl"))
+      throw Damaged{"journal.jsonl is missing: the run's readings are lost"};
+    std::vector<json> records;
+    try {
+      records = read_journal(dir / "journal.jsonl").records;
+    } catch (const std::exception& e) {
+      throw Damaged{e.what()};
+    }
+    std::set<std::size_t> positions;
+    std::string last_error;
+    for (std::size_t k = 0; k < records.size(); ++k) {
+      const json& r = records[k];
+      const std::string where = "journal.jsonl: record " + std::to_string(k + 1) + ": ";
+      if (!r.is_object() || !r.contains("type") || !r["type"].is_string())
+        throw Damaged{where + "not an object with a \"type\""};
+      const std::string type = r["type"].get<std::string>();
+      if (type == "reading") {
+        const json* p = member(r, "position");
+        if (!p || !p->is_number_unsigned() || p->get<std::size_t>() >= total_positions)
+          throw Damaged{where + "/position: expected a position below " +
+                        std::to_string(total_positions)};
+        positions.insert(p->get<std::size_t>());
+      } else if (type == "ack") {
+        const json* s = member(r, "step");
+        if (!s || !s->is_number_unsigned()) throw Damaged{where + "/step: expected a step number"};
+      } else if (type == "end") {
+        const json* s = member(r, "state");
+        if (!s || !s->is_string()) throw Damaged{where + "/state: expected a string"};
+      }
+      if (type == "fault" || type == "stage_fault" || type == "end") {
+        const json* e = member(r, "error");
+        if (e && e->is_string()) last_error = e->get<std::string>();
+      }
+    }
+    if (fs::exists(dir / "calibration.json")) {
+      try {
+        const json calibration = json::parse(slurp(dir / "calibration.json").value_or(""));
+        if (!calibration.is_object()) throw Damaged{"calibration.json: not a JSON object"};
+      } catch (const json::exception& e) {
+        throw Damaged{std::string("calibration.json: ") + e.what()};
+      }
+    }
+    out["state"] = name_of(state_from_journal(records));
+    out["progress"]["done"] = positions.size();
+    out["last_error"] = last_error.empty() ? json(nullptr) : json(last_error);
+  } catch (const Damaged& d) {
+    out["state"] = "damaged";
+    out["damaged"] = d.reason;
+  } catch (const std::exception& e) {
+    out["state"] = "damaged";
+    out["damaged"] = e.what();
+  }
+  return out;
 }
 
 ApiResult Manager::list_runs() const {
-  std::lock_guard lock(mutex_);
+  // Only the names and the running campaign under the lock; the files are read without it.
   std::vector<std::string> ids;
-  for (const auto& entry : fs::directory_iterator(options_.data_dir / "runs"))
-    if (entry.is_directory()) ids.push_back(entry.path().filename().string());
+  std::shared_ptr<Campaign> campaign;
+  std::string campaign_id;
+  {
+    std::lock_guard lock(mutex_);
+    std::error_code ec;
+    for (const auto& entry : fs::directory_iterator(options_.data_dir / "runs", ec))
+      if (entry.is_directory(ec)) ids.push_back(entry.path().filename().string());
+    campaign = campaign_;
+    campaign_id = campaign_id_;
+  }
   std::sort(ids.begin(), ids.end());
   json runs = json::array();
-  for (const auto& id : ids) runs.push_back(status_json(id));
+  for (const auto& id : ids)
+    runs.push_back(campaign && id == campaign_id ? live_status(id, *campaign) : summary_of(id));
   return {200, {{"runs", runs}}};
 }
 
 ApiResult Manager::run_status(const std::string& id) const {
-  std::lock_guard lock(mutex_);
-  return {200, status_json(id)};
+  if (const auto c = running(id)) return {200, live_status(id, *c)};
+  return {200, summary_of(id)};
 }
 
 ApiResult Manager::control(const std::string& id, const std::string& action) {
-  std::lock_guard lock(mutex_);
-  reap_finished();
-  const bool running = campaign_ && campaign_id_ == id;
-  if (action == "resume" && !running) {
-    if (campaign_) return {409, {{"error", "another campaign is running"}, {"run", campaign_id_}}};
-    const RunState state = state_from_journal(read_journal(run_dir(id) / "journal.jsonl").records);
-    if (state != RunState::interrupted)
-      return {409,
-              {{"error", "run " + id + " is " + std::string(name_of(state)) +
-                             ", not interrupted or paused"}}};
-    return start_campaign(id, true);
+  static const std::set<std::string> actions{"pause", "resume", "abort", "ack"};
+  if (!actions.count(action)) return {404, {{"error", "unknown action " + action}}};
+  std::shared_ptr<Campaign> c;
+  {
+    std::lock_guard lock(mutex_);
+    if (closing_) return {503, {{"error", shutting_down}}};
+    reap_finished_locked();
+    if (campaign_ && campaign_id_ == id) {
+      c = campaign_;
+    } else if (action != "resume") {
+      return {409, {{"error", "run " + id + " is not running"}}};
+    } else {
+      if (campaign_)
+        return {409, {{"error", "another campaign is running"}, {"run", campaign_id_}}};
+      if (starting_) return {409, {{"error", "a campaign is being started on this bench"}}};
+      starting_ = true;
+    }
   }
-  if (!running) return {409, {{"error", "run " + id + " is not running"}}};
+  if (!c) {
+    struct Release {
+      Manager& m;
+      ~Release() {
+        std::lock_guard lock(m.mutex_);
+        m.starting_ = false;
+      }
+    } release{*this};
+    return resume_run(id);
+  }
   if (action == "pause") {
-    campaign_->pause();
+    c->pause();
     return {202, {{"id", id}, {"requested", "pause"}}};
   }
   if (action == "resume") {
-    if (!campaign_->resume()) return {409, {{"error", "run " + id + " is not paused"}}};
+    if (!c->resume()) return {409, {{"error", "run " + id + " is not paused"}}};
     return {202, {{"id", id}, {"requested", "resume"}}};
   }
   if (action == "abort") {
-    campaign_->abort();
+    c->abort();
     return {202, {{"id", id}, {"requested", "abort"}}};
   }
-  if (action == "ack") {
-    if (!campaign_->acknowledge())
-      return {409, {{"error", "run " + id + " is not waiting for an operator"}}};
-    return {202, {{"id", id}, {"requested", "ack"}}};
-  }
-  return {404, {{"error", "unknown action " + action}}};
+  if (!c->acknowledge()) return {409, {{"error", "run " + id + " is not waiting for an operator"}}};
+  return {202, {{"id", id}, {"requested", "ack"}}};
 }
 
 ApiResult Manager::calibration(const std::string& id) const {
-  std::lock_guard lock(mutex_);
-  if (campaign_ && campaign_id_ == id) {
-    const RunSnapshot s = campaign_->snapshot();
+  const auto c = running(id);
+  if (c) {
+    const RunSnapshot s = c->snapshot();
     if (!s.calibration.is_null()) return {200, s.calibration};
+  } else {
+    const json summary = summary_of(id);
+    if (summary.contains("damaged"))
+      return {409,
+              {{"error", "run " + id + " is damaged: " + summary["damaged"].get<std::string>()},
+               {"damaged", summary["damaged"]}}};
   }
   const auto text = slurp(run_dir(id) / "calibration.json");
   if (!text)
     return {404, {{"error", "run " + id + " has no calibration yet: no sweep has completed"}}};
-  return {200, json::parse(*text)};
+  json calibration = json::parse(*text, nullptr, false);
+  if (calibration.is_discarded())
+    return {409,
+            {{"error", "run " + id + " is damaged: calibration.json is not JSON"},
+             {"damaged", "calibration.json is not JSON"}}};
+  return {200, calibration};
 }
 
 std::optional<std::string> Manager::run_file(const std::string& id, const std::string& name) const {
-  std::lock_guard lock(mutex_);
-  if (name == "report.html" && !fs::exists(run_dir(id) / name)) {
-    // A running campaign writes its report at the end: make one now from what there is.
-    const auto csv = slurp(run_dir(id) / "readings.csv").value_or("");
-    const json run = json::parse(slurp(run_dir(id) / "run.json").value_or("{}"), nullptr, false);
-    const auto records = read_journal(run_dir(id) / "journal.jsonl").records;
-    return report_html(run, csv, csv.empty() ? std::nullopt : calibrate_readings_csv(csv), records);
+  const fs::path dir = run_dir(id);
+  if (name == "report.html" && !fs::exists(dir / name)) {
+    // A running campaign writes its report at the end: make one now from what there is. A
+    // damaged run has none.
+    if (!running(id) && summary_of(id).contains("damaged")) return std::nullopt;
+    try {
+      const auto csv = slurp(dir / "readings.csv").value_or("");
+      const json run = json::parse(slurp(dir / "run.json").value_or("{}"), nullptr, false);
+      const auto records = read_journal(dir / "journal.jsonl").records;
+      return report_html(run, csv, csv.empty() ? std::nullopt : calibrate_readings_csv(csv),
+                         records);
+    } catch (const std::exception&) {
+      return std::nullopt;
+    }
   }
-  return slurp(run_dir(id) / name);
+  return slurp(dir / name);
 }
 
-ApiResult Manager::bench_status() const {
+ApiResult Manager::bench_status() {
+  std::string campaign_id;
+  std::string probed;
+  {
+    std::unique_lock lock(mutex_);
+    reap_finished_locked();
+    // An idle bench is probed on request (at most once per probe_interval); a running campaign
+    // keeps status() live itself and is never disturbed.
+    const auto now = std::chrono::steady_clock::now();
+    if (!last_probe_start_ || now - *last_probe_start_ >= options_.probe_interval)
+      start_probe_locked();
+    if (probing_) probe_done_.wait_for(lock, options_.probe_wait, [&] { return !probing_; });
+    campaign_id = campaign_ ? campaign_id_ : "";
+    probed = last_probe_end_;
+  }
   json instruments = json::array();
   for (const InstrumentStatus& s : io_->status())
     instruments.push_back(
@@ -266,26 +568,42 @@ ApiResult Manager::bench_status() const {
          {"position_deg", s.position_deg ? json(*s.position_deg) : json(nullptr)},
          {"channel", s.channel.empty() ? json(nullptr) : json(s.channel)},
          {"last_error", s.last_error.empty() ? json(nullptr) : json(s.last_error)}});
-  std::lock_guard lock(mutex_);
   return {200,
           {{"name", bench_.name},
            {"instruments", instruments},
-           {"campaign", campaign_ ? json(campaign_id_) : json(nullptr)}}};
+           {"campaign", campaign_id.empty() ? json(nullptr) : json(campaign_id)},
+           {"probed", probed.empty() ? json(nullptr) : json(probed)}}};
 }
 
 void Manager::shut_down() {
   std::lock_guard lock(mutex_);
+  closing_ = true;
   if (campaign_) campaign_->shut_down();
 }
 
 void Manager::wait_idle() {
-  std::unique_ptr<Campaign> c;
-  {
+  for (;;) {
+    std::shared_ptr<Campaign> c;
+    {
+      std::lock_guard lock(mutex_);
+      c = campaign_;
+    }
+    if (!c) break;
+    // The campaign stays in its slot while it drains (parks): nothing else can take the bench.
+    join_campaign(c);
     std::lock_guard lock(mutex_);
-    c = std::move(campaign_);
-    campaign_id_.clear();
+    if (campaign_ == c) {
+      campaign_.reset();
+      campaign_id_.clear();
+    }
   }
-  if (c) c->join();
+  std::thread probe;
+  {
+    std::unique_lock lock(mutex_);
+    probe_done_.wait(lock, [&] { return !probing_; });
+    probe = std::move(probe_thread_);
+  }
+  if (probe.joinable()) probe.join();
 }
 
 }  // namespace calbench::daemon

@@ -1,21 +1,38 @@
 // The daemon's core: the bench, the runs in the data directory, at most one campaign at a time.
 // The HTTP API is a thin layer over this class.
+//
+// Locking: mutex_ guards the campaign slot and is only ever held for short, bounded work (no
+// sequence parsing or planning, no journal reading): every request can be answered while a
+// big plan is built or the runs are listed. Run summaries (what GET /api/v1/runs lists) are
+// cached per run directory under their own mutex and recomputed only when the run's files
+// change.
 #pragma once
 
+#include <chrono>
+#include <condition_variable>
+#include <cstdint>
 #include <filesystem>
+#include <functional>
+#include <map>
 #include <memory>
 #include <mutex>
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
+#include <thread>
 
 #include "calbench/instruments/bench_config.hpp"
+
+namespace calbench::sequences {
+struct Sequence;
+}
 
 namespace calbench::daemon {
 
 class BenchIo;
 class Campaign;
 class EventBus;
+struct Plan;
 
 struct ApiResult {
   int status = 200;
@@ -25,41 +42,105 @@ struct ApiResult {
 struct ManagerOptions {
   std::filesystem::path data_dir;
   std::string software_version;
-  std::string bench_text;  // the bench config as given, for run.json
+  std::string bench_text;  // the bench config as given, for run.json (secrets are redacted)
+  // GET /api/v1/bench probes the idle bench at most this often.
+  std::chrono::milliseconds probe_interval{1000};
+  // How long GET /api/v1/bench waits for a probe in progress before answering what it has.
+  std::chrono::milliseconds probe_wait{5000};
+  // Turns a valid sequence into a plan; make_plan unless a test substitutes it.
+  std::function<Plan(const sequences::Sequence&, const instruments::BenchConfig&)> planner{};
 };
+
+// Bench config text for run.json: the JSON with the value of every key that names a secret
+// (token, password, secret, in any case, anywhere in the document) replaced by "<redacted>".
+// Text that is not JSON gives null.
+nlohmann::json redacted_config(const std::string& config_text);
 
 class Manager {
  public:
+  // Starts a probe of the bench in the background (GET /api/v1/bench has something to show
+  // before the first run).
   Manager(instruments::BenchConfig bench, ManagerOptions options, std::unique_ptr<BenchIo> io,
           EventBus& events);
   ~Manager();
 
-  ApiResult submit(const std::string& sequence_text);  // 201 {id}, 400 {errors}, 409 busy
+  // 201 {id}, 400 {errors}, 409 busy (checked before the body is parsed), 503 shutting down.
+  ApiResult submit(const std::string& sequence_text);
   ApiResult list_runs() const;
   ApiResult run_status(const std::string& id) const;
-  ApiResult control(const std::string& id, const std::string& action);  // pause|resume|abort|ack
+  // pause|resume|abort|ack; 409 {error, damaged} for a damaged run, 503 shutting down.
+  ApiResult control(const std::string& id, const std::string& action);
   ApiResult calibration(const std::string& id) const;
   // Contents of a run's file (readings.csv, report.html); nullopt when there is none.
   std::optional<std::string> run_file(const std::string& id, const std::string& name) const;
-  ApiResult bench_status() const;
+  ApiResult bench_status();
 
-  void shut_down();  // SIGTERM: the campaign finishes its position, parks, stays resumable
-  void wait_idle();  // until no campaign runs
+  // SIGTERM: from now on every mutating request answers 503; the campaign finishes its
+  // position, parks, stays resumable. Returns at once.
+  void shut_down();
+  // Until no campaign and no probe runs. The campaign stays in its slot until it has ended,
+  // so nothing else can start on the bench in the meantime.
+  void wait_idle();
   bool valid_run_id(const std::string& id) const;
 
+  // How many times a run's files were read and summarised (the cache's misses).
+  std::size_t summaries_computed() const;
+
  private:
+  struct FileStamp {
+    bool exists = false;
+    std::uintmax_t size = 0;
+    std::int64_t mtime_ns = 0;
+    bool operator==(const FileStamp&) const = default;
+  };
+  struct RunFilesStamp {
+    FileStamp run, journal, calibration;
+    bool operator==(const RunFilesStamp&) const = default;
+  };
+  struct CachedSummary {
+    RunFilesStamp stamp;
+    nlohmann::json summary;  // status_json of a run that is not running; "damaged" key if so
+  };
+  // A sequence, parsed and planned, ready for a Campaign.
+  struct Prepared;
+
   std::filesystem::path run_dir(const std::string& id) const;
-  nlohmann::json status_json(const std::string& id) const;
-  ApiResult start_campaign(const std::string& id, bool resume);
-  void reap_finished();
+  // The run's summary from its files (cached): never throws, a damaged run says why.
+  nlohmann::json summary_of(const std::string& id) const;
+  nlohmann::json compute_summary(const std::string& id) const;
+  RunFilesStamp stamp_of(const std::string& id) const;
+  nlohmann::json live_status(const std::string& id, const Campaign& c) const;
+  std::shared_ptr<Campaign> running(const std::string& id) const;
+
+  // The next three with mutex_ held.
+  std::optional<ApiResult> refuse_start_locked() const;  // 503 closing, 409 busy
+  void reap_finished_locked();
+  void start_probe_locked();
+
+  ApiResult resume_run(const std::string& id);
+  void join_campaign(const std::shared_ptr<Campaign>& c);
 
   instruments::BenchConfig bench_;
   ManagerOptions options_;
   std::unique_ptr<BenchIo> io_;
   EventBus& events_;
+
   mutable std::mutex mutex_;
-  std::unique_ptr<Campaign> campaign_;
+  std::condition_variable probe_done_;
+  bool closing_ = false;
+  bool starting_ = false;  // a submit or resume holds the bench while it parses and plans
+  std::shared_ptr<Campaign> campaign_;
   std::string campaign_id_;
+  bool probing_ = false;
+  std::optional<std::chrono::steady_clock::time_point> last_probe_start_;
+  std::string last_probe_end_;  // ISO time, empty before the first probe ended
+  std::thread probe_thread_;
+
+  std::mutex join_mutex_;  // std::thread::join from two threads at once is undefined
+
+  mutable std::mutex summaries_mutex_;
+  mutable std::map<std::string, CachedSummary> summaries_;
+  mutable std::size_t summaries_computed_ = 0;
 };
 
 }  // namespace calbench::daemon

@@ -1,0 +1,454 @@
+// The Manager against a fake bench: shutdown, probing, planning without the lock, run
+// summaries, damaged runs, resuming failed runs, secrets and modes of the run files.
+#include <gtest/gtest.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
+#include <future>
+#include <thread>
+
+#include "engine/event_bus.hpp"
+#include "engine/journal.hpp"
+#include "engine/manager.hpp"
+#include "engine/plan.hpp"
+#include "fake_bench_io.hpp"
+
+namespace calbench::daemon {
+namespace {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+using namespace std::chrono_literals;
+using test::FakeBenchIo;
+
+const fs::path source_dir = CALBENCH_SOURCE_DIR;
+
+std::string slurp(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+}
+
+void spit(const fs::path& p, const std::string& text) {
+  std::ofstream(p, std::ios::binary | std::ios::trunc) << text;
+}
+
+unsigned mode_of(const fs::path& p) {
+  struct stat st {};
+  EXPECT_EQ(::stat(p.c_str(), &st), 0) << p;
+  return st.st_mode & 0777;
+}
+
+const std::string quick_check = slurp(source_dir / "sequences" / "quick-check.json");
+
+// quick-check with the X sweep made `count` positions long.
+std::string big_sequence(long count) {
+  json s = json::parse(quick_check);
+  s["steps"][2]["step_deg"] = 360.0 / double(count);
+  s["steps"][2]["count"] = count;
+  return s.dump();
+}
+
+class ManagerTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = fs::temp_directory_path() /
+           ("calbench-manager-" +
+            std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()) + "-" +
+            std::to_string(::getpid()));
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+    bench_text_ = slurp(source_dir / "config" / "sim-bench.json");
+    bench_ = instruments::parse_bench_config(bench_text_, "sim-bench.json");
+  }
+  void TearDown() override {
+    manager_.reset();
+    fs::remove_all(dir_);
+  }
+
+  // A new daemon on the same data directory (the previous one is shut down first).
+  Manager& start(ManagerOptions options = {}, bool hold_probe = false) {
+    manager_.reset();
+    auto io = std::make_unique<FakeBenchIo>(bench_);
+    io_ = io.get();
+    if (hold_probe) io_->probe_gate.hold();
+    options.data_dir = dir_ / "data";
+    options.software_version = "test";
+    if (options.bench_text.empty()) options.bench_text = bench_text_;
+    manager_ = std::make_unique<Manager>(bench_, options, std::move(io), events_);
+    return *manager_;
+  }
+
+  // A run of quick-check to its end; returns its id.
+  std::string completed_run() {
+    const ApiResult r = manager_->submit(quick_check);
+    EXPECT_EQ(r.status, 201) << r.body.dump();
+    manager_->wait_idle();
+    return r.body.value("id", "");
+  }
+
+  fs::path run_dir(const std::string& id) const { return dir_ / "data" / "runs" / id; }
+
+  json listed(const std::string& id) const {
+    const ApiResult r = manager_->list_runs();
+    EXPECT_EQ(r.status, 200);
+    for (const json& run : r.body["runs"])
+      if (run["id"] == id) return run;
+    ADD_FAILURE() << "run " << id << " not listed: " << r.body.dump();
+    return json();
+  }
+
+  fs::path dir_;
+  std::string bench_text_;
+  instruments::BenchConfig bench_;
+  EventBus events_;
+  FakeBenchIo* io_ = nullptr;
+  std::unique_ptr<Manager> manager_;
+};
+
+// --- shutdown ------------------------------------------------------------------------------
+
+TEST_F(ManagerTest, AfterShutDownEveryMutationIsRefusedWith503AndTheRunStaysResumable) {
+  Manager& m = start();
+  io_->measure_gate.hold();
+  const ApiResult first = m.submit(quick_check);
+  ASSERT_EQ(first.status, 201);
+  const std::string id = first.body["id"];
+  ASSERT_TRUE(io_->measure_gate.wait_arrived(1));
+
+  m.shut_down();  // SIGTERM: the campaign is in the middle of its first measurement
+  const ApiResult again = m.submit(quick_check);
+  EXPECT_EQ(again.status, 503);
+  EXPECT_EQ(again.body, json({{"error", "calbenchd is shutting down"}}));
+  for (const char* action : {"pause", "resume", "abort", "ack"}) {
+    const ApiResult c = m.control(id, action);
+    EXPECT_EQ(c.status, 503) << action;
+    EXPECT_EQ(c.body.value("error", ""), "calbenchd is shutting down") << action;
+  }
+  EXPECT_EQ(m.list_runs().status, 200);  // reads still work while the engine drains
+  EXPECT_EQ(m.run_status(id).status, 200);
+
+  io_->measure_gate.release();
+  m.wait_idle();
+  EXPECT_EQ(m.submit(quick_check).status, 503);
+  EXPECT_EQ(m.run_status(id).body["state"], "interrupted");
+  EXPECT_EQ(m.run_status(id).body["progress"]["done"], 1);
+  EXPECT_EQ(io_->calls("home"), 2);  // the run's own homing only: nothing else took the bench
+
+  // The next daemon resumes it to the end, every position once.
+  Manager& next = start();
+  ASSERT_EQ(next.control(id, "resume").status, 202);
+  next.wait_idle();
+  EXPECT_EQ(next.run_status(id).body["state"], "completed");
+  std::map<std::size_t, int> readings;
+  for (const json& r : read_journal(run_dir(id) / "journal.jsonl").records)
+    if (r["type"] == "reading") ++readings[r["position"].get<std::size_t>()];
+  EXPECT_EQ(readings.size(), 18u);
+  for (const auto& [position, n] : readings) EXPECT_EQ(n, 1) << "position " << position;
+}
+
+TEST_F(ManagerTest, WaitIdleKeepsTheDrainingCampaignInItsSlot) {
+  Manager& m = start();
+  io_->measure_gate.hold();
+  const ApiResult first = m.submit(quick_check);
+  ASSERT_EQ(first.status, 201);
+  ASSERT_TRUE(io_->measure_gate.wait_arrived(1));
+  auto waiting = std::async(std::launch::async, [&] { m.wait_idle(); });
+  // wait_idle is now joining the campaign; give it time to get there on a loaded machine.
+  std::this_thread::sleep_for(300ms);
+  ASSERT_EQ(waiting.wait_for(0s), std::future_status::timeout);
+  const ApiResult second = m.submit(quick_check);
+  EXPECT_EQ(second.status, 409) << second.body.dump();
+  EXPECT_EQ(m.bench_status().body["campaign"], first.body["id"]);
+  io_->measure_gate.release();
+  waiting.get();
+  EXPECT_EQ(m.run_status(first.body["id"]).body["state"], "completed");
+  EXPECT_EQ(io_->calls("open"), 1);
+}
+
+// --- probing -------------------------------------------------------------------------------
+
+TEST_F(ManagerTest, TheBenchIsProbedAtStartInTheBackground) {
+  Manager& m = start({}, /*hold_probe=*/true);  // the constructor does not wait for the probe
+  ASSERT_TRUE(io_->probe_gate.wait_arrived(1));
+  auto status = std::async(std::launch::async, [&] { return m.bench_status(); });
+  std::this_thread::sleep_for(100ms);
+  EXPECT_EQ(status.wait_for(0s), std::future_status::timeout);  // it waits for the probe
+  io_->probe_gate.release();
+  const json bench = status.get().body;
+  ASSERT_EQ(bench["instruments"].size(), 5u);
+  for (const json& i : bench["instruments"]) {
+    EXPECT_TRUE(i["connected"].get<bool>()) << i.dump();
+    if (i["kind"] == "meter") {
+      EXPECT_EQ(i["identity"], "HEWLETT-PACKARD,34401A,0,fake");
+    }
+  }
+  EXPECT_TRUE(bench["probed"].is_string());
+  EXPECT_EQ(io_->calls("probe"), 1);
+  EXPECT_EQ(io_->calls("open"), 0);
+}
+
+TEST_F(ManagerTest, ProbesOnRequestAtMostOncePerIntervalAndNeverDuringACampaign) {
+  ManagerOptions slow;
+  slow.probe_interval = std::chrono::hours(1);
+  Manager& m = start(slow);
+  m.wait_idle();  // the probe at start has ended
+  for (int k = 0; k < 5; ++k) EXPECT_EQ(m.bench_status().status, 200);
+  EXPECT_EQ(io_->calls("probe"), 1);  // the one at start
+
+  ManagerOptions eager;
+  eager.probe_interval = 0ms;
+  Manager& e = start(eager);
+  e.wait_idle();
+  for (int k = 0; k < 5; ++k) e.bench_status();
+  EXPECT_EQ(io_->calls("probe"), 6);
+
+  io_->measure_gate.hold();
+  ASSERT_EQ(e.submit(quick_check).status, 201);
+  ASSERT_TRUE(io_->measure_gate.wait_arrived(1));
+  for (int k = 0; k < 5; ++k) EXPECT_EQ(e.bench_status().status, 200);
+  EXPECT_EQ(io_->calls("probe"), 6);
+  io_->measure_gate.release();
+  e.wait_idle();
+  EXPECT_EQ(io_->probes_during_campaign(), 0);
+}
+
+TEST_F(ManagerTest, ACampaignStartWaitsForTheProbeInProgress) {
+  Manager& m = start({}, /*hold_probe=*/true);
+  ASSERT_TRUE(io_->probe_gate.wait_arrived(1));
+  auto submitted = std::async(std::launch::async, [&] { return m.submit(quick_check); });
+  std::this_thread::sleep_for(200ms);
+  EXPECT_EQ(submitted.wait_for(0s), std::future_status::timeout);
+  EXPECT_EQ(io_->calls("open"), 0);
+  io_->probe_gate.release();
+  EXPECT_EQ(submitted.get().status, 201);
+  m.wait_idle();
+  EXPECT_EQ(io_->calls("open"), 1);
+  EXPECT_EQ(io_->probes_during_campaign(), 0);
+}
+
+// --- planning ------------------------------------------------------------------------------
+
+TEST_F(ManagerTest, BusyIsAnsweredBeforeTheBodyIsRead) {
+  Manager& m = start();
+  io_->measure_gate.hold();
+  ASSERT_EQ(m.submit(quick_check).status, 201);
+  ASSERT_TRUE(io_->measure_gate.wait_arrived(1));
+  EXPECT_EQ(m.submit("this is not JSON {").status, 409);
+  EXPECT_EQ(m.submit(big_sequence(50'000'000)).status, 409);  // never parsed, never planned
+  io_->measure_gate.release();
+  m.wait_idle();
+}
+
+TEST_F(ManagerTest, PlanningHoldsNoLockAndASecondSubmitIsBusy) {
+  test::Gate planning;
+  ManagerOptions options;
+  options.planner = [&](const sequences::Sequence& s, const instruments::BenchConfig& b) {
+    planning.pass();
+    return make_plan(s, b);
+  };
+  Manager& m = start(options);
+  completed_run();
+  planning.hold();
+
+  auto submitted = std::async(std::launch::async, [&] { return m.submit(quick_check); });
+  ASSERT_TRUE(planning.wait_arrived(2));  // the second plan is being built, and held there
+  auto listing = std::async(std::launch::async, [&] { return m.list_runs(); });
+  const bool answered = listing.wait_for(20s) == std::future_status::ready;
+  EXPECT_TRUE(answered) << "GET /api/v1/runs waited for the plan";
+  auto other = std::async(std::launch::async, [&] { return m.submit(quick_check); });
+  const bool busy = other.wait_for(20s) == std::future_status::ready;
+  EXPECT_TRUE(busy) << "a second POST waited for the plan";
+  planning.release();
+  if (answered) {
+    EXPECT_EQ(listing.get().body["runs"].size(), 1u);
+  }
+  if (busy) {
+    EXPECT_EQ(other.get().status, 409);
+  }
+  EXPECT_EQ(submitted.get().status, 201);
+  m.wait_idle();
+  EXPECT_EQ(planning.arrived(), 2);
+}
+
+// --- run summaries -------------------------------------------------------------------------
+
+TEST_F(ManagerTest, ListingRunsReadsEachRunsFilesOnceUntilTheyChange) {
+  Manager& m = start();
+  std::vector<std::string> ids;
+  for (int k = 0; k < 4; ++k) ids.push_back(completed_run());
+  // The listing needs every run's summary once; the next listings read no journal again.
+  EXPECT_EQ(m.summaries_computed(), 0u);
+  const json first = m.list_runs().body;
+  ASSERT_EQ(first["runs"].size(), 4u);
+  for (const json& r : first["runs"]) {
+    EXPECT_EQ(r["state"], "completed");
+    EXPECT_EQ(r["progress"]["done"], 18);
+    EXPECT_EQ(r["progress"]["total"], 18);
+  }
+  const std::size_t after_first = m.summaries_computed();
+  EXPECT_EQ(after_first, 4u);
+  for (int k = 0; k < 5; ++k) EXPECT_EQ(m.list_runs().body, first);
+  EXPECT_EQ(m.summaries_computed(), after_first);
+
+  // A changed journal is read again, and only that one.
+  {
+    std::ofstream(run_dir(ids[1]) / "journal.jsonl", std::ios::app)
+        << R"({"type":"end","state":"aborted","error":"by hand"})"
+        << "\n";
+  }
+  EXPECT_EQ(listed(ids[1])["state"], "aborted");
+  EXPECT_EQ(m.summaries_computed(), after_first + 1);
+
+  // A restarted daemon reads each run once.
+  Manager& next = start();
+  next.list_runs();
+  next.list_runs();
+  EXPECT_EQ(next.summaries_computed(), 4u);
+}
+
+// --- damaged runs --------------------------------------------------------------------------
+
+TEST_F(ManagerTest, ADamagedRunIsListedAsDamagedAndEverythingElseWorks) {
+  Manager& m = start();
+  const std::string good = completed_run();
+  const auto copy = [&](const std::string& name) {
+    fs::copy(run_dir(good), run_dir(name), fs::copy_options::recursive);
+    return run_dir(name);
+  };
+  {
+    const fs::path d = copy("bad-journal-line");
+    std::string j = slurp(d / "journal.jsonl");
+    j.insert(j.find('\n') + 1, "{\"type\": \"reading\", garbage\n");
+    spit(d / "journal.jsonl", j);
+  }
+  {
+    const fs::path d = copy("wrong-type");
+    json run = json::parse(slurp(d / "run.json"));
+    run["total_positions"] = "eighteen";
+    spit(d / "run.json", run.dump());
+  }
+  spit(copy("garbage-calibration") / "calibration.json", "\x01garbage");
+  fs::remove(copy("no-journal") / "journal.jsonl");
+  spit(copy("run-json-not-json") / "run.json", "{\"id\":");
+  {
+    const fs::path d = copy("record-not-object");
+    std::ofstream(d / "journal.jsonl", std::ios::app) << "[1,2,3]\n{\"type\":\"end\"}\n";
+  }
+
+  const ApiResult list = m.list_runs();
+  ASSERT_EQ(list.status, 200);
+  ASSERT_EQ(list.body["runs"].size(), 7u);
+  const std::map<std::string, std::string> expected{
+      {"bad-journal-line", "journal.jsonl:2: not a JSON record"},
+      {"wrong-type", "run.json: /total_positions"},
+      {"garbage-calibration", "calibration.json: "},
+      {"no-journal", "journal.jsonl is missing"},
+      {"run-json-not-json", "run.json: "},
+      {"record-not-object", "journal.jsonl: record "}};
+  for (const json& r : list.body["runs"]) {
+    const std::string id = r["id"];
+    if (id == good) {
+      EXPECT_EQ(r["state"], "completed");
+      EXPECT_FALSE(r.contains("damaged"));
+      continue;
+    }
+    ASSERT_TRUE(expected.count(id)) << id;
+    EXPECT_EQ(r["state"], "damaged") << id;
+    ASSERT_TRUE(r.contains("damaged") && r["damaged"].is_string()) << r.dump();
+    EXPECT_NE(r["damaged"].get<std::string>().find(expected.at(id)), std::string::npos)
+        << id << ": " << r["damaged"];
+  }
+
+  for (const auto& [id, reason] : expected) {
+    EXPECT_EQ(m.run_status(id).status, 200) << id;
+    EXPECT_EQ(m.run_status(id).body["state"], "damaged") << id;
+    const ApiResult resume = m.control(id, "resume");
+    EXPECT_EQ(resume.status, 409) << id;
+    EXPECT_NE(resume.body.value("error", "").find("damaged"), std::string::npos) << resume.body;
+    EXPECT_TRUE(resume.body.contains("damaged")) << id;
+    EXPECT_NE(m.calibration(id).status, 500) << id;
+    (void)m.run_file(id, "report.html");  // must not throw
+  }
+  EXPECT_EQ(m.calibration("garbage-calibration").status, 409);
+  EXPECT_EQ(m.calibration(good).status, 200);
+  EXPECT_EQ(io_->calls("open"), 1);  // nothing was resumed from position 0
+  // The bench is still usable.
+  EXPECT_EQ(listed(completed_run())["state"], "completed");
+}
+
+// --- failed runs ---------------------------------------------------------------------------
+
+TEST_F(ManagerTest, AFailedRunCanBeResumedOnceTheFaultIsCleared) {
+  Manager& m = start();
+  io_->measure_gate.hold();
+  const ApiResult r = m.submit(quick_check);
+  ASSERT_EQ(r.status, 201);
+  const std::string id = r.body["id"];
+  // Four positions measure, the fifth meets a persistent fault.
+  io_->measure_gate.allow(4);
+  ASSERT_TRUE(io_->measure_gate.wait_arrived(5));
+  io_->fail_measurements(true);
+  io_->measure_gate.release();
+  m.wait_idle();
+  ASSERT_EQ(m.run_status(id).body["state"], "failed");
+  EXPECT_EQ(m.run_status(id).body["progress"]["done"], 4);
+
+  io_->fail_measurements(false);
+  const ApiResult resumed = m.control(id, "resume");
+  ASSERT_EQ(resumed.status, 202) << resumed.body.dump();
+  m.wait_idle();
+  const json status = m.run_status(id).body;
+  EXPECT_EQ(status["progress"]["done"], 18);
+  std::map<std::size_t, int> readings;
+  for (const json& rec : read_journal(run_dir(id) / "journal.jsonl").records)
+    if (rec["type"] == "reading") ++readings[rec["position"].get<std::size_t>()];
+  EXPECT_EQ(readings.size(), 18u);
+  for (const auto& [position, n] : readings) EXPECT_EQ(n, 1) << "position " << position;
+
+  const ApiResult completed_again = m.control(id, "resume");
+  EXPECT_EQ(completed_again.status, 409);
+}
+
+// --- secrets and modes ---------------------------------------------------------------------
+
+TEST_F(ManagerTest, RunJsonCarriesNoSecretAndRunDirectoriesArePrivate) {
+  json bench = json::parse(bench_text_);
+  bench["daemon"] = {{"listen", "127.0.0.1:8470"}, {"token", "tok-5ecr3t-0123456789abcdef"}};
+  bench["meters"][0]["Password"] = "hunter2-hunter2";
+  bench["site"] = {{"upload", {{"api_secret", "s3cr3t-upload-key"}}}};
+  ManagerOptions options;
+  options.bench_text = bench.dump(2);
+  start(options);
+  fs::permissions(dir_ / "data" / "runs", fs::perms::all);  // as an older daemon left it
+  start(options);
+  const std::string id = completed_run();
+
+  const std::string text = slurp(run_dir(id) / "run.json");
+  for (const char* secret : {"tok-5ecr3t", "hunter2", "s3cr3t-upload"})
+    EXPECT_EQ(text.find(secret), std::string::npos) << secret;
+  const json run = json::parse(text);
+  EXPECT_EQ(run["bench"]["daemon"]["token"], "<redacted>");
+  EXPECT_EQ(run["bench"]["daemon"]["listen"], "127.0.0.1:8470");
+  EXPECT_EQ(run["bench"]["meters"][0]["Password"], "<redacted>");
+  EXPECT_EQ(run["bench"]["site"]["upload"]["api_secret"], "<redacted>");
+  EXPECT_EQ(run["bench"]["meters"][0]["name"], "dmm-x");
+  for (const auto& entry : fs::directory_iterator(run_dir(id)))
+    EXPECT_EQ(slurp(entry.path()).find("tok-5ecr3t"), std::string::npos) << entry.path();
+  EXPECT_EQ(mode_of(run_dir(id)), 0750u);
+  EXPECT_EQ(mode_of(dir_ / "data" / "runs"), 0750u);
+}
+
+TEST(RedactedConfig, ReplacesEverySecretKeyAtAnyDepth) {
+  const json r = redacted_config(
+      R"({"daemon":{"token":"a","TOKEN_FILE":"b"},"x":[{"db_password":"c"},{"Secret":{"k":1}}],"keep":"d"})");
+  EXPECT_EQ(
+      r,
+      json::parse(
+          R"({"daemon":{"token":"<redacted>","TOKEN_FILE":"<redacted>"},"x":[{"db_password":"<redacted>"},{"Secret":"<redacted>"}],"keep":"d"})"));
+  EXPECT_TRUE(redacted_config("not json").is_null());
+}
+
+}  // namespace
+}  // namespace calbench::daemon
