@@ -399,13 +399,16 @@ TEST(Api, RefusesUnauthenticatedOversizedAndBadRequestsWithoutHarm) {
   EXPECT_EQ(wrong.get("/api/v1/runs").status, 401);
   EXPECT_EQ(wrong.post("/api/v1/runs", slurp(quick_sequence)).status, 401);
 
-  const std::string id = bench.submit(quick_sequence);
-  EXPECT_EQ(good.post("/api/v1/runs", std::string(2 * 1024 * 1024, ' ')).status, 413);
-  const auto invalid = good.post(
-      "/api/v1/runs", R"({"schema": "calbench.sequence/1", "steps": [{"type": "warp"}]})");
+  // An idle bench validates the body; a busy one answers 409 before reading it (issue 9).
+  const std::string warp = R"({"schema": "calbench.sequence/1", "steps": [{"type": "warp"}]})";
+  const auto invalid = good.post("/api/v1/runs", warp);
   EXPECT_EQ(invalid.status, 400);
   EXPECT_TRUE(json::parse(invalid.body).contains("errors")) << invalid.body;
   EXPECT_EQ(good.post("/api/v1/runs", "{not json").status, 400);
+  const std::string id = bench.submit(quick_sequence);
+  EXPECT_EQ(good.post("/api/v1/runs", std::string(2 * 1024 * 1024, ' ')).status, 413);
+  EXPECT_EQ(good.post("/api/v1/runs", warp).status, 409);
+  EXPECT_EQ(good.post("/api/v1/runs", "{not json").status, 409);
   EXPECT_EQ(good.get("/api/v1/runs/../../etc/passwd").status, 404);
   EXPECT_EQ(good.get("/api/v1/nothing").status, 404);
   EXPECT_EQ(good.post("/api/v1/runs", slurp(quick_sequence)).status, 409)
