@@ -341,6 +341,15 @@ void ModbusStage::home_impl() {
   const std::string during = "while homing";
   check_abort(during);
   StageState s = read_state();
+  const auto text = profile_.alarm_texts.find(s.alarm_code);
+  if (s.alarm_code != 0 && text != profile_.alarm_texts.end() && text->second == "not homed" &&
+      profile_.commands.contains(StageAction::reset_alarm)) {
+    // Homing is what that alarm asks for (a drive restarted behind a link loss and was sent a
+    // move): reset it and home; any other alarm stays for the operator.
+    log(WireDirection::event, "alarm " + profile_.alarm_text(s.alarm_code) + ": reset to home");
+    reset_alarm_impl();
+    s = read_state();
+  }
   if (s.alarm_code != 0 || s.status.alarm.value_or(false)) throw_alarm(s, "before homing");
   issue(StageAction::home);
   const auto start = Clock::now();

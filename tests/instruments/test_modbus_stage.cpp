@@ -442,3 +442,19 @@ TEST(ModbusStage, ALostLinkKeepsItsFirstErrorBesideTheRefusedReconnects) {
     EXPECT_EQ(e.command(), "read 0x0002-0x000A (position, status, alarm)");
   }
 }
+
+// The re-homing after a drive restart: a latched alarm 3 (not homed) is what homing cures, so
+// home() resets it first; any other alarm still stops it.
+TEST(ModbusStage, HomeResetsANotHomedAlarmButNoOther) {
+  FakeStage fake(FakeStage::Link::tcp, ci::generic_profile());
+  ci::ModbusStage stage("sweep", ci::parse_modbus_uri(fake.uri(1)), ci::generic_profile(),
+                        fast_options());
+  fake.raise_alarm(1, 3);
+  stage.home();
+  EXPECT_EQ(fake.alarm_code(1), 0);
+  EXPECT_EQ(stage.homed(), true);
+  EXPECT_NEAR(stage.move_to(15.0).position_deg, 15.0, 0.01);
+  fake.raise_alarm(1, 2);
+  EXPECT_THROW(stage.home(), ci::StageAlarmError);
+  EXPECT_EQ(fake.alarm_code(1), 2);
+}
