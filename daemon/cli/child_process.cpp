@@ -5,6 +5,7 @@
 #include <signal.h>
 #include <spawn.h>
 #include <sys/inotify.h>
+#include <sys/syscall.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -51,12 +52,29 @@ bool ChildProcess::running() {
 int ChildProcess::stop() {
   if (pid_ <= 0) return status_;
   ::kill(pid_, SIGTERM);
-  for (int i = 0; i < 100; ++i) {  // 10 s for a clean stop
+  // 10 s for a clean stop, woken by the exit itself (a pidfd becomes readable), not by polling.
+  const int pidfd = int(::syscall(SYS_pidfd_open, pid_, 0));
+  if (pidfd >= 0) {
+    pollfd p{pidfd, POLLIN, 0};
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(10);
+    for (;;) {
+      const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(
+          deadline - std::chrono::steady_clock::now());
+      if (left.count() <= 0 || ::poll(&p, 1, int(left.count())) >= 0 || errno != EINTR) break;
+    }
+    ::close(pidfd);
     if (::waitpid(pid_, &status_, WNOHANG) == pid_) {
       pid_ = -1;
       return status_;
     }
-    ::usleep(100000);
+  } else {
+    for (int i = 0; i < 100; ++i) {  // no pidfd (Linux < 5.3): look every 100 ms
+      if (::waitpid(pid_, &status_, WNOHANG) == pid_) {
+        pid_ = -1;
+        return status_;
+      }
+      ::usleep(100000);
+    }
   }
   ::kill(pid_, SIGKILL);
   ::waitpid(pid_, &status_, 0);

@@ -1,7 +1,9 @@
 // calbench run | status | runs | pause | resume | abort | ack | report: the daemon's client.
+#include <sys/ioctl.h>
 #include <unistd.h>
 
 #include <CLI/CLI.hpp>
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
@@ -125,11 +127,21 @@ class ProgressDisplay {
     if (!position_.empty()) text += ", " + position_;
     text += ", ETA " + eta_;
     if (terminal_) {
-      const int width = 30;
-      const int filled = total_ ? int(std::size_t(width) * done_ / total_) : 0;
-      std::cout << "\r[" << std::string(std::size_t(filled), '#')
-                << std::string(std::size_t(width - filled), '.') << "] " << text << "\x1b[K"
-                << std::flush;
+      // A line longer than the terminal wraps, and "\r" then redraws only its last part: the
+      // bar shrinks (down to none), then the text is cut.
+      winsize size{};
+      const std::size_t columns =
+          ::ioctl(STDOUT_FILENO, TIOCGWINSZ, &size) == 0 && size.ws_col > 0 ? size.ws_col : 80;
+      const std::size_t room = columns - 1 > text.size() + 3 ? columns - 1 - text.size() - 3 : 0;
+      const std::size_t width = std::min<std::size_t>(30, room);
+      std::string line;
+      if (width >= 10) {
+        const std::size_t filled = total_ ? width * done_ / total_ : 0;
+        line = "[" + std::string(filled, '#') + std::string(width - filled, '.') + "] ";
+      }
+      line += text;
+      if (line.size() > columns - 1) line.resize(columns - 1);
+      std::cout << "\r" << line << "\x1b[K" << std::flush;
       drawn_ = true;
     } else {
       std::cout << "progress " << text << "\n" << std::flush;

@@ -2,10 +2,13 @@
 // --help, the progress line, and a run interrupted by SIGTERM of the daemon, then resumed. The
 // real calbench against the real calbenchd and calbench-sim on loopback.
 #include <arpa/inet.h>
+#include <fcntl.h>
 #include <gtest/gtest.h>
 #include <netinet/in.h>
 #include <poll.h>
 #include <signal.h>
+#include <stdlib.h>
+#include <sys/ioctl.h>
 #include <sys/socket.h>
 #include <sys/syscall.h>
 #include <sys/wait.h>
@@ -294,6 +297,78 @@ TEST(CliProgress, ShowsPausedAndWaitingForTheOperator) {
   for (const auto& line : progress_lines(r.out))
     if (line.state == "measuring") measured.insert(line.done);
   EXPECT_EQ(measured, (std::set<int>{1, 2, 3, 4, 5, 6})) << r.out;
+}
+
+// `calbench run` with standard output on a pseudo-terminal of `columns` columns: what it wrote.
+std::string run_on_terminal(const BenchProcesses& bench, unsigned short columns) {
+  const int master = ::posix_openpt(O_RDWR | O_NOCTTY);
+  if (master < 0 || ::grantpt(master) != 0 || ::unlockpt(master) != 0)
+    throw std::runtime_error("no pseudo-terminal");
+  const std::string slave = ::ptsname(master);
+  winsize size{24, columns, 0, 0};
+  ::ioctl(master, TIOCSWINSZ, &size);
+  // Held open here, so that the master reads until the end marker, not EIO between writers.
+  const int slave_fd = ::open(slave.c_str(), O_RDWR | O_NOCTTY);
+  const std::string end_marker = "--end-of-calbench--";
+  std::string text;
+  std::thread reader([&] {
+    char buffer[4096];
+    for (ssize_t n; (n = ::read(master, buffer, sizeof buffer)) > 0;) {
+      text.append(buffer, std::size_t(n));
+      if (text.find(end_marker) != std::string::npos) break;
+    }
+  });
+  std::system((bin_dir / "calbench")
+                  .string()
+                  .append(" run ")
+                  .append(quick_sequence.string())
+                  .append(" --server " + bench.url() + " --token-file " +
+                          (bench.data_dir() / "token").string() + " >" + slave + " 2>&1")
+                  .c_str());
+  const std::string end = end_marker + "\n";
+  if (::write(slave_fd, end.data(), end.size()) != ssize_t(end.size()))
+    throw std::runtime_error("pty write");
+  reader.join();
+  ::close(slave_fd);
+  ::close(master);
+  return text;
+}
+
+// The segments a terminal shows on one line: between carriage returns and newlines, without
+// the erase-to-end-of-line sequence.
+std::vector<std::string> drawn_lines(std::string text) {
+  for (std::size_t at; (at = text.find("\x1b[K")) != std::string::npos;) text.erase(at, 3);
+  std::vector<std::string> lines;
+  std::string line;
+  for (char c : text) {
+    if (c == '\r' || c == '\n') {
+      if (!line.empty()) lines.push_back(line);
+      line.clear();
+    } else {
+      line += c;
+    }
+  }
+  return lines;
+}
+
+TEST(CliProgress, TheRedrawnLineFitsTheTerminal) {
+  BenchProcesses bench("cli-tty", 0.0);
+  for (const unsigned short columns : {60, 200}) {
+    SCOPED_TRACE(columns);
+    const auto lines = drawn_lines(run_on_terminal(bench, columns));
+    std::size_t progress = 0, bars = 0;
+    for (const auto& line : lines) {
+      if (!std::regex_search(line, std::regex(R"(^(\[[#.]+\] )?\d+/\d+ positions, )"))) continue;
+      ++progress;
+      if (line.rfind("[", 0) == 0) ++bars;
+      // Longer than the terminal, it wraps, and "\r" redraws only its last row.
+      EXPECT_LE(line.size(), std::size_t(columns - 1)) << line;
+    }
+    EXPECT_GE(progress, 18u) << "a redraw per position at least";
+    if (columns == 200) {
+      EXPECT_EQ(bars, progress) << "room for the bar";
+    }
+  }
 }
 
 // Waits (bounded) for a process that is not our child to exit, without polling.
