@@ -155,7 +155,7 @@ TEST(BenchConfigSchema, DaemonObjectIsDeclared) {
   EXPECT_EQ(one({{"listen", 8470}}).reason, "must be a string (got 8470)");
   EXPECT_EQ(one({{"body_limit_bytes", "x"}}).reason, "must be an integer (got \"x\")");
   EXPECT_EQ(one({{"body_limit_bytes", -1}}).reason, "-1 is outside 1024..1073741824");
-  EXPECT_EQ(one({{"body_limit_bytes", 1.5}}).pointer, "/daemon/body_limit_bytes");
+  EXPECT_EQ(one({{"body_limit_bytes", 1500.5}}).pointer, "/daemon/body_limit_bytes");
   EXPECT_EQ(one({{"token", ""}}).reason, "must not be empty");
   EXPECT_EQ(one({{"token", "two words"}}).reason,
             "may hold only visible ASCII characters (no spaces)");
