@@ -19,6 +19,31 @@ struct Stop {
   RunState state;
 };
 
+// A journal append failed (disk full, I/O error): the run cannot go on.
+struct JournalBroken {
+  std::string error;
+};
+
+// Durations as people read them: "2 s", "0.05 s", "1.5 min".
+std::string seconds_text(double s) {
+  char buffer[48];
+  if (s >= 120)
+    std::snprintf(buffer, sizeof buffer, "%.3g min", s / 60);
+  else
+    std::snprintf(buffer, sizeof buffer, "%.3g s", s);
+  return buffer;
+}
+
+std::string degrees_text(double d) {
+  char buffer[48];
+  std::snprintf(buffer, sizeof buffer, "%.4f deg", d);
+  return buffer;
+}
+
+// Longer than any wait the bench needs; beyond it a wait is "until stopped" (a duration in
+// seconds of 1e308 overflows every clock's representation).
+constexpr double forever_s = 1e9;
+
 std::string now_iso() {
   const auto now = std::chrono::system_clock::now();
   const std::time_t t = std::chrono::system_clock::to_time_t(now);
@@ -85,8 +110,11 @@ bool is_terminal(RunState s) {
 }
 
 RunState state_from_journal(const std::vector<json>& records) {
+  // A failed run can be resumed: what ended before its last `resumed` record is history.
   for (auto it = records.rbegin(); it != records.rend(); ++it) {
-    if (it->value("type", "") != "end") continue;
+    const std::string type = it->value("type", "");
+    if (type == "resumed") break;
+    if (type != "end") continue;
     const std::string s = it->value("state", "");
     if (s == "completed") return RunState::completed;
     if (s == "aborted") return RunState::aborted;
@@ -195,8 +223,15 @@ void Campaign::set_state(RunState state) {
 }
 
 void Campaign::journal(json record) {
+  if (journal_broken_) throw JournalBroken{"the journal could not be written before"};
   record["time"] = now_iso();
-  journal_->append(record);
+  try {
+    journal_->append(record);
+  } catch (const std::exception& e) {
+    // The journal cut the partial line: it still ends with its last complete record.
+    journal_broken_ = true;
+    throw JournalBroken{e.what()};
+  }
   records_.push_back(std::move(record));
 }
 
@@ -205,12 +240,155 @@ void Campaign::check_stop() {
   if (abort_requested_) throw Stop{RunState::aborted};
 }
 
-// Settle and operator waits: a condition variable, so abort and shutdown end them at once.
+// Settling: a condition variable, so abort and shutdown end it at once (the position it was
+// for is not measured yet, so a shutdown leaves the run resumable there).
 void Campaign::interruptible_wait(double seconds) {
-  if (seconds <= 0) return check_stop();
+  if (!(seconds > 0)) return check_stop();  // NaN too
   std::unique_lock lock(mutex_);
-  wake_.wait_for(lock, std::chrono::duration<double>(seconds), [&] { return abort_requested_; });
+  const auto stop = [&] { return abort_requested_ || shutdown_requested_; };
+  if (seconds >= forever_s) {
+    wake_.wait(lock, stop);
+  } else {
+    const auto until = std::chrono::steady_clock::now() +
+                       std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                           std::chrono::duration<double>(seconds));
+    wake_.wait_until(lock, until, stop);
+  }
   if (abort_requested_) throw Stop{RunState::aborted};
+  if (shutdown_requested_) throw Stop{RunState::interrupted};
+}
+
+void Campaign::start_budget() {
+  const double budget = std::min(options_.retry_budget_s, forever_s);
+  budget_deadline_ = std::chrono::steady_clock::now() +
+                     std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                         std::chrono::duration<double>(std::max(budget, 0.0)));
+}
+
+bool Campaign::backoff_wait(double seconds) {
+  seconds = std::clamp(seconds, 0.0, forever_s);
+  const auto until = std::chrono::steady_clock::now() +
+                     std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                         std::chrono::duration<double>(seconds));
+  if (until > budget_deadline_) return false;
+  std::unique_lock lock(mutex_);
+  wake_.wait_until(lock, until, [&] { return abort_requested_ || shutdown_requested_; });
+  if (abort_requested_) throw Stop{RunState::aborted};
+  if (shutdown_requested_) throw Stop{RunState::interrupted};
+  return true;
+}
+
+void Campaign::journal_fault(const BenchFault& f, const char* phase, const PlannedPosition* p,
+                             int attempt, double retry_in_s) {
+  // Meter faults are `fault` records (replay serves them back), stage faults `stage_fault`.
+  const bool stage = bench_.find_stage(f.instrument()) != nullptr;
+  // A meter fault needs a position for replay: the one being worked on, else the next one.
+  const PlannedPosition* where = p;
+  if (!where)
+    for (const PlannedPosition& q : plan_.positions)
+      if (!measured_.count(q.index)) {
+        where = &q;
+        break;
+      }
+  json record{{"type", stage ? "stage_fault" : "fault"}};
+  if (where) {
+    record["step"] = where->step;
+    record["position"] = where->index;
+  } else if (!stage) {
+    record["step"] = 0;
+    record["position"] = 0;
+  }
+  record["phase"] = phase;
+  record["instrument"] = f.instrument();
+  record["command"] = f.command();
+  record["error"] = f.what();
+  record["attempt"] = attempt;
+  record["retryable"] = f.retryable();
+  record["retry_in_s"] = retry_in_s;
+  journal(std::move(record));
+}
+
+double Campaign::tolerance_deg(const std::string& stage) const {
+  const instruments::StageConfig* config = bench_.find_stage(stage);
+  return sequence_.motion.tolerance_deg.value_or(config ? config->tolerance_deg : 0.05);
+}
+
+void Campaign::apply_motion(const std::string& stage) {
+  io_.set_motion(stage, sequence_.motion.speed_deg_per_s, sequence_.motion.acceleration_deg_per_s2);
+}
+
+// Reconnects (a meter: device clear and its configuration again; a stage: the link, the
+// sequence's motion, and homing again when the drive lost its home).
+void Campaign::recover_instrument(const std::string& instrument, const PlannedPosition* p) {
+  io_.recover(instrument);
+  if (!bench_.find_stage(instrument)) return;
+  commanded_deg_.erase(instrument);
+  measured_deg_.erase(instrument);
+  apply_motion(instrument);
+  if (!io_.homed(instrument)) {
+    journal({{"type", "rehome"},
+             {"stage", instrument},
+             {"step", p ? json(p->step) : json(nullptr)},
+             {"position", p ? json(p->index) : json(nullptr)},
+             {"reason", "the drive is not homed after reconnecting"}});
+    set_state(RunState::homing);
+    io_.home(instrument);
+    measured_deg_[instrument] = 0.0;
+  }
+}
+
+template <class F>
+auto Campaign::with_retry(const char* phase, const PlannedPosition* p, F&& call)
+    -> decltype(call()) {
+  std::optional<BenchFault> first;
+  int attempt = 0;
+  double backoff_s = options_.backoff_initial_s;
+  const auto t0 = std::chrono::steady_clock::now();
+  const auto give_up = [&](const BenchFault& last, const std::string& why) -> BenchFault {
+    const double spent =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    std::string message = first->what();
+    if (attempt > 1 || !why.empty()) {
+      message += " (" + why + (why.empty() ? "" : ", ") + std::to_string(attempt) + " attempt" +
+                 (attempt == 1 ? "" : "s") + " in " + seconds_text(spent);
+      if (std::string(last.what()) != first->what() || last.instrument() != first->instrument())
+        message += "; last: " + last.instrument() + " (" + last.command() + "): " + last.what();
+      message += ")";
+    }
+    return BenchFault(message, first->instrument(), first->command(), false);
+  };
+  for (;;) {
+    try {
+      return call();
+    } catch (const BenchFault& f) {
+      ++attempt;
+      if (!first) first = f;
+      const bool again = f.retryable() && attempt < options_.max_attempts;
+      journal_fault(f, phase, p, attempt, again ? backoff_s : 0.0);
+      if (!f.retryable()) throw give_up(f, "");
+      if (!again) throw give_up(f, "gave up after");
+      // Reconnect until the instrument answers: a refused connection (the instrument or its
+      // server restarting) costs only time, any other failure an attempt.
+      for (;;) {
+        if (!backoff_wait(backoff_s))
+          throw give_up(
+              f, "retry budget of " + seconds_text(options_.retry_budget_s) + " spent after");
+        backoff_s = std::min(backoff_s * 2, options_.backoff_max_s);
+        check_stop();
+        try {
+          recover_instrument(f.instrument(), p);
+          break;
+        } catch (const BenchFault& r) {
+          const bool refused = r.command() == "connect";
+          if (!refused) ++attempt;
+          const bool retry = r.retryable() && attempt < options_.max_attempts;
+          journal_fault(r, "recover", p, attempt, retry ? backoff_s : 0.0);
+          if (!r.retryable()) throw give_up(r, "");
+          if (!retry) throw give_up(r, "gave up after");
+        }
+      }
+    }
+  }
 }
 
 void Campaign::wait_while_paused() {
@@ -227,31 +405,40 @@ void Campaign::wait_while_paused() {
   set_state(before);
 }
 
-void Campaign::move_stages(const StageTargets& targets) {
+void Campaign::home_stage(const std::string& stage, const PlannedPosition* p) {
+  commanded_deg_.erase(stage);
+  with_retry("home", p, [&] { io_.home(stage); });
+  // Where the drive's zero is; the first move measures it (the target 0 is not "reached" yet).
+  measured_deg_[stage] = 0.0;
+}
+
+void Campaign::move_stages(const StageTargets& targets, const PlannedPosition* p) {
   bool moved = false;
   double settle_s = 0;
   for (const auto& [stage, deg] : targets) {
-    const auto known = measured_deg_.find(stage);
     const instruments::StageConfig* config = bench_.find_stage(stage);
-    const double tolerance =
-        sequence_.motion.tolerance_deg.value_or(config ? config->tolerance_deg : 0.05);
-    if (known != measured_deg_.end() && std::fabs(known->second - deg) <= tolerance) continue;
+    const double tolerance = tolerance_deg(stage);
+    // Skip a move only to the very target the stage was last commanded to and reached: a
+    // tolerance is for judging arrival, never for deciding that a different angle will do.
+    const auto last = commanded_deg_.find(stage);
+    const auto known = measured_deg_.find(stage);
+    if (last != commanded_deg_.end() && std::fabs(last->second - deg) <= 1e-9 &&
+        known != measured_deg_.end() && std::fabs(known->second - deg) <= tolerance)
+      continue;
     check_stop();
     set_state(RunState::moving);
-    for (int attempt = 1;; ++attempt) {
-      try {
-        measured_deg_[stage] = io_.move(stage, deg);
-        break;
-      } catch (const BenchFault& f) {
-        // A stage fault has no meter reading to anchor it: its own type, which replay ignores.
-        journal({{"type", "stage_fault"},
-                 {"instrument", f.instrument()},
-                 {"command", "move " + std::to_string(deg)},
-                 {"error", f.what()},
-                 {"attempt", attempt}});
-        if (!f.retryable() || attempt >= options_.max_attempts) throw;
-      }
-    }
+    commanded_deg_.erase(stage);
+    const double reached = with_retry("move", p, [&] {
+      const double at = io_.move(stage, deg);
+      if (!(std::fabs(at - deg) <= tolerance))
+        throw BenchFault(stage + ": stopped at " + degrees_text(at) + ", not within " +
+                             degrees_text(tolerance) + " of the commanded " + degrees_text(deg),
+                         stage, "move to " + degrees_text(deg), true);
+      return at;
+    });
+    set_state(RunState::moving);  // a recovery may have homed in between
+    measured_deg_[stage] = reached;
+    commanded_deg_[stage] = deg;
     moved = true;
     settle_s =
         std::max(settle_s, sequence_.motion.settle_s.value_or(config ? config->settle_s : 0.0));
@@ -263,52 +450,32 @@ void Campaign::move_stages(const StageTargets& targets) {
 }
 
 void Campaign::measure_position(const PlannedPosition& p) {
-  move_stages(p.stage_deg);
+  move_stages(p.stage_deg, &p);
   set_state(RunState::measuring);
-  std::vector<ChannelReading> readings;
-  for (int attempt = 1;; ++attempt) {
-    try {
-      io_.configure_meters(sequence_.meter, p.samples);
-      readings = io_.measure(p.channels);
-      // A 34401A keeps its last readings until the next INIT: if an INIT is lost on the line,
-      // FETC? hands back the previous position's samples. Bit-identical noisy samples are that.
-      for (const ChannelReading& r : readings) {
-        const auto last = last_samples_v_.find(r.meter);
-        if (r.samples_v.size() >= 2 && last != last_samples_v_.end() && last->second == r.samples_v)
-          throw BenchFault(
-              r.meter + ": stale readings, identical to the previous measurement (INIT lost?)",
-              r.meter, "FETC?", true);
-      }
-      for (const ChannelReading& r : readings)
-        if (r.samples_v.empty())
-          throw BenchFault(
-              r.meter +
-                  ": every reading above range (9.9E37): the range is too small for this output",
-              r.meter, "FETC?", false);
-      for (const ChannelReading& r : readings) last_samples_v_[r.meter] = r.samples_v;
-      break;
-    } catch (const BenchFault& f) {
-      journal({{"type", "fault"},
-               {"step", p.step},
-               {"position", p.index},
-               {"instrument", f.instrument()},
-               {"command", f.command()},
-               {"error", f.what()},
-               {"attempt", attempt}});
-      if (!f.retryable() || attempt >= options_.max_attempts) throw;
-      check_stop();
-      try {
-        io_.recover(f.instrument());
-      } catch (const BenchFault& again) {
-        journal({{"type", "fault"},
-                 {"step", p.step},
-                 {"position", p.index},
-                 {"instrument", again.instrument()},
-                 {"command", "reconnect"},
-                 {"error", again.what()},
-                 {"attempt", attempt}});
-      }
-    }
+  // Equal samples are no evidence of a lost INIT (a noise-free channel that does not change
+  // within a sweep reads the same every time): the driver detects a lost trigger by protocol.
+  const std::vector<ChannelReading> readings = with_retry("measure", &p, [&] {
+    io_.configure_meters(sequence_.meter, p.samples);
+    std::vector<ChannelReading> r = io_.measure(p.channels);
+    for (const ChannelReading& c : r)
+      if (c.samples_v.empty())
+        throw BenchFault(
+            c.meter +
+                ": every reading above range (9.9E37): the range is too small for this output",
+            c.meter, "FETC?", false);
+    return r;
+  });
+  // A reading is journaled only at the angles commanded: every stage within its tolerance.
+  for (const auto& [stage, deg] : p.stage_deg) {
+    const auto at = measured_deg_.find(stage);
+    const auto target = commanded_deg_.find(stage);
+    if (at == measured_deg_.end() || target == commanded_deg_.end() ||
+        std::fabs(target->second - deg) > 1e-9 ||
+        !(std::fabs(at->second - deg) <= tolerance_deg(stage)))
+      throw BenchFault(stage + ": not at the commanded " + degrees_text(deg) +
+                           " when measuring position " + std::to_string(p.index) +
+                           ": the reading is not journaled",
+                       stage, "move to " + degrees_text(deg), false);
   }
 
   const double sweep = measured_deg_.count(bench_.sweep_stage().name)
@@ -336,6 +503,7 @@ void Campaign::measure_position(const PlannedPosition& p) {
       {"index_deg", p.stage_deg.size() > 1 ? p.stage_deg[1].second : 0.0},
       {"commanded_deg", commanded},
       {"measured_deg", {{"sweep", sweep}, {"index", index}}},
+      {"tolerance_deg", tolerance_deg(bench_.sweep_stage().name)},
       {"f_g", {f[0], f[1], f[2]}},
       {"channels", channels},
       {"time_s", unix_now_s() - run_start_unix_s_}};
@@ -389,7 +557,8 @@ void Campaign::complete_sweeps_up_to(std::size_t position) {
     if (last != position) continue;
     const std::string csv = readings_csv_from_journal(records_);
     std::string why;
-    const auto calibration = calibrate_readings_csv(csv, &why);
+    auto calibration = calibrate_readings_csv(csv, &why);
+    if (calibration) calibration = mark_partial(std::move(*calibration));
     journal({{"type", "sweep_complete"},
              {"step", plan_.positions[last].step},
              {"first_position", first},
@@ -407,6 +576,16 @@ void Campaign::complete_sweeps_up_to(std::size_t position) {
   }
 }
 
+// A calibration of fewer positions than planned says so (positions used of planned).
+json Campaign::mark_partial(json calibration) const {
+  if (measured_.size() < plan_.positions.size() && calibration.is_object()) {
+    calibration["partial"] = true;
+    calibration["positions_used"] = measured_.size();
+    calibration["positions_planned"] = plan_.positions.size();
+  }
+  return calibration;
+}
+
 void Campaign::rewrite_derived_files() {
   write_atomically(dir_ / "readings.csv", readings_csv_from_journal(records_));
 }
@@ -417,18 +596,18 @@ void Campaign::execute_action(const PlannedAction& a) {
     snapshot_.current_step = a.step;
     snapshot_.current_step_type = std::string(sequences::type_name(sequence_.steps[a.step]));
   }
+  start_budget();
   switch (a.kind) {
     case PlannedAction::Kind::home:
       set_state(RunState::homing);
       for (const std::string& stage : a.stages) {
         check_stop();
-        io_.home(stage);
-        measured_deg_[stage] = 0.0;
+        home_stage(stage, nullptr);
       }
       break;
     case PlannedAction::Kind::move:
     case PlannedAction::Kind::park:
-      move_stages(a.targets);
+      move_stages(a.targets, nullptr);
       break;
     case PlannedAction::Kind::measure:
       measure_position(plan_.positions[*a.position]);
@@ -471,10 +650,8 @@ void Campaign::execute() {
       if (done) first = i + 1;
     }
     set_state(RunState::homing);
-    for (const auto& stage : bench_.stages) {
-      io_.home(stage.name);
-      measured_deg_[stage.name] = 0.0;
-    }
+    start_budget();
+    for (const auto& stage : bench_.stages) home_stage(stage.name, nullptr);
   }
   for (std::size_t i = first; i < plan_.actions.size(); ++i) {
     const PlannedAction& a = plan_.actions[i];
@@ -489,25 +666,58 @@ void Campaign::execute() {
   }
 }
 
-void Campaign::finish(RunState state, const std::string& error) {
+// The run's files and its journal agree after any I/O error: the end record is written last,
+// and when even it cannot be written the run is interrupted (resumable), in memory as on disk.
+void Campaign::finish(RunState state, std::string error) {
+  const auto also = [&](const std::string& what) { error += (error.empty() ? "" : "; ") + what; };
   const std::string csv = readings_csv_from_journal(records_);
-  write_atomically(dir_ / "readings.csv", csv);
-  std::optional<json> calibration = calibrate_readings_csv(csv);
-  if (calibration) write_atomically(dir_ / "calibration.json", calibration->dump(2) + "\n");
-  if (is_terminal(state)) {
-    json end{{"type", "end"}, {"state", name_of(state)}};
-    if (!error.empty()) end["error"] = error;
-    journal(end);
-  } else {
-    journal({{"type", "shutdown"}, {"state", name_of(state)}});
+  std::optional<json> calibration;
+  try {
+    write_atomically(dir_ / "readings.csv", csv);
+    calibration = calibrate_readings_csv(csv);
+    if (calibration) {
+      calibration = mark_partial(std::move(*calibration));
+      write_atomically(dir_ / "calibration.json", calibration->dump(2) + "\n");
+    }
+  } catch (const std::exception& e) {
+    if (state == RunState::completed) state = RunState::failed;
+    also(std::string("cannot write the run's files: ") + e.what());
   }
   json run = read_json_file(dir_ / "run.json");
-  run["state"] = name_of(state);
-  run["ended"] = now_iso();
-  if (!error.empty()) run["error"] = error;
-  write_atomically(dir_ / "run.json",
-                   run.dump(2, ' ', false, nlohmann::json::error_handler_t::replace) + "\n");
-  write_atomically(dir_ / "report.html", report_html(run, csv, calibration, records_));
+  const auto write_run_json = [&] {
+    run["state"] = name_of(state);
+    run["ended"] = now_iso();
+    if (!error.empty()) run["error"] = error;
+    write_atomically(dir_ / "run.json",
+                     run.dump(2, ' ', false, nlohmann::json::error_handler_t::replace) + "\n");
+  };
+  try {
+    write_run_json();
+    write_atomically(dir_ / "report.html", report_html(run, csv, calibration, records_));
+  } catch (const std::exception& e) {
+    if (state == RunState::completed) state = RunState::failed;
+    also(std::string("cannot write the run's files: ") + e.what());
+  }
+  try {
+    if (is_terminal(state)) {
+      json end{{"type", "end"}, {"state", name_of(state)}};
+      if (!error.empty()) end["error"] = error;
+      journal(end);
+    } else {
+      json shutdown{{"type", "shutdown"}, {"state", name_of(state)}};
+      if (!error.empty()) shutdown["error"] = error;
+      journal(shutdown);
+    }
+  } catch (const JournalBroken& e) {
+    if (state != RunState::interrupted) {
+      state = RunState::interrupted;
+      also("cannot write the journal (" + e.error + "): the run stays resumable");
+    }
+  }
+  try {
+    write_run_json();  // the state may have changed above; best effort on a full disk
+  } catch (const std::exception&) {
+  }
   {
     std::lock_guard lock(mutex_);
     snapshot_.state = state;
@@ -535,7 +745,10 @@ void Campaign::run() {
     }
     io_.clear_abort();
     set_state(RunState::homing);
-    io_.open();
+    // Opening re-checks every instrument (a resumed failed run too).
+    start_budget();
+    with_retry("open", nullptr, [&] { io_.open(); });
+    for (const auto& stage : bench_.stages) apply_motion(stage.name);
     json run = read_json_file(dir_ / "run.json");
     for (const auto& [name, identity] : io_.identities()) run["instruments"][name] = identity;
     run["state"] = "running";
@@ -548,10 +761,15 @@ void Campaign::run() {
     final_state = RunState::aborted;
   } catch (const BenchFault& f) {
     final_state = RunState::failed;
+    // The instrument, the command and the first error.
     error = f.instrument().empty()
                 ? f.what()
                 : f.instrument() + (f.command().empty() ? "" : " (" + f.command() + ")") + ": " +
                       f.what();
+  } catch (const JournalBroken& j) {
+    // Nothing more can be journaled: the run ends where its journal ends, resumable.
+    final_state = RunState::interrupted;
+    error = "cannot write the journal (" + j.error + "): the run stays resumable";
   } catch (const std::exception& e) {
     final_state = RunState::failed;
     error = e.what();
@@ -567,21 +785,21 @@ void Campaign::run() {
       io_.clear_abort();
       for (const auto& stage : bench_.stages) io_.move(stage.name, 0.0);
     } catch (const std::exception& e) {
-      error = std::string("park on shutdown failed: ") + e.what();
+      error += (error.empty() ? "" : "; ") + std::string("park on shutdown failed: ") + e.what();
     }
   }
   try {
     finish(final_state, error);
   } catch (const std::exception& e) {
-    // The journal has the readings; the derived files could not be written. Say so, and end.
-    const std::string why = std::string("cannot write the run's files: ") + e.what();
+    // finish() guards every write; this is the last resort (bad_alloc and the like).
+    const std::string why = std::string("cannot end the run: ") + e.what();
     {
       std::lock_guard lock(mutex_);
-      snapshot_.state = RunState::failed;
+      snapshot_.state = state_from_journal(records_);
       snapshot_.last_error = why;
       finished_ = true;
     }
-    events_.publish("state", {{"run", id_}, {"state", "failed"}, {"error", why}});
+    events_.publish("state", {{"run", id_}, {"state", name_of(snapshot_.state)}, {"error", why}});
   }
   io_.close();
 }

@@ -6,6 +6,7 @@
 #include <chrono>
 #include <condition_variable>
 #include <filesystem>
+#include <map>
 #include <memory>
 #include <mutex>
 #include <nlohmann/json.hpp>
@@ -20,6 +21,7 @@
 
 namespace calbench::daemon {
 
+class BenchFault;
 class BenchIo;
 class EventBus;
 class Journal;
@@ -53,9 +55,15 @@ struct RunSnapshot {
   nlohmann::json calibration;  // latest, null before the first completed sweep
 };
 
+// The bounded retry of every instrument exchange (open, configure, measure, move, home).
 struct CampaignOptions {
-  int max_attempts = 3;  // per position, for timeouts and link losses
+  // Failed attempts of one exchange before the run fails (a refused connection while the
+  // instrument is being reconnected does not count: it is bounded by the budget instead).
+  int max_attempts = 3;
   std::string software_version;
+  double backoff_initial_s = 0.05;  // real seconds before the first reconnect, then doubling
+  double backoff_max_s = 2.0;
+  double retry_budget_s = 30.0;  // total waiting per position (or per action), real seconds
 };
 
 class Campaign {
@@ -83,7 +91,8 @@ class Campaign {
   void execute();
   void execute_action(const PlannedAction& action);
   void measure_position(const PlannedPosition& position);
-  void move_stages(const StageTargets& targets);
+  void move_stages(const StageTargets& targets, const PlannedPosition* position);
+  void home_stage(const std::string& stage, const PlannedPosition* position);
   void complete_sweeps_up_to(std::size_t position);
   void rewrite_derived_files();
   void set_state(RunState state);
@@ -91,7 +100,20 @@ class Campaign {
   void interruptible_wait(double seconds);
   void check_stop();
   void journal(nlohmann::json record);
-  void finish(RunState state, const std::string& error);
+  void finish(RunState state, std::string error);
+  nlohmann::json mark_partial(nlohmann::json calibration) const;
+  double tolerance_deg(const std::string& stage) const;
+  void apply_motion(const std::string& stage);
+
+  // The bounded retry: runs `call`; on a retryable BenchFault journals it, waits the backoff
+  // (abort and shutdown end the wait at once), recovers the instrument and tries again.
+  template <class F>
+  auto with_retry(const char* phase, const PlannedPosition* position, F&& call) -> decltype(call());
+  void journal_fault(const BenchFault& fault, const char* phase, const PlannedPosition* position,
+                     int attempt, double retry_in_s);
+  void recover_instrument(const std::string& instrument, const PlannedPosition* position);
+  bool backoff_wait(double seconds);  // false when the budget would be overrun
+  void start_budget();
 
   const std::string id_;
   const std::filesystem::path dir_;
@@ -106,8 +128,10 @@ class Campaign {
   std::vector<nlohmann::json> records_;  // this run's journal, as written
   std::set<std::size_t> measured_;
   std::set<std::size_t> acknowledged_steps_;
-  std::map<std::string, double> measured_deg_;
-  std::map<std::string, std::vector<double>> last_samples_v_;  // per meter, to catch stale data
+  std::map<std::string, double> measured_deg_;   // where each stage said it arrived
+  std::map<std::string, double> commanded_deg_;  // the target it arrived at (erased on a fault)
+  std::chrono::steady_clock::time_point budget_deadline_;
+  bool journal_broken_ = false;  // an append failed: nothing more is written to it
   std::chrono::steady_clock::time_point started_;
   double run_start_unix_s_ =
       0;  // the first start of the run: every reading's time_s counts from it
@@ -125,7 +149,8 @@ class Campaign {
   bool finished_ = false;
 };
 
-// The state of a run from its journal alone: the terminal record's state, or interrupted.
+// The state of a run from its journal alone: the state of the `end` record after the last
+// `resumed` one (a resumed failed run is running again, or interrupted), else interrupted.
 RunState state_from_journal(const std::vector<nlohmann::json>& records);
 
 }  // namespace calbench::daemon

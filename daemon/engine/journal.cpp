@@ -1,6 +1,7 @@
 #include "journal.hpp"
 
 #include <fcntl.h>
+#include <linux/falloc.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -35,8 +36,17 @@ Journal::Journal(std::filesystem::path path) : path_(std::move(path)) {
       if (::ftruncate(fd_, keep) != 0) fail("cannot cut the torn line of the journal", path_);
       ::fdatasync(fd_);
     }
-    ::lseek(fd_, 0, SEEK_END);
   }
+  size_ = ::lseek(fd_, 0, SEEK_END);
+  reserve();
+}
+
+// Blocks kept beyond the end (the file's size unchanged), so that the end record still fits
+// when the disk fills up with something else. Where the file system cannot, nothing is lost.
+void Journal::reserve() {
+  constexpr off_t chunk = 64 * 1024;
+  if (size_ + chunk / 2 <= reserved_to_) return;
+  if (::fallocate(fd_, FALLOC_FL_KEEP_SIZE, size_, chunk) == 0) reserved_to_ = size_ + chunk;
 }
 
 Journal::~Journal() {
@@ -52,11 +62,23 @@ void Journal::append(const nlohmann::json& record) {
     const ssize_t n = ::write(fd_, line.data() + written, line.size() - written);
     if (n < 0) {
       if (errno == EINTR) continue;
-      fail("cannot write the journal", path_);
+      cut_back("cannot write the journal");
     }
     written += std::size_t(n);
   }
-  if (::fdatasync(fd_) != 0) fail("cannot sync the journal", path_);
+  if (::fdatasync(fd_) != 0) cut_back("cannot sync the journal");
+  size_ += off_t(line.size());
+  reserve();
+}
+
+// A record that did not make it is cut off whole: the journal ends with its last complete
+// record, and the next append (the end record) starts a line of its own.
+void Journal::cut_back(const std::string& what) {
+  const int error = errno;
+  if (::ftruncate(fd_, size_) == 0) ::fdatasync(fd_);
+  ::lseek(fd_, size_, SEEK_SET);
+  errno = error;
+  fail(what, path_);
 }
 
 JournalContents read_journal(const std::filesystem::path& path) {

@@ -2,6 +2,8 @@
 // engine moves on, so that kill -9 loses at most the position being measured.
 #pragma once
 
+#include <sys/types.h>
+
 #include <filesystem>
 #include <nlohmann/json.hpp>
 #include <string>
@@ -18,13 +20,19 @@ class Journal {
   Journal(const Journal&) = delete;
   Journal& operator=(const Journal&) = delete;
 
-  // Appends one record and waits until it is on the disk. Throws std::system_error.
+  // Appends one record and waits until it is on the disk. Throws std::system_error, after
+  // cutting off whatever part of the record was written.
   void append(const nlohmann::json& record);
   const std::filesystem::path& path() const { return path_; }
 
  private:
+  void reserve();
+  [[noreturn]] void cut_back(const std::string& what);
+
   std::filesystem::path path_;
   int fd_ = -1;
+  off_t size_ = 0;         // the end of the last complete record
+  off_t reserved_to_ = 0;  // allocated (not yet written) up to here
 };
 
 struct JournalContents {

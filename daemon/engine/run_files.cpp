@@ -5,6 +5,7 @@
 
 #include <cerrno>
 #include <cmath>
+#include <cstdio>
 #include <map>
 #include <sstream>
 #include <system_error>
@@ -41,23 +42,24 @@ double std_dev(const std::vector<double>& v) {
 
 void write_atomically(const std::filesystem::path& path, const std::string& contents) {
   const std::filesystem::path temporary = path.string() + ".tmp";
+  // On any failure the temporary goes too: a full disk leaves no stray *.tmp behind.
+  const auto fail = [&](int error, int fd) {
+    if (fd >= 0) ::close(fd);
+    ::unlink(temporary.c_str());
+    throw std::system_error(error, std::generic_category(), "cannot write " + path.string());
+  };
   const int fd = ::open(temporary.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
-  if (fd < 0)
-    throw std::system_error(errno, std::generic_category(), "cannot write " + temporary.string());
+  if (fd < 0) fail(errno, -1);
   std::size_t written = 0;
   while (written < contents.size()) {
     const ssize_t n = ::write(fd, contents.data() + written, contents.size() - written);
     if (n < 0 && errno == EINTR) continue;
-    if (n < 0) {
-      const int e = errno;
-      ::close(fd);
-      throw std::system_error(e, std::generic_category(), "cannot write " + temporary.string());
-    }
+    if (n < 0) fail(errno, fd);
     written += std::size_t(n);
   }
-  ::fdatasync(fd);
-  ::close(fd);
-  std::filesystem::rename(temporary, path);
+  if (::fdatasync(fd) != 0 && errno != EINVAL) fail(errno, fd);  // EINVAL: /dev/null and kin
+  if (::close(fd) != 0) fail(errno, -1);
+  if (::rename(temporary.c_str(), path.c_str()) != 0) fail(errno, -1);
 }
 
 std::string readings_csv_from_journal(const std::vector<nlohmann::json>& records) {

@@ -1,0 +1,72 @@
+// A failed run resumes like an interrupted one; a partial calibration says it is partial.
+#include <gtest/gtest.h>
+
+#include "fake_bench.hpp"
+
+namespace calbench::daemon::testing {
+namespace {
+
+using nlohmann::json;
+
+TEST(EngineResume, StateFromJournalTakesTheStateAfterTheLastResumed) {
+  const json start{{"type", "start"}}, resumed{{"type", "resumed"}},
+      failed{{"type", "end"}, {"state", "failed"}},
+      completed{{"type", "end"}, {"state", "completed"}},
+      shutdown{{"type", "shutdown"}, {"state", "interrupted"}};
+  EXPECT_EQ(state_from_journal({start}), RunState::interrupted);
+  EXPECT_EQ(state_from_journal({start, failed}), RunState::failed);
+  EXPECT_EQ(state_from_journal({start, failed, resumed}), RunState::interrupted);
+  EXPECT_EQ(state_from_journal({start, failed, resumed, completed}), RunState::completed);
+  EXPECT_EQ(state_from_journal({start, failed, resumed, failed, resumed}), RunState::interrupted);
+  // Journals written before failed runs could resume read as before.
+  EXPECT_EQ(state_from_journal({start, shutdown, resumed, completed}), RunState::completed);
+  EXPECT_EQ(state_from_journal({start, shutdown}), RunState::interrupted);
+}
+
+TEST(EngineResume, AFailedRunResumesToCompletionMeasuringEveryPositionOnce) {
+  EngineRun r("failed-resume");
+  bool broken = true;
+  int measures = 0;
+  r.io.hook = [&](const std::string& op, const std::string& instrument) {
+    // The z meter dies at the 14th position (in the Z sweep) and stays dead.
+    if (op == "measure" && instrument == "dmm-z" && ++measures >= 14 && broken)
+      throw BenchFault("dmm-z: no reply to READ? within 1 s", "dmm-z", "READ?", true);
+  };
+  RunSnapshot s = r.run();
+  ASSERT_EQ(s.state, RunState::failed);
+  EXPECT_EQ(state_from_journal(r.records()), RunState::failed);
+  EXPECT_EQ(s.done, 13u);
+
+  // The calibration of 13 of 18 positions is marked partial.
+  const json partial = json::parse(slurp(r.dir / "calibration.json"));
+  EXPECT_EQ(partial.value("partial", false), true) << partial.dump();
+  EXPECT_EQ(partial.value("positions_used", 0), 13);
+  EXPECT_EQ(partial.value("positions_planned", 0), 18);
+  EXPECT_EQ(s.calibration.value("partial", false), true);
+  for (const json& sweep : r.records_of("sweep_complete"))
+    EXPECT_EQ(sweep["calibration"].value("partial", false), true) << "before the last sweep";
+
+  broken = false;
+  const std::size_t calls_before = r.io.calls().size();
+  s = r.run(true);
+  ASSERT_EQ(s.state, RunState::completed) << s.last_error;
+  EXPECT_EQ(state_from_journal(r.records()), RunState::completed);
+  // Instruments re-checked and stages homed before anything is measured.
+  const auto calls = r.io.calls();
+  std::vector<std::string> first_ops;
+  for (std::size_t i = calls_before; i < calls.size() && first_ops.size() < 3; ++i)
+    if (calls[i].op == "open" || calls[i].op == "home" || calls[i].op == "measure")
+      first_ops.push_back(calls[i].op);
+  EXPECT_EQ(first_ops, (std::vector<std::string>{"open", "home", "home"}));
+
+  const auto times = r.times_measured();
+  ASSERT_EQ(times.size(), 18u);
+  for (const auto& [position, n] : times) EXPECT_EQ(n, 1) << "position " << position;
+  EXPECT_EQ(r.records_of("resumed").size(), 1u);
+  const json whole = json::parse(slurp(r.dir / "calibration.json"));
+  EXPECT_FALSE(whole.contains("partial")) << "the whole plan is measured";
+  EXPECT_FALSE(whole.contains("positions_used"));
+}
+
+}  // namespace
+}  // namespace calbench::daemon::testing
