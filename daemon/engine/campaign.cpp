@@ -454,15 +454,16 @@ void Campaign::measure_position(const PlannedPosition& p) {
   set_state(RunState::measuring);
   // Equal samples are no evidence of a lost INIT (a noise-free channel that does not change
   // within a sweep reads the same every time): the driver detects a lost trigger by protocol.
+  with_retry("configure", &p, [&] { io_.configure_meters(sequence_.meter, p.samples); });
   const std::vector<ChannelReading> readings = with_retry("measure", &p, [&] {
-    io_.configure_meters(sequence_.meter, p.samples);
     std::vector<ChannelReading> r = io_.measure(p.channels);
+    // Every reading above range once may be a glitch; three times, the range is too small.
     for (const ChannelReading& c : r)
       if (c.samples_v.empty())
         throw BenchFault(
             c.meter +
                 ": every reading above range (9.9E37): the range is too small for this output",
-            c.meter, "FETC?", false);
+            c.meter, "READ?", true);
     return r;
   });
   // A reading is journaled only at the angles commanded: every stage within its tolerance.

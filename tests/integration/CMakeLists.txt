@@ -14,3 +14,15 @@ if(TARGET calbench-sim AND TARGET calbenchd)
   target_compile_definitions(bench_engine PRIVATE CALBENCH_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
                              CALBENCH_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
 endif()
+
+# The retry policy against the real executables: every fault kind at every phase, the
+# simulator restarted mid-run, a constant channel. Each case a few seconds at time scale 0.
+if(TARGET calbench-sim AND TARGET calbenchd)
+  add_executable(test_engine_faults test_fault_matrix.cpp test_sim_restart.cpp bench_processes.cpp)
+  target_link_libraries(test_engine_faults PRIVATE calbench_client calbench_engine
+                        nlohmann_json::nlohmann_json GTest::gtest_main calbench_warnings)
+  target_compile_definitions(test_engine_faults PRIVATE CALBENCH_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+                             CALBENCH_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
+  add_dependencies(test_engine_faults calbench-sim calbenchd)
+  gtest_discover_tests(test_engine_faults DISCOVERY_TIMEOUT 30 PROPERTIES TIMEOUT 60)
+endif()

@@ -30,6 +30,7 @@ BenchProcesses::BenchProcesses(const std::string& name, double time_scale, json 
   std::ofstream(dir_ / "bench.json") << bench.dump(2);
   char scale[32];
   std::snprintf(scale, sizeof scale, "%g", time_scale);
+  time_scale_ = scale;
   sim_ = std::make_unique<cli::ChildProcess>(
       bin_dir / "calbench-sim",
       std::vector<std::string>{"--config", (dir_ / "bench.json").string(), "--time-scale", scale,
@@ -70,6 +71,24 @@ void BenchProcesses::kill_daemon() {
   ::kill(daemon_->pid(), SIGKILL);
   daemon_->stop();  // reaps it
   daemon_.reset();
+}
+
+void BenchProcesses::kill_simulator() {
+  ::kill(sim_->pid(), SIGKILL);
+  sim_->stop();
+  sim_.reset();
+}
+
+void BenchProcesses::restart_simulator() {
+  const fs::path ready = dir_ / "sim-ready-restarted.json";
+  fs::remove(ready);
+  sim_ = std::make_unique<cli::ChildProcess>(
+      bin_dir / "calbench-sim",
+      std::vector<std::string>{"--config", (dir_ / "sim-ready.json").string(), "--time-scale",
+                               time_scale_, "--ready-file", ready.string()},
+      dir_ / "sim-restarted.log");
+  if (!cli::wait_for_file(ready, *sim_, std::chrono::seconds(20)))
+    throw std::runtime_error("calbench-sim did not restart: " + slurp(dir_ / "sim-restarted.log"));
 }
 
 std::string BenchProcesses::token() const {

@@ -28,6 +28,10 @@ class BenchProcesses {
 
   void start_daemon();
   void kill_daemon();  // SIGKILL: the crash test
+  // SIGKILL of calbench-sim, and a new one on the same ports (from its ready file): the bench
+  // losing power and coming back (the stages unhomed).
+  void kill_simulator();
+  void restart_simulator();
   cli::ApiClient api() const;
   std::string token() const;
   const fs::path& dir() const { return dir_; }
@@ -47,6 +51,7 @@ class BenchProcesses {
   std::unique_ptr<cli::ChildProcess> sim_;
   std::unique_ptr<cli::ChildProcess> daemon_;
   std::string url_;
+  std::string time_scale_;
   std::string control_host_;
   int control_port_ = 0;
 };
