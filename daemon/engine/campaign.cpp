@@ -797,13 +797,14 @@ void Campaign::run() {
   } catch (const std::exception& e) {
     // finish() guards every write; this is the last resort (bad_alloc and the like).
     const std::string why = std::string("cannot end the run: ") + e.what();
+    const RunState on_disk = state_from_journal(records_);
     {
       std::lock_guard lock(mutex_);
-      snapshot_.state = state_from_journal(records_);
+      snapshot_.state = on_disk;
       snapshot_.last_error = why;
       finished_ = true;
     }
-    events_.publish("state", {{"run", id_}, {"state", name_of(snapshot_.state)}, {"error", why}});
+    events_.publish("state", {{"run", id_}, {"state", name_of(on_disk)}, {"error", why}});
   }
   io_.close();
 }
