@@ -344,50 +344,58 @@ template <class F>
 auto Campaign::with_retry(const char* phase, const PlannedPosition* p, F&& call)
     -> decltype(call()) {
   std::optional<BenchFault> first;
-  int attempt = 0;
+  // Failed attempts per instrument: when the whole bench drops out, each meter of a
+  // measurement fails in turn, and each is given its own attempts.
+  std::map<std::string, int> attempts;
+  int total = 0;
   double backoff_s = options_.backoff_initial_s;
   const auto t0 = std::chrono::steady_clock::now();
   const auto give_up = [&](const BenchFault& last, const std::string& why) -> BenchFault {
     const double spent =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     std::string message = first->what();
-    if (attempt > 1 || !why.empty()) {
-      message += " (" + why + (why.empty() ? "" : ", ") + std::to_string(attempt) + " attempt" +
-                 (attempt == 1 ? "" : "s") + " in " + seconds_text(spent);
+    if (total > 1 || !why.empty()) {
+      message += " (" + (why.empty() ? "" : why + "; ") + std::to_string(total) + " attempt" +
+                 (total == 1 ? "" : "s") + " in " + seconds_text(spent);
       if (std::string(last.what()) != first->what() || last.instrument() != first->instrument())
         message += "; last: " + last.instrument() + " (" + last.command() + "): " + last.what();
       message += ")";
     }
     return BenchFault(message, first->instrument(), first->command(), false);
   };
+  // A refused connection is the instrument (or its server) not being there yet: it costs
+  // time within the budget, not an attempt.
+  const auto refused = [](const BenchFault& f) {
+    const std::string what = f.what();
+    return f.command() == "connect" || what.find("refused") != std::string::npos;
+  };
   for (;;) {
     try {
       return call();
     } catch (const BenchFault& f) {
-      ++attempt;
+      const int attempt = ++attempts[f.instrument()];
+      ++total;
       if (!first) first = f;
       const bool again = f.retryable() && attempt < options_.max_attempts;
       journal_fault(f, phase, p, attempt, again ? backoff_s : 0.0);
-      if (!f.retryable()) throw give_up(f, "");
-      if (!again) throw give_up(f, "gave up after");
-      // Reconnect until the instrument answers: a refused connection (the instrument or its
-      // server restarting) costs only time, any other failure an attempt.
+      if (!again) throw give_up(f, "");
       for (;;) {
         if (!backoff_wait(backoff_s))
-          throw give_up(
-              f, "retry budget of " + seconds_text(options_.retry_budget_s) + " spent after");
+          throw give_up(f, "retry budget of " + seconds_text(options_.retry_budget_s) + " spent");
         backoff_s = std::min(backoff_s * 2, options_.backoff_max_s);
         check_stop();
         try {
           recover_instrument(f.instrument(), p);
           break;
         } catch (const BenchFault& r) {
-          const bool refused = r.command() == "connect";
-          if (!refused) ++attempt;
-          const bool retry = r.retryable() && attempt < options_.max_attempts;
-          journal_fault(r, "recover", p, attempt, retry ? backoff_s : 0.0);
-          if (!r.retryable()) throw give_up(r, "");
-          if (!retry) throw give_up(r, "gave up after");
+          int& n = attempts[r.instrument()];
+          if (!refused(r)) {
+            ++n;
+            ++total;
+          }
+          const bool retry = r.retryable() && n < options_.max_attempts;
+          journal_fault(r, "recover", p, std::max(n, 1), retry ? backoff_s : 0.0);
+          if (!retry) throw give_up(r, "");
         }
       }
     }

@@ -44,13 +44,21 @@ TEST_P(FaultMatrix, RunEndsAsTheRetryPolicySays) {
 
   const std::string id = bench.submit(quick_check);
   const json status = wait_for_run_end(bench, id);
+  const json listed = bench.control({{"op", "list_faults"}});
+  ASSERT_EQ(listed.value("faults", json::array()).size(), 1u) << listed.dump();
+  EXPECT_GE(listed["faults"][0].value("fired", 0), 1) << "the fault struck: " << listed.dump();
   const auto records = journal_of(bench, id);
   std::vector<json> faults;
   for (const json& r : records)
     if (r["type"] == "fault" || r["type"] == "stage_fault") faults.push_back(r);
-  ASSERT_FALSE(faults.empty()) << "the fault is journaled; " << status.dump();
-  EXPECT_EQ(faults[0]["instrument"], c.target) << faults[0].dump();
-  EXPECT_FALSE(faults[0].value("command", "").empty()) << faults[0].dump();
+  // The Modbus link resends and reconnects once by itself: a one-off transport fault of a
+  // stage may never reach the engine (the wire log has it). Every other fault is journaled.
+  const bool absorbed_by_link = !c.persistent && c.target == "sweep" && c.kind != "exception";
+  if (!absorbed_by_link) {
+    ASSERT_FALSE(faults.empty()) << "the fault is journaled; " << status.dump();
+    EXPECT_EQ(faults[0]["instrument"], c.target) << faults[0].dump();
+    EXPECT_FALSE(faults[0].value("command", "").empty()) << faults[0].dump();
+  }
   for (const json& f : faults) EXPECT_GE(f.value("attempt", 0), 1) << f.dump();
 
   if (!c.persistent) {
@@ -79,9 +87,12 @@ std::vector<MatrixCase> matrix() {
   const json stage_delay{{"delay_s", 0.5}};  // > Modbus's 0.2 s
   // Transient kinds: once at each phase of a meter, once in motion and at open for a stage.
   for (const std::string kind : {"drop", "delay", "garbage", "truncate", "silence"}) {
+    // At configuration the first request is CONF, which has no reply to spoil: two requests
+    // are struck there (CONF and the SYST:ERR? after it).
     for (const std::string phase : {"open", "configure", "measure"})
       cases.push_back({kind + "_once_at_" + phase, phase == "measure" ? "dmm-y" : "dmm-x", kind,
-                       phase, false, kind == "delay" ? meter_delay : json::object()});
+                       phase, false, kind == "delay" ? meter_delay : json::object(),
+                       phase == "configure" ? 2 : -1});
     for (const std::string phase : {"open", "motion"})
       cases.push_back({"stage_" + kind + "_once_at_" + phase, "sweep", kind, phase, false,
                        kind == "delay" ? stage_delay : json::object()});
