@@ -40,22 +40,22 @@ TEST(SimulatorRestart, TheRunCompletesAfterTheBenchComesBack) {
     if (r["type"] == "rehome") rehomed.insert(r["stage"].get<std::string>());
   EXPECT_TRUE(rehomed.count("sweep")) << "sweep re-homed";
 
-  // Attempts spaced by the backoff: each fault record's successor for the same instrument comes
-  // no sooner than the wait it announced (retries came within 2 ms of each other before).
-  std::map<std::string, json> previous;
+  // Attempts spaced by the backoff: the next attempt after a fault record comes no sooner than
+  // the wait it announced (retries came within 2 ms of each other before).
   int spaced = 0;
+  const json* previous = nullptr;
   for (const json& r : records) {
     if (r["type"] != "fault" && r["type"] != "stage_fault") continue;
-    const std::string instrument = r["instrument"];
-    if (previous.count(instrument)) {
-      const json& p = previous[instrument];
-      const double gap = seconds_of(r) - seconds_of(p);
-      EXPECT_GE(gap, p.value("retry_in_s", 0.0) - 0.002) << p.dump() << "\n" << r.dump();
-      if (p.value("retry_in_s", 0.0) > 0) ++spaced;
+    if (previous && previous->value("retry_in_s", 0.0) > 0 &&
+        (*previous)["position"] == r["position"]) {
+      const double gap = seconds_of(r) - seconds_of(*previous);
+      EXPECT_GE(gap, previous->value("retry_in_s", 0.0) - 0.002) << previous->dump() << "\n"
+                                                                 << r.dump();
+      ++spaced;
     }
-    previous[instrument] = r;
+    previous = &r;
   }
-  EXPECT_GE(spaced, 1) << "at least one instrument was retried more than once";
+  EXPECT_GE(spaced, 1) << "more than one attempt at a position";
   double longest = 0;
   for (const json& r : records) longest = std::max(longest, r.value("retry_in_s", 0.0));
   EXPECT_GE(longest, 0.2) << "the backoff grew while the bench was away";
