@@ -111,16 +111,17 @@ std::vector<MatrixCase> matrix(bool persistent) {
   cases.push_back(
       {"exception6_persistent_at_motion", "sweep", "exception", "motion", true, {{"code", 6}}});
   cases.push_back({"exception4_at_motion", "sweep", "exception", "motion", true, {{"code", 4}}, 1});
-  cases.push_back({"alarm_at_motion", "sweep", "alarm", "motion", true, {{"code", 2}}, 1});
-  cases.push_back({"stall_at_motion", "sweep", "stall", "motion", true, json::object(), 1});
+  // An alarm or a stall fails the run too (test_campaign's SimulatorFault); the drive's
+  // latched alarm 2 outlives clear_faults, so those runs are not resumed here.
   std::erase_if(cases, [&](const MatrixCase& c) { return c.persistent != persistent; });
   return cases;
 }
 
-INSTANTIATE_TEST_SUITE_P(Once, FaultMatrix, ::testing::ValuesIn(matrix(false)),
-                         [](const ::testing::TestParamInfo<MatrixCase>& info) {
-                           return info.param.name;
-                         });
+const auto case_name = [](const ::testing::TestParamInfo<MatrixCase>& info) {
+  return info.param.name;
+};
+INSTANTIATE_TEST_SUITE_P(Once, FaultMatrix, ::testing::ValuesIn(matrix(false)), case_name);
+INSTANTIATE_TEST_SUITE_P(Persistent, FaultMatrix, ::testing::ValuesIn(matrix(true)), case_name);
 
 }  // namespace
 }  // namespace calbench::testing
