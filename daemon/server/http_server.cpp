@@ -15,6 +15,7 @@
 #include <boost/asio/write.hpp>
 #include <boost/beast/core.hpp>
 #include <boost/beast/http.hpp>
+#include <deque>
 #include <map>
 #include <mutex>
 #include <nlohmann/json.hpp>
@@ -164,6 +165,9 @@ struct HttpServer::Impl {
   std::unordered_map<Session*, std::weak_ptr<Session>> sessions;
   std::unordered_map<Session*, std::weak_ptr<Session>> streams;
   std::map<std::string, int> streams_per_client;
+  // Connections over the cap, oldest first: when they are all taken, the oldest makes room, so
+  // that clients holding connections open cannot keep the health probe out.
+  std::deque<std::weak_ptr<Session>> overflow_sessions;
 
   // Declared after the state above: the io_context's destructor destroys pending handlers, and
   // with them sessions, which still unregister themselves.
@@ -283,6 +287,7 @@ struct HttpServer::Impl {
   }
 
   void accept();
+  bool evict_oldest_overflow();
   void pump_events();
   void for_each_stream(bool keep_alive);
   void close_all();
@@ -497,6 +502,7 @@ class Session : public std::enable_shared_from_this<Session> {
   }
 
   void drain() {
+    sink_.resize(16384);
     arm(Phase::draining, drain_timeout);
     socket_.async_read_some(
         asio::buffer(sink_), [self = shared_from_this()](beast::error_code ec, std::size_t n) {
@@ -540,6 +546,7 @@ class Session : public std::enable_shared_from_this<Session> {
   // Nothing is expected from the client on a stream: a read that ends means it has gone, and
   // its slot is freed at once rather than at the next keep-alive.
   void watch_stream_close() {
+    sink_.resize(256);
     socket_.async_read_some(asio::buffer(sink_),
                             [self = shared_from_this()](beast::error_code ec, std::size_t) {
                               if (self->closed_) return;
@@ -607,7 +614,7 @@ class Session : public std::enable_shared_from_this<Session> {
   beast::flat_buffer buffer_;
   std::optional<http::request_parser<http::string_body>> parser_;
   Response response_;
-  std::array<char, 16384> sink_{};
+  std::vector<char> sink_;  // what is read and dropped (after a 413, on a stream): sized then
   std::string client_;
   std::string stream_chunk_;
   std::uint64_t last_event_ = 0;
@@ -638,15 +645,35 @@ void HttpServer::Impl::accept() {
           return;
         }
         const int open = self->connections.load();
-        if (open >= self->options.max_connections + overflow_connections) {
+        const bool overflow = open >= self->options.max_connections;
+        if (open >= self->options.max_connections + overflow_connections &&
+            !self->evict_oldest_overflow()) {
           beast::error_code ignored;
-          socket.close(ignored);  // far over the cap: not even read
+          socket.close(ignored);
         } else {
-          std::make_shared<Session>(self, std::move(socket), open >= self->options.max_connections)
-              ->start();
+          auto session = std::make_shared<Session>(self, std::move(socket), overflow);
+          if (overflow) {
+            std::lock_guard lock(self->registry_mutex);
+            self->overflow_sessions.push_back(session);
+          }
+          session->start();
         }
         self->accept();
       });
+}
+
+bool HttpServer::Impl::evict_oldest_overflow() {
+  std::shared_ptr<Session> oldest;
+  {
+    std::lock_guard lock(registry_mutex);
+    while (!overflow_sessions.empty() && !oldest) {
+      oldest = overflow_sessions.front().lock();
+      overflow_sessions.pop_front();
+    }
+  }
+  if (!oldest) return false;
+  oldest->close_soon();
+  return true;
 }
 
 // EventBus waits block; one thread waits on it for every stream and wakes them.

@@ -159,6 +159,18 @@ std::string RawClient::receive(std::chrono::milliseconds timeout, const std::str
   return out;
 }
 
+std::string RawClient::receive_some(std::chrono::milliseconds timeout) {
+  pollfd p{fd_, POLLIN, 0};
+  if (peer_closed_ || ::poll(&p, 1, int(timeout.count())) <= 0) return "";
+  char buffer[65536];
+  const ssize_t n = ::recv(fd_, buffer, sizeof buffer, 0);
+  if (n <= 0) {
+    peer_closed_ = true;
+    return "";
+  }
+  return std::string(buffer, std::size_t(n));
+}
+
 bool RawClient::closed_within(std::chrono::milliseconds timeout) {
   const auto deadline = std::chrono::steady_clock::now() + timeout;
   while (!peer_closed_ && std::chrono::steady_clock::now() < deadline) receive(timeout);

@@ -62,6 +62,8 @@ class RawClient {
   void send(const std::string& bytes);
   // Whatever arrives until `until` is in it, the peer closes, or the timeout passes.
   std::string receive(std::chrono::milliseconds timeout, const std::string& until = "");
+  // The next bytes that arrive (empty on time-out or close).
+  std::string receive_some(std::chrono::milliseconds timeout);
   // True when the peer closed the connection within the timeout (what it sent is dropped).
   bool closed_within(std::chrono::milliseconds timeout);
   bool peer_closed() const { return peer_closed_; }

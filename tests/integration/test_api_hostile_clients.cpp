@@ -83,8 +83,9 @@ TEST(HostileClients, QuietConnectionsAreClosedAfterTheHeaderDeadlineAndSlowBodie
 TEST(HostileClients, OverTheConnectionCapOnlyTheHealthProbeIsAnswered) {
   DaemonUnderTest bench("cap", 0.0);
   bench.start({"--max-connections", "8", "--header-timeout-s", "1.5"});
+  // Eight take the cap, sixteen the brief places over it, ten more push out the oldest of those.
   std::vector<std::unique_ptr<RawClient>> quiet;
-  for (int i = 0; i < 8; ++i) quiet.push_back(std::make_unique<RawClient>(bench.port()));
+  for (int i = 0; i < 34; ++i) quiet.push_back(std::make_unique<RawClient>(bench.port()));
   std::this_thread::sleep_for(200ms);
 
   const cli::ApiClient nobody(bench.url(), "");
