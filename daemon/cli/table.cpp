@@ -30,6 +30,7 @@ std::string row(const std::string& name, const std::string& unit, const std::str
 
 std::string calibration_table(const calibration::CalibrationResult& result) {
   std::string out;
+  if (result.partial) out += format("partial: %zu of %zu positions (the run did not complete its plan)\n\n", result.partial->positions_used, result.partial->positions_planned);
   for (const auto& axis : result.axes) {
     if (!axis) continue;
     const auto& t = axis->tumble;

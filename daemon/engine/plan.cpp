@@ -4,6 +4,7 @@
 #include <map>
 #include <variant>
 
+#include "calbench/calibration/kinematics.hpp"
 #include "calbench/instruments/bench_config.hpp"
 #include "calbench/sequences/sequence.hpp"
 
@@ -44,6 +45,18 @@ std::optional<double> sweep_zero_deg(const instruments::BenchConfig& bench, cali
   const double at_90 = bench.specific_force_g(90.0, index_deg)[i];
   if (std::fabs(std::hypot(at_0, at_90) - 1.0) > 1e-6) return std::nullopt;
   return std::atan2(at_90, at_0) * 180.0 / 3.14159265358979323846;
+}
+
+int tumble_direction(const instruments::BenchConfig& bench, calibration::Axis axis,
+                     double index_deg, double zero_deg) {
+  // The force across the input axis a little past the zero shows where the stage turning
+  // positively swings gravity; the angle must grow towards the canonical pendulous direction.
+  const int i = calibration::index_of(axis);
+  calibration::Vector3 across = bench.specific_force_g(zero_deg + 10.0, index_deg);
+  across[std::size_t(i)] = 0;
+  const calibration::Vector3 d = calibration::canonical_pendulous_direction(axis, across);
+  const double along = across[0] * d[0] + across[1] * d[1] + across[2] * d[2];
+  return along > 0 ? 1 : -1;
 }
 
 Plan make_plan(const sequences::Sequence& sequence, const instruments::BenchConfig& bench) {
@@ -115,11 +128,12 @@ Plan make_plan(const sequences::Sequence& sequence, const instruments::BenchConf
                        std::to_string(index_deg) + " deg: move the index stage first"});
               return;
             }
+            const int turn = tumble_direction(bench, step.axis, index_deg, *zero);
             const std::size_t first = plan.positions.size();
             double near = where[stage->name];
             for (int k = 0; k < step.count; ++k) {
               const double angle = step.angle_deg(k);
-              const double raw = *zero + angle;
+              const double raw = *zero + turn * angle;
               const auto target = within_limits(*stage, raw, near);
               if (!target) {
                 problems.push_back({pointer, "position " + std::to_string(k) + " (tumble angle " +

@@ -69,6 +69,12 @@ class PlanError : public std::runtime_error {
 std::optional<double> sweep_zero_deg(const instruments::BenchConfig& bench, calibration::Axis axis,
                                      double index_deg);
 
+// +1 when turning the sweep stage positively from `zero_deg` moves the tumble angle of `axis`
+// towards its pendulous direction (calibration::canonical_pendulous_direction), else -1: the
+// stage angle of tumble angle a is zero_deg + direction * a.
+int tumble_direction(const instruments::BenchConfig& bench, calibration::Axis axis,
+                     double index_deg, double zero_deg);
+
 Plan make_plan(const sequences::Sequence& sequence, const instruments::BenchConfig& bench);
 
 }  // namespace calbench::daemon

@@ -120,6 +120,17 @@ std::string report_html(const json& run, const std::string& csv_text,
   } else {
     const json& cal = *calibration;
     const json axes = cal.value("axes", json::object());
+    if (cal.value("partial", false))
+      h << "<p class='partial'><strong>partial: " << cal.value("positions_used", 0) << " of "
+        << cal.value("positions_planned", 0)
+        << " positions</strong> (the run did not complete its plan)</p>";
+    if (cal.contains("not_computed") && cal.at("not_computed").is_array()) {
+      h << "<ul class='not-computed'>";
+      for (const auto& n : cal.at("not_computed"))
+        h << "<li>not computed: " << escape(n.value("method", "")) << ": "
+          << escape(n.value("reason", "")) << "</li>";
+      h << "</ul>";
+    }
     h << "<h2>Constants: the paper's method beside the tumble fit</h2><table><tr><th>axis</th>"
          "<th>additive (eq. 3), V</th><th>bias K1&middot;K0, V</th><th>multiplicative (eq. 6), "
          "V/g</th>"

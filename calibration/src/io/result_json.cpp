@@ -1,5 +1,7 @@
 #include "calbench/calibration/result_json.hpp"
 
+#include <algorithm>
+#include <cmath>
 #include <nlohmann/json.hpp>
 
 namespace calbench::calibration {
@@ -78,6 +80,205 @@ Vector3 vector_from(const json& v, const std::string& path) {
   return {v[0].get<double>(), v[1].get<double>(), v[2].get<double>()};
 }
 
+json dof_json(double dof) { return std::isinf(dof) ? json(nullptr) : json(dof); }
+double dof_from(const json& v) { return v.is_number() ? v.get<double>() : infinite_dof; }
+
+json budget_json(const ParameterBudget& b) {
+  json contributions = json::array();
+  for (const BudgetContribution& c : b.contributions) {
+    json j{{"source", c.source},
+           {"type", c.kind},
+           {"distribution", std::string(name_of(c.distribution))},
+           {"value", c.standard_uncertainty},
+           {"unit", c.input_unit},
+           {"sensitivity", c.sensitivity},
+           {"contribution", c.contribution},
+           {"dof", dof_json(c.dof)},
+           {"counted", c.counted}};
+    if (!c.note.empty()) j["note"] = c.note;
+    contributions.push_back(j);
+  }
+  const RoundedResult r = round_gum(b.value, b.expanded_uncertainty);
+  json j{{"value", b.value},
+         {"unit", b.unit},
+         {"contributions", contributions},
+         {"combined", b.combined_standard_uncertainty},
+         {"dof", dof_json(b.effective_dof)},
+         {"k", b.coverage_factor},
+         {"k_t", b.t_coverage_factor},
+         {"k_basis", b.coverage_basis},
+         {"U", b.expanded_uncertainty},
+         {"coverage_probability", 0.95},
+         {"rounded", {{"value", r.value}, {"U", r.uncertainty}}}};
+  if (b.monte_carlo) {
+    const MonteCarloSummary& m = *b.monte_carlo;
+    j["monte_carlo"] = {{"trials", m.trials},
+                        {"mean", m.mean},
+                        {"u", m.standard_uncertainty},
+                        {"low_95", m.low_95},
+                        {"high_95", m.high_95},
+                        {"tolerance", m.tolerance},
+                        {"agrees_with_lpu", m.agrees_with_lpu}};
+  }
+  return j;
+}
+
+ParameterBudget budget_from(const std::string& key, const json& j) {
+  ParameterBudget b;
+  b.parameter = key;
+  b.value = j.value("value", 0.0);
+  b.unit = j.value("unit", "");
+  b.combined_standard_uncertainty = j.value("combined", 0.0);
+  b.effective_dof = dof_from(j.value("dof", json()));
+  b.coverage_factor = j.value("k", 2.0);
+  b.t_coverage_factor = j.value("k_t", b.coverage_factor);
+  b.coverage_basis = j.value("k_basis", "");
+  b.expanded_uncertainty = j.value("U", 0.0);
+  for (const json& c : j.value("contributions", json::array())) {
+    BudgetContribution bc;
+    bc.source = c.value("source", "");
+    bc.kind = c.value("type", "");
+    const std::string d = c.value("distribution", "");
+    for (Distribution x : {Distribution::normal, Distribution::rectangular,
+                           Distribution::triangular, Distribution::student_t})
+      if (d == name_of(x)) bc.distribution = x;
+    bc.standard_uncertainty = c.value("value", 0.0);
+    bc.input_unit = c.value("unit", "");
+    bc.sensitivity = c.value("sensitivity", 0.0);
+    bc.contribution = c.value("contribution", 0.0);
+    bc.dof = dof_from(c.value("dof", json()));
+    bc.counted = c.value("counted", true);
+    bc.note = c.value("note", "");
+    b.contributions.push_back(bc);
+  }
+  if (j.contains("monte_carlo")) {
+    const json& m = j.at("monte_carlo");
+    b.monte_carlo = MonteCarloSummary{m.value("trials", std::size_t{0}), m.value("mean", 0.0),
+                                      m.value("u", 0.0),        m.value("low_95", 0.0),
+                                      m.value("high_95", 0.0),  m.value("tolerance", 0.0),
+                                      m.value("agrees_with_lpu", false)};
+  }
+  return b;
+}
+
+json tumble_budget_json(const TumbleBudget& t) {
+  json j = json::object();
+  for (const ParameterBudget& b : t.parameters) j[b.parameter] = budget_json(b);
+  j[t.scale_factor_v_per_m_s2.parameter] = budget_json(t.scale_factor_v_per_m_s2);
+  j["local_gravity_m_s2"] = t.local_gravity_m_s2;
+  j["local_gravity_u_m_s2"] = t.local_gravity_u_m_s2;
+  j["gravity_source"] = t.gravity_source;
+  j["monte_carlo_disagrees"] = t.monte_carlo_disagrees;
+  return j;
+}
+
+constexpr const char* budget_order[] = {"scale_factor_v_per_g", "bias_v", "bias_g", "k2_g_per_g2",
+                                        "misalignment_p_rad"};
+
+TumbleBudget tumble_budget_from(Axis axis, const json& j) {
+  TumbleBudget t;
+  t.axis = axis;
+  for (const auto& [key, v] : j.items()) {
+    if (!v.is_object()) continue;
+    if (key == "scale_factor_v_per_m_s2") t.scale_factor_v_per_m_s2 = budget_from(key, v);
+    else t.parameters.push_back(budget_from(key, v));
+  }
+  // Keep the order of the budget as computed: scale factor, bias, ...
+  std::stable_sort(t.parameters.begin(), t.parameters.end(), [](const auto& a, const auto& b) {
+    const auto rank = [](const std::string& k) {
+      for (int i = 0; i < 5; ++i)
+        if (k == budget_order[i]) return i;
+      return 5;
+    };
+    return rank(a.parameter) < rank(b.parameter);
+  });
+  t.local_gravity_m_s2 = j.value("local_gravity_m_s2", standard_gravity_m_s2);
+  t.local_gravity_u_m_s2 = j.value("local_gravity_u_m_s2", 0.0);
+  t.gravity_source = j.value("gravity_source", "");
+  t.monte_carlo_disagrees = j.value("monte_carlo_disagrees", false);
+  return t;
+}
+
+json check_json(const ModelCheck& c) {
+  json outliers = json::array();
+  for (const Outlier& o : c.outliers)
+    outliers.push_back({{"position", o.position},
+                        {"line", o.line},
+                        {"channel", o.channel},
+                        {"angle_deg", optional_json(o.angle_deg)},
+                        {"residual_v", o.residual_v},
+                        {"sigma_v", o.sigma_v}});
+  const LackOfFit& l = c.lack_of_fit;
+  return {{"lack_of_fit",
+           {{"basis", l.basis},
+            {"statistic", l.statistic},
+            {"dof", l.dof},
+            {"reference_dof", dof_json(l.reference_dof)},
+            {"p_value", optional_json(l.p_value)},
+            {"significance", lack_of_fit_significance},
+            {"rejected", l.rejected}}},
+          {"outliers", outliers}};
+}
+
+std::optional<ModelCheck> check_from(const json& section) {
+  if (!section.contains("lack_of_fit")) return std::nullopt;
+  ModelCheck c;
+  const json& l = section.at("lack_of_fit");
+  c.lack_of_fit.basis = l.value("basis", "");
+  c.lack_of_fit.statistic = l.value("statistic", 0.0);
+  c.lack_of_fit.dof = l.value("dof", 0.0);
+  c.lack_of_fit.reference_dof = dof_from(l.value("reference_dof", json()));
+  c.lack_of_fit.p_value = optional_number(l, "p_value");
+  c.lack_of_fit.rejected = l.value("rejected", false);
+  for (const json& o : section.value("outliers", json::array())) {
+    Outlier x;
+    x.position = o.value("position", std::size_t{0});
+    x.line = o.value("line", std::size_t{0});
+    x.channel = o.value("channel", "");
+    x.angle_deg = optional_number(o, "angle_deg");
+    x.residual_v = o.value("residual_v", 0.0);
+    x.sigma_v = o.value("sigma_v", 0.0);
+    c.outliers.push_back(x);
+  }
+  return c;
+}
+
+json matrix_json(const MatrixFit& m, const std::optional<ModelCheck>& check) {
+  json j{{"positions", m.positions},
+         {"offset_v", vector_json(m.offset_v)},
+         {"sensitivity_v_per_g", matrix_json(m.sensitivity_v_per_g)},
+         {"residual_rms_g", m.residual_rms_g},
+         {"residual_rms_v", vector_json(m.residual_rms_v)},
+         {"degrees_of_freedom", m.degrees_of_freedom},
+         {"uncertainty",
+          {{"offset_v", vector_json(m.offset_uncertainty_v)},
+           {"sensitivity_v_per_g", matrix_json(m.sensitivity_uncertainty_v_per_g)}}}};
+  if (m.extended) {
+    json terms = json::array();
+    static constexpr const char* f[] = {"f_x", "f_y", "f_z"};
+    for (int c = 0; c < 3; ++c)
+      for (const SecondOrderTerm& t : m.second_order[std::size_t(c)])
+        terms.push_back({{"channel", std::string("u_") + "xyz"[c]},
+                         {"term", t.first == t.second
+                                      ? std::string(f[t.first]) + "^2"
+                                      : std::string(f[t.first]) + " " + f[t.second]},
+                         {"first", t.first},
+                         {"second", t.second},
+                         {"coefficient_v_per_g2", t.coefficient_v},
+                         {"uncertainty_v_per_g2", t.uncertainty_v}});
+    j["second_order"] = terms;
+    json k2 = json::array(), uk2 = json::array();
+    for (int c = 0; c < 3; ++c) {
+      k2.push_back(optional_json(m.k2_g_per_g2[std::size_t(c)]));
+      uk2.push_back(optional_json(m.k2_uncertainty_g_per_g2[std::size_t(c)]));
+    }
+    j["k2_g_per_g2"] = k2;
+    j["uncertainty"]["k2_g_per_g2"] = uk2;
+  }
+  if (check) j.update(check_json(*check));
+  return j;
+}
+
 }  // namespace
 
 json to_json(const CalibrationResult& result) {
@@ -88,21 +289,21 @@ json to_json(const CalibrationResult& result) {
     if (axis->paper)
       a["paper"] = {{"additive_v", axis->paper->additive_v},
                     {"multiplicative_v_per_g", axis->paper->multiplicative_v_per_g}};
-    if (axis->tumble) a["tumble"] = tumble_json(*axis->tumble);
+    if (axis->tumble) {
+      a["tumble"] = tumble_json(*axis->tumble);
+      if (axis->tumble_check) a["tumble"].update(check_json(*axis->tumble_check));
+      if (axis->budget) a["tumble"]["uncertainty_budget"] = tumble_budget_json(*axis->budget);
+    }
     doc["axes"][std::string(1, name_of(axis->axis))] = a;
   }
-  if (result.matrix) {
-    const MatrixFit& m = *result.matrix;
-    doc["matrix"] = {{"positions", m.positions},
-                     {"offset_v", vector_json(m.offset_v)},
-                     {"sensitivity_v_per_g", matrix_json(m.sensitivity_v_per_g)},
-                     {"residual_rms_g", m.residual_rms_g},
-                     {"residual_rms_v", vector_json(m.residual_rms_v)},
-                     {"degrees_of_freedom", m.degrees_of_freedom},
-                     {"uncertainty",
-                      {{"offset_v", vector_json(m.offset_uncertainty_v)},
-                       {"sensitivity_v_per_g", matrix_json(m.sensitivity_uncertainty_v_per_g)}}}};
-  }
+  if (result.matrix) doc["matrix"] = matrix_json(*result.matrix, result.matrix_check);
+  if (result.matrix_extended)
+    doc["matrix_extended"] = matrix_json(*result.matrix_extended, result.matrix_extended_check);
+  if (result.matrix)
+    doc["three_axis_model"] = {{"trusted", result.trusted_three_axis_model.empty()
+                                               ? json(nullptr)
+                                               : json(result.trusted_three_axis_model)},
+                               {"reason", result.trust_reason}};
   if (result.norm) {
     const NormFit& n = *result.norm;
     doc["norm"] = {{"positions", n.positions},
@@ -121,6 +322,11 @@ json to_json(const CalibrationResult& result) {
       skipped.push_back({{"method", n.what}, {"reason", n.reason}});
     doc["not_computed"] = skipped;
   }
+  if (result.partial) {
+    doc["partial"] = true;
+    doc["positions_used"] = result.partial->positions_used;
+    doc["positions_planned"] = result.partial->positions_planned;
+  }
   return doc;
 }
 
@@ -134,8 +340,10 @@ CalibrationResult calibration_from_json(const json& doc) {
       const auto axis = axis_from_name(name);
       if (!axis) throw std::runtime_error("calibration JSON: /axes/" + name + " is not X, Y or Z");
       const std::string path = "/axes/" + name;
-      AxisCalibration c{*axis, a.value("positions", std::size_t{0}),
-                        a.value("readings", std::size_t{0}), std::nullopt, std::nullopt};
+      AxisCalibration c;
+      c.axis = *axis;
+      c.positions = a.value("positions", std::size_t{0});
+      c.readings = a.value("readings", std::size_t{0});
       if (a.contains("paper")) {
         const json& p = a.at("paper");
         c.paper = PaperConstants{number(p, "additive_v", path + "/paper"),
@@ -175,32 +383,68 @@ CalibrationResult calibration_from_json(const json& doc) {
               optional_number(u, "cross_coupling_ip_g_per_g2");
         }
         c.tumble = fit;
+        c.tumble_check = check_from(t);
+        if (t.contains("uncertainty_budget") && t.at("uncertainty_budget").is_object())
+          c.budget = tumble_budget_from(*axis, t.at("uncertainty_budget"));
       }
       result.axes[std::size_t(index_of(*axis))] = c;
     }
   }
-  if (doc.contains("matrix")) {
-    const json& m = doc.at("matrix");
+  for (const char* key : {"matrix", "matrix_extended"}) {
+    if (!doc.contains(key)) continue;
+    const std::string path = std::string("/") + key;
+    const json& m = doc.at(key);
     MatrixFit fit;
-    fit.offset_v = vector_from(required(m, "offset_v", "/matrix"), "/matrix/offset_v");
-    const json& s = required(m, "sensitivity_v_per_g", "/matrix");
+    fit.offset_v = vector_from(required(m, "offset_v", path), path + "/offset_v");
+    const json& s = required(m, "sensitivity_v_per_g", path);
     if (!s.is_array() || s.size() != 3)
-      throw std::runtime_error("calibration JSON: /matrix/sensitivity_v_per_g is not a 3x3 matrix");
+      throw std::runtime_error("calibration JSON: " + path + "/sensitivity_v_per_g is not a 3x3 matrix");
     for (int r = 0; r < 3; ++r)
       fit.sensitivity_v_per_g[r] =
-          vector_from(s[r], "/matrix/sensitivity_v_per_g/" + std::to_string(r));
+          vector_from(s[r], path + "/sensitivity_v_per_g/" + std::to_string(r));
     fit.residual_rms_g = m.value("residual_rms_g", 0.0);
     fit.positions = m.value("positions", std::size_t{0});
+    fit.degrees_of_freedom = m.value("degrees_of_freedom", std::size_t{0});
+    if (m.contains("residual_rms_v"))
+      fit.residual_rms_v = vector_from(m.at("residual_rms_v"), path + "/residual_rms_v");
     if (m.contains("uncertainty")) {
       const json& u = m.at("uncertainty");
       if (u.contains("offset_v"))
-        fit.offset_uncertainty_v = vector_from(u.at("offset_v"), "/matrix/uncertainty/offset_v");
+        fit.offset_uncertainty_v = vector_from(u.at("offset_v"), path + "/uncertainty/offset_v");
       if (u.contains("sensitivity_v_per_g"))
         for (int r = 0; r < 3; ++r)
           fit.sensitivity_uncertainty_v_per_g[r] = vector_from(
-              u.at("sensitivity_v_per_g")[r], "/matrix/uncertainty/sensitivity_v_per_g");
+              u.at("sensitivity_v_per_g")[r], path + "/uncertainty/sensitivity_v_per_g");
+      if (u.contains("k2_g_per_g2") && u.at("k2_g_per_g2").is_array())
+        for (int c = 0; c < 3 && c < int(u.at("k2_g_per_g2").size()); ++c)
+          if (u.at("k2_g_per_g2")[c].is_number())
+            fit.k2_uncertainty_g_per_g2[std::size_t(c)] = u.at("k2_g_per_g2")[c].get<double>();
     }
-    result.matrix = fit;
+    if (m.contains("second_order")) {
+      fit.extended = true;
+      for (const json& t : m.at("second_order")) {
+        const auto channel = axis_from_name(t.value("channel", "u_?").substr(2));
+        const int first = t.value("first", -1), second = t.value("second", -1);
+        if (!channel || first < 0 || first > 2 || second < 0 || second > 2)
+          throw std::runtime_error("calibration JSON: " + path + "/second_order: bad term");
+        fit.second_order[std::size_t(index_of(*channel))].push_back(
+            {first, second, t.value("coefficient_v_per_g2", 0.0),
+             t.value("uncertainty_v_per_g2", 0.0)});
+      }
+    }
+    if (m.contains("k2_g_per_g2") && m.at("k2_g_per_g2").is_array())
+      for (int c = 0; c < 3 && c < int(m.at("k2_g_per_g2").size()); ++c)
+        if (m.at("k2_g_per_g2")[c].is_number())
+          fit.k2_g_per_g2[std::size_t(c)] = m.at("k2_g_per_g2")[c].get<double>();
+    (std::string(key) == "matrix" ? result.matrix_check : result.matrix_extended_check) =
+        check_from(m);
+    (std::string(key) == "matrix" ? result.matrix : result.matrix_extended) = fit;
+  }
+  if (doc.contains("three_axis_model")) {
+    const json& t = doc.at("three_axis_model");
+    if (t.contains("trusted") && t.at("trusted").is_string())
+      result.trusted_three_axis_model = t.at("trusted").get<std::string>();
+    result.trust_reason = t.value("reason", "");
   }
   if (doc.contains("norm")) {
     const json& n = doc.at("norm");
@@ -215,6 +459,33 @@ CalibrationResult calibration_from_json(const json& doc) {
     fit.iterations = n.value("iterations", 0);
     fit.positions = n.value("positions", std::size_t{0});
     result.norm = fit;
+  }
+  if (doc.contains("not_computed")) {
+    const json& skipped = doc.at("not_computed");
+    if (!skipped.is_array())
+      throw std::runtime_error("calibration JSON: /not_computed is not an array");
+    for (std::size_t i = 0; i < skipped.size(); ++i) {
+      const std::string path = "/not_computed/" + std::to_string(i);
+      const json& method = required(skipped[i], "method", path);
+      const json& reason = required(skipped[i], "reason", path);
+      if (!method.is_string() || !reason.is_string())
+        throw std::runtime_error("calibration JSON: " + path + ": method and reason must be text");
+      result.not_computed.push_back({method.get<std::string>(), reason.get<std::string>()});
+    }
+  }
+  if (doc.contains("partial")) {
+    if (!doc.at("partial").is_boolean())
+      throw std::runtime_error("calibration JSON: /partial is not true or false");
+    if (doc.at("partial").get<bool>()) {
+      const auto count = [&](const char* key) {
+        const json& v = required(doc, key, "");
+        if (!v.is_number_unsigned())
+          throw std::runtime_error(std::string("calibration JSON: /") + key +
+                                   " is not a count of positions");
+        return v.get<std::size_t>();
+      };
+      result.partial = PartialRun{count("positions_used"), count("positions_planned")};
+    }
   }
   return result;
 }

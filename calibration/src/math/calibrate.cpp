@@ -1,6 +1,7 @@
 #include "calbench/calibration/calibrate.hpp"
 
 #include <algorithm>
+#include <cmath>
 
 namespace calbench::calibration {
 
@@ -32,12 +33,155 @@ bool tested_with_angle(const Position& p, Axis a) {
   return p.axis_under_test == a && p.has_output(a) && (p.angle_deg || p.specific_force_g);
 }
 
+const char* channel_name(int c) {
+  static constexpr const char* names[] = {"u_x", "u_y", "u_z"};
+  return names[c];
+}
+
+// Pooled within-position variance of channel c over the given positions (volts^2) and its dof.
+std::pair<double, double> pooled_scatter(const std::vector<const Position*>& used, int c) {
+  double ss = 0, dof = 0;
+  for (const Position* p : used) {
+    const ChannelStats& s = p->channel[std::size_t(c)];
+    if (s.count >= 2 && std::isfinite(s.std_dev)) {
+      ss += double(s.count - 1) * s.std_dev * s.std_dev;
+      dof += double(s.count - 1);
+    }
+  }
+  return {dof > 0 ? ss / dof : 0.0, dof};
+}
+
+// What noise alone leaves in the residual of a position mean: the pooled scatter over its
+// readings (or, with one reading per position, the meter's noise specification), the meter's
+// resolution and the scatter of the stage angle through the slope of the output.
+struct NoiseModel {
+  double u_resolution_v = 0;
+  double u_angle_rad = 0;
+  double adder_v = 0;
+};
+
+NoiseModel noise_model(const TypeBInputs& in) {
+  NoiseModel m;
+  constexpr double rad_per_deg = 3.14159265358979323846 / 180.0;
+  try {
+    if (!in.meter_accuracy) {
+      m.u_resolution_v = 0.5 * hp34401a_resolution_v(in.meter_range_v, in.meter_nplc) / std::sqrt(3.0);
+      m.adder_v = hp34401a_noise_adder_v(in.meter_range_v, in.meter_nplc);
+    }
+  } catch (const CalibrationError&) {
+  }
+  const double enc = 0.5 * in.encoder_resolution_deg * rad_per_deg / std::sqrt(3.0);
+  const double tol = in.angle_tolerance_deg * rad_per_deg / std::sqrt(3.0);
+  const double rep = in.angle_repeatability_deg * rad_per_deg;
+  m.u_angle_rad = std::sqrt(enc * enc + tol * tol + rep * rep);
+  return m;
+}
+
+// slope_v_per_rad[i]: how fast position i's output moves with the stage angle.
+NoiseReference noise_reference(const std::vector<const Position*>& used, int c,
+                               const std::vector<double>& slope_v_per_rad, const NoiseModel& m) {
+  const auto [pooled_var, dof] = pooled_scatter(used, c);
+  NoiseReference ref;
+  ref.dof = dof > 0 ? dof : infinite_dof;
+  ref.basis = dof > 0 ? "scatter within positions (pooled, F test)"
+                      : "meter specification noise (chi-square test)";
+  for (std::size_t i = 0; i < used.size(); ++i) {
+    const double n = double(std::max<std::size_t>(1, used[i]->channel[std::size_t(c)].count));
+    const double random = dof > 0 ? pooled_var / n : m.adder_v * m.adder_v / 3.0 / n;
+    const double angle = slope_v_per_rad[i] * m.u_angle_rad;
+    ref.sigma_v.push_back(
+        std::sqrt(random + m.u_resolution_v * m.u_resolution_v + angle * angle));
+  }
+  return ref;
+}
+
+ModelCheck check_tumble(const TumbleFit& fit, std::span<const Position> positions,
+                        const NoiseModel& m) {
+  std::vector<const Position*> used;
+  std::vector<std::size_t> index;
+  for (std::size_t i = 0; i < positions.size(); ++i) {
+    const Position& p = positions[i];
+    if (p.axis_under_test == fit.axis && p.has_output(fit.axis) &&
+        (p.specific_force_g || p.angle_deg)) {
+      used.push_back(&p);
+      index.push_back(i);
+    }
+  }
+  ModelCheck check;
+  if (used.size() != fit.residual_v.size()) return check;
+  std::vector<double> slope;
+  for (double a : fit.angle_deg)
+    slope.push_back(std::fabs(fit.scale_factor_v_per_g * std::sin(a * 3.14159265358979323846 / 180.0)));
+  const NoiseReference ref = noise_reference(used, index_of(fit.axis), slope, m);
+  check.lack_of_fit = check_lack_of_fit(fit.residual_v, ref, double(fit.degrees_of_freedom));
+  for (Outlier o : find_outliers(fit.residual_v, ref.sigma_v)) {
+    const std::size_t i = o.position;
+    o.position = index[i];
+    o.line = used[i]->first_line;
+    o.channel = channel_name(index_of(fit.axis));
+    o.angle_deg = fit.angle_deg[i];
+    check.outliers.push_back(o);
+  }
+  return check;
+}
+
+ModelCheck check_matrix(const MatrixFit& fit, std::span<const Position> positions,
+                        const NoiseModel& m) {
+  std::vector<const Position*> used;
+  for (std::size_t i : fit.position_index) used.push_back(&positions[i]);
+  ModelCheck check;
+  double chi2 = 0, dof = 0, reference_dof = 0;
+  bool usable = true, infinite_reference = false;
+  std::string basis;
+  for (int c = 0; c < 3; ++c) {
+    std::vector<double> slope;
+    for (const Position* p : used) {
+      const double fc = (*p->specific_force_g)[std::size_t(c)];
+      slope.push_back(std::fabs(fit.sensitivity_v_per_g[std::size_t(c)][std::size_t(c)]) *
+                      std::sqrt(std::max(0.0, 1 - fc * fc)));
+    }
+    const NoiseReference ref = noise_reference(used, c, slope, m);
+    const std::size_t terms = 4 + fit.second_order[std::size_t(c)].size();
+    const double channel_dof = double(used.size()) - double(terms);
+    const LackOfFit one = check_lack_of_fit(fit.residual_v[std::size_t(c)], ref, channel_dof);
+    if (!one.p_value) usable = false;
+    chi2 += one.statistic * channel_dof;
+    dof += channel_dof;
+    if (std::isinf(ref.dof)) infinite_reference = true;
+    else reference_dof += ref.dof;
+    basis = ref.basis;
+    for (Outlier o : find_outliers(fit.residual_v[std::size_t(c)], ref.sigma_v)) {
+      const std::size_t i = o.position;
+      o.position = fit.position_index[i];
+      o.line = used[i]->first_line;
+      o.channel = channel_name(c);
+      o.angle_deg = used[i]->angle_deg;
+      check.outliers.push_back(o);
+    }
+  }
+  LackOfFit& l = check.lack_of_fit;
+  l.basis = basis + ", three channels together";
+  l.dof = dof;
+  l.reference_dof = infinite_reference ? infinite_dof : reference_dof;
+  if (!usable || !(dof > 0)) {
+    l.basis = "not checked: no noise reference (one reading per position and no meter noise)";
+    return check;
+  }
+  l.statistic = chi2 / dof;
+  const double cdf = std::isinf(l.reference_dof) ? chi_square_cdf(chi2, dof)
+                                                 : f_cdf(l.statistic, dof, l.reference_dof);
+  l.p_value = std::max(0.0, 1 - cdf);
+  l.rejected = *l.p_value < lack_of_fit_significance;
+  return check;
+}
+
 }  // namespace
 
 CalibrationResult calibrate(std::span<const Position> positions, Method method,
                             const CalibrationOptions& options) {
   CalibrationResult result;
   const bool all = method == Method::all;
+  const NoiseModel noise = noise_model(options.type_b);
   const bool want_axes = all || method == Method::paper || method == Method::tumble;
 
   // Runs one method; under Method::all a failure is recorded, under a named method it throws.
@@ -55,7 +199,8 @@ CalibrationResult calibrate(std::span<const Position> positions, Method method,
 
   if (want_axes) {
     for (Axis a : all_axes) {
-      AxisCalibration axis{a, 0, 0, std::nullopt, std::nullopt};
+      AxisCalibration axis;
+      axis.axis = a;
       for (const Position& p : positions)
         if (tested_with_angle(p, a)) {
           ++axis.positions;
@@ -67,6 +212,13 @@ CalibrationResult calibrate(std::span<const Position> positions, Method method,
         attempt("paper" + suffix, [&] { axis.paper = fit_paper(positions, a); });
       if (all || method == Method::tumble)
         attempt("tumble" + suffix, [&] { axis.tumble = fit_tumble(positions, a, options.tumble); });
+      if (axis.tumble) {
+        axis.tumble_check = check_tumble(*axis.tumble, positions, noise);
+        if (options.uncertainty_budget)
+          attempt("uncertainty budget" + suffix, [&] {
+            axis.budget = tumble_budget(*axis.tumble, positions, options.type_b, options.monte_carlo);
+          });
+      }
       if (axis.paper || axis.tumble) result.axes[std::size_t(index_of(a))] = std::move(axis);
     }
     if (!all) {
@@ -84,8 +236,36 @@ CalibrationResult calibrate(std::span<const Position> positions, Method method,
     any_three_outputs = any_three_outputs || p.has_all_outputs();
     any_force_with_outputs = any_force_with_outputs || (p.has_all_outputs() && p.specific_force_g);
   }
-  if (method == Method::matrix || (all && any_force_with_outputs))
+  if (method == Method::matrix || (all && any_force_with_outputs)) {
     attempt("matrix", [&] { result.matrix = fit_matrix(positions); });
+    if (result.matrix) {
+      result.matrix_check = check_matrix(*result.matrix, positions, noise);
+      attempt("matrix_extended", [&] { result.matrix_extended = fit_matrix_extended(positions); });
+    }
+    if (result.matrix_extended)
+      result.matrix_extended_check = check_matrix(*result.matrix_extended, positions, noise);
+    // Trust the simplest model the data do not reject.
+    const auto checked = [](const std::optional<ModelCheck>& c) {
+      return c && c->lack_of_fit.p_value.has_value();
+    };
+    if (result.matrix && checked(result.matrix_check) && !result.matrix_check->lack_of_fit.rejected) {
+      result.trusted_three_axis_model = "matrix";
+      result.trust_reason = "the 12-parameter model fits within the noise";
+    } else if (result.matrix_extended && checked(result.matrix_extended_check) &&
+               !result.matrix_extended_check->lack_of_fit.rejected) {
+      result.trusted_three_axis_model = "matrix_extended";
+      result.trust_reason = checked(result.matrix_check)
+                                ? "the 12-parameter model is rejected by its lack-of-fit check; "
+                                  "the model with the second-order terms fits within the noise"
+                                : "the 12-parameter model could not be checked";
+    } else if (result.matrix) {
+      result.trust_reason =
+          checked(result.matrix_check)
+              ? "every three-axis model is rejected by its lack-of-fit check: the data hold "
+                "something none of them models (see the outliers and residuals)"
+              : "not checked: no noise reference (one reading per position and no meter noise)";
+    }
+  }
   if (method == Method::norm || (all && any_three_outputs))
     attempt("norm", [&] { result.norm = fit_norm(positions, options.norm); });
 

@@ -49,6 +49,29 @@ Vector3 specific_force_g(const BenchKinematics& k, double sweep_deg, double inde
   return {f.x(), f.y(), f.z()};
 }
 
+Vector3 canonical_pendulous_direction(Axis input, const Vector3& across) {
+  const int i = index_of(input);
+  const int j = (i + 1) % 3, k = (i + 2) % 3;
+  double pj = across[std::size_t(j)], pk = across[std::size_t(k)];
+  const double norm = std::hypot(pj, pk);
+  if (!(norm > 1e-12))
+    throw CalibrationError(std::string("no direction across axis ") + name_of(input) +
+                           ": the tumble does not swing gravity across it");
+  pj /= norm;
+  pk /= norm;
+  // A tie is decided with a tolerance so that a plane at 45 deg between two axes gets the same
+  // sign from a single position (the plan) and from the principal axis of a sweep (the fit).
+  const bool j_leads = std::fabs(pj) >= std::fabs(pk) - 1e-9;
+  if (j_leads ? pj < 0 : pk < 0) {
+    pj = -pj;
+    pk = -pk;
+  }
+  Vector3 d{0, 0, 0};
+  d[std::size_t(j)] = pj;
+  d[std::size_t(k)] = pk;
+  return d;
+}
+
 std::string check_kinematics(const BenchKinematics& k) {
   const Eigen::Vector3d s = to_eigen(k.sweep_axis);
   if (!(s.norm() > 1e-9)) return "the sweep axis is the zero vector";

@@ -1,5 +1,7 @@
 #include "tumble_geometry.hpp"
 
+#include "calbench/calibration/kinematics.hpp"
+
 #include <cmath>
 #include <numbers>
 
@@ -32,14 +34,28 @@ TumbleGeometry tumble_geometry(const std::vector<const Position*>& used, Axis ax
     sjk += f[j] * f[k];
   }
   const double angle = 0.5 * std::atan2(2 * sjk, sjj - skk);  // principal axis of the 2x2 scatter
-  double pj = std::cos(angle), pk = std::sin(angle);
-  if (std::fabs(pj) >= std::fabs(pk) ? pj < 0 : pk < 0) {
-    pj = -pj;
-    pk = -pk;
+  Vector3 across{0, 0, 0};
+  across[std::size_t(j)] = std::cos(angle);
+  across[std::size_t(k)] = std::sin(angle);
+  Vector3 d = canonical_pendulous_direction(axis, across);
+  // Where the rows also give the angle, it decides the sign: the angle grows towards the
+  // pendulous direction, so that theta equals the readings' angle_deg (data written with the
+  // opposite convention gets the negative direction rather than mirrored angles).
+  double agreement = 0;
+  bool all_angles = true;
+  for (const Position* p : used) {
+    if (!p->angle_deg) {
+      all_angles = false;
+      break;
+    }
+    const Vector3& f = *p->specific_force_g;
+    agreement += (d[std::size_t(j)] * f[j] + d[std::size_t(k)] * f[k]) *
+                 std::sin(*p->angle_deg * std::numbers::pi / 180.0);
   }
-  g.pendulous_direction = Vector3{0, 0, 0};
-  (*g.pendulous_direction)[std::size_t(j)] = pj;
-  (*g.pendulous_direction)[std::size_t(k)] = pk;
+  if (all_angles && agreement < 0)
+    for (double& c : d) c = -c;
+  const double pj = d[std::size_t(j)], pk = d[std::size_t(k)];
+  g.pendulous_direction = d;
   if (std::fabs(pj) > std::cos(1e-3)) g.pendulous = static_cast<Axis>(j);
   if (std::fabs(pk) > std::cos(1e-3)) g.pendulous = static_cast<Axis>(k);
   for (const Position* p : used) {

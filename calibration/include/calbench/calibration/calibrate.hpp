@@ -5,9 +5,11 @@
 #include <vector>
 
 #include "calbench/calibration/matrix.hpp"
+#include "calbench/calibration/model_check.hpp"
 #include "calbench/calibration/norm.hpp"
 #include "calbench/calibration/paper.hpp"
 #include "calbench/calibration/tumble.hpp"
+#include "calbench/calibration/uncertainty.hpp"
 
 namespace calbench::calibration {
 
@@ -18,6 +20,18 @@ std::string_view name_of(Method method);
 struct CalibrationOptions {
   TumbleOptions tumble;
   NormOptions norm;
+  // The bench's Type B inputs (defaults: a 34401A on its 10 V range, 1-year accuracy, NPLC 10;
+  // local gravity not declared) and the Monte Carlo of the budget (trials 0: law of
+  // propagation only).
+  TypeBInputs type_b;
+  MonteCarloOptions monte_carlo;
+  bool uncertainty_budget = true;
+};
+
+// Lack of fit and outliers of one model (README "Calibration JSON": lack_of_fit, outliers).
+struct ModelCheck {
+  LackOfFit lack_of_fit;
+  std::vector<Outlier> outliers;
 };
 
 struct AxisCalibration {
@@ -26,6 +40,8 @@ struct AxisCalibration {
   std::size_t readings = 0;
   std::optional<PaperConstants> paper;
   std::optional<TumbleFit> tumble;
+  std::optional<ModelCheck> tumble_check;
+  std::optional<TumbleBudget> budget;
 };
 
 struct NotComputed {
@@ -33,11 +49,26 @@ struct NotComputed {
   std::string reason;
 };
 
+// A calibration of a run that stopped before its plan was complete: the engine sets it, the JSON
+// carries it ("partial": true, "positions_used", "positions_planned"), tables and report say it.
+struct PartialRun {
+  std::size_t positions_used = 0;
+  std::size_t positions_planned = 0;
+};
+
 struct CalibrationResult {
   std::array<std::optional<AxisCalibration>, 3> axes;
   std::optional<MatrixFit> matrix;
+  std::optional<ModelCheck> matrix_check;
+  std::optional<MatrixFit> matrix_extended;
+  std::optional<ModelCheck> matrix_extended_check;
+  // Which three-axis model the lack-of-fit checks say to trust ("matrix", "matrix_extended", or
+  // empty when none is), and why.
+  std::string trusted_three_axis_model;
+  std::string trust_reason;
   std::optional<NormFit> norm;
   std::vector<NotComputed> not_computed;  // with Method::all: what could not run, and why
+  std::optional<PartialRun> partial;      // absent: the data are the whole plan (or no plan)
 };
 
 // With Method::all every method whose columns are present runs, and one that cannot is listed
