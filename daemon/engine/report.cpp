@@ -1,9 +1,16 @@
-// report.html: the paper's three figures per axis plus the tumble residuals, as inline SVG.
+// report.html: one self-contained page, printable to A4 by a browser: the run's identity and
+// measurement conditions, the results per axis rounded by GUM 7.2.6 with U and k, the
+// uncertainty budgets, the lack-of-fit verdicts, the three-axis and norm models, and the
+// figures (inline SVG): the paper's three per axis with the fitted curve, residuals of the
+// paper's method and of the tumble fit with a zero line and the flagged outliers, the Allan
+// deviation of dwell positions.
 #include <algorithm>
 #include <cmath>
+#include <numbers>
 #include <sstream>
 
 #include "calbench/calibration/noise.hpp"
+#include "calbench/calibration/uncertainty.hpp"
 #include "run_files.hpp"
 
 namespace calbench::daemon {
@@ -27,6 +34,9 @@ std::string escape(const std::string& s) {
       case '"':
         out += "&quot;";
         break;
+      case '\'':
+        out += "&#39;";
+        break;
       default:
         out += c;
     }
@@ -35,57 +45,277 @@ std::string escape(const std::string& s) {
 }
 
 std::string fmt(double v, const char* pattern = "%.6g") {
-  char b[48];
+  char b[64];
   std::snprintf(b, sizeof b, pattern, v);
   return b;
 }
 
-// A scatter plot of y against x (degrees on x), 360 x 220 px, with axis labels and ticks.
-std::string svg_plot(const std::string& title, const std::string& y_label,
-                     const std::vector<double>& x, const std::vector<double>& y) {
-  const double w = 360, h = 220, left = 62, right = 10, top = 24, bottom = 34;
-  if (x.empty()) return "";
-  double y_lo = *std::min_element(y.begin(), y.end()), y_hi = *std::max_element(y.begin(), y.end());
-  if (y_hi - y_lo < 1e-15) {
-    y_lo -= 1;
-    y_hi += 1;
+std::string text_of(const json& j, const char* key) {
+  if (!j.is_object() || !j.contains(key) || j.at(key).is_null()) return "";
+  const json& v = j.at(key);
+  return v.is_string() ? v.get<std::string>() : v.dump();
+}
+
+// "Nice numbers" for axis ticks (Heckbert, Graphics Gems 1990): a step of 1, 2 or 5 x 10^n
+// that gives about `target` ticks over [lo, hi].
+double nice_step(double lo, double hi, int target) {
+  const double range = hi - lo;
+  if (!(range > 0)) return 1;
+  const double raw = range / target;
+  const double magnitude = std::pow(10.0, std::floor(std::log10(raw)));
+  const double f = raw / magnitude;
+  const double nice = f < 1.5 ? 1 : f < 3 ? 2 : f < 7 ? 5 : 10;
+  return nice * magnitude;
+}
+
+std::string tick_label(double v, double step) {
+  const int decimals = std::max(0, -int(std::floor(std::log10(step) + 1e-9)));
+  if (std::fabs(v) < step * 1e-6) v = 0;
+  return fmt(v, ("%." + std::to_string(decimals) + "f").c_str());
+}
+
+struct Series {
+  std::vector<double> x, y;
+  std::string kind = "points";  // "points", "line", "flagged"
+  std::string colour = "#1f5fa8";
+};
+
+struct PlotOptions {
+  std::string title, x_label, y_label;
+  bool log_x = false, log_y = false;
+  bool zero_line = false;
+  std::optional<std::pair<double, double>> x_range;
+};
+
+// A plot of several series, 520 x 300 px: nice-number ticks, titles clear of the tick labels,
+// fitted curves as lines, flagged points as red rings.
+std::string svg_plot(const PlotOptions& o, const std::vector<Series>& series) {
+  const double w = 520, h = 300, left = 78, right = 14, top = 28, bottom = 46;
+  double x_lo = 1e300, x_hi = -1e300, y_lo = 1e300, y_hi = -1e300;
+  const auto tx = [&](double v) { return o.log_x ? std::log10(v) : v; };
+  const auto ty = [&](double v) { return o.log_y ? std::log10(v) : v; };
+  for (const Series& s : series)
+    for (std::size_t i = 0; i < s.x.size() && i < s.y.size(); ++i) {
+      if ((o.log_x && !(s.x[i] > 0)) || (o.log_y && !(s.y[i] > 0))) continue;
+      x_lo = std::min(x_lo, tx(s.x[i]));
+      x_hi = std::max(x_hi, tx(s.x[i]));
+      y_lo = std::min(y_lo, ty(s.y[i]));
+      y_hi = std::max(y_hi, ty(s.y[i]));
+    }
+  if (x_lo > x_hi) return "";
+  if (o.x_range) {
+    x_lo = o.x_range->first;
+    x_hi = o.x_range->second;
   }
-  const double pad = 0.08 * (y_hi - y_lo);
-  y_lo -= pad;
-  y_hi += pad;
-  const auto px = [&](double v) { return left + (v / 360.0) * (w - left - right); };
-  const auto py = [&](double v) {
-    return top + (1 - (v - y_lo) / (y_hi - y_lo)) * (h - top - bottom);
-  };
+  if (o.zero_line) {
+    y_lo = std::min(y_lo, 0.0);
+    y_hi = std::max(y_hi, 0.0);
+  }
+  if (y_hi - y_lo < 1e-300 + 1e-12 * std::fabs(y_hi)) {
+    const double pad = std::max(std::fabs(y_hi) * 1e-3, 1e-12);
+    y_lo -= pad;
+    y_hi += pad;
+  }
+  if (x_hi - x_lo <= 0) x_hi = x_lo + 1;
+  // Widen to whole tick steps so that the frame starts and ends on a labelled value.
+  const double ys = o.log_y ? 1.0 : nice_step(y_lo, y_hi, 5);
+  y_lo = std::floor(y_lo / ys + 1e-9) * ys;
+  y_hi = std::ceil(y_hi / ys - 1e-9) * ys;
+  if (y_hi <= y_lo) y_hi = y_lo + ys;
+  const double xs = o.log_x ? 1.0 : nice_step(x_lo, x_hi, 6);
+  if (o.log_x) {
+    x_lo = std::floor(x_lo);
+    x_hi = std::ceil(x_hi);
+    if (x_hi <= x_lo) x_hi = x_lo + 1;
+  }
+  const double pw = w - left - right, ph = h - top - bottom;
+  const auto px = [&](double v) { return left + (tx(v) - x_lo) / (x_hi - x_lo) * pw; };
+  const auto py = [&](double v) { return top + (1 - (ty(v) - y_lo) / (y_hi - y_lo)) * ph; };
   std::ostringstream s;
   s << "<svg xmlns='http://www.w3.org/2000/svg' width='" << w << "' height='" << h
-    << "' font-size='10'>"
-    << "<text x='" << w / 2 << "' y='14' text-anchor='middle' font-weight='bold'>" << escape(title)
-    << "</text>"
-    << "<rect x='" << left << "' y='" << top << "' width='" << w - left - right << "' height='"
-    << h - top - bottom << "' fill='none' stroke='#888'/>";
-  for (int t = 0; t <= 360; t += 90)
-    s << "<text x='" << px(t) << "' y='" << h - bottom + 12 << "' text-anchor='middle'>" << t
-      << "</text>";
-  for (int k = 0; k <= 4; ++k) {
-    const double v = y_lo + (y_hi - y_lo) * k / 4;
-    s << "<text x='" << left - 4 << "' y='" << py(v) + 3 << "' text-anchor='end'>" << fmt(v, "%.4g")
+    << "' viewBox='0 0 " << w << " " << h << "' font-size='11' font-family='sans-serif'>"
+    << "<text x='" << left + pw / 2 << "' y='16' text-anchor='middle' font-weight='bold'>"
+    << escape(o.title) << "</text><rect x='" << left << "' y='" << top << "' width='" << pw
+    << "' height='" << ph << "' fill='none' stroke='#555'/>";
+  for (double v = std::ceil(x_lo / xs - 1e-9) * xs; v <= x_hi + 1e-9 * xs; v += xs) {
+    const double X = left + (v - x_lo) / (x_hi - x_lo) * pw;
+    s << "<line x1='" << X << "' x2='" << X << "' y1='" << top + ph << "' y2='" << top + ph + 4
+      << "' stroke='#555'/><text x='" << X << "' y='" << top + ph + 16
+      << "' text-anchor='middle'>"
+      << (o.log_x ? "1e" + tick_label(v, 1) : tick_label(v, xs)) << "</text>";
+  }
+  for (double v = y_lo; v <= y_hi + 1e-9 * ys; v += ys) {
+    const double Y = top + (1 - (v - y_lo) / (y_hi - y_lo)) * ph;
+    s << "<line x1='" << left - 4 << "' x2='" << left << "' y1='" << Y << "' y2='" << Y
+      << "' stroke='#555'/><line x1='" << left << "' x2='" << left + pw << "' y1='" << Y
+      << "' y2='" << Y << "' stroke='#eee'/><text x='" << left - 6 << "' y='" << Y + 4
+      << "' text-anchor='end'>" << (o.log_y ? "1e" + tick_label(v, 1) : tick_label(v, ys))
       << "</text>";
   }
-  s << "<text x='" << w / 2 << "' y='" << h - 4 << "' text-anchor='middle'>angle (deg)</text>"
-    << "<text transform='translate(10," << h / 2 << ") rotate(-90)' text-anchor='middle'>"
-    << escape(y_label) << "</text>";
-  for (std::size_t i = 0; i < x.size(); ++i)
-    s << "<circle cx='" << px(x[i]) << "' cy='" << py(y[i]) << "' r='2.2' fill='#1f5fa8'/>";
+  if (o.zero_line && !o.log_y)
+    s << "<line x1='" << left << "' x2='" << left + pw << "' y1='" << py(0) << "' y2='" << py(0)
+      << "' stroke='#000' stroke-width='1'/>";
+  s << "<text x='" << left + pw / 2 << "' y='" << h - 8 << "' text-anchor='middle'>"
+    << escape(o.x_label) << "</text><text transform='translate(14," << top + ph / 2
+    << ") rotate(-90)' text-anchor='middle'>" << escape(o.y_label) << "</text>";
+  for (const Series& ser : series) {
+    if (ser.kind == "line") {
+      s << "<polyline fill='none' stroke='" << ser.colour << "' stroke-width='1.2' points='";
+      for (std::size_t i = 0; i < ser.x.size(); ++i) {
+        if ((o.log_x && !(ser.x[i] > 0)) || (o.log_y && !(ser.y[i] > 0))) continue;
+        s << fmt(px(ser.x[i]), "%.2f") << "," << fmt(py(ser.y[i]), "%.2f") << " ";
+      }
+      s << "'/>";
+      continue;
+    }
+    for (std::size_t i = 0; i < ser.x.size(); ++i) {
+      if ((o.log_x && !(ser.x[i] > 0)) || (o.log_y && !(ser.y[i] > 0))) continue;
+      if (ser.kind == "flagged")
+        s << "<circle cx='" << fmt(px(ser.x[i]), "%.2f") << "' cy='" << fmt(py(ser.y[i]), "%.2f")
+          << "' r='5' fill='none' stroke='#c00' stroke-width='1.5'><title>flagged outlier</title>"
+             "</circle>";
+      else
+        s << "<circle cx='" << fmt(px(ser.x[i]), "%.2f") << "' cy='" << fmt(py(ser.y[i]), "%.2f")
+          << "' r='2.4' fill='" << ser.colour << "'/>";
+    }
+  }
   s << "</svg>";
   return s.str();
 }
 
-std::string value_cell(const json& v, const json& u) {
-  if (v.is_null()) return "<td>not determined</td>";
-  std::string s = "<td>" + fmt(v.get<double>());
-  if (u.is_number()) s += " &plusmn; " + fmt(u.get<double>(), "%.2g");
-  return s + "</td>";
+// "value +/- U (k = ...)" rounded by GUM 7.2.6 when a budget is there, else the value with its
+// fit-only standard uncertainty, labelled so.
+std::string budget_cell(const json& value, const json& fit_u, const json& budget) {
+  if (value.is_null() || !value.is_number()) return "<td>not determined</td>";
+  if (budget.is_object() && budget.contains("U")) {
+    const auto r = calibration::round_gum(value.get<double>(), budget.value("U", 0.0));
+    return "<td>" + r.value + " &plusmn; " + r.uncertainty + " <small>(k = " +
+           fmt(budget.value("k", 2.0), "%.2f") + ")</small></td>";
+  }
+  if (fit_u.is_number()) {
+    const auto r = calibration::round_gum(value.get<double>(), fit_u.get<double>());
+    return "<td>" + r.value + " <small>(u = " + r.uncertainty + ", fit only, k = 1)</small></td>";
+  }
+  return "<td>" + fmt(value.get<double>()) + "</td>";
+}
+
+std::string plain_cell(const json& v, const char* pattern = "%.6g") {
+  if (!v.is_number()) return "<td>&ndash;</td>";
+  return "<td>" + fmt(v.get<double>(), pattern) + "</td>";
+}
+
+std::string verdict(const json& section) {
+  if (!section.is_object() || !section.contains("lack_of_fit")) return "not checked";
+  const json& l = section.at("lack_of_fit");
+  if (!l.value("p_value", json()).is_number()) return escape(l.value("basis", "not checked"));
+  const std::string p = fmt(l.at("p_value").get<double>(), "%.3g");
+  const std::string stat = fmt(l.value("statistic", 0.0), "%.3g");
+  return l.value("rejected", false)
+             ? "<span class='rejected'>rejected</span> (reduced &chi;&sup2; " + stat + ", p = " +
+                   p + ")"
+             : "fits (reduced &chi;&sup2; " + stat + ", p = " + p + ")";
+}
+
+std::string budget_table(const std::string& axis, const std::string& key, const json& b) {
+  std::ostringstream h;
+  h << "<table class='budget'><caption>Axis " << escape(axis) << ": " << escape(key) << " ("
+    << escape(b.value("unit", "")) << ")</caption><tr><th>source</th><th>type</th>"
+    << "<th>distribution</th><th>u(x<sub>i</sub>)</th><th>unit</th><th>c<sub>i</sub></th>"
+    << "<th>u<sub>i</sub>(y)</th><th>&nu;<sub>i</sub></th></tr>";
+  for (const json& c : b.value("contributions", json::array())) {
+    const bool counted = c.value("counted", true);
+    h << "<tr" << (counted ? "" : " class='uncounted'") << "><td class='l'>"
+      << escape(c.value("source", "")) << (counted ? "" : " (shown, not counted)") << "</td><td>"
+      << escape(c.value("type", "")) << "</td><td>" << escape(c.value("distribution", ""))
+      << "</td>" << plain_cell(c.value("value", json()), "%.3g") << "<td>"
+      << escape(c.value("unit", "")) << "</td>" << plain_cell(c.value("sensitivity", json()), "%.4g")
+      << plain_cell(c.value("contribution", json()), "%.3g") << "<td>"
+      << (c.value("dof", json()).is_number() ? fmt(c.at("dof").get<double>(), "%.0f")
+                                             : std::string("&infin;"))
+      << "</td></tr>";
+  }
+  const auto r = calibration::round_gum(b.value("value", 0.0), b.value("U", 0.0));
+  h << "<tr class='sum'><td class='l' colspan='6'>combined standard uncertainty u<sub>c</sub>, "
+    << "effective dof (Welch-Satterthwaite)</td>" << plain_cell(b.value("combined", json()), "%.3g")
+    << "<td>"
+    << (b.value("dof", json()).is_number() ? fmt(b.at("dof").get<double>(), "%.0f")
+                                           : std::string("&infin;"))
+    << "</td></tr><tr class='sum'><td class='l' colspan='8'>k = "
+    << fmt(b.value("k", 2.0), "%.3f") << " (" << escape(b.value("k_basis", "")) << "; t: "
+    << fmt(b.value("k_t", 2.0), "%.3f") << "), U(95 %) = " << fmt(b.value("U", 0.0), "%.3g")
+    << ": <b>" << r.value << " &plusmn; " << r.uncertainty << " " << escape(b.value("unit", ""))
+    << "</b></td></tr>";
+  if (b.contains("monte_carlo")) {
+    const json& m = b.at("monte_carlo");
+    h << "<tr class='sum'><td class='l' colspan='8'>Monte Carlo (JCGM 101), "
+      << m.value("trials", 0) << " trials: u = " << fmt(m.value("u", 0.0), "%.3g")
+      << ", 95 % interval [" << fmt(m.value("low_95", 0.0), "%.10g") << ", "
+      << fmt(m.value("high_95", 0.0), "%.10g") << "]: "
+      << (m.value("agrees_with_lpu", false)
+              ? "agrees with the law of propagation"
+              : "<span class='rejected'>disagrees with the law of propagation</span>")
+      << "</td></tr>";
+  }
+  h << "</table>";
+  return h.str();
+}
+
+// The tumble fit's output at angle theta (planar: the harmonic series).
+double harmonic_model(const json& harmonics, double theta_rad) {
+  double e = 0;
+  const json a = harmonics.value("a", json::array()), b = harmonics.value("b", json::array());
+  for (std::size_t k = 0; k < a.size(); ++k)
+    if (a[k].is_number()) e += a[k].get<double>() * std::cos(double(k) * theta_rad);
+  for (std::size_t k = 1; k < b.size(); ++k)
+    if (b[k].is_number()) e += b[k].get<double>() * std::sin(double(k) * theta_rad);
+  return e;
+}
+
+std::string matrix_section(const std::string& title, const json& m, const json& trusted,
+                           const std::string& key) {
+  std::ostringstream h;
+  h << "<h3>" << title << (trusted.is_string() && trusted.get<std::string>() == key
+                               ? " <span class='trusted'>(the model to trust)</span>"
+                               : "")
+    << "</h3><p>" << m.value("positions", 0) << " positions, residual RMS "
+    << fmt(m.value("residual_rms_g", 0.0), "%.3g") << " g; lack of fit: " << verdict(m)
+    << ". Uncertainties: fit only (k = 1).</p><table><tr><th></th><th>offset, V</th>"
+    << "<th>S x, V/g</th><th>S y, V/g</th><th>S z, V/g</th>"
+    << (m.contains("k2_g_per_g2") ? "<th>K2, g/g&sup2;</th>" : "") << "</tr>";
+  const json u = m.value("uncertainty", json::object());
+  for (int c = 0; c < 3; ++c) {
+    h << "<tr><th>u_" << "xyz"[c] << "</th>"
+      << budget_cell(m["offset_v"][c], u.value("offset_v", json::array({0, 0, 0}))[c], json());
+    for (int k = 0; k < 3; ++k)
+      h << budget_cell(m["sensitivity_v_per_g"][c][k],
+                       u.value("sensitivity_v_per_g", json::array())[c][k], json());
+    if (m.contains("k2_g_per_g2"))
+      h << budget_cell(m["k2_g_per_g2"][c], u.value("k2_g_per_g2", json::array({0, 0, 0}))[c],
+                       json());
+    h << "</tr>";
+  }
+  h << "</table>";
+  if (m.contains("second_order") && !m.at("second_order").empty()) {
+    h << "<p>Second-order terms: ";
+    bool first = true;
+    for (const json& t : m.at("second_order")) {
+      const auto r = calibration::round_gum(t.value("coefficient_v_per_g2", 0.0),
+                                            t.value("uncertainty_v_per_g2", 0.0));
+      h << (first ? "" : "; ") << escape(t.value("channel", "")) << ": " << escape(t.value("term", ""))
+        << " " << r.value << " (u " << r.uncertainty << ") V/g&sup2;";
+      first = false;
+    }
+    h << ".</p>";
+  }
+  const json outliers = m.value("outliers", json::array());
+  if (!outliers.empty()) {
+    h << "<p class='rejected'>Flagged outliers (kept in the fit):";
+    for (const json& o : outliers)
+      h << " position " << o.value("position", 0) << " " << escape(o.value("channel", "")) << " "
+        << fmt(o.value("residual_v", 0.0) * 1e6, "%.0f") << " uV;";
+    h << "</p>";
+  }
+  return h.str();
 }
 
 }  // namespace
@@ -95,28 +325,81 @@ std::string report_html(const json& run, const std::string& csv_text,
   std::ostringstream h;
   const json seq = run.value("sequence", json::object());
   const json meta = seq.value("metadata", json::object());
+  const json meter = seq.value("meter", json::object());
+  const json bench = run.value("bench", json::object());
   h << "<!DOCTYPE html><html><head><meta charset='utf-8'><title>calbench run "
     << escape(run.value("id", ""))
-    << "</title><style>body{font-family:sans-serif;margin:2em;max-width:1200px}"
-       "table{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #ccc;padding:3px "
-       "8px;text-align:right}"
-       "th{background:#eee}.figs{display:flex;flex-wrap:wrap;gap:8px}</style></head><body>";
-  h << "<h1>Calibration run " << escape(run.value("id", "")) << "</h1><table>"
-    << "<tr><th>sequence</th><td>" << escape(seq.value("name", "")) << "</td></tr>"
-    << "<tr><th>operator</th><td>" << escape(meta.value("operator", "")) << "</td></tr>"
-    << "<tr><th>sensor serial</th><td>" << escape(meta.value("sensor_serial", "")) << "</td></tr>"
-    << "<tr><th>state</th><td>" << escape(run.value("state", "")) << "</td></tr>"
-    << "<tr><th>started</th><td>" << escape(run.value("started", "")) << "</td></tr>"
-    << "<tr><th>ended</th><td>" << escape(run.value("ended", "")) << "</td></tr>"
-    << "<tr><th>software</th><td>" << escape(run.value("software_version", "")) << "</td></tr>";
+    << "</title><style>body{font-family:sans-serif;margin:1.5em;max-width:1100px;color:#111}"
+       "table{border-collapse:collapse;margin:0.6em 0}td,th{border:1px solid #bbb;padding:2px "
+       "6px;text-align:right;font-size:12px}th{background:#eee}td.l{text-align:left}"
+       "caption{text-align:left;font-weight:bold;padding:3px 0}.rejected{color:#b00}"
+       ".trusted{color:#060}.uncounted{color:#777}.sum td{background:#f6f6f6}"
+       ".figs{display:flex;flex-wrap:wrap;gap:6px}.partial{background:#fee;padding:6px}"
+       "@media print{body{margin:0;max-width:none}.figs svg{width:48%;height:auto}"
+       "h2{page-break-after:avoid}table,svg{page-break-inside:avoid}details{display:none}}"
+       "@page{size:A4;margin:12mm}</style></head><body>";
+  h << "<h1>Calibration report: run " << escape(run.value("id", "")) << "</h1>";
+
+  // Identification.
+  h << "<h2>Identification</h2><table>"
+    << "<tr><th>run</th><td class='l'>" << escape(run.value("id", "")) << "</td></tr>"
+    << "<tr><th>sequence</th><td class='l'>" << escape(seq.value("name", "")) << "</td></tr>"
+    << "<tr><th>sensor serial</th><td class='l'>" << escape(text_of(meta, "sensor_serial"))
+    << "</td></tr><tr><th>operator</th><td class='l'>" << escape(text_of(meta, "operator"))
+    << "</td></tr><tr><th>bench</th><td class='l'>" << escape(text_of(bench, "name"))
+    << "</td></tr><tr><th>state</th><td class='l'>" << escape(run.value("state", ""))
+    << "</td></tr><tr><th>started</th><td class='l'>" << escape(run.value("started", ""))
+    << "</td></tr><tr><th>ended</th><td class='l'>" << escape(run.value("ended", ""))
+    << "</td></tr><tr><th>software</th><td class='l'>" << escape(run.value("software_version", ""))
+    << "</td></tr>";
   const json instruments = run.value("instruments", json::object());
   for (const auto& [name, idn] : instruments.items())
-    h << "<tr><th>" << escape(name) << "</th><td>" << escape(idn.get<std::string>())
-      << "</td></tr>";
+    h << "<tr><th>" << escape(name) << "</th><td class='l'>"
+      << escape(idn.is_string() ? idn.get<std::string>() : idn.dump()) << "</td></tr>";
   h << "</table>";
 
+  // Measurement conditions.
+  const double nplc = meter.value("nplc", 10.0);
+  const double mains = bench.value("mains_frequency_hz", 50.0);
+  const double integration_s = nplc / mains;
+  h << "<h2>Measurement conditions</h2><table>"
+    << "<tr><th>meter range</th><td class='l'>" << escape(text_of(meter, "range_v"))
+    << " V</td></tr><tr><th>integration</th><td class='l'>NPLC " << fmt(nplc) << " at "
+    << fmt(mains) << " Hz mains (" << fmt(integration_s) << " s)</td></tr>"
+    << "<tr><th>samples per position</th><td class='l'>"
+    << escape(text_of(meter, "samples_per_position")) << "</td></tr>"
+    << "<tr><th>autozero</th><td class='l'>" << escape(text_of(meter, "autozero"))
+    << "</td></tr><tr><th>trigger delay</th><td class='l'>"
+    << escape(text_of(meter, "trigger_delay_s")) << "</td></tr>"
+    << "<tr><th>temperature</th><td class='l'>"
+    << (meta.contains("temperature_c") ? escape(text_of(meta, "temperature_c")) + " &deg;C"
+                                       : std::string("not recorded"))
+    << "</td></tr>";
+  if (bench.contains("time_scale"))
+    h << "<tr><th>bench</th><td class='l'>simulated (time scale "
+      << escape(text_of(bench, "time_scale")) << ")</td></tr>";
+  if (!text_of(meta, "notes").empty())
+    h << "<tr><th>notes</th><td class='l'>" << escape(text_of(meta, "notes")) << "</td></tr>";
+  h << "</table>";
+
+  h << "<h2>Method</h2><p>Multiposition (tumble) test after Smelko et al.: each axis is turned "
+       "through gravity; the paper's constants (eq. 3 mean, eq. 6 half peak-to-peak) are shown "
+       "beside the IEEE 1293 tumble model fitted by harmonic least squares, the three-axis "
+       "matrix models (12 parameters, and with the second-order terms) and the gravity-norm "
+       "model. Uncertainties after the GUM (JCGM 100) with a Monte Carlo check (JCGM 101); "
+       "values are rounded as GUM 7.2.6 (U to two significant digits). A model whose residuals "
+       "exceed what the noise explains is marked rejected (lack-of-fit test, p &lt; 0.01); "
+       "positions with a residual over 4 &sigma; are flagged and kept.</p>";
+
+  bool any_sweep = false;
+  for (const auto& r : records)
+    if (r.value("type", "") == "reading" && !r.value("dwell", false)) any_sweep = true;
+
   if (!calibration) {
-    h << "<p>No calibration yet: no sweep has completed.</p>";
+    if (run.value("state", "") == "completed" && !any_sweep)
+      h << "<p>This run has no sweep: it measured dwell positions only (see Noise).</p>";
+    else
+      h << "<p>No calibration yet: no sweep has completed.</p>";
   } else {
     const json& cal = *calibration;
     const json axes = cal.value("axes", json::object());
@@ -131,103 +414,212 @@ std::string report_html(const json& run, const std::string& csv_text,
           << escape(n.value("reason", "")) << "</li>";
       h << "</ul>";
     }
-    h << "<h2>Constants: the paper's method beside the tumble fit</h2><table><tr><th>axis</th>"
-         "<th>additive (eq. 3), V</th><th>bias K1&middot;K0, V</th><th>multiplicative (eq. 6), "
-         "V/g</th>"
-         "<th>scale factor K1, V/g</th><th>K2, g/g&sup2;</th><th>K3, g/g&sup3;</th><th>d_p, "
-         "rad</th>"
-         "<th>residual RMS, V</th></tr>";
+
+    // Results per axis.
+    h << "<h2>Results</h2><p>Values &plusmn; expanded uncertainty U (95 %, coverage factor k); "
+         "g is the local gravity";
+    for (const auto& [axis, a] : axes.items()) {
+      const json b = a.value("tumble", json::object()).value("uncertainty_budget", json::object());
+      if (b.contains("local_gravity_m_s2")) {
+        h << ", " << fmt(b.at("local_gravity_m_s2").get<double>(), "%.7g") << " m/s&sup2; ("
+          << escape(b.value("gravity_source", "")) << ")";
+        break;
+      }
+    }
+    h << ".</p><table><tr><th>axis</th><th>additive (eq. 3), V</th><th>multiplicative (eq. 6), "
+         "V/g</th><th>scale factor K1, V/g</th><th>K1, V/(m/s&sup2;)</th><th>bias K1&middot;K0, "
+         "V</th><th>K0, g</th><th>K2, g/g&sup2;</th><th>K3, g/g&sup3;</th><th>d_p, rad</th>"
+         "<th>d_o, rad</th><th>K_ip, g/g&sup2;</th><th>residual RMS, V</th><th>lack of fit</th>"
+         "</tr>";
     for (const auto& [axis, a] : axes.items()) {
       const json paper = a.value("paper", json::object());
       const json t = a.value("tumble", json::object());
       const json u = t.value("uncertainty", json::object());
-      h << "<tr><th>" << axis << "</th>" << value_cell(paper.value("additive_v", json()), json())
-        << value_cell(t.value("bias_v", json()), u.value("bias_v", json()))
-        << value_cell(paper.value("multiplicative_v_per_g", json()), json())
-        << value_cell(t.value("scale_factor_v_per_g", json()),
-                      u.value("scale_factor_v_per_g", json()))
-        << value_cell(t.value("k2_g_per_g2", json()), u.value("k2_g_per_g2", json()))
-        << value_cell(t.value("k3_g_per_g3", json()), u.value("k3_g_per_g3", json()))
-        << value_cell(t.value("misalignment_p_rad", json()), u.value("misalignment_p_rad", json()))
-        << value_cell(t.value("residual_rms_v", json()), json()) << "</tr>";
+      const json b = t.value("uncertainty_budget", json::object());
+      const auto cell = [&](const char* key) {
+        return budget_cell(t.value(key, json()), u.value(key, json()), b.value(key, json()));
+      };
+      const json si = b.value("scale_factor_v_per_m_s2", json::object());
+      h << "<tr><th>" << escape(axis) << "</th>"
+        << plain_cell(paper.value("additive_v", json()), "%.5f")
+        << plain_cell(paper.value("multiplicative_v_per_g", json()), "%.5f")
+        << cell("scale_factor_v_per_g")
+        << (si.contains("value") ? budget_cell(si.at("value"), json(), si) : "<td>&ndash;</td>")
+        << cell("bias_v") << cell("bias_g") << cell("k2_g_per_g2") << cell("k3_g_per_g3")
+        << cell("misalignment_p_rad") << cell("misalignment_o_rad")
+        << cell("cross_coupling_ip_g_per_g2")
+        << plain_cell(t.value("residual_rms_v", json()), "%.3g") << "<td>"
+        << (t.empty() ? "&ndash;" : verdict(t)) << "</td></tr>";
     }
     h << "</table>";
-    if (cal.contains("matrix")) {
-      const json& m = cal.at("matrix");
-      h << "<h2>Three-axis linear model (12 parameters)</h2><p>residual RMS "
-        << fmt(m.at("residual_rms_g").get<double>()) << " g over " << m.value("positions", 0)
-        << " positions</p><table><tr><th></th><th>offset, V</th>"
-        << "<th>S x, V/g</th><th>S y, V/g</th><th>S z, V/g</th></tr>";
-      for (int c = 0; c < 3; ++c) {
-        h << "<tr><th>u_"
-          << "xyz"[c] << "</th>" << value_cell(m["offset_v"][c], m["uncertainty"]["offset_v"][c]);
-        for (int k = 0; k < 3; ++k)
-          h << value_cell(m["sensitivity_v_per_g"][c][k],
-                          m["uncertainty"]["sensitivity_v_per_g"][c][k]);
-        h << "</tr>";
+    for (const auto& [axis, a] : axes.items()) {
+      const json t = a.value("tumble", json::object());
+      if (t.contains("pendulous_direction") && t.at("pendulous_direction").is_array()) {
+        const json& d = t.at("pendulous_direction");
+        h << "<p>Axis " << escape(axis) << ": pendulous direction (" << fmt(d[0].get<double>(), "%.3f")
+          << ", " << fmt(d[1].get<double>(), "%.3f") << ", " << fmt(d[2].get<double>(), "%.3f")
+          << "); " << t.value("positions", 0) << " positions, harmonics up to "
+          << t.value("harmonics_resolved", 0) << ", " << t.value("degrees_of_freedom", 0)
+          << " dof.</p>";
       }
-      h << "</table>";
+    }
+
+    // Budgets.
+    bool any_budget = false;
+    std::ostringstream budgets;
+    for (const auto& [axis, a] : axes.items()) {
+      const json b = a.value("tumble", json::object()).value("uncertainty_budget", json::object());
+      for (const auto& [key, pb] : b.items()) {
+        if (!pb.is_object()) continue;
+        any_budget = true;
+        budgets << budget_table(axis, key, pb);
+      }
+    }
+    if (any_budget) h << "<h2>Uncertainty budgets</h2>" << budgets.str();
+
+    if (cal.contains("matrix") || cal.contains("matrix_extended")) {
+      const json trust = cal.value("three_axis_model", json::object());
+      h << "<h2>Three-axis models</h2><p>Verdict: "
+        << (trust.value("trusted", json()).is_string()
+                ? "trust <b>" + escape(trust.at("trusted").get<std::string>()) + "</b>: "
+                : std::string("<span class='rejected'>no model to trust</span>: "))
+        << escape(trust.value("reason", "")) << ".</p>";
+      if (cal.contains("matrix"))
+        h << matrix_section("Three-axis linear model (12 parameters)", cal.at("matrix"),
+                            trust.value("trusted", json()), "matrix");
+      if (cal.contains("matrix_extended"))
+        h << matrix_section("Three-axis model with second-order terms", cal.at("matrix_extended"),
+                            trust.value("trusted", json()), "matrix_extended");
     }
     if (cal.contains("norm")) {
       const json& n = cal.at("norm");
+      const json mis = n.value("misalignment_rad", json::object());
       h << "<h2>Gravity-norm model (9 parameters)</h2><p>residual RMS "
-        << fmt(n.at("residual_rms_g").get<double>()) << " g, " << n.value("iterations", 0)
-        << " iterations; bias " << n["bias"].dump() << " V, scale " << n["scale_per_g"].dump()
-        << " V/g, misalignment " << n["misalignment_rad"].dump() << " rad</p>";
+        << fmt(n.value("residual_rms_g", 0.0), "%.3g") << " g over " << n.value("positions", 0)
+        << " positions, " << n.value("iterations", 0)
+        << " iterations (no uncertainties: the model ignores the platform angles)</p><table><tr>"
+           "<th></th><th>x</th><th>y</th><th>z</th></tr><tr><th>bias, V</th>";
+      for (int c = 0; c < 3; ++c) h << plain_cell(n["bias"][c], "%.6f");
+      h << "</tr><tr><th>scale, V/g</th>";
+      for (int c = 0; c < 3; ++c) h << plain_cell(n["scale_per_g"][c], "%.6f");
+      h << "</tr></table><p>misalignment yz " << fmt(mis.value("yz", 0.0), "%.3e") << ", zy "
+        << fmt(mis.value("zy", 0.0), "%.3e") << ", zx " << fmt(mis.value("zx", 0.0), "%.3e")
+        << " rad</p>";
     }
+
+    // Figures.
     for (const auto& [axis, a] : axes.items()) {
       if (!a.contains("tumble")) continue;
+      const json& t = a["tumble"];
       std::vector<double> x, u, r;
-      for (const auto& p : a["tumble"]["residuals"]) {
-        x.push_back(p["angle_deg"].get<double>() < 0 ? p["angle_deg"].get<double>() + 360
-                                                     : p["angle_deg"].get<double>());
-        u.push_back(p["output_v"].get<double>());
-        r.push_back(p["residual_v"].get<double>() * 1e6);
+      for (const auto& p : t.value("residuals", json::array())) {
+        x.push_back(p.value("angle_deg", 0.0));
+        u.push_back(p.value("output_v", 0.0));
+        r.push_back(p.value("residual_v", 0.0) * 1e6);
       }
-      const double add = a.contains("paper") ? a["paper"]["additive_v"].get<double>()
-                                             : a["tumble"]["bias_v"].get<double>();
-      const double c = a.contains("paper") ? a["paper"]["multiplicative_v_per_g"].get<double>()
-                                           : a["tumble"]["scale_factor_v_per_g"].get<double>();
-      std::vector<double> corrected, in_g;
-      for (double v : u) {
-        corrected.push_back(v - add);
-        in_g.push_back((v - add) / c);
+      const bool has_paper = a.contains("paper");
+      const double add = has_paper ? a["paper"].value("additive_v", 0.0) : t.value("bias_v", 0.0);
+      const double c =
+          has_paper ? a["paper"].value("multiplicative_v_per_g", 1.0) : t.value("scale_factor_v_per_g", 1.0);
+      std::vector<double> corrected, in_g, paper_residual;
+      for (std::size_t i = 0; i < u.size(); ++i) {
+        corrected.push_back(u[i] - add);
+        in_g.push_back((u[i] - add) / c);
+        paper_residual.push_back(
+            (u[i] - (add + c * std::cos(x[i] * std::numbers::pi / 180.0))) * 1e6);
       }
-      h << "<h2>Axis " << axis << "</h2><div class='figs'>"
-        << svg_plot("output against angle", "U (V)", x, u)
-        << svg_plot("corrected for the additive error", "U - U_add (V)", x, corrected)
-        << svg_plot("corrected for both", "a (g)", x, in_g)
-        << svg_plot("tumble fit residuals", "residual (uV)", x, r) << "</div>";
+      Series curve, curve_corrected, curve_g;
+      curve.kind = curve_corrected.kind = curve_g.kind = "line";
+      curve.colour = curve_corrected.colour = curve_g.colour = "#d07000";
+      const json harmonics = t.value("harmonics_v", json::object());
+      for (int k = 0; k <= 360; k += 2) {
+        const double e = harmonic_model(harmonics, k * std::numbers::pi / 180.0);
+        curve.x.push_back(k);
+        curve.y.push_back(e);
+        curve_corrected.x.push_back(k);
+        curve_corrected.y.push_back(e - add);
+        curve_g.x.push_back(k);
+        curve_g.y.push_back((e - add) / c);
+      }
+      Series flagged;
+      flagged.kind = "flagged";
+      for (const json& o : t.value("outliers", json::array())) {
+        if (!o.value("angle_deg", json()).is_number()) continue;
+        const double angle = o.at("angle_deg").get<double>();
+        for (std::size_t i = 0; i < x.size(); ++i)
+          if (std::fabs(x[i] - angle) < 1e-6) {
+            flagged.x.push_back(x[i]);
+            flagged.y.push_back(r[i]);
+          }
+      }
+      const std::pair<double, double> turn{0.0, 360.0};
+      const auto opts = [&](const std::string& title, const std::string& y, bool zero) {
+        PlotOptions o;
+        o.title = "Axis " + axis + ": " + title;
+        o.x_label = "tumble angle (deg)";
+        o.y_label = y;
+        o.zero_line = zero;
+        o.x_range = turn;
+        return o;
+      };
+      h << "<h2>Axis " << escape(axis) << "</h2><div class='figs'>"
+        << svg_plot(opts("output against angle (fit in orange)", "U (V)", false),
+                    {Series{x, u}, curve})
+        << svg_plot(opts("corrected for the additive error", "U - U_add (V)", false),
+                    {Series{x, corrected}, curve_corrected})
+        << svg_plot(opts("corrected for both (eq. 7)", "a (g)", false), {Series{x, in_g}, curve_g});
+      if (has_paper)
+        h << svg_plot(opts("residuals of the paper's method", "U - (U_add + c cos) (uV)", true),
+                      {Series{x, paper_residual}});
+      h << svg_plot(opts("tumble fit residuals (outliers ringed)", "residual (uV)", true),
+                    {Series{x, r}, flagged})
+        << "</div>";
     }
   }
 
-  // Noise: every dwell position, per channel.
-  const double nplc = seq.value("meter", json::object()).value("nplc", 10.0);
-  const double mains = run.value("bench", json::object()).value("mains_frequency_hz", 50.0);
-  const double integration_s = nplc / mains;
+  // Noise: every dwell position, per channel, with its Allan deviation curve.
   bool any_dwell = false;
-  std::ostringstream noise;
+  std::ostringstream noise, allan;
   noise << "<h2>Noise</h2><p>integration time " << fmt(integration_s) << " s (NPLC " << fmt(nplc)
         << "). Theoretical SNR gain of nine summed sensors: "
         << fmt(calibration::summed_sensors_snr_gain_db(9), "%.2f")
-        << " dB (the paper reports 11.87 to 13.56 "
-           "dB).</p><table><tr><th>position</th><th>channel</th>"
-           "<th>readings</th><th>RMS noise, V</th><th>density, V/&radic;Hz</th><th>Allan deviation "
-           "at &tau;0, V</th></tr>";
+        << " dB (the paper reports 11.87 to 13.56 dB; a measured gain needs a single-sensor "
+           "reference channel).</p><table><tr><th>position</th><th>channel</th><th>readings</th>"
+           "<th>RMS noise, V</th><th>density, V/&radic;Hz</th><th>Allan deviation at &tau;0, V"
+           "</th></tr>";
   for (const auto& r : records) {
     if (r.value("type", "") != "reading" || !r.value("dwell", false)) continue;
     any_dwell = true;
     for (const auto& [channel, ch] : r["channels"].items()) {
-      const auto v = ch["samples_v"].get<std::vector<double>>();
+      const auto v = ch.value("samples_v", std::vector<double>{});
       if (v.size() < 2) continue;
       const double rms = calibration::sample_std_dev_of(v);
-      noise << "<tr><td>" << r["position"] << "</td><td>" << channel << "</td><td>" << v.size()
-            << "</td><td>" << fmt(rms) << "</td><td>"
-            << fmt(calibration::noise_density_from_rms(rms, integration_s)) << "</td><td>"
-            << fmt(calibration::overlapping_allan_deviation(v, integration_s, 1)) << "</td></tr>";
+      noise << "<tr><td>" << r["position"] << "</td><td>" << escape(channel) << "</td><td>"
+            << v.size() << "</td><td>" << fmt(rms, "%.3g") << "</td><td>"
+            << fmt(calibration::noise_density_from_rms(rms, integration_s), "%.3g") << "</td><td>"
+            << fmt(calibration::overlapping_allan_deviation(v, integration_s, 1), "%.3g")
+            << "</td></tr>";
+      const auto curve = calibration::overlapping_allan_curve(v, integration_s);
+      if (curve.size() >= 2) {
+        Series s;
+        s.kind = "line";
+        Series pts;
+        for (const auto& p : curve) {
+          s.x.push_back(p.tau_s);
+          s.y.push_back(p.deviation);
+        }
+        pts.x = s.x;
+        pts.y = s.y;
+        PlotOptions o;
+        o.title = "Allan deviation, position " + r["position"].dump() + " " + channel;
+        o.x_label = "tau (s)";
+        o.y_label = "overlapping ADEV (V)";
+        o.log_x = o.log_y = true;
+        allan << svg_plot(o, {s, pts});
+      }
     }
   }
-  noise << "</table>";
+  noise << "</table><div class='figs'>" << allan.str() << "</div>";
   if (any_dwell) h << noise.str();
   h << "<h2>Readings</h2><details><summary>readings.csv</summary><pre>" << escape(csv_text)
     << "</pre></details></body></html>\n";

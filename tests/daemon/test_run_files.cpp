@@ -101,7 +101,7 @@ TEST(RunFiles, ReportIsSelfContainedWithFiguresTablesAndNoise) {
   EXPECT_EQ(std::count(html.begin(), html.end(), '<') > 100, true);
   std::size_t svgs = 0;
   for (auto at = html.find("<svg"); at != std::string::npos; at = html.find("<svg", at + 1)) ++svgs;
-  EXPECT_EQ(svgs, 12u) << "four figures for each of three axes";
+  EXPECT_EQ(svgs, 16u) << "five figures for each of three axes and the dwell's Allan deviation";
   EXPECT_NE(html.find("HEWLETT-PACKARD,34401A"), std::string::npos);
   EXPECT_NE(html.find("9.54 dB"), std::string::npos);
   EXPECT_NE(html.find("Three-axis linear model"), std::string::npos);
