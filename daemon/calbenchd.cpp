@@ -20,6 +20,7 @@
 
 #include "calbench/instruments/bench_config.hpp"
 #include "calbench/instruments/wire_log.hpp"
+#include "calbench/jsonio/parse.hpp"
 #include "engine/bench_io.hpp"
 #include "engine/event_bus.hpp"
 #include "engine/manager.hpp"
@@ -257,7 +258,7 @@ int main(int argc, char** argv) {
   try {
     bench_text = read_text(config_path);
     bench = calbench::instruments::parse_bench_config(bench_text, config_path);
-    daemon_settings = daemon_settings_from(json::parse(bench_text), config_path);
+    daemon_settings = daemon_settings_from(calbench::jsonio::parse(bench_text), config_path);
     ListenAddress where;
     if (daemon_settings.listen && !app.count("--listen"))
       where = parse_listen(*daemon_settings.listen, config_path + ": /daemon/listen");

@@ -15,6 +15,7 @@
 #include <optional>
 
 #include "calbench/calibration/result_json.hpp"
+#include "calbench/jsonio/parse.hpp"
 #include "client_options.hpp"
 #include "commands.hpp"
 #include "http_client.hpp"
@@ -27,7 +28,7 @@ namespace {
 using nlohmann::json;
 
 json parse_body(const HttpResponse& r) {
-  const json j = json::parse(r.body, nullptr, false);
+  const json j = jsonio::parse_or_discarded(r.body);
   return j.is_discarded() ? json{{"error", r.body}} : j;
 }
 
@@ -164,7 +165,7 @@ int print_calibration(const ApiClient& client, const std::string& id) {
     std::cout << "no calibration: " << parse_body(r).value("error", r.body) << "\n";
     return exit_done;
   }
-  std::cout << calibration_table(calibration::calibration_from_json(json::parse(r.body)));
+  std::cout << calibration_table(calibration::calibration_from_json(jsonio::parse(r.body)));
   return exit_done;
 }
 
@@ -181,7 +182,7 @@ int follow_run(const char* name, const ApiClient& client, const ClientOptions& o
   try {
     client.follow_events(
         [&](const std::string& type, const std::string& data) {
-          const json e = json::parse(data, nullptr, false);
+          const json e = jsonio::parse_or_discarded(data);
           if (e.is_discarded() || !e.is_object() || e.value("run", "") != id) return true;
           if (type == "reading") display.reading(e);
           if (type == "progress") display.progress(e);
@@ -267,7 +268,7 @@ int run_run(const RunOptions& o) {
   if (o.detach) return exit_done;
 
   // The daemon accepted the file, so its steps are the run's steps.
-  const json sequence = json::parse(text, nullptr, false);
+  const json sequence = jsonio::parse_or_discarded(text);
   const auto step_type = [sequence](std::size_t step) -> std::string {
     if (!sequence.is_object() || !sequence.contains("steps") || !sequence["steps"].is_array() ||
         step >= sequence["steps"].size() || !sequence["steps"][step].is_object())

@@ -9,6 +9,7 @@
 #include <set>
 
 #include "bench_io.hpp"
+#include "calbench/jsonio/parse.hpp"
 #include "calbench/sequences/sequence.hpp"
 #include "campaign.hpp"
 #include "event_bus.hpp"
@@ -94,7 +95,7 @@ struct Damaged {
 }  // namespace
 
 json redacted_config(const std::string& config_text) {
-  json doc = json::parse(config_text, nullptr, false);
+  json doc = jsonio::parse_or_discarded(config_text);
   if (doc.is_discarded()) return nullptr;
   redact(doc);
   return doc;
@@ -225,7 +226,7 @@ ApiResult Manager::submit(const std::string& sequence_text) {
   const std::size_t total = prepared.plan.positions.size();
   json run{
       {"schema", "calbench.run/1"},
-      {"sequence", json::parse(sequence_text, nullptr, false)},
+      {"sequence", jsonio::parse_or_discarded(sequence_text)},
       {"sequence_text", sequence_text},
       {"bench", options_.bench_text.empty() ? json(nullptr) : redacted_config(options_.bench_text)},
       {"software_version", options_.software_version},
@@ -272,7 +273,7 @@ ApiResult Manager::resume_run(const std::string& id) {
             {{"error", "run " + id + " is " + state +
                            ": only an interrupted, paused or failed run can be resumed"}}};
   // compute_summary checked run.json's sequence_text; a race with a hand edit still ends here.
-  const json run = json::parse(slurp(run_dir(id) / "run.json").value_or(""), nullptr, false);
+  const json run = jsonio::parse_or_discarded(slurp(run_dir(id) / "run.json").value_or(""));
   if (!run.is_object() || !run.contains("sequence_text") || !run["sequence_text"].is_string())
     return {409, {{"error", "run " + id + " is damaged: run.json has no sequence_text"}}};
   Prepared prepared;
@@ -356,7 +357,7 @@ json Manager::compute_summary(const std::string& id) const {
     if (!run_text) throw Damaged{"run.json is missing"};
     json run;
     try {
-      run = json::parse(*run_text);
+      run = jsonio::parse(*run_text);
     } catch (const json::exception& e) {
       throw Damaged{std::string("run.json: ") + e.what()};
     }
@@ -411,7 +412,7 @@ json Manager::compute_summary(const std::string& id) const {
     }
     if (fs::exists(dir / "calibration.json")) {
       try {
-        const json calibration = json::parse(slurp(dir / "calibration.json").value_or(""));
+        const json calibration = jsonio::parse(slurp(dir / "calibration.json").value_or(""));
         if (!calibration.is_object()) throw Damaged{"calibration.json: not a JSON object"};
       } catch (const json::exception& e) {
         throw Damaged{std::string("calibration.json: ") + e.what()};
@@ -515,7 +516,7 @@ ApiResult Manager::calibration(const std::string& id) const {
   const auto text = slurp(run_dir(id) / "calibration.json");
   if (!text)
     return {404, {{"error", "run " + id + " has no calibration yet: no sweep has completed"}}};
-  json calibration = json::parse(*text, nullptr, false);
+  json calibration = jsonio::parse_or_discarded(*text);
   if (calibration.is_discarded())
     return {409,
             {{"error", "run " + id + " is damaged: calibration.json is not JSON"},
@@ -531,7 +532,7 @@ std::optional<std::string> Manager::run_file(const std::string& id, const std::s
     if (!running(id) && summary_of(id).contains("damaged")) return std::nullopt;
     try {
       const auto csv = slurp(dir / "readings.csv").value_or("");
-      const json run = json::parse(slurp(dir / "run.json").value_or("{}"), nullptr, false);
+      const json run = jsonio::parse_or_discarded(slurp(dir / "run.json").value_or("{}"));
       const auto records = read_journal(dir / "journal.jsonl").records;
       return report_html(run, csv, csv.empty() ? std::nullopt : calibrate_readings_csv(csv),
                          records);
