@@ -51,6 +51,8 @@ foreach(dir ${CALBENCH_COMPONENTS})
     add_subdirectory(${dir})
   endif()
 endforeach()
+# install() rules and the Debian package (cpack -G DEB), once every target exists.
+add_subdirectory(packaging)
 if(BUILD_TESTING)
   add_subdirectory(tests)
 endif()

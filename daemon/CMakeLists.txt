@@ -22,7 +22,8 @@ target_link_libraries(calbench_client PUBLIC CLI11::CLI11 Threads::Threads PRIVA
 
 # calbench: the command-line client.
 add_executable(calbench cli/main.cpp cli/calibrate_command.cpp cli/apply_command.cpp cli/table.cpp
-               cli/output_file.cpp cli/run_commands.cpp cli/replay_command.cpp)
-target_link_libraries(calbench PRIVATE calbench_client calbench_calibration_io calbench_jsonio
-                      calbench_warnings)
+               cli/output_file.cpp cli/run_commands.cpp cli/replay_command.cpp cli/bench_command.cpp)
+# calbench_engine for `calbench bench --config --probe` (the hardware bench and its checks).
+target_link_libraries(calbench PRIVATE calbench_client calbench_engine calbench_calibration_io
+                      calbench_jsonio calbench_warnings)
 target_compile_definitions(calbench PRIVATE CALBENCH_VERSION="${CALBENCH_VERSION}")

@@ -5,18 +5,24 @@
 #include <systemd/sd-daemon.h>
 #include <unistd.h>
 
+#include <spdlog/pattern_formatter.h>
 #include <spdlog/sinks/basic_file_sink.h>
 #include <spdlog/sinks/stdout_sinks.h>
 #include <spdlog/spdlog.h>
 #include <CLI/CLI.hpp>
+#include <atomic>
 #include <boost/asio/io_context.hpp>
 #include <boost/asio/ip/tcp.hpp>
 #include <cmath>
+#include <condition_variable>
 #include <filesystem>
 #include <fstream>
+#include <functional>
+#include <mutex>
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <random>
+#include <thread>
 
 #include "calbench/instruments/bench_config.hpp"
 #include "calbench/instruments/wire_log.hpp"
@@ -25,6 +31,7 @@
 #include "engine/event_bus.hpp"
 #include "engine/manager.hpp"
 #include "engine/run_files.hpp"
+#include "engine/run_log.hpp"
 #include "server/http_server.hpp"
 
 namespace fs = std::filesystem;
@@ -172,6 +179,75 @@ DaemonSettings daemon_settings_from(const json& doc, const std::string& file) {
   return out;
 }
 
+// journald reads a line's priority from a leading "<N>" (sd-daemon(3)), and strips it: with
+// it, `journalctl -p warning -u calbenchd` shows the instrument retries and the faults.
+class SyslogPriority : public spdlog::custom_flag_formatter {
+ public:
+  void format(const spdlog::details::log_msg& msg, const std::tm&,
+              spdlog::memory_buf_t& dest) override {
+    // trace, debug, info, warn, err, critical, off
+    static constexpr const char* prefix[] = {"<7>", "<7>", "<6>", "<4>", "<3>", "<2>", "<6>"};
+    const char* p = prefix[std::min<int>(msg.level, 6)];
+    dest.append(p, p + 3);
+  }
+  std::unique_ptr<custom_flag_formatter> clone() const override {
+    return std::make_unique<SyslogPriority>();
+  }
+};
+
+spdlog::level::level_enum spdlog_level(calbench::daemon::LogLevel level) {
+  switch (level) {
+    case calbench::daemon::LogLevel::debug:
+      return spdlog::level::debug;
+    case calbench::daemon::LogLevel::info:
+      return spdlog::level::info;
+    case calbench::daemon::LogLevel::warning:
+      return spdlog::level::warn;
+    case calbench::daemon::LogLevel::error:
+      return spdlog::level::err;
+  }
+  return spdlog::level::info;
+}
+
+// Sends WATCHDOG=1 every `period` while `alive()` says so; logs once when it stops saying so.
+class Watchdog {
+ public:
+  Watchdog(std::chrono::microseconds period, std::function<bool()> alive)
+      : period_(period), alive_(std::move(alive)), thread_([this] { loop(); }) {}
+  ~Watchdog() {
+    {
+      std::lock_guard lock(mutex_);
+      stopping_ = true;
+    }
+    stop_.notify_all();
+    thread_.join();
+  }
+
+ private:
+  void loop() {
+    bool late = false;
+    std::unique_lock lock(mutex_);
+    while (!stop_.wait_for(lock, period_, [&] { return stopping_; })) {
+      if (alive_()) {
+        sd_notify(0, "WATCHDOG=1");
+        late = false;
+      } else if (!late) {
+        late = true;
+        spdlog::default_logger()->error(
+            "the engine has shown no heartbeat for {} s: systemd's watchdog is not told that "
+            "calbenchd is alive",
+            2 * double(period_.count()) / 1e6);
+      }
+    }
+  }
+  std::chrono::microseconds period_;
+  std::function<bool()> alive_;
+  std::mutex mutex_;
+  std::condition_variable stop_;
+  bool stopping_ = false;
+  std::thread thread_;  // last: starts once the rest is ready
+};
+
 std::shared_ptr<spdlog::logger> make_logger(const std::string& file) {
   std::shared_ptr<spdlog::logger> logger;
   if (file.empty())
@@ -180,8 +256,15 @@ std::shared_ptr<spdlog::logger> make_logger(const std::string& file) {
   else
     logger = std::make_shared<spdlog::logger>(
         "calbenchd", std::make_shared<spdlog::sinks::basic_file_sink_mt>(file));
-  // journald adds its own time stamp; the level is what a reader filters on.
-  logger->set_pattern(file.empty() ? "<%l> %v" : "%Y-%m-%dT%H:%M:%S.%e %l %v");
+  // journald adds its own time stamp; the priority is what a reader filters on. A file gets
+  // the time (UTC) and the level's name.
+  if (file.empty()) {
+    auto formatter = std::make_unique<spdlog::pattern_formatter>();
+    formatter->add_flag<SyslogPriority>('*').set_pattern("%*%v");
+    logger->set_formatter(std::move(formatter));
+  } else {
+    logger->set_pattern("%Y-%m-%dT%H:%M:%S.%eZ %l %v", spdlog::pattern_time_type::utc);
+  }
   // Each line reaches the file at once: a log read during a campaign, or after a crash, is whole.
   logger->flush_on(spdlog::level::trace);
   return logger;
@@ -297,9 +380,56 @@ int main(int argc, char** argv) {
   wire_log->set_sink(
       [wire_file](const calbench::instruments::WireLogEntry& e) { wire_file->write(e); });
   calbench::daemon::EventBus events;
+  // The runs' lifecycle in the log, from the bus (README "Operations"): every line and the
+  // systemd status come from this one thread, so the formatter needs no lock.
+  calbench::daemon::RunLogFormatter lifecycle_formatter;
+  std::string last_status;
+  calbench::daemon::EventSubscriber lifecycle(
+      events,
+      [&](const calbench::daemon::Event& e) {
+        // SIGHUP replaces the default logger: hold this one while writing.
+        const auto log = spdlog::default_logger();
+        for (const auto& line : lifecycle_formatter.lines_for(e))
+          log->log(spdlog_level(line.level), "{}", line.text);
+        const std::string status = lifecycle_formatter.status();
+        if (status != last_status) {
+          sd_notifyf(0, "STATUS=%s", status.c_str());
+          last_status = status;
+        }
+      },
+      [](std::uint64_t lost) {
+        spdlog::default_logger()->warn("{} events went by before the log could read them", lost);
+      });
   calbench::daemon::ManagerOptions manager_options{data_dir, CALBENCH_VERSION, bench_text};
+  // systemd's watchdog (WatchdogSec= in the unit): the engine's loop beats, a thread of ours
+  // passes the beat on as WATCHDOG=1 (README "Operations").
+  std::uint64_t watchdog_usec = 0;
+  const bool watchdog = sd_watchdog_enabled(0, &watchdog_usec) > 0 && watchdog_usec > 0;
+  const auto steady_ns = [] {
+    return std::chrono::duration_cast<std::chrono::nanoseconds>(
+               std::chrono::steady_clock::now().time_since_epoch())
+        .count();
+  };
+  std::atomic<std::int64_t> last_beat_ns{steady_ns()};
+  manager_options.heartbeat = [&last_beat_ns, steady_ns] { last_beat_ns = steady_ns(); };
   calbench::daemon::Manager manager(bench, manager_options,
                                     calbench::daemon::make_hardware_bench(bench, wire_log), events);
+  std::unique_ptr<Watchdog> watchdog_thread;
+  if (watchdog) {
+    if (!calbench::daemon::Manager::engine_heartbeat_wired())
+      spdlog::warn("the engine has no heartbeat hook: the watchdog sees the manager only");
+    const std::int64_t limit_ns = std::int64_t(watchdog_usec) * 1000;
+    // An idle bench has no engine loop: the manager answering is enough. A campaign must have
+    // beaten within WatchdogSec, else systemd restarts the daemon (and the run is resumable).
+    // A manager whose lock is held forever blocks the check, and systemd restarts it as well.
+    watchdog_thread =
+        std::make_unique<Watchdog>(std::chrono::microseconds(watchdog_usec / 2),
+                                   [&manager, &last_beat_ns, steady_ns, limit_ns] {
+                                     return !manager.campaign_running() ||
+                                            !calbench::daemon::Manager::engine_heartbeat_wired() ||
+                                            steady_ns() - last_beat_ns.load() < limit_ns;
+                                   });
+  }
   calbench::daemon::HttpServer server(manager, events, http);
   try {
     server.start();
@@ -328,7 +458,7 @@ int main(int argc, char** argv) {
       return 1;
     }
   }
-  sd_notify(0, "READY=1");
+  sd_notifyf(0, "READY=1\nSTATUS=idle, API at %s", url.c_str());
 
   for (;;) {
     int received = 0;
@@ -361,6 +491,8 @@ int main(int argc, char** argv) {
   server.refuse_mutations();
   manager.shut_down();
   manager.wait_idle();
+  lifecycle.stop();  // the runs' last lines (interrupted, parked) are written first
+  watchdog_thread.reset();
   events.close();
   server.stop();
   spdlog::info("stopped");

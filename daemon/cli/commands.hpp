@@ -14,6 +14,7 @@ inline constexpr int exit_failure = 1;  // could not write an output file, inter
 inline constexpr int exit_bad_input = 2;
 inline constexpr int exit_run_failed = 3;
 inline constexpr int exit_aborted = 4;
+inline constexpr int exit_not_ready = 3;  // `bench`: the bench is not ready (the table says why)
 
 // Registers the subcommand on `app`; the callback stores the exit code in `exit_code`.
 void add_calibrate_command(CLI::App& app, int& exit_code);
@@ -22,5 +23,7 @@ void add_apply_command(CLI::App& app, int& exit_code);
 void add_client_commands(CLI::App& app, int& exit_code);
 // replay RUN_DIR: rerun a recorded run against the simulator in replay mode and compare.
 void add_replay_command(CLI::App& app, int& exit_code);
+// bench [--config BENCH.json [--probe]]: the bench's instruments, serial ports and problems.
+void add_bench_command(CLI::App& app, int& exit_code);
 
 }  // namespace calbench::cli

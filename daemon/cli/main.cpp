@@ -45,9 +45,9 @@ const CommandHelp command_help[] = {
     {"run",
      "Submits a sequence to calbenchd, follows the run to its end and prints the calibration.",
      "calbench run sequences/paper-3axis.json --server http://127.0.0.1:8470",
-     "  0  the campaign completed (with --detach: it was accepted)\n"
+     "  0  the campaign completed (with --detach: it was accepted, or queued)\n"
      "  1  calbenchd cannot be reached, was lost while following, or refused the run (409: "
-     "another campaign runs)\n"
+     "another campaign runs and no --queue, or the queue is full)\n"
      "  2  bad input: the file, the JSON pointer and why; no readable API token\n"
      "  3  the campaign failed, or was interrupted (calbenchd stopped: it prints\n"
      "     `calbench resume RUN`)\n"
@@ -55,7 +55,9 @@ const CommandHelp command_help[] = {
      progress_notes},
     {"status", "Prints the state and progress of a run as JSON (default: the latest run).",
      "calbench status 20260101T120000Z-1a2b", client_exits},
-    {"runs", "Lists every run of the daemon, one line each: id, state, positions done/total.",
+    {"runs",
+     "Lists every run of the daemon, one line each: id, state, positions done/total (queued runs: "
+     "their place in the queue).",
      "calbench runs --data-dir /var/lib/calbench", client_exits},
     {"pause", "Pauses a run after the position being measured.",
      "calbench pause 20260101T120000Z-1a2b", client_exits},
@@ -69,7 +71,9 @@ const CommandHelp command_help[] = {
      "  3  the campaign failed, or was interrupted again\n"
      "  4  the campaign was aborted\n",
      progress_notes},
-    {"abort", "Aborts a run: the stages park and the run ends as aborted.",
+    {"abort",
+     "Aborts a run: the stages park and the run ends as aborted; a queued run is removed from "
+     "the queue.",
      "calbench abort 20260101T120000Z-1a2b", client_exits},
     {"ack", "Acknowledges the operator prompt a run waits at, so that it goes on.",
      "calbench ack 20260101T120000Z-1a2b", client_exits},
@@ -77,6 +81,16 @@ const CommandHelp command_help[] = {
      "calbench report 20260101T120000Z-1a2b --output report.html",
      "  0  done\n  1  calbenchd cannot be reached, or --output cannot be written\n"
      "  2  bad input: an unknown run (404), no readable API token\n"},
+    {"bench",
+     "Shows whether the bench is ready for a run: every instrument's identity, connection, stage "
+     "position and alarm, the serial ports present and what is wrong in the bench config.",
+     "calbench bench    (or, without calbenchd: calbench bench --config bench.json --probe)",
+     "  0  ready: every instrument answers, nothing wrong in the config (with --config and no\n"
+     "     --probe: the config has no error)\n"
+     "  1  calbenchd cannot be reached\n"
+     "  2  bad input: the bench config's file, pointer and why; no readable API token\n"
+     "  3  not ready: an instrument does not answer or is in alarm, or the config names a serial\n"
+     "     port that is missing or not accessible (the table says which)\n"},
     {"replay",
      "Reruns a recorded run against calbench-sim in replay mode on private loopback ports and "
      "compares readings.csv and calibration.json with the recording.",
@@ -113,6 +127,7 @@ int main(int argc, char** argv) {
   calbench::cli::add_apply_command(app, exit_code);
   calbench::cli::add_client_commands(app, exit_code);
   calbench::cli::add_replay_command(app, exit_code);
+  calbench::cli::add_bench_command(app, exit_code);
   describe_commands(app);
   try {
     app.parse(argc, argv);

@@ -242,6 +242,7 @@ struct RunOptions {
   ClientOptions client;
   std::string sequence;
   bool detach = false;
+  bool queue = false;
 };
 
 int run_run(const RunOptions& o) {
@@ -252,7 +253,17 @@ int run_run(const RunOptions& o) {
   }
   const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
   const ApiClient client = connect_client(o.client);
-  const HttpResponse r = client.post("/api/v1/runs", text);
+  // --queue: "queue": true beside the sequence's keys (the daemon takes it out again). A file
+  // that is not a JSON object goes as it is, for the daemon to say what is wrong with it.
+  std::string body = text;
+  if (o.queue) {
+    json doc = jsonio::parse_or_discarded(text);
+    if (doc.is_object()) {
+      doc["queue"] = true;
+      body = doc.dump();
+    }
+  }
+  const HttpResponse r = client.post("/api/v1/runs", body);
   if (r.status == 400) {
     const json j = parse_body(r);
     std::cerr << "calbench run: " << o.sequence << ": " << j.value("error", "invalid") << "\n";
@@ -261,10 +272,15 @@ int run_run(const RunOptions& o) {
                 << e.value("reason", "") << "\n";
     return exit_bad_input;
   }
-  if (r.status != 201) return report_http_error("run", r);
+  if (r.status != 201 && r.status != 202) return report_http_error("run", r);
   const json accepted = parse_body(r);
   const std::string id = accepted.at("id");
-  std::cout << "run " << id << " started on " << client.url() << "\n";
+  if (accepted.value("queued", false))
+    std::cout << "run " << id << " queued on " << client.url() << " (number "
+              << accepted.value("queue_position", 0) + 1
+              << " in the queue; it starts when the bench is free)\n";
+  else
+    std::cout << "run " << id << " started on " << client.url() << "\n";
   if (o.detach) return exit_done;
 
   // The daemon accepted the file, so its steps are the run's steps.
@@ -355,10 +371,13 @@ int run_runs(const SimpleOptions& o) {
   const ApiClient client = connect_client(o.client);
   const HttpResponse r = client.get("/api/v1/runs");
   if (r.status != 200) return report_http_error("runs", r);
-  for (const auto& run : parse_body(r).value("runs", json::array()))
+  for (const auto& run : parse_body(r).value("runs", json::array())) {
     std::cout << run.value("id", "") << "  " << run.value("state", "") << "  "
-              << run["progress"].value("done", 0) << "/" << run["progress"].value("total", 0)
-              << "\n";
+              << run["progress"].value("done", 0) << "/" << run["progress"].value("total", 0);
+    if (run.contains("queue_position") && run["queue_position"].is_number_unsigned())
+      std::cout << "  (number " << run["queue_position"].get<std::size_t>() + 1 << " in the queue)";
+    std::cout << "\n";
+  }
   return exit_done;
 }
 
@@ -410,6 +429,9 @@ void add_client_commands(CLI::App& app, int& exit_code) {
     CLI::App* sub = app.add_subcommand("run");
     sub->add_option("SEQUENCE", o->sequence, "sequence file (calbench.sequence/1)")->required();
     sub->add_flag("--detach", o->detach, "print the run id and return");
+    sub->add_flag("--queue", o->queue,
+                  "while another campaign runs, wait in the daemon's queue instead of being "
+                  "refused (409)");
     add_client_options(*sub, o->client);
     sub->callback([o, &exit_code] { exit_code = guarded("run", [&] { return run_run(*o); }); });
   }

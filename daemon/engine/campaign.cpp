@@ -309,7 +309,10 @@ void Campaign::journal_fault(const BenchFault& f, const char* phase, const Plann
   record["attempt"] = attempt;
   record["retryable"] = f.retryable();
   record["retry_in_s"] = retry_in_s;
-  journal(std::move(record));
+  journal(record);
+  // Journaled first; then on the bus, for the lifecycle log (warnings) and the dashboard.
+  record["run"] = id_;
+  events_.publish("fault", std::move(record));
 }
 
 double Campaign::tolerance_deg(const std::string& stage) const {

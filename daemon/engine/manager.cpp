@@ -7,7 +7,9 @@
 #include <fstream>
 #include <random>
 #include <set>
+#include <tuple>
 
+#include "bench_check.hpp"
 #include "bench_io.hpp"
 #include "calbench/jsonio/parse.hpp"
 #include "calbench/sequences/sequence.hpp"
@@ -113,13 +115,18 @@ Manager::Manager(instruments::BenchConfig bench, ManagerOptions options,
   const fs::path runs = options_.data_dir / "runs";
   fs::create_directories(runs);
   fs::permissions(runs, run_dir_perms);
-  std::lock_guard lock(mutex_);
-  start_probe_locked();
+  reload_queue();
+  {
+    std::lock_guard lock(mutex_);
+    start_probe_locked();
+  }
+  dispatcher_ = std::thread([this] { dispatch(); });
 }
 
 Manager::~Manager() {
   shut_down();
   wait_idle();
+  if (dispatcher_.joinable()) dispatcher_.join();
 }
 
 bool Manager::valid_run_id(const std::string& id) const {
@@ -148,6 +155,7 @@ void Manager::reap_finished_locked() {
     join_campaign(campaign_);
     campaign_.reset();
     campaign_id_.clear();
+    dispatch_.notify_all();
   }
 }
 
@@ -157,7 +165,177 @@ std::optional<ApiResult> Manager::refuse_start_locked() const {
     return ApiResult{409,
                      {{"error", "a campaign is running on this bench"}, {"run", campaign_id_}}};
   if (starting_) return ApiResult{409, {{"error", "a campaign is being started on this bench"}}};
+  // The queue goes first: a run that asks for the bench now does not overtake it.
+  if (!queue_.empty())
+    return ApiResult{
+        409,
+        {{"error", "runs are queued for this bench (send \"queue\": true to join them)"},
+         {"queue", queue_json_locked()}}};
   return std::nullopt;
+}
+
+bool Manager::campaign_running() const {
+  std::lock_guard lock(mutex_);
+  return campaign_ && !campaign_->finished();
+}
+
+std::vector<std::string> Manager::queued() const {
+  std::lock_guard lock(mutex_);
+  std::vector<std::string> ids;
+  for (const Queued& q : queue_) ids.push_back(q.id);
+  return ids;
+}
+
+json Manager::queued_status_locked(std::size_t place) const {
+  const Queued& q = queue_[place];
+  return {{"id", q.id},
+          {"state", "queued"},
+          {"queue_position", place},
+          {"queued", q.queued_at},
+          {"progress", {{"done", 0}, {"total", q.total}}},
+          {"current_step", nullptr},
+          {"current_step_type", ""},
+          {"eta_s", nullptr},
+          {"last_error", nullptr}};
+}
+
+json Manager::queue_json_locked() const {
+  json list = json::array();
+  for (std::size_t k = 0; k < queue_.size(); ++k)
+    list.push_back({{"id", queue_[k].id},
+                    {"queue_position", k},
+                    {"queued", queue_[k].queued_at},
+                    {"total_positions", queue_[k].total}});
+  return list;
+}
+
+void Manager::publish_queue_locked() { events_.publish("queue", {{"queue", queue_json_locked()}}); }
+
+namespace {
+// CampaignOptions gains its heartbeat hook in the engine's own change; until then, and with
+// any older engine, the manager builds without it.
+template <class Options>
+constexpr bool has_heartbeat = requires(Options o) {
+  o.heartbeat = std::function<void()>();
+};
+template <class Options>
+void set_heartbeat(Options& options, const std::function<void()>& beat) {
+  if constexpr (has_heartbeat<Options>) options.heartbeat = beat;
+}
+}  // namespace
+
+bool Manager::engine_heartbeat_wired() { return has_heartbeat<CampaignOptions>; }
+
+void Manager::start_campaign_locked(const std::string& id, Prepared prepared, bool resume) {
+  CampaignOptions campaign_options{3, options_.software_version};
+  set_heartbeat(campaign_options, options_.heartbeat);
+  // A new campaign starts its watch afresh: the time since the previous one is no hang.
+  if (options_.heartbeat) options_.heartbeat();
+  campaign_ = std::make_shared<Campaign>(id, run_dir(id), std::move(prepared.sequence),
+                                         std::move(prepared.plan), bench_, *io_, events_,
+                                         campaign_options, resume);
+  campaign_id_ = id;
+  const RunSnapshot s = campaign_->snapshot();
+  events_.publish(
+      "started", {{"run", id}, {"resume", resume}, {"done", s.done}, {"total_positions", s.total}});
+  campaign_->start();
+  dispatch_.notify_all();
+}
+
+void Manager::start_queued_locked(std::unique_lock<std::mutex>& lock) {
+  // The probe uses the instruments from its own thread: the campaign waits until it is done.
+  probe_done_.wait(lock, [&] { return !probing_; });
+  if (closing_ || campaign_ || starting_ || queue_.empty()) return;
+  Queued next = std::move(queue_.front());
+  queue_.pop_front();
+  publish_queue_locked();
+  const fs::path dir = run_dir(next.id);
+  try {
+    const auto text = slurp(dir / "run.json");
+    if (!text) throw std::runtime_error("run.json is missing");
+    json run = jsonio::parse(*text);
+    run["started"] = now_iso();
+    run["state"] = "created";
+    write_atomically(dir / "run.json",
+                     run.dump(2, ' ', false, json::error_handler_t::replace) + "\n");
+    start_campaign_locked(next.id, std::move(*next.prepared), false);
+  } catch (const std::exception& e) {
+    // Its directory stays, with a journal that says why it never ran.
+    const std::string why = std::string("the queued run could not be started: ") + e.what();
+    try {
+      Journal(dir / "journal.jsonl")
+          .append({{"type", "end"}, {"state", "failed"}, {"error", why}, {"time", now_iso()}});
+    } catch (const std::exception&) {
+    }
+    events_.publish("state", {{"run", next.id}, {"state", "failed"}, {"error", why}});
+  }
+  dispatch_.notify_all();
+}
+
+void Manager::dispatch() {
+  for (;;) {
+    std::shared_ptr<Campaign> c;
+    {
+      std::unique_lock lock(mutex_);
+      dispatch_.wait(lock,
+                     [&] { return closing_ || campaign_ || (!queue_.empty() && !starting_); });
+      if (closing_) return;
+      if (!campaign_) {
+        start_queued_locked(lock);
+        continue;
+      }
+      c = campaign_;
+    }
+    // Until that campaign's thread has ended (the run has parked and closed the instruments).
+    join_campaign(c);
+    std::lock_guard lock(mutex_);
+    if (campaign_ == c) {
+      campaign_.reset();
+      campaign_id_.clear();
+    }
+  }
+}
+
+void Manager::reload_queue() {
+  struct Found {
+    std::string queued_at, id;
+    json run;
+  };
+  std::vector<Found> found;
+  std::error_code ec;
+  for (const auto& entry : fs::directory_iterator(options_.data_dir / "runs", ec)) {
+    const fs::path dir = entry.path();
+    if (!entry.is_directory(ec) || fs::exists(dir / "journal.jsonl")) continue;
+    const json run = jsonio::parse_or_discarded(slurp(dir / "run.json").value_or(""));
+    if (!run.is_object() || run.value("state", json()) != "queued") continue;
+    found.push_back({run.value("queued", std::string()), dir.filename().string(), run});
+  }
+  std::sort(found.begin(), found.end(), [](const Found& a, const Found& b) {
+    return std::tie(a.queued_at, a.id) < std::tie(b.queued_at, b.id);
+  });
+  for (const Found& f : found) {
+    auto prepared = std::make_shared<Prepared>();
+    try {
+      if (!f.run.contains("sequence_text") || !f.run["sequence_text"].is_string())
+        throw std::runtime_error("run.json has no sequence_text");
+      prepared->sequence = sequences::parse_sequence(f.run["sequence_text"].get<std::string>(),
+                                                     f.id + "/run.json", bench_);
+      prepared->plan = options_.planner(prepared->sequence, bench_);
+    } catch (const std::exception& e) {
+      try {
+        Journal(run_dir(f.id) / "journal.jsonl")
+            .append(
+                {{"type", "end"},
+                 {"state", "failed"},
+                 {"error", std::string("the queued run no longer fits this bench: ") + e.what()},
+                 {"time", now_iso()}});
+      } catch (const std::exception&) {
+      }
+      continue;
+    }
+    const std::size_t total = prepared->plan.positions.size();
+    queue_.push_back({f.id, total, f.queued_at, std::move(prepared)});
+  }
 }
 
 void Manager::start_probe_locked() {
@@ -184,22 +362,56 @@ std::shared_ptr<Campaign> Manager::running(const std::string& id) const {
   return campaign_ && campaign_id_ == id ? campaign_ : nullptr;
 }
 
-ApiResult Manager::submit(const std::string& sequence_text) {
-  // Busy and closing come first, before the body is even parsed: a big sequence sent while a
-  // campaign runs costs nothing.
+ApiResult Manager::submit(const std::string& body) {
+  // Only a body that names "queue" can ask to wait for the bench; any other is refused at once
+  // while the bench is busy, before it is even parsed: a big sequence then costs nothing.
+  const bool may_queue = body.find("\"queue\"") != std::string::npos;
+  bool own_start = false;
   {
     std::lock_guard lock(mutex_);
     reap_finished_locked();
-    if (auto refused = refuse_start_locked()) return *refused;
-    starting_ = true;
+    if (closing_) return {503, {{"error", shutting_down}}};
+    if (auto refused = refuse_start_locked()) {
+      if (!may_queue) return *refused;
+    } else {
+      starting_ = true;
+      own_start = true;
+    }
   }
   struct Release {
     Manager& m;
+    bool own;
     ~Release() {
+      if (!own) return;
       std::lock_guard lock(m.mutex_);
       m.starting_ = false;
+      m.dispatch_.notify_all();
     }
-  } release{*this};
+  } release{*this, own_start};
+
+  // "queue" sits beside the sequence's keys; the sequence is the rest (run.json keeps that).
+  std::string sequence_text = body;
+  bool queue_requested = false;
+  if (may_queue) {
+    json doc = jsonio::parse_or_discarded(body);
+    if (doc.is_object() && doc.contains("queue")) {
+      if (!doc["queue"].is_boolean())
+        return {400,
+                {{"error", "invalid request"},
+                 {"errors", json::array({{{"source", "request body"},
+                                          {"pointer", "/queue"},
+                                          {"reason", std::string("expected true or false, got ") +
+                                                         doc["queue"].type_name()}}})}}};
+      queue_requested = doc["queue"].get<bool>();
+      doc.erase("queue");
+      sequence_text = doc.dump(2) + "\n";
+    }
+    if (!own_start && !queue_requested) {
+      std::lock_guard lock(mutex_);
+      if (auto refused = refuse_start_locked()) return *refused;
+      return {409, {{"error", "the bench was busy: send the run again"}}};
+    }
+  }
 
   // Parsing and planning without the lock: every other request is answered meanwhile.
   Prepared prepared;
@@ -233,30 +445,61 @@ ApiResult Manager::submit(const std::string& sequence_text) {
       {"started", ""},
       {"state", "created"},
       {"total_positions", total}};
+  json submitted{{"run", ""}, {"total_positions", total}, {"queued", false}};
+  if (!prepared.sequence.name.empty()) submitted["name"] = prepared.sequence.name;
+  if (!prepared.sequence.metadata.operator_name.empty())
+    submitted["operator"] = prepared.sequence.metadata.operator_name;
+  if (!prepared.sequence.metadata.sensor_serial.empty())
+    submitted["sensor_serial"] = prepared.sequence.metadata.sensor_serial;
 
   std::unique_lock lock(mutex_);
-  if (closing_) return {503, {{"error", shutting_down}}};
-  // The probe uses the instruments from its own thread: the campaign waits until it is done.
-  probe_done_.wait(lock, [&] { return !probing_; });
   if (closing_) return {503, {{"error", shutting_down}}};
   std::string id = new_run_id();
   while (fs::exists(run_dir(id))) id = new_run_id();
   const fs::path dir = run_dir(id);
+  run["id"] = id;
+  submitted["run"] = id;
+  if (!own_start) {
+    // The bench is (or was a moment ago) busy: the run waits in the queue, on the disk too, so
+    // that a restarted daemon keeps it. The dispatcher starts it when the bench frees.
+    if (queue_.size() >= options_.max_queued)
+      return {409,
+              {{"error", "the queue is full (" + std::to_string(options_.max_queued) + " runs)"},
+               {"queue", queue_json_locked()}}};
+    run["state"] = "queued";
+    run["queued"] = now_iso();
+    try {
+      fs::create_directories(dir);
+      fs::permissions(dir, run_dir_perms);
+      write_atomically(dir / "run.json",
+                       run.dump(2, ' ', false, json::error_handler_t::replace) + "\n");
+    } catch (const std::exception& e) {
+      return {500, {{"error", "cannot create run " + id + ": " + e.what()}}};
+    }
+    queue_.push_back({id, total, run["queued"], std::make_shared<Prepared>(std::move(prepared))});
+    const std::size_t place = queue_.size() - 1;
+    submitted["queued"] = true;
+    submitted["queue_position"] = place;
+    events_.publish("submitted", submitted);
+    publish_queue_locked();
+    dispatch_.notify_all();
+    return {202,
+            {{"id", id}, {"total_positions", total}, {"queued", true}, {"queue_position", place}}};
+  }
+  // The probe uses the instruments from its own thread: the campaign waits until it is done.
+  probe_done_.wait(lock, [&] { return !probing_; });
+  if (closing_) return {503, {{"error", shutting_down}}};
   try {
     fs::create_directories(dir);
     fs::permissions(dir, run_dir_perms);
-    run["id"] = id;
     run["started"] = now_iso();
     write_atomically(dir / "run.json",
                      run.dump(2, ' ', false, json::error_handler_t::replace) + "\n");
-    campaign_ = std::make_shared<Campaign>(id, dir, std::move(prepared.sequence),
-                                           std::move(prepared.plan), bench_, *io_, events_,
-                                           CampaignOptions{3, options_.software_version}, false);
+    events_.publish("submitted", submitted);
+    start_campaign_locked(id, std::move(prepared), false);
   } catch (const std::exception& e) {
     return {500, {{"error", "cannot create run " + id + ": " + e.what()}}};
   }
-  campaign_id_ = id;
-  campaign_->start();
   return {201, {{"id", id}, {"total_positions", total}}};
 }
 
@@ -291,14 +534,12 @@ ApiResult Manager::resume_run(const std::string& id) {
   probe_done_.wait(lock, [&] { return !probing_; });
   if (closing_) return {503, {{"error", shutting_down}}};
   try {
-    campaign_ = std::make_shared<Campaign>(id, run_dir(id), std::move(prepared.sequence),
-                                           std::move(prepared.plan), bench_, *io_, events_,
-                                           CampaignOptions{3, options_.software_version}, true);
+    start_campaign_locked(id, std::move(prepared), true);
   } catch (const std::exception& e) {
+    campaign_.reset();
+    campaign_id_.clear();
     return {409, {{"error", "run " + id + " cannot be resumed: " + e.what()}}};
   }
-  campaign_id_ = id;
-  campaign_->start();
   return {202, {{"id", id}, {"state", "resuming"}}};
 }
 
@@ -436,6 +677,8 @@ ApiResult Manager::list_runs() const {
   std::vector<std::string> ids;
   std::shared_ptr<Campaign> campaign;
   std::string campaign_id;
+  std::map<std::string, json> queued;
+  json queue;
   {
     std::lock_guard lock(mutex_);
     std::error_code ec;
@@ -443,16 +686,27 @@ ApiResult Manager::list_runs() const {
       if (entry.is_directory(ec)) ids.push_back(entry.path().filename().string());
     campaign = campaign_;
     campaign_id = campaign_id_;
+    for (std::size_t k = 0; k < queue_.size(); ++k) queued[queue_[k].id] = queued_status_locked(k);
+    queue = queue_json_locked();
   }
   std::sort(ids.begin(), ids.end());
   json runs = json::array();
-  for (const auto& id : ids)
-    runs.push_back(campaign && id == campaign_id ? live_status(id, *campaign) : summary_of(id));
-  return {200, {{"runs", runs}}};
+  for (const auto& id : ids) {
+    if (const auto it = queued.find(id); it != queued.end())
+      runs.push_back(it->second);
+    else
+      runs.push_back(campaign && id == campaign_id ? live_status(id, *campaign) : summary_of(id));
+  }
+  return {200, {{"runs", runs}, {"queue", queue}}};
 }
 
 ApiResult Manager::run_status(const std::string& id) const {
   if (const auto c = running(id)) return {200, live_status(id, *c)};
+  {
+    std::lock_guard lock(mutex_);
+    for (std::size_t k = 0; k < queue_.size(); ++k)
+      if (queue_[k].id == id) return {200, queued_status_locked(k)};
+  }
   return {200, summary_of(id)};
 }
 
@@ -464,6 +718,24 @@ ApiResult Manager::control(const std::string& id, const std::string& action) {
     std::lock_guard lock(mutex_);
     if (closing_) return {503, {{"error", shutting_down}}};
     reap_finished_locked();
+    const auto queued =
+        std::find_if(queue_.begin(), queue_.end(), [&](const Queued& q) { return q.id == id; });
+    if (queued != queue_.end()) {
+      if (action != "abort")
+        return {409,
+                {{"error", "run " + id + " is queued (number " +
+                               std::to_string(queued - queue_.begin() + 1) +
+                               "): it can only be aborted, which removes it"}}};
+      // It never ran: nothing of it is kept.
+      queue_.erase(queued);
+      std::error_code ec;
+      fs::remove_all(run_dir(id), ec);
+      events_.publish("state", {{"run", id},
+                                {"state", "aborted"},
+                                {"error", "removed from the queue before it started"}});
+      publish_queue_locked();
+      return {202, {{"id", id}, {"requested", "abort"}, {"removed", true}}};
+    }
     if (campaign_ && campaign_id_ == id) {
       c = campaign_;
     } else if (action != "resume") {
@@ -481,6 +753,7 @@ ApiResult Manager::control(const std::string& id, const std::string& action) {
       ~Release() {
         std::lock_guard lock(m.mutex_);
         m.starting_ = false;
+        m.dispatch_.notify_all();
       }
     } release{*this};
     return resume_run(id);
@@ -558,35 +831,30 @@ ApiResult Manager::bench_status() {
     campaign_id = campaign_ ? campaign_id_ : "";
     probed = last_probe_end_;
   }
-  json instruments = json::array();
-  for (const InstrumentStatus& s : io_->status())
-    instruments.push_back(
-        {{"name", s.name},
-         {"kind", s.kind},
-         {"endpoint", s.endpoint},
-         {"identity", s.identity},
-         {"connected", s.connected},
-         {"position_deg", s.position_deg ? json(*s.position_deg) : json(nullptr)},
-         {"channel", s.channel.empty() ? json(nullptr) : json(s.channel)},
-         {"last_error", s.last_error.empty() ? json(nullptr) : json(s.last_error)}});
-  return {200,
-          {{"name", bench_.name},
-           {"instruments", instruments},
-           {"campaign", campaign_id.empty() ? json(nullptr) : json(campaign_id)},
-           {"probed", probed.empty() ? json(nullptr) : json(probed)}}};
+  // What the daemon itself sees of the serial lines (its user, its devices).
+  const auto ports = serial_ports(options_.serial_by_id_dir);
+  json out = bench_json(io_->status(), ports, check_bench(bench_, ports));
+  out["name"] = bench_.name;
+  out["campaign"] = campaign_id.empty() ? json(nullptr) : json(campaign_id);
+  out["probed"] = probed.empty() ? json(nullptr) : json(probed);
+  return {200, out};
 }
 
 void Manager::shut_down() {
   std::lock_guard lock(mutex_);
   closing_ = true;
   if (campaign_) campaign_->shut_down();
+  // Queued runs stay queued on the disk: the next daemon starts them.
+  dispatch_.notify_all();
 }
 
 void Manager::wait_idle() {
   for (;;) {
     std::shared_ptr<Campaign> c;
     {
-      std::lock_guard lock(mutex_);
+      // A queued run about to be started by the dispatcher counts as busy.
+      std::unique_lock lock(mutex_);
+      dispatch_.wait(lock, [&] { return campaign_ || closing_ || queue_.empty(); });
       c = campaign_;
     }
     if (!c) break;

@@ -11,6 +11,7 @@
 #include <chrono>
 #include <condition_variable>
 #include <cstdint>
+#include <deque>
 #include <filesystem>
 #include <functional>
 #include <map>
@@ -49,6 +50,13 @@ struct ManagerOptions {
   std::chrono::milliseconds probe_wait{5000};
   // Turns a valid sequence into a plan; make_plan unless a test substitutes it.
   std::function<Plan(const sequences::Sequence&, const instruments::BenchConfig&)> planner{};
+  // POST /api/v1/runs with "queue": true waits here while the bench is busy; beyond, 409.
+  std::size_t max_queued = 32;
+  // Called from the engine's own loop (CampaignOptions' heartbeat), and once as each campaign
+  // starts: calbenchd's systemd watchdog. Must be cheap and never block.
+  std::function<void()> heartbeat{};
+  // Where GET /api/v1/bench looks for the machine's serial ports (a test points it elsewhere).
+  std::filesystem::path serial_by_id_dir = "/dev/serial/by-id";
 };
 
 // Bench config text for run.json: the JSON with the value of every key that names a secret
@@ -65,7 +73,9 @@ class Manager {
   ~Manager();
 
   // 201 {id}, 400 {errors}, 409 busy (checked before the body is parsed), 503 shutting down.
-  ApiResult submit(const std::string& sequence_text);
+  // A body with "queue": true beside the sequence's keys is queued while the bench is busy:
+  // 202 {id, queued: true, queue_position}; queued runs start in order when the bench frees.
+  ApiResult submit(const std::string& body);
   ApiResult list_runs() const;
   ApiResult run_status(const std::string& id) const;
   // pause|resume|abort|ack; 409 {error, damaged} for a damaged run, 503 shutting down.
@@ -85,6 +95,13 @@ class Manager {
 
   // How many times a run's files were read and summarised (the cache's misses).
   std::size_t summaries_computed() const;
+  // True while a campaign holds the bench (the watchdog then wants the engine's heartbeat).
+  bool campaign_running() const;
+  // Whether the engine calls ManagerOptions::heartbeat from its loop (the campaign's options
+  // have the hook); without it the watchdog can only see that the manager answers.
+  static bool engine_heartbeat_wired();
+  // The queued runs' ids, first to start first.
+  std::vector<std::string> queued() const;
 
  private:
   struct FileStamp {
@@ -117,6 +134,23 @@ class Manager {
   void reap_finished_locked();
   void start_probe_locked();
 
+  struct Queued {
+    std::string id;
+    std::size_t total = 0;
+    std::string queued_at;
+    std::shared_ptr<Prepared> prepared;
+  };
+  nlohmann::json queued_status_locked(std::size_t place) const;
+  nlohmann::json queue_json_locked() const;
+  void publish_queue_locked();
+  // Starts the first queued run on the free bench (waits for a probe in progress).
+  void start_queued_locked(std::unique_lock<std::mutex>& lock);
+  // The queued runs a previous daemon left (run.json "state": "queued"), back in their order.
+  void reload_queue();
+  // Joins each campaign as it ends and starts the next queued run.
+  void dispatch();
+  void start_campaign_locked(const std::string& id, Prepared prepared, bool resume);
+
   ApiResult resume_run(const std::string& id);
   void join_campaign(const std::shared_ptr<Campaign>& c);
 
@@ -135,6 +169,9 @@ class Manager {
   std::optional<std::chrono::steady_clock::time_point> last_probe_start_;
   std::string last_probe_end_;  // ISO time, empty before the first probe ended
   std::thread probe_thread_;
+  std::deque<Queued> queue_;
+  std::condition_variable dispatch_;  // with mutex_: a campaign, a queued run, or closing
+  std::thread dispatcher_;
 
   std::mutex join_mutex_;  // std::thread::join from two threads at once is undefined
 

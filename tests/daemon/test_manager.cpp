@@ -440,6 +440,135 @@ TEST_F(ManagerTest, RunJsonCarriesNoSecretAndRunDirectoriesArePrivate) {
   EXPECT_EQ(mode_of(dir_ / "data" / "runs"), 0750u);
 }
 
+// --- the run queue ---------------------------------------------------------------------------
+
+std::string queued_body(const std::string& sequence) {
+  json s = json::parse(sequence);
+  s["queue"] = true;
+  return s.dump();
+}
+
+// The ids of "started" events on the bus, in order.
+std::vector<std::string> started_runs(const EventBus& events) {
+  std::vector<std::string> ids;
+  for (const Event& e : const_cast<EventBus&>(events).wait_after(0, 0ms))
+    if (e.type == "started") ids.push_back(e.data["run"]);
+  return ids;
+}
+
+TEST_F(ManagerTest, QueuedRunsWaitWhileACampaignRunsAndStartInOrder) {
+  Manager& m = start();
+  io_->measure_gate.hold();
+  const ApiResult first = m.submit(quick_check);
+  ASSERT_EQ(first.status, 201);
+  ASSERT_TRUE(io_->measure_gate.wait_arrived(1));
+
+  const ApiResult a = m.submit(queued_body(quick_check));
+  ASSERT_EQ(a.status, 202) << a.body.dump();
+  EXPECT_EQ(a.body["queued"], true);
+  EXPECT_EQ(a.body["queue_position"], 0);
+  EXPECT_EQ(a.body["total_positions"], 18);
+  const ApiResult b = m.submit(queued_body(quick_check));
+  ASSERT_EQ(b.status, 202) << b.body.dump();
+  EXPECT_EQ(b.body["queue_position"], 1);
+  // Without "queue" the answer stays 409, before the body is parsed.
+  EXPECT_EQ(m.submit("not JSON {").status, 409);
+  EXPECT_EQ(m.submit(quick_check).status, 409);
+
+  const json list = m.list_runs().body;
+  ASSERT_EQ(list["queue"].size(), 2u) << list.dump();
+  EXPECT_EQ(list["queue"][0]["id"], a.body["id"]);
+  EXPECT_EQ(list["queue"][1]["id"], b.body["id"]);
+  EXPECT_EQ(listed(a.body["id"])["state"], "queued");
+  EXPECT_EQ(listed(b.body["id"])["queue_position"], 1);
+  EXPECT_EQ(m.run_status(b.body["id"]).body["state"], "queued");
+  // The queued run is on the disk, without the "queue" key in its sequence.
+  const json run = json::parse(slurp(run_dir(a.body["id"]) / "run.json"));
+  EXPECT_EQ(run["state"], "queued");
+  EXPECT_FALSE(run["sequence"].contains("queue"));
+  // Pause, resume and ack make no sense for it.
+  EXPECT_EQ(m.control(a.body["id"], "pause").status, 409);
+
+  io_->measure_gate.release();
+  m.wait_idle();  // the queue counts as busy: all three have run
+  for (const json& id : {first.body["id"], a.body["id"], b.body["id"]})
+    EXPECT_EQ(m.run_status(id).body["state"], "completed") << id;
+  EXPECT_EQ(started_runs(events_),
+            (std::vector<std::string>{first.body["id"], a.body["id"], b.body["id"]}));
+  EXPECT_TRUE(m.list_runs().body["queue"].empty());
+  EXPECT_EQ(io_->calls("open"), 3);
+}
+
+TEST_F(ManagerTest, AbortingAQueuedRunRemovesIt) {
+  Manager& m = start();
+  io_->measure_gate.hold();
+  ASSERT_EQ(m.submit(quick_check).status, 201);
+  ASSERT_TRUE(io_->measure_gate.wait_arrived(1));
+  const std::string a = m.submit(queued_body(quick_check)).body["id"];
+  const std::string b = m.submit(queued_body(quick_check)).body["id"];
+  const ApiResult aborted = m.control(a, "abort");
+  EXPECT_EQ(aborted.status, 202) << aborted.body.dump();
+  EXPECT_EQ(aborted.body["removed"], true);
+  EXPECT_FALSE(fs::exists(run_dir(a)));
+  EXPECT_FALSE(m.valid_run_id(a));
+  EXPECT_EQ(m.queued(), std::vector<std::string>{b});
+  EXPECT_EQ(m.run_status(b).body["queue_position"], 0);
+  io_->measure_gate.release();
+  m.wait_idle();
+  EXPECT_EQ(m.run_status(b).body["state"], "completed");
+  EXPECT_EQ(io_->calls("open"), 2);
+}
+
+TEST_F(ManagerTest, TheQueueSurvivesARestartOfTheDaemon) {
+  Manager& m = start();
+  io_->measure_gate.hold();
+  const std::string first = m.submit(quick_check).body["id"];
+  ASSERT_TRUE(io_->measure_gate.wait_arrived(1));
+  const std::string a = m.submit(queued_body(quick_check)).body["id"];
+  const std::string b = m.submit(queued_body(quick_check)).body["id"];
+  m.shut_down();  // SIGTERM: the campaign stays resumable, the queue stays on the disk
+  io_->measure_gate.release();
+  m.wait_idle();
+  EXPECT_EQ(m.run_status(first).body["state"], "interrupted");
+  EXPECT_EQ(json::parse(slurp(run_dir(a) / "run.json"))["state"], "queued");
+
+  Manager& next = start();
+  next.wait_idle();
+  EXPECT_EQ(next.run_status(a).body["state"], "completed");
+  EXPECT_EQ(next.run_status(b).body["state"], "completed");
+  EXPECT_EQ(next.run_status(first).body["state"], "interrupted");
+}
+
+TEST_F(ManagerTest, QueueOnAFreeBenchStartsAtOnceAndABadQueueValueIsNamed) {
+  Manager& m = start();
+  const ApiResult r = m.submit(queued_body(quick_check));
+  EXPECT_EQ(r.status, 201) << r.body.dump();
+  m.wait_idle();
+  EXPECT_EQ(m.run_status(r.body["id"]).body["state"], "completed");
+
+  json bad = json::parse(quick_check);
+  bad["queue"] = "yes";
+  const ApiResult refused = m.submit(bad.dump());
+  ASSERT_EQ(refused.status, 400);
+  EXPECT_EQ(refused.body["errors"][0]["pointer"], "/queue");
+}
+
+TEST_F(ManagerTest, TheQueueIsBounded) {
+  ManagerOptions options;
+  options.max_queued = 2;
+  Manager& m = start(options);
+  io_->measure_gate.hold();
+  ASSERT_EQ(m.submit(quick_check).status, 201);
+  ASSERT_TRUE(io_->measure_gate.wait_arrived(1));
+  EXPECT_EQ(m.submit(queued_body(quick_check)).status, 202);
+  EXPECT_EQ(m.submit(queued_body(quick_check)).status, 202);
+  const ApiResult full = m.submit(queued_body(quick_check));
+  EXPECT_EQ(full.status, 409);
+  EXPECT_EQ(full.body["error"], "the queue is full (2 runs)");
+  io_->measure_gate.release();
+  m.wait_idle();
+}
+
 TEST(RedactedConfig, ReplacesEverySecretKeyAtAnyDepth) {
   const json r = redacted_config(
       R"({"daemon":{"token":"a","TOKEN_FILE":"b"},"x":[{"db_password":"c"},{"Secret":{"k":1}}],"keep":"d"})");

@@ -18,7 +18,7 @@ if(TARGET calbench-sim AND TARGET calbenchd)
   gtest_discover_tests(test_daemon_files DISCOVERY_TIMEOUT 30 PROPERTIES TIMEOUT 120)
 
   # calbenchd against hostile clients, bad command lines and `daemon` objects, SIGHUP and SIGTERM.
-  add_executable(test_daemon_http test_api_hostile_clients.cpp test_daemon_lifecycle.cpp
+  add_executable(test_daemon_http test_api_hostile_clients.cpp test_daemon_lifecycle.cpp test_daemon_operations.cpp
                  daemon_under_test.cpp bench_processes.cpp)
   target_link_libraries(test_daemon_http PRIVATE calbench_client nlohmann_json::nlohmann_json
                         GTest::gtest_main calbench_warnings)
@@ -28,7 +28,7 @@ if(TARGET calbench-sim AND TARGET calbenchd)
   gtest_discover_tests(test_daemon_http DISCOVERY_TIMEOUT 30 PROPERTIES TIMEOUT 120)
 
   # The calbench client against the real daemon, and without one (daemon/cli: issue 8, 4).
-  add_executable(test_cli_client test_cli_client.cpp bench_processes.cpp)
+  add_executable(test_cli_client test_cli_client.cpp test_cli_bench.cpp bench_processes.cpp)
   target_link_libraries(test_cli_client PRIVATE calbench_client nlohmann_json::nlohmann_json GTest::gtest_main
                         calbench_warnings)
   target_compile_definitions(test_cli_client PRIVATE CALBENCH_SOURCE_DIR="${PROJECT_SOURCE_DIR}"

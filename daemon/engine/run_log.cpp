@@ -1,0 +1,262 @@
+#include "run_log.hpp"
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+
+namespace calbench::daemon {
+
+using nlohmann::json;
+
+namespace {
+
+std::string text_of(const json& j, const char* key) {
+  const auto it = j.find(key);
+  return it != j.end() && it->is_string() ? it->get<std::string>() : std::string();
+}
+
+std::optional<std::size_t> count_of(const json& j, const char* key) {
+  const auto it = j.find(key);
+  if (it == j.end() || !it->is_number_integer() || it->get<std::int64_t>() < 0) return std::nullopt;
+  return it->get<std::size_t>();
+}
+
+std::optional<double> number_of(const json& j, const char* key) {
+  if (!j.is_object()) return std::nullopt;
+  const auto it = j.find(key);
+  if (it == j.end() || !it->is_number()) return std::nullopt;
+  return it->get<double>();
+}
+
+// %.6g keeps the digits a calibration is read with (8.58123 V, 1.58042 V/g).
+std::string number_text(double v) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.6g", v);
+  return buf;
+}
+
+std::string seconds_text(double s) {
+  char buf[32];
+  if (s < 10)
+    std::snprintf(buf, sizeof buf, "%.2g s", s);
+  else
+    std::snprintf(buf, sizeof buf, "%.0f s", s);
+  return buf;
+}
+
+// "value V/g" or "value +/- u V/g" (u the standard uncertainty, k = 1, to two digits).
+std::string with_uncertainty(const json& section, const char* key, const char* unit) {
+  const auto v = number_of(section, key);
+  if (!v) return "not determined";
+  std::string out = number_text(*v);
+  if (section.contains("uncertainty"))
+    if (const auto u = number_of(section["uncertainty"], key)) {
+      char buf[32];
+      std::snprintf(buf, sizeof buf, "%.2g", *u);
+      out += std::string(" +/- ") + buf;
+    }
+  return out + " " + unit;
+}
+
+// The constants an operator looks for at a sweep's end: the paper's eq. 3 and 6, the tumble
+// fit's scale factor and bias.
+std::string headline(const json& calibration, const std::string& axis) {
+  if (!calibration.is_object() || !calibration.contains("axes") || !calibration["axes"].is_object())
+    return "no calibration";
+  const json& axes = calibration["axes"];
+  if (axis.empty() || !axes.contains(axis) || !axes[axis].is_object()) {
+    std::string names;
+    for (auto it = axes.begin(); it != axes.end(); ++it)
+      names += (names.empty() ? "" : ",") + it.key();
+    return "axes " + (names.empty() ? std::string("none") : names);
+  }
+  const json& a = axes[axis];
+  std::string out;
+  if (a.contains("paper") && a["paper"].is_object()) {
+    const json& p = a["paper"];
+    out += "paper additive " + with_uncertainty(p, "additive_v", "V") + ", multiplicative " +
+           with_uncertainty(p, "multiplicative_v_per_g", "V/g");
+  }
+  if (a.contains("tumble") && a["tumble"].is_object()) {
+    const json& t = a["tumble"];
+    // The bias as the output at 0 g (K1 K0), comparable with the paper's additive constant.
+    const bool volts = number_of(t, "bias_v").has_value();
+    out += std::string(out.empty() ? "" : "; ") + "tumble K1 " +
+           with_uncertainty(t, "scale_factor_v_per_g", "V/g") + ", bias " +
+           (volts ? with_uncertainty(t, "bias_v", "V") : with_uncertainty(t, "bias_g", "g"));
+    if (const auto rms = number_of(t, "residual_rms_v")) {
+      char buf[32];
+      std::snprintf(buf, sizeof buf, "%.2g", *rms);
+      out += std::string(", residual rms ") + buf + " V";
+    }
+  }
+  return out.empty() ? "no constants for " + axis : out;
+}
+
+bool is_terminal(const std::string& s) {
+  return s == "completed" || s == "aborted" || s == "failed" || s == "interrupted";
+}
+
+std::string step_text(const std::optional<std::size_t>& step) {
+  return step ? "step " + std::to_string(*step) : std::string("no step yet");
+}
+
+}  // namespace
+
+std::vector<LogLine> RunLogFormatter::lines_for(const Event& e) {
+  std::vector<LogLine> out;
+  if (!e.data.is_object()) return out;
+  const json& d = e.data;
+  if (e.type == "queue") {
+    queued_ = d.contains("queue") && d["queue"].is_array() ? d["queue"].size() : 0;
+    return out;
+  }
+  const std::string id = text_of(d, "run");
+  if (id.empty()) return out;
+  RunSeen& run = runs_[id];
+  const std::string who = "run " + id;
+  if (const auto step = count_of(d, "step")) run.step = step;
+
+  if (e.type == "submitted") {
+    run.total = count_of(d, "total_positions").value_or(run.total);
+    std::string line = who + (d.value("queued", false) ? " queued" : " submitted") + ": " +
+                       std::to_string(run.total) + " positions";
+    if (const auto place = count_of(d, "queue_position"))
+      line += ", number " + std::to_string(*place + 1) + " in the queue";
+    for (const char* key : {"name", "operator", "sensor_serial"})
+      if (const std::string v = text_of(d, key); !v.empty())
+        line += std::string(", ") + key + " " + v;
+    out.push_back({LogLevel::info, line});
+  } else if (e.type == "started") {
+    active_ = id;
+    run.total = count_of(d, "total_positions").value_or(run.total);
+    run.done = count_of(d, "done").value_or(0);
+    run.state.clear();
+    out.push_back(
+        {LogLevel::info, d.value("resume", false)
+                             ? who + " resuming at " + std::to_string(run.done) + "/" +
+                                   std::to_string(run.total) + " positions"
+                             : who + " started: " + std::to_string(run.total) + " positions"});
+  } else if (e.type == "state") {
+    const std::string s = text_of(d, "state");
+    const std::string before = run.state;
+    run.state = s;
+    if (is_terminal(s)) {
+      const std::string error = text_of(d, "error");
+      std::string line = who + " ended " + s + " after " + std::to_string(run.done) + "/" +
+                         std::to_string(run.total) + " positions";
+      if (!error.empty()) line += ": " + error;
+      out.push_back({s == "failed"        ? LogLevel::error
+                     : s == "interrupted" ? LogLevel::warning
+                                          : LogLevel::info,
+                     line});
+      if (active_ == id) active_.clear();
+      runs_.erase(id);  // nothing more comes for it, unless it is resumed (a new "started")
+    } else if (s == "paused") {
+      out.push_back({LogLevel::info, who + " paused at " + std::to_string(run.done) + "/" +
+                                         std::to_string(run.total) + " positions (" +
+                                         step_text(run.step) + ")"});
+    } else if (before == "paused") {
+      out.push_back({LogLevel::info, who + " resumed (" + step_text(run.step) + ")"});
+    } else if (before == "waiting-for-operator") {
+      out.push_back({LogLevel::info, who + " acknowledged by the operator (" +
+                                         step_text(run.prompt_step ? run.prompt_step : run.step) +
+                                         "), going on"});
+    }
+  } else if (e.type == "prompt") {
+    run.prompt_step = run.step;
+    out.push_back({LogLevel::info, who + " waits for the operator (" + step_text(run.step) +
+                                       "): " + text_of(d, "message")});
+  } else if (e.type == "reading") {
+    const std::string axis = text_of(d, "axis");
+    if (const auto step = count_of(d, "step"); step && !axis.empty()) run.step_axis[*step] = axis;
+    run.position = axis.empty() ? "dwell" : axis;
+    if (const auto angle = number_of(d, "angle_deg"); angle && !axis.empty())
+      run.position += " " + number_text(*angle) + " deg";
+    const auto position = count_of(d, "position");
+    out.push_back({LogLevel::debug, who + " position " +
+                                        (position ? std::to_string(*position) : std::string("?")) +
+                                        " (" + step_text(run.step) + "): " + run.position});
+  } else if (e.type == "progress") {
+    run.done = count_of(d, "done").value_or(run.done);
+    run.total = count_of(d, "total").value_or(run.total);
+    run.eta_s = number_of(d, "eta_s");
+  } else if (e.type == "calibration") {
+    std::string axis;
+    if (run.step)
+      if (const auto it = run.step_axis.find(*run.step); it != run.step_axis.end())
+        axis = it->second;
+    const json calibration = d.contains("calibration") ? d["calibration"] : json(nullptr);
+    std::string line = who + " sweep complete (" + step_text(run.step) +
+                       (axis.empty() ? "" : ", axis " + axis) + ", " + std::to_string(run.done) +
+                       "/" + std::to_string(run.total) + " positions): ";
+    line += calibration.is_null() ? std::string("not computed") : headline(calibration, axis);
+    out.push_back({LogLevel::info, line});
+  } else if (e.type == "fault") {
+    // Every failed attempt of an instrument exchange; one with a retry is a warning, the
+    // attempt after which the engine gives up an error (the run's end follows).
+    const std::string instrument = text_of(d, "instrument");
+    const std::string command = text_of(d, "command");
+    const double retry_in_s = number_of(d, "retry_in_s").value_or(0);
+    std::string line = who + " fault: " + (instrument.empty() ? "bench" : instrument) +
+                       (command.empty() ? "" : " (" + command + ")") + " during " +
+                       text_of(d, "phase") + ", attempt " +
+                       std::to_string(count_of(d, "attempt").value_or(1)) + ": " +
+                       text_of(d, "error");
+    if (retry_in_s > 0)
+      line += "; retrying in " + seconds_text(retry_in_s);
+    else
+      line += "; not retried";
+    out.push_back({retry_in_s > 0 ? LogLevel::warning : LogLevel::error, line});
+  }
+  return out;
+}
+
+std::string RunLogFormatter::status() const {
+  const std::string queue = queued_ ? ", " + std::to_string(queued_) + " queued" : std::string();
+  const auto it = active_.empty() ? runs_.end() : runs_.find(active_);
+  if (it == runs_.end()) return "idle" + queue;
+  const RunSeen& r = it->second;
+  std::string out = "run " + active_ + ": " + (r.state.empty() ? "starting" : r.state) + ", " +
+                    std::to_string(r.done) + "/" + std::to_string(r.total) + " positions";
+  if (r.step) out += ", step " + std::to_string(*r.step);
+  if (!r.position.empty()) out += ", " + r.position;
+  if (r.eta_s) out += ", ETA " + std::to_string(std::lround(*r.eta_s)) + " s";
+  return out + queue;
+}
+
+EventSubscriber::EventSubscriber(EventBus& bus, std::function<void(const Event&)> on_event,
+                                 std::function<void(std::uint64_t)> on_gap)
+    : bus_(bus), on_event_(std::move(on_event)), on_gap_(std::move(on_gap)), last_(bus.last_id()) {
+  thread_ = std::thread([this] { loop(); });
+}
+
+EventSubscriber::~EventSubscriber() { stop(); }
+
+void EventSubscriber::stop() {
+  stopping_ = true;
+  if (thread_.joinable()) thread_.join();
+}
+
+void EventSubscriber::loop() {
+  using namespace std::chrono_literals;
+  for (;;) {
+    // Bounded waits so that stop() is seen without an event; the bus wakes it for each event.
+    const bool last_round = stopping_;
+    const auto wait = last_round ? 0ms : 200ms;
+    const auto t0 = std::chrono::steady_clock::now();
+    const auto batch = bus_.wait_after(last_, wait);
+    for (const Event& e : batch) {
+      if (e.id > last_ + 1 && on_gap_) on_gap_(e.id - last_ - 1);
+      last_ = e.id;
+      on_event_(e);
+    }
+    if (!batch.empty()) continue;
+    if (last_round) return;
+    // wait_after returns empty before its time-out only when the bus is closed: nothing more
+    // will come.
+    if (std::chrono::steady_clock::now() - t0 < wait / 2) return;
+  }
+}
+
+}  // namespace calbench::daemon

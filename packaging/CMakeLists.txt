@@ -1,0 +1,75 @@
+# Installing calbench, and its Debian package (`cpack -G DEB` in the build tree; README
+# "Operations"). Paths below are relative to the prefix (/usr in the package, /usr/local by
+# default for `cmake --install`), so that the unit's ExecStart names the calbenchd installed.
+include(GNUInstallDirs)
+
+# `make install` and cpack do not build `all` first: the package is made from the binaries the
+# build already has (ctest's packaging test must not rebuild them).
+set(CMAKE_SKIP_INSTALL_ALL_DEPENDENCY TRUE CACHE BOOL "install without building all first")
+
+set(calbench_executables)
+foreach(t calbenchd calbench calbench-sim)
+  if(TARGET ${t})
+    list(APPEND calbench_executables ${t})
+  endif()
+endforeach()
+install(TARGETS ${calbench_executables} RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+
+set(CALBENCH_DATA_DIR ${CMAKE_INSTALL_DATADIR}/calbench)
+install(FILES ${PROJECT_SOURCE_DIR}/sequences/paper-3axis.json
+              ${PROJECT_SOURCE_DIR}/sequences/quick-check.json
+              ${PROJECT_SOURCE_DIR}/sequences/noise-dwell.json
+        DESTINATION ${CALBENCH_DATA_DIR}/sequences)
+install(FILES ${PROJECT_SOURCE_DIR}/sequences/sequence.schema.json
+              ${PROJECT_SOURCE_DIR}/instruments/bench.schema.json
+        DESTINATION ${CALBENCH_DATA_DIR}/schemas)
+install(FILES ${PROJECT_SOURCE_DIR}/config/bench-example.json ${PROJECT_SOURCE_DIR}/config/sim-bench.json
+        DESTINATION ${CALBENCH_DATA_DIR}/examples)
+install(FILES ${PROJECT_SOURCE_DIR}/README.md DESTINATION ${CMAKE_INSTALL_DOCDIR})
+install(FILES ${PROJECT_SOURCE_DIR}/config/README.md DESTINATION ${CMAKE_INSTALL_DOCDIR} RENAME config.md)
+install(FILES ${PROJECT_SOURCE_DIR}/config/WIRING.md DESTINATION ${CMAKE_INSTALL_DOCDIR})
+
+# The unit: config/calbenchd.service as it is in the repository (for a copy by hand into
+# /etc/systemd/system, it names /usr/local/bin), with ExecStart rewritten at install time to
+# the prefix it is installed under (CPack installs with DESTDIR, so the prefix is the final one).
+install(CODE "
+  set(calbench_unit_source \"${PROJECT_SOURCE_DIR}/config/calbenchd.service\")
+  set(calbench_unit_bindir \"${CMAKE_INSTALL_BINDIR}\")
+  set(calbench_unit_work \"${CMAKE_CURRENT_BINARY_DIR}/unit\")
+")
+install(SCRIPT ${CMAKE_CURRENT_SOURCE_DIR}/install_unit.cmake)
+
+# --- the Debian package --------------------------------------------------------------------
+set(CPACK_GENERATOR DEB)
+set(CPACK_PACKAGE_NAME calbench)
+set(CPACK_PACKAGE_VERSION ${PROJECT_VERSION})
+set(CPACK_PACKAGE_VENDOR calbench)
+set(CPACK_PACKAGE_CONTACT "calbench maintainers <calbench@localhost>")
+set(CPACK_PACKAGE_DESCRIPTION_SUMMARY
+    "accelerometer calibration by the multiposition (tumble) test: daemon, client, simulator")
+set(CPACK_DEBIAN_PACKAGE_DESCRIPTION
+    "accelerometer calibration by the multiposition (tumble) test
+calbenchd drives a Modbus rotary stage and HP 34401A multimeters through a tumble
+calibration campaign behind an HTTP API, under systemd; calbench is its client and
+computes the paper's constants, the IEEE 1293 tumble model, the matrix and norm
+models offline; calbench-sim simulates the bench on the instruments' protocols.")
+set(CPACK_PACKAGING_INSTALL_PREFIX /usr)
+set(CPACK_SET_DESTDIR ON)
+set(CPACK_INSTALL_PREFIX /usr)
+set(CPACK_DEBIAN_FILE_NAME DEB-DEFAULT)
+set(CPACK_DEBIAN_PACKAGE_SECTION science)
+set(CPACK_DEBIAN_PACKAGE_PRIORITY optional)
+# Debian 12's packages of the shared libraries the executables link (the packaging test checks
+# every NEEDED library against this list); adduser-free: useradd is in passwd (required).
+set(CPACK_DEBIAN_PACKAGE_DEPENDS
+    "libc6 (>= 2.36), libstdc++6 (>= 12), libgcc-s1, libmodbus5 (>= 3.1), libsystemd0, libspdlog1.10, libfmt9, passwd")
+set(CPACK_DEBIAN_PACKAGE_CONTROL_EXTRA
+    ${CMAKE_CURRENT_SOURCE_DIR}/debian/postinst ${CMAKE_CURRENT_SOURCE_DIR}/debian/prerm
+    ${CMAKE_CURRENT_SOURCE_DIR}/debian/postrm)
+set(CPACK_DEBIAN_PACKAGE_CONTROL_STRICT_PERMISSION TRUE)
+# CI time: stripped executables (the debug information is most of their size) and gzip, which
+# is several times faster than xz for a few megabytes more.
+set(CPACK_STRIP_FILES TRUE)
+set(CPACK_DEBIAN_COMPRESSION_TYPE gzip)
+set(CPACK_PACKAGE_DIRECTORY ${CMAKE_BINARY_DIR}/packages)
+include(CPack)

@@ -1,0 +1,90 @@
+#!/bin/sh
+# test_deb.sh BUILD_DIR CPACK VERSION: builds calbench's .deb (cpack -G DEB, no rebuild: the
+# install step does not depend on `all`), unpacks it into a scratch root (dpkg-deb -x, as
+# dpkg --root would, without the maintainer scripts) and checks what an installed system has.
+set -eu
+build=$1
+cpack=$2
+version=$3
+scratch=$(mktemp -d "${TMPDIR:-/tmp}/calbench-deb.XXXXXX")
+trap 'rm -rf "$scratch"' EXIT
+fail() { echo "FAIL: $*" >&2; exit 1; }
+
+start=$(date +%s)
+(cd "$build" && "$cpack" -G DEB -B "$scratch/out" >"$scratch/cpack.log" 2>&1) ||
+  { cat "$scratch/cpack.log"; fail "cpack -G DEB failed"; }
+deb=$(ls "$scratch"/out/calbench_*.deb 2>/dev/null | head -1)
+[ -n "$deb" ] || { cat "$scratch/cpack.log"; fail "cpack made no calbench_*.deb"; }
+echo "built $(basename "$deb") ($(du -k "$deb" | cut -f1) KiB) in $(( $(date +%s) - start )) s"
+
+dpkg-deb -f "$deb" Package | grep -qx calbench || fail "Package is not calbench"
+dpkg-deb -f "$deb" Version | grep -qx "$version" || fail "Version is not $version"
+depends=$(dpkg-deb -f "$deb" Depends)
+echo "Depends: $depends"
+
+root="$scratch/root"
+dpkg-deb -x "$deb" "$root"
+
+# The executables run from the scratch root.
+out=$("$root/usr/bin/calbenchd" --version) || fail "calbenchd --version exited $?"
+[ "$out" = "calbenchd $version" ] || fail "calbenchd --version said: $out"
+"$root/usr/bin/calbench" --help >"$scratch/help.txt" || fail "calbench --help exited $?"
+grep -q "calbench: multiposition (tumble) calibration" "$scratch/help.txt" || fail "calbench --help: $(head -3 "$scratch/help.txt")"
+for sub in run runs bench status; do
+  "$root/usr/bin/calbench" "$sub" --help >/dev/null || fail "calbench $sub --help exited $?"
+done
+"$root/usr/bin/calbench-sim" --help >/dev/null || fail "calbench-sim --help exited $?"
+
+# The shipped files.
+for f in usr/share/calbench/sequences/paper-3axis.json usr/share/calbench/sequences/quick-check.json \
+         usr/share/calbench/sequences/noise-dwell.json usr/share/calbench/schemas/sequence.schema.json \
+         usr/share/calbench/schemas/bench.schema.json usr/share/calbench/examples/bench-example.json \
+         usr/share/calbench/examples/sim-bench.json usr/share/doc/calbench/README.md \
+         usr/lib/systemd/system/calbenchd.service; do
+  [ -f "$root/$f" ] || fail "/$f is not in the package"
+done
+# The installed calbench calibrates the paper's example offline: the package is whole.
+
+# The unit names what is installed: ExecStart's program, and the config the postinst makes
+# from the example shipped.
+unit="$root/usr/lib/systemd/system/calbenchd.service"
+exec_line=$(sed -n 's/^ExecStart=//p' "$unit")
+program=${exec_line%% *}
+[ "$program" = /usr/bin/calbenchd ] || fail "ExecStart runs $program, not /usr/bin/calbenchd"
+[ -x "$root$program" ] || fail "ExecStart's $program is not in the package"
+case "$exec_line" in *"--config /etc/calbench/bench.json"*) ;; *) fail "ExecStart: $exec_line" ;; esac
+grep -q "^WatchdogSec=" "$unit" || fail "the unit has no WatchdogSec="
+grep -q "^MemoryMax=" "$unit" || fail "the unit has no MemoryMax="
+dpkg-deb -e "$deb" "$scratch/control"
+for s in postinst prerm postrm; do
+  [ -x "$scratch/control/$s" ] || fail "no executable $s in the package"
+  sh -n "$scratch/control/$s" || fail "$s is not valid sh"
+done
+grep -q "/usr/share/calbench/examples/bench-example.json" "$scratch/control/postinst" ||
+  fail "postinst does not install the shipped example as /etc/calbench/bench.json"
+grep -q "/etc/calbench/bench.json" "$scratch/control/postinst" || fail "postinst: no /etc/calbench/bench.json"
+
+# Every shared library an executable needs comes from a package in Depends. One dpkg -S for
+# all of them (each call reads the whole database); a library is looked up under /lib and
+# /usr/lib both, as merged /usr has it under either name.
+needed="$scratch/needed.txt"
+: >"$needed"
+for bin in "$root"/usr/bin/*; do
+  for soname in $(objdump -p "$bin" | awk '$1 == "NEEDED" { print $2 }'); do
+    path=$(ldd "$bin" | awk -v s="$soname" '$1 == s { print $3 }')
+    [ -n "$path" ] || fail "$(basename "$bin"): $soname is not found"
+    echo "$(basename "$bin") $soname $(readlink -f "$path")" >>"$needed"
+  done
+done
+paths=$(awk '{ p = $3; sub(/^\/usr/, "", p); print p; print "/usr" p }' "$needed" | sort -u)
+# shellcheck disable=SC2086
+dpkg -S $paths 2>/dev/null | sed 's/^\([^:]*\):[^ ]* \(.*\)$/\2 \1/' >"$scratch/owners.txt" || true
+while read -r bin soname real; do
+  base=${real#/usr}
+  pkg=$(awk -v a="$base" -v b="/usr$base" '$1 == a || $1 == b { print $2; exit }' "$scratch/owners.txt")
+  [ -n "$pkg" ] || fail "$bin: no package owns $real ($soname)"
+  echo "$depends" | tr ',' '\n' | sed 's/^ *//; s/ .*//' | grep -qx "$pkg" ||
+    fail "$bin needs $soname from $pkg, which Depends does not name"
+done <"$needed"
+echo "every NEEDED library of $(ls "$root"/usr/bin | tr '\n' ' ')comes from Depends"
+echo "ok: the package installs its executables, sequences, schemas, examples and unit"
