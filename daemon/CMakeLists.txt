@@ -9,8 +9,43 @@ target_include_directories(calbench_engine PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(calbench_engine PUBLIC calbench_sequences calbench_instruments calbench_calibration_io
                       nlohmann_json::nlohmann_json Threads::Threads PRIVATE calbench_warnings)
 
+# The dashboard (daemon/web/), Debian's Chart.js and the shipped sequences, embedded in calbenchd
+# at build time (web/embed.cmake): the page needs no network and no files beside the binary.
+set(CALBENCH_CHARTJS /usr/share/javascript/chart.js/chart.min.js CACHE FILEPATH
+    "Chart.js (UMD build) embedded in the dashboard")
+if(NOT EXISTS ${CALBENCH_CHARTJS})
+  message(FATAL_ERROR "Chart.js for the dashboard is missing: ${CALBENCH_CHARTJS} does not exist. "
+          "Install Debian's libjs-chart.js (`make deps` does), or point -DCALBENCH_CHARTJS at "
+          "Chart.js 3's chart.min.js.")
+endif()
+set(web_dir ${CMAKE_CURRENT_SOURCE_DIR}/web)
+set(web_manifest "asset|/|text/html|${web_dir}/index.html
+asset|/dashboard.css|text/css|${web_dir}/dashboard.css
+asset|/dashboard.js|text/javascript|${web_dir}/dashboard.js
+asset|/chart.min.js|text/javascript|${CALBENCH_CHARTJS}
+")
+set(web_inputs ${web_dir}/index.html ${web_dir}/dashboard.css ${web_dir}/dashboard.js
+    ${CALBENCH_CHARTJS})
+file(GLOB shipped_sequences CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/sequences/*.json)
+list(FILTER shipped_sequences EXCLUDE REGEX "schema\\.json$")
+foreach(q ${shipped_sequences})
+  get_filename_component(q_name ${q} NAME)
+  string(APPEND web_manifest "sequence|${q_name}|${q}\n")
+  list(APPEND web_inputs ${q})
+endforeach()
+file(GENERATE OUTPUT ${CMAKE_CURRENT_BINARY_DIR}/web_manifest.txt CONTENT "${web_manifest}")
+add_custom_command(
+  OUTPUT ${CMAKE_CURRENT_BINARY_DIR}/web_assets.cpp
+  COMMAND ${CMAKE_COMMAND} -DMANIFEST=${CMAKE_CURRENT_BINARY_DIR}/web_manifest.txt
+          -DOUTPUT=${CMAKE_CURRENT_BINARY_DIR}/web_assets.cpp -P ${web_dir}/embed.cmake
+  DEPENDS ${web_inputs} ${web_dir}/embed.cmake ${CMAKE_CURRENT_BINARY_DIR}/web_manifest.txt
+  COMMENT "Embedding the dashboard, Chart.js and the shipped sequences"
+  VERBATIM)
+
 # calbenchd: the daemon.
-add_executable(calbenchd calbenchd.cpp server/http_server.cpp)
+add_executable(calbenchd calbenchd.cpp server/http_server.cpp server/web_session.cpp
+               ${CMAKE_CURRENT_BINARY_DIR}/web_assets.cpp)
+target_include_directories(calbenchd PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/server)
 target_link_libraries(calbenchd PRIVATE calbench_engine CLI11::CLI11 spdlog::spdlog PkgConfig::SYSTEMD
                       calbench_asio calbench_warnings)
 target_compile_definitions(calbenchd PRIVATE CALBENCH_VERSION="${CALBENCH_VERSION}")

@@ -219,6 +219,10 @@ int main(int argc, char** argv) {
   app.add_option("--idle-timeout-s", idle_timeout_s,
                  "a kept-alive connection with no request is closed after this (default 60)")
       ->check(CLI::Range(0.01, 86400.0));
+  double session_idle_timeout_s = 8 * 3600;
+  app.add_option("--session-idle-timeout-s", session_idle_timeout_s,
+                 "a dashboard session (cookie) unused for this long ends (default 28800)")
+      ->check(CLI::Range(0.01, 30.0 * 86400));
   app.set_version_flag("--version", std::string("calbenchd ") + CALBENCH_VERSION);
   try {
     app.parse(argc, argv);
@@ -229,6 +233,7 @@ int main(int argc, char** argv) {
   http.header_timeout = ms(header_timeout_s);
   http.body_timeout = ms(body_timeout_s);
   http.idle_timeout = ms(idle_timeout_s);
+  http.session_idle_timeout = ms(session_idle_timeout_s);
 
   // The data directory (runs, journals, wire log) is for the daemon's user and group only:
   // directories 0750, files 0640; the token file is created 0600.

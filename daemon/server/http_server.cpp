@@ -28,6 +28,8 @@
 
 #include "../engine/event_bus.hpp"
 #include "../engine/manager.hpp"
+#include "web_assets.hpp"
+#include "web_session.hpp"
 
 namespace calbench::daemon {
 
@@ -81,14 +83,6 @@ Response closing_error(int status, const std::string& message) {
   return res;
 }
 
-// Compares in time independent of where the strings differ.
-bool same_secret(std::string_view a, std::string_view b) {
-  unsigned char diff = a.size() == b.size() ? 0 : 1;
-  for (std::size_t i = 0; i < a.size(); ++i)
-    diff |= static_cast<unsigned char>(a[i] ^ b[i % (b.size() ? b.size() : 1)]);
-  return diff == 0 && !b.empty();
-}
-
 // Beast's string_view is Boost's in 1.74.
 std::string_view view(beast::string_view s) { return {s.data(), s.size()}; }
 
@@ -140,6 +134,38 @@ bool lower_case_file_name(std::string_view s) {
   return true;
 }
 
+// How a request proved who sent it. A request with an Authorization header is judged by it
+// alone (a wrong token is a 401 even beside a good cookie); without one, by the session cookie.
+enum class Credential { none, wrong_token, token, session, stale_session };
+
+struct Authentication {
+  Credential how = Credential::none;
+  std::string session_id;  // Credential::session
+  std::string csrf;        // the session's CSRF token
+  bool allowed() const { return how == Credential::token || how == Credential::session; }
+};
+
+bool mutating(const Request& req) {
+  return req.method() != http::verb::get && req.method() != http::verb::head;
+}
+
+std::string set_cookie(std::string_view value, bool expire) {
+  std::string c = std::string(session_cookie_name) + "=" + std::string(value) +
+                  "; Path=/; HttpOnly; SameSite=Strict";
+  if (expire) c += "; Max-Age=0";
+  return c;
+}
+
+// The page and its scripts: nothing but this origin, no inline script, no framing.
+void secure_page_headers(Response& res) {
+  res.set("Content-Security-Policy",
+          "default-src 'none'; script-src 'self'; style-src 'self'; img-src 'self' data:; "
+          "connect-src 'self'; form-action 'none'; frame-ancestors 'none'; base-uri 'none'");
+  res.set("X-Content-Type-Options", "nosniff");
+  res.set("X-Frame-Options", "DENY");
+  res.set("Referrer-Policy", "no-referrer");
+}
+
 std::string seconds_text(std::chrono::milliseconds d) {
   std::ostringstream out;
   out << double(d.count()) / 1000.0 << " s";
@@ -155,6 +181,7 @@ struct HttpServer::Impl {
   EventBus& events;
   HttpServerOptions options;
   std::string expected_authorization;
+  WebSessions web_sessions;
 
   std::atomic<bool> stopping{false};
   std::atomic<bool> mutations_refused{false};
@@ -184,10 +211,96 @@ struct HttpServer::Impl {
         events(e),
         options(std::move(o)),
         expected_authorization("Bearer " + options.token),
+        web_sessions(options.session_idle_timeout),
         workers(std::size_t(std::max(1, options.worker_threads))) {}
 
-  bool authorized(const Request& req) const {
-    return same_secret(view(req[http::field::authorization]), expected_authorization);
+  Authentication authenticate(const Request& req) {
+    Authentication a;
+    if (const auto it = req.find(http::field::authorization); it != req.end()) {
+      a.how = same_secret(view(it->value()), expected_authorization) ? Credential::token
+                                                                     : Credential::wrong_token;
+      return a;
+    }
+    const auto cookie = cookie_value(view(req[http::field::cookie]), session_cookie_name);
+    if (!cookie) return a;
+    if (auto csrf = web_sessions.touch(*cookie)) {
+      a.how = Credential::session;
+      a.session_id = std::string(*cookie);
+      a.csrf = std::move(*csrf);
+    } else {
+      a.how = Credential::stale_session;
+    }
+    return a;
+  }
+
+  static Response unauthorized(const Request& req, const Authentication& a) {
+    return error_reply(req, 401,
+                       a.how == Credential::stale_session
+                           ? "the session has expired or was ended: sign in again with the token "
+                             "(POST /api/v1/session)"
+                           : "missing or wrong token: send \"Authorization: Bearer <token>\"");
+  }
+
+  // GET / and the page's files, answered on the I/O thread without a token: they hold no data.
+  Response web_asset(const Request& req) const {
+    const std::string_view path = path_of(view(req.target()));
+    const WebAsset* asset = find_web_asset(path);
+    if (!asset) return error_reply(req, 404, "no such resource: " + shown(path));
+    if (req.method() != http::verb::get) return error_reply(req, 405, "use GET");
+    auto res = reply(req, 200, std::string(asset->body), std::string(asset->content_type));
+    secure_page_headers(res);
+    return res;
+  }
+
+  // POST /api/v1/session: the token (Authorization header) for a session cookie and its CSRF
+  // token; GET: who the request is authenticated as (the page asks on load); DELETE: logout.
+  Response session(const Request& req, const Authentication& a) {
+    const auto lifetime_s = double(options.session_idle_timeout.count()) / 1000.0;
+    if (req.method() == http::verb::post) {
+      if (a.how != Credential::token)
+        return error_reply(req, 401,
+                           "send the API token as \"Authorization: Bearer <token>\" to open a "
+                           "session");
+      if (mutations_refused)
+        return error_reply(req, 503, "calbenchd is shutting down: no new sessions");
+      const auto issued = web_sessions.create();
+      auto res = json_reply(req, 201,
+                            {{"csrf_token", issued.csrf},
+                             {"idle_timeout_s", lifetime_s},
+                             {"csrf_header", csrf_header_name}});
+      res.set(http::field::set_cookie, set_cookie(issued.id, false));
+      return res;
+    }
+    if (!a.allowed()) return unauthorized(req, a);
+    if (req.method() == http::verb::get) {
+      if (a.how == Credential::token) return json_reply(req, 200, {{"authenticated_by", "token"}});
+      return json_reply(req, 200,
+                        {{"authenticated_by", "session"},
+                         {"csrf_token", a.csrf},
+                         {"idle_timeout_s", lifetime_s},
+                         {"csrf_header", csrf_header_name}});
+    }
+    if (req.method() == http::verb::delete_) {
+      if (a.how != Credential::session)
+        return error_reply(req, 400, "no session to end: this request carries no session cookie");
+      if (!csrf_matches(req, a)) return csrf_refused(req);
+      web_sessions.end(a.session_id);
+      auto res = json_reply(req, 200, {{"ended", true}});
+      res.set(http::field::set_cookie, set_cookie("", true));
+      return res;
+    }
+    return error_reply(req, 405, "use POST, GET or DELETE");
+  }
+
+  static bool csrf_matches(const Request& req, const Authentication& a) {
+    return same_secret(
+        view(req[beast::string_view(csrf_header_name.data(), csrf_header_name.size())]), a.csrf);
+  }
+  static Response csrf_refused(const Request& req) {
+    return error_reply(req, 403,
+                       "missing or wrong CSRF token: a request made with the session cookie "
+                       "that changes something must send the session's csrf_token in " +
+                           std::string(csrf_header_name));
   }
 
   // GET /api/v1/health, answered on the I/O thread: no token, no manager, so that a probe sees
@@ -199,9 +312,11 @@ struct HttpServer::Impl {
 
   // Every other request, on a worker thread (the Manager's calls take its mutex).
   Response route(const Request& req) {
-    if (!authorized(req))
-      return error_reply(req, 401,
-                         "missing or wrong token: send \"Authorization: Bearer <token>\"");
+    const Authentication auth = authenticate(req);
+    if (path_of(view(req.target())) == "/api/v1/session") return session(req, auth);
+    if (!auth.allowed()) return unauthorized(req, auth);
+    if (auth.how == Credential::session && mutating(req) && !csrf_matches(req, auth))
+      return csrf_refused(req);
     const bool get = req.method() == http::verb::get;
     const bool post = req.method() == http::verb::post;
     if (post && mutations_refused)
@@ -221,6 +336,13 @@ struct HttpServer::Impl {
       if (s[2] == "bench") {
         if (!get) return error_reply(req, 405, "use GET");
         return result(manager.bench_status());
+      }
+      if (s[2] == "sequences") {
+        if (!get) return error_reply(req, 405, "use GET");
+        json list = json::array();
+        for (const auto& q : shipped_sequences())
+          list.push_back({{"name", q.name}, {"text", q.text}});
+        return json_reply(req, 200, {{"sequences", list}});
       }
       if (s[2] == "runs") {
         if (post) return result(manager.submit(req.body()));
@@ -457,7 +579,9 @@ class Session : public std::enable_shared_from_this<Session> {
     auto req = std::make_shared<Request>(parser_->release());
     const std::string_view path = path_of(view(req->target()));
     if (path == "/api/v1/health") return write(server_->health(*req));
-    if (path == "/api/v1/events" && req->method() == http::verb::get && server_->authorized(*req))
+    if (!path.starts_with("/api/")) return write(server_->web_asset(*req));
+    if (path == "/api/v1/events" && req->method() == http::verb::get &&
+        server_->authenticate(*req).allowed())
       return start_stream(*req);
     // The manager may take a while (its mutex, a plan, the run list): not on an I/O thread.
     asio::post(server_->workers, [self = shared_from_this(), req] {

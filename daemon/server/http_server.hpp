@@ -28,6 +28,9 @@ struct HttpServerOptions {
   std::chrono::milliseconds body_timeout{std::chrono::seconds(30)};   // end of header -> body
   std::chrono::milliseconds idle_timeout{std::chrono::seconds(60)};   // between kept-alive requests
   std::chrono::milliseconds write_timeout{std::chrono::seconds(60)};  // one response or event
+  // A dashboard session (cookie) unused for this long is gone; the page then asks for the
+  // token again.
+  std::chrono::milliseconds session_idle_timeout{std::chrono::hours(8)};
   int io_threads = 2;
   int worker_threads = 2;
   std::string version;

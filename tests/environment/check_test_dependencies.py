@@ -37,8 +37,8 @@ INDIRECT_MODULES = {
 }
 
 # Programs the tests start (the C++ tests run the Python peers with /usr/bin/python3, and
-# std::system runs /bin/sh).
-TOOLS = ["/usr/bin/python3", "/bin/sh"]
+# std::system runs /bin/sh; the browser tests run Chromium under chromedriver).
+TOOLS = ["/usr/bin/python3", "/bin/sh", "/usr/bin/chromium", "/usr/bin/chromedriver"]
 
 # Where Debian's name differs from python3-<module with _ as ->.
 DEBIAN_PACKAGE_OF_MODULE = {"serial": "python3-serial", "serial_asyncio": "python3-serial-asyncio"}

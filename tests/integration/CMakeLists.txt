@@ -19,7 +19,9 @@ if(TARGET calbench-sim AND TARGET calbenchd)
 
   # calbenchd against hostile clients, bad command lines and `daemon` objects, SIGHUP and SIGTERM.
   add_executable(test_daemon_http test_api_hostile_clients.cpp test_daemon_lifecycle.cpp
-                 daemon_under_test.cpp bench_processes.cpp)
+                 daemon_under_test.cpp bench_processes.cpp test_dashboard_session.cpp
+                 ${PROJECT_SOURCE_DIR}/daemon/server/web_session.cpp)
+  target_include_directories(test_daemon_http PRIVATE ${PROJECT_SOURCE_DIR}/daemon/server)
   target_link_libraries(test_daemon_http PRIVATE calbench_client nlohmann_json::nlohmann_json
                         GTest::gtest_main calbench_warnings)
   target_compile_definitions(test_daemon_http PRIVATE CALBENCH_SOURCE_DIR="${PROJECT_SOURCE_DIR}"

@@ -1,0 +1,549 @@
+// The calbench dashboard: the HTTP API and its event stream, drawn. Served by calbenchd from
+// its own binary, with Debian's Chart.js; nothing is fetched from anywhere else.
+//
+// Authentication: the API token is asked for once and exchanged for an HttpOnly session cookie
+// (POST /api/v1/session); the page never keeps the token. Requests that change something carry
+// the session's CSRF token in the header the daemon names (X-CSRF-Token).
+"use strict";
+
+const AXES = ["X", "Y", "Z"];
+const ACTIVE = new Set(["idle", "homing", "moving", "settling", "measuring", "paused",
+                        "waiting-for-operator"]);
+const PAUSABLE = new Set(["homing", "moving", "settling", "measuring", "waiting-for-operator"]);
+const RESUMABLE = new Set(["paused", "interrupted", "failed"]);
+const BENCH_REFRESH_MS = 10000;
+
+const ui = {};
+const page = {
+  csrf: null,
+  csrfHeader: "X-CSRF-Token",
+  events: null,
+  benchTimer: null,
+  sequences: [],
+  runId: null,      // the run shown in "Current run" and the figures
+  status: null,     // its last status
+  positions: {},    // per axis, the position indices already drawn
+  charts: {},
+  step: null,
+};
+
+function $(id) { return document.getElementById(id); }
+
+function text(el, value) { el.textContent = value === undefined || value === null ? "" : String(value); }
+
+function element(tag, attributes, children) {
+  const e = document.createElement(tag);
+  for (const [k, v] of Object.entries(attributes || {})) {
+    if (k === "text") e.textContent = v; else if (k === "class") e.className = v; else e.setAttribute(k, v);
+  }
+  for (const c of children || []) e.append(c);
+  return e;
+}
+
+function number(v, digits) {
+  if (typeof v !== "number" || !Number.isFinite(v)) return "\u2014";
+  const a = Math.abs(v);
+  if (a !== 0 && (a < 1e-3 || a >= 1e5)) return v.toExponential(digits - 1);
+  return v.toPrecision(digits);
+}
+
+function withUncertainty(v, u, digits) {
+  if (typeof v !== "number") return "\u2014";
+  return typeof u === "number" ? number(v, digits) + " \u00b1 " + number(u, 2) : number(v, digits);
+}
+
+function duration(s) {
+  if (typeof s !== "number" || !Number.isFinite(s)) return "";
+  s = Math.max(0, Math.round(s));
+  const h = Math.floor(s / 3600), m = Math.floor((s % 3600) / 60), r = s % 60;
+  if (h) return h + " h " + m + " min";
+  if (m) return m + " min " + r + " s";
+  return r + " s";
+}
+
+function tumbleAngle(deg) { return ((deg % 360) + 360) % 360; }
+
+// --- the API -------------------------------------------------------------------------------
+
+class Unauthorized extends Error {}
+
+async function api(method, path, body) {
+  const headers = {};
+  if (method !== "GET" && page.csrf) headers[page.csrfHeader] = page.csrf;
+  if (body !== undefined) headers["Content-Type"] = "application/json";
+  const res = await fetch(path, { method, headers, body, credentials: "same-origin", cache: "no-store" });
+  const type = res.headers.get("Content-Type") || "";
+  const data = type.includes("json") ? await res.json().catch(() => null) : await res.text();
+  if (res.status === 401 && path !== "/api/v1/session") {
+    signedOut("the session has ended: sign in again");
+    throw new Unauthorized(data && data.error ? data.error : "401");
+  }
+  return { status: res.status, data };
+}
+
+function errorText(r) {
+  if (r.data && typeof r.data === "object" && r.data.error) return r.data.error;
+  return "HTTP " + r.status;
+}
+
+// --- sign in and out -----------------------------------------------------------------------
+
+async function start() {
+  for (const id of ["login", "login-form", "token", "login-error", "dashboard", "connection",
+    "logout", "bench-name", "run-id", "run-state", "run-step", "run-axis", "run-angle",
+    "run-progress", "run-progress-text", "run-eta", "run-error", "prompt", "prompt-message",
+    "ack", "pause", "resume", "abort", "control-error", "bench-table", "bench-probed",
+    "calibration-source", "calibration-table", "calibration-notes", "start-form", "shipped",
+    "upload", "queue", "start-result", "start-errors", "queue-panel", "queue-list",
+    "runs-table", "source-shipped", "source-upload"])
+    ui[id] = $(id);
+  ui["login-form"].addEventListener("submit", signIn);
+  ui.logout.addEventListener("click", signOut);
+  ui["start-form"].addEventListener("submit", startRun);
+  ui.upload.addEventListener("change", () => { ui["source-upload"].checked = true; });
+  ui.shipped.addEventListener("change", () => { ui["source-shipped"].checked = true; });
+  for (const action of ["pause", "resume", "abort", "ack"])
+    ui[action].addEventListener("click", () => control(action));
+  makeCharts();
+  const r = await api("GET", "/api/v1/session");
+  if (r.status === 200 && r.data.authenticated_by === "session") {
+    page.csrf = r.data.csrf_token;
+    page.csrfHeader = r.data.csrf_header || page.csrfHeader;
+    return signedIn();
+  }
+  signedOut("");
+}
+
+async function signIn(event) {
+  event.preventDefault();
+  const token = ui.token.value.trim();
+  ui.token.value = "";
+  text(ui["login-error"], "");
+  const res = await fetch("/api/v1/session", {
+    method: "POST", headers: { Authorization: "Bearer " + token }, credentials: "same-origin",
+    cache: "no-store" });
+  const data = await res.json().catch(() => null);
+  if (res.status !== 201) {
+    text(ui["login-error"], "The token was refused (HTTP " + res.status + "): " +
+      (data && data.error ? data.error : ""));
+    return;
+  }
+  page.csrf = data.csrf_token;
+  page.csrfHeader = data.csrf_header || page.csrfHeader;
+  signedIn();
+}
+
+async function signOut() {
+  try { await api("DELETE", "/api/v1/session"); } catch (e) { /* signed out either way */ }
+  signedOut("");
+}
+
+function signedOut(why) {
+  page.csrf = null;
+  if (page.events) { page.events.close(); page.events = null; }
+  if (page.benchTimer) { clearInterval(page.benchTimer); page.benchTimer = null; }
+  ui.dashboard.hidden = true;
+  ui.logout.hidden = true;
+  ui.login.hidden = false;
+  text(ui.connection, "not signed in");
+  text(ui["login-error"], why);
+  ui.token.focus();
+}
+
+async function signedIn() {
+  ui.login.hidden = true;
+  ui.dashboard.hidden = false;
+  ui.logout.hidden = false;
+  text(ui.connection, "signed in");
+  openEvents();
+  try {
+    await Promise.all([loadSequences(), refreshRuns(), refreshBench()]);
+  } catch (e) {
+    if (!(e instanceof Unauthorized)) throw e;
+  }
+  page.benchTimer = setInterval(() => {
+    refreshBench().catch(() => {});
+    refreshRuns().catch(() => {});  // started / ended of runs that have ended meanwhile
+  }, BENCH_REFRESH_MS);
+}
+
+// --- the event stream ----------------------------------------------------------------------
+
+function openEvents() {
+  // Same origin: the session cookie goes with it (EventSource cannot send headers).
+  const es = new EventSource("/api/v1/events");
+  page.events = es;
+  es.addEventListener("open", () => text(ui.connection, "live"));
+  es.addEventListener("error", async () => {
+    if (page.events !== es) return;
+    text(ui.connection, "reconnecting");
+    if (es.readyState !== EventSource.CLOSED) return;  // the browser retries by itself
+    // Refused (401, 429) or the daemon went away: ask whether the session still holds.
+    page.events = null;
+    try {
+      const r = await api("GET", "/api/v1/session");
+      if (r.status === 200) setTimeout(() => { if (page.csrf && !page.events) openEvents(); }, 2000);
+      else signedOut("the session has ended: sign in again");
+    } catch (e) {
+      setTimeout(() => { if (page.csrf && !page.events) openEvents(); }, 2000);
+    }
+  });
+  for (const type of ["reading", "progress", "state", "calibration", "prompt", "queue"])
+    es.addEventListener(type, (m) => {
+      let data;
+      try { data = JSON.parse(m.data); } catch (e) { return; }
+      handlers[type](data);
+    });
+}
+
+const handlers = {
+  reading(e) {
+    if (e.run !== page.runId) return showRun(e.run);
+    addPoint(e.axis, e.position, e.angle_deg, e.means_v ? e.means_v["u_" + String(e.axis).toLowerCase()] : null);
+    text(ui["run-axis"], e.axis || "dwell");
+    text(ui["run-angle"], typeof e.angle_deg === "number" ? e.angle_deg.toFixed(1) + " deg" : "dwell");
+  },
+  progress(e) {
+    if (e.run !== page.runId) return showRun(e.run);
+    showProgress(e.done, e.total, e.eta_s);
+    updateRunRow(e.run, null, e.done, e.total);
+    if (e.step !== page.step) refreshStatus();
+  },
+  state(e) {
+    if (e.run !== page.runId) return showRun(e.run);
+    showState(e.state);
+    updateRunRow(e.run, e.state);
+    if (e.error) text(ui["run-error"], e.error);
+    if (e.state !== "waiting-for-operator") ui.prompt.hidden = true;
+    if (!ACTIVE.has(e.state)) { refreshRuns(); refreshStatus(); refreshCalibration(); }
+    else if (e.step !== undefined && e.step !== page.step) refreshStatus();
+  },
+  calibration(e) {
+    if (e.run !== page.runId) return showRun(e.run);
+    if (e.calibration) showCalibration(e.calibration, "after step " + e.step + " of run " + e.run);
+  },
+  prompt(e) {
+    if (e.run !== page.runId) return showRun(e.run);
+    showPrompt(e.message);
+  },
+  queue(e) { showQueue(e.queue); },
+};
+
+// --- the current run -----------------------------------------------------------------------
+
+async function showRun(id) {
+  if (!id || id === page.runId) return;
+  page.runId = id;
+  page.step = null;
+  resetCharts();
+  text(ui["run-id"], id);
+  text(ui["run-axis"], "");
+  text(ui["run-angle"], "");
+  text(ui["run-error"], "");
+  text(ui["control-error"], "");
+  ui.prompt.hidden = true;
+  await Promise.all([refreshStatus(), loadReadings(id), refreshCalibration(), refreshRuns()]);
+}
+
+async function refreshStatus() {
+  const id = page.runId;
+  if (!id) return;
+  const r = await api("GET", "/api/v1/runs/" + encodeURIComponent(id));
+  if (r.status !== 200 || id !== page.runId) return;
+  const s = r.data;
+  page.status = s;
+  page.step = s.current_step;
+  showState(s.state);
+  if (s.progress) showProgress(s.progress.done, s.progress.total, s.eta_s);
+  text(ui["run-step"], s.current_step === null || s.current_step === undefined ? "" :
+    "/steps/" + s.current_step + (s.current_step_type ? " (" + s.current_step_type + ")" : ""));
+  text(ui["run-error"], s.last_error || s.damaged || "");
+  if (s.prompt && s.state === "waiting-for-operator") showPrompt(s.prompt); else ui.prompt.hidden = true;
+}
+
+function showState(state) {
+  ui["run-state"].className = "state " + (PAUSABLE.has(state) ? "running " : "") + state;
+  text(ui["run-state"], state);
+  if (page.status) page.status.state = state;
+  ui.pause.disabled = !PAUSABLE.has(state);
+  ui.resume.disabled = !RESUMABLE.has(state);
+  ui.abort.disabled = !ACTIVE.has(state);
+}
+
+function showProgress(done, total, eta) {
+  ui["run-progress"].max = Math.max(1, total || 0);
+  ui["run-progress"].value = done || 0;
+  text(ui["run-progress-text"], (done || 0) + " of " + (total || 0) + " positions");
+  text(ui["run-eta"], done === total ? "" : duration(eta));
+}
+
+function showPrompt(message) {
+  text(ui["prompt-message"], message);
+  ui.prompt.hidden = false;
+}
+
+async function control(action) {
+  text(ui["control-error"], "");
+  if (!page.runId) return;
+  const r = await api("POST", "/api/v1/runs/" + encodeURIComponent(page.runId) + "/" + action);
+  if (r.status !== 202) text(ui["control-error"], action + ": " + errorText(r));
+  else if (action === "ack") ui.prompt.hidden = true;
+}
+
+// --- figures -------------------------------------------------------------------------------
+
+function makeCharts() {
+  if (typeof Chart === "undefined") return;
+  for (const axis of AXES) {
+    page.charts[axis] = new Chart($("chart-" + axis), {
+      type: "scatter",
+      data: { datasets: [
+        { label: "measured (mean of the samples)", data: [], pointRadius: 3,
+          backgroundColor: "#1f5fa8", borderColor: "#1f5fa8", showLine: false },
+        { label: "fit", data: [], pointRadius: 0, showLine: true, borderColor: "#d07000",
+          borderWidth: 1.5, backgroundColor: "#d07000" },
+      ] },
+      options: {
+        animation: false, responsive: true, maintainAspectRatio: false,
+        plugins: { title: { display: true, text: "Axis " + axis + ": output against angle" } },
+        scales: {
+          x: { type: "linear", min: 0, max: 360, ticks: { stepSize: 60 },
+               title: { display: true, text: "tumble angle (deg)" } },
+          y: { title: { display: true, text: "U (V)" } },
+        },
+      },
+    });
+  }
+}
+
+function resetCharts() {
+  page.positions = {};
+  for (const axis of AXES) {
+    page.positions[axis] = new Set();
+    const c = page.charts[axis];
+    if (c) { c.data.datasets[0].data = []; c.data.datasets[1].data = []; c.update(); }
+    text($("points-" + axis), 0);
+  }
+}
+
+function addPoint(axis, position, angle, volts) {
+  if (!AXES.includes(axis) || typeof angle !== "number" || typeof volts !== "number") return;
+  const seen = page.positions[axis];
+  if (seen.has(position)) return;
+  seen.add(position);
+  const c = page.charts[axis];
+  if (c) { c.data.datasets[0].data.push({ x: tumbleAngle(angle), y: volts }); c.update("none"); }
+  text($("points-" + axis), seen.size);
+}
+
+// The readings so far of a run shown after it started (the page opened mid-run).
+async function loadReadings(id) {
+  const r = await api("GET", "/api/v1/runs/" + encodeURIComponent(id) + "/readings.csv");
+  if (r.status !== 200 || id !== page.runId || typeof r.data !== "string") return;
+  const lines = r.data.split(/\r?\n/).filter((l) => l && !l.startsWith("#"));
+  if (!lines.length) return;
+  const head = lines[0].split(",");
+  const col = (name) => head.indexOf(name);
+  const iAxis = col("axis"), iAngle = col("angle_deg"), iPosition = col("position");
+  for (const line of lines.slice(1)) {
+    const cells = line.split(",");
+    const axis = cells[iAxis];
+    if (!AXES.includes(axis)) continue;
+    addPoint(axis, Number(cells[iPosition]), Number(cells[iAngle]),
+      Number(cells[col("u_" + axis.toLowerCase())]));
+  }
+}
+
+// The tumble model's harmonics (IEEE 1293 fit), else the paper's U_add + c cos(angle).
+function fitCurve(a) {
+  const t = a.tumble, p = a.paper;
+  const h = t && t.harmonics_v;
+  if (!h && !p) return [];
+  const curve = [];
+  for (let deg = 0; deg <= 360; deg += 2) {
+    const th = deg * Math.PI / 180;
+    let u = 0;
+    if (h) {
+      (h.a || []).forEach((c, k) => { if (typeof c === "number") u += c * Math.cos(k * th); });
+      (h.b || []).forEach((c, k) => { if (k > 0 && typeof c === "number") u += c * Math.sin(k * th); });
+    } else {
+      u = p.additive_v + p.multiplicative_v_per_g * Math.cos(th);
+    }
+    curve.push({ x: deg, y: u });
+  }
+  return curve;
+}
+
+// --- calibration ---------------------------------------------------------------------------
+
+async function refreshCalibration() {
+  const id = page.runId;
+  if (!id) return;
+  const r = await api("GET", "/api/v1/runs/" + encodeURIComponent(id) + "/calibration");
+  if (r.status !== 200 || id !== page.runId || !r.data || !r.data.axes) return;
+  showCalibration(r.data, "run " + id);
+}
+
+function showCalibration(cal, source) {
+  const body = ui["calibration-table"].tBodies[0];
+  body.replaceChildren();
+  for (const axis of AXES) {
+    const a = cal.axes && cal.axes[axis];
+    const c = page.charts[axis];
+    if (c) { c.data.datasets[1].data = a ? fitCurve(a) : []; c.update("none"); }
+    if (!a) continue;
+    const p = a.paper || {}, t = a.tumble || {}, u = t.uncertainty || {};
+    const cells = [a.positions, number(p.additive_v, 6), number(p.multiplicative_v_per_g, 6),
+      withUncertainty(t.scale_factor_v_per_g, u.scale_factor_v_per_g, 6),
+      withUncertainty(t.bias_v, u.bias_v, 6), withUncertainty(t.k2_g_per_g2, u.k2_g_per_g2, 3),
+      withUncertainty(t.misalignment_p_rad, u.misalignment_p_rad, 3), number(t.residual_rms_v, 3)];
+    body.append(element("tr", { "data-axis": axis }, [element("th", { text: axis }),
+      ...cells.map((v) => element("td", { class: "num", text: v === undefined ? "\u2014" : String(v) }))]));
+  }
+  const notes = [];
+  if (cal.partial) notes.push("partial: " + cal.positions_used + " of " + cal.positions_planned + " positions");
+  for (const n of cal.not_computed || []) notes.push("not computed: " + n.method + ": " + n.reason);
+  if (cal.three_axis_model && cal.three_axis_model.trusted)
+    notes.push("three-axis model to trust: " + cal.three_axis_model.trusted);
+  text(ui["calibration-notes"], notes.join("; "));
+  text(ui["calibration-source"], "latest calibration: " + source);
+}
+
+// --- bench ---------------------------------------------------------------------------------
+
+async function refreshBench() {
+  const r = await api("GET", "/api/v1/bench");
+  if (r.status !== 200) return;
+  const b = r.data;
+  text(ui["bench-name"], b.name ? "bench " + b.name : "");
+  const body = ui["bench-table"].tBodies[0];
+  body.replaceChildren();
+  for (const i of b.instruments || []) {
+    // A stage's alarm is reported by the probe ("alarm ..."); meters have none.
+    const alarm = i.alarm !== undefined ? i.alarm :
+      (typeof i.last_error === "string" && i.last_error.startsWith("alarm ") ? i.last_error : null);
+    body.append(element("tr", { "data-instrument": i.name }, [
+      element("th", { text: i.name }),
+      element("td", { text: i.kind + (i.channel ? " (" + i.channel + ")" : "") }),
+      element("td", { text: i.identity || "" }),
+      element("td", { class: i.connected ? "ok" : "bad", text: i.connected ? "yes" : "no" }),
+      element("td", { class: "num", text: typeof i.position_deg === "number" ? i.position_deg.toFixed(3) + " deg" : "" }),
+      element("td", { class: alarm ? "bad" : "", text: i.kind === "stage" ? (alarm || "none") : "" }),
+      element("td", { class: "error-cell", text: alarm && alarm === i.last_error ? "" : (i.last_error || "") }),
+    ]));
+  }
+  text(ui["bench-probed"], b.campaign ? "live from run " + b.campaign :
+    (b.probed ? "probed " + b.probed : "not probed yet"));
+}
+
+// --- runs, queue, start --------------------------------------------------------------------
+
+function link(href, label, download) {
+  const a = element("a", { href, text: label, target: "_blank", rel: "noopener" });
+  if (download) a.setAttribute("download", download);
+  return a;
+}
+
+async function refreshRuns() {
+  const r = await api("GET", "/api/v1/runs");
+  if (r.status !== 200) return;
+  const runs = r.data.runs || [];
+  const body = ui["runs-table"].tBodies[0];
+  body.replaceChildren();
+  for (const s of runs.slice().reverse()) {
+    const base = "/api/v1/runs/" + encodeURIComponent(s.id);
+    const files = element("td", {}, [link(base + "/report", "report"), " ",
+      link(base + "/readings.csv", "readings.csv", s.id + "-readings.csv"), " ",
+      link(base + "/calibration", "calibration.json", s.id + "-calibration.json")]);
+    body.append(element("tr", { "data-run": s.id }, [
+      element("td", { text: s.id }),
+      element("td", {}, [element("span", { class: "state " + s.state, text: s.state })]),
+      element("td", { class: "num", text: s.progress ? s.progress.done + " / " + s.progress.total : "" }),
+      element("td", { text: s.started || "" }), element("td", { text: s.ended || "" }), files]));
+  }
+  showQueue(r.data.queue);
+  if (!page.runId && runs.length) {
+    const active = runs.find((s) => ACTIVE.has(s.state));
+    await showRun((active || runs[runs.length - 1]).id);
+  }
+}
+
+// The runs waiting for the bench, first to start first (shown where the daemon has a queue).
+function showQueue(queue) {
+  ui["queue-panel"].hidden = !Array.isArray(queue) || !queue.length;
+  if (!Array.isArray(queue)) return;
+  ui["queue-list"].replaceChildren(...queue.map((q) => element("li", { "data-run": q.id,
+    text: q.id + (q.total_positions ? " (" + q.total_positions + " positions)" : "") +
+      (q.queued ? ", queued " + q.queued : "") })));
+}
+
+// The current run's row in the runs table follows its events (the table is fetched again only
+// when a run ends).
+function updateRunRow(id, state, done, total) {
+  const row = ui["runs-table"].querySelector("tr[data-run='" + CSS.escape(id) + "']");
+  if (!row) return;
+  if (state) {
+    const badge = row.cells[1].firstChild;
+    badge.className = "state " + state;
+    text(badge, state);
+  }
+  if (typeof done === "number") text(row.cells[2], done + " / " + total);
+}
+
+async function loadSequences() {
+  const r = await api("GET", "/api/v1/sequences");
+  if (r.status !== 200) return;
+  page.sequences = r.data.sequences || [];
+  ui.shipped.replaceChildren(...page.sequences.map((q) => element("option", { value: q.name, text: q.name })));
+  const quick = page.sequences.findIndex((q) => q.name === "quick-check.json");
+  if (quick >= 0) ui.shipped.selectedIndex = quick;
+}
+
+function readFile(file) {
+  return new Promise((resolve, reject) => {
+    const reader = new FileReader();
+    reader.onload = () => resolve(reader.result);
+    reader.onerror = () => reject(reader.error);
+    reader.readAsText(file);
+  });
+}
+
+async function startRun(event) {
+  event.preventDefault();
+  text(ui["start-result"], "");
+  ui["start-errors"].replaceChildren();
+  let body, source;
+  if (ui["source-upload"].checked) {
+    const file = ui.upload.files[0];
+    if (!file) return text(ui["start-result"], "choose a sequence file first");
+    source = file.name;
+    body = await readFile(file);
+  } else {
+    const q = page.sequences.find((s) => s.name === ui.shipped.value);
+    if (!q) return text(ui["start-result"], "no shipped sequence selected");
+    source = q.name;
+    body = q.text;
+  }
+  if (ui.queue.checked) {
+    // The queue flag travels in the request body, beside the sequence's keys.
+    try {
+      const doc = JSON.parse(body);
+      if (doc && typeof doc === "object" && !Array.isArray(doc)) { doc.queue = true; body = JSON.stringify(doc); }
+    } catch (e) { /* not JSON: the daemon says where */ }
+  }
+  const r = await api("POST", "/api/v1/runs", body);
+  if (r.status === 201 || r.status === 202) {
+    text(ui["start-result"], r.data.queued
+      ? "queued " + r.data.id + " (" + source + ", place " + r.data.queue_position + ")"
+      : "started " + r.data.id + " (" + source + ", " + r.data.total_positions + " positions)");
+    if (!r.data.queued) await showRun(r.data.id);
+    await refreshRuns();
+    return;
+  }
+  text(ui["start-result"], source + " was refused: " + errorText(r));
+  for (const e of (r.data && r.data.errors) || [])
+    ui["start-errors"].append(element("li", { class: "validation-error",
+      text: (e.source ? e.source + ": " : "") + (e.pointer || "/") + ": " + e.reason }));
+}
+
+document.addEventListener("DOMContentLoaded", () => { start().catch((e) => console.error(e)); });

@@ -1,0 +1,11 @@
+# The dashboard in headless Chromium (Debian's chromium, chromium-driver, python3-selenium)
+# against the real calbenchd and calbench-sim. Exit 77 (skipped, with the reason printed) only
+# when Chromium cannot start. Screenshots go to the build tree: tests/browser/artifacts/.
+if(TARGET calbench-sim AND TARGET calbenchd)
+  add_test(NAME browser.dashboard
+           COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/test_dashboard.py)
+  set_tests_properties(browser.dashboard PROPERTIES
+    ENVIRONMENT "CALBENCH_SIM=$<TARGET_FILE:calbench-sim>;CALBENCH_DAEMON=$<TARGET_FILE:calbenchd>;CALBENCH_SOURCE_DIR=${PROJECT_SOURCE_DIR};CALBENCH_ARTIFACT_DIR=${CMAKE_CURRENT_BINARY_DIR}/artifacts;PYTHONDONTWRITEBYTECODE=1"
+    SKIP_RETURN_CODE 77
+    TIMEOUT 180)
+endif()
