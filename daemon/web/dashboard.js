@@ -25,6 +25,7 @@ const page = {
   positions: {},    // per axis, the position indices already drawn
   charts: {},
   step: null,
+  runsShown: null,  // the runs table's data as last drawn
 };
 
 function $(id) { return document.getElementById(id); }
@@ -448,6 +449,20 @@ async function refreshRuns() {
   const r = await api("GET", "/api/v1/runs");
   if (r.status !== 200) return;
   const runs = r.data.runs || [];
+  showQueue(r.data.queue);
+  // Rebuilt only when something changed: links under the pointer stay where they are.
+  const shown = JSON.stringify(runs);
+  if (shown !== page.runsShown) {
+    page.runsShown = shown;
+    showRuns(runs);
+  }
+  if (!page.runId && runs.length) {
+    const active = runs.find((s) => ACTIVE.has(s.state));
+    await showRun((active || runs[runs.length - 1]).id);
+  }
+}
+
+function showRuns(runs) {
   const body = ui["runs-table"].tBodies[0];
   body.replaceChildren();
   for (const s of runs.slice().reverse()) {
@@ -460,11 +475,6 @@ async function refreshRuns() {
       element("td", {}, [element("span", { class: "state " + s.state, text: s.state })]),
       element("td", { class: "num", text: s.progress ? s.progress.done + " / " + s.progress.total : "" }),
       element("td", { text: s.started || "" }), element("td", { text: s.ended || "" }), files]));
-  }
-  showQueue(r.data.queue);
-  if (!page.runId && runs.length) {
-    const active = runs.find((s) => ACTIVE.has(s.state));
-    await showRun((active || runs[runs.length - 1]).id);
   }
 }
 

@@ -14,8 +14,10 @@ import shutil
 import sys
 import tempfile
 
-CHROMIUM = "/usr/bin/chromium"
-CHROMEDRIVER = "/usr/bin/chromedriver"
+# Debian's; the environment may point elsewhere (and a test of the skip path at a program that
+# is not a browser).
+CHROMIUM = os.environ.get("CALBENCH_CHROMIUM", "/usr/bin/chromium")
+CHROMEDRIVER = os.environ.get("CALBENCH_CHROMEDRIVER", "/usr/bin/chromedriver")
 SKIP_RETURN_CODE = 77
 FLAGS = [
     "--headless",
@@ -77,12 +79,9 @@ def launch(width=1400, height=1000, page_load_timeout_s=30):
     try:
         driver = webdriver.Chrome(service=Service(CHROMEDRIVER, log_path=log_path), options=options)
     except Exception as e:  # WebDriverException, or the driver's process failing to start
-        detail = ""
-        if os.path.exists(log_path):
-            with open(log_path, errors="replace") as f:
-                detail = f.read()[-2000:]
+        reason = (getattr(e, "msg", None) or str(e) or type(e).__name__).strip().splitlines()[0]
         shutil.rmtree(profile_dir, ignore_errors=True)
-        skip("chromium cannot start here: %s %s" % (str(e).strip(), detail))
+        skip("chromium (%s) cannot start here: %s" % (CHROMIUM, reason))
     driver.set_page_load_timeout(page_load_timeout_s)
     return Browser(driver, profile_dir)
 

@@ -5,7 +5,8 @@ One browser and one bench for every step (Chromium takes seconds to start on a l
 a wrong token is refused; the right one signs in (an HttpOnly cookie, nothing in the URL); the
 bench table lists every instrument; quick-check.json is started from the form, its points
 appear per axis as they are measured and are the run's readings.csv, the fit is drawn when a
-sweep ends, pause holds the run and resume finishes it, the calibration table shows
+sweep ends, pause holds the run (a reload then keeps the session and redraws the points from
+readings.csv) and resume finishes it, the calibration table shows
 calibration.json; a bad sequence's errors are listed with their JSON pointers; an uploaded
 sequence's operator prompt is acknowledged and the run aborted; the report opens from the runs
 table; sign-out ends the session. Screenshots go to $CALBENCH_ARTIFACT_DIR.
@@ -79,6 +80,20 @@ def main():
         def el(id_):
             return d.find_element(By.ID, id_)
 
+        def texts(selector):
+            """The text of every match, read in one script (tables are redrawn as data come)."""
+            return d.execute_script("return [...document.querySelectorAll(arguments[0])]"
+                                    ".map(e => e.innerText)", selector)
+
+        def click(by, selector):
+            """True once the element was clicked; False when it was redrawn under the click."""
+            from selenium.common.exceptions import StaleElementReferenceException
+            try:
+                d.find_element(by, selector).click()
+                return True
+            except StaleElementReferenceException:
+                return False
+
         def text_of(id_):
             return el(id_).text
 
@@ -132,13 +147,13 @@ def main():
 
         # --- the bench ------------------------------------------------------------------------
         instruments = {i["name"] for i in bench.api_json("/api/v1/bench")["instruments"]}
-        wait(lambda: len(d.find_elements(By.CSS_SELECTOR, "#bench-table tbody tr")) == len(instruments),
-             "a bench row per instrument")
-        rows = {r.get_attribute("data-instrument"): r.text for r in
-                d.find_elements(By.CSS_SELECTOR, "#bench-table tbody tr")}
+        wait(lambda: len(texts("#bench-table tbody tr")) == len(instruments), "a bench row per instrument")
+        rows = d.execute_script("return [...document.querySelectorAll('#bench-table tbody tr')]"
+                                ".map(r => r.dataset.instrument)")
         check(set(rows) == instruments, "bench rows %r, instruments %r" % (set(rows), instruments))
-        wait(lambda: "34401A" in d.find_element(By.CSS_SELECTOR, "#bench-table tr[data-instrument='dmm-x']").text,
+        wait(lambda: "34401A" in "".join(texts("#bench-table tr[data-instrument='dmm-x']")),
              "dmm-x's identity")
+        check(all("yes" in t for t in texts("#bench-table tbody tr")), "every instrument connected")
 
         # --- quick-check.json: points, pause, resume, fit, calibration --------------------------
         Select(el("shipped")).select_by_value("quick-check.json")
@@ -163,6 +178,18 @@ def main():
         check(len(points("Y")) == held and text_of("run-progress-text") == progress,
               "nothing measured while paused (%d -> %d points)" % (held, len(points("Y"))))
         check(bench.api_json("/api/v1/runs/" + run_id)["state"] == "paused", "the daemon says paused")
+        # A reload mid-run: the cookie still holds (no token asked), the points so far come back
+        # from readings.csv, the state from the run's status.
+        x_before = sorted(points("X"))
+        d.refresh()
+        wait(lambda: el("dashboard").is_displayed(), "the dashboard after a reload")
+        check(not el("login").is_displayed(), "no sign-in after a reload")
+        wait(lambda: len(points("X")) == 6 and len(points("Y")) == held and fit_length("X") > 0,
+             "the points and the X fit after a reload")
+        check(all(abs(a[0] - b[0]) < 1e-9 and abs(a[1] - b[1]) < 1e-6
+                  for a, b in zip(sorted(points("X")), x_before)),
+              "the reloaded points are those drawn live")
+        wait(lambda: text_of("run-state") == "paused", "the paused state after a reload")
         el("resume").click()
         wait(lambda: text_of("run-state") == "completed", "the run to complete after resume", 40)
         wait(lambda: all(len(points(a)) == 6 and fit_length(a) > 0 for a in "XYZ"), "every axis' points and fit")
@@ -182,8 +209,7 @@ def main():
                       "%s point (%g, %.9f) is the reading (%g, %.9f)" % (axis, sx, sy, ex, ey))
         calibration = bench.api_json("/api/v1/runs/%s/calibration" % run_id)
         for axis in "XYZ":
-            cells = [td.text for td in d.find_elements(
-                By.CSS_SELECTOR, "#calibration-table tr[data-axis='%s'] td" % axis)]
+            cells = texts("#calibration-table tr[data-axis='%s'] td" % axis)
             paper = calibration["axes"][axis]["paper"]
             check(math.isclose(float(cells[1]), paper["additive_v"], rel_tol=1e-5),
                   "%s additive %s vs %r" % (axis, cells[1], paper["additive_v"]))
@@ -200,8 +226,8 @@ def main():
 
         # --- a bad sequence: every error with its pointer -------------------------------------
         upload("bad.json", BAD_SEQUENCE)
-        wait(lambda: d.find_elements(By.CSS_SELECTOR, "#start-errors li"), "the validation errors")
-        errors = [li.text for li in d.find_elements(By.CSS_SELECTOR, "#start-errors li")]
+        wait(lambda: texts("#start-errors li"), "the validation errors")
+        errors = texts("#start-errors li")
         check(any("/steps/0/step_deg" in e for e in errors), "the pointer of step_deg: %r" % errors)
         check("refused" in text_of("start-result"), "refused: %r" % text_of("start-result"))
         check(text_of("run-id") == run_id, "a refused sequence starts nothing")
@@ -226,11 +252,17 @@ def main():
         check(final["progress"]["done"] < 36, "aborted before the sweep's end: %r" % final["progress"])
 
         # --- the report, from the runs table -----------------------------------------------------
-        wait(lambda: d.find_elements(By.CSS_SELECTOR, "#runs-table tr[data-run='%s'] a" % run_id), "the run's links")
-        links = {a.text: a for a in d.find_elements(By.CSS_SELECTOR, "#runs-table tr[data-run='%s'] a" % run_id)}
-        check(set(links) == {"report", "readings.csv", "calibration.json"}, "links %r" % sorted(links))
+        row = "#runs-table tr[data-run='%s']" % run_id
+        wait(lambda: d.find_elements(By.CSS_SELECTOR, row + " a"), "the run's links")
+        # Read in one script: the table may be redrawn between two WebDriver calls.
+        links = d.execute_script("return [...document.querySelectorAll(arguments[0])]"
+                                 ".map(a => [a.textContent, a.getAttribute('href')])", row + " a")
+        base = "/api/v1/runs/" + run_id
+        check(sorted(map(tuple, links)) == [("calibration.json", base + "/calibration"),
+                                            ("readings.csv", base + "/readings.csv"),
+                                            ("report", base + "/report")], "links %r" % links)
         main_window = d.current_window_handle
-        links["report"].click()
+        wait(lambda: click(By.CSS_SELECTOR, row + " a[href$='/report']"), "a click on the report link")
         wait(lambda: len(d.window_handles) == 2, "the report's tab")
         d.switch_to.window([h for h in d.window_handles if h != main_window][0])
         wait(lambda: d.find_elements(By.TAG_NAME, "h1"), "the report's heading")
