@@ -263,6 +263,11 @@ struct HttpServer::Impl {
                            "session");
       if (mutations_refused)
         return error_reply(req, 503, "calbenchd is shutting down: no new sessions");
+      // A browser signing in again leaves its old session behind: it ends here, not 8 h later.
+      if (const auto old = cookie_value(view(req[http::field::cookie]), session_cookie_name)) {
+        const std::string id(*old);
+        if (web_sessions.end(id)) close_streams_of(id);
+      }
       const auto issued = web_sessions.create();
       auto res = json_reply(req, 201,
                             {{"csrf_token", issued.csrf},
@@ -285,6 +290,7 @@ struct HttpServer::Impl {
         return error_reply(req, 400, "no session to end: this request carries no session cookie");
       if (!csrf_matches(req, a)) return csrf_refused(req);
       web_sessions.end(a.session_id);
+      close_streams_of(a.session_id);
       auto res = json_reply(req, 200, {{"ended", true}});
       res.set(http::field::set_cookie, set_cookie("", true));
       return res;
@@ -413,6 +419,8 @@ struct HttpServer::Impl {
   void pump_events();
   void for_each_stream(bool keep_alive);
   void close_all();
+  // Logout: the event streams that the session's cookie opened end with it.
+  void close_streams_of(const std::string& web_session);
 };
 
 // One connection: requests read one at a time (pipelined requests are answered in order), each
@@ -444,6 +452,11 @@ class Session : public std::enable_shared_from_this<Session> {
       server_->sessions.emplace(this, weak_from_this());
     }
     asio::dispatch(socket_.get_executor(), [self = shared_from_this()] { self->read_request(); });
+  }
+
+  // With registry_mutex held.
+  bool opened_by(const std::string& web_session) const {
+    return !web_session_.empty() && web_session_ == web_session;
   }
 
   // From any thread.
@@ -580,9 +593,10 @@ class Session : public std::enable_shared_from_this<Session> {
     const std::string_view path = path_of(view(req->target()));
     if (path == "/api/v1/health") return write(server_->health(*req));
     if (!path.starts_with("/api/")) return write(server_->web_asset(*req));
-    if (path == "/api/v1/events" && req->method() == http::verb::get &&
-        server_->authenticate(*req).allowed())
-      return start_stream(*req);
+    if (path == "/api/v1/events" && req->method() == http::verb::get) {
+      const Authentication a = server_->authenticate(*req);
+      if (a.allowed()) return start_stream(*req, a.how == Credential::session ? a.session_id : "");
+    }
     // The manager may take a while (its mutex, a plan, the run list): not on an I/O thread.
     asio::post(server_->workers, [self = shared_from_this(), req] {
       auto res = std::make_shared<Response>(self->server_->handle(*req));
@@ -640,7 +654,7 @@ class Session : public std::enable_shared_from_this<Session> {
 
   // --- server-sent events -----------------------------------------------------------------
 
-  void start_stream(const Request& req) {
+  void start_stream(const Request& req, std::string web_session) {
     if (!server_->acquire_stream(client_))
       return write(error_reply(req, 429,
                                "too many event streams from " + client_ + " (at most " +
@@ -653,6 +667,7 @@ class Session : public std::enable_shared_from_this<Session> {
       last_event_ = server_->events.last_id();
     {
       std::lock_guard lock(server_->registry_mutex);
+      web_session_ = std::move(web_session);  // read under registry_mutex (close_streams_of)
       server_->streams.emplace(this, weak_from_this());
     }
     http::response<http::empty_body> head{http::status::ok, req.version()};
@@ -740,6 +755,7 @@ class Session : public std::enable_shared_from_this<Session> {
   Response response_;
   std::vector<char> sink_;  // what is read and dropped (after a 413, on a stream): sized then
   std::string client_;
+  std::string web_session_;  // the dashboard session that opened this stream, if any
   std::string stream_chunk_;
   std::uint64_t last_event_ = 0;
   std::uint64_t generation_ = 0;
@@ -834,6 +850,16 @@ void HttpServer::Impl::for_each_stream(bool keep_alive) {
       if (auto s = weak.lock()) live.push_back(std::move(s));
   }
   for (auto& s : live) s->events_changed(keep_alive);
+}
+
+void HttpServer::Impl::close_streams_of(const std::string& web_session) {
+  std::vector<std::shared_ptr<Session>> live;
+  {
+    std::lock_guard lock(registry_mutex);
+    for (auto& [raw, weak] : streams)
+      if (auto s = weak.lock(); s && s->opened_by(web_session)) live.push_back(std::move(s));
+  }
+  for (auto& s : live) s->close_soon();
 }
 
 void HttpServer::Impl::close_all() {

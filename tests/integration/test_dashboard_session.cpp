@@ -315,6 +315,45 @@ TEST(DashboardSession, AnUnusedCookieExpiresAndLogoutEndsTheSession) {
   EXPECT_EQ(after.status, 401) << after.body;
 }
 
+TEST(DashboardSession, LogoutEndsTheSessionsEventStreamsAndSigningInAgainEndsTheOldSession) {
+  DaemonUnderTest bench("session-streams", 0.0);
+  bench.start();
+  const Session s = sign_in(bench), other = sign_in(bench);
+  const auto open_stream = [&](const std::string& cookie) {
+    auto c = std::make_unique<RawClient>(bench.port());
+    c->send("GET /api/v1/events HTTP/1.1\r\nHost: 127.0.0.1\r\nCookie: " + cookie + "\r\n\r\n");
+    const std::string head = c->receive(5s, "\r\n\r\n");
+    EXPECT_EQ(head.rfind("HTTP/1.1 200", 0), 0u) << head;
+    return c;
+  };
+  auto mine = open_stream(s.cookie);
+  auto theirs = open_stream(other.cookie);
+  RawClient bearer(bench.port());
+  bearer.send("GET /api/v1/events HTTP/1.1\r\nHost: 127.0.0.1\r\nAuthorization: Bearer " +
+              bench.token() + "\r\n\r\n");
+  ASSERT_EQ(bearer.receive(5s, "\r\n\r\n").rfind("HTTP/1.1 200", 0), 0u);
+
+  const Reply out = exchange(bench.port(), "DELETE", "/api/v1/session",
+                             {"Cookie: " + s.cookie, "X-CSRF-Token: " + s.csrf});
+  ASSERT_EQ(out.status, 200) << out.body;
+  EXPECT_TRUE(mine->closed_within(3s)) << "the logged-out session's stream ends";
+  EXPECT_FALSE(theirs->closed_within(300ms)) << "another session's stream goes on";
+  EXPECT_FALSE(bearer.closed_within(100ms)) << "a Bearer stream goes on";
+
+  // The other browser signs in again with its old cookie: the old session ends.
+  const Reply again =
+      exchange(bench.port(), "POST", "/api/v1/session",
+               {"Authorization: Bearer " + bench.token(), "Cookie: " + other.cookie});
+  ASSERT_EQ(again.status, 201) << again.body;
+  EXPECT_EQ(exchange(bench.port(), "GET", "/api/v1/runs", {"Cookie: " + other.cookie}).status, 401);
+  EXPECT_TRUE(theirs->closed_within(3s));
+  const std::string set = again.header("set-cookie");
+  EXPECT_EQ(
+      exchange(bench.port(), "GET", "/api/v1/runs", {"Cookie: " + set.substr(0, set.find(';'))})
+          .status,
+      200);
+}
+
 TEST(DashboardPage, ThePageAndChartJsAreServedWithoutATokenUnderAStrictPolicy) {
   DaemonUnderTest bench("session-page", 0.0);
   bench.start();
