@@ -91,6 +91,10 @@ class BenchIo {
   virtual void set_motion(const std::string& stage, std::optional<double> speed_deg_per_s,
                           std::optional<double> acceleration_deg_per_s2) = 0;
   virtual void home(const std::string& stage) = 0;
+  // Resets a latched alarm of the drive (a stall, a following error outlive their cause until
+  // reset): the alarm's text ("2 (stall / following error)") when there was one, nullopt when
+  // none. BenchFault (not retryable, naming the alarm register) when the alarm stays.
+  virtual std::optional<std::string> reset_alarm(const std::string& stage) = 0;
   // The drive's homed bit (a restarted drive forgets its home: it answers a move with alarm 3).
   // A profile without a homed bit (oriental-az) answers false: homing again is always safe.
   virtual bool homed(const std::string& stage) = 0;

@@ -156,6 +156,17 @@ class HardwareBench final : public BenchIo {
     set_status(name, [&](InstrumentStatus& s) { s.position_deg = 0.0; });
   }
 
+  std::optional<std::string> reset_alarm(const std::string& name) override {
+    std::lock_guard io(io_mutex_);
+    ModbusStage& stage = stage_of(stage_slot(name));
+    const RegisterMapProfile& p = stage.profile();
+    const std::string command = "read " + hex(p.at(StageField::alarm).address) + " (alarm)";
+    const StageState s = guarded(name, command, [&] { return stage.read_state(); });
+    if (s.alarm_code == 0 && !s.status.alarm.value_or(false)) return std::nullopt;
+    guarded(name, "reset alarm", [&] { stage.reset_alarm(); });
+    return p.alarm_text(s.alarm_code);
+  }
+
   bool homed(const std::string& name) override {
     std::lock_guard io(io_mutex_);
     ModbusStage& stage = stage_of(stage_slot(name));

@@ -260,6 +260,8 @@ json FaultEngine::to_json() const {
       const SimBench::SimStage* s = bench_.find_stage(a.spec.target);
       f["armed_on_stage"] = true;
       f["pending"] = s->model.freeze_armed();
+      // The drive consumed the freeze: it struck once (the count is for request faults).
+      if (!s->model.freeze_armed()) f["fired"] = 1;
     }
     list.push_back(std::move(f));
   }

@@ -93,8 +93,20 @@ class FakeBench final : public BenchIo {
   }
   void home(const std::string& stage) override {
     call("home", stage);
+    if (const auto alarm = latched_alarm.find(stage); alarm != latched_alarm.end())
+      throw BenchFault(stage + ": alarm " + alarm->second + " before homing", stage, "home", false);
     position_deg[stage] = 0;
     homed_[stage] = true;
+  }
+  // A drive's latched alarm: reset_alarm() clears it (called "reset_alarm" when there was one).
+  std::map<std::string, std::string> latched_alarm;
+  std::optional<std::string> reset_alarm(const std::string& stage) override {
+    const auto it = latched_alarm.find(stage);
+    if (it == latched_alarm.end()) return std::nullopt;
+    call("reset_alarm", stage);
+    const std::string text = it->second;
+    latched_alarm.erase(it);
+    return text;
   }
   bool homed(const std::string& stage) override {
     call("homed", stage);

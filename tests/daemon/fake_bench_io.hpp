@@ -108,6 +108,10 @@ class FakeBenchIo : public daemon::BenchIo {
     position_deg_[stage] = 0.0;
   }
   bool homed(const std::string&) { return true; }
+  std::optional<std::string> reset_alarm(const std::string&) {
+    count("reset_alarm");
+    return std::nullopt;
+  }
   double move(const std::string& stage, double target_deg) {
     count("move");
     move_gate.pass();

@@ -68,5 +68,43 @@ TEST(EngineResume, AFailedRunResumesToCompletionMeasuringEveryPositionOnce) {
   EXPECT_FALSE(whole.contains("positions_used"));
 }
 
+TEST(EngineResume, AResumeResetsTheDrivesLatchedAlarmJournaledBeforeHoming) {
+  EngineRun r("alarm-resume");
+  int moves = 0;
+  bool stalls = true;
+  r.io.hook = [&](const std::string& op, const std::string& instrument) {
+    // The sweep stage stalls on its 5th move: the drive latches alarm 2 and the run fails.
+    if (op == "move" && instrument == "sweep" && ++moves == 5 && stalls) {
+      r.io.latched_alarm["sweep"] = "2 (stall / following error)";
+      throw BenchFault("sweep: alarm 2 (stall / following error) in register 0x000A (alarm)",
+                       "sweep", "move to 40.0000 deg", false);
+    }
+  };
+  RunSnapshot s = r.run();
+  ASSERT_EQ(s.state, RunState::failed);
+  EXPECT_TRUE(r.records_of("alarm_reset").empty()) << "nothing to reset at the start";
+
+  stalls = false;
+  const std::size_t calls_before = r.io.calls().size();
+  s = r.run(true);
+  ASSERT_EQ(s.state, RunState::completed) << s.last_error;
+  const auto resets = r.records_of("alarm_reset");
+  ASSERT_EQ(resets.size(), 1u);
+  EXPECT_EQ(resets[0]["stage"], "sweep");
+  EXPECT_EQ(resets[0]["alarm"], "2 (stall / following error)");
+  EXPECT_TRUE(r.io.latched_alarm.empty());
+  // The alarm is reset before the stage is homed, and homing comes before any move.
+  const auto calls = r.io.calls();
+  std::vector<std::string> sweep_ops;
+  for (std::size_t i = calls_before; i < calls.size() && sweep_ops.size() < 3; ++i)
+    if (calls[i].instrument == "sweep" &&
+        (calls[i].op == "reset_alarm" || calls[i].op == "home" || calls[i].op == "move"))
+      sweep_ops.push_back(calls[i].op);
+  EXPECT_EQ(sweep_ops, (std::vector<std::string>{"reset_alarm", "home", "move"}));
+  const auto times = r.times_measured();
+  ASSERT_EQ(times.size(), 18u);
+  for (const auto& [position, n] : times) EXPECT_EQ(n, 1) << "position " << position;
+}
+
 }  // namespace
 }  // namespace calbench::daemon::testing

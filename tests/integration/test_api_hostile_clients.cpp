@@ -247,5 +247,63 @@ TEST(HostileClients, AnAnnouncedHugeBodyGets413BeforeItIsSent) {
   EXPECT_NE(answer.find("over the limit of 1048576 bytes"), std::string::npos) << answer;
 }
 
+struct RawResponse {
+  int status = -1;
+  std::string head;
+  std::string body;
+};
+
+// One HTTP response off a kept-alive connection, framed by its Content-Length.
+RawResponse read_response(RawClient& c, std::string& pending) {
+  const auto deadline = std::chrono::steady_clock::now() + 5s;
+  const auto more = [&] {
+    pending += c.receive_some(std::chrono::duration_cast<std::chrono::milliseconds>(std::max(
+        deadline - std::chrono::steady_clock::now(), std::chrono::steady_clock::duration(1ms))));
+  };
+  while (pending.find("\r\n\r\n") == std::string::npos && !c.peer_closed() &&
+         std::chrono::steady_clock::now() < deadline)
+    more();
+  RawResponse r;
+  const auto end = pending.find("\r\n\r\n");
+  if (end == std::string::npos) return r;
+  r.head = pending.substr(0, end + 4);
+  r.status = status_of(r.head);
+  const auto cl = r.head.find("Content-Length: ");
+  const std::size_t length = cl == std::string::npos ? 0 : std::stoul(r.head.substr(cl + 16));
+  while (pending.size() < end + 4 + length && !c.peer_closed() &&
+         std::chrono::steady_clock::now() < deadline)
+    more();
+  r.body = pending.substr(end + 4, length);
+  pending.erase(0, end + 4 + length);
+  return r;
+}
+
+TEST(HostileClients, ABodyTheDaemonCannotReadIsA400WithAPointerOnAConnectionThatStays) {
+  DaemonUnderTest bench("unreadable", 0.0);
+  bench.start();
+  const std::string token = bench.token();
+  RawClient c(bench.port());
+  std::string pending;
+  for (const std::string& body :
+       {std::string(R"({"schema": 1e400})"), std::string(R"({"schema": -1e400})"),
+        std::string(
+            R"({"schema": "calbench.sequence/1", "meter": {"nplc": 1e999}, "steps": []})")}) {
+    c.send("POST /api/v1/runs HTTP/1.1\r\nHost: 127.0.0.1\r\nAuthorization: Bearer " + token +
+           "\r\nContent-Type: application/json\r\nContent-Length: " + std::to_string(body.size()) +
+           "\r\n\r\n" + body);
+    const RawResponse r = read_response(c, pending);
+    ASSERT_EQ(r.status, 400) << body << ": " << r.head << r.body;
+    const json answer = json::parse(r.body);
+    ASSERT_TRUE(answer.contains("error")) << r.body;
+    ASSERT_TRUE(answer.contains("errors") && !answer["errors"].empty()) << r.body;
+    EXPECT_TRUE(answer["errors"][0].contains("pointer")) << r.body;
+    EXPECT_EQ(r.head.find("Connection: close"), std::string::npos) << "the connection stays";
+  }
+  c.send(get_request("/api/v1/runs", token));
+  const RawResponse runs = read_response(c, pending);
+  EXPECT_EQ(runs.status, 200) << runs.head << runs.body;
+  EXPECT_EQ(json::parse(runs.body)["runs"].size(), 0u) << "nothing was accepted";
+}
+
 }  // namespace
 }  // namespace calbench::testing

@@ -75,6 +75,12 @@ TEST_P(FaultMatrix, RunEndsAsTheRetryPolicySays) {
     ASSERT_EQ(resumed.status, 202) << resumed.body;
     const json again = wait_for_run_end(bench, id);
     ASSERT_EQ(again["state"], "completed") << again.dump();
+    if (c.kind == "alarm") {  // the latched alarm was reset on resume, journaled
+      int resets = 0;
+      for (const json& r : journal_of(bench, id))
+        if (r["type"] == "alarm_reset" && r["stage"] == c.target) ++resets;
+      EXPECT_EQ(resets, 1);
+    }
   }
   const auto times = times_measured(journal_of(bench, id));
   ASSERT_EQ(times.size(), 18u);
@@ -111,8 +117,10 @@ std::vector<MatrixCase> matrix(bool persistent) {
   cases.push_back(
       {"exception6_persistent_at_motion", "sweep", "exception", "motion", true, {{"code", 6}}});
   cases.push_back({"exception4_at_motion", "sweep", "exception", "motion", true, {{"code", 4}}, 1});
-  // An alarm or a stall fails the run too (test_campaign's SimulatorFault); the drive's
-  // latched alarm 2 outlives clear_faults, so those runs are not resumed here.
+  // Physical faults of the drive: the run fails; once the cause is gone, the operator's resume
+  // resets the latched alarm and re-homes before the next move.
+  for (const std::string kind : {"alarm", "stall"})
+    cases.push_back({"stage_" + kind + "_at_motion", "sweep", kind, "motion", true, {}, 1});
   std::erase_if(cases, [&](const MatrixCase& c) { return c.persistent != persistent; });
   return cases;
 }
