@@ -60,16 +60,21 @@ def check(condition, message):
 
 
 def main():
+    launched = time.monotonic()
     browser = headless_chromium.launch()  # skips (exit 77) when Chromium cannot start
     from selenium.webdriver.common.by import By
     from selenium.webdriver.support.ui import Select, WebDriverWait
 
     started = time.monotonic()
+    print("chromium started in %.1f s" % (time.monotonic() - launched), flush=True)
     bench = None
     d = browser.driver
     try:
         bench = Bench(time_scale=TIME_SCALE)
         files = tempfile.TemporaryDirectory(prefix="calbench-browser-files-")
+
+        def phase(name):
+            print("%6.1f s  %s" % (time.monotonic() - started, name), flush=True)
 
         def wait(condition, what, timeout_s=20):
             try:
@@ -124,6 +129,7 @@ def main():
             el("upload").send_keys(path)
             el("start").click()
 
+        phase("bench up")
         # --- sign in: a wrong token first ---------------------------------------------------
         d.get(bench.url + "/")
         wait(lambda: el("login").is_displayed(), "the sign-in form")
@@ -145,6 +151,7 @@ def main():
         check(c.get("httpOnly") and c.get("sameSite") == "Strict", "HttpOnly, SameSite=Strict: %r" % c)
         check(c["value"] != bench.token, "the cookie is not the token")
 
+        phase("signed in")
         # --- the bench ------------------------------------------------------------------------
         instruments = {i["name"] for i in bench.api_json("/api/v1/bench")["instruments"]}
         wait(lambda: len(texts("#bench-table tbody tr")) == len(instruments), "a bench row per instrument")
@@ -155,6 +162,7 @@ def main():
              "dmm-x's identity")
         check(all("yes" in t for t in texts("#bench-table tbody tr")), "every instrument connected")
 
+        phase("bench table checked")
         # --- quick-check.json: points, pause, resume, fit, calibration --------------------------
         Select(el("shipped")).select_by_value("quick-check.json")
         el("start").click()
@@ -224,6 +232,7 @@ def main():
                       "%s fit at %g deg: %g V, reading %g V" % (axis, x, nearest[1], y))
         shot_done = headless_chromium.screenshot(d, "dashboard-completed.png")
 
+        phase("quick-check completed and checked")
         # --- a bad sequence: every error with its pointer -------------------------------------
         upload("bad.json", BAD_SEQUENCE)
         wait(lambda: texts("#start-errors li"), "the validation errors")
@@ -232,6 +241,7 @@ def main():
         check("refused" in text_of("start-result"), "refused: %r" % text_of("start-result"))
         check(text_of("run-id") == run_id, "a refused sequence starts nothing")
 
+        phase("validation errors checked")
         # --- an operator prompt, acknowledged; then abort --------------------------------------
         upload("prompt.json", PROMPT_SEQUENCE)
         wait(lambda: text_of("start-result").startswith("started "), "the prompt run to start")
@@ -251,6 +261,7 @@ def main():
         check(final["state"] == "aborted", "the daemon says aborted: %r" % final)
         check(final["progress"]["done"] < 36, "aborted before the sweep's end: %r" % final["progress"])
 
+        phase("prompt acknowledged, run aborted")
         # --- the report, from the runs table -----------------------------------------------------
         row = "#runs-table tr[data-run='%s']" % run_id
         wait(lambda: d.find_elements(By.CSS_SELECTOR, row + " a"), "the run's links")
@@ -283,6 +294,7 @@ def main():
         unexpected = [e for e in severe if e.get("source") != "network"]
         check(not unexpected, "console errors (script or CSP): %r" % unexpected)
 
+        phase("report checked")
         # --- sign out ------------------------------------------------------------------------------
         el("logout").click()
         wait(lambda: el("login").is_displayed(), "the sign-in form after signing out")
@@ -305,7 +317,9 @@ def main():
             print(bench.logs())
         return 1
     finally:
+        closing = time.monotonic()
         browser.close()
+        print("chromium closed in %.1f s" % (time.monotonic() - closing), flush=True)
         if bench is not None:
             bench.close()
 
