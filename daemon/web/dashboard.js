@@ -189,7 +189,7 @@ function openEvents() {
       setTimeout(() => { if (page.csrf && !page.events) openEvents(); }, 2000);
     }
   });
-  for (const type of ["reading", "progress", "state", "calibration", "prompt", "queue"])
+  for (const type of ["reading", "progress", "state", "calibration", "prompt", "queue", "started"])
     es.addEventListener(type, (m) => {
       let data;
       try { data = JSON.parse(m.data); } catch (e) { return; }
@@ -227,7 +227,9 @@ const handlers = {
     if (e.run !== page.runId) return showRun(e.run);
     showPrompt(e.message);
   },
-  queue(e) { showQueue(e.queue); },
+  queue(e) { showQueue(e.queue); refreshRuns(); },
+  // A campaign took the bench (a queued run starting, a resume): follow it.
+  started(e) { if (e.run !== page.runId) showRun(e.run); else refreshStatus(); },
 };
 
 // --- the current run -----------------------------------------------------------------------
@@ -467,9 +469,11 @@ function showRuns(runs) {
   body.replaceChildren();
   for (const s of runs.slice().reverse()) {
     const base = "/api/v1/runs/" + encodeURIComponent(s.id);
-    const files = element("td", {}, [link(base + "/report", "report"), " ",
-      link(base + "/readings.csv", "readings.csv", s.id + "-readings.csv"), " ",
-      link(base + "/calibration", "calibration.json", s.id + "-calibration.json")]);
+    const files = element("td", {}, s.state === "queued"
+      ? ["number " + (s.queue_position + 1) + " in the queue"]
+      : [link(base + "/report", "report"), " ",
+        link(base + "/readings.csv", "readings.csv", s.id + "-readings.csv"), " ",
+        link(base + "/calibration", "calibration.json", s.id + "-calibration.json")]);
     body.append(element("tr", { "data-run": s.id }, [
       element("td", { text: s.id }),
       element("td", {}, [element("span", { class: "state " + s.state, text: s.state })]),
@@ -478,13 +482,22 @@ function showRuns(runs) {
   }
 }
 
-// The runs waiting for the bench, first to start first (shown where the daemon has a queue).
+// The runs waiting for the bench, first to start first (shown where the daemon has a queue);
+// "remove" aborts a queued run, which takes it out of the queue.
 function showQueue(queue) {
   ui["queue-panel"].hidden = !Array.isArray(queue) || !queue.length;
   if (!Array.isArray(queue)) return;
-  ui["queue-list"].replaceChildren(...queue.map((q) => element("li", { "data-run": q.id,
-    text: q.id + (q.total_positions ? " (" + q.total_positions + " positions)" : "") +
-      (q.queued ? ", queued " + q.queued : "") })));
+  ui["queue-list"].replaceChildren(...queue.map((q) => {
+    const remove = element("button", { type: "button", class: "remove", text: "remove" });
+    remove.addEventListener("click", async () => {
+      const r = await api("POST", "/api/v1/runs/" + encodeURIComponent(q.id) + "/abort");
+      if (r.status !== 202) text(ui["start-result"], "remove " + q.id + ": " + errorText(r));
+      await refreshRuns();
+    });
+    return element("li", { "data-run": q.id }, [
+      q.id + (q.total_positions ? " (" + q.total_positions + " positions)" : "") +
+        (q.queued ? ", queued " + q.queued : "") + " ", remove]);
+  }));
 }
 
 // The current run's row in the runs table follows its events (the table is fetched again only
@@ -544,7 +557,7 @@ async function startRun(event) {
   const r = await api("POST", "/api/v1/runs", body);
   if (r.status === 201 || r.status === 202) {
     text(ui["start-result"], r.data.queued
-      ? "queued " + r.data.id + " (" + source + ", place " + r.data.queue_position + ")"
+      ? "queued " + r.data.id + " (" + source + ", number " + (r.data.queue_position + 1) + " in the queue)"
       : "started " + r.data.id + " (" + source + ", " + r.data.total_positions + " positions)");
     if (!r.data.queued) await showRun(r.data.id);
     await refreshRuns();
