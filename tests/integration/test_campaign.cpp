@@ -221,6 +221,8 @@ struct FaultCase {
   std::string instrument;
   std::string message;  // in last_error when the run fails
 };
+// ctest's test names carry the parameter as gtest prints it: its name, not a byte dump.
+void PrintTo(const FaultCase& c, std::ostream* out) { *out << c.name; }
 
 class SimulatorFault : public ::testing::TestWithParam<FaultCase> {};
 
@@ -308,7 +310,8 @@ INSTANTIATE_TEST_SUITE_P(
                   {{"target", "index"},
                    {"kind", "exception"},
                    {"code", 4},
-                   {"when", after(12)},
+                   // 13: the homing at the start reads the alarm register first.
+                   {"when", after(13)},
                    {"count", 0}},
                   "failed",
                   "index",
