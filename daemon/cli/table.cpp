@@ -2,6 +2,7 @@
 
 #include <cstdio>
 #include <string>
+#include <string_view>
 
 namespace calbench::cli {
 namespace {
@@ -14,15 +15,35 @@ std::string format(const char* pattern, auto... values) {
   return buffer;
 }
 
-std::string with_uncertainty(double value, double u) { return format("%+.6f +/- %.6f", value, u); }
-std::string with_uncertainty(const std::optional<double>& value, const std::optional<double>& u) {
+// GUM 7.2.6: the uncertainty to two significant digits, the value to the same decimal place.
+std::string rounded(double value, double u) {
+  const calibration::RoundedResult r = calibration::round_gum(value, u);
+  return (value >= 0 && r.value.front() != '-' ? "+" : "") + r.value + " +/- " + r.uncertainty;
+}
+
+// The value +/- U (95 %, with its k) where the budget has the parameter, else +/- the fit's
+// standard uncertainty, labelled so.
+std::string with_uncertainty(const std::optional<double>& value, const std::optional<double>& u,
+                             const calibration::ParameterBudget* budget = nullptr) {
   if (!value) return "not determined";
-  return format("%+.6f +/- %.6f", *value, u.value_or(0.0));
+  if (budget && budget->expanded_uncertainty > 0)
+    return rounded(*value, budget->expanded_uncertainty) +
+           format(" (U, k = %.2f)", budget->coverage_factor);
+  if (u && *u > 0) return rounded(*value, *u) + " (u, fit)";
+  return format("%+.6g", *value);
+}
+
+const calibration::ParameterBudget* budget_of(const calibration::AxisCalibration& axis,
+                                             std::string_view key) {
+  if (!axis.budget) return nullptr;
+  for (const auto& p : axis.budget->parameters)
+    if (p.parameter == key) return &p;
+  return nullptr;
 }
 
 std::string row(const std::string& name, const std::string& unit, const std::string& paper,
                 const std::string& tumble) {
-  return format("  %-24s %-5s %-14s %s\n", name.c_str(), unit.c_str(), paper.c_str(),
+  return format("  %-24s %-9s %-14s %s\n", name.c_str(), unit.c_str(), paper.c_str(),
                 tumble.c_str());
 }
 
@@ -51,20 +72,32 @@ std::string calibration_table(const calibration::CalibrationResult& result) {
     const std::string none;
     out += row("additive (eq. 3)", "V", p ? format("%.6f", p->additive_v) : none, "");
     out += row("bias at 0 g (K1 K0)", "V", "",
-               t ? with_uncertainty(t->bias_v, t->uncertainty.bias_v) : none);
+               t ? with_uncertainty(t->bias_v, t->uncertainty.bias_v, budget_of(*axis, "bias_v"))
+                 : none);
     out += row("multiplicative (eq. 6)", "V/g",
                p ? format("%.6f", p->multiplicative_v_per_g) : none, "");
     out += row(
         "scale factor K1", "V/g", "",
-        t ? with_uncertainty(t->scale_factor_v_per_g, t->uncertainty.scale_factor_v_per_g) : none);
+        t ? with_uncertainty(t->scale_factor_v_per_g, t->uncertainty.scale_factor_v_per_g,
+                             budget_of(*axis, "scale_factor_v_per_g"))
+          : none);
+    if (t && axis->budget) {
+      const auto& si = axis->budget->scale_factor_v_per_m_s2;
+      out += row("scale factor K1 (SI)", "V/(m/s2)", "",
+                 with_uncertainty(si.value, si.combined_standard_uncertainty, &si) +
+                     format(", g = %.7g m/s2", axis->budget->local_gravity_m_s2));
+    }
     if (t) {
-      out += row("bias K0", "g", "", with_uncertainty(t->bias_g, t->uncertainty.bias_g));
+      out += row("bias K0", "g", "",
+                 with_uncertainty(t->bias_g, t->uncertainty.bias_g, budget_of(*axis, "bias_g")));
       out += row("second order K2", "g/g2", "",
-                 with_uncertainty(t->k2_g_per_g2, t->uncertainty.k2_g_per_g2));
+                 with_uncertainty(t->k2_g_per_g2, t->uncertainty.k2_g_per_g2,
+                                  budget_of(*axis, "k2_g_per_g2")));
       out += row("third order K3", "g/g3", "",
                  with_uncertainty(t->k3_g_per_g3, t->uncertainty.k3_g_per_g3));
       out += row("misalignment d_p", "rad", "",
-                 with_uncertainty(t->misalignment_p_rad, t->uncertainty.misalignment_p_rad));
+                 with_uncertainty(t->misalignment_p_rad, t->uncertainty.misalignment_p_rad,
+                                  budget_of(*axis, "misalignment_p_rad")));
       if (t->misalignment_o_rad)
         out += row("misalignment d_o", "rad", "",
                    with_uncertainty(t->misalignment_o_rad, t->uncertainty.misalignment_o_rad));
@@ -77,14 +110,15 @@ std::string calibration_table(const calibration::CalibrationResult& result) {
   }
   if (result.matrix) {
     const auto& m = *result.matrix;
-    out += format("Three-axis linear model (12 parameters): %zu positions, residual RMS %.3e g\n",
+    out += format("Three-axis linear model (12 parameters): %zu positions, residual RMS %.3e g "
+                  "(+/- standard uncertainties of the fit, k = 1)\n",
                   m.positions, m.residual_rms_g);
     for (int c = 0; c < 3; ++c) {
-      out +=
-          format("  u_%c = %.6f (+/- %.6f) V", "xyz"[c], m.offset_v[c], m.offset_uncertainty_v[c]);
+      out += format("  u_%c = (", "xyz"[c]) +
+             rounded(m.offset_v[c], m.offset_uncertainty_v[c]) + ") V";
       for (int k = 0; k < 3; ++k)
-        out += format("  %+.6f (+/- %.6f) f_%c", m.sensitivity_v_per_g[c][k],
-                      m.sensitivity_uncertainty_v_per_g[c][k], "xyz"[k]);
+        out += "  (" + rounded(m.sensitivity_v_per_g[c][k], m.sensitivity_uncertainty_v_per_g[c][k]) +
+               format(") f_%c", "xyz"[k]);
       out += "   [V/g]\n";
     }
     out += "\n";

@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 #include <sys/wait.h>
 
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -77,8 +78,58 @@ TEST_F(Cli, CalibrateExamplePrintsTheTableAndWritesTheJson) {
       << r.out;
   EXPECT_TRUE(shown("multiplicative (eq. 6)",
                     j["axes"]["X"]["paper"]["multiplicative_v_per_g"].get<double>()));
-  EXPECT_TRUE(
-      shown("scale factor K1", j["axes"]["X"]["tumble"]["scale_factor_v_per_g"].get<double>()));
+}
+
+// GUM 7.2.6, written out here independently of calibration::round_gum: U to two significant
+// digits, the value to the same decimal place.
+std::string gum_pair(double value, double u) {
+  int exponent = int(std::floor(std::log10(u))) - 1;
+  if (std::round(u / std::pow(10.0, exponent)) >= 100) ++exponent;
+  const int decimals = std::max(0, -exponent);
+  char text[96];
+  std::snprintf(text, sizeof text, "%+.*f +/- %.*f", decimals, value, decimals, u);
+  return text;
+}
+
+TEST_F(Cli, CalibrateTableRoundsAsGum726WithUAndK) {
+  const fs::path json = dir_ / "cal.json";
+  const CommandResult r = run("calibrate " + example + " --json " + json.string());
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const auto j = nlohmann::json::parse(slurp(json));
+  const auto line_of = [&](const std::string& label, std::size_t from) {
+    const auto at = r.out.find("  " + label + " ", from);
+    return at == std::string::npos ? std::string() : r.out.substr(at, r.out.find('\n', at) - at);
+  };
+  for (const char* axis : {"X", "Y", "Z"}) {
+    const auto& t = j["axes"][axis]["tumble"];
+    const auto& b = t["uncertainty_budget"];
+    const std::size_t from = r.out.find(std::string("Axis ") + axis + ":");
+    ASSERT_NE(from, std::string::npos);
+    for (const auto& [label, key] :
+         std::vector<std::pair<std::string, std::string>>{{"scale factor K1", "scale_factor_v_per_g"},
+                                                          {"bias at 0 g (K1 K0)", "bias_v"},
+                                                          {"bias K0", "bias_g"},
+                                                          {"second order K2", "k2_g_per_g2"}}) {
+      const std::string line = line_of(label, from);
+      const std::string expected =
+          gum_pair(t[key].get<double>(), b[key]["U"].get<double>());
+      EXPECT_NE(line.find(expected), std::string::npos) << axis << " " << key << ": " << line
+                                                        << " (expected " << expected << ")";
+      char k[32];
+      std::snprintf(k, sizeof k, "(U, k = %.2f)", b[key]["k"].get<double>());
+      EXPECT_NE(line.find(k), std::string::npos) << line;
+    }
+  }
+  // The 12-parameter model: offsets rounded to their standard uncertainties.
+  const auto& m = j["matrix"];
+  const std::string expected = gum_pair(m["offset_v"][0].get<double>(),
+                                        m["uncertainty"]["offset_v"][0].get<double>());
+  EXPECT_NE(r.out.find("u_x = (" + expected + ") V"), std::string::npos) << r.out;
+  // No figure carries more digits than its uncertainty: K1's U is 1e-4, so not six decimals.
+  char unrounded[32];
+  std::snprintf(unrounded, sizeof unrounded, "%+.6f",
+                j["axes"]["X"]["tumble"]["scale_factor_v_per_g"].get<double>());
+  EXPECT_EQ(line_of("scale factor K1", 0).find(unrounded), std::string::npos) << r.out;
 }
 
 TEST_F(Cli, NamedMethodWritesOnlyItsSections) {
