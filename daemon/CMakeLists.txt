@@ -24,5 +24,5 @@ target_link_libraries(calbench_client PUBLIC CLI11::CLI11 Threads::Threads PRIVA
 add_executable(calbench cli/main.cpp cli/calibrate_command.cpp cli/apply_command.cpp cli/table.cpp
                cli/output_file.cpp cli/run_commands.cpp cli/replay_command.cpp)
 target_link_libraries(calbench PRIVATE calbench_client calbench_calibration_io calbench_jsonio
-                      calbench_warnings)
+                      calbench_engine calbench_warnings)
 target_compile_definitions(calbench PRIVATE CALBENCH_VERSION="${CALBENCH_VERSION}")

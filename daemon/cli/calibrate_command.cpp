@@ -1,11 +1,15 @@
 #include <CLI/CLI.hpp>
+#include <fstream>
 #include <iostream>
+#include <sstream>
 #include <memory>
 #include <nlohmann/json.hpp>
 
 #include "calbench/calibration/calibrate.hpp"
 #include "calbench/calibration/readings_csv.hpp"
 #include "calbench/calibration/result_json.hpp"
+#include "engine/budget_inputs.hpp"
+#include "calbench/jsonio/parse.hpp"
 #include "commands.hpp"
 #include "output_file.hpp"
 #include "table.hpp"
@@ -17,6 +21,7 @@ struct CalibrateOptions {
   std::string file;
   std::string method = "all";
   std::string json_path;
+  std::string run_json;  // a run's run.json: the budget's inputs as calbenchd used them
   int harmonics = 3;
 };
 
@@ -28,6 +33,23 @@ int run_calibrate(const CalibrateOptions& options) {
               << " is not one of paper, tumble, matrix, norm, all\n";
     return exit_bad_input;
   }
+  std::optional<nlohmann::json> run_json;
+  if (!options.run_json.empty()) {
+    std::ifstream file(options.run_json, std::ios::binary);
+    std::ostringstream text;
+    text << file.rdbuf();
+    if (!file) {
+      std::cerr << "calbench calibrate: " << options.run_json << ": cannot read the file\n";
+      return exit_bad_input;
+    }
+    try {
+      run_json = jsonio::parse(text.str());
+    } catch (const jsonio::JsonInputError& e) {
+      std::cerr << "calbench calibrate: " << options.run_json << ":" << e.line() << ":"
+                << e.column() << ": " << e.reason() << "\n";
+      return exit_bad_input;
+    }
+  }
   CalibrationResult result;
   std::size_t reading_count = 0, position_count = 0;
   try {
@@ -36,6 +58,10 @@ int run_calibrate(const CalibrateOptions& options) {
     reading_count = readings.size();
     position_count = positions.size();
     CalibrationOptions calibration_options;
+    if (run_json) {
+      calibration_options = daemon::calibration_options_for_run(*run_json);
+      daemon::resolve_autorange(calibration_options.type_b, positions);
+    }
     calibration_options.tumble.harmonics = options.harmonics;
     result = calibrate(positions, *method, calibration_options);
   } catch (const InputError& e) {
@@ -68,6 +94,9 @@ void add_calibrate_command(CLI::App& app, int& exit_code) {
   sub->add_option("FILE", options->file, "readings CSV (README: Readings CSV)")->required();
   sub->add_option("--method", options->method, "paper, tumble, matrix, norm or all (default)");
   sub->add_option("--json", options->json_path, "write the calbench.calibration/1 JSON here");
+  sub->add_option("--run", options->run_json,
+                  "a run's run.json: the uncertainty budget's inputs as calbenchd used them (the "
+                  "bench config's uncertainty_inputs, the sequence's range and NPLC)");
   sub->add_option("--harmonics", options->harmonics,
                   "highest harmonic of the tumble fit (default 3)")
       ->check(CLI::Range(1, 64));

@@ -26,6 +26,7 @@ struct ChannelReading {
   std::string meter;
   std::vector<double> samples_v;  // overloads excluded
   std::size_t overloads = 0;
+  bool reference = false;  // the single-sensor reference of `channel` (journaled as ref_x..)
 };
 
 struct InstrumentStatus {

@@ -62,8 +62,10 @@ double unix_now_s() {
   return std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count();
 }
 
-std::string channel_name(calibration::Axis c) {
-  return std::string("u_") + char(std::tolower(calibration::name_of(c)));
+// "u_x", or "ref_x" for the single-sensor reference of that channel.
+std::string channel_name(const ChannelReading& r) {
+  return (r.reference ? "ref_" : "u_") +
+         std::string(1, char(std::tolower(calibration::name_of(r.channel))));
 }
 
 json read_json_file(const std::filesystem::path& path) {
@@ -503,7 +505,7 @@ void Campaign::measure_position(const PlannedPosition& p) {
   for (const auto& [stage, deg] : p.stage_deg) commanded[stage] = deg;
   json channels = json::object();
   for (const ChannelReading& r : readings)
-    channels[channel_name(r.channel)] = {
+    channels[channel_name(r)] = {
         {"meter", r.meter}, {"samples_v", r.samples_v}, {"overloads", r.overloads}};
   json record{
       {"type", "reading"},
@@ -538,7 +540,7 @@ void Campaign::measure_position(const PlannedPosition& p) {
   for (const ChannelReading& r : readings) {
     double s = 0;
     for (double v : r.samples_v) s += v;
-    means[channel_name(r.channel)] =
+    means[channel_name(r)] =
         r.samples_v.empty() ? json(nullptr) : json(s / double(r.samples_v.size()));
   }
   {
@@ -570,7 +572,8 @@ void Campaign::complete_sweeps_up_to(std::size_t position) {
     if (last != position) continue;
     const std::string csv = readings_csv_from_journal(records_);
     std::string why;
-    auto calibration = calibrate_readings_csv(csv, &why);
+    auto calibration =
+        calibrate_readings_csv(csv, calibration_options_for(bench_, sequence_.meter), &why);
     if (calibration) calibration = mark_partial(std::move(*calibration));
     journal({{"type", "sweep_complete"},
              {"step", plan_.positions[last].step},
@@ -687,7 +690,7 @@ void Campaign::finish(RunState state, std::string error) {
   std::optional<json> calibration;
   try {
     write_atomically(dir_ / "readings.csv", csv);
-    calibration = calibrate_readings_csv(csv);
+    calibration = calibrate_readings_csv(csv, calibration_options_for(bench_, sequence_.meter));
     if (calibration) {
       calibration = mark_partial(std::move(*calibration));
       write_atomically(dir_ / "calibration.json", calibration->dump(2) + "\n");

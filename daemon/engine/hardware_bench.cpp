@@ -71,10 +71,11 @@ class HardwareBench final : public BenchIo {
       }
     }
     for (const instruments::MeterConfig& m : bench.meters) {
-      MeterSlot& slot = meters_[m.channel];
+      MeterSlot& slot = meters_[{m.channel, m.reference}];
       slot.config = m;
       status_.push_back({m.name, "meter", m.endpoint, "", false, std::nullopt,
-                         std::string("u_") + char(std::tolower(calibration::name_of(m.channel))),
+                         std::string(m.reference ? "ref_" : "u_") +
+                             char(std::tolower(calibration::name_of(m.channel))),
                          ""});
       try {
         MeterOptions o;
@@ -177,14 +178,22 @@ class HardwareBench final : public BenchIo {
   std::vector<ChannelReading> measure(const std::vector<calibration::Axis>& channels) override {
     std::lock_guard io(io_mutex_);
     std::vector<MeterSlot*> slots;
+    std::vector<std::pair<calibration::Axis, bool>> read;  // (channel, reference) of each slot
     for (calibration::Axis c : channels) {
-      const auto it = meters_.find(c);
+      const auto it = meters_.find({c, false});
       if (it == meters_.end()) {
         const std::string channel = std::string("u_") + char(std::tolower(calibration::name_of(c)));
         throw BenchFault("no meter reads channel " + channel, channel, "READ?", false);
       }
       slots.push_back(&it->second);
+      read.emplace_back(c, false);
     }
+    // A channel's single-sensor reference (metrology: the noise gain) integrates with it.
+    for (calibration::Axis c : channels)
+      if (const auto it = meters_.find({c, true}); it != meters_.end()) {
+        slots.push_back(&it->second);
+        read.emplace_back(c, true);
+      }
     // A meter whose link was closed by an earlier error is reopened and configured first.
     for (MeterSlot* s : slots) ready_meter(*s);
     // READ? to all, then each reply: the meters of one position integrate together.
@@ -198,7 +207,8 @@ class HardwareBench final : public BenchIo {
       for (std::size_t i = 0; i < slots.size(); ++i) {
         Meter34401A& m = *slots[i]->meter;
         const Measurement r = guarded(m.name(), "READ?", [&] { return m.finish_measurement(); });
-        readings.push_back({channels[i], m.name(), r.valid_values_v(), r.overload_count()});
+        readings.push_back(
+            {read[i].first, m.name(), r.valid_values_v(), r.overload_count(), read[i].second});
       }
       return readings;
     } catch (...) {
@@ -420,7 +430,7 @@ class HardwareBench final : public BenchIo {
   std::shared_ptr<WireLog> log_;
   ModbusLinkPool links_;
   std::map<std::string, StageSlot> stages_;
-  std::map<calibration::Axis, MeterSlot> meters_;
+  std::map<std::pair<calibration::Axis, bool>, MeterSlot> meters_;  // (channel, reference)
   std::mutex io_mutex_;  // the engine's calls against probe()
   mutable std::mutex status_mutex_;
   std::vector<InstrumentStatus> status_;

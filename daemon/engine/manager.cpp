@@ -534,8 +534,11 @@ std::optional<std::string> Manager::run_file(const std::string& id, const std::s
       const auto csv = slurp(dir / "readings.csv").value_or("");
       const json run = jsonio::parse_or_discarded(slurp(dir / "run.json").value_or("{}"));
       const auto records = read_journal(dir / "journal.jsonl").records;
-      return report_html(run, csv, csv.empty() ? std::nullopt : calibrate_readings_csv(csv),
-                         records);
+      return report_html(
+          run, csv,
+          csv.empty() ? std::nullopt
+                      : calibrate_readings_csv(csv, calibration_options_for_run(run)),
+          records);
     } catch (const std::exception&) {
       return std::nullopt;
     }

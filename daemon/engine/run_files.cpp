@@ -100,11 +100,19 @@ std::string readings_csv_from_journal(const std::vector<nlohmann::json>& records
 
 std::optional<nlohmann::json> calibrate_readings_csv(const std::string& csv_text,
                                                      std::string* why) {
+  return calibrate_readings_csv(csv_text, calibration::CalibrationOptions{}, why);
+}
+
+std::optional<nlohmann::json> calibrate_readings_csv(const std::string& csv_text,
+                                                     calibration::CalibrationOptions options,
+                                                     std::string* why) {
   try {
     std::istringstream in(csv_text);
     const auto positions =
         calibration::group_positions(calibration::parse_readings_csv(in, "readings.csv"));
-    return calibration::to_json(calibration::calibrate(positions, calibration::Method::all));
+    resolve_autorange(options.type_b, positions);
+    return calibration::to_json(
+        calibration::calibrate(positions, calibration::Method::all, options));
   } catch (const std::exception& e) {
     if (why) *why = e.what();
     return std::nullopt;

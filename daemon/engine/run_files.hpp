@@ -8,6 +8,8 @@
 #include <string>
 #include <vector>
 
+#include "budget_inputs.hpp"
+
 namespace calbench::daemon {
 
 // readings.csv text from the journal's reading records (in position order, each position once).
@@ -16,6 +18,11 @@ std::string readings_csv_from_journal(const std::vector<nlohmann::json>& records
 // Calibration JSON of readings.csv text exactly as `calbench calibrate FILE --json` computes it;
 // nullopt (and the reason) when no method applies yet.
 std::optional<nlohmann::json> calibrate_readings_csv(const std::string& csv_text,
+                                                     std::string* why = nullptr);
+// With a run's budget inputs (budget_inputs.hpp: the bench's Type B inputs, the sequence's range
+// and NPLC; range 0 is resolved as the meter's autorange on the data).
+std::optional<nlohmann::json> calibrate_readings_csv(const std::string& csv_text,
+                                                     calibration::CalibrationOptions options,
                                                      std::string* why = nullptr);
 
 // Self-contained HTML: figures as inline SVG, tables, the run's identity.

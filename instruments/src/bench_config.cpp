@@ -90,7 +90,13 @@ const MeterConfig* BenchConfig::find_meter(std::string_view meter_name) const {
 
 const MeterConfig* BenchConfig::meter_for(calibration::Axis channel) const {
   for (const MeterConfig& m : meters)
-    if (m.channel == channel) return &m;
+    if (m.channel == channel && !m.reference) return &m;
+  return nullptr;
+}
+
+const MeterConfig* BenchConfig::reference_meter_for(calibration::Axis channel) const {
+  for (const MeterConfig& m : meters)
+    if (m.channel == channel && m.reference) return &m;
   return nullptr;
 }
 
@@ -264,7 +270,11 @@ MeterConfig parse_meter(const Reader& in, const json& j, const std::string& p) {
   } catch (const UriError& e) {
     in.fail(p + "/endpoint", e.what());
   }
-  m.channel = parse_channel(in, in.require(j, p, "channel"), p + "/channel");
+  const json& channel = in.require(j, p, "channel");
+  m.reference = channel.is_string() && channel.get<std::string>().rfind("ref_", 0) == 0;
+  m.channel = m.reference ? parse_channel(in, json("u_" + channel.get<std::string>().substr(4)),
+                                          p + "/channel")
+                          : parse_channel(in, channel, p + "/channel");
   m.timeout_s = in.positive_or(j, p, "timeout_s", m.timeout_s);
   return m;
 }
@@ -312,10 +322,44 @@ calibration::ChannelModel parse_channel_model(const Reader& in, const json& j, c
   return m;
 }
 
+// The multisensor's elements: ADXL335 drawn from the seed, then what the config sets for all.
+calibration::Multisensor parse_multisensor(const Reader& in, const json& j, const std::string& p,
+                                           std::uint64_t seed) {
+  in.require_object(j, p);
+  const std::size_t count =
+      j.contains("elements") && j.at("elements").is_number_unsigned()
+          ? j.at("elements").get<std::size_t>()
+          : 9;
+  calibration::Multisensor m = calibration::adxl335_multisensor(
+      count, seed, in.non_negative_or(j, p, "sensitivity_spread", 0.1),
+      in.non_negative_or(j, p, "offset_spread", 1.0));
+  if (const auto it = j.find("noise_density_g_per_sqrt_hz"); it != j.end()) {
+    const calibration::Vector3 n = in.vector3(*it, p + "/noise_density_g_per_sqrt_hz");
+    for (int c = 0; c < 3; ++c)
+      if (n[c] < 0) in.fail(p + "/noise_density_g_per_sqrt_hz/" + std::to_string(c), "must be >= 0");
+    for (auto& e : m.elements)
+      for (int c = 0; c < 3; ++c) e[c].noise_density_g_per_sqrt_hz = n[c];
+  }
+  if (const auto it = j.find("common_noise_density_g_per_sqrt_hz"); it != j.end())
+    m.common_noise_density_g_per_sqrt_hz =
+        in.vector3(*it, p + "/common_noise_density_g_per_sqrt_hz");
+  for (int c = 0; c < 3; ++c)
+    if (m.common_noise_density_g_per_sqrt_hz[c] < 0)
+      in.fail(p + "/common_noise_density_g_per_sqrt_hz/" + std::to_string(c), "must be >= 0");
+  if (const auto it = j.find("reference_element"); it != j.end()) {
+    m.reference_element = it->get<std::size_t>();
+    if (m.reference_element >= count)
+      in.fail(p + "/reference_element", "must be below elements (" + std::to_string(count) + ")");
+  }
+  m.reference_gain = in.number_or(j, p, "reference_gain", m.reference_gain);
+  if (m.reference_gain == 0) in.fail(p + "/reference_gain", "must not be 0");
+  return m;
+}
+
 SimulationConfig parse_simulation(const Reader& in, const json& j, const std::string& p,
                                   const std::vector<StageConfig>& stages) {
   in.require_object(j, p);
-  in.only_keys(j, p, {"seed", "sensor", "stages", "meter", "control"});
+  in.only_keys(j, p, {"seed", "sensor", "stages", "meter", "control", "multisensor"});
   SimulationConfig sim;
   sim.sensor = calibration::paper_multisensor();
   if (const auto it = j.find("seed"); it != j.end()) {
@@ -334,6 +378,8 @@ SimulationConfig parse_simulation(const Reader& in, const json& j, const std::st
     if (it->contains("axis_direction"))
       sim.sensor.axis_direction = in.matrix3(it->at("axis_direction"), sp + "/axis_direction");
   }
+  if (const auto it = j.find("multisensor"); it != j.end() && !it->is_null())
+    sim.sensor.multisensor = parse_multisensor(in, *it, p + "/multisensor", sim.seed);
   if (const auto it = j.find("stages"); it != j.end()) {
     const std::string sp = p + "/stages";
     in.require_object(*it, sp);
@@ -449,6 +495,82 @@ void check_registers(const Reader& in, const StageConfig& s, const std::string& 
   }
 }
 
+// The `uncertainty_inputs` object (README "Uncertainty budget"): the schema has checked types and
+// ranges; here the defaults that depend on the rest of the config, and what the schema cannot say.
+calibration::TypeBInputs parse_uncertainty_inputs(const Reader& in, const json* j,
+                                                  const StageConfig& sweep) {
+  calibration::TypeBInputs t;
+  t.encoder_resolution_deg = 1.0 / sweep.counts_per_deg;
+  t.stage_source = "bench config: stage \"" + sweep.name + "\" counts_per_deg " +
+                   number_text(sweep.counts_per_deg) + " (one count)";
+  if (!j) return t;
+  const std::string p = "/uncertainty_inputs";
+  in.require_object(*j, p);
+  const auto source_of = [&](const json& o, const std::string& op, std::string fallback) {
+    return o.contains("source") ? in.string(o.at("source"), op + "/source") : std::move(fallback);
+  };
+  if (const auto it = j->find("meter"); it != j->end()) {
+    const std::string mp = p + "/meter";
+    if (const auto i = it->find("interval"); i != it->end()) {
+      const auto interval = calibration::spec_interval_from_name(in.string(*i, mp + "/interval"));
+      if (!interval) in.fail(mp + "/interval", "must be \"24h\", \"90d\" or \"1y\"");
+      t.meter_interval = *interval;
+    }
+    if (const auto a = it->find("accuracy"); a != it->end()) {
+      const std::string ap = mp + "/accuracy";
+      t.meter_accuracy = calibration::DcAccuracy{
+          in.non_negative_or(*a, ap, "reading_fraction", 0),
+          in.non_negative_or(*a, ap, "range_fraction", 0)};
+      if (!it->contains("source"))
+        in.fail(mp + "/source", "a declared accuracy needs its source (a data sheet, a certificate)");
+    }
+    t.meter_source = source_of(*it, mp, t.meter_source);
+  }
+  if (const auto it = j->find("stage"); it != j->end()) {
+    const std::string sp = p + "/stage";
+    const bool declared = it->contains("encoder_resolution_deg");
+    t.encoder_resolution_deg =
+        in.positive_or(*it, sp, "encoder_resolution_deg", t.encoder_resolution_deg);
+    t.angle_tolerance_deg = in.non_negative_or(*it, sp, "tolerance_deg", 0);
+    t.angle_repeatability_deg = in.non_negative_or(*it, sp, "repeatability_deg", 0);
+    t.stage_source = source_of(*it, sp, declared ? "bench config" : t.stage_source);
+  }
+  if (const auto it = j->find("levelling"); it != j->end()) {
+    const std::string lp = p + "/levelling";
+    t.levelling_bound_deg = in.non_negative_or(*it, lp, "bound_deg", 0);
+    t.levelling_source = source_of(*it, lp, "bench config");
+  }
+  if (const auto it = j->find("gravity"); it != j->end()) {
+    const std::string gp = p + "/gravity";
+    const bool value = it->contains("value_m_s2"), latitude = it->contains("latitude_deg");
+    if (value == latitude) in.fail(gp, "give exactly one of \"value_m_s2\" and \"latitude_deg\"");
+    if (it->contains("height_m") && !latitude)
+      in.fail(gp + "/height_m", "is used with latitude_deg only");
+    const std::string source = source_of(*it, gp, "bench config");
+    if (value) {
+      t.local_gravity_m_s2 = in.number(it->at("value_m_s2"), gp + "/value_m_s2");
+      t.gravity_source = source;
+    } else {
+      const double lat = in.number(it->at("latitude_deg"), gp + "/latitude_deg");
+      const double height = in.number_or(*it, gp, "height_m", 0);
+      t.local_gravity_m_s2 = calibration::normal_gravity_m_s2(lat, height);
+      t.gravity_source = "normal gravity at " + number_text(lat) + " deg, " +
+                         number_text(height) + " m (GRS 80; " + source + ")";
+    }
+    t.local_gravity_u_m_s2 = in.non_negative_or(*it, gp, "u_m_s2", 0);
+  }
+  if (const auto it = j->find("temperature"); it != j->end()) {
+    const std::string tp = p + "/temperature";
+    t.temperature_c = in.number(in.require(*it, tp, "value_c"), tp + "/value_c");
+    t.temperature_u_c = in.non_negative_or(*it, tp, "u_c", 0);
+    t.reference_temperature_c = in.number_or(*it, tp, "reference_c", t.reference_temperature_c);
+    t.scale_tempco_per_k = in.non_negative_or(*it, tp, "scale_tempco_per_k", 0);
+    t.bias_tempco_g_per_k = in.non_negative_or(*it, tp, "bias_tempco_g_per_k", 0);
+    t.temperature_source = source_of(*it, tp, "bench config");
+  }
+  return t;
+}
+
 // Runs one part of the checks; a problem there is recorded and the next part goes on, so that
 // one run reports the problems of every stage, meter and section.
 template <class F>
@@ -507,7 +629,8 @@ BenchConfig parse_bench_config(std::string_view json_text, std::string_view sour
       MeterConfig m = parse_meter(in, meters[i], p);
       if (!names.insert(m.name).second)
         in.fail(p + "/name", "\"" + m.name + "\" is used twice (stage and meter names are unique)");
-      if (cfg.meter_for(m.channel)) in.fail(p + "/channel", "channel read by two meters");
+      if (m.reference ? cfg.reference_meter_for(m.channel) : cfg.meter_for(m.channel))
+        in.fail(p + "/channel", "channel read by two meters");
       cfg.meters.push_back(std::move(m));
     });
   }
@@ -546,6 +669,16 @@ BenchConfig parse_bench_config(std::string_view json_text, std::string_view sour
   }
   if (const auto it = doc.find("simulation"); it != doc.end() && !it->is_null())
     cfg.simulation = parse_simulation(in, *it, "/simulation", cfg.stages);
+  if (cfg.simulation && !cfg.simulation->sensor.multisensor)
+    for (std::size_t i = 0; i < cfg.meters.size(); ++i)
+      if (cfg.meters[i].reference)
+        in.fail("/meters/" + std::to_string(i) + "/channel",
+                "a reference channel on a simulated bench needs simulation.multisensor (the "
+                "elements it reads one of)");
+  const auto inputs = doc.find("uncertainty_inputs");
+  cfg.uncertainty_inputs_declared = inputs != doc.end();
+  cfg.uncertainty_inputs = parse_uncertainty_inputs(
+      in, cfg.uncertainty_inputs_declared ? &*inputs : nullptr, cfg.sweep_stage());
   return cfg;
 }
 

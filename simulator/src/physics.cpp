@@ -11,7 +11,10 @@ Physics::Physics(calibration::BenchKinematics kinematics, calibration::SensorMod
       // Distinct, fixed streams per channel; the constant spreads neighbouring seeds apart.
       noise_{calibration::NormalSource(seed * 0x9E3779B97F4A7C15ULL + 1),
              calibration::NormalSource(seed * 0x9E3779B97F4A7C15ULL + 2),
-             calibration::NormalSource(seed * 0x9E3779B97F4A7C15ULL + 3)} {}
+             calibration::NormalSource(seed * 0x9E3779B97F4A7C15ULL + 3)},
+      reference_noise_{calibration::NormalSource(seed * 0x9E3779B97F4A7C15ULL + 4),
+                       calibration::NormalSource(seed * 0x9E3779B97F4A7C15ULL + 5),
+                       calibration::NormalSource(seed * 0x9E3779B97F4A7C15ULL + 6)} {}
 
 calibration::Vector3 Physics::specific_force_g(double sweep_deg, double index_deg) const {
   return calibration::specific_force_g(kinematics_, sweep_deg, index_deg);
@@ -19,11 +22,17 @@ calibration::Vector3 Physics::specific_force_g(double sweep_deg, double index_de
 
 double Physics::sample_v(calibration::Axis c, double sweep_deg, double index_deg,
                          double integration_time_s) {
-  const calibration::Vector3 f = specific_force_g(sweep_deg, index_deg);
-  const double clean = sensor_.noiseless_output_v(c, f);
-  const double sigma = sensor_.reading_noise_v(c, integration_time_s);
-  const double n = noise_[calibration::index_of(c)].next();  // drawn always: streams stay aligned
-  return clean + sigma * n;
+  // The noise is drawn even when it is zero: the streams stay aligned reading by reading.
+  return sensor_.sample_v(c, specific_force_g(sweep_deg, index_deg), integration_time_s,
+                          noise_[calibration::index_of(c)]);
+}
+
+double Physics::reference_sample_v(calibration::Axis c, double sweep_deg, double index_deg,
+                                   double integration_time_s) {
+  // Its own streams: the reference's noise is drawn apart from the sum's (each channel's
+  // statistics are modelled, not their cross-correlation).
+  return sensor_.reference_sample_v(c, specific_force_g(sweep_deg, index_deg), integration_time_s,
+                                    reference_noise_[calibration::index_of(c)]);
 }
 
 double TimeScale::physical_elapsed_s(double real_from_s, double real_to_s) const {

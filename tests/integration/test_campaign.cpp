@@ -107,9 +107,11 @@ TEST(Campaign, PaperSequenceCompletesAndRecoversTheSimulatorsSensor) {
   EXPECT_EQ(report.find("http://"), report.find("http://www.w3.org/2000/svg"))
       << "no external assets";
 
-  // calbench calibrate on readings.csv reproduces calibration.json exactly.
+  // calbench calibrate on readings.csv reproduces calibration.json exactly (with the run's
+  // budget inputs: the bench's uncertainty_inputs, the sequence's range and NPLC).
   const fs::path again = bench.dir() / "again.json";
-  ASSERT_EQ(run_cli("calibrate " + (run / "readings.csv").string() + " --json " + again.string()),
+  ASSERT_EQ(run_cli("calibrate " + (run / "readings.csv").string() + " --run " +
+                        (run / "run.json").string() + " --json " + again.string()),
             0);
   EXPECT_EQ(read_json(again), cal);
 

@@ -99,8 +99,8 @@ TEST(BenchConfig, ErrorsNameFilePointerAndReason) {
   j = minimal();
   j["meters"][0]["channel"] = "u_w";
   EXPECT_EQ(error_of(j),
-            "bench.json: /meters/0/channel: must be one of \"u_x\", \"u_y\" or \"u_z\" "
-            "(got \"u_w\")");
+            "bench.json: /meters/0/channel: must be one of \"u_x\", \"u_y\", \"u_z\", "
+            "\"ref_x\", \"ref_y\" or \"ref_z\" (got \"u_w\")");
 
   j = minimal();
   j["stages"][0]["kinematics"]["axis"] = {0, 0, 1};

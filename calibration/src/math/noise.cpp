@@ -3,6 +3,7 @@
 #include <cmath>
 #include <string>
 
+#include "calbench/calibration/statistics.hpp"
 #include "calbench/calibration/types.hpp"
 
 namespace calbench::calibration {
@@ -81,6 +82,34 @@ double summed_sensors_snr_gain_db(std::size_t sensor_count) {
 
 double snr_gain_db(double signal_sum, double noise_sum, double signal_single, double noise_single) {
   return 20.0 * std::log10((signal_sum / noise_sum) / (signal_single / noise_single));
+}
+
+SnrGainEstimate measured_snr_gain(std::span<const double> sum_v, double sum_v_per_g,
+                                  std::span<const double> single_v, double single_v_per_g,
+                                  std::size_t elements, double confidence) {
+  if (sum_v.size() < 3 || single_v.size() < 3)
+    throw CalibrationError("SNR gain: at least 3 readings of the sum and of the element");
+  if (!(sum_v_per_g != 0 && single_v_per_g != 0 && std::isfinite(sum_v_per_g) &&
+        std::isfinite(single_v_per_g)))
+    throw CalibrationError("SNR gain: both sensitivities must be finite and non-zero");
+  SnrGainEstimate e;
+  e.confidence = confidence;
+  e.sum_readings = sum_v.size();
+  e.single_readings = single_v.size();
+  e.elements = elements;
+  e.expected_db = summed_sensors_snr_gain_db(elements);
+  e.sum_noise_g = sample_std_dev_of(sum_v) / std::fabs(sum_v_per_g);
+  e.single_noise_g = sample_std_dev_of(single_v) / std::fabs(single_v_per_g);
+  if (!(e.sum_noise_g > 0 && e.single_noise_g > 0))
+    throw CalibrationError("SNR gain: a channel shows no noise (all readings equal)");
+  const double ratio = std::pow(e.single_noise_g / e.sum_noise_g, 2);
+  const double d1 = double(e.single_readings - 1), d2 = double(e.sum_readings - 1);
+  const double alpha = 1 - confidence;
+  e.gain_db = 10 * std::log10(ratio);
+  e.low_db = 10 * std::log10(ratio / f_quantile(1 - alpha / 2, d1, d2));
+  e.high_db = 10 * std::log10(ratio / f_quantile(alpha / 2, d1, d2));
+  e.expected_inside = e.low_db <= e.expected_db && e.expected_db <= e.high_db;
+  return e;
 }
 
 }  // namespace calbench::calibration

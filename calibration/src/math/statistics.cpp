@@ -112,6 +112,18 @@ double f_cdf(double x, double dof1, double dof2) {
   return regularized_incomplete_beta(dof1 / 2, dof2 / 2, dof1 * x / (dof1 * x + dof2));
 }
 
+double f_quantile(double p, double dof1, double dof2) {
+  if (!(p > 0 && p < 1)) throw std::domain_error("F quantile: p must be in (0, 1)");
+  if (!(dof1 > 0 && dof2 > 0)) throw std::domain_error("F quantile: dof must be positive");
+  // Bisection on log x: the F cdf is monotonic, and its quantiles span many decades.
+  double lo = -40, hi = 40;
+  for (int i = 0; i < 200; ++i) {
+    const double mid = 0.5 * (lo + hi);
+    (f_cdf(std::exp(mid), dof1, dof2) < p ? lo : hi) = mid;
+  }
+  return std::exp(0.5 * (lo + hi));
+}
+
 double coverage_factor(double dof, double probability) {
   if (!(probability > 0 && probability < 1))
     throw std::domain_error("coverage probability must be in (0, 1)");

@@ -431,7 +431,7 @@ TumbleBudget tumble_budget(const TumbleFit& fit, std::span<const Position> posit
   const double delta_t = in.temperature_c ? *in.temperature_c - in.reference_temperature_c : 0.0;
   const double delta_t_eff = std::sqrt(delta_t * delta_t + in.temperature_u_c * in.temperature_u_c);
 
-  char text[256];
+  char text[768];  // a declared source is up to 500 characters
   const auto describe = [&](const char* pattern, auto... values) {
     std::snprintf(text, sizeof text, pattern, values...);
     return std::string(text);
@@ -521,7 +521,8 @@ TumbleBudget tumble_budget(const TumbleFit& fit, std::span<const Position> posit
         [&](Perturbation& p, double v) { p.gain = v; }, u_gain, k, c);
     pb.contributions.push_back(
         {describe("meter gain: %.4g %% of reading (%s, %g V range, %s)",
-                  accuracy.reading_fraction * 100, in.meter_accuracy ? "declared" : "34401A",
+                  accuracy.reading_fraction * 100,
+                  in.meter_accuracy ? ("declared: " + in.meter_source).c_str() : "34401A",
                   in.meter_range_v, interval.c_str()),
          "B", Distribution::rectangular, u_gain, "1 (relative)", c, gain_contribution,
          infinite_dof, true,

@@ -16,6 +16,9 @@ double student_t_cdf(double t, double dof);  // dof may be infinite_dof (normal)
 double chi_square_cdf(double x, double dof);
 double f_cdf(double x, double dof1, double dof2);
 double standard_normal_cdf(double z);
+// The p quantile of F(dof1, dof2): F_{0.975}(10, 10) = 3.717 (confidence intervals of a ratio
+// of sample variances).
+double f_quantile(double p, double dof1, double dof2);
 double standard_normal_quantile(double p);
 
 // Coverage factor k for a two-sided coverage probability p (0.95) with `dof` effective degrees

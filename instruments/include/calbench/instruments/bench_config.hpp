@@ -16,6 +16,7 @@
 #include "calbench/calibration/kinematics.hpp"
 #include "calbench/calibration/sensor_model.hpp"
 #include "calbench/calibration/types.hpp"
+#include "calbench/calibration/uncertainty.hpp"
 #include "calbench/instruments/register_map.hpp"
 
 namespace calbench::instruments {
@@ -80,6 +81,10 @@ struct MeterConfig {
   std::string name;
   std::string endpoint;                              // a tcp:// or serial:// SCPI URI
   calibration::Axis channel = calibration::Axis::x;  // "u_x" | "u_y" | "u_z"
+  // "ref_x" | "ref_y" | "ref_z": the meter reads one element of the multisensor on `channel`, a
+  // single-sensor reference for the noise gain. The engine reads it with its channel's meter
+  // (same integration), journals it as ref_x.., and no calibration uses it.
+  bool reference = false;
   double timeout_s = 5;
 };
 
@@ -97,7 +102,8 @@ struct SimMeterOptions {
 
 struct SimulationConfig {
   std::uint64_t seed = 1;
-  calibration::SensorModel sensor;                              // defaults: the paper's multisensor
+  // defaults: the paper's multisensor; `multisensor` set: its elements (config/README.md)
+  calibration::SensorModel sensor;
   std::vector<std::pair<std::string, SimStageOptions>> stages;  // by stage name
   SimMeterOptions meter;
   std::optional<std::string> control;  // tcp://HOST:PORT of the fault control endpoint
@@ -115,13 +121,20 @@ struct BenchConfig {
   calibration::Matrix3 sensor_mount = calibration::identity_matrix3;
   std::optional<SimulationConfig> simulation;
   std::optional<DaemonConfig> daemon;
+  // The Type B inputs of the uncertainty budget as the `uncertainty_inputs` object declares
+  // them, each with its source; what it leaves out keeps the defaults (the 34401A's 1-year
+  // tables, the sweep stage's encoder count, standard gravity with no uncertainty). The range,
+  // NPLC and autozero are the sequence's: the daemon sets them per run (budget_inputs.hpp).
+  calibration::TypeBInputs uncertainty_inputs;
+  bool uncertainty_inputs_declared = false;
   std::string source;  // the file name (or label) the config came from
 
   const StageConfig& sweep_stage() const { return stages.front(); }
   const StageConfig* index_stage() const { return stages.size() > 1 ? &stages[1] : nullptr; }
   const StageConfig* find_stage(std::string_view stage_name) const;
   const MeterConfig* find_meter(std::string_view meter_name) const;
-  const MeterConfig* meter_for(calibration::Axis channel) const;
+  const MeterConfig* meter_for(calibration::Axis channel) const;  // not a reference
+  const MeterConfig* reference_meter_for(calibration::Axis channel) const;
   calibration::BenchKinematics kinematics() const;
   // Specific force in the sensor frame (g) at the stage angles (index_deg ignored without an
   // index stage).

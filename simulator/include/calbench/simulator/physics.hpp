@@ -20,12 +20,16 @@ class Physics {
   // One reading of channel c integrated over integration_time_s (0: noiseless).
   double sample_v(calibration::Axis c, double sweep_deg, double index_deg,
                   double integration_time_s);
+  // One reading of the multisensor's reference element on channel c (needs a multisensor).
+  double reference_sample_v(calibration::Axis c, double sweep_deg, double index_deg,
+                            double integration_time_s);
   const calibration::SensorModel& sensor() const { return sensor_; }
 
  private:
   calibration::BenchKinematics kinematics_;
   calibration::SensorModel sensor_;
   std::array<calibration::NormalSource, 3> noise_;
+  std::array<calibration::NormalSource, 3> reference_noise_;
 };
 
 // Real time <-> physical time. time_scale 1: real time; 0.01: a hundred times faster;

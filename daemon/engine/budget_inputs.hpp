@@ -1,0 +1,31 @@
+// The inputs of a run's uncertainty budget: the Type B inputs the bench config declares
+// (`uncertainty_inputs`) with the range, NPLC and autozero the run's sequence measured with.
+// Every calibration of a run (sweep_complete, calibration.json, the report, `calbench calibrate
+// --run`) is computed with these, so they agree.
+#pragma once
+
+#include <nlohmann/json.hpp>
+#include <span>
+
+#include "calbench/calibration/calibrate.hpp"
+#include "calbench/instruments/bench_config.hpp"
+#include "calbench/sequences/sequence.hpp"
+
+namespace calbench::daemon {
+
+// meter_range_v 0 in the result stands for autorange: resolved on the data by
+// resolve_autorange (the 34401A's range for the largest reading).
+calibration::CalibrationOptions calibration_options_for(const instruments::BenchConfig& bench,
+                                                        const sequences::MeterSettings& meter);
+
+// The same from a run.json: its `bench` (parsed again; the 34401A defaults when it cannot be,
+// as for a run recorded before the bench config declared its inputs) and its sequence's `meter`.
+calibration::CalibrationOptions calibration_options_for_run(const nlohmann::json& run);
+
+// The range a 34401A autoranges to for |reading| up to max_abs_v: the smallest of 0.1, 1, 10,
+// 100, 1000 V that holds it with the 20 % overrange.
+double autorange_v(double max_abs_v);
+void resolve_autorange(calibration::TypeBInputs& inputs,
+                       std::span<const calibration::Position> positions);
+
+}  // namespace calbench::daemon
