@@ -5,6 +5,7 @@
 // paper's method and of the tumble fit with a zero line and the flagged outliers, the Allan
 // deviation of dwell positions.
 #include <algorithm>
+#include <map>
 #include <cmath>
 #include <numbers>
 #include <sstream>
@@ -318,6 +319,336 @@ std::string matrix_section(const std::string& title, const json& m, const json& 
   return h.str();
 }
 
+
+// The paper's Tables 1 (additive constants) and 2 (multiplicative constants) per axis, beside
+// what the better models give for the same quantity: the tumble model's 0 g output K1 K0 and
+// K1 (with U), the three-axis models' offset and diagonal sensitivity (u, fit only), the norm
+// model's bias and scale; and the values Smelko et al. publish for their own sensor.
+std::string paper_tables(const json& cal) {
+  const json axes = cal.value("axes", json::object());
+  const json matrix = cal.value("matrix", json()), extended = cal.value("matrix_extended", json());
+  const json norm = cal.value("norm", json());
+  const double published[2][3] = {{8.58, 8.47, 8.65}, {1.58, 1.62, 1.66}};
+  std::ostringstream h;
+  for (int table = 0; table < 2; ++table) {
+    const bool additive = table == 0;
+    h << "<table><caption>Table " << table + 1 << ": "
+      << (additive ? "additive constant (output at 0 g), V" : "multiplicative constant, V/g")
+      << "</caption><tr><th>axis</th><th>paper's method (eq. " << (additive ? 3 : 6)
+      << ")</th><th>tumble model</th><th>linear matrix model</th><th>matrix model, second "
+         "order</th><th>gravity-norm model</th><th>Smelko et al., their sensor</th></tr>";
+    for (int c = 0; c < 3; ++c) {
+      const std::string name(1, char('X' + c));
+      const json a = axes.value(name, json::object());
+      const json paper = a.value("paper", json::object());
+      const json t = a.value("tumble", json::object());
+      const json b = t.value("uncertainty_budget", json::object());
+      const char* key = additive ? "bias_v" : "scale_factor_v_per_g";
+      const auto item = [](const json& j, int i) {
+        return j.is_array() && std::size_t(i) < j.size() ? j[std::size_t(i)] : json();
+      };
+      const auto matrix_cell = [&](const json& m) {
+        if (!m.is_object()) return std::string("<td>&ndash;</td>");
+        const json u = m.value("uncertainty", json::object());
+        return additive
+                   ? budget_cell(item(m.value("offset_v", json()), c),
+                                 item(u.value("offset_v", json()), c), json())
+                   : budget_cell(item(item(m.value("sensitivity_v_per_g", json()), c), c),
+                                 item(item(u.value("sensitivity_v_per_g", json()), c), c), json());
+      };
+      h << "<tr><th>" << name << "</th>"
+        << plain_cell(paper.value(additive ? "additive_v" : "multiplicative_v_per_g", json()),
+                      "%.5f")
+        << (t.empty() ? std::string("<td>&ndash;</td>")
+                      : budget_cell(t.value(key, json()),
+                                    t.value("uncertainty", json::object()).value(key, json()),
+                                    b.value(key, json())))
+        << matrix_cell(matrix) << matrix_cell(extended)
+        << (norm.is_object()
+                ? plain_cell(item(norm.value(additive ? "bias" : "scale_per_g", json()), c),
+                             "%.6f")
+                : std::string("<td>&ndash;</td>"))
+        << "<td>" << fmt(published[table][c], "%.2f") << "</td></tr>";
+    }
+    h << "</table>";
+  }
+  h << "<p>The paper's additive constant (eq. 3, the mean over a turn) contains K1 K2 / 2 and is "
+       "not the output at 0 g; its multiplicative constant (eq. 6, half the peak-to-peak) is "
+       "biased by misalignment and K3. The tumble model separates those terms.</p>";
+  return h.str();
+}
+
+// Every number of calibration.json by its JSON pointer, %.10g: the annex that makes the page a
+// complete record of the calibration (the tables above round as GUM 7.2.6).
+void flatten_numbers(const json& j, const std::string& pointer, std::ostringstream& out) {
+  if (j.is_object()) {
+    for (const auto& [key, value] : j.items()) flatten_numbers(value, pointer + "/" + key, out);
+  } else if (j.is_array()) {
+    for (std::size_t i = 0; i < j.size(); ++i)
+      flatten_numbers(j[i], pointer + "/" + std::to_string(i), out);
+  } else if (j.is_number()) {
+    out << "<tr><td class='l'>" << escape(pointer) << "</td><td>"
+        << fmt(j.get<double>(), "%.10g") << "</td></tr>";
+  }
+}
+
+// ---- Noise ------------------------------------------------------------------------------
+
+// The sample period of a 34401A reading: the integration time, twice with autozero on (it
+// measures the zero between readings), plus the automatic trigger delay (1.5 ms at NPLC >= 1,
+// 1 ms below; User's Guide ch. 3); a declared delay replaces it.
+double sample_period_s(double integration_s, double nplc, const json& meter) {
+  const bool autozero = text_of(meter, "autozero") != "off";
+  const json delay = meter.value("trigger_delay_s", json());
+  const double d = delay.is_number() ? delay.get<double>() : (nplc >= 1 ? 0.0015 : 0.001);
+  return integration_s * (autozero ? 2.0 : 1.0) + d;
+}
+
+// Welch's averaged periodogram (Hann window, half-overlapping segments of 2^k <= n/4 samples)
+// as an amplitude spectral density. Scaled by T / tau0 so that white noise reads as the density
+// n = sigma sqrt(2 T) the sensor model and the table use (the converter's bandwidth 1/(2T)).
+std::pair<std::vector<double>, std::vector<double>> noise_density_curve(
+    const std::vector<double>& v, double tau0_s, double integration_s) {
+  std::size_t segment = 8;
+  while (segment * 8 <= v.size() && segment < 256) segment *= 2;
+  std::vector<double> f, asd;
+  if (v.size() < 16) return {f, asd};
+  const double mean = calibration::mean_of(v);
+  std::vector<double> window(segment), psd(segment / 2 + 1, 0.0);
+  double w2 = 0;
+  for (std::size_t i = 0; i < segment; ++i) {
+    window[i] = 0.5 - 0.5 * std::cos(2 * std::numbers::pi * double(i) / double(segment));
+    w2 += window[i] * window[i];
+  }
+  std::size_t segments = 0;
+  for (std::size_t start = 0; start + segment <= v.size(); start += segment / 2, ++segments)
+    for (std::size_t k = 0; k < psd.size(); ++k) {
+      double re = 0, im = 0;
+      for (std::size_t i = 0; i < segment; ++i) {
+        const double x = (v[start + i] - mean) * window[i];
+        const double a = 2 * std::numbers::pi * double(k * i) / double(segment);
+        re += x * std::cos(a);
+        im -= x * std::sin(a);
+      }
+      psd[k] += (re * re + im * im);
+    }
+  for (std::size_t k = 1; k < psd.size(); ++k) {  // one-sided, V^2/Hz; the DC bin left out
+    const double one_sided = (k == psd.size() - 1 ? 1.0 : 2.0) * psd[k] * tau0_s /
+                             (w2 * double(segments));
+    f.push_back(double(k) / (double(segment) * tau0_s));
+    asd.push_back(std::sqrt(one_sided * integration_s / tau0_s));
+  }
+  return {f, asd};
+}
+
+// Sensitivity of a channel from the run's sweep readings: the slope of its per-position mean
+// against the specific force along its axis (least squares; the K2 term is left out, it moves
+// the slope by K2 <f^3>/<f^2>, zero over a full turn).
+std::optional<double> swept_sensitivity(const std::vector<json>& records, const std::string& name,
+                                        int axis) {
+  double n = 0, sx = 0, sy = 0, sxx = 0, sxy = 0;
+  for (const json& r : records) {
+    if (r.value("type", "") != "reading" || r.value("dwell", false)) continue;
+    const json channels = r.value("channels", json::object());
+    if (!channels.contains(name)) continue;
+    const auto samples = channels.at(name).value("samples_v", std::vector<double>{});
+    const json f = r.value("f_g", json::array());
+    if (samples.empty() || f.size() != 3 || !f[axis].is_number()) continue;
+    const double x = f[axis].get<double>(), y = calibration::mean_of(samples);
+    n += 1;
+    sx += x;
+    sy += y;
+    sxx += x * x;
+    sxy += x * y;
+  }
+  const double var = sxx - sx * sx / std::max(n, 1.0);
+  if (n < 4 || !(var > 0.5)) return std::nullopt;  // the channel must have turned through g
+  return (sxy - sx * sy / n) / var;
+}
+
+// What the meter alone leaves on one reading, from its specifications at the run's range and
+// NPLC: the "additional noise error" (a bound, rectangular) and the quantization of its
+// resolution (q / sqrt(12)).
+struct MeterFloor {
+  double range_v = 0, nplc = 0, floor_v = 0;
+  bool known = false;
+};
+MeterFloor meter_floor(const json& meter, double mean_v) {
+  MeterFloor m;
+  m.nplc = meter.value("nplc", 10.0);
+  const json range = meter.value("range_v", json());
+  m.range_v = range.is_number() ? range.get<double>() : autorange_v(std::fabs(mean_v));
+  try {
+    const double adder = calibration::hp34401a_noise_adder_v(m.range_v, m.nplc);
+    const double q = calibration::hp34401a_resolution_v(m.range_v, m.nplc);
+    m.floor_v = std::hypot(adder / std::sqrt(3.0), q / std::sqrt(12.0));
+    m.known = true;
+  } catch (const std::exception&) {
+  }
+  return m;
+}
+
+// The noise of every dwell position, per channel: RMS, referred to the input where the run's
+// sweeps give the channel's sensitivity, noise density, Allan deviation, beside the meter's own
+// floor; the measured SNR gain of the summed multisensor over its single-element reference
+// (ref_x..) per axis with its 95 % interval beside 10 log10 N; the curves per channel.
+std::string noise_section(const json& run, const std::vector<json>& records) {
+  const json seq = run.value("sequence", json::object());
+  const json meter = seq.value("meter", json::object());
+  const json bench = run.value("bench", json::object());
+  const double nplc = meter.value("nplc", 10.0);
+  const double mains = bench.value("mains_frequency_hz", 50.0);
+  const double integration_s = nplc / mains;
+  const double tau0_s = sample_period_s(integration_s, nplc, meter);
+  const json ms = bench.value("simulation", json::object()).value("multisensor", json());
+  const bool declared_n = ms.is_object();
+  const std::size_t elements = declared_n ? ms.value("elements", std::size_t{9}) : 9;
+
+  std::ostringstream table, gains, figures;
+  bool any_dwell = false, any_gain = false;
+  const char* colours[] = {"#1f5fa8", "#d07000"};
+  for (const json& r : records) {
+    if (r.value("type", "") != "reading" || !r.value("dwell", false)) continue;
+    const json channels = r.value("channels", json::object());
+    const std::string position = r.value("position", json()).dump();
+    // Per axis: the summed channel u_c and its reference ref_c, if read.
+    for (int axis = 0; axis < 3; ++axis) {
+      const std::string c(1, char('x' + axis));
+      std::vector<std::string> names;
+      for (const std::string& n : {"u_" + c, "ref_" + c})
+        if (channels.contains(n) && channels.at(n).value("samples_v", json::array()).size() >= 2)
+          names.push_back(n);
+      if (names.empty()) continue;
+      any_dwell = true;
+      std::vector<Series> adev, asd;
+      std::map<std::string, std::optional<double>> k;
+      for (std::size_t i = 0; i < names.size(); ++i) {
+        const std::string& name = names[i];
+        const auto v = channels.at(name).value("samples_v", std::vector<double>{});
+        const double rms = calibration::sample_std_dev_of(v);
+        k[name] = swept_sensitivity(records, name, axis);
+        const MeterFloor floor = meter_floor(meter, calibration::mean_of(v));
+        const std::optional<double> kk = k[name];
+        table << "<tr><td>" << escape(position) << "</td><td class='l'>" << escape(name)
+              << (name[0] == 'r' ? " (one element)" : "") << "</td><td>" << v.size() << "</td><td>"
+              << fmt(calibration::mean_of(v), "%.6f") << "</td><td>" << fmt(rms, "%.3g")
+              << "</td><td>" << (kk ? fmt(*kk, "%.4f") : std::string("&ndash;")) << "</td><td>"
+              << (kk ? fmt(rms / std::fabs(*kk) * 1e6, "%.3g") : std::string("&ndash;"))
+              << "</td><td>"
+              << (kk ? fmt(calibration::noise_density_from_rms(rms / std::fabs(*kk), integration_s) *
+                               1e6,
+                           "%.3g")
+                     : fmt(calibration::noise_density_from_rms(rms, integration_s), "%.3g") +
+                           " V")
+              << "</td><td>"
+              << fmt(calibration::overlapping_allan_deviation(v, tau0_s, 1), "%.3g")
+              << "</td><td>"
+              << (floor.known ? fmt(floor.floor_v, "%.2g") + " <small>(" + fmt(floor.range_v) +
+                                    " V, NPLC " + fmt(floor.nplc) + ")</small>"
+                              : std::string("&ndash;"))
+              << "</td><td class='l'>"
+              << (floor.known && rms < 3 * floor.floor_v
+                      ? std::string("<span class='rejected'>meter-limited</span>")
+                      : floor.known ? "sensor (" + fmt(rms / floor.floor_v, "%.0f") + "&times; floor)"
+                                    : std::string())
+              << "</td></tr>";
+        const double scale = kk ? 1 / std::fabs(*kk) : 1.0;
+        Series line, points;
+        line.kind = "line";
+        line.colour = points.colour = colours[i];
+        for (const auto& p : calibration::overlapping_allan_curve(v, tau0_s)) {
+          line.x.push_back(p.tau_s);
+          line.y.push_back(p.deviation * scale);
+        }
+        points.x = line.x;
+        points.y = line.y;
+        adev.push_back(line);
+        adev.push_back(points);
+        auto [freq, density] = noise_density_curve(v, tau0_s, integration_s);
+        Series d;
+        d.kind = "line";
+        d.colour = colours[i];
+        d.x = freq;
+        for (double y : density) d.y.push_back(y * scale);
+        asd.push_back(d);
+      }
+      const bool in_g = std::all_of(names.begin(), names.end(), [&](const std::string& n) { return k[n].has_value(); });
+      PlotOptions o;
+      o.log_x = o.log_y = true;
+      o.title = "Allan deviation, position " + position + ", " + c +
+                (names.size() > 1 ? " (blue sum, orange one element)" : "");
+      o.x_label = "tau (s)";
+      o.y_label = in_g ? "overlapping ADEV (g)" : "overlapping ADEV (V)";
+      figures << svg_plot(o, adev);
+      o.title = "Noise density, position " + position + ", " + c +
+                (names.size() > 1 ? " (blue sum, orange one element)" : "");
+      o.x_label = "frequency (Hz)";
+      o.y_label = in_g ? "density (g/sqrt(Hz))" : "density (V/sqrt(Hz))";
+      figures << svg_plot(o, asd);
+
+      if (names.size() == 2) {
+        const auto sum = channels.at(names[0]).value("samples_v", std::vector<double>{});
+        const auto single = channels.at(names[1]).value("samples_v", std::vector<double>{});
+        any_gain = true;
+        gains << "<tr><td>" << escape(position) << "</td><th>" << char('X' + axis) << "</th>";
+        if (!in_g) {
+          gains << "<td colspan='5' class='l'>not measured: the run has no sweep of "
+                << escape(names[0]) << " and " << escape(names[1])
+                << " to refer their noise to the input (the element's gain differs from the "
+                   "sum's)</td></tr>";
+          continue;
+        }
+        try {
+          const auto g = calibration::measured_snr_gain(sum, *k[names[0]], single, *k[names[1]],
+                                                        elements);
+          gains << "<td>" << fmt(g.gain_db, "%.2f") << "</td><td>[" << fmt(g.low_db, "%.2f")
+                << ", " << fmt(g.high_db, "%.2f") << "]</td><td>" << fmt(g.expected_db, "%.2f")
+                << " <small>(N = " << elements << (declared_n ? "" : ", the paper's; not declared")
+                << ")</small></td><td>" << g.sum_readings << " / " << g.single_readings
+                << "</td><td class='l'>"
+                << (g.expected_inside ? std::string("consistent with independent elements")
+                                      : std::string("<span class='rejected'>") +
+                                            (g.gain_db < g.expected_db ? "below" : "above") +
+                                            " 10 log<sub>10</sub> N: the elements' noise is not "
+                                            "independent and equal</span>")
+                << "</td></tr>";
+        } catch (const std::exception& e) {
+          gains << "<td colspan='5' class='l'>not measured: " << escape(e.what()) << "</td></tr>";
+        }
+      }
+    }
+  }
+  if (!any_dwell) return "";
+  std::ostringstream h;
+  h << "<h2>Noise</h2><p>Dwell positions at rest. Integration time T = " << fmt(integration_s)
+    << " s (NPLC " << fmt(nplc) << " at " << fmt(mains) << " Hz), sample period &tau;0 = "
+    << fmt(tau0_s, "%.4g")
+    << " s. Noise referred to the input with the channel's sensitivity from this run's sweeps "
+       "(least squares on the specific force); density n = &sigma; &radic;(2T). The meter's floor is "
+       "its specification at the run's range and NPLC: the additional noise error (a bound, "
+       "/&radic;3) with the quantization of its resolution (/&radic;12); a channel within 3&times; "
+       "of it is meter-limited.</p><table><tr><th>position</th><th>channel</th><th>readings</th>"
+       "<th>mean, V</th><th>RMS noise, V</th><th>sensitivity, V/g</th><th>RMS, &micro;g</th>"
+       "<th>density, &micro;g/&radic;Hz</th><th>ADEV at &tau;0, V</th><th>meter floor, V</th>"
+       "<th>set by</th></tr>"
+    << table.str() << "</table>";
+  h << "<h3>SNR gain of the summed multisensor</h3>";
+  if (any_gain)
+    h << "<p>Measured gain: the ratio of the element's input-referred noise variance to the "
+         "sum's, in dB; the 95 % interval from the F distribution of the ratio of sample "
+         "variances (white noise, n &minus; 1 degrees of freedom each).</p><table><tr>"
+         "<th>position</th><th>axis</th><th>measured gain, dB</th><th>95 % interval, dB</th>"
+         "<th>10 log<sub>10</sub> N, dB</th><th>readings (sum / element)</th><th>verdict</th></tr>"
+      << gains.str() << "</table>";
+  else
+    h << "<p>Theoretical gain of " << elements << " summed sensors: "
+      << fmt(calibration::summed_sensors_snr_gain_db(elements), "%.2f")
+      << " dB (the paper reports 11.87 to 13.56 dB). A measured gain needs a single-sensor "
+         "reference channel (a meter on ref_x, ref_y or ref_z) read in the same dwell.</p>";
+  h << "<div class='figs'>" << figures.str() << "</div>";
+  return h.str();
+}
+
 }  // namespace
 
 std::string report_html(const json& run, const std::string& csv_text,
@@ -375,6 +706,15 @@ std::string report_html(const json& run, const std::string& csv_text,
     << (meta.contains("temperature_c") ? escape(text_of(meta, "temperature_c")) + " &deg;C"
                                        : std::string("not recorded"))
     << "</td></tr>";
+  {
+    const json inputs = bench.value("uncertainty_inputs", json());
+    h << "<tr><th>uncertainty inputs</th><td class='l'>"
+      << (inputs.is_object() ? "declared in the bench config (uncertainty_inputs): " +
+                                   escape(inputs.dump())
+                             : std::string("not declared in the bench config: the 34401A's "
+                                           "1-year specifications, standard gravity"))
+      << "</td></tr>";
+  }
   if (bench.contains("time_scale"))
     h << "<tr><th>bench</th><td class='l'>simulated (time scale "
       << escape(text_of(bench, "time_scale")) << ")</td></tr>";
@@ -463,6 +803,8 @@ std::string report_html(const json& run, const std::string& csv_text,
           << " dof.</p>";
       }
     }
+
+    if (!axes.empty()) h << "<h2>The paper's Tables 1 and 2 beside the models</h2>" << paper_tables(cal);
 
     // Budgets.
     bool any_budget = false;
@@ -577,50 +919,15 @@ std::string report_html(const json& run, const std::string& csv_text,
     }
   }
 
-  // Noise: every dwell position, per channel, with its Allan deviation curve.
-  bool any_dwell = false;
-  std::ostringstream noise, allan;
-  noise << "<h2>Noise</h2><p>integration time " << fmt(integration_s) << " s (NPLC " << fmt(nplc)
-        << "). Theoretical SNR gain of nine summed sensors: "
-        << fmt(calibration::summed_sensors_snr_gain_db(9), "%.2f")
-        << " dB (the paper reports 11.87 to 13.56 dB; a measured gain needs a single-sensor "
-           "reference channel).</p><table><tr><th>position</th><th>channel</th><th>readings</th>"
-           "<th>RMS noise, V</th><th>density, V/&radic;Hz</th><th>Allan deviation at &tau;0, V"
-           "</th></tr>";
-  for (const auto& r : records) {
-    if (r.value("type", "") != "reading" || !r.value("dwell", false)) continue;
-    any_dwell = true;
-    for (const auto& [channel, ch] : r["channels"].items()) {
-      const auto v = ch.value("samples_v", std::vector<double>{});
-      if (v.size() < 2) continue;
-      const double rms = calibration::sample_std_dev_of(v);
-      noise << "<tr><td>" << r["position"] << "</td><td>" << escape(channel) << "</td><td>"
-            << v.size() << "</td><td>" << fmt(rms, "%.3g") << "</td><td>"
-            << fmt(calibration::noise_density_from_rms(rms, integration_s), "%.3g") << "</td><td>"
-            << fmt(calibration::overlapping_allan_deviation(v, integration_s, 1), "%.3g")
-            << "</td></tr>";
-      const auto curve = calibration::overlapping_allan_curve(v, integration_s);
-      if (curve.size() >= 2) {
-        Series s;
-        s.kind = "line";
-        Series pts;
-        for (const auto& p : curve) {
-          s.x.push_back(p.tau_s);
-          s.y.push_back(p.deviation);
-        }
-        pts.x = s.x;
-        pts.y = s.y;
-        PlotOptions o;
-        o.title = "Allan deviation, position " + r["position"].dump() + " " + channel;
-        o.x_label = "tau (s)";
-        o.y_label = "overlapping ADEV (V)";
-        o.log_x = o.log_y = true;
-        allan << svg_plot(o, {s, pts});
-      }
-    }
+  h << noise_section(run, records);
+  if (calibration) {
+    std::ostringstream rows;
+    flatten_numbers(*calibration, "", rows);
+    h << "<h2>Annex: every figure of calibration.json</h2><details class='annex'><summary>by "
+         "JSON pointer, 10 significant digits</summary><table><tr><th>pointer</th><th>value</th>"
+         "</tr>"
+      << rows.str() << "</table></details>";
   }
-  noise << "</table><div class='figs'>" << allan.str() << "</div>";
-  if (any_dwell) h << noise.str();
   h << "<h2>Readings</h2><details><summary>readings.csv</summary><pre>" << escape(csv_text)
     << "</pre></details></body></html>\n";
   return h.str();

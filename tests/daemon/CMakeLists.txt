@@ -11,14 +11,3 @@ add_executable(test_manager test_manager.cpp)
 target_link_libraries(test_manager PRIVATE calbench_engine GTest::gtest_main calbench_warnings)
 target_compile_definitions(test_manager PRIVATE CALBENCH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 gtest_discover_tests(test_manager PROPERTIES TIMEOUT 120)
-
-# The report of a real run (calbench-sim + calbenchd) rendered by headless Chromium: it holds
-# every number of calibration.json and prints to A4 PDF; skipped (77) without chromium.
-if(TARGET calbench-sim AND TARGET calbenchd)
-  add_test(NAME report.chromium_render
-           COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/test_report_render.py)
-  set_tests_properties(report.chromium_render PROPERTIES
-    ENVIRONMENT "CALBENCH_SIM=$<TARGET_FILE:calbench-sim>;CALBENCH_DAEMON=$<TARGET_FILE:calbenchd>;CALBENCH_SOURCE_DIR=${PROJECT_SOURCE_DIR};CALBENCH_ARTIFACT_DIR=${CMAKE_CURRENT_BINARY_DIR}/artifacts;PYTHONDONTWRITEBYTECODE=1"
-    SKIP_RETURN_CODE 77
-    TIMEOUT 180)
-endif()

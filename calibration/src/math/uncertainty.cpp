@@ -201,12 +201,26 @@ class Random {
       const double w = 1 - c + std::sqrt(c) * normal();
       return n * w * w * w;
     }
-    double s = 0;
-    for (int i = 0; i < n; ++i) {
-      const double z = normal();
-      s += z * z;
+    // chi2(n) = 2 Gamma(n / 2), by Marsaglia and Tsang (ACM TOMS 26, 2000): about one normal
+    // and one uniform per draw, where the sum of n squared normals took n (the budget's
+    // coverage factor draws 10^4 of them per parameter).
+    return 2 * gamma(0.5 * n);
+  }
+  double gamma(double shape) {
+    if (shape < 1) {
+      double u = uniform();
+      while (u <= 0) u = uniform();
+      return gamma(shape + 1) * std::pow(u, 1 / shape);
     }
-    return s;
+    const double d = shape - 1.0 / 3.0, c = 1 / std::sqrt(9 * d);
+    for (;;) {
+      const double x = normal(), v0 = 1 + c * x;
+      if (v0 <= 0) continue;
+      const double v = v0 * v0 * v0;
+      const double u = uniform();
+      if (u < 1 - 0.0331 * x * x * x * x) return d * v;
+      if (u > 0 && std::log(u) < 0.5 * x * x + d * (1 - v + std::log(v))) return d * v;
+    }
   }
   // A draw of an input given as a distribution of half-width (or standard uncertainty).
   double draw(Distribution d, double half_width_or_u) {
