@@ -173,8 +173,9 @@ def main():
         pages = len(re.findall(rb"/Type\s*/Page[^s]", blob))
         if not blob.startswith(b"%PDF") or not 3 <= pages <= 60:
             problems.append("the PDF has %d pages" % pages)
-        if b"/MediaBox [0 0 595" not in blob and b"/MediaBox[0 0 595" not in blob:
-            problems.append("the PDF's pages are not A4 (595 x 842 pt)")
+        boxes = re.findall(rb"/MediaBox\s*\[\s*0\s+0\s+([0-9.]+)\s+([0-9.]+)\s*\]", blob)
+        if not boxes or any(abs(float(w) - 595.3) > 2 or abs(float(h) - 841.9) > 2 for w, h in boxes):
+            problems.append("the PDF's pages are not A4 (595 x 842 pt): %s" % boxes[:3])
         if problems:
             fail("\n".join(problems[:40]))
         print("ok: %d numbers of calibration.json in the page, %d figures, %d PDF pages"
