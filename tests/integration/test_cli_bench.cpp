@@ -98,9 +98,15 @@ TEST(CliBench, AReadyBenchIsATableOfAnsweringInstrumentsAndExitZero) {
 TEST(CliBench, ABenchWithoutItsInstrumentsIsNotReadyAndSaysWhichExitThree) {
   BenchProcesses bench("cli-bench-down", 0.0);
   bench.kill_simulator();
-  // The daemon probes its idle bench at most once a second: the next probe is after the kill.
-  std::this_thread::sleep_for(1100ms);
-  const Cli r = calbench_cli("bench" + client_flags(bench));
+  // The daemon probes its idle bench at most once a second, and a probe under way when the
+  // simulator died may have reached some instruments: ask until a probe started after the kill
+  // (bounded).
+  Cli r;
+  for (int k = 0; k < 10; ++k) {
+    std::this_thread::sleep_for(1100ms);
+    r = calbench_cli("bench" + client_flags(bench));
+    if (r.out.find("HEWLETT-PACKARD") == std::string::npos) break;
+  }
   EXPECT_EQ(r.exit_code, 3) << r.all();
   EXPECT_EQ(row_of(r.out, "dmm-x").at(3), "no") << r.out;
   const auto reasons = r.out.substr(r.out.find("not ready:"));
