@@ -73,6 +73,12 @@ class BenchAborted : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
+// A commanded angle of one stage, for move_together.
+struct StageTarget {
+  std::string stage;
+  double target_deg = 0;
+};
+
 class BenchIo {
  public:
   virtual ~BenchIo() = default;
@@ -95,6 +101,15 @@ class BenchIo {
   // A profile without a homed bit (oriental-az) answers false: homing again is always safe.
   virtual bool homed(const std::string& stage) = 0;
   virtual double move(const std::string& stage, double target_deg) = 0;  // measured position
+  // Every stage of `targets` at once: each move is commanded, then the drives are polled
+  // together until all are in position; returns where each stopped, in the order given. A
+  // fault of one stage (a BenchFault naming it) stops the others. This default moves them one
+  // after the other (for benches that cannot do better, and the tests' fakes).
+  virtual std::vector<double> move_together(const std::vector<StageTarget>& targets) {
+    std::vector<double> at;
+    for (const StageTarget& t : targets) at.push_back(move(t.stage, t.target_deg));
+    return at;
+  }
   // All meters of the channels integrate at once: READ? is sent to every meter (each has its
   // own link), then each reply is read. A lost trigger is detected by the protocol (no reply
   // to READ?: a retryable timeout), never by comparing values; readings are never stale.

@@ -424,8 +424,9 @@ void Campaign::home_stage(const std::string& stage, const PlannedPosition* p) {
   measured_deg_[stage] = 0.0;
 }
 
-void Campaign::move_stages(const StageTargets& targets, const PlannedPosition* p) {
-  bool moved = false;
+void Campaign::move_stages(const StageTargets& targets, const StageSides& approach,
+                           const PlannedPosition* p) {
+  StageTargets todo;
   double settle_s = 0;
   for (const auto& [stage, deg] : targets) {
     const instruments::StageConfig* config = bench_.find_stage(stage);
@@ -437,32 +438,46 @@ void Campaign::move_stages(const StageTargets& targets, const PlannedPosition* p
     if (last != commanded_deg_.end() && std::fabs(last->second - deg) <= 1e-9 &&
         known != measured_deg_.end() && std::fabs(known->second - deg) <= tolerance)
       continue;
-    check_stop();
-    set_state(RunState::moving);
-    commanded_deg_.erase(stage);
-    const double reached = with_retry("move", p, [&] {
-      const double at = io_.move(stage, deg);
-      if (!(std::fabs(at - deg) <= tolerance))
-        throw BenchFault(stage + ": stopped at " + degrees_text(at) + ", not within " +
-                             degrees_text(tolerance) + " of the commanded " + degrees_text(deg),
-                         stage, "move to " + degrees_text(deg), true);
-      return at;
-    });
-    set_state(RunState::moving);  // a recovery may have homed in between
-    measured_deg_[stage] = reached;
-    commanded_deg_[stage] = deg;
-    moved = true;
+    todo.emplace_back(stage, deg);
     settle_s =
         std::max(settle_s, sequence_.motion.settle_s.value_or(config ? config->settle_s : 0.0));
   }
-  if (moved) {
-    set_state(RunState::settling);
-    interruptible_wait(settle_s * bench_.time_scale.value_or(1.0));
-  }
+  if (todo.empty()) return;
+  check_stop();
+  set_state(RunState::moving);
+  for (const auto& [stage, deg] : todo) commanded_deg_.erase(stage);
+  // The stages move together, each reaching its target from the plan's side (approach_legs);
+  // after a recovery the legs are planned again from where the stages then are.
+  std::set<std::string> arrived;
+  with_retry("move", p, [&] {
+    StageTargets left;
+    for (const auto& target : todo)
+      if (!arrived.count(target.first)) left.push_back(target);
+    for (const StageTargets& leg : approach_legs(bench_, left, approach, measured_deg_)) {
+      std::vector<StageTarget> go;
+      for (const auto& [stage, deg] : leg) go.push_back({stage, deg});
+      const std::vector<double> at = io_.move_together(go);
+      for (std::size_t i = 0; i < go.size(); ++i) {
+        const double tolerance = tolerance_deg(go[i].stage);
+        measured_deg_[go[i].stage] = at.at(i);
+        if (!(std::fabs(at[i] - go[i].target_deg) <= tolerance))
+          throw BenchFault(go[i].stage + ": stopped at " + degrees_text(at[i]) + ", not within " +
+                               degrees_text(tolerance) + " of the commanded " +
+                               degrees_text(go[i].target_deg),
+                           go[i].stage, "move to " + degrees_text(go[i].target_deg), true);
+        for (const auto& [stage, deg] : left)
+          if (stage == go[i].stage && deg == go[i].target_deg) arrived.insert(stage);
+      }
+    }
+  });
+  set_state(RunState::moving);  // a recovery may have homed in between
+  for (const auto& [stage, deg] : todo) commanded_deg_[stage] = deg;
+  set_state(RunState::settling);
+  interruptible_wait(settle_s * bench_.time_scale.value_or(1.0));
 }
 
 void Campaign::measure_position(const PlannedPosition& p) {
-  move_stages(p.stage_deg, &p);
+  move_stages(p.stage_deg, p.approach, &p);
   set_state(RunState::measuring);
   // Equal samples are no evidence of a lost INIT (a noise-free channel that does not change
   // within a sweep reads the same every time): the driver detects a lost trigger by protocol.
@@ -620,7 +635,7 @@ void Campaign::execute_action(const PlannedAction& a) {
       break;
     case PlannedAction::Kind::move:
     case PlannedAction::Kind::park:
-      move_stages(a.targets, nullptr);
+      move_stages(a.targets, a.approach, nullptr);
       break;
     case PlannedAction::Kind::measure:
       measure_position(plan_.positions[*a.position]);

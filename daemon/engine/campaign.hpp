@@ -91,7 +91,8 @@ class Campaign {
   void execute();
   void execute_action(const PlannedAction& action);
   void measure_position(const PlannedPosition& position);
-  void move_stages(const StageTargets& targets, const PlannedPosition* position);
+  void move_stages(const StageTargets& targets, const StageSides& approach,
+                   const PlannedPosition* position);
   void home_stage(const std::string& stage, const PlannedPosition* position);
   void complete_sweeps_up_to(std::size_t position);
   void rewrite_derived_files();

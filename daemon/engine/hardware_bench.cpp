@@ -174,6 +174,62 @@ class HardwareBench final : public BenchIo {
     return r.position_deg;
   }
 
+  // Every move is commanded first, then each drive is read when its own schedule says (the
+  // earliest due first), one thread and one link at a time: the stages turn at once.
+  std::vector<double> move_together(const std::vector<StageTarget>& targets) override {
+    std::lock_guard io(io_mutex_);
+    struct Moving {
+      const StageTarget* target;
+      ModbusStage* stage;
+      std::string command;
+      MoveProgress progress;
+      std::optional<double> at_deg;
+    };
+    std::vector<Moving> moves;
+    for (const StageTarget& t : targets) {
+      char command[64];
+      std::snprintf(command, sizeof command, "move to %.4f deg", t.target_deg);
+      moves.push_back({&t, &stage_of(stage_slot(t.stage)), command, {}, std::nullopt});
+    }
+    // A fault of one stage stops those already commanded: none is left turning unwatched.
+    const auto stop_others = [&](const Moving* failed) {
+      for (Moving& m : moves)
+        if (&m != failed && m.progress.attempt > 0 && !m.at_deg) {
+          try {
+            m.stage->stop();
+          } catch (const std::exception&) {
+          }
+        }
+    };
+    Moving* current = nullptr;
+    try {
+      for (Moving& m : moves) {
+        current = &m;
+        m.progress = guarded(m.target->stage, m.command,
+                             [&] { return m.stage->start_move(m.target->target_deg); });
+      }
+      for (;;) {
+        Moving* due = nullptr;
+        for (Moving& m : moves)
+          if (!m.at_deg && (!due || m.progress.next_read < due->progress.next_read)) due = &m;
+        if (!due) break;
+        current = due;
+        guarded(due->target->stage, due->command, [&] {
+          due->stage->wait_for(due->progress.next_read, "during the " + due->command);
+          if (const auto r = due->stage->poll_move(due->progress)) due->at_deg = r->position_deg;
+        });
+        if (due->at_deg)
+          set_status(due->target->stage, [&](InstrumentStatus& s) { s.position_deg = due->at_deg; });
+      }
+    } catch (...) {
+      stop_others(current);
+      throw;
+    }
+    std::vector<double> at;
+    for (const Moving& m : moves) at.push_back(*m.at_deg);
+    return at;
+  }
+
   std::vector<ChannelReading> measure(const std::vector<calibration::Axis>& channels) override {
     std::lock_guard io(io_mutex_);
     std::vector<MeterSlot*> slots;

@@ -213,7 +213,7 @@ StageConfig parse_stage(const Reader& in, const json& j, const std::string& p) {
   in.only_keys(j, p,
                {"name", "endpoint", "profile", "counts_per_deg", "soft_limits_deg",
                 "speed_deg_per_s", "acceleration_deg_per_s2", "tolerance_deg", "settle_s",
-                "response_timeout_s", "kinematics", "description"});
+                "approach_deg", "response_timeout_s", "kinematics", "description"});
   StageConfig s;
   s.name = in.name(in.require(j, p, "name"), p + "/name");
   s.endpoint = in.string(in.require(j, p, "endpoint"), p + "/endpoint");
@@ -241,6 +241,7 @@ StageConfig parse_stage(const Reader& in, const json& j, const std::string& p) {
       in.positive_or(j, p, "acceleration_deg_per_s2", s.acceleration_deg_per_s2);
   s.tolerance_deg = in.positive_or(j, p, "tolerance_deg", s.tolerance_deg);
   s.settle_s = in.non_negative_or(j, p, "settle_s", s.settle_s);
+  s.approach_deg = in.non_negative_or(j, p, "approach_deg", s.approach_deg);
   s.response_timeout_s = in.positive_or(j, p, "response_timeout_s", s.response_timeout_s);
 
   const std::string kp = p + "/kinematics";

@@ -293,14 +293,6 @@ void ModbusStage::check_abort(const std::string& during) {
   }
 }
 
-void ModbusStage::wait_or_abort(Clock::duration interval, const std::string& during) {
-  {
-    std::unique_lock lock(abort_mutex_);
-    abort_cv_.wait_for(lock, interval, [&] { return abort_requested_; });
-  }
-  check_abort(during);
-}
-
 void ModbusStage::stop() {
   logged(log_.get(), name_, "stop", [&] {
     issue(StageAction::stop);
@@ -351,13 +343,16 @@ void ModbusStage::home_impl() {
     s = read_state();
   }
   if (s.alarm_code != 0 || s.status.alarm.value_or(false)) throw_alarm(s, "before homing");
+  // Expected: the way back to the zero at the motion settings (a drive that searches for its
+  // switch takes longer: the polls after the expected end space out with the overrun).
+  const double expected_s =
+      trapezoid_s(s.position_deg, options_.speed_deg_per_s, options_.acceleration_deg_per_s2) *
+      options_.time_scale;
   issue(StageAction::home);
   const auto start = Clock::now();
   bool seen_moving = false;
-  const auto interval = options_.max_poll;
   while (true) {
-    wait_or_abort(interval, during);
-    s = read_state();
+    s = read_state();  // the first at once: an alarm the command raised is seen now
     if (s.alarm_code != 0 || s.status.alarm.value_or(false)) throw_alarm(s, during);
     const bool moving = moving_of(s.status);
     seen_moving = seen_moving || moving;
@@ -379,10 +374,53 @@ void ModbusStage::home_impl() {
           hex(profile_.at(StageField::status).address) + " reads " + hex(s.status.raw) +
           "; stopped");
     }
+    wait_for(next_read_after(start, expected_s), during);
   }
 }
 
+Clock::time_point ModbusStage::next_read_after(Clock::time_point start, double expected_s) const {
+  const auto now = Clock::now();
+  const auto expected = std::chrono::duration_cast<Clock::duration>(
+      std::chrono::duration<double>(std::min(expected_s, 1e6)));
+  return now + poll_interval(now - start, expected, options_.min_poll, options_.max_poll);
+}
+
+void ModbusStage::wait_for(Clock::time_point until, const std::string& during) {
+  {
+    std::unique_lock lock(abort_mutex_);
+    abort_cv_.wait_until(lock, until, [&] { return abort_requested_; });
+  }
+  check_abort(during);
+}
+
 MoveResult ModbusStage::move_to_impl(double target_deg) {
+  MoveProgress progress = start_move_impl(target_deg);
+  const std::string during = "during the move to " + deg_text(target_deg);
+  while (true) {
+    if (const auto r = poll_move_impl(progress)) return *r;
+    wait_for(progress.next_read, during);
+  }
+}
+
+MoveProgress ModbusStage::start_move(double target_deg) {
+  const std::string what = "move to " + deg_text(target_deg);
+  return logged(log_.get(), name_, what, [&] { return start_move_impl(target_deg); });
+}
+
+std::optional<MoveResult> ModbusStage::poll_move(MoveProgress& progress) {
+  try {
+    const auto r = poll_move_impl(progress);
+    if (r)
+      log(WireDirection::event, "at " + deg_text(r->position_deg) + " after " +
+                                    std::to_string(r->attempts) + " attempt(s)");
+    return r;
+  } catch (const std::exception& e) {
+    log(WireDirection::event, e.what());
+    throw;
+  }
+}
+
+MoveProgress ModbusStage::start_move_impl(double target_deg) {
   if (!std::isfinite(target_deg)) {
     throw SoftLimitError(describe() + ": move target is not a number");
   }
@@ -393,14 +431,11 @@ MoveResult ModbusStage::move_to_impl(double target_deg) {
   }
   const std::string during = "during the move to " + deg_text(target_deg);
   check_abort(during);
-  const std::int64_t target_counts = profile_.counts_from_deg(target_deg);
-  const auto speed_counts =
-      counts_for(StageField::speed, options_.speed_deg_per_s, "speed_deg_per_s");
-  const auto accel_counts = counts_for(StageField::acceleration, options_.acceleration_deg_per_s2,
-                                       "acceleration_deg_per_s2");
-  const auto writes = profile_.move_writes(target_counts, speed_counts, accel_counts);
-
-  StageState s = read_state();
+  MoveProgress m;
+  m.target_deg = target_deg;
+  m.target_counts = profile_.counts_from_deg(target_deg);
+  m.state = read_state();
+  const StageState& s = m.state;
   if (s.alarm_code != 0 || s.status.alarm.value_or(false)) {
     throw_alarm(s, "before the move to " + deg_text(target_deg) + " (reset the alarm first)");
   }
@@ -412,70 +447,99 @@ MoveResult ModbusStage::move_to_impl(double target_deg) {
             "): the drive restarted or was never homed; home it first",
         "read " + hex(profile_.at(StageField::status).address) + " (status)");
   }
-  const auto move_start = Clock::now();
-  const int attempts_allowed = 1 + std::max(0, options_.max_move_retries);
-  double last_miss_deg = 0;
-  for (int attempt = 1; attempt <= attempts_allowed; ++attempt) {
-    const double distance_deg = std::fabs(target_deg - s.position_deg);
-    const double ramp_s = options_.speed_deg_per_s / options_.acceleration_deg_per_s2;
-    const double expected_s =
-        (distance_deg / options_.speed_deg_per_s + ramp_s) * options_.time_scale;
-    const double timeout_s = expected_s + options_.move_margin_s;
-    const auto interval = std::clamp(std::chrono::duration_cast<std::chrono::milliseconds>(
-                                         std::chrono::duration<double>(expected_s / 20.0)),
-                                     options_.min_poll, options_.max_poll);
+  m.move_start = Clock::now();
+  command_attempt(m);
+  return m;
+}
 
-    for (const auto& w : writes) {
-      const auto field = profile_.field_at(w.address).value_or(StageField::target);
-      write_words(w.address, w.words, field);
-    }
-    if (profile_.commands.contains(StageAction::move)) issue(StageAction::move);
-
-    const auto start = Clock::now();
-    bool seen_moving = false;
-    while (true) {
-      wait_or_abort(interval, during);
-      s = read_state();
-      if (s.alarm_code != 0 || s.status.alarm.value_or(false)) throw_alarm(s, during);
-      const bool moving = moving_of(s.status);
-      seen_moving = seen_moving || moving;
-      const bool stopped = !moving && s.status.in_position.value_or(true);
-      const double miss_deg = std::fabs(s.position_deg - target_deg);
-      const double elapsed_s = seconds_since(start);
-      if (stopped && miss_deg <= options_.tolerance_deg) {
-        if (options_.settle_s > 0) {
-          wait_or_abort(std::chrono::duration_cast<Clock::duration>(
-                            std::chrono::duration<double>(options_.settle_s)),
-                        during);
-          s = read_state();
-          if (s.alarm_code != 0 || s.status.alarm.value_or(false)) throw_alarm(s, during);
-        }
-        return MoveResult{target_deg, s.position_deg, attempt, seconds_since(move_start)};
-      }
-      // Stopped off target: a miss, once the stage had the chance to start.
-      if (stopped && (seen_moving || elapsed_s >= expected_s)) {
-        last_miss_deg = miss_deg;
-        break;
-      }
-      if (elapsed_s > timeout_s) {
-        try {
-          issue(StageAction::stop);
-        } catch (const InstrumentError&) {
-        }
-        throw StageTimeoutError(
-            describe() + ": move to " + deg_text(target_deg) + " (target register " +
-            hex(profile_.at(StageField::target).address) + "): did not reach it within " +
-            human_duration(timeout_s) + " (attempt " + std::to_string(attempt) + "); position " +
-            deg_text(s.position_deg) + ", status register " +
-            hex(profile_.at(StageField::status).address) + " reads " + hex(s.status.raw) +
-            "; stopped");
-      }
-    }
+void ModbusStage::command_attempt(MoveProgress& m) {
+  ++m.attempt;
+  const double distance_deg = std::fabs(m.target_deg - m.state.position_deg);
+  // The timeout keeps its margin over the profile's upper bound; the reads follow the
+  // profile's own duration.
+  const double ramp_s = options_.speed_deg_per_s / options_.acceleration_deg_per_s2;
+  m.timeout_s = (distance_deg / options_.speed_deg_per_s + ramp_s) * options_.time_scale +
+                options_.move_margin_s;
+  m.expected_s =
+      trapezoid_s(distance_deg, options_.speed_deg_per_s, options_.acceleration_deg_per_s2) *
+      options_.time_scale;
+  m.seen_moving = false;
+  m.settling = false;
+  const auto speed_counts =
+      counts_for(StageField::speed, options_.speed_deg_per_s, "speed_deg_per_s");
+  const auto accel_counts = counts_for(StageField::acceleration, options_.acceleration_deg_per_s2,
+                                       "acceleration_deg_per_s2");
+  for (const auto& w : profile_.move_writes(m.target_counts, speed_counts, accel_counts)) {
+    const auto field = profile_.field_at(w.address).value_or(StageField::target);
+    write_words(w.address, w.words, field);
   }
-  throw StageTimeoutError(describe() + ": missed " + deg_text(target_deg) + " by " +
-                          deg_text(last_miss_deg) + " (tolerance " +
-                          deg_text(options_.tolerance_deg) + ") after " +
-                          std::to_string(attempts_allowed) + " attempts");
+  if (profile_.commands.contains(StageAction::move)) issue(StageAction::move);
+  m.attempt_start = Clock::now();
+  m.next_read = m.attempt_start;  // the first status read follows the command at once
+}
+
+std::optional<MoveResult> ModbusStage::poll_move_impl(MoveProgress& m) {
+  const std::string during = "during the move to " + deg_text(m.target_deg);
+  check_abort(during);
+  StageState& s = m.state;
+  s = read_state();
+  if (s.alarm_code != 0 || s.status.alarm.value_or(false)) throw_alarm(s, during);
+  if (m.settling) return MoveResult{m.target_deg, s.position_deg, m.attempt, seconds_since(m.move_start)};
+  const bool moving = moving_of(s.status);
+  m.seen_moving = m.seen_moving || moving;
+  const bool stopped = !moving && s.status.in_position.value_or(true);
+  const double miss_deg = std::fabs(s.position_deg - m.target_deg);
+  const double elapsed_s = seconds_since(m.attempt_start);
+  // A drive may still show its last in-position state right after the command: "stopped" is
+  // believed once it was seen moving or the motion's expected time has passed.
+  const bool started = m.seen_moving || elapsed_s >= m.expected_s;
+  if (stopped && started && miss_deg <= options_.tolerance_deg) {
+    if (options_.settle_s <= 0)
+      return MoveResult{m.target_deg, s.position_deg, m.attempt, seconds_since(m.move_start)};
+    m.settling = true;
+    m.next_read = Clock::now() + std::chrono::duration_cast<Clock::duration>(
+                                     std::chrono::duration<double>(options_.settle_s));
+    return std::nullopt;
+  }
+  if (stopped && started) {  // stopped off target: a miss
+    const int attempts_allowed = 1 + std::max(0, options_.max_move_retries);
+    if (m.attempt >= attempts_allowed)
+      throw StageTimeoutError(describe() + ": missed " + deg_text(m.target_deg) + " by " +
+                              deg_text(miss_deg) + " (tolerance " +
+                              deg_text(options_.tolerance_deg) + ") after " +
+                              std::to_string(attempts_allowed) + " attempts");
+    command_attempt(m);
+    return std::nullopt;
+  }
+  if (elapsed_s > m.timeout_s) {
+    try {
+      issue(StageAction::stop);
+    } catch (const InstrumentError&) {
+    }
+    throw StageTimeoutError(
+        describe() + ": move to " + deg_text(m.target_deg) + " (target register " +
+        hex(profile_.at(StageField::target).address) + "): did not reach it within " +
+        human_duration(m.timeout_s) + " (attempt " + std::to_string(m.attempt) + "); position " +
+        deg_text(s.position_deg) + ", status register " +
+        hex(profile_.at(StageField::status).address) + " reads " + hex(s.status.raw) +
+        "; stopped");
+  }
+  m.next_read = next_read_after(m.attempt_start, m.expected_s);
+  return std::nullopt;
+}
+
+double trapezoid_s(double distance_deg, double speed_deg_per_s, double acceleration_deg_per_s2) {
+  const double d = std::fabs(distance_deg), v = speed_deg_per_s, a = acceleration_deg_per_s2;
+  if (!(d > 0) || !(v > 0) || !(a > 0)) return 0.0;
+  return d >= v * v / a ? d / v + v / a : 2.0 * std::sqrt(d / a);
+}
+
+Clock::duration poll_interval(Clock::duration elapsed, Clock::duration expected,
+                              std::chrono::milliseconds min_poll,
+                              std::chrono::milliseconds max_poll) {
+  const Clock::duration lo = min_poll, hi = std::max<Clock::duration>(max_poll, min_poll);
+  if (elapsed < expected) return std::clamp<Clock::duration>(expected - elapsed, lo, hi);
+  return std::clamp<Clock::duration>((elapsed - expected) / 8, lo, hi);
 }
 
 }  // namespace calbench::instruments

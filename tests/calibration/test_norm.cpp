@@ -122,5 +122,59 @@ TEST(NormFit, TooFewOrDegeneratePositionsAreErrors) {
   }
 }
 
+// The outputs of a tumble in the plane spanned by the unit vectors a and b, with the paper's
+// bias and scale, a little misalignment and noise of 5e-5 g (the simulated ADXL335's).
+std::vector<Reading> tumble_plane(const Vector3& a, const Vector3& b, NormalSource& noise) {
+  std::vector<Reading> readings;
+  for (double deg : testing::equal_steps_deg(36)) {
+    const double c = std::cos(testing::radians(deg)), s = std::sin(testing::radians(deg));
+    const Vector3 f{c * a[0] + s * b[0], c * a[1] + s * b[1], c * a[2] + s * b[2]};
+    Reading r;
+    r.output = {8.58 + 1.58 * (f[0] + 0.003 * f[1] + 5e-5 * noise.next()),
+                8.47 + 1.62 * (f[1] - 0.002 * f[2] + 5e-5 * noise.next()),
+                8.65 + 1.66 * (f[2] + 5e-5 * noise.next())};
+    readings.push_back(r);
+  }
+  return readings;
+}
+
+// Issue 10: on the first sweep's plane, and on the first two, the fit ran some 1600
+// Levenberg-Marquardt iterations (12-16 ms) before giving up. The conditioning of the
+// positions' geometry refuses it at once, saying how many planes there are.
+TEST(NormFit, OneOrTwoTumblePlanesAreRefusedFromTheirGeometryBeforeIterating) {
+  NormalSource noise(11);
+  const Vector3 x{1, 0, 0}, y{0, 1, 0}, z{0, 0, 1};
+  const std::vector<Reading> first = tumble_plane(x, z, noise);
+  try {
+    fit_norm(group_positions(first));
+    FAIL() << "one plane must not give a norm calibration";
+  } catch (const CalibrationError& e) {
+    EXPECT_NE(std::string(e.what()).find("degenerate geometry: the 36 positions lie on one "
+                                         "tumble plane"),
+              std::string::npos)
+        << e.what();
+  }
+  std::vector<Reading> two = first;
+  for (const Reading& r : tumble_plane(y, z, noise)) two.push_back(r);
+  try {
+    fit_norm(group_positions(two));
+    FAIL() << "two planes must not give a norm calibration";
+  } catch (const CalibrationError& e) {
+    EXPECT_NE(std::string(e.what()).find("the 72 positions lie on two tumble planes"),
+              std::string::npos)
+        << e.what();
+  }
+  // A third plane (as paper-3axis.json's Z sweep at index 45 deg) determines the model.
+  const double h = std::sqrt(0.5);
+  std::vector<Reading> three = two;
+  for (const Reading& r : tumble_plane({h, -h, 0}, z, noise)) three.push_back(r);
+  const NormFit fit = fit_norm(group_positions(three));
+  EXPECT_NEAR(fit.scale_per_g[0], 1.58, 1e-3);
+  EXPECT_NEAR(fit.scale_per_g[1], 1.62, 1e-3);
+  EXPECT_NEAR(fit.scale_per_g[2], 1.66, 1e-3);
+  EXPECT_NEAR(fit.bias[0], 8.58, 1e-3);
+  EXPECT_LT(fit.residual_rms_g, 2e-4);
+}
+
 }  // namespace
 }  // namespace calbench::calibration

@@ -1,4 +1,4 @@
-add_executable(test_engine test_plan.cpp test_journal.cpp test_run_files.cpp
+add_executable(test_engine test_plan.cpp test_plan_motion.cpp test_campaign_together.cpp test_journal.cpp test_run_files.cpp
                test_campaign_motion.cpp test_campaign_retry.cpp test_campaign_resume.cpp
                test_campaign_io_errors.cpp test_tumble_convention.cpp test_report_marks.cpp)
 target_link_libraries(test_engine PRIVATE calbench_engine GTest::gtest_main calbench_warnings)

@@ -106,6 +106,15 @@ class FakeBench final : public BenchIo {
     position_deg[stage] = arrive ? arrive(stage, target_deg) : target_deg;
     return position_deg[stage];
   }
+  // Logged as one "move_together" call naming the stages ("[sweep,index]"), then each move.
+  std::vector<double> move_together(const std::vector<StageTarget>& targets) override {
+    std::string stages;
+    for (const StageTarget& t : targets) stages += (stages.empty() ? "" : ",") + t.stage;
+    call("move_together", "[" + stages + "]");
+    std::vector<double> at;
+    for (const StageTarget& t : targets) at.push_back(move(t.stage, t.target_deg));
+    return at;
+  }
   // A noise-free sensor with a diagonal sensitivity: u = 2.5 + 1.5 f (each channel its axis).
   std::vector<ChannelReading> measure(const std::vector<calibration::Axis>& channels) override {
     const double sweep = position_deg[bench_.sweep_stage().name];

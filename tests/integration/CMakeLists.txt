@@ -41,6 +41,15 @@ if(TARGET calbench-sim AND TARGET calbenchd)
   target_link_libraries(bench_engine PRIVATE calbench_client nlohmann_json::nlohmann_json calbench_warnings)
   target_compile_definitions(bench_engine PRIVATE CALBENCH_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
                              CALBENCH_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
+
+  # The paper's campaign at --time-scale 0.1 beside its physical limit: not built by default
+  # (cmake --build build --target bench_campaign; it takes some 40 s to run).
+  add_executable(bench_campaign EXCLUDE_FROM_ALL bench_campaign.cpp bench_processes.cpp)
+  target_link_libraries(bench_campaign PRIVATE calbench_client calbench_engine
+                        nlohmann_json::nlohmann_json calbench_warnings)
+  target_compile_definitions(bench_campaign PRIVATE CALBENCH_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+                             CALBENCH_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
+  add_dependencies(bench_campaign calbench-sim calbenchd)
 endif()
 
 # The retry policy against the real executables: every fault kind at every phase, the

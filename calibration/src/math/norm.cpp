@@ -1,6 +1,8 @@
 #include "calbench/calibration/norm.hpp"
 
+#include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <string>
 
 #include <Eigen/Dense>
@@ -10,6 +12,12 @@ namespace calbench::calibration {
 namespace {
 
 constexpr int parameter_count = 9;  // a_yz, a_zy, a_zx, s_x, s_y, s_z, b_x, b_y, b_z
+
+// Of the quadric design's first singular value (check_conditioning). Measured: the ninth is
+// 0.11 on the paper sequence's three tumble planes (calbench-sim), 0.033 on the hand-placed
+// Xsens recording; 3.0e-4 on its first two planes, and on its first plane alone the sixth is
+// 3.6e-4: noise and nothing else. The limit sits a decade from both.
+constexpr double norm_conditioning_limit = 3e-3;
 
 Eigen::Vector3d calibrated(const Eigen::VectorXd& x, const Eigen::Vector3d& u) {
   const Eigen::Vector3d v((u(0) - x(6)) / x(3), (u(1) - x(7)) / x(4), (u(2) - x(8)) / x(5));
@@ -50,6 +58,46 @@ struct NormResiduals {
   }
 };
 
+// The outputs of static positions lie on an ellipsoid (the norm model's nine parameters are
+// those of a general ellipsoid up to a rotation); they determine it only when no other quadric
+// passes through them all. Points on one tumble plane lie on a conic, which a 5-dimensional
+// family of quadrics contains; points on two planes lie on two conics, contained by the
+// ellipsoid and by the pair of planes. So the design matrix of the general quadric
+// (x^2, y^2, z^2, xy, xz, yz, x, y, z, 1) has rank 5 on one plane, 8 on two, 9 when the
+// positions determine the model: a rank below 9 is refused here, before Levenberg-Marquardt
+// spends a thousand iterations wandering along the valley of equivalent answers.
+void check_conditioning(const Eigen::MatrixXd& u) {
+  // Centred and scaled alike on every channel (not per channel: an output that barely changes
+  // must stay small, not be blown up to the size of the others' swing).
+  const Eigen::RowVector3d centre = u.colwise().mean();
+  double half_range = 0;
+  for (int c = 0; c < 3; ++c)
+    half_range = std::max(half_range, (u.col(c).maxCoeff() - u.col(c).minCoeff()) / 2.0);
+  Eigen::MatrixXd q(u.rows(), 10);
+  for (Eigen::Index j = 0; j < u.rows(); ++j) {
+    const Eigen::RowVector3d v = (u.row(j) - centre) / half_range;
+    q.row(j) << v(0) * v(0), v(1) * v(1), v(2) * v(2), v(0) * v(1), v(0) * v(2), v(1) * v(2),
+        v(0), v(1), v(2), 1.0;
+  }
+  const Eigen::JacobiSVD<Eigen::MatrixXd> svd(q);
+  const Eigen::VectorXd& s = svd.singularValues();
+  int rank = 0;
+  for (Eigen::Index k = 0; k < s.size(); ++k)
+    if (s(k) > norm_conditioning_limit * s(0)) ++rank;
+  if (rank >= 9) return;
+  char ratio[32];
+  std::snprintf(ratio, sizeof ratio, "%.2g", s(8) / s(0));
+  const std::string where = rank <= 5   ? "lie on one tumble plane"
+                            : rank == 8 ? "lie on two tumble planes"
+                                        : "do not spread over three tumble planes";
+  throw CalibrationError("norm model: degenerate geometry: the " + std::to_string(u.rows()) +
+                         " positions " + where +
+                         " and do not determine all nine parameters (the ninth singular value "
+                         "of the quadric design is " +
+                         ratio + " of the first, below 0.003); tumble in a third plane or spread "
+                         "the orientations");
+}
+
 }  // namespace
 
 NormFit fit_norm(std::span<const Position> positions, const NormOptions& options) {
@@ -75,6 +123,8 @@ NormFit fit_norm(std::span<const Position> positions, const NormOptions& options
     x(3 + c) = half_range;
     x(6 + c) = u.col(c).mean();
   }
+
+  check_conditioning(u);
 
   NormResiduals residuals{u};
   Eigen::LevenbergMarquardt<NormResiduals> lm(residuals);

@@ -1,8 +1,10 @@
 // A Modbus rotary stage driven through a register-map profile: home, move absolute in degrees
 // and wait until in position, stop, reset an alarm, read position and status.
-// Waiting for a move reads the status register at an interval derived from the move (that
-// periodic read is the Modbus protocol's only way to learn the state), sleeping in between on
-// a condition variable, so request_abort() from another thread wakes it at once.
+// Waiting for a move or a homing reads the status register (the Modbus protocol's only way to
+// learn the state) at once after the command, then on a schedule from the motion's expected
+// time (poll_interval), sleeping in between on a condition variable, so request_abort() from
+// another thread wakes it at once. A move can also be started and polled in two halves
+// (start_move, poll_move), so that one thread moves several stages at once.
 #pragma once
 
 #include <chrono>
@@ -54,6 +56,34 @@ struct MoveResult {
   double elapsed_s = 0.0;
 };
 
+// The trapezoid profile's duration of a move (triangular when it never reaches the speed), in
+// the stage's physical seconds.
+double trapezoid_s(double distance_deg, double speed_deg_per_s, double acceleration_deg_per_s2);
+
+// How long to wait before the next status read, `elapsed` after a command whose motion is
+// expected to take `expected` (real time, the time scale applied). During the motion at most
+// max_poll (an alarm or a stall is seen that soon), waking at its expected end; after it, an
+// eighth of the overrun within [min_poll, max_poll], so that a drive that is late (its
+// in-position window, a slow homing search) is seen within about 1/8 of its lateness and a
+// long wait costs few reads.
+std::chrono::steady_clock::duration poll_interval(std::chrono::steady_clock::duration elapsed,
+                                                  std::chrono::steady_clock::duration expected,
+                                                  std::chrono::milliseconds min_poll,
+                                                  std::chrono::milliseconds max_poll);
+
+// A move under way, between start_move() and the poll_move() that finds it in position.
+struct MoveProgress {
+  double target_deg = 0.0;
+  std::int64_t target_counts = 0;
+  int attempt = 0;
+  bool seen_moving = false;
+  bool settling = false;    // in position; the final read comes after options().settle_s
+  double expected_s = 0.0;  // this attempt's, real seconds
+  double timeout_s = 0.0;
+  std::chrono::steady_clock::time_point move_start{}, attempt_start{}, next_read{};
+  StageState state;  // the last read
+};
+
 class ModbusStage {
  public:
   // link: the shared connection for this uri's link (ModbusLinkPool); null makes a private one.
@@ -65,6 +95,15 @@ class ModbusStage {
   // Refuses (StageNotHomedError, nothing written) when the profile has a homed bit and it
   // reads 0: a drive that restarted has forgotten its home and would answer alarm 3.
   MoveResult move_to(double target_deg);
+  // move_to() in two halves. start_move() makes the same checks, commands the move and reads
+  // the status at once; poll_move() reads it again (call it at progress.next_read: wait_for()
+  // sleeps until then) and returns the result once in position, commanding the move again
+  // after a miss. Both throw what move_to() throws, and log as it does.
+  MoveProgress start_move(double target_deg);
+  std::optional<MoveResult> poll_move(MoveProgress& progress);
+  // Sleeps until `until`, waking early on request_abort() (then stops the stage and throws
+  // StageAbortedError).
+  void wait_for(std::chrono::steady_clock::time_point until, const std::string& during);
   void stop();
   void reset_alarm();  // StageAlarmError when the alarm stays
   double position_deg();
@@ -101,6 +140,11 @@ class ModbusStage {
  private:
   void home_impl();
   MoveResult move_to_impl(double target_deg);
+  MoveProgress start_move_impl(double target_deg);
+  std::optional<MoveResult> poll_move_impl(MoveProgress& progress);
+  void command_attempt(MoveProgress& progress);
+  std::chrono::steady_clock::time_point next_read_after(
+      std::chrono::steady_clock::time_point start, double expected_s) const;
   void reset_alarm_impl();
   void issue(StageAction action);
   void write_words(std::uint16_t address, std::span<const std::uint16_t> words, StageField field);
@@ -111,8 +155,6 @@ class ModbusStage {
   void write_field(StageField field, std::int64_t value);
   std::string context(std::string_view operation, StageField field) const;
   [[noreturn]] void throw_alarm(const StageState& state, const std::string& during) const;
-  // Sleeps, waking early on request_abort(); throws StageAbortedError after stopping.
-  void wait_or_abort(std::chrono::steady_clock::duration interval, const std::string& during);
   void check_abort(const std::string& during);
 
   std::string name_;
