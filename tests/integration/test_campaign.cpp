@@ -308,7 +308,7 @@ INSTANTIATE_TEST_SUITE_P(
                   {{"target", "index"},
                    {"kind", "exception"},
                    {"code", 4},
-                   {"when", after(12)},
+                   {"when", after(16)},
                    {"count", 0}},
                   "failed",
                   "index",
