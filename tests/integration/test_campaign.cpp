@@ -107,9 +107,11 @@ TEST(Campaign, PaperSequenceCompletesAndRecoversTheSimulatorsSensor) {
   EXPECT_EQ(report.find("http://"), report.find("http://www.w3.org/2000/svg"))
       << "no external assets";
 
-  // calbench calibrate on readings.csv reproduces calibration.json exactly.
+  // calbench calibrate on readings.csv reproduces calibration.json exactly (with the run's
+  // budget inputs: the bench's uncertainty_inputs, the sequence's range and NPLC).
   const fs::path again = bench.dir() / "again.json";
-  ASSERT_EQ(run_cli("calibrate " + (run / "readings.csv").string() + " --json " + again.string()),
+  ASSERT_EQ(run_cli("calibrate " + (run / "readings.csv").string() + " --run " +
+                        (run / "run.json").string() + " --json " + again.string()),
             0);
   EXPECT_EQ(read_json(again), cal);
 
@@ -221,6 +223,8 @@ struct FaultCase {
   std::string instrument;
   std::string message;  // in last_error when the run fails
 };
+// ctest's test names carry the parameter as gtest prints it: its name, not a byte dump.
+void PrintTo(const FaultCase& c, std::ostream* out) { *out << c.name; }
 
 class SimulatorFault : public ::testing::TestWithParam<FaultCase> {};
 
@@ -308,6 +312,9 @@ INSTANTIATE_TEST_SUITE_P(
                   {{"target", "index"},
                    {"kind", "exception"},
                    {"code", 4},
+                   // 16: the homing at the start reads the alarm register first, and the
+                   // index's first move goes with the X sweep's first position: the fault
+                   // fires at the Y sweep start, after the X readings.
                    {"when", after(16)},
                    {"count", 0}},
                   "failed",
