@@ -312,8 +312,10 @@ INSTANTIATE_TEST_SUITE_P(
                   {{"target", "index"},
                    {"kind", "exception"},
                    {"code", 4},
-                   // 13: the homing at the start reads the alarm register first.
-                   {"when", after(13)},
+                   // 16: the homing at the start reads the alarm register first, and the
+                   // index's first move goes with the X sweep's first position: the fault
+                   // fires at the Y sweep start, after the X readings.
+                   {"when", after(16)},
                    {"count", 0}},
                   "failed",
                   "index",
