@@ -8,6 +8,13 @@ set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 if(NOT CMAKE_BUILD_TYPE)
   set(CMAKE_BUILD_TYPE RelWithDebInfo)
 endif()
+# Line tables only: backtraces, gdb and perf keep file:line, and the build takes a third less
+# time than with full -g (GCC 12 on this project: http_server.cpp 49 s -> 35 s of CPU,
+# uncertainty.cpp 16.5 s -> 10.7 s). Flags given on the command line are left alone.
+if(CMAKE_CXX_FLAGS_RELWITHDEBINFO STREQUAL "-O2 -g -DNDEBUG")
+  set(CMAKE_CXX_FLAGS_RELWITHDEBINFO "-O2 -g1 -DNDEBUG" CACHE STRING
+      "Flags of RelWithDebInfo builds (line tables only)" FORCE)
+endif()
 
 set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 
