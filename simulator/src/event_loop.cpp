@@ -6,13 +6,24 @@
 #include <unistd.h>
 
 #include <spdlog/spdlog.h>
+#include <algorithm>
 #include <cerrno>
 #include <cmath>
 #include <cstring>
+#include <optional>
 #include <stdexcept>
 #include <vector>
 
 namespace calbench::simulator {
+
+timespec EventLoop::poll_timeout(double wait_s) {
+  // To the microsecond, rounded up: poll()'s whole milliseconds woke a reply due in 200.3 ms
+  // at 201 ms, a meter's READ? late by half a millisecond on average.
+  if (!(wait_s > 0)) return {0, 0};
+  const double us = std::ceil(std::min(wait_s, 1e6) * 1e6);
+  const auto whole_s = static_cast<std::time_t>(us / 1e6);
+  return {whole_s, static_cast<long>(us - static_cast<double>(whole_s) * 1e6) * 1000L};
+}
 
 void EventLoop::watch(int fd, Callback on_readable) { watched_[fd] = std::move(on_readable); }
 
@@ -73,17 +84,14 @@ void EventLoop::run() {
       if (!node.empty()) node.mapped().second();
     }
     if (!running_) break;
-    int timeout_ms = -1;
-    if (!deadlines_.empty()) {
-      const double wait_s = deadlines_.begin()->first - now_s();
-      timeout_ms = wait_s <= 0 ? 0 : static_cast<int>(std::ceil(wait_s * 1000.0));
-    }
+    std::optional<timespec> timeout;
+    if (!deadlines_.empty()) timeout = poll_timeout(deadlines_.begin()->first - now_s());
     fds.clear();
     for (const auto& [fd, cb] : watched_) fds.push_back({fd, POLLIN, 0});
-    const int n = poll(fds.data(), fds.size(), timeout_ms);
+    const int n = ppoll(fds.data(), fds.size(), timeout ? &*timeout : nullptr, nullptr);
     if (n < 0) {
       if (errno == EINTR) continue;
-      throw std::runtime_error(std::string("poll: ") + std::strerror(errno));
+      throw std::runtime_error(std::string("ppoll: ") + std::strerror(errno));
     }
     for (const pollfd& p : fds) {
       if (!(p.revents & (POLLIN | POLLHUP | POLLERR))) continue;

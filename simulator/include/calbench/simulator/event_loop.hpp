@@ -1,7 +1,9 @@
-// One thread, one poll(): readable descriptors and deadlines. Every endpoint of the simulator
-// lives on it, so no state is shared across threads and nothing polls busily: poll() sleeps
+// One thread, one ppoll(): readable descriptors and deadlines. Every endpoint of the simulator
+// lives on it, so no state is shared across threads and nothing polls busily: ppoll() sleeps
 // until a descriptor is readable or the next deadline.
 #pragma once
+
+#include <time.h>
 
 #include <cstdint>
 #include <functional>
@@ -31,6 +33,10 @@ class EventLoop {
   // Runs until stop(); SIGTERM and SIGINT stop it too.
   void run();
   void stop() { running_ = false; }
+
+  // The ppoll() timeout for a deadline wait_s seconds away: to the microsecond, never early,
+  // zero when it is due.
+  static timespec poll_timeout(double wait_s);
 
  private:
   Clock clock_;
