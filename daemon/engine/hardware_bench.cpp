@@ -56,6 +56,10 @@ class HardwareBench final : public BenchIo {
         o.min_deg = s.soft_limits_deg[0];
         o.max_deg = s.soft_limits_deg[1];
         o.settle_s = 0;  // the engine settles, interruptibly, in its settling state
+        // A simulated drive's in-position window is in the bench config; a real drive's is
+        // not (0: the reads after the profile's end find it), as in plan.hpp physical_limit.
+        if (bench.simulation)
+          o.in_position_s = bench.simulation->stage_options(s.name).in_position_settle_s;
         o.time_scale = time_scale;
         if (time_scale < 1.0) o.min_poll = std::chrono::milliseconds(1);
         o.link.response_timeout =
@@ -231,7 +235,8 @@ class HardwareBench final : public BenchIo {
           if (const auto r = due->stage->poll_move(due->progress)) due->at_deg = r->position_deg;
         });
         if (due->at_deg)
-          set_status(due->target->stage, [&](InstrumentStatus& s) { s.position_deg = due->at_deg; });
+          set_status(due->target->stage,
+                     [&](InstrumentStatus& s) { s.position_deg = due->at_deg; });
       }
     } catch (...) {
       stop_others(current);

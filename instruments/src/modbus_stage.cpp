@@ -346,7 +346,8 @@ void ModbusStage::home_impl() {
   // Expected: the way back to the zero at the motion settings (a drive that searches for its
   // switch takes longer: the polls after the expected end space out with the overrun).
   const double expected_s =
-      trapezoid_s(s.position_deg, options_.speed_deg_per_s, options_.acceleration_deg_per_s2) *
+      (trapezoid_s(s.position_deg, options_.speed_deg_per_s, options_.acceleration_deg_per_s2) +
+       options_.in_position_s) *
       options_.time_scale;
   issue(StageAction::home);
   const auto start = Clock::now();
@@ -456,12 +457,14 @@ void ModbusStage::command_attempt(MoveProgress& m) {
   ++m.attempt;
   const double distance_deg = std::fabs(m.target_deg - m.state.position_deg);
   // The timeout keeps its margin over the profile's upper bound; the reads follow the
-  // profile's own duration.
+  // profile's own duration and the drive's in-position window.
   const double ramp_s = options_.speed_deg_per_s / options_.acceleration_deg_per_s2;
-  m.timeout_s = (distance_deg / options_.speed_deg_per_s + ramp_s) * options_.time_scale +
+  m.timeout_s = (distance_deg / options_.speed_deg_per_s + ramp_s + options_.in_position_s) *
+                    options_.time_scale +
                 options_.move_margin_s;
   m.expected_s =
-      trapezoid_s(distance_deg, options_.speed_deg_per_s, options_.acceleration_deg_per_s2) *
+      (trapezoid_s(distance_deg, options_.speed_deg_per_s, options_.acceleration_deg_per_s2) +
+       options_.in_position_s) *
       options_.time_scale;
   m.seen_moving = false;
   m.settling = false;
@@ -484,7 +487,8 @@ std::optional<MoveResult> ModbusStage::poll_move_impl(MoveProgress& m) {
   StageState& s = m.state;
   s = read_state();
   if (s.alarm_code != 0 || s.status.alarm.value_or(false)) throw_alarm(s, during);
-  if (m.settling) return MoveResult{m.target_deg, s.position_deg, m.attempt, seconds_since(m.move_start)};
+  if (m.settling)
+    return MoveResult{m.target_deg, s.position_deg, m.attempt, seconds_since(m.move_start)};
   const bool moving = moving_of(s.status);
   m.seen_moving = m.seen_moving || moving;
   const bool stopped = !moving && s.status.in_position.value_or(true);
@@ -521,8 +525,7 @@ std::optional<MoveResult> ModbusStage::poll_move_impl(MoveProgress& m) {
         hex(profile_.at(StageField::target).address) + "): did not reach it within " +
         human_duration(m.timeout_s) + " (attempt " + std::to_string(m.attempt) + "); position " +
         deg_text(s.position_deg) + ", status register " +
-        hex(profile_.at(StageField::status).address) + " reads " + hex(s.status.raw) +
-        "; stopped");
+        hex(profile_.at(StageField::status).address) + " reads " + hex(s.status.raw) + "; stopped");
   }
   m.next_read = next_read_after(m.attempt_start, m.expected_s);
   return std::nullopt;

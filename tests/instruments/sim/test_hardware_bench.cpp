@@ -226,6 +226,40 @@ TEST_F(HardwareBenchSlowClock, MotionOverridesChangeTheMoveTime) {
   EXPECT_LT(slow_s / fast_s, 6.5) << slow_s << " s against " << fast_s << " s";
 }
 
+// issue 10 §3: the drive sets its in-position bit a window after the profile's end (the
+// simulated stage's in_position_settle_s). The driver read the status every min_poll (1 ms)
+// through that window; now the window is part of the expected time and one read at its end
+// finds the stage in position.
+class HardwareBenchInPositionWindow : public HardwareBenchVsSim {
+ protected:
+  void SetUp() override {
+    time_scale_ = 0.1;
+    HardwareBenchVsSim::SetUp();
+  }
+  void customize(json& config) override {
+    config["simulation"]["stages"]["sweep"]["in_position_settle_s"] = 0.3;  // 30 ms real
+  }
+};
+
+TEST_F(HardwareBenchInPositionWindow, OneStatusReadAtTheEndOfTheWindowFindsTheStageInPosition) {
+  io_->open();
+  io_->home("sweep");
+  log_->take();
+  // 20 deg at 30 deg/s and 60 deg/s^2: 1.167 s, and 0.3 s of window, at time scale 0.1.
+  EXPECT_NEAR(io_->move("sweep", 20.0), 20.0, 0.05);
+  int reads_after_command = 0;
+  bool commanded = false;
+  for (const std::string& line : log_lines()) {
+    if (contains(line, "sweep > unit 1 FC16 write 0x0008 (command)")) commanded = true;
+    if (commanded && contains(line, "sweep > unit 1 FC03 read")) ++reads_after_command;
+  }
+  EXPECT_TRUE(commanded);
+  // One at once after the command, one at the expected end (window included); one more for
+  // slack. Reading through the 30 ms window (every eighth of the overrun, at least 1 ms) took 15.
+  EXPECT_GE(reads_after_command, 2);
+  EXPECT_LE(reads_after_command, 3) << "status reads from the command to in position";
+}
+
 TEST_F(HardwareBenchVsSim, ASpeedTheRegisterCannotHoldIsRefusedNamingTheRegister) {
   io_->open();
   for (const double speed : {1e308, 3e6, std::numeric_limits<double>::infinity(), -1.0}) {

@@ -34,6 +34,11 @@ struct StageOptions {
   double move_margin_s = 2.0;  // move timeout = distance/speed + speed/accel + margin
   double home_timeout_s = 120.0;
   double settle_s = 0.0;  // wait after "in position" before the final position read
+  // The drive's in-position window: how long after the profile's end it sets the in-position
+  // bit (physical seconds). Part of a motion's expected time, so that the read at the expected
+  // end finds it in position rather than reads every min_poll through the window. 0 when
+  // unknown: the reads after the profile's end find it.
+  double in_position_s = 0.0;
   // A simulated stage moves this much faster than its speed registers say (the bench config's
   // time_scale): the status is read, and the move timed out, on that clock (plus the margin).
   double time_scale = 1.0;
@@ -143,8 +148,8 @@ class ModbusStage {
   MoveProgress start_move_impl(double target_deg);
   std::optional<MoveResult> poll_move_impl(MoveProgress& progress);
   void command_attempt(MoveProgress& progress);
-  std::chrono::steady_clock::time_point next_read_after(
-      std::chrono::steady_clock::time_point start, double expected_s) const;
+  std::chrono::steady_clock::time_point next_read_after(std::chrono::steady_clock::time_point start,
+                                                        double expected_s) const;
   void reset_alarm_impl();
   void issue(StageAction action);
   void write_words(std::uint16_t address, std::span<const std::uint16_t> words, StageField field);
