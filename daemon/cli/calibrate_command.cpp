@@ -55,7 +55,8 @@ int run_calibrate(const CalibrateOptions& options) {
   try {
     const std::vector<Reading> readings = read_readings_csv(options.file);
     const std::vector<Position> positions = group_positions(readings);
-    reading_count = readings.size();
+    // A row of the daemon's readings.csv is the mean of several samples: count those.
+    for (const Position& p : positions) reading_count += p.reading_count();
     position_count = positions.size();
     CalibrationOptions calibration_options;
     if (run_json) {

@@ -2,9 +2,13 @@
 #pragma once
 
 #include <cmath>
+#include <cstdint>
+#include <map>
 #include <numbers>
+#include <tuple>
 #include <vector>
 
+#include "calbench/calibration/paper_example.hpp"
 #include "calbench/calibration/sensor_model.hpp"
 #include "calbench/calibration/types.hpp"
 
@@ -58,6 +62,64 @@ inline std::vector<Reading> tumble_readings(const TumbleTruth& truth,
     readings.push_back(r);
   }
   return readings;
+}
+
+// The paper's multisensor with K2 on every channel and a slightly non-orthogonal frame: the
+// sensor the 12-parameter matrix model is biased by.
+inline SensorModel k2_sensor() {
+  SensorModel s = paper_multisensor();
+  s.channel[0].k2_g_per_g2 = 0.0021;
+  s.channel[1].k2_g_per_g2 = -0.0015;
+  s.channel[2].k2_g_per_g2 = 0.0030;
+  s.axis_direction = {{{1.0, 0.003, -0.002}, {-0.001, 1.0, 0.0025}, {0.002, -0.0015, 1.0}}};
+  return s;
+}
+
+// Three tumbles in three planes, 36 positions each, `samples` readings per position.
+inline std::vector<Reading> three_plane_readings(const SensorModel& sensor, double noise_v,
+                                                 int samples, std::uint64_t seed) {
+  NormalSource noise(seed);
+  std::vector<Reading> readings;
+  for (Axis axis : all_axes)
+    for (double a : equal_steps_deg(36))
+      for (int s = 0; s < samples; ++s) {
+        Reading r;
+        r.axis_under_test = axis;
+        r.angle_deg = a;
+        r.specific_force_g = paper_example_force_g(axis, a);
+        for (Axis c : all_axes)
+          r.output[index_of(c)] =
+              sensor.noiseless_output_v(c, *r.specific_force_g) + noise_v * noise.next();
+        readings.push_back(r);
+      }
+  return readings;
+}
+
+// Repeated rows of one position (same axis and angle) collapsed into one row as the daemon's
+// readings.csv holds it: per channel the mean, the sample standard deviation (n >= 2) and n.
+inline std::vector<Reading> as_sample_means(const std::vector<Reading>& readings) {
+  std::map<std::tuple<int, double>, std::array<std::vector<double>, 3>> samples;
+  std::vector<Reading> rows;
+  for (const Reading& r : readings) {
+    const auto key = std::tuple{r.axis_under_test ? index_of(*r.axis_under_test) : -1,
+                                r.angle_deg.value_or(0.0)};
+    if (!samples.contains(key)) rows.push_back(r);
+    for (std::size_t c = 0; c < 3; ++c)
+      if (r.output[c]) samples[key][c].push_back(*r.output[c]);
+  }
+  for (Reading& row : rows) {
+    const auto& s = samples.at(std::tuple{row.axis_under_test ? index_of(*row.axis_under_test) : -1,
+                                          row.angle_deg.value_or(0.0)});
+    for (std::size_t c = 0; c < 3; ++c) {
+      if (s[c].empty()) continue;
+      double mean = 0;
+      for (double x : s[c]) mean += x / double(s[c].size());
+      row.output[c] = mean;
+      row.samples[c] = s[c].size();
+      if (s[c].size() >= 2) row.output_sd_v[c] = scatter(s[c]);
+    }
+  }
+  return rows;
 }
 
 }  // namespace calbench::calibration::testing

@@ -181,6 +181,32 @@ TEST_F(Cli, ErrorPathsExitTwoAndSayWhy) {
   }
 }
 
+// The daemon's readings.csv holds one row per position, the mean of `samples` samples: the
+// CLI counts the samples, and the lack-of-fit check compares with their scatter.
+TEST_F(Cli, CalibrateADaemonReadingsCsvCountsItsSamples) {
+  std::string csv =
+      "step,position,axis,angle_deg,sweep_deg,index_deg,u_x,u_y,u_z,u_x_sd_v,u_y_sd_v,u_z_sd_v,"
+      "samples,f_x_g,f_y_g,f_z_g,time_s\n";
+  for (int k = 0; k < 36; ++k) {
+    const double a = 10.0 * k * M_PI / 180;
+    char row[200];
+    std::snprintf(row, sizeof row, "2,%d,X,%d,%d,90,%.12g,,,0.0001,,,5,%.12g,0,%.12g,%d\n", k,
+                  10 * k, 90 - 10 * k, 8.58 + 1.58 * std::cos(a), std::cos(a), std::sin(a), k);
+    csv += row;
+  }
+  const fs::path json = dir_ / "cal.json";
+  const CommandResult r =
+      run("calibrate " + write("readings.csv", csv).string() + " --json " + json.string());
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.out.find("36 positions, 180 readings"), std::string::npos) << r.out;
+  const auto j = nlohmann::json::parse(slurp(json));
+  EXPECT_EQ(j["axes"]["X"]["readings"], 180);
+  const auto& l = j["axes"]["X"]["tumble"]["lack_of_fit"];
+  EXPECT_EQ(l["reference_dof"], 144.0);  // 36 x (5 - 1)
+  EXPECT_NE(l["basis"].get<std::string>().find("scatter within positions"), std::string::npos);
+  EXPECT_FALSE(l["rejected"].get<bool>());
+}
+
 TEST_F(Cli, UnwritableJsonIsAFailureNotBadInput) {
   const CommandResult r = run("calibrate " + example + " --json /nonexistent-dir/cal.json");
   EXPECT_EQ(r.exit_code, 1);

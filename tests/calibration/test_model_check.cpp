@@ -6,40 +6,13 @@
 #include <cmath>
 
 #include "calbench/calibration/calibrate.hpp"
-#include "calbench/calibration/paper_example.hpp"
 #include "synthetic.hpp"
 
 namespace calbench::calibration {
 namespace {
 
-SensorModel k2_sensor() {
-  SensorModel s = paper_multisensor();
-  s.channel[0].k2_g_per_g2 = 0.0021;
-  s.channel[1].k2_g_per_g2 = -0.0015;
-  s.channel[2].k2_g_per_g2 = 0.0030;
-  s.axis_direction = {{{1.0, 0.003, -0.002}, {-0.001, 1.0, 0.0025}, {0.002, -0.0015, 1.0}}};
-  return s;
-}
-
-// Three tumbles in three planes, 36 positions each, `samples` readings per position.
-std::vector<Reading> three_plane_readings(const SensorModel& sensor, double noise_v, int samples,
-                                          std::uint64_t seed) {
-  NormalSource noise(seed);
-  std::vector<Reading> readings;
-  for (Axis axis : all_axes)
-    for (double a : testing::equal_steps_deg(36))
-      for (int s = 0; s < samples; ++s) {
-        Reading r;
-        r.axis_under_test = axis;
-        r.angle_deg = a;
-        r.specific_force_g = paper_example_force_g(axis, a);
-        for (Axis c : all_axes)
-          r.output[index_of(c)] =
-              sensor.noiseless_output_v(c, *r.specific_force_g) + noise_v * noise.next();
-        readings.push_back(r);
-      }
-  return readings;
-}
+using testing::k2_sensor;
+using testing::three_plane_readings;
 
 CalibrationOptions lpu_only() {
   CalibrationOptions o;
@@ -64,7 +37,8 @@ TEST(ModelCheck, SecondOrderSensorRejectsThe12ParameterModelAndTheExtendedOneRec
   for (int c = 0; c < 3; ++c) {
     const double truth = sensor.channel[std::size_t(c)].offset_v;
     const MatrixFit& e = *r.matrix_extended;
-    EXPECT_LE(std::fabs(e.offset_v[std::size_t(c)] - truth), 2 * e.offset_uncertainty_v[std::size_t(c)])
+    EXPECT_LE(std::fabs(e.offset_v[std::size_t(c)] - truth),
+              2 * e.offset_uncertainty_v[std::size_t(c)])
         << "channel " << c << ": " << e.offset_v[std::size_t(c)] - truth << " V against u "
         << e.offset_uncertainty_v[std::size_t(c)];
     // The 12-parameter model: off by about K1 K2 <f_c^2> = K1 K2 / 3, many of its own u.
@@ -72,7 +46,8 @@ TEST(ModelCheck, SecondOrderSensorRejectsThe12ParameterModelAndTheExtendedOneRec
     const double k1 = sensor.channel[std::size_t(c)].sensitivity_v_per_g;
     const double k2 = sensor.channel[std::size_t(c)].k2_g_per_g2;
     EXPECT_NEAR(m.offset_v[std::size_t(c)] - truth, k1 * k2 / 3, 0.1 * std::fabs(k1 * k2 / 3));
-    EXPECT_GT(std::fabs(m.offset_v[std::size_t(c)] - truth), 5 * m.offset_uncertainty_v[std::size_t(c)]);
+    EXPECT_GT(std::fabs(m.offset_v[std::size_t(c)] - truth),
+              5 * m.offset_uncertainty_v[std::size_t(c)]);
     // K2 per axis from the extended model.
     ASSERT_TRUE(e.k2_g_per_g2[std::size_t(c)]);
     EXPECT_NEAR(*e.k2_g_per_g2[std::size_t(c)], k2, 3 * *e.k2_uncertainty_g_per_g2[std::size_t(c)]);

@@ -3,7 +3,7 @@
 add_executable(test_simulator_unit
   test_kinematics.cpp test_bench_config.cpp test_stage_model.cpp test_meter_34401a.cpp
   test_physics_calibration.cpp test_multisensor_noise.cpp)
-target_link_libraries(test_simulator_unit PRIVATE calbench_sim calbench_calibration
+target_link_libraries(test_simulator_unit PRIVATE calbench_sim calbench_calibration_io
                       GTest::gtest_main calbench_warnings)
 target_compile_definitions(test_simulator_unit PRIVATE
   CALBENCH_SOURCE_DIR="${CMAKE_SOURCE_DIR}")

@@ -6,6 +6,7 @@
 #include <fstream>
 #include <map>
 #include <string_view>
+#include <utility>
 
 namespace calbench::calibration {
 
@@ -20,14 +21,29 @@ std::string location(const std::string& source, std::size_t line, std::size_t co
 
 constexpr std::string_view utf8_bom = "\xEF\xBB\xBF";
 
-enum class Column { axis, angle_deg, u_x, u_y, u_z, f_x_g, f_y_g, f_z_g };
+enum class Column {
+  axis,
+  angle_deg,
+  u_x,
+  u_y,
+  u_z,
+  f_x_g,
+  f_y_g,
+  f_z_g,
+  samples,
+  sd_x,
+  sd_y,
+  sd_z
+};
 
 const std::map<std::string, Column>& known_columns() {
   static const std::map<std::string, Column> columns{
-      {"axis", Column::axis},   {"angle_deg", Column::angle_deg},
-      {"u_x", Column::u_x},     {"u_y", Column::u_y},
-      {"u_z", Column::u_z},     {"f_x_g", Column::f_x_g},
-      {"f_y_g", Column::f_y_g}, {"f_z_g", Column::f_z_g}};
+      {"axis", Column::axis},       {"angle_deg", Column::angle_deg},
+      {"u_x", Column::u_x},         {"u_y", Column::u_y},
+      {"u_z", Column::u_z},         {"f_x_g", Column::f_x_g},
+      {"f_y_g", Column::f_y_g},     {"f_z_g", Column::f_z_g},
+      {"samples", Column::samples}, {"u_x_sd_v", Column::sd_x},
+      {"u_y_sd_v", Column::sd_y},   {"u_z_sd_v", Column::sd_z}};
   return columns;
 }
 
@@ -36,6 +52,24 @@ std::string trimmed(const std::string& s) {
   if (first == std::string::npos) return {};
   const auto last = s.find_last_not_of(" \t");
   return s.substr(first, last - first + 1);
+}
+
+// A count of samples: a whole number >= 1, written as the daemon writes it ("10", or "+10").
+std::size_t parse_samples(const std::string& text, const std::string& source, std::size_t line,
+                          std::size_t column) {
+  const char* begin = text.data() + (text.size() > 1 && text[0] == '+' ? 1 : 0);
+  const char* end = text.data() + text.size();
+  unsigned long long n = 0;
+  const auto [ptr, ec] = std::from_chars(begin, end, n);
+  if (ec == std::errc::result_out_of_range)
+    throw InputError(source, line, column, "samples \"" + text + "\" is out of range");
+  if (ec != std::errc() || ptr != end)
+    throw InputError(source, line, column,
+                     "samples \"" + text + "\" is not a whole number of samples");
+  if (n == 0)
+    throw InputError(source, line, column,
+                     "samples is 0: a row is the mean of at least one sample");
+  return std::size_t(n);
 }
 
 }  // namespace
@@ -106,6 +140,22 @@ std::vector<Reading> parse_readings_csv(std::istream& in, const std::string& sou
                          int(seen.contains(Column::f_z_g));
       if (forces != 0 && forces != 3)
         throw InputError(source, line_number, 0, "give all of f_x_g, f_y_g, f_z_g or none of them");
+      // A standard deviation says nothing without the number of samples it was taken over.
+      for (const auto& [sd, output] :
+           {std::pair{Column::sd_x, Column::u_x}, std::pair{Column::sd_y, Column::u_y},
+            std::pair{Column::sd_z, Column::u_z}}) {
+        if (!seen.contains(sd)) continue;
+        const std::string name = header[seen.at(sd)];
+        if (!seen.contains(Column::samples))
+          throw InputError(source, line_number, seen.at(sd) + 1,
+                           "column \"" + name +
+                               "\" needs a \"samples\" column (how many samples "
+                               "the standard deviation was taken over)");
+        if (!seen.contains(output))
+          throw InputError(
+              source, line_number, seen.at(sd) + 1,
+              "column \"" + name + "\" needs the output column \"" + name.substr(0, 3) + "\"");
+      }
       continue;
     }
 
@@ -116,6 +166,8 @@ std::vector<Reading> parse_readings_csv(std::istream& in, const std::string& sou
     Reading r;
     r.source_line = line_number;
     std::array<std::optional<double>, 3> force{};
+    std::optional<std::size_t> samples;
+    std::array<std::size_t, 3> sd_column{};  // 1-based field of each given standard deviation
     for (std::size_t i = 0; i < fields.size(); ++i) {
       if (!layout[i]) continue;
       const std::string text = trimmed(fields[i]);
@@ -125,6 +177,10 @@ std::vector<Reading> parse_readings_csv(std::istream& in, const std::string& sou
         r.axis_under_test = axis_from_name(text);
         if (!r.axis_under_test)
           throw InputError(source, line_number, i + 1, "axis \"" + text + "\" is not X, Y or Z");
+        continue;
+      }
+      if (*layout[i] == Column::samples) {
+        samples = parse_samples(text, source, line_number, i + 1);
         continue;
       }
       double value = 0;
@@ -164,7 +220,19 @@ std::vector<Reading> parse_readings_csv(std::istream& in, const std::string& sou
         case Column::f_z_g:
           force[2] = value;
           break;
+        case Column::sd_x:
+        case Column::sd_y:
+        case Column::sd_z: {
+          if (value < 0)
+            throw InputError(source, line_number, i + 1,
+                             name + " \"" + text + "\" is negative: a standard deviation is >= 0");
+          const auto c = std::size_t(*layout[i]) - std::size_t(Column::sd_x);
+          r.output_sd_v[c] = value;
+          sd_column[c] = i + 1;
+          break;
+        }
         case Column::axis:
+        case Column::samples:
           break;
       }
     }
@@ -182,6 +250,20 @@ std::vector<Reading> parse_readings_csv(std::istream& in, const std::string& sou
     if (!r.output[0] && !r.output[1] && !r.output[2])
       throw InputError(source, line_number, 0,
                        "the row has no output value (u_x, u_y, u_z all empty)");
+    for (std::size_t c = 0; c < 3; ++c) {
+      if (r.output[c]) r.samples[c] = samples;
+      if (!sd_column[c]) continue;
+      const std::string& name = header[sd_column[c] - 1];
+      if (!r.output[c])
+        throw InputError(source, line_number, sd_column[c],
+                         name + " is given but " + name.substr(0, 3) + " is empty");
+      if (samples.value_or(1) < 2)
+        throw InputError(
+            source, line_number, sd_column[c],
+            name + " is given but the row is " +
+                (samples ? "one sample (samples = 1)" : "one reading (samples empty)") +
+                ": a standard deviation needs at least 2 samples");
+    }
     readings.push_back(r);
   }
   if (header.empty()) throw InputError(source, 0, 0, "the file is empty: no header line");

@@ -45,12 +45,32 @@ void check_finite(const Reading& r) {
   static constexpr const char* channel_names[] = {"u_x", "u_y", "u_z"};
   for (int c = 0; c < 3; ++c) {
     const auto& v = r.output[c];
-    if (!v) continue;
+    const std::string name = channel_names[c];
+    const auto& n = r.samples[std::size_t(c)];
+    const auto& sd = r.output_sd_v[std::size_t(c)];
+    if (!v) {
+      if (n || sd)
+        throw CalibrationError(where(r) + ": " + name +
+                               (sd ? "'s standard deviation" : "'s samples") + " given without " +
+                               name);
+      continue;
+    }
     if (std::isnan(*v) || std::isinf(*v))
-      throw CalibrationError(where(r) + ": " + channel_names[c] + " is not a finite number");
+      throw CalibrationError(where(r) + ": " + name + " is not a finite number");
     if (is_overload(*v))
-      throw CalibrationError(where(r) + ": " + channel_names[c] +
+      throw CalibrationError(where(r) + ": " + name +
                              " is an overload reading (9.9E37: the meter was above range)");
+    if (n && *n == 0)
+      throw CalibrationError(where(r) + ": " + name +
+                             " is the mean of 0 samples: a row holds at least one");
+    if (sd) {
+      if (!std::isfinite(*sd) || *sd < 0)
+        throw CalibrationError(where(r) + ": " + name +
+                               "'s standard deviation is not a finite number >= 0");
+      if (n.value_or(1) < 2)
+        throw CalibrationError(where(r) + ": " + name +
+                               " has a standard deviation but fewer than 2 samples");
+    }
   }
   if (r.angle_deg && !std::isfinite(*r.angle_deg))
     throw CalibrationError(where(r) + ": angle_deg is not a finite number");
@@ -59,16 +79,23 @@ void check_finite(const Reading& r) {
       if (!std::isfinite(f)) throw CalibrationError(where(r) + ": specific force is not finite");
 }
 
-// Welford's running mean and variance: stable for volts sitting on an 8 V offset.
+// Count, mean and sum of squared deviations, merged group by group (Chan, Golub and LeVeque):
+// a row that is the mean m of n samples with standard deviation s is the group (n, m, (n-1) s^2),
+// a single reading the group (1, x, 0). Merging adds the spread between the groups' means, and
+// stays stable for volts sitting on an 8 V offset.
 struct Accumulator {
   std::size_t n = 0;
   double mean = 0;
   double m2 = 0;
-  void add(double x) {
-    ++n;
-    const double d = x - mean;
-    mean += d / static_cast<double>(n);
-    m2 += d * (x - mean);
+  bool scatter_known = true;  // false once a group of n >= 2 came without its scatter
+  void add(std::size_t count, double group_mean, std::optional<double> group_sd) {
+    if (count >= 2 && !group_sd) scatter_known = false;
+    const double group_m2 = group_sd ? double(count - 1) * *group_sd * *group_sd : 0.0;
+    const double total = double(n + count);
+    const double d = group_mean - mean;
+    mean += d * double(count) / total;
+    m2 += group_m2 + d * d * double(n) * double(count) / total;
+    n += count;
   }
 };
 
@@ -105,8 +132,8 @@ std::vector<Position> group_positions(std::span<const Reading> readings) {
       positions.push_back({r.axis_under_test, r.angle_deg, r.specific_force_g, {}, r.source_line});
       sums.emplace_back();
     }
-    for (int c = 0; c < 3; ++c)
-      if (r.output[c]) sums[slot][c].add(*r.output[c]);
+    for (std::size_t c = 0; c < 3; ++c)
+      if (r.output[c]) sums[slot][c].add(r.samples[c].value_or(1), *r.output[c], r.output_sd_v[c]);
   }
 
   for (std::size_t p = 0; p < positions.size(); ++p) {
@@ -115,7 +142,7 @@ std::vector<Position> group_positions(std::span<const Reading> readings) {
       ChannelStats& s = positions[p].channel[c];
       s.count = a.n;
       if (a.n > 0) s.mean = a.mean;
-      if (a.n > 1) s.std_dev = std::sqrt(a.m2 / static_cast<double>(a.n - 1));
+      if (a.n > 1 && a.scatter_known) s.std_dev = std::sqrt(a.m2 / static_cast<double>(a.n - 1));
     }
   }
   return positions;

@@ -34,19 +34,31 @@ class CalibrationError : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
-// One row of the readings CSV: one reading of up to three channels at one position.
+// One row of the readings CSV: one reading of up to three channels at one position, or, where
+// samples[c] is set, the mean of that many samples of channel c (the daemon's readings.csv
+// writes one such row per position) with their sample standard deviation output_sd_v[c].
 struct Reading {
   std::optional<Axis> axis_under_test;
   std::optional<double> angle_deg;
   std::array<std::optional<double>, 3> output{};  // u_x, u_y, u_z
+  // How many samples output[c] is the mean of; absent: one reading. At least 1.
+  std::array<std::optional<std::size_t>, 3> samples{};
+  // Sample (n-1) standard deviation of those samples, in the unit of output (V on a bench);
+  // only with samples[c] >= 2. Absent with samples[c] >= 2: the scatter is not known.
+  std::array<std::optional<double>, 3> output_sd_v{};
   std::optional<Vector3> specific_force_g;
   std::size_t source_line = 0;  // 1-based line in its file, 0 when not read from a file
 };
 
+// One channel at one position over every sample taken there: count samples (a row that is the
+// mean of n samples counts n), their mean, and their sample (n-1) standard deviation, pooled
+// over the rows with the spread between the rows' means. std_dev is NaN for count < 2 and
+// where a row of n >= 2 samples came without its standard deviation. The standard
+// uncertainty of the mean is std_dev / sqrt(count).
 struct ChannelStats {
   std::size_t count = 0;
   double mean = std::numeric_limits<double>::quiet_NaN();
-  double std_dev = std::numeric_limits<double>::quiet_NaN();  // sample (n-1); NaN for n < 2
+  double std_dev = std::numeric_limits<double>::quiet_NaN();
 };
 
 // All readings taken at one platform position, reduced to per-channel statistics.
@@ -64,7 +76,10 @@ struct Position {
 
 // Groups repeated readings of one position (same axis and angle, or same axis and specific
 // force); rows with neither are positions of their own. Order of first appearance is kept.
-// Throws CalibrationError for NaN, infinity or an overload reading, naming the line.
+// Rows of one position pool (count = sum of samples, mean weighted by samples, std_dev from the
+// pooled sums of squares). Throws CalibrationError for NaN, infinity or an overload reading, for
+// samples of 0, and for a standard deviation that is negative, not finite, without its output
+// or with fewer than 2 samples, naming the line.
 std::vector<Position> group_positions(std::span<const Reading> readings);
 
 }  // namespace calbench::calibration
