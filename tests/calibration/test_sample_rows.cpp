@@ -1,126 +1,16 @@
 // Issue 11: rows that are the mean of n samples (the daemon's readings.csv: one row per position
-// with u_*_sd_v and samples). Read, they must count as the n readings they summarise; before,
-// every position of a daemon run had one reading and no scatter, the lack-of-fit check fell back
-// to the meter's resolution and rejected every model.
+// with u_*_sd_v and samples; their reading is in test_readings_csv.cpp). They must count as the
+// n readings they summarise; before, every position of a daemon run had one reading and no
+// scatter, the lack-of-fit check fell back to the meter's resolution and rejected every model.
 #include <gtest/gtest.h>
 
 #include <cmath>
-#include <sstream>
 
 #include "calbench/calibration/calibrate.hpp"
-#include "calbench/calibration/readings_csv.hpp"
 #include "synthetic.hpp"
 
 namespace calbench::calibration {
 namespace {
-
-std::vector<Reading> parse(const std::string& text) {
-  std::istringstream in(text);
-  return parse_readings_csv(in, "readings.csv");
-}
-
-// The InputError's message, checking that it names readings.csv, the line and the column.
-std::string error_of(const std::string& text, std::size_t line, std::size_t column) {
-  try {
-    parse(text);
-  } catch (const InputError& e) {
-    EXPECT_EQ(e.source(), "readings.csv");
-    EXPECT_EQ(e.line(), line) << e.what();
-    EXPECT_EQ(e.column(), column) << e.what();
-    return e.what();
-  }
-  ADD_FAILURE() << "no error for:\n" << text;
-  return {};
-}
-
-// The header daemon/engine/run_files.cpp writes.
-const std::string daemon_header =
-    "step,position,axis,angle_deg,sweep_deg,index_deg,u_x,u_y,u_z,u_x_sd_v,u_y_sd_v,u_z_sd_v,"
-    "samples,f_x_g,f_y_g,f_z_g,time_s\n";
-// A row of it with the given cells for u_x, u_y, u_z, their sd and samples (columns 7 to 13).
-std::string daemon_row(const std::string& outputs_sds_samples) {
-  return "2,0,X,0,0,90," + outputs_sds_samples + ",1,0,0,12.5\n";
-}
-
-TEST(SampleRows, TheDaemonsColumnsAreReadPerChannel) {
-  const auto r = parse(daemon_header + daemon_row("+8.58,8.47,8.65,1.2e-4,0,9.5E-05,5") +
-                       daemon_row("8.5801,8.4702,8.6503,,,,1") + daemon_row("8.5802,,8.65,,,,"));
-  ASSERT_EQ(r.size(), 3u);
-  EXPECT_DOUBLE_EQ(*r[0].output[0], 8.58);
-  for (std::size_t c = 0; c < 3; ++c) EXPECT_EQ(r[0].samples[c], 5u) << c;
-  EXPECT_DOUBLE_EQ(*r[0].output_sd_v[0], 1.2e-4);
-  EXPECT_DOUBLE_EQ(*r[0].output_sd_v[1], 0.0);  // a constant signal (or a coarse meter)
-  EXPECT_DOUBLE_EQ(*r[0].output_sd_v[2], 9.5e-5);
-  EXPECT_EQ(r[1].samples[0], 1u);
-  EXPECT_FALSE(r[1].output_sd_v[0]);
-  // samples empty: one reading, as in a file without the column; u_y empty has no count.
-  EXPECT_FALSE(r[2].samples[0]);
-  EXPECT_FALSE(r[2].samples[1]);
-  EXPECT_FALSE(r[2].output_sd_v[2]);
-}
-
-TEST(SampleRows, WithoutTheColumnsEveryRowIsOneReading) {
-  const auto r = parse("axis,angle_deg,u_x,u_y\nX,0,8.58,8.47\nX,0,8.60,8.49\n");
-  ASSERT_EQ(r.size(), 2u);
-  for (const Reading& row : r)
-    for (std::size_t c = 0; c < 3; ++c) {
-      EXPECT_FALSE(row.samples[c]);
-      EXPECT_FALSE(row.output_sd_v[c]);
-    }
-  const auto p = group_positions(r);
-  ASSERT_EQ(p.size(), 1u);
-  EXPECT_EQ(p[0].channel[0].count, 2u);
-  EXPECT_NEAR(p[0].channel[0].mean, 8.59, 1e-12);
-  EXPECT_NEAR(p[0].channel[0].std_dev, 0.02 / std::sqrt(2.0), 1e-12);
-  // A samples column alone: means of n readings whose scatter is not known.
-  const auto q = group_positions(parse("axis,angle_deg,u_x,samples\nX,0,8.58,4\n"));
-  EXPECT_EQ(q[0].channel[0].count, 4u);
-  EXPECT_TRUE(std::isnan(q[0].channel[0].std_dev));
-}
-
-TEST(SampleRows, BadCountsAndDeviationsNameLineAndColumn) {
-  const std::string ok = daemon_row("8.58,8.47,8.65,1e-4,1e-4,1e-4,5");
-  // Line 3 (after the header and a good row); u_x_sd_v is column 10, samples column 13.
-  EXPECT_NE(error_of(daemon_header + ok + daemon_row("8.58,8.47,8.65,-1e-4,1e-4,1e-4,5"), 3, 10)
-                .find("u_x_sd_v \"-1e-4\" is negative"),
-            std::string::npos);
-  EXPECT_NE(error_of(daemon_header + ok + daemon_row("8.58,8.47,8.65,1e-4,abc,1e-4,5"), 3, 11)
-                .find("u_y_sd_v \"abc\" is not a number"),
-            std::string::npos);
-  EXPECT_NE(error_of(daemon_header + ok + daemon_row("8.58,8.47,8.65,1e-4,1e-4,inf,5"), 3, 12)
-                .find("not a finite number"),
-            std::string::npos);
-  EXPECT_NE(error_of(daemon_header + ok + daemon_row("8.58,8.47,8.65,1e-4,1e-4,1e-4,0"), 3, 13)
-                .find("samples is 0"),
-            std::string::npos);
-  for (const char* bad : {"2.5", "-3", "5x", "1e3"})
-    EXPECT_NE(
-        error_of(daemon_header + ok + daemon_row(std::string("8.58,8.47,8.65,,,,") + bad), 3, 13)
-            .find("is not a whole number of samples"),
-        std::string::npos)
-        << bad;
-  EXPECT_NE(error_of(daemon_header + daemon_row("8.58,8.47,8.65,,,,99999999999999999999999"), 2, 13)
-                .find("out of range"),
-            std::string::npos);
-  // A standard deviation needs at least two samples, and the output it belongs to.
-  EXPECT_NE(error_of(daemon_header + ok + daemon_row("8.58,8.47,8.65,,1e-4,,1"), 3, 11)
-                .find("samples = 1"),
-            std::string::npos);
-  EXPECT_NE(error_of(daemon_header + ok + daemon_row("8.58,8.47,8.65,,,1e-4,"), 3, 12)
-                .find("samples empty"),
-            std::string::npos);
-  EXPECT_NE(error_of(daemon_header + ok + daemon_row("8.58,,8.65,,1e-4,,5"), 3, 11)
-                .find("u_y_sd_v is given but u_y is empty"),
-            std::string::npos);
-  // In the header: a standard deviation column without samples, or without its output.
-  EXPECT_NE(error_of("axis,angle_deg,u_x,u_x_sd_v\nX,0,8.58,1e-4\n", 1, 4)
-                .find("needs a \"samples\" column"),
-            std::string::npos);
-  EXPECT_NE(error_of("axis,angle_deg,u_x,samples,u_z_sd_v\nX,0,8.58,5,1e-4\n", 1, 5)
-                .find("needs the output column \"u_z\""),
-            std::string::npos);
-  EXPECT_NE(error_of("axis,u_x,samples,samples\n", 1, 4).find("appears twice"), std::string::npos);
-}
 
 Reading row(double mean_v, std::optional<std::size_t> n, std::optional<double> sd_v) {
   Reading r;
