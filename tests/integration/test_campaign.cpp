@@ -84,8 +84,21 @@ TEST(Campaign, PaperSequenceCompletesAndRecoversTheSimulatorsSensor) {
                     s["sensitivity_v_per_g"].get<double>() * s["k2_g_per_g2"].get<double>() / 2,
                 5e-4)
         << axis;
+    // Issue 11: each position's mean is compared with the scatter of its 5 samples (before,
+    // with the meter's resolution: every model of every run read "rejected").
+    EXPECT_EQ(cal["axes"][axis]["readings"], 180) << axis;
+    const json& l = t["lack_of_fit"];
+    EXPECT_NE(l["basis"].get<std::string>().find("scatter within positions"), std::string::npos);
+    EXPECT_EQ(l["reference_dof"], 144.0) << axis;
+    EXPECT_FALSE(l["rejected"].get<bool>()) << axis << ": " << l["statistic"];
+    EXPECT_LT(l["statistic"].get<double>(), 2.0) << axis;
   }
   ASSERT_TRUE(cal.contains("matrix"));
+  // The simulated sensor has K2: the 12-parameter model cannot fit it, the extended one does.
+  EXPECT_TRUE(cal["matrix"]["lack_of_fit"]["rejected"].get<bool>());
+  EXPECT_FALSE(cal["matrix_extended"]["lack_of_fit"]["rejected"].get<bool>())
+      << cal["matrix_extended"]["lack_of_fit"]["statistic"];
+  EXPECT_EQ(cal["three_axis_model"]["trusted"], "matrix_extended");
   // Three tumble planes (x-z, y-z and the diagonal one of the Z sweep) determine the norm model.
   ASSERT_TRUE(cal.contains("norm")) << cal.value("not_computed", json()).dump();
   EXPECT_LT(cal["norm"]["residual_rms_g"].get<double>(), 1e-3);
