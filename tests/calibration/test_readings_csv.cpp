@@ -134,39 +134,30 @@ TEST(ReadingsCsv, WithoutTheColumnsEveryRowIsOneReading) {
 }
 
 TEST(ReadingsCsv, BadCountsAndDeviationsNameLineAndColumn) {
-  const std::string ok = daemon_row("8.58,8.47,8.65,1e-4,1e-4,1e-4,5");
-  // Line 3 (after the header and a good row); u_x_sd_v is column 10, samples column 13.
-  EXPECT_NE(error_of(daemon_header + ok + daemon_row("8.58,8.47,8.65,-1e-4,1e-4,1e-4,5"), 3, 10)
-                .find("u_x_sd_v \"-1e-4\" is negative"),
-            std::string::npos);
-  EXPECT_NE(error_of(daemon_header + ok + daemon_row("8.58,8.47,8.65,1e-4,abc,1e-4,5"), 3, 11)
-                .find("u_y_sd_v \"abc\" is not a number"),
-            std::string::npos);
-  EXPECT_NE(error_of(daemon_header + ok + daemon_row("8.58,8.47,8.65,1e-4,1e-4,inf,5"), 3, 12)
-                .find("not a finite number"),
-            std::string::npos);
-  EXPECT_NE(error_of(daemon_header + ok + daemon_row("8.58,8.47,8.65,1e-4,1e-4,1e-4,0"), 3, 13)
-                .find("samples is 0"),
-            std::string::npos);
-  for (const char* bad : {"2.5", "-3", "5x", "1e3"})
-    EXPECT_NE(
-        error_of(daemon_header + ok + daemon_row(std::string("8.58,8.47,8.65,,,,") + bad), 3, 13)
-            .find("is not a whole number of samples"),
-        std::string::npos)
-        << bad;
-  EXPECT_NE(error_of(daemon_header + daemon_row("8.58,8.47,8.65,,,,99999999999999999999999"), 2, 13)
-                .find("out of range"),
-            std::string::npos);
-  // A standard deviation needs at least two samples, and the output it belongs to.
-  EXPECT_NE(error_of(daemon_header + ok + daemon_row("8.58,8.47,8.65,,1e-4,,1"), 3, 11)
-                .find("samples = 1"),
-            std::string::npos);
-  EXPECT_NE(error_of(daemon_header + ok + daemon_row("8.58,8.47,8.65,,,1e-4,"), 3, 12)
-                .find("samples empty"),
-            std::string::npos);
-  EXPECT_NE(error_of(daemon_header + ok + daemon_row("8.58,,8.65,,1e-4,,5"), 3, 11)
-                .find("u_y_sd_v is given but u_y is empty"),
-            std::string::npos);
+  struct Bad {
+    std::string cells;  // u_x, u_y, u_z, their sd and samples (columns 7 to 13)
+    std::size_t column;
+    std::string reason;
+  };
+  const std::vector<Bad> bad_rows{
+      {"8.58,8.47,8.65,-1e-4,1e-4,1e-4,5", 10, "u_x_sd_v \"-1e-4\" is negative"},
+      {"8.58,8.47,8.65,1e-4,abc,1e-4,5", 11, "u_y_sd_v \"abc\" is not a number"},
+      {"8.58,8.47,8.65,1e-4,1e-4,inf,5", 12, "not a finite number"},
+      {"8.58,8.47,8.65,1e-4,1e-4,1e-4,0", 13, "samples is 0"},
+      {"8.58,8.47,8.65,,,,2.5", 13, "is not a whole number of samples"},
+      {"8.58,8.47,8.65,,,,-3", 13, "is not a whole number of samples"},
+      {"8.58,8.47,8.65,,,,5x", 13, "is not a whole number of samples"},
+      {"8.58,8.47,8.65,,,,1e3", 13, "is not a whole number of samples"},
+      {"8.58,8.47,8.65,,,,99999999999999999999999", 13, "out of range"},
+      // A standard deviation needs at least two samples, and the output it belongs to.
+      {"8.58,8.47,8.65,,1e-4,,1", 11, "samples = 1"},
+      {"8.58,8.47,8.65,,,1e-4,", 12, "samples empty"},
+      {"8.58,,8.65,,1e-4,,5", 11, "u_y_sd_v is given but u_y is empty"}};
+  // Line 3: after the header and a good row.
+  const std::string ok = daemon_header + daemon_row("8.58,8.47,8.65,1e-4,1e-4,1e-4,5");
+  for (const Bad& b : bad_rows)
+    EXPECT_NE(error_of(ok + daemon_row(b.cells), 3, b.column).find(b.reason), std::string::npos)
+        << b.cells;
   // In the header: a standard deviation column without samples, or without its output.
   EXPECT_NE(error_of("axis,angle_deg,u_x,u_x_sd_v\nX,0,8.58,1e-4\n", 1, 4)
                 .find("needs a \"samples\" column"),
