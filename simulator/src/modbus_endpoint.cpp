@@ -135,14 +135,18 @@ class StageRegisters {
     switch (a) {
       case StageAction::move:
         alarm = m.move_to(now_s, get(StageField::target));
-        spdlog::info("stage {}: move to {} counts{}", name(), get(StageField::target),
-                     alarm == StageAlarm::none
-                         ? ""
-                         : " refused: alarm " + std::to_string(static_cast<int>(alarm)));
+        // Every move is a debug line, a refused one is news. A line per move at info went to
+        // the log file from this, the only, thread: with the disk busy (the daemon's
+        // fdatasyncs) such a write took up to 8 ms, and every stage and meter waited.
+        if (alarm == StageAlarm::none)
+          spdlog::debug("stage {}: move to {} counts", name(), get(StageField::target));
+        else
+          spdlog::info("stage {}: move to {} counts refused: alarm {}", name(),
+                       get(StageField::target), static_cast<int>(alarm));
         break;
       case StageAction::home:
         alarm = m.home(now_s);
-        spdlog::info("stage {}: home", name());
+        spdlog::debug("stage {}: home", name());
         break;
       case StageAction::stop:
         m.stop(now_s);
