@@ -3,12 +3,14 @@
 #include <poll.h>
 #include <signal.h>
 #include <sys/signalfd.h>
+#include <sys/timerfd.h>
 #include <unistd.h>
 
 #include <spdlog/spdlog.h>
 #include <algorithm>
 #include <cerrno>
 #include <cmath>
+#include <cstdint>
 #include <cstring>
 #include <optional>
 #include <stdexcept>
@@ -19,7 +21,7 @@ namespace calbench::simulator {
 timespec EventLoop::poll_timeout(double wait_s) {
   // To the microsecond, rounded up: poll()'s whole milliseconds woke a reply due in 200.3 ms
   // at 201 ms, a meter's READ? late by half a millisecond on average.
-  if (!(wait_s > 0)) return {0, 0};
+  if (!(wait_s > 0)) return {0, 0};  // NaN too
   const double us = std::ceil(std::min(wait_s, 1e6) * 1e6);
   const auto whole_s = static_cast<std::time_t>(us / 1e6);
   return {whole_s, static_cast<long>(us - static_cast<double>(whole_s) * 1e6) * 1000L};
@@ -66,9 +68,19 @@ EventLoop::EventLoop(Clock clock) : clock_(std::move(clock)) {
       stop();
     }
   });
+  // The next deadline is a timerfd, not ppoll()'s timeout: the kernel lets a poll timeout
+  // fire late by 0.1 % of its length (select_estimate_accuracy: 0.2 ms on a 200 ms READ?,
+  // 2 ms at time scale 1), a timerfd by the timer slack only (50 us).
+  timer_fd_ = timerfd_create(CLOCK_MONOTONIC, TFD_CLOEXEC | TFD_NONBLOCK);
+  if (timer_fd_ < 0) throw std::runtime_error(std::string("timerfd: ") + std::strerror(errno));
+  watch(timer_fd_, [this] {
+    std::uint64_t expirations = 0;
+    (void)read(timer_fd_, &expirations, sizeof expirations);  // the deadlines run at the top
+  });
 }
 
 EventLoop::~EventLoop() {
+  if (timer_fd_ >= 0) close(timer_fd_);
   if (signal_fd_ >= 0) close(signal_fd_);
 }
 
@@ -84,8 +96,14 @@ void EventLoop::run() {
       if (!node.empty()) node.mapped().second();
     }
     if (!running_) break;
-    std::optional<timespec> timeout;
-    if (!deadlines_.empty()) timeout = poll_timeout(deadlines_.begin()->first - now_s());
+    std::optional<timespec> timeout;  // none: until a descriptor (the timerfd among them)
+    itimerspec next{};                // zero: disarmed
+    if (!deadlines_.empty()) {
+      next.it_value = poll_timeout(deadlines_.begin()->first - now_s());
+      if (next.it_value.tv_sec == 0 && next.it_value.tv_nsec == 0) timeout = timespec{0, 0};
+    }
+    if (timerfd_settime(timer_fd_, 0, &next, nullptr) != 0)
+      throw std::runtime_error(std::string("timerfd_settime: ") + std::strerror(errno));
     fds.clear();
     for (const auto& [fd, cb] : watched_) fds.push_back({fd, POLLIN, 0});
     const int n = ppoll(fds.data(), fds.size(), timeout ? &*timeout : nullptr, nullptr);

@@ -1,6 +1,6 @@
 // One thread, one ppoll(): readable descriptors and deadlines. Every endpoint of the simulator
 // lives on it, so no state is shared across threads and nothing polls busily: ppoll() sleeps
-// until a descriptor is readable or the next deadline.
+// until a descriptor is readable or the next deadline (a timerfd).
 #pragma once
 
 #include <time.h>
@@ -34,8 +34,8 @@ class EventLoop {
   void run();
   void stop() { running_ = false; }
 
-  // The ppoll() timeout for a deadline wait_s seconds away: to the microsecond, never early,
-  // zero when it is due.
+  // The wait for a deadline wait_s seconds away (the timerfd's value): to the microsecond,
+  // never early, zero when it is due.
   static timespec poll_timeout(double wait_s);
 
  private:
@@ -46,6 +46,7 @@ class EventLoop {
   TimerId next_id_ = 1;
   bool running_ = false;
   int signal_fd_ = -1;
+  int timer_fd_ = -1;  // armed for the next deadline
 };
 
 }  // namespace calbench::simulator
