@@ -7,7 +7,7 @@ add_library(calbench_sim STATIC ${sim_sources})
 target_include_directories(calbench_sim PUBLIC include)
 target_link_libraries(calbench_sim
   PUBLIC calbench_instruments calbench_calibration
-  PRIVATE PkgConfig::MODBUS spdlog::spdlog nlohmann_json::nlohmann_json Threads::Threads
+  PRIVATE calbench_records PkgConfig::MODBUS spdlog::spdlog nlohmann_json::nlohmann_json Threads::Threads
           calbench_warnings)
 
 add_executable(calbench-sim src/main.cpp)

@@ -5,8 +5,8 @@
 
 #include "bench_io.hpp"
 #include "calbench/jsonio/parse.hpp"
+#include "calbench/records/journal.hpp"
 #include "event_bus.hpp"
-#include "journal.hpp"
 #include "run_files.hpp"
 
 namespace calbench::daemon {
@@ -45,25 +45,10 @@ std::string degrees_text(double d) {
 // seconds of 1e308 overflows every clock's representation).
 constexpr double forever_s = 1e9;
 
-std::string now_iso() {
-  const auto now = std::chrono::system_clock::now();
-  const std::time_t t = std::chrono::system_clock::to_time_t(now);
-  const auto us =
-      std::chrono::duration_cast<std::chrono::microseconds>(now.time_since_epoch()).count() %
-      1000000;
-  char buffer[64];
-  std::strftime(buffer, sizeof buffer, "%Y-%m-%dT%H:%M:%S", std::gmtime(&t));
-  char out[80];
-  std::snprintf(out, sizeof out, "%s.%06lldZ", buffer, static_cast<long long>(us));
-  return out;
-}
+using records::now_iso;
 
 double unix_now_s() {
   return std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count();
-}
-
-std::string channel_name(calibration::Axis c) {
-  return std::string("u_") + char(std::tolower(calibration::name_of(c)));
 }
 
 json read_json_file(const std::filesystem::path& path) {
@@ -110,18 +95,18 @@ bool is_terminal(RunState s) {
   return s == RunState::completed || s == RunState::aborted || s == RunState::failed;
 }
 
-RunState state_from_journal(const std::vector<json>& records) {
+RunState state_from_journal(const records::JournalSummary& journal) {
   // A failed run can be resumed: what ended before its last `resumed` record is history.
-  for (auto it = records.rbegin(); it != records.rend(); ++it) {
-    const std::string type = it->value("type", "");
-    if (type == "resumed") break;
-    if (type != "end") continue;
-    const std::string s = it->value("state", "");
-    if (s == "completed") return RunState::completed;
-    if (s == "aborted") return RunState::aborted;
-    if (s == "failed") return RunState::failed;
-  }
+  if (journal.end_state == "completed") return RunState::completed;
+  if (journal.end_state == "aborted") return RunState::aborted;
+  if (journal.end_state == "failed") return RunState::failed;
   return RunState::interrupted;
+}
+
+RunState state_from_journal(const std::vector<records::Record>& records) {
+  records::JournalSummary summary;
+  for (const records::Record& r : records) summary.add(r);
+  return state_from_journal(summary);
 }
 
 Campaign::Campaign(std::string id, std::filesystem::path run_dir, sequences::Sequence sequence,
@@ -140,18 +125,21 @@ Campaign::Campaign(std::string id, std::filesystem::path run_dir, sequences::Seq
   snapshot_.total = plan_.positions.size();
   snapshot_.calibration = nullptr;
   run_start_unix_s_ = unix_now_s();
+  std::string expected_csv(records::readings_csv_header());
   if (resume_) {
-    records_ = read_journal(dir_ / "journal.jsonl").records;
-    for (const json& r : records_) {
-      const std::string type = r.value("type", "");
-      if (type == "reading") measured_.insert(r.at("position").get<std::size_t>());
-      if (type == "ack") acknowledged_steps_.insert(r.at("step").get<std::size_t>());
-      if (type == "sweep_complete") snapshot_.calibration = r.value("calibration", json());
-      if (type == "start") run_start_unix_s_ = r.value("time_unix_s", run_start_unix_s_);
-    }
-    snapshot_.done = measured_.size();
+    // One pass over the journal: what was done, and readings.csv as it must be.
+    JournalDerived derived = derive_from_journal(dir_ / "journal.jsonl");
+    journaled_ = std::move(derived.summary);
+    calibration_rows_ = std::move(derived.calibration_rows);
+    expected_csv = std::move(derived.readings_csv);
+    snapshot_.calibration = journaled_.calibration;
+    if (journaled_.start) run_start_unix_s_ = journaled_.start->time_unix_s;
+    snapshot_.done = journaled_.measured_count;
   }
-  journal_ = std::make_unique<Journal>(dir_ / "journal.jsonl");
+  journal_ = std::make_unique<records::JournalWriter>(dir_ / "journal.jsonl");
+  // A crash between a reading's record and its row leaves readings.csv behind the journal:
+  // it is made to agree with the journal before anything else happens.
+  readings_csv_ = std::make_unique<ReadingsCsv>(dir_ / "readings.csv", expected_csv);
 }
 
 Campaign::~Campaign() {
@@ -215,20 +203,20 @@ bool Campaign::finished() const {
 }
 
 void Campaign::set_state(RunState state) {
-  json event{{"run", id_}, {"state", name_of(state)}};
+  records::StateEvent event{id_, std::string(name_of(state)), std::nullopt, std::nullopt};
   {
     std::lock_guard lock(mutex_);
     if (snapshot_.state == state) return;
     snapshot_.state = state;
     // The step it happens in (index in "steps"): the CLI's progress line shows it.
-    if (snapshot_.current_step) event["step"] = *snapshot_.current_step;
+    event.step = snapshot_.current_step;
   }
-  events_.publish("state", std::move(event));
+  events_.publish(std::move(event));
 }
 
-void Campaign::journal(json record) {
+void Campaign::journal(records::Body body) {
   if (journal_broken_) throw JournalBroken{"the journal could not be written before"};
-  record["time"] = now_iso();
+  records::Record record{std::move(body), now_iso()};
   try {
     journal_->append(record);
   } catch (const std::exception& e) {
@@ -236,7 +224,34 @@ void Campaign::journal(json record) {
     journal_broken_ = true;
     throw JournalBroken{e.what()};
   }
-  records_.push_back(std::move(record));
+  journaled_.add(record);
+}
+
+void Campaign::beat() {
+  if (options_.heartbeat) options_.heartbeat();
+}
+
+template <class Done>
+void Campaign::wait_beating(std::unique_lock<std::mutex>& lock,
+                            std::optional<std::chrono::steady_clock::time_point> until, Done done) {
+  if (!options_.heartbeat) {
+    if (until)
+      wake_.wait_until(lock, *until, done);
+    else
+      wake_.wait(lock, done);
+    return;
+  }
+  const auto interval = std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+      std::chrono::duration<double>(std::clamp(options_.heartbeat_interval_s, 0.001, 3600.0)));
+  for (;;) {
+    const auto now = std::chrono::steady_clock::now();
+    if (until && now >= *until) return;
+    const auto slice = until ? std::min(*until, now + interval) : now + interval;
+    if (wake_.wait_until(lock, slice, done)) return;
+    lock.unlock();
+    beat();
+    lock.lock();
+  }
 }
 
 void Campaign::check_stop() {
@@ -251,12 +266,12 @@ void Campaign::interruptible_wait(double seconds) {
   std::unique_lock lock(mutex_);
   const auto stop = [&] { return abort_requested_ || shutdown_requested_; };
   if (seconds >= forever_s) {
-    wake_.wait(lock, stop);
+    wait_beating(lock, std::nullopt, stop);
   } else {
     const auto until = std::chrono::steady_clock::now() +
                        std::chrono::duration_cast<std::chrono::steady_clock::duration>(
                            std::chrono::duration<double>(seconds));
-    wake_.wait_until(lock, until, stop);
+    wait_beating(lock, until, stop);
   }
   if (abort_requested_) throw Stop{RunState::aborted};
   if (shutdown_requested_) throw Stop{RunState::interrupted};
@@ -276,7 +291,7 @@ bool Campaign::backoff_wait(double seconds) {
                          std::chrono::duration<double>(seconds));
   if (until > budget_deadline_) return false;
   std::unique_lock lock(mutex_);
-  wake_.wait_until(lock, until, [&] { return abort_requested_ || shutdown_requested_; });
+  wait_beating(lock, until, [&] { return abort_requested_ || shutdown_requested_; });
   if (abort_requested_) throw Stop{RunState::aborted};
   if (shutdown_requested_) throw Stop{RunState::interrupted};
   return true;
@@ -290,26 +305,29 @@ void Campaign::journal_fault(const BenchFault& f, const char* phase, const Plann
   const PlannedPosition* where = p;
   if (!where)
     for (const PlannedPosition& q : plan_.positions)
-      if (!measured_.count(q.index)) {
+      if (!is_measured(q.index)) {
         where = &q;
         break;
       }
-  json record{{"type", stage ? "stage_fault" : "fault"}};
+  records::InstrumentFault fault;
   if (where) {
-    record["step"] = where->step;
-    record["position"] = where->index;
+    fault.step = where->step;
+    fault.position = where->index;
   } else if (!stage) {
-    record["step"] = 0;
-    record["position"] = 0;
+    fault.step = 0;
+    fault.position = 0;
   }
-  record["phase"] = phase;
-  record["instrument"] = f.instrument();
-  record["command"] = f.command();
-  record["error"] = f.what();
-  record["attempt"] = attempt;
-  record["retryable"] = f.retryable();
-  record["retry_in_s"] = retry_in_s;
-  journal(std::move(record));
+  fault.phase = phase;
+  fault.instrument = f.instrument();
+  fault.command = f.command();
+  fault.error = f.what();
+  fault.attempt = attempt;
+  fault.retryable = f.retryable();
+  fault.retry_in_s = retry_in_s;
+  if (stage)
+    journal(records::StageFault{std::move(fault)});
+  else
+    journal(records::Fault{std::move(fault)});
 }
 
 double Campaign::tolerance_deg(const std::string& stage) const {
@@ -330,11 +348,9 @@ void Campaign::recover_instrument(const std::string& instrument, const PlannedPo
   measured_deg_.erase(instrument);
   apply_motion(instrument);
   if (!io_.homed(instrument)) {
-    journal({{"type", "rehome"},
-             {"stage", instrument},
-             {"step", p ? json(p->step) : json(nullptr)},
-             {"position", p ? json(p->index) : json(nullptr)},
-             {"reason", "the drive is not homed after reconnecting"}});
+    journal(records::Rehome{instrument, p ? std::optional(p->step) : std::nullopt,
+                            p ? std::optional(p->index) : std::nullopt,
+                            "the drive is not homed after reconnecting"});
     set_state(RunState::homing);
     io_.home(instrument);
     measured_deg_[instrument] = 0.0;
@@ -408,12 +424,13 @@ void Campaign::wait_while_paused() {
   if (!pause_requested_ || abort_requested_ || shutdown_requested_) return;
   const RunState before = snapshot_.state;
   lock.unlock();
-  journal({{"type", "pause"}});
+  journal(records::Pause{});
   set_state(RunState::paused);
   lock.lock();
-  wake_.wait(lock, [&] { return !pause_requested_ || abort_requested_ || shutdown_requested_; });
+  wait_beating(lock, std::nullopt,
+               [&] { return !pause_requested_ || abort_requested_ || shutdown_requested_; });
   lock.unlock();
-  journal({{"type", "resume"}});
+  journal(records::Resume{});
   set_state(before);
 }
 
@@ -462,12 +479,13 @@ void Campaign::move_stages(const StageTargets& targets, const PlannedPosition* p
 }
 
 void Campaign::measure_position(const PlannedPosition& p) {
+  beat();
   move_stages(p.stage_deg, &p);
   set_state(RunState::measuring);
   // Equal samples are no evidence of a lost INIT (a noise-free channel that does not change
   // within a sweep reads the same every time): the driver detects a lost trigger by protocol.
   with_retry("configure", &p, [&] { io_.configure_meters(sequence_.meter, p.samples); });
-  const std::vector<ChannelReading> readings = with_retry("measure", &p, [&] {
+  std::vector<ChannelReading> readings = with_retry("measure", &p, [&] {
     std::vector<ChannelReading> r = io_.measure(p.channels);
     // Every reading above range once may be a glitch; three times, the range is too small.
     for (const ChannelReading& c : r)
@@ -498,69 +516,47 @@ void Campaign::measure_position(const PlannedPosition& p) {
   const double index = index_stage && measured_deg_.count(index_stage->name)
                            ? measured_deg_[index_stage->name]
                            : 0.0;
-  const calibration::Vector3 f = bench_.specific_force_g(sweep, index);
-  json commanded = json::object();
-  for (const auto& [stage, deg] : p.stage_deg) commanded[stage] = deg;
-  json channels = json::object();
-  for (const ChannelReading& r : readings)
-    channels[channel_name(r.channel)] = {
-        {"meter", r.meter}, {"samples_v", r.samples_v}, {"overloads", r.overloads}};
-  json record{
-      {"type", "reading"},
-      {"step", p.step},
-      {"position", p.index},
-      {"axis", p.axis ? json(std::string(1, calibration::name_of(*p.axis))) : json(nullptr)},
-      {"angle_deg", p.angle_deg ? json(*p.angle_deg) : json(nullptr)},
-      {"dwell", p.dwell},
-      {"sweep_deg", p.stage_deg.empty() ? 0.0 : p.stage_deg.front().second},
-      {"index_deg", p.stage_deg.size() > 1 ? p.stage_deg[1].second : 0.0},
-      {"commanded_deg", commanded},
-      {"measured_deg", {{"sweep", sweep}, {"index", index}}},
-      {"tolerance_deg", tolerance_deg(bench_.sweep_stage().name)},
-      {"f_g", {f[0], f[1], f[2]}},
-      {"channels", channels},
-      {"time_s", unix_now_s() - run_start_unix_s_}};
-  for (const ChannelReading& r : readings)
+  records::Reading record;
+  record.step = p.step;
+  record.position = p.index;
+  record.axis = p.axis;
+  record.angle_deg = p.angle_deg;
+  record.dwell = p.dwell;
+  record.commanded_deg = {p.stage_deg.empty() ? 0.0 : p.stage_deg.front().second,
+                          p.stage_deg.size() > 1 ? p.stage_deg[1].second : 0.0};
+  record.measured_deg = {sweep, index};
+  record.tolerance_deg = tolerance_deg(bench_.sweep_stage().name);
+  record.f_g = bench_.specific_force_g(sweep, index);
+  for (ChannelReading& r : readings) {
     if (r.overloads > 0)
-      journal(
-          {{"type", "overload"},
-           {"step", p.step},
-           {"position", p.index},
-           {"instrument", r.meter},
-           {"readings", r.overloads},
-           {"error", std::to_string(r.overloads) + " overload reading(s) (9.9E37): above range"}});
-  journal(record);  // durable before the engine moves on
-  measured_.insert(p.index);
-  ++measured_this_session_;
-  rewrite_derived_files();
-
-  json means = json::object();
-  for (const ChannelReading& r : readings) {
-    double s = 0;
-    for (double v : r.samples_v) s += v;
-    means[channel_name(r.channel)] =
-        r.samples_v.empty() ? json(nullptr) : json(s / double(r.samples_v.size()));
+      journal(records::Overload{
+          p.step, p.index, r.meter, r.overloads,
+          std::to_string(r.overloads) + " overload reading(s) (9.9E37): above range"});
+    record.channels[std::size_t(calibration::index_of(r.channel))] =
+        records::ChannelSamples{r.meter, std::move(r.samples_v), r.overloads};
   }
+  record.time_s = unix_now_s() - run_start_unix_s_;
+  journal(record);  // durable before the engine moves on
+  ++measured_this_session_;
   {
     std::lock_guard lock(mutex_);
-    snapshot_.done = measured_.size();
+    snapshot_.done = journaled_.measured_count;
     const double elapsed =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - started_).count();
     snapshot_.eta_s =
         elapsed / double(measured_this_session_) * double(snapshot_.total - snapshot_.done);
   }
-  events_.publish("reading", {{"run", id_},
-                              {"position", p.index},
-                              {"step", p.step},
-                              {"axis", record["axis"]},
-                              {"angle_deg", record["angle_deg"]},
-                              {"means_v", means}});
+  events_.publish(records::reading_event(id_, record));
   const RunSnapshot s = snapshot();
-  events_.publish("progress", {{"run", id_},
-                               {"done", s.done},
-                               {"total", s.total},
-                               {"step", p.step},
-                               {"eta_s", s.eta_s ? json(*s.eta_s) : json(nullptr)}});
+  events_.publish(records::ProgressEvent{id_, s.done, s.total, p.step, s.eta_s});
+  // The live calibration's input, and readings.csv: one row each, nothing rebuilt.
+  calibration_rows_.push_back(records::calibration_row(record, calibration_rows_.size() + 2));
+  try {
+    readings_csv_->append(record);
+  } catch (...) {
+    readings_csv_broken_ = true;
+    throw;
+  }
   complete_sweeps_up_to(p.index);
 }
 
@@ -568,39 +564,30 @@ void Campaign::complete_sweeps_up_to(std::size_t position) {
   for (std::size_t k = 0; k < plan_.sweeps.size(); ++k) {
     const auto [first, last] = plan_.sweeps[k];
     if (last != position) continue;
-    const std::string csv = readings_csv_from_journal(records_);
     std::string why;
-    auto calibration = calibrate_readings_csv(csv, &why);
+    auto calibration = calibrate_rows(calibration_rows_, &why);
     if (calibration) calibration = mark_partial(std::move(*calibration));
-    journal({{"type", "sweep_complete"},
-             {"step", plan_.positions[last].step},
-             {"first_position", first},
-             {"last_position", last},
-             {"calibration", calibration ? *calibration : json(nullptr)},
-             {"not_computed", calibration ? json(nullptr) : json(why)}});
+    const std::size_t step = plan_.positions[last].step;
+    journal(records::SweepComplete{step, first, last, calibration ? *calibration : json(nullptr),
+                                   calibration ? std::nullopt : std::optional(why)});
     if (calibration) write_atomically(dir_ / "calibration.json", calibration->dump(2) + "\n");
     {
       std::lock_guard lock(mutex_);
       if (calibration) snapshot_.calibration = *calibration;
     }
-    events_.publish("calibration", {{"run", id_},
-                                    {"step", plan_.positions[last].step},
-                                    {"calibration", calibration ? *calibration : json(nullptr)}});
+    events_.publish(records::CalibrationEvent{
+        id_, step, calibration ? std::move(*calibration) : json(nullptr)});
   }
 }
 
 // A calibration of fewer positions than planned says so (positions used of planned).
 json Campaign::mark_partial(json calibration) const {
-  if (measured_.size() < plan_.positions.size() && calibration.is_object()) {
+  if (journaled_.measured_count < plan_.positions.size() && calibration.is_object()) {
     calibration["partial"] = true;
-    calibration["positions_used"] = measured_.size();
+    calibration["positions_used"] = journaled_.measured_count;
     calibration["positions_planned"] = plan_.positions.size();
   }
   return calibration;
-}
-
-void Campaign::rewrite_derived_files() {
-  write_atomically(dir_ / "readings.csv", readings_csv_from_journal(records_));
 }
 
 void Campaign::execute_action(const PlannedAction& a) {
@@ -626,7 +613,7 @@ void Campaign::execute_action(const PlannedAction& a) {
       measure_position(plan_.positions[*a.position]);
       break;
     case PlannedAction::Kind::prompt: {
-      journal({{"type", "prompt"}, {"step", a.step}, {"message", a.message}});
+      journal(records::Prompt{a.step, a.message});
       {
         std::lock_guard lock(mutex_);
         snapshot_.prompt = a.message;
@@ -634,16 +621,16 @@ void Campaign::execute_action(const PlannedAction& a) {
         acked_ = false;
       }
       set_state(RunState::waiting_for_operator);
-      events_.publish("prompt", {{"run", id_}, {"step", a.step}, {"message", a.message}});
+      events_.publish(records::PromptEvent{id_, a.step, a.message});
       std::unique_lock lock(mutex_);
-      wake_.wait(lock, [&] { return acked_ || abort_requested_ || shutdown_requested_; });
+      wait_beating(lock, std::nullopt,
+                   [&] { return acked_ || abort_requested_ || shutdown_requested_; });
       ack_pending_ = false;
       snapshot_.prompt.clear();
       if (abort_requested_) throw Stop{RunState::aborted};
       if (!acked_) throw Stop{RunState::interrupted};
       lock.unlock();
-      journal({{"type", "ack"}, {"step", a.step}});
-      acknowledged_steps_.insert(a.step);
+      journal(records::Ack{a.step});
       break;
     }
   }
@@ -658,8 +645,8 @@ void Campaign::execute() {
     for (std::size_t i = 0; i < plan_.actions.size(); ++i) {
       const PlannedAction& a = plan_.actions[i];
       const bool done =
-          (a.kind == PlannedAction::Kind::measure && measured_.count(*a.position)) ||
-          (a.kind == PlannedAction::Kind::prompt && acknowledged_steps_.count(a.step));
+          (a.kind == PlannedAction::Kind::measure && is_measured(*a.position)) ||
+          (a.kind == PlannedAction::Kind::prompt && journaled_.is_acknowledged(a.step));
       if (done) first = i + 1;
     }
     set_state(RunState::homing);
@@ -668,7 +655,7 @@ void Campaign::execute() {
   }
   for (std::size_t i = first; i < plan_.actions.size(); ++i) {
     const PlannedAction& a = plan_.actions[i];
-    if (a.kind == PlannedAction::Kind::measure && measured_.count(*a.position)) continue;
+    if (a.kind == PlannedAction::Kind::measure && is_measured(*a.position)) continue;
     wait_while_paused();
     {
       std::lock_guard lock(mutex_);
@@ -679,15 +666,47 @@ void Campaign::execute() {
   }
 }
 
+// The configuration in effect, for the start and resumed records: the report shows the meters'
+// settings from there rather than guessing them from run.json.
+records::BenchSetup Campaign::bench_setup() const {
+  records::BenchSetup b;
+  b.name = bench_.name;
+  b.mains_frequency_hz = bench_.mains_frequency_hz;
+  b.time_scale = bench_.time_scale;
+  for (std::size_t k = 0; k < bench_.stages.size(); ++k) {
+    const instruments::StageConfig& s = bench_.stages[k];
+    const auto& m = sequence_.motion;
+    b.stages.push_back({s.name, k == 0 ? "sweep" : "index", s.endpoint, s.counts_per_deg,
+                        m.speed_deg_per_s.value_or(s.speed_deg_per_s),
+                        m.acceleration_deg_per_s2.value_or(s.acceleration_deg_per_s2),
+                        m.tolerance_deg.value_or(s.tolerance_deg),
+                        m.settle_s.value_or(s.settle_s)});
+  }
+  const sequences::MeterSettings& ms = sequence_.meter;
+  const char* autozero = ms.autozero == sequences::Autozero::off    ? "off"
+                         : ms.autozero == sequences::Autozero::once ? "once"
+                                                                    : "on";
+  for (const instruments::MeterConfig& m : bench_.meters)
+    b.meters.push_back({m.name, m.endpoint, m.channel, m.timeout_s, ms.range_v, ms.resolution_v,
+                        ms.nplc, ms.nplc / bench_.mains_frequency_hz, ms.samples_per_position,
+                        autozero, ms.trigger_delay_s});
+  return b;
+}
+
 // The run's files and its journal agree after any I/O error: the end record is written last,
 // and when even it cannot be written the run is interrupted (resumable), in memory as on disk.
 void Campaign::finish(RunState state, std::string error) {
   const auto also = [&](const std::string& what) { error += (error.empty() ? "" : "; ") + what; };
-  const std::string csv = readings_csv_from_journal(records_);
   std::optional<json> calibration;
+  std::string csv;
+  ReportData report;
   try {
-    write_atomically(dir_ / "readings.csv", csv);
-    calibration = calibrate_readings_csv(csv);
+    // readings.csv was appended row by row; only an append that failed leaves it to rebuild.
+    JournalDerived derived = derive_from_journal(dir_ / "journal.jsonl");
+    if (readings_csv_broken_) write_atomically(dir_ / "readings.csv", derived.readings_csv);
+    csv = std::move(derived.readings_csv);
+    report = report_data(std::move(derived));
+    calibration = calibrate_rows(calibration_rows_);
     if (calibration) {
       calibration = mark_partial(std::move(*calibration));
       write_atomically(dir_ / "calibration.json", calibration->dump(2) + "\n");
@@ -706,21 +725,16 @@ void Campaign::finish(RunState state, std::string error) {
   };
   try {
     write_run_json();
-    write_atomically(dir_ / "report.html", report_html(run, csv, calibration, records_));
+    write_atomically(dir_ / "report.html", report_html(run, csv, calibration, report));
   } catch (const std::exception& e) {
     if (state == RunState::completed) state = RunState::failed;
     also(std::string("cannot write the run's files: ") + e.what());
   }
   try {
-    if (is_terminal(state)) {
-      json end{{"type", "end"}, {"state", name_of(state)}};
-      if (!error.empty()) end["error"] = error;
-      journal(end);
-    } else {
-      json shutdown{{"type", "shutdown"}, {"state", name_of(state)}};
-      if (!error.empty()) shutdown["error"] = error;
-      journal(shutdown);
-    }
+    if (is_terminal(state))
+      journal(records::End{std::string(name_of(state)), error});
+    else
+      journal(records::Shutdown{std::string(name_of(state)), error});
   } catch (const JournalBroken& e) {
     if (state != RunState::interrupted) {
       state = RunState::interrupted;
@@ -739,7 +753,7 @@ void Campaign::finish(RunState state, std::string error) {
     if (calibration) snapshot_.calibration = *calibration;
     finished_ = true;
   }
-  events_.publish("state", {{"run", id_}, {"state", name_of(state)}, {"error", error}});
+  events_.publish(records::StateEvent{id_, std::string(name_of(state)), std::nullopt, error});
 }
 
 void Campaign::run() {
@@ -748,13 +762,11 @@ void Campaign::run() {
   std::string error;
   try {
     if (resume_) {
-      journal({{"type", "resumed"}, {"done", measured_.size()}, {"total", plan_.positions.size()}});
+      journal(records::Resumed{journaled_.measured_count, plan_.positions.size(), bench_setup()});
     } else {
       run_start_unix_s_ = unix_now_s();
-      journal({{"type", "start"},
-               {"run", id_},
-               {"time_unix_s", run_start_unix_s_},
-               {"total_positions", plan_.positions.size()}});
+      journal(records::Start{id_, run_start_unix_s_, plan_.positions.size(),
+                             options_.software_version, bench_setup()});
     }
     io_.clear_abort();
     set_state(RunState::homing);
@@ -806,14 +818,14 @@ void Campaign::run() {
   } catch (const std::exception& e) {
     // finish() guards every write; this is the last resort (bad_alloc and the like).
     const std::string why = std::string("cannot end the run: ") + e.what();
-    const RunState on_disk = state_from_journal(records_);
+    const RunState on_disk = state_from_journal(journaled_);
     {
       std::lock_guard lock(mutex_);
       snapshot_.state = on_disk;
       snapshot_.last_error = why;
       finished_ = true;
     }
-    events_.publish("state", {{"run", id_}, {"state", name_of(on_disk)}, {"error", why}});
+    events_.publish(records::StateEvent{id_, std::string(name_of(on_disk)), std::nullopt, why});
   }
   io_.close();
 }

@@ -6,6 +6,7 @@
 #include <chrono>
 #include <condition_variable>
 #include <filesystem>
+#include <functional>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -16,15 +17,20 @@
 #include <thread>
 
 #include "calbench/instruments/bench_config.hpp"
+#include "calbench/records/records.hpp"
 #include "calbench/sequences/sequence.hpp"
 #include "plan.hpp"
+
+namespace calbench::records {
+class JournalWriter;
+}
 
 namespace calbench::daemon {
 
 class BenchFault;
 class BenchIo;
 class EventBus;
-class Journal;
+class ReadingsCsv;
 
 enum class RunState {
   idle,
@@ -64,6 +70,11 @@ struct CampaignOptions {
   double backoff_initial_s = 0.05;  // real seconds before the first reconnect, then doubling
   double backoff_max_s = 2.0;
   double retry_budget_s = 30.0;  // total waiting per position (or per action), real seconds
+  // Called from the engine's thread at least once per position, and every heartbeat_interval_s
+  // while it waits (pause, operator prompt, settle, retry backoff): calbenchd feeds systemd's
+  // watchdog from it. A single instrument call (a long move) is not interrupted for it.
+  std::function<void()> heartbeat{};
+  double heartbeat_interval_s = 1.0;
 };
 
 class Campaign {
@@ -94,12 +105,18 @@ class Campaign {
   void move_stages(const StageTargets& targets, const PlannedPosition* position);
   void home_stage(const std::string& stage, const PlannedPosition* position);
   void complete_sweeps_up_to(std::size_t position);
-  void rewrite_derived_files();
   void set_state(RunState state);
   void wait_while_paused();
   void interruptible_wait(double seconds);
+  // Waits on wake_ until `done` or `until`, calling the heartbeat every interval meanwhile.
+  template <class Done>
+  void wait_beating(std::unique_lock<std::mutex>& lock,
+                    std::optional<std::chrono::steady_clock::time_point> until, Done done);
+  void beat();
   void check_stop();
-  void journal(nlohmann::json record);
+  void journal(records::Body body);
+  records::BenchSetup bench_setup() const;
+  bool is_measured(std::size_t position) const { return journaled_.is_measured(position); }
   void finish(RunState state, std::string error);
   nlohmann::json mark_partial(nlohmann::json calibration) const;
   double tolerance_deg(const std::string& stage) const;
@@ -124,10 +141,14 @@ class Campaign {
   EventBus& events_;
   const CampaignOptions options_;
   const bool resume_;
-  std::unique_ptr<Journal> journal_;
-  std::vector<nlohmann::json> records_;  // this run's journal, as written
-  std::set<std::size_t> measured_;
-  std::set<std::size_t> acknowledged_steps_;
+  std::unique_ptr<records::JournalWriter> journal_;
+  // What the journal holds so far (measured positions, acknowledged prompts, the state on
+  // disk): a summary, never the records themselves, so a run's memory does not grow with it.
+  records::JournalSummary journaled_;
+  // readings.csv's rows as the calibration module reads them: the live calibration's input.
+  std::vector<calibration::Reading> calibration_rows_;
+  std::unique_ptr<ReadingsCsv> readings_csv_;
+  bool readings_csv_broken_ = false;  // an append failed: finish() rebuilds it from the journal
   std::map<std::string, double> measured_deg_;   // where each stage said it arrived
   std::map<std::string, double> commanded_deg_;  // the target it arrived at (erased on a fault)
   std::chrono::steady_clock::time_point budget_deadline_;
@@ -151,6 +172,7 @@ class Campaign {
 
 // The state of a run from its journal alone: the state of the `end` record after the last
 // `resumed` one (a resumed failed run is running again, or interrupted), else interrupted.
-RunState state_from_journal(const std::vector<nlohmann::json>& records);
+RunState state_from_journal(const records::JournalSummary& journal);
+RunState state_from_journal(const std::vector<records::Record>& records);
 
 }  // namespace calbench::daemon

@@ -2,10 +2,14 @@
 
 namespace calbench::daemon {
 
-void EventBus::publish(std::string type, nlohmann::json data) {
+void EventBus::publish(records::EventBody event) {
+  // The JSON is made outside the lock: a big calibration must not hold up the streams.
+  std::string type(records::event_type(event));
+  nlohmann::json data = records::to_json(event);
   {
     std::lock_guard lock(mutex_);
-    events_.push_back({next_id_++, std::move(type), std::move(data)});
+    events_.push_back({next_id_, std::move(type), std::move(data), std::move(event)});
+    ++next_id_;
     while (events_.size() > window_) events_.pop_front();
   }
   changed_.notify_all();

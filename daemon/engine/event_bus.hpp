@@ -1,4 +1,6 @@
 // Events for GET /api/v1/events: numbered, kept in a bounded window, waited for without polling.
+// What is published is a typed event (records/events.hpp); its JSON is made once, here, by the
+// records library, and every stream sends that text.
 #pragma once
 
 #include <chrono>
@@ -10,19 +12,22 @@
 #include <string>
 #include <vector>
 
+#include "calbench/records/events.hpp"
+
 namespace calbench::daemon {
 
 struct Event {
   std::uint64_t id = 0;
-  std::string type;  // "progress", "reading", "state", "calibration", "prompt"
-  nlohmann::json data;
+  std::string type;     // "progress", "reading", "state", "calibration", "prompt"
+  nlohmann::json data;  // records::to_json(body)
+  records::EventBody body;
 };
 
 class EventBus {
  public:
   explicit EventBus(std::size_t window = 2000) : window_(window) {}
 
-  void publish(std::string type, nlohmann::json data);
+  void publish(records::EventBody event);
   // Events after `after_id`, waiting up to `timeout` for one to come; empty on time-out or close.
   std::vector<Event> wait_after(std::uint64_t after_id, std::chrono::milliseconds timeout);
   std::uint64_t last_id() const;

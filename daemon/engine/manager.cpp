@@ -10,10 +10,10 @@
 
 #include "bench_io.hpp"
 #include "calbench/jsonio/parse.hpp"
+#include "calbench/records/journal.hpp"
 #include "calbench/sequences/sequence.hpp"
 #include "campaign.hpp"
 #include "event_bus.hpp"
-#include "journal.hpp"
 #include "plan.hpp"
 #include "run_files.hpp"
 
@@ -378,37 +378,20 @@ json Manager::compute_summary(const std::string& id) const {
 
     if (!fs::exists(dir / "journal.jsonl"))
       throw Damaged{"journal.jsonl is missing: the run's readings are lost"};
-    std::vector<json> records;
+    // Streamed: a summary of the records, never the records themselves.
+    records::JournalSummary journal;
     try {
-      records = read_journal(dir / "journal.jsonl").records;
-    } catch (const std::exception& e) {
-      throw Damaged{e.what()};
-    }
-    std::set<std::size_t> positions;
-    std::string last_error;
-    for (std::size_t k = 0; k < records.size(); ++k) {
-      const json& r = records[k];
-      const std::string where = "journal.jsonl: record " + std::to_string(k + 1) + ": ";
-      if (!r.is_object() || !r.contains("type") || !r["type"].is_string())
-        throw Damaged{where + "not an object with a \"type\""};
-      const std::string type = r["type"].get<std::string>();
-      if (type == "reading") {
-        const json* p = member(r, "position");
-        if (!p || !p->is_number_unsigned() || p->get<std::size_t>() >= total_positions)
-          throw Damaged{where + "/position: expected a position below " +
+      records::JournalReader reader(dir / "journal.jsonl");
+      while (auto r = reader.next()) {
+        if (const auto* reading = r->get<records::Reading>();
+            reading && reading->position >= total_positions)
+          throw Damaged{"journal.jsonl: record " + std::to_string(reader.records_read()) +
+                        ": /position: expected a position below " +
                         std::to_string(total_positions)};
-        positions.insert(p->get<std::size_t>());
-      } else if (type == "ack") {
-        const json* s = member(r, "step");
-        if (!s || !s->is_number_unsigned()) throw Damaged{where + "/step: expected a step number"};
-      } else if (type == "end") {
-        const json* s = member(r, "state");
-        if (!s || !s->is_string()) throw Damaged{where + "/state: expected a string"};
+        journal.add(*r);
       }
-      if (type == "fault" || type == "stage_fault" || type == "end") {
-        const json* e = member(r, "error");
-        if (e && e->is_string()) last_error = e->get<std::string>();
-      }
+    } catch (const records::JournalError& e) {
+      throw Damaged{e.what()};
     }
     if (fs::exists(dir / "calibration.json")) {
       try {
@@ -418,9 +401,9 @@ json Manager::compute_summary(const std::string& id) const {
         throw Damaged{std::string("calibration.json: ") + e.what()};
       }
     }
-    out["state"] = name_of(state_from_journal(records));
-    out["progress"]["done"] = positions.size();
-    out["last_error"] = last_error.empty() ? json(nullptr) : json(last_error);
+    out["state"] = name_of(state_from_journal(journal));
+    out["progress"]["done"] = journal.measured_count;
+    out["last_error"] = journal.last_error.empty() ? json(nullptr) : json(journal.last_error);
   } catch (const Damaged& d) {
     out["state"] = "damaged";
     out["damaged"] = d.reason;
@@ -531,11 +514,11 @@ std::optional<std::string> Manager::run_file(const std::string& id, const std::s
     // damaged run has none.
     if (!running(id) && summary_of(id).contains("damaged")) return std::nullopt;
     try {
-      const auto csv = slurp(dir / "readings.csv").value_or("");
       const json run = jsonio::parse_or_discarded(slurp(dir / "run.json").value_or("{}"));
-      const auto records = read_journal(dir / "journal.jsonl").records;
-      return report_html(run, csv, csv.empty() ? std::nullopt : calibrate_readings_csv(csv),
-                         records);
+      JournalDerived derived = derive_from_journal(dir / "journal.jsonl");
+      const auto calibration = calibrate_rows(derived.calibration_rows);
+      const std::string csv = std::move(derived.readings_csv);
+      return report_html(run, csv, calibration, report_data(std::move(derived)));
     } catch (const std::exception&) {
       return std::nullopt;
     }

@@ -318,10 +318,41 @@ std::string matrix_section(const std::string& title, const json& m, const json& 
   return h.str();
 }
 
+// The meters' settings the report shows (every meter is configured alike).
+struct MeterConditions {
+  double nplc = 10, mains_hz = 50, integration_s = 0.2;
+  std::string range_v, samples_per_position, autozero, trigger_delay_s, time_scale;
+};
+
+MeterConditions meter_conditions(const ReportData& data, const json& meter, const json& bench) {
+  MeterConditions c;
+  if (data.bench && !data.bench->meters.empty()) {
+    const records::MeterSetup& m = data.bench->meters.front();
+    c.nplc = m.nplc;
+    c.mains_hz = data.bench->mains_frequency_hz;
+    c.integration_s = m.integration_s > 0 ? m.integration_s : m.nplc / c.mains_hz;
+    c.range_v = m.range_v ? fmt(*m.range_v) : "auto";
+    c.samples_per_position = std::to_string(m.samples_per_position);
+    c.autozero = m.autozero;
+    c.trigger_delay_s = m.trigger_delay_s ? fmt(*m.trigger_delay_s) + " s" : "auto";
+    if (data.bench->time_scale) c.time_scale = fmt(*data.bench->time_scale);
+    return c;
+  }
+  c.nplc = meter.value("nplc", 10.0);
+  c.mains_hz = bench.value("mains_frequency_hz", 50.0);
+  c.integration_s = c.nplc / c.mains_hz;
+  c.range_v = text_of(meter, "range_v");
+  c.samples_per_position = text_of(meter, "samples_per_position");
+  c.autozero = text_of(meter, "autozero");
+  c.trigger_delay_s = text_of(meter, "trigger_delay_s");
+  if (bench.contains("time_scale")) c.time_scale = text_of(bench, "time_scale");
+  return c;
+}
+
 }  // namespace
 
 std::string report_html(const json& run, const std::string& csv_text,
-                        const std::optional<json>& calibration, const std::vector<json>& records) {
+                        const std::optional<json>& calibration, const ReportData& data) {
   std::ostringstream h;
   const json seq = run.value("sequence", json::object());
   const json meta = seq.value("metadata", json::object());
@@ -358,26 +389,29 @@ std::string report_html(const json& run, const std::string& csv_text,
       << escape(idn.is_string() ? idn.get<std::string>() : idn.dump()) << "</td></tr>";
   h << "</table>";
 
-  // Measurement conditions.
-  const double nplc = meter.value("nplc", 10.0);
-  const double mains = bench.value("mains_frequency_hz", 50.0);
-  const double integration_s = nplc / mains;
+  // Measurement conditions: as the journal's start (or resumed) record says the meters were
+  // configured; a journal written before the records library has none, and the sequence and
+  // bench in run.json stand in.
+  const MeterConditions conditions = meter_conditions(data, meter, bench);
+  const double nplc = conditions.nplc;
+  const double mains = conditions.mains_hz;
+  const double integration_s = conditions.integration_s;
   h << "<h2>Measurement conditions</h2><table>"
-    << "<tr><th>meter range</th><td class='l'>" << escape(text_of(meter, "range_v"))
+    << "<tr><th>meter range</th><td class='l'>" << escape(conditions.range_v)
     << " V</td></tr><tr><th>integration</th><td class='l'>NPLC " << fmt(nplc) << " at "
     << fmt(mains) << " Hz mains (" << fmt(integration_s) << " s)</td></tr>"
     << "<tr><th>samples per position</th><td class='l'>"
-    << escape(text_of(meter, "samples_per_position")) << "</td></tr>"
-    << "<tr><th>autozero</th><td class='l'>" << escape(text_of(meter, "autozero"))
+    << escape(conditions.samples_per_position) << "</td></tr>"
+    << "<tr><th>autozero</th><td class='l'>" << escape(conditions.autozero)
     << "</td></tr><tr><th>trigger delay</th><td class='l'>"
-    << escape(text_of(meter, "trigger_delay_s")) << "</td></tr>"
+    << escape(conditions.trigger_delay_s) << "</td></tr>"
     << "<tr><th>temperature</th><td class='l'>"
     << (meta.contains("temperature_c") ? escape(text_of(meta, "temperature_c")) + " &deg;C"
                                        : std::string("not recorded"))
     << "</td></tr>";
-  if (bench.contains("time_scale"))
+  if (!conditions.time_scale.empty())
     h << "<tr><th>bench</th><td class='l'>simulated (time scale "
-      << escape(text_of(bench, "time_scale")) << ")</td></tr>";
+      << escape(conditions.time_scale) << ")</td></tr>";
   if (!text_of(meta, "notes").empty())
     h << "<tr><th>notes</th><td class='l'>" << escape(text_of(meta, "notes")) << "</td></tr>";
   h << "</table>";
@@ -391,9 +425,7 @@ std::string report_html(const json& run, const std::string& csv_text,
        "exceed what the noise explains is marked rejected (lack-of-fit test, p &lt; 0.01); "
        "positions with a residual over 4 &sigma; are flagged and kept.</p>";
 
-  bool any_sweep = false;
-  for (const auto& r : records)
-    if (r.value("type", "") == "reading" && !r.value("dwell", false)) any_sweep = true;
+  const bool any_sweep = data.any_sweep;
 
   if (!calibration) {
     if (run.value("state", "") == "completed" && !any_sweep)
@@ -587,14 +619,16 @@ std::string report_html(const json& run, const std::string& csv_text,
            "reference channel).</p><table><tr><th>position</th><th>channel</th><th>readings</th>"
            "<th>RMS noise, V</th><th>density, V/&radic;Hz</th><th>Allan deviation at &tau;0, V"
            "</th></tr>";
-  for (const auto& r : records) {
-    if (r.value("type", "") != "reading" || !r.value("dwell", false)) continue;
+  for (const records::Reading& r : data.dwell_readings) {
     any_dwell = true;
-    for (const auto& [channel, ch] : r["channels"].items()) {
-      const auto v = ch.value("samples_v", std::vector<double>{});
+    for (calibration::Axis c : calibration::all_axes) {
+      const auto& ch = r.channels[std::size_t(calibration::index_of(c))];
+      if (!ch) continue;
+      const std::string channel = records::channel_key(c);
+      const std::vector<double>& v = ch->samples_v;
       if (v.size() < 2) continue;
       const double rms = calibration::sample_std_dev_of(v);
-      noise << "<tr><td>" << r["position"] << "</td><td>" << escape(channel) << "</td><td>"
+      noise << "<tr><td>" << r.position << "</td><td>" << escape(channel) << "</td><td>"
             << v.size() << "</td><td>" << fmt(rms, "%.3g") << "</td><td>"
             << fmt(calibration::noise_density_from_rms(rms, integration_s), "%.3g") << "</td><td>"
             << fmt(calibration::overlapping_allan_deviation(v, integration_s, 1), "%.3g")
@@ -611,7 +645,7 @@ std::string report_html(const json& run, const std::string& csv_text,
         pts.x = s.x;
         pts.y = s.y;
         PlotOptions o;
-        o.title = "Allan deviation, position " + r["position"].dump() + " " + channel;
+        o.title = "Allan deviation, position " + std::to_string(r.position) + " " + channel;
         o.x_label = "tau (s)";
         o.y_label = "overlapping ADEV (V)";
         o.log_x = o.log_y = true;

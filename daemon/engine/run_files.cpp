@@ -4,8 +4,7 @@
 #include <unistd.h>
 
 #include <cerrno>
-#include <cmath>
-#include <cstdio>
+#include <fstream>
 #include <map>
 #include <sstream>
 #include <system_error>
@@ -13,29 +12,16 @@
 #include "calbench/calibration/calibrate.hpp"
 #include "calbench/calibration/readings_csv.hpp"
 #include "calbench/calibration/result_json.hpp"
+#include "calbench/records/journal.hpp"
 
 namespace calbench::daemon {
 
 namespace {
 
-std::string number(double v) {
-  char buffer[40];
-  std::snprintf(buffer, sizeof buffer, "%.12g", v);
-  return buffer;
-}
-
-double mean(const std::vector<double>& v) {
-  double s = 0;
-  for (double x : v) s += x;
-  return s / double(v.size());
-}
-
-double std_dev(const std::vector<double>& v) {
-  if (v.size() < 2) return std::nan("");
-  const double m = mean(v);
-  double s = 0;
-  for (double x : v) s += (x - m) * (x - m);
-  return std::sqrt(s / double(v.size() - 1));
+std::optional<std::string> slurp(const std::filesystem::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  if (!in) return std::nullopt;
+  return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
 }
 
 }  // namespace
@@ -62,53 +48,102 @@ void write_atomically(const std::filesystem::path& path, const std::string& cont
   if (::rename(temporary.c_str(), path.c_str()) != 0) fail(errno, -1);
 }
 
-std::string readings_csv_from_journal(const std::vector<nlohmann::json>& records) {
-  std::map<std::size_t, const nlohmann::json*> by_position;  // a resumed run may repeat none
-  for (const auto& r : records)
-    if (r.value("type", "") == "reading") by_position[r.at("position").get<std::size_t>()] = &r;
+ReadingsCsv::ReadingsCsv(std::filesystem::path path, const std::string& expected)
+    : path_(std::move(path)) {
+  if (slurp(path_) != expected) write_atomically(path_, expected);
+  size_ = off_t(expected.size());
+}
 
-  std::ostringstream out;
-  out << "step,position,axis,angle_deg,sweep_deg,index_deg,u_x,u_y,u_z,u_x_sd_v,u_y_sd_v,u_z_sd_v,"
-         "samples,f_x_g,f_y_g,f_z_g,time_s\n";
-  for (const auto& [position, rp] : by_position) {
-    const nlohmann::json& r = *rp;
-    out << r.at("step").get<std::size_t>() << "," << position << ",";
-    out << (r.at("axis").is_null() ? "" : r.at("axis").get<std::string>()) << ",";
-    out << (r.at("angle_deg").is_null() ? "" : number(r.at("angle_deg").get<double>())) << ",";
-    out << number(r.at("measured_deg").value("sweep", 0.0)) << ","
-        << number(r.at("measured_deg").value("index", 0.0)) << ",";
-    std::string means, sds;
-    std::size_t samples = 0;
-    for (const char* c : {"u_x", "u_y", "u_z"}) {
-      const auto& ch = r.at("channels");
-      if (ch.contains(c) && !ch.at(c).at("samples_v").empty()) {
-        const auto v = ch.at(c).at("samples_v").get<std::vector<double>>();
-        means += number(mean(v));
-        sds += v.size() > 1 ? number(std_dev(v)) : "";
-        samples = std::max(samples, v.size());
-      }
-      means += ",";
-      sds += ",";
+// Opened for each row: a row costs one open, write, fdatasync and close, whatever the run's
+// length, and a file replaced behind the daemon's back is written where its name points.
+void ReadingsCsv::append(const records::Reading& reading) {
+  const std::string row = records::readings_csv_row(reading);
+  const int fd = ::open(path_.c_str(), O_WRONLY | O_APPEND | O_CLOEXEC);
+  const auto fail = [&](int error) {
+    if (fd >= 0) {
+      // The row goes whole or not at all: the file keeps ending with a complete row.
+      if (::ftruncate(fd, size_) == 0) ::fdatasync(fd);
+      ::close(fd);
     }
-    out << means << sds << samples << ",";
-    const auto f = r.at("f_g").get<std::vector<double>>();
-    out << number(f[0]) << "," << number(f[1]) << "," << number(f[2]) << ","
-        << number(r.at("time_s").get<double>()) << "\n";
+    throw std::system_error(error, std::generic_category(), "cannot write " + path_.string());
+  };
+  if (fd < 0) fail(errno);
+  std::size_t written = 0;
+  while (written < row.size()) {
+    const ssize_t n = ::write(fd, row.data() + written, row.size() - written);
+    if (n < 0 && errno == EINTR) continue;
+    if (n < 0) fail(errno);
+    written += std::size_t(n);
   }
-  return out.str();
+  if (::fdatasync(fd) != 0 && errno != EINVAL) fail(errno);
+  if (::close(fd) != 0)
+    throw std::system_error(errno, std::generic_category(), "cannot write " + path_.string());
+  size_ += off_t(row.size());
+}
+
+std::string readings_csv_text(std::span<const records::Reading> readings) {
+  std::string out(records::readings_csv_header());
+  for (const records::Reading& r : readings) out += records::readings_csv_row(r);
+  return out;
+}
+
+JournalDerived derive_from_journal(const std::filesystem::path& journal) {
+  JournalDerived d;
+  // Only the sweep readings' rows are kept per position (a resumed run may repeat none, and the
+  // last one journaled wins); dwell readings are kept whole for the report's noise figures.
+  std::map<std::size_t, std::string> rows;
+  std::map<std::size_t, calibration::Reading> calibration_rows;
+  records::JournalReader reader(journal);
+  while (auto record = reader.next()) {
+    d.summary.add(*record);
+    if (const auto* r = record->get<records::Reading>()) {
+      rows[r->position] = records::readings_csv_row(*r);
+      calibration_rows[r->position] = records::calibration_row(*r, 0);
+      if (r->dwell) {
+        std::erase_if(d.dwell_readings,
+                      [&](const records::Reading& o) { return o.position == r->position; });
+        d.dwell_readings.push_back(*r);
+      } else {
+        d.any_sweep = true;
+      }
+    }
+  }
+  d.bench = d.summary.bench;
+  d.readings_csv = std::string(records::readings_csv_header());
+  std::size_t line = 2;  // the header is line 1
+  for (auto& [position, row] : rows) {
+    d.readings_csv += row;
+    calibration::Reading c = calibration_rows.at(position);
+    c.source_line = line++;
+    d.calibration_rows.push_back(c);
+  }
+  return d;
+}
+
+std::optional<nlohmann::json> calibrate_rows(std::span<const calibration::Reading> rows,
+                                             std::string* why) {
+  try {
+    const auto positions = calibration::group_positions(rows);
+    return calibration::to_json(calibration::calibrate(positions, calibration::Method::all));
+  } catch (const std::exception& e) {
+    if (why) *why = e.what();
+    return std::nullopt;
+  }
 }
 
 std::optional<nlohmann::json> calibrate_readings_csv(const std::string& csv_text,
                                                      std::string* why) {
   try {
     std::istringstream in(csv_text);
-    const auto positions =
-        calibration::group_positions(calibration::parse_readings_csv(in, "readings.csv"));
-    return calibration::to_json(calibration::calibrate(positions, calibration::Method::all));
+    return calibrate_rows(calibration::parse_readings_csv(in, "readings.csv"), why);
   } catch (const std::exception& e) {
     if (why) *why = e.what();
     return std::nullopt;
   }
+}
+
+ReportData report_data(JournalDerived&& derived) {
+  return {std::move(derived.bench), std::move(derived.dwell_readings), derived.any_sweep};
 }
 
 }  // namespace calbench::daemon

@@ -1,26 +1,22 @@
-#include "calbench/jsonio/parse.hpp"
 #include "calbench/simulator/replay.hpp"
 
 #include <spdlog/spdlog.h>
+
 #include <algorithm>
 #include <cmath>
-#include <fstream>
-#include <nlohmann/json.hpp>
 #include <stdexcept>
 
-namespace calbench::simulator {
+#include "calbench/records/journal.hpp"
 
-using nlohmann::json;
+namespace calbench::simulator {
 
 Replay::Replay(const std::filesystem::path& run, double tolerance_deg,
                const std::vector<std::string>& meter_names)
     : tolerance_deg_(tolerance_deg) {
   const std::filesystem::path file =
       std::filesystem::is_directory(run) ? run / "journal.jsonl" : run;
-  std::ifstream in(file);
-  if (!in) throw std::runtime_error("replay: cannot open " + file.string());
-  std::vector<std::string> lines;
-  for (std::string line; std::getline(in, line);) lines.push_back(line);
+  records::JournalReader reader(file);
+  if (!reader.exists()) throw std::runtime_error("replay: cannot open " + file.string());
   // (step, position, meter) -> index in that meter's entries
   std::map<std::tuple<long, long, std::string>, std::size_t> where;
   auto entry_for = [&](long step, long position, const std::string& meter) -> Entry& {
@@ -39,60 +35,52 @@ Replay::Replay(const std::filesystem::path& run, double tolerance_deg,
   };
   std::size_t readings = 0, faults = 0;
   std::map<std::pair<long, long>, int> failed_attempts, failures_counted;
-  for (std::size_t i = 0; i < lines.size(); ++i) {
-    const std::string where_text = file.string() + ":" + std::to_string(i + 1);
-    if (lines[i].find_first_not_of(" \t\r") == std::string::npos) continue;
-    json r;
+  for (;;) {
+    std::optional<records::Record> record;
     try {
-      r = jsonio::parse(lines[i]);
-    } catch (const json::parse_error&) {
-      if (i + 1 == lines.size()) {  // a torn last line: the daemon died while writing it
-        spdlog::warn("replay: {}: torn last line dropped", where_text);
+      record = reader.next();
+    } catch (const records::JournalError& e) {
+      throw std::runtime_error(std::string("replay: ") + e.what());
+    }
+    if (!record) break;
+    const std::string where_text = file.string() + ":" + std::to_string(reader.line());
+    if (const auto* r = record->get<records::Reading>()) {
+      const long step = long(r->step);
+      const long position = long(r->position);
+      // The stages are commanded to the recorded commanded angles: that is what to match on.
+      for (const auto& channel : r->channels) {
+        if (!channel) continue;
+        Entry& e = entry_for(step, position, channel->meter);
+        e.sweep_deg = r->commanded_deg.sweep_deg;
+        e.index_deg = r->commanded_deg.index_deg;
+        e.samples_v.insert(e.samples_v.end(), channel->samples_v.begin(), channel->samples_v.end());
+        // The daemon journals overload readings (9.9E37) as a count, apart from the values.
+        e.samples_v.insert(e.samples_v.end(), channel->overloads, 9.9e37);
+      }
+      ++readings;
+    } else if (const auto* f = record->get<records::Fault>()) {
+      if (!f->step || !f->position)
+        throw std::runtime_error("replay: " + where_text +
+                                 ": fault record: /step and /position are needed");
+      const long step = long(*f->step);
+      const long position = long(*f->position);
+      const bool meter =
+          std::find(meter_names.begin(), meter_names.end(), f->instrument) != meter_names.end();
+      if (!meter) {
+        spdlog::warn("replay: {}: fault of {} (not a meter) is not replayed", where_text,
+                     f->instrument);
         continue;
       }
-      throw std::runtime_error("replay: " + where_text + ": not a JSON record");
-    }
-    const std::string type = r.value("type", "");
-    try {
-      if (type == "reading") {
-        const long step = r.at("step").get<long>();
-        const long position = r.at("position").get<long>();
-        const double sweep = r.at("sweep_deg").get<double>();
-        const double index = r.contains("index_deg") ? r.at("index_deg").get<double>() : 0.0;
-        for (const auto& [channel, c] : r.at("channels").items()) {
-          const std::string meter = c.at("meter").get<std::string>();
-          Entry& e = entry_for(step, position, meter);
-          e.sweep_deg = sweep;
-          e.index_deg = index;
-          for (const json& v : c.at("samples_v")) e.samples_v.push_back(v.get<double>());
-          // The daemon journals overload readings (9.9E37) as a count, apart from the values.
-          const std::size_t overloads = c.value("overloads", std::size_t{0});
-          e.samples_v.insert(e.samples_v.end(), overloads, 9.9e37);
-        }
-        ++readings;
-      } else if (type == "fault") {
-        const std::string instrument = r.at("instrument").get<std::string>();
-        const long step = r.at("step").get<long>();
-        const long position = r.at("position").get<long>();
-        const bool meter =
-            std::find(meter_names.begin(), meter_names.end(), instrument) != meter_names.end();
-        if (!meter) {
-          spdlog::warn("replay: {}: fault of {} (not a meter) is not replayed", where_text,
-                       instrument);
-          continue;
-        }
-        const int attempt = r.value("attempt", 0);
-        failed_attempts[{step, position}] =
-            std::max(failed_attempts[{step, position}], attempt > 0 ? attempt : 1);
-        ++failures_counted[{step, position}];
-        Entry& e = entry_for(step, position, instrument);
-        e.faults.emplace_back(attempt, r.value("error", std::string("fault")));
-        ++faults;
-      }
-    } catch (const json::exception& e) {
-      throw std::runtime_error("replay: " + where_text + ": " + type + " record: " + e.what());
+      const int attempt = f->attempt;
+      failed_attempts[{step, position}] =
+          std::max(failed_attempts[{step, position}], attempt > 0 ? attempt : 1);
+      ++failures_counted[{step, position}];
+      Entry& e = entry_for(step, position, f->instrument);
+      e.faults.emplace_back(attempt, f->error);
+      ++faults;
     }
   }
+  if (reader.torn_tail()) spdlog::warn("replay: {}: torn last line dropped", file.string());
   // Attempts per position: one fault record per failed attempt, then the successful one.
   for (auto& [meter, log] : meters_)
     for (Entry& e : log.entries) {

@@ -20,7 +20,7 @@
 #include "engine/bench_io.hpp"
 #include "engine/campaign.hpp"
 #include "engine/event_bus.hpp"
-#include "engine/journal.hpp"
+#include "journal_lines.hpp"
 #include "engine/plan.hpp"
 
 namespace calbench::daemon::testing {
@@ -173,7 +173,7 @@ struct EngineRun {
   }
 
   std::vector<nlohmann::json> records() const {
-    return read_journal(dir / "journal.jsonl").records;
+    return raw_journal(dir / "journal.jsonl");
   }
   std::vector<nlohmann::json> records_of(const std::string& type) const {
     std::vector<nlohmann::json> out;

@@ -4,6 +4,7 @@
 
 #include <csignal>
 
+#include "calbench/records/journal.hpp"
 #include "fake_bench.hpp"
 
 namespace calbench::daemon::testing {
@@ -22,9 +23,11 @@ TEST(EngineIoErrors, ARunFileThatCannotBeWrittenFailsTheRunAndTheJournalSaysSo) 
   EngineRun r("devfull");
   int measures = 0;
   r.io.hook = [&](const std::string& op, const std::string& instrument) {
-    // readings.csv's temporary becomes /dev/full: every write to it fails with ENOSPC.
-    if (op == "measure" && instrument == "dmm-x" && ++measures == 5)
-      fs::create_symlink("/dev/full", r.dir / "readings.csv.tmp");
+    // readings.csv becomes /dev/full: appending its next row fails with ENOSPC.
+    if (op == "measure" && instrument == "dmm-x" && ++measures == 5) {
+      fs::remove(r.dir / "readings.csv");
+      fs::create_symlink("/dev/full", r.dir / "readings.csv");
+    }
   };
   const RunSnapshot s = r.run();
   EXPECT_EQ(s.state, RunState::failed);
@@ -34,7 +37,7 @@ TEST(EngineIoErrors, ARunFileThatCannotBeWrittenFailsTheRunAndTheJournalSaysSo) 
   ASSERT_FALSE(records.empty());
   EXPECT_EQ(records.back()["type"], "end");
   EXPECT_EQ(records.back()["state"], "failed");
-  EXPECT_EQ(state_from_journal(records), s.state);
+  EXPECT_EQ(state_from_journal(typed(records)), s.state);
   EXPECT_EQ(temporaries(r.dir), std::vector<std::string>{}) << "no stray temporary";
   EXPECT_EQ(r.records_of("reading").size(), 5u) << "the journaled readings stay";
   // The failed run resumes and completes.
@@ -79,7 +82,7 @@ TEST(EngineIoErrors, AJournalThatCannotBeWrittenLeavesTheRunInterruptedAndResuma
   EXPECT_EQ(s.state, RunState::interrupted) << s.last_error;
   EXPECT_NE(s.last_error.find("cannot write the journal"), std::string::npos) << s.last_error;
   EXPECT_NE(s.last_error.find("resumable"), std::string::npos) << s.last_error;
-  const JournalContents contents = read_journal(r.dir / "journal.jsonl");
+  const records::JournalContents contents = records::read_journal(r.dir / "journal.jsonl");
   EXPECT_FALSE(contents.torn_tail) << "the part of the record written is cut off";
   EXPECT_EQ(state_from_journal(contents.records), s.state);
   EXPECT_EQ(temporaries(r.dir), std::vector<std::string>{});

@@ -18,7 +18,7 @@ void expect_readings_at_commanded_angles(const EngineRun& r) {
   ASSERT_EQ(readings.size(), 18u);
   for (const json& reading : readings) {
     const double commanded = reading.at("commanded_deg").at("sweep").get<double>();
-    EXPECT_DOUBLE_EQ(reading.at("sweep_deg").get<double>(), commanded);
+    EXPECT_FALSE(reading.contains("sweep_deg")) << "one name for the commanded angle";
     EXPECT_NEAR(reading.at("measured_deg").at("sweep").get<double>(), commanded, 1e-9)
         << "position " << reading.at("position");
     EXPECT_NEAR(reading.at("measured_deg").at("index").get<double>(),
@@ -59,7 +59,7 @@ TEST(EngineMotion, AStageThatStopsShortIsNeverJournaledThere) {
   std::snprintf(expected, sizeof expected, "stopped at %.4f deg", target - 0.5);
   EXPECT_NE(s.last_error.find(expected), std::string::npos) << s.last_error;
   for (const json& reading : r.records_of("reading"))
-    EXPECT_NE(reading.at("sweep_deg").get<double>(), target) << reading.dump();
+    EXPECT_NE(reading.at("commanded_deg").at("sweep").get<double>(), target) << reading.dump();
   EXPECT_EQ(r.records_of("reading").size(), 2u) << "the two positions before 120 deg stay";
   EXPECT_EQ(r.records_of("stage_fault").size(), 3u) << "three attempts, each journaled";
 }
@@ -108,7 +108,7 @@ TEST(EngineMotion, ShutdownEndsASettleAndLeavesTheRunResumable) {
   r.campaign->shut_down();
   r.campaign->join();
   EXPECT_EQ(r.campaign->snapshot().state, RunState::interrupted);
-  EXPECT_EQ(state_from_journal(r.records()), RunState::interrupted);
+  EXPECT_EQ(state_from_journal(typed(r.records())), RunState::interrupted);
 }
 
 // A noise-free channel that does not change within a sweep reads the same samples every time:

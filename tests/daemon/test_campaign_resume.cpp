@@ -1,6 +1,10 @@
 // A failed run resumes like an interrupted one; a partial calibration says it is partial.
 #include <gtest/gtest.h>
 
+#include <thread>
+
+#include "calbench/records/journal.hpp"
+#include "engine/run_files.hpp"
 #include "fake_bench.hpp"
 
 namespace calbench::daemon::testing {
@@ -13,14 +17,15 @@ TEST(EngineResume, StateFromJournalTakesTheStateAfterTheLastResumed) {
       failed{{"type", "end"}, {"state", "failed"}},
       completed{{"type", "end"}, {"state", "completed"}},
       shutdown{{"type", "shutdown"}, {"state", "interrupted"}};
-  EXPECT_EQ(state_from_journal({start}), RunState::interrupted);
-  EXPECT_EQ(state_from_journal({start, failed}), RunState::failed);
-  EXPECT_EQ(state_from_journal({start, failed, resumed}), RunState::interrupted);
-  EXPECT_EQ(state_from_journal({start, failed, resumed, completed}), RunState::completed);
-  EXPECT_EQ(state_from_journal({start, failed, resumed, failed, resumed}), RunState::interrupted);
+  const auto state = [](std::vector<json> lines) { return state_from_journal(typed(lines)); };
+  EXPECT_EQ(state({start}), RunState::interrupted);
+  EXPECT_EQ(state({start, failed}), RunState::failed);
+  EXPECT_EQ(state({start, failed, resumed}), RunState::interrupted);
+  EXPECT_EQ(state({start, failed, resumed, completed}), RunState::completed);
+  EXPECT_EQ(state({start, failed, resumed, failed, resumed}), RunState::interrupted);
   // Journals written before failed runs could resume read as before.
-  EXPECT_EQ(state_from_journal({start, shutdown, resumed, completed}), RunState::completed);
-  EXPECT_EQ(state_from_journal({start, shutdown}), RunState::interrupted);
+  EXPECT_EQ(state({start, shutdown, resumed, completed}), RunState::completed);
+  EXPECT_EQ(state({start, shutdown}), RunState::interrupted);
 }
 
 TEST(EngineResume, AFailedRunResumesToCompletionMeasuringEveryPositionOnce) {
@@ -34,7 +39,7 @@ TEST(EngineResume, AFailedRunResumesToCompletionMeasuringEveryPositionOnce) {
   };
   RunSnapshot s = r.run();
   ASSERT_EQ(s.state, RunState::failed);
-  EXPECT_EQ(state_from_journal(r.records()), RunState::failed);
+  EXPECT_EQ(state_from_journal(typed(r.records())), RunState::failed);
   EXPECT_EQ(s.done, 13u);
 
   // The calibration of 13 of 18 positions is marked partial.
@@ -50,7 +55,7 @@ TEST(EngineResume, AFailedRunResumesToCompletionMeasuringEveryPositionOnce) {
   const std::size_t calls_before = r.io.calls().size();
   s = r.run(true);
   ASSERT_EQ(s.state, RunState::completed) << s.last_error;
-  EXPECT_EQ(state_from_journal(r.records()), RunState::completed);
+  EXPECT_EQ(state_from_journal(typed(r.records())), RunState::completed);
   // Instruments re-checked and stages homed before anything is measured.
   const auto calls = r.io.calls();
   std::vector<std::string> first_ops;
@@ -66,6 +71,74 @@ TEST(EngineResume, AFailedRunResumesToCompletionMeasuringEveryPositionOnce) {
   const json whole = json::parse(slurp(r.dir / "calibration.json"));
   EXPECT_FALSE(whole.contains("partial")) << "the whole plan is measured";
   EXPECT_FALSE(whole.contains("positions_used"));
+}
+
+}  // namespace
+}  // namespace calbench::daemon::testing
+
+namespace calbench::daemon::testing {
+namespace {
+
+// tests/daemon/data/legacy-prompt-run was written by calbenchd before the records library:
+// two prompts, a meter and a stage fault, pause and resume, then SIGTERM at the second prompt
+// (13 of 19 positions) and a resume to the end. Cut at its shutdown record, it is the run as
+// SIGTERM left it: this version resumes it where it stopped.
+TEST(EngineResume, AJournalWrittenBeforeTheRecordsLibraryResumesWhereItStopped) {
+  EngineRun r("legacy-resume");
+  const fs::path legacy = source_dir / "tests" / "daemon" / "data" / "legacy-prompt-run";
+  const json run = json::parse(slurp(legacy / "run.json"));
+  r.sequence =
+      sequences::parse_sequence(run.at("sequence_text").get<std::string>(), "run.json", r.bench);
+  std::string cut;
+  {
+    std::ifstream in(legacy / "journal.jsonl");
+    for (std::string line; std::getline(in, line);) {
+      cut += line + "\n";
+      if (json::parse(line).at("type") == "shutdown") break;
+    }
+  }
+  { std::ofstream(r.dir / "journal.jsonl") << cut; }
+  fs::copy_file(legacy / "run.json", r.dir / "run.json");
+  EXPECT_EQ(state_from_journal(typed(r.records())), RunState::interrupted);
+  const std::size_t records_before = r.records().size();
+
+  r.run(true, {}, false);
+  // The operator answers the prompt that was waiting when the daemon stopped.
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(20);
+  while (r.campaign->snapshot().state != RunState::waiting_for_operator &&
+         !r.campaign->finished() && std::chrono::steady_clock::now() < deadline)
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  EXPECT_TRUE(r.campaign->acknowledge());
+  r.campaign->join();
+  const RunSnapshot s = r.campaign->snapshot();
+  ASSERT_EQ(s.state, RunState::completed) << s.last_error;
+
+  const auto times = r.times_measured();
+  ASSERT_EQ(times.size(), 19u);
+  for (const auto& [position, n] : times) EXPECT_EQ(n, 1) << "position " << position;
+  // Only the prompt that was not acknowledged is asked again.
+  const auto records = r.records();
+  std::vector<std::size_t> asked;
+  for (std::size_t k = records_before; k < records.size(); ++k)
+    if (records[k].at("type") == "prompt") asked.push_back(records[k].at("step"));
+  EXPECT_EQ(asked, std::vector<std::size_t>{7});
+  // readings.csv was written from the old records, then appended: it agrees with the journal.
+  const std::string csv = slurp(r.dir / "readings.csv");
+  EXPECT_EQ(csv, derive_from_journal(r.dir / "journal.jsonl").readings_csv);
+  EXPECT_EQ(std::count(csv.begin(), csv.end(), '\n'), 20);
+  EXPECT_EQ(csv.substr(0, csv.find('\n') + 1), std::string(records::readings_csv_header()));
+  const json calibration = json::parse(slurp(r.dir / "calibration.json"));
+  EXPECT_FALSE(calibration.contains("partial"));
+  // The resumed record says how the meters were configured: the report shows it.
+  const records::JournalContents contents = records::read_journal(r.dir / "journal.jsonl");
+  const records::Resumed* resumed = nullptr;
+  for (const auto& record : contents.records)
+    if (const auto* p = record.get<records::Resumed>()) resumed = p;
+  ASSERT_TRUE(resumed && resumed->bench);
+  ASSERT_EQ(resumed->bench->meters.size(), 3u);
+  EXPECT_EQ(resumed->bench->meters[0].nplc, 1.0);
+  EXPECT_EQ(resumed->bench->meters[0].samples_per_position, 3);
+  EXPECT_NE(slurp(r.dir / "report.html").find("NPLC 1 at 50 Hz mains (0.02 s)"), std::string::npos);
 }
 
 }  // namespace

@@ -195,7 +195,7 @@ TEST_P(InterruptBackoff, EndsTheWaitAtOnce) {
   r.campaign->join();
   EXPECT_LT(seconds_between(t0, steady_clock::now()), 1.0);
   EXPECT_EQ(r.campaign->snapshot().state, abort ? RunState::aborted : RunState::interrupted);
-  EXPECT_EQ(state_from_journal(r.records()), abort ? RunState::aborted : RunState::interrupted);
+  EXPECT_EQ(state_from_journal(typed(r.records())), abort ? RunState::aborted : RunState::interrupted);
   EXPECT_EQ(r.io.count("recover"), 0);
 }
 

@@ -3,9 +3,9 @@
 
 #include <fstream>
 
-#include "engine/journal.hpp"
+#include "calbench/records/journal.hpp"
 
-namespace calbench::daemon {
+namespace calbench::records {
 namespace {
 
 namespace fs = std::filesystem;
@@ -15,29 +15,39 @@ class JournalTest : public ::testing::Test {
   fs::path path =
       fs::temp_directory_path() / ("calbench-journal-" + std::to_string(::getpid()) + ".jsonl");
   void TearDown() override { fs::remove(path); }
+
+  static Record reading(std::size_t position) {
+    Reading r;
+    r.position = position;
+    r.channels[0] = ChannelSamples{"dmm-x", {1.0}, 0};
+    return {r, ""};
+  }
 };
 
-TEST_F(JournalTest, RecordsAreAppendedOnePerLine) {
+TEST_F(JournalTest, RecordsAreAppendedOnePerLineEachWithItsTime) {
   {
-    Journal j(path);
-    j.append({{"type", "start"}});
-    j.append({{"type", "reading"}, {"position", 0}});
+    JournalWriter j(path);
+    j.append({Start{"r", 1.0, 2, "", std::nullopt}, ""});
+    j.append(reading(0));
   }
   {
-    Journal j(path);  // reopening appends
-    j.append({{"type", "end"}});
+    JournalWriter j(path);  // reopening appends
+    j.append({End{"completed", ""}, ""});
   }
   const auto c = read_journal(path);
   ASSERT_EQ(c.records.size(), 3u);
-  EXPECT_EQ(c.records[1]["position"], 0);
-  EXPECT_EQ(c.records[2]["type"], "end");
+  ASSERT_TRUE(c.records[1].get<Reading>());
+  EXPECT_EQ(c.records[1].get<Reading>()->position, 0u);
+  ASSERT_TRUE(c.records[2].get<End>());
+  EXPECT_EQ(c.records[2].get<End>()->state, "completed");
+  EXPECT_EQ(c.records[2].time.size(), std::string("2026-12-14T04:27:30.123456Z").size());
   EXPECT_FALSE(c.torn_tail);
 }
 
 TEST_F(JournalTest, ATornLastLineIsDetectedDroppedAndCutBeforeTheNextRecord) {
   {
-    Journal j(path);
-    j.append({{"type", "reading"}, {"position", 0}});
+    JournalWriter j(path);
+    j.append(reading(0));
   }
   {
     std::ofstream torn(path, std::ios::app);
@@ -47,24 +57,40 @@ TEST_F(JournalTest, ATornLastLineIsDetectedDroppedAndCutBeforeTheNextRecord) {
   EXPECT_TRUE(c.torn_tail);
   ASSERT_EQ(c.records.size(), 1u);
   {
-    Journal j(path);
-    j.append({{"type", "reading"}, {"position", 1}});
+    JournalWriter j(path);
+    j.append(reading(1));
   }
   c = read_journal(path);
   EXPECT_FALSE(c.torn_tail);
   ASSERT_EQ(c.records.size(), 2u);
-  EXPECT_EQ(c.records[1]["position"], 1);
+  EXPECT_EQ(c.records[1].get<Reading>()->position, 1u);
 }
 
 TEST_F(JournalTest, DamageInTheMiddleIsAnErrorNamingTheLine) {
-  std::ofstream(path) << "{\"type\":\"start\"}\nnot json\n{\"type\":\"end\"}\n";
+  std::ofstream(path)
+      << "{\"type\":\"start\"}\nnot json\n{\"type\":\"end\",\"state\":\"failed\"}\n";
   try {
     read_journal(path);
     FAIL();
-  } catch (const std::runtime_error& e) {
-    EXPECT_NE(std::string(e.what()).find(":2:"), std::string::npos) << e.what();
+  } catch (const JournalError& e) {
+    EXPECT_NE(std::string(e.what()).find(":2: not a JSON record"), std::string::npos) << e.what();
+    EXPECT_EQ(e.line(), 2u);
+  }
+}
+
+TEST_F(JournalTest, ARecordOfTheWrongShapeIsAnErrorNamingTheRecordAndThePointer) {
+  std::ofstream(path)
+      << "{\"type\":\"start\"}\n\n{\"type\":\"reading\",\"step\":0,\"position\":-1}\n";
+  try {
+    read_journal(path);
+    FAIL();
+  } catch (const JournalError& e) {
+    EXPECT_NE(std::string(e.what()).find("journal-"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find(": record 2 (line 3): /position: expected a whole number"),
+              std::string::npos)
+        << e.what();
   }
 }
 
 }  // namespace
-}  // namespace calbench::daemon
+}  // namespace calbench::records

@@ -10,7 +10,7 @@
 #include <thread>
 
 #include "engine/event_bus.hpp"
-#include "engine/journal.hpp"
+#include "journal_lines.hpp"
 #include "engine/manager.hpp"
 #include "engine/plan.hpp"
 #include "fake_bench_io.hpp"
@@ -142,7 +142,7 @@ TEST_F(ManagerTest, AfterShutDownEveryMutationIsRefusedWith503AndTheRunStaysResu
   next.wait_idle();
   EXPECT_EQ(next.run_status(id).body["state"], "completed");
   std::map<std::size_t, int> readings;
-  for (const json& r : read_journal(run_dir(id) / "journal.jsonl").records)
+  for (const json& r : testing::raw_journal(run_dir(id) / "journal.jsonl"))
     if (r["type"] == "reading") ++readings[r["position"].get<std::size_t>()];
   EXPECT_EQ(readings.size(), 18u);
   for (const auto& [position, n] : readings) EXPECT_EQ(n, 1) << "position " << position;
@@ -402,7 +402,7 @@ TEST_F(ManagerTest, AFailedRunCanBeResumedOnceTheFaultIsCleared) {
   const json status = m.run_status(id).body;
   EXPECT_EQ(status["progress"]["done"], 18);
   std::map<std::size_t, int> readings;
-  for (const json& rec : read_journal(run_dir(id) / "journal.jsonl").records)
+  for (const json& rec : testing::raw_journal(run_dir(id) / "journal.jsonl"))
     if (rec["type"] == "reading") ++readings[rec["position"].get<std::size_t>()];
   EXPECT_EQ(readings.size(), 18u);
   for (const auto& [position, n] : readings) EXPECT_EQ(n, 1) << "position " << position;

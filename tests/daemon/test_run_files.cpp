@@ -1,9 +1,12 @@
 #include <gtest/gtest.h>
 
+#include <unistd.h>
 #include <cmath>
+#include <fstream>
 #include <sstream>
 
 #include "calbench/calibration/paper_example.hpp"
+#include "calbench/records/journal.hpp"
 #include "engine/run_files.hpp"
 
 namespace calbench::daemon {
@@ -11,48 +14,54 @@ namespace {
 
 using nlohmann::json;
 
-// Journal reading records of a noise-free paper tumble, 5 samples per position.
-std::vector<json> paper_records() {
+std::string slurp_file(const std::filesystem::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+}
+
+// Reading records of a noise-free paper tumble, 3 samples per position, and one dwell.
+std::vector<records::Reading> paper_readings() {
   const auto sensor = calibration::paper_example_sensor();
-  std::vector<json> records{{{"type", "start"}}};
+  std::vector<records::Reading> readings;
   std::size_t position = 0;
   for (calibration::Axis axis : calibration::all_axes)
     for (int k = 0; k < 36; ++k) {
       const double angle = 10.0 * k;
       const auto f = calibration::paper_example_force_g(axis, angle);
-      json channels = json::object();
+      records::Reading r;
+      r.step = std::size_t(calibration::index_of(axis));
+      r.position = position++;
+      r.axis = axis;
+      r.angle_deg = angle;
+      r.commanded_deg = r.measured_deg = {angle, 0.0};
+      r.f_g = f;
       for (calibration::Axis c : calibration::all_axes) {
         const double u = sensor.noiseless_output_v(c, f);
-        channels[std::string("u_") + char(std::tolower(calibration::name_of(c)))] = {
-            {"meter", "m"}, {"samples_v", {u - 1e-4, u, u + 1e-4}}, {"overloads", 0}};
+        r.channels[std::size_t(calibration::index_of(c))] =
+            records::ChannelSamples{"m", {u - 1e-4, u, u + 1e-4}, 0};
       }
-      records.push_back({{"type", "reading"},
-                         {"step", calibration::index_of(axis)},
-                         {"position", position++},
-                         {"axis", std::string(1, calibration::name_of(axis))},
-                         {"angle_deg", angle},
-                         {"dwell", false},
-                         {"measured_deg", {{"sweep", angle}, {"index", 0.0}}},
-                         {"f_g", {f[0], f[1], f[2]}},
-                         {"channels", channels},
-                         {"time_s", 0.5 * double(position)}});
+      r.time_s = 0.5 * double(position);
+      readings.push_back(r);
     }
-  records.push_back(
-      {{"type", "reading"},
-       {"step", 3},
-       {"position", position},
-       {"axis", nullptr},
-       {"angle_deg", nullptr},
-       {"dwell", true},
-       {"measured_deg", {{"sweep", 0.0}, {"index", 0.0}}},
-       {"f_g", {0.0, 0.0, 1.0}},
-       {"channels", {{"u_z", {{"meter", "m"}, {"samples_v", {10.31, 10.3102, 10.3098, 10.3101}}}}}},
-       {"time_s", 60.0}});
-  return records;
+  records::Reading dwell;
+  dwell.step = 3;
+  dwell.position = position;
+  dwell.dwell = true;
+  dwell.f_g = calibration::Vector3{0.0, 0.0, 1.0};
+  dwell.channels[2] = records::ChannelSamples{"m", {10.31, 10.3102, 10.3098, 10.3101}, 0};
+  dwell.time_s = 60.0;
+  readings.push_back(dwell);
+  return readings;
+}
+
+std::vector<calibration::Reading> rows_of(const std::vector<records::Reading>& readings) {
+  std::vector<calibration::Reading> rows;
+  for (const auto& r : readings) rows.push_back(records::calibration_row(r, rows.size() + 2));
+  return rows;
 }
 
 TEST(RunFiles, ReadingsCsvHasOneRowPerPositionWithMeansAndStandardDeviations) {
-  const std::string csv = readings_csv_from_journal(paper_records());
+  const std::string csv = readings_csv_text(paper_readings());
   std::istringstream in(csv);
   std::string header, first;
   std::getline(in, header);
@@ -73,7 +82,7 @@ TEST(RunFiles, ReadingsCsvHasOneRowPerPositionWithMeansAndStandardDeviations) {
 }
 
 TEST(RunFiles, CalibrationOfTheCsvRecoversTheSensor) {
-  const auto cal = calibrate_readings_csv(readings_csv_from_journal(paper_records()));
+  const auto cal = calibrate_rows(rows_of(paper_readings()));
   ASSERT_TRUE(cal);
   const auto sensor = calibration::paper_example_sensor();
   // K2 acts on the misaligned sensed axis: K2 d^2 (about 3e-8) moves into the bias and K2 terms.
@@ -88,8 +97,8 @@ TEST(RunFiles, CalibrationOfTheCsvRecoversTheSensor) {
 }
 
 TEST(RunFiles, ReportIsSelfContainedWithFiguresTablesAndNoise) {
-  const auto records = paper_records();
-  const std::string csv = readings_csv_from_journal(records);
+  const auto readings = paper_readings();
+  const std::string csv = readings_csv_text(readings);
   const json run{
       {"id", "r1"},
       {"sequence",
@@ -97,7 +106,8 @@ TEST(RunFiles, ReportIsSelfContainedWithFiguresTablesAndNoise) {
       {"bench", {{"mains_frequency_hz", 50}}},
       {"instruments", {{"dmm-x", "HEWLETT-PACKARD,34401A,0,11-5-2"}}},
       {"state", "completed"}};
-  const std::string html = report_html(run, csv, calibrate_readings_csv(csv), records);
+  const std::string html = report_html(run, csv, calibrate_rows(rows_of(readings)),
+                                       {std::nullopt, {readings.back()}, true});
   EXPECT_EQ(std::count(html.begin(), html.end(), '<') > 100, true);
   std::size_t svgs = 0;
   for (auto at = html.find("<svg"); at != std::string::npos; at = html.find("<svg", at + 1)) ++svgs;
@@ -110,6 +120,67 @@ TEST(RunFiles, ReportIsSelfContainedWithFiguresTablesAndNoise) {
   // A report before any sweep completed still renders.
   EXPECT_NE(report_html(json::object(), "", std::nullopt, {}).find("no sweep has completed"),
             std::string::npos);
+}
+
+// The live calibration is built from the records, not from readings.csv's text: it must be the
+// very calibration `calbench calibrate readings.csv --json` computes, to the last bit.
+TEST(RunFiles, CalibrationFromTheRecordsEqualsCalibrationOfReadingsCsvExactly) {
+  auto readings = paper_readings();
+  // Means and angles that 12 significant digits do not hold exactly.
+  for (auto& r : readings) {
+    if (r.angle_deg) *r.angle_deg += 1.0 / 3.0;
+    for (auto& ch : r.channels)
+      if (ch)
+        for (double& v : ch->samples_v) v += 1e-7 / 3.0;
+  }
+  const auto from_records = calibrate_rows(rows_of(readings));
+  const auto from_text = calibrate_readings_csv(readings_csv_text(readings));
+  ASSERT_TRUE(from_records && from_text);
+  EXPECT_EQ(*from_records, *from_text);
+}
+
+// The report's measurement conditions come from the journal's start record: the meters as
+// they were configured, not run.json read with defaults of the report's own.
+TEST(RunFiles, ReportTakesTheMeterSettingsFromTheJournalsBenchSetup) {
+  const json run{{"id", "r1"},
+                 {"sequence", {{"meter", {{"nplc", 10}}}}},
+                 {"bench", {{"mains_frequency_hz", 50}}},
+                 {"state", "completed"}};
+  records::BenchSetup bench;
+  bench.mains_frequency_hz = 60;
+  records::MeterSetup meter;
+  meter.name = "dmm-x";
+  meter.nplc = 1;
+  meter.integration_s = 1.0 / 60;
+  meter.samples_per_position = 7;
+  meter.range_v = 10;
+  bench.meters.push_back(meter);
+  const std::string html = report_html(run, "", std::nullopt, {bench, {}, false});
+  EXPECT_NE(html.find("NPLC 1 at 60 Hz mains (0.0166667 s)"), std::string::npos);
+  EXPECT_NE(html.find("<th>samples per position</th><td class='l'>7</td>"), std::string::npos);
+  // A journal written before the records library has no setup: run.json stands in.
+  const std::string legacy = report_html(run, "", std::nullopt, {});
+  EXPECT_NE(legacy.find("NPLC 10 at 50 Hz mains (0.2 s)"), std::string::npos);
+}
+
+TEST(RunFiles, ReadingsCsvIsAppendedRowByRowAndMadeToAgreeWithTheJournalFirst) {
+  const auto dir = std::filesystem::temp_directory_path() /
+                   ("calbench-readings-csv-" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  const auto path = dir / "readings.csv";
+  const auto readings = paper_readings();
+  const std::vector<records::Reading> first(readings.begin(), readings.begin() + 3);
+  const std::string expected = readings_csv_text(first);
+  // A crash after the journal took the third reading, before its row: the file lacks it.
+  std::ofstream(path) << readings_csv_text({readings.begin(), readings.begin() + 2});
+  {
+    ReadingsCsv csv(path, expected);
+    EXPECT_EQ(slurp_file(path), expected);
+    csv.append(readings[3]);
+    csv.append(readings[4]);
+  }
+  EXPECT_EQ(slurp_file(path), readings_csv_text({readings.begin(), readings.begin() + 5}));
+  std::filesystem::remove_all(dir);
 }
 
 }  // namespace

@@ -43,34 +43,31 @@ std::vector<fs::path> files_in(const std::string& dir, const std::string& suffix
 
 // The journal's reading records for a plan, measured exactly at the commanded angles by the
 // simulator's default sensor with some misalignment (noise-free).
-std::vector<json> simulated_records(const Plan& plan, const instruments::BenchConfig& bench) {
+std::vector<records::Reading> simulated_records(const Plan& plan,
+                                                const instruments::BenchConfig& bench) {
   calibration::SensorModel sensor = calibration::paper_multisensor();
   sensor.axis_direction = {{{1.0, 0.003, -0.002}, {-0.001, 1.0, 0.0025}, {0.002, -0.0015, 1.0}}};
   sensor.channel[0].k2_g_per_g2 = 0.002;
-  std::vector<json> records;
+  std::vector<records::Reading> readings;
   for (const PlannedPosition& p : plan.positions) {
     const double sweep = p.stage_deg.at(0).second;
     const double index = p.stage_deg.size() > 1 ? p.stage_deg[1].second : 0.0;
     const auto f = bench.specific_force_g(sweep, index);
-    json channels = json::object();
+    records::Reading r;
+    r.step = p.step;
+    r.position = p.index;
+    r.axis = p.axis;
+    r.angle_deg = p.angle_deg;
+    r.dwell = p.dwell;
+    r.commanded_deg = r.measured_deg = {sweep, index};
+    r.f_g = f;
     for (Axis c : p.channels)
-      channels[std::string("u_") + char(std::tolower(calibration::name_of(c)))] = {
-          {"meter", "dmm"},
-          {"samples_v", {sensor.noiseless_output_v(c, f)}},
-          {"overloads", 0}};
-    records.push_back(
-        {{"type", "reading"},
-         {"step", p.step},
-         {"position", p.index},
-         {"axis", p.axis ? json(std::string(1, calibration::name_of(*p.axis))) : json(nullptr)},
-         {"angle_deg", p.angle_deg ? json(*p.angle_deg) : json(nullptr)},
-         {"dwell", p.dwell},
-         {"measured_deg", {{"sweep", sweep}, {"index", index}}},
-         {"f_g", {f[0], f[1], f[2]}},
-         {"channels", channels},
-         {"time_s", double(p.index)}});
+      r.channels[std::size_t(calibration::index_of(c))] =
+          records::ChannelSamples{"dmm", {sensor.noiseless_output_v(c, f)}, 0};
+    r.time_s = double(p.index);
+    readings.push_back(r);
   }
-  return records;
+  return readings;
 }
 
 TEST(TumbleConvention, EverySweepOfEveryShippedSequenceGrowsTowardsTheReportedPendulousAxis) {
@@ -81,7 +78,7 @@ TEST(TumbleConvention, EverySweepOfEveryShippedSequenceGrowsTowardsTheReportedPe
       SCOPED_TRACE(bench_file.filename().string() + " + " + sequence_file.filename().string());
       const auto sequence = sequences::load_sequence(sequence_file, bench);
       const Plan plan = make_plan(sequence, bench);
-      const std::string csv = readings_csv_from_journal(simulated_records(plan, bench));
+      const std::string csv = readings_csv_text(simulated_records(plan, bench));
       const auto calibration = calibrate_readings_csv(csv);
       if (plan.sweeps.empty()) continue;
       ASSERT_TRUE(calibration);
@@ -103,8 +100,8 @@ TEST(TumbleConvention, EverySweepOfEveryShippedSequenceGrowsTowardsTheReportedPe
 
         // At tumble angle 10 deg the force along the pendulous direction is +sin(10 deg) and
         // along the input axis cos(10 deg): the stage angles of the sweep's own index position.
-        const double sweep0 = *sweep_zero_deg(
-            bench, axis, p0.stage_deg.size() > 1 ? p0.stage_deg[1].second : 0.0);
+        const double sweep0 =
+            *sweep_zero_deg(bench, axis, p0.stage_deg.size() > 1 ? p0.stage_deg[1].second : 0.0);
         const double index = p0.stage_deg.size() > 1 ? p0.stage_deg[1].second : 0.0;
         const double turn = tumble_direction(bench, axis, index, sweep0);
         const auto f10 = bench.specific_force_g(sweep0 + turn * 10.0, index);
@@ -136,7 +133,8 @@ TEST(TumbleConvention, EverySweepOfEveryShippedSequenceGrowsTowardsTheReportedPe
   EXPECT_GE(sweeps_checked, 12);
 }
 
-TEST(TumbleConvention, ReadingsWrittenWithTheOppositeAngleGetTheNegativeDirectionNotMirroredAngles) {
+TEST(TumbleConvention,
+     ReadingsWrittenWithTheOppositeAngleGetTheNegativeDirectionNotMirroredAngles) {
   // A readings file whose angle grows towards -Z (as calbench wrote before this fix): the fit
   // follows the file's angles and says so in the direction, so the report is not mirrored.
   std::vector<calibration::Reading> readings;

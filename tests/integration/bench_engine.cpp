@@ -1,37 +1,147 @@
 // The engine's overhead per position at --time-scale 0: with motion and integration instant,
 // what is left between two journaled positions is calbenchd's own work (plan step, Modbus and
-// SCPI round trips on loopback, journal fdatasync, readings.csv rewrite, events).
+// SCPI round trips on loopback, journal fdatasync, readings.csv row, events) and the
+// simulator's replies. Printed for the paper sequence (108 positions) and for the same three
+// sweeps at a third of a degree (3240 positions): median and p99, the first tenth's median
+// against the last tenth's (a cost that grows with the run shows there), the daemon's CPU per
+// position, and the daemon's peak RSS (each run in a daemon of its own).
+//   bench_engine [--positions 108,3240] [--repeat N]
+// CALBENCH_BIN_DIR=DIR runs the calbenchd and calbench-sim of another build (before/after).
+#include <unistd.h>
+
 #include <algorithm>
 #include <cstdio>
+#include <cstring>
+#include <fstream>
 #include <sstream>
 
 #include "bench_processes.hpp"
 
-int main() {
-  using namespace calbench::testing;
-  BenchProcesses bench("bench-engine", 0.0);
-  const std::string id = bench.submit(source_dir / "sequences" / "paper-3axis.json");
-  const std::string state = bench.wait_for_end(id);
+namespace {
+
+using namespace calbench::testing;
+using nlohmann::json;
+
+struct ProcessUsage {
+  double cpu_s = 0;        // user + system
+  double peak_rss_kb = 0;  // VmHWM
+};
+
+ProcessUsage usage_of(pid_t pid) {
+  ProcessUsage u;
+  std::ifstream stat("/proc/" + std::to_string(pid) + "/stat");
+  std::string text((std::istreambuf_iterator<char>(stat)), std::istreambuf_iterator<char>());
+  // Fields after the command (which may hold spaces) start after the last ')'.
+  std::istringstream rest(text.substr(text.rfind(')') + 2));
+  std::vector<std::string> f;
+  for (std::string x; rest >> x;) f.push_back(x);
+  if (f.size() > 13)
+    u.cpu_s = (std::stod(f[11]) + std::stod(f[12])) / double(::sysconf(_SC_CLK_TCK));
+  std::ifstream status("/proc/" + std::to_string(pid) + "/status");
+  for (std::string line; std::getline(status, line);)
+    if (line.rfind("VmHWM:", 0) == 0) u.peak_rss_kb = std::stod(line.substr(6));
+  return u;
+}
+
+double quantile(std::vector<double> v, double q) {
+  if (v.empty()) return 0;
+  std::sort(v.begin(), v.end());
+  return v[std::size_t(q * double(v.size() - 1) + 0.5)];
+}
+
+// paper-3axis.json with `count` positions per sweep (the step shrunk to cover the circle).
+fs::path sequence_with(std::size_t per_sweep, const fs::path& dir) {
+  json s = read_json(source_dir / "sequences" / "paper-3axis.json");
+  for (json& step : s["steps"])
+    if (step["type"] == "sweep") {
+      step["count"] = per_sweep;
+      step["step_deg"] = 360.0 / double(per_sweep);
+    }
+  s["name"] = "paper-3axis-" + std::to_string(3 * per_sweep);
+  const fs::path file = dir / (s["name"].get<std::string>() + ".json");
+  std::ofstream(file) << s.dump(2);
+  return file;
+}
+
+struct Figures {
+  std::size_t positions = 0;
+  std::string state;
+  double median_ms = 0, p99_ms = 0, max_ms = 0, first_tenth_ms = 0, last_tenth_ms = 0;
+  double cpu_ms_per_position = 0, peak_rss_mb = 0, wall_s = 0;
+};
+
+Figures run_once(std::size_t positions) {
+  Figures out;
+  BenchProcesses bench("bench-engine-" + std::to_string(positions), 0.0);
+  const fs::path sequence = sequence_with(positions / 3, bench.dir());
+  const ProcessUsage before = usage_of(bench.daemon_pid());
+  const auto t0 = std::chrono::steady_clock::now();
+  const std::string id = bench.submit(sequence);
+  out.state = bench.wait_for_end(id);
+  out.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  const ProcessUsage after = usage_of(bench.daemon_pid());
   std::vector<double> times_s;
   std::istringstream in(slurp(bench.run_dir(id) / "journal.jsonl"));
   for (std::string line; std::getline(in, line);) {
-    const auto r = nlohmann::json::parse(line);
+    // The figure does not depend on the records library: the line's own keys, read raw.
+    const auto r = json::parse(line);
     if (r["type"] == "reading") times_s.push_back(r["time_s"].get<double>());
   }
   std::vector<double> per_position_ms;
   for (std::size_t i = 1; i < times_s.size(); ++i)
     per_position_ms.push_back(1e3 * (times_s[i] - times_s[i - 1]));
-  std::sort(per_position_ms.begin(), per_position_ms.end());
-  if (per_position_ms.empty()) {
-    std::printf("run %s ended %s with no positions\n", id.c_str(), state.c_str());
-    return 1;
+  out.positions = times_s.size();
+  if (per_position_ms.empty()) return out;
+  out.median_ms = quantile(per_position_ms, 0.5);
+  out.p99_ms = quantile(per_position_ms, 0.99);
+  out.max_ms = *std::max_element(per_position_ms.begin(), per_position_ms.end());
+  const std::size_t tenth = std::max<std::size_t>(1, per_position_ms.size() / 10);
+  out.first_tenth_ms =
+      quantile({per_position_ms.begin(), per_position_ms.begin() + long(tenth)}, 0.5);
+  out.last_tenth_ms = quantile({per_position_ms.end() - long(tenth), per_position_ms.end()}, 0.5);
+  out.cpu_ms_per_position = 1e3 * (after.cpu_s - before.cpu_s) / double(out.positions);
+  out.peak_rss_mb = after.peak_rss_kb / 1024.0;
+  return out;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  std::vector<std::size_t> sizes{108, 3240};
+  int repeat = 1;
+  for (int i = 1; i + 1 < argc; i += 2) {
+    if (!std::strcmp(argv[i], "--positions")) {
+      sizes.clear();
+      std::istringstream list(argv[i + 1]);
+      for (std::string n; std::getline(list, n, ',');) sizes.push_back(std::stoul(n));
+    } else if (!std::strcmp(argv[i], "--repeat")) {
+      repeat = std::max(1, std::atoi(argv[i + 1]));
+    }
   }
-  const auto at = [&](double q) {
-    return per_position_ms[std::size_t(q * double(per_position_ms.size() - 1))];
-  };
-  std::printf("engine overhead per position at --time-scale 0 (%zu positions, run %s):\n",
-              times_s.size(), state.c_str());
-  std::printf("  median %.2f ms   p99 %.2f ms   max %.2f ms\n", at(0.5), at(0.99),
-              per_position_ms.back());
-  return state == "completed" ? 0 : 1;
+  std::printf("engine overhead per position at --time-scale 0 (calbenchd and calbench-sim of %s)\n",
+              bin_dir.c_str());
+  std::printf("%9s %10s %9s %9s %9s %12s %11s %9s %11s %8s\n", "positions", "state", "median",
+              "p99", "max", "first 1/10", "last 1/10", "CPU/pos", "peak RSS", "wall");
+  bool ok = true;
+  std::vector<Figures> all;
+  for (int k = 0; k < repeat; ++k)
+    for (std::size_t n : sizes) {
+      const Figures f = run_once(n);
+      all.push_back(f);
+      ok = ok && f.state == "completed";
+      std::printf(
+          "%9zu %10s %6.2f ms %6.2f ms %6.1f ms %9.2f ms %8.2f ms %6.2f ms %8.1f MB %6.1f s\n",
+          f.positions, f.state.c_str(), f.median_ms, f.p99_ms, f.max_ms, f.first_tenth_ms,
+          f.last_tenth_ms, f.cpu_ms_per_position, f.peak_rss_mb, f.wall_s);
+      std::fflush(stdout);
+    }
+  for (const Figures& f : all)
+    if (f.positions >= 1000)
+      std::printf("linearity over %zu positions: last tenth / first tenth = %.2f (target <= 1.2)\n",
+                  f.positions, f.first_tenth_ms > 0 ? f.last_tenth_ms / f.first_tenth_ms : 0.0);
+  if (all.size() >= 2)
+    std::printf("peak RSS %zu positions - %zu positions: %+.1f MB (target within 2 MB)\n",
+                all.back().positions, all.front().positions,
+                all.back().peak_rss_mb - all.front().peak_rss_mb);
+  return ok ? 0 : 1;
 }

@@ -2,6 +2,7 @@
 // on ephemeral loopback ports in a private directory, stopped by their process ids.
 #pragma once
 
+#include <cstdlib>
 #include <filesystem>
 #include <memory>
 #include <nlohmann/json.hpp>
@@ -15,7 +16,11 @@ namespace calbench::testing {
 namespace fs = std::filesystem;
 
 const fs::path source_dir = CALBENCH_SOURCE_DIR;
-const fs::path bin_dir = CALBENCH_BIN_DIR;
+// CALBENCH_BIN_DIR in the environment runs other builds of the executables (bench_engine
+// against an older calbenchd, for the before-and-after figures).
+inline const fs::path bin_dir = std::getenv("CALBENCH_BIN_DIR")
+                                    ? fs::path(std::getenv("CALBENCH_BIN_DIR"))
+                                    : fs::path(CALBENCH_BIN_DIR);
 
 std::string slurp(const fs::path& p);
 nlohmann::json read_json(const fs::path& p);
@@ -27,6 +32,7 @@ class BenchProcesses {
   ~BenchProcesses();
 
   void start_daemon();
+  pid_t daemon_pid() const { return daemon_ ? daemon_->pid() : -1; }
   void kill_daemon();  // SIGKILL: the crash test
   // SIGKILL of calbench-sim, and a new one on the same ports (from its ready file): the bench
   // losing power and coming back (the stages unhomed).

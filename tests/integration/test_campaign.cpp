@@ -128,6 +128,19 @@ TEST(Campaign, PaperSequenceCompletesAndRecoversTheSimulatorsSensor) {
       << replay_output;
 }
 
+// tests/daemon/data/legacy-run was recorded by calbenchd before the records library (a meter
+// fault, a stage fault, pause and resume, a dwell, SIGTERM and a resume): calbench-sim serves it
+// back through the records library, and the rerun's readings.csv and calibration.json are the
+// recorded ones.
+TEST(Campaign, ARunRecordedBeforeTheRecordsLibraryReplaysIdentically) {
+  std::string output;
+  EXPECT_EQ(run_cli("replay " + (source_dir / "tests" / "daemon" / "data" / "legacy-run").string(),
+                    &output),
+            0)
+      << output;
+  EXPECT_NE(output.find("identical readings and calibration"), std::string::npos) << output;
+}
+
 TEST(Campaign, KillNineThenResumeMeasuresEveryPositionOnce) {
   BenchProcesses bench("crash", 0.01);
   const std::string id = bench.submit(paper_sequence);

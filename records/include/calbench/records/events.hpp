@@ -1,0 +1,73 @@
+// What the engine publishes on the event bus (GET /api/v1/events): typed, and their JSON made
+// here only. The keys are the API's (README "HTTP API"); new keys are only ever added.
+#pragma once
+
+#include <array>
+#include <cstddef>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <variant>
+#include <vector>
+
+#include "calbench/records/records.hpp"
+
+namespace calbench::records {
+
+struct ProgressEvent {
+  std::string run;
+  std::size_t done = 0, total = 0;
+  std::optional<std::size_t> step;
+  std::optional<double> eta_s;
+  bool operator==(const ProgressEvent&) const = default;
+};
+
+struct ReadingEvent {
+  std::string run;
+  std::size_t position = 0, step = 0;
+  std::optional<calibration::Axis> axis;
+  std::optional<double> angle_deg;
+  bool dwell = false;
+  StageAngles commanded_deg, measured_deg;
+  // Per channel read: the mean of its samples, nullopt when every sample was an overload.
+  std::vector<std::pair<calibration::Axis, std::optional<double>>> means_v;
+  bool operator==(const ReadingEvent&) const = default;
+};
+
+struct StateEvent {
+  std::string run;
+  std::string state;  // RunState's name: homing, moving, ..., completed, interrupted
+  std::optional<std::size_t> step;
+  std::optional<std::string> error;  // present on the run's last state event
+  bool operator==(const StateEvent&) const = default;
+};
+
+struct CalibrationEvent {
+  std::string run;
+  std::size_t step = 0;
+  nlohmann::json calibration;  // null when no method applied yet
+  bool operator==(const CalibrationEvent&) const = default;
+};
+
+struct PromptEvent {
+  std::string run;
+  std::size_t step = 0;
+  std::string message;
+  bool operator==(const PromptEvent&) const = default;
+};
+
+using EventBody =
+    std::variant<ProgressEvent, ReadingEvent, StateEvent, CalibrationEvent, PromptEvent>;
+
+// "progress", "reading", "state", "calibration", "prompt": the SSE event name.
+std::string_view event_type(const EventBody& event);
+nlohmann::json to_json(const EventBody& event);
+// For clients of the stream; throws RecordError for data of the wrong shape, and for an event
+// type that is not one of the five.
+EventBody event_from_json(std::string_view type, const nlohmann::json& data);
+
+// The reading event of a journaled reading.
+ReadingEvent reading_event(const std::string& run, const Reading& reading);
+
+}  // namespace calbench::records

@@ -1,0 +1,153 @@
+#include "calbench/records/events.hpp"
+
+namespace calbench::records {
+
+using nlohmann::json;
+
+namespace {
+
+json opt(const std::optional<std::size_t>& v) { return v ? json(*v) : json(nullptr); }
+json opt(const std::optional<double>& v) { return v ? json(*v) : json(nullptr); }
+
+const json* member(const json& o, const char* key) {
+  const auto it = o.find(key);
+  return it == o.end() || it->is_null() ? nullptr : &*it;
+}
+
+std::size_t size_at(const json& o, const char* key) {
+  const json* v = member(o, key);
+  if (!v || !v->is_number_unsigned())
+    throw RecordError(std::string("/") + key, "expected a whole number");
+  return v->get<std::size_t>();
+}
+
+std::optional<std::size_t> opt_size_at(const json& o, const char* key) {
+  if (!member(o, key)) return std::nullopt;
+  return size_at(o, key);
+}
+
+std::optional<double> opt_double_at(const json& o, const char* key) {
+  const json* v = member(o, key);
+  if (!v) return std::nullopt;
+  if (!v->is_number()) throw RecordError(std::string("/") + key, "expected a number");
+  return v->get<double>();
+}
+
+std::string string_at(const json& o, const char* key) {
+  const json* v = member(o, key);
+  if (!v) return "";
+  if (!v->is_string()) throw RecordError(std::string("/") + key, "expected a string");
+  return v->get<std::string>();
+}
+
+StageAngles angles_at(const json& o, const char* key) {
+  const json* v = member(o, key);
+  if (!v || !v->is_object()) return {};
+  return {opt_double_at(*v, "sweep").value_or(0), opt_double_at(*v, "index").value_or(0)};
+}
+
+}  // namespace
+
+std::string_view event_type(const EventBody& event) {
+  static constexpr std::string_view names[] = {"progress", "reading", "state", "calibration",
+                                               "prompt"};
+  return names[event.index()];
+}
+
+json to_json(const EventBody& event) {
+  struct Visitor {
+    json operator()(const ProgressEvent& e) const {
+      return {{"run", e.run},
+              {"done", e.done},
+              {"total", e.total},
+              {"step", opt(e.step)},
+              {"eta_s", opt(e.eta_s)}};
+    }
+    json operator()(const ReadingEvent& e) const {
+      json means = json::object();
+      for (const auto& [channel, mean] : e.means_v) means[channel_key(channel)] = opt(mean);
+      return {
+          {"run", e.run},
+          {"position", e.position},
+          {"step", e.step},
+          {"axis", e.axis ? json(std::string(1, calibration::name_of(*e.axis))) : json(nullptr)},
+          {"angle_deg", opt(e.angle_deg)},
+          {"dwell", e.dwell},
+          {"commanded_deg",
+           {{"sweep", e.commanded_deg.sweep_deg}, {"index", e.commanded_deg.index_deg}}},
+          {"measured_deg",
+           {{"sweep", e.measured_deg.sweep_deg}, {"index", e.measured_deg.index_deg}}},
+          {"means_v", std::move(means)}};
+    }
+    json operator()(const StateEvent& e) const {
+      json j{{"run", e.run}, {"state", e.state}};
+      if (e.step) j["step"] = *e.step;
+      if (e.error) j["error"] = *e.error;
+      return j;
+    }
+    json operator()(const CalibrationEvent& e) const {
+      return {{"run", e.run}, {"step", e.step}, {"calibration", e.calibration}};
+    }
+    json operator()(const PromptEvent& e) const {
+      return {{"run", e.run}, {"step", e.step}, {"message", e.message}};
+    }
+  };
+  return std::visit(Visitor{}, event);
+}
+
+EventBody event_from_json(std::string_view type, const json& d) {
+  if (!d.is_object()) throw RecordError("", "expected an object");
+  if (type == "progress")
+    return ProgressEvent{string_at(d, "run"), size_at(d, "done"), size_at(d, "total"),
+                         opt_size_at(d, "step"), opt_double_at(d, "eta_s")};
+  if (type == "reading") {
+    ReadingEvent e;
+    e.run = string_at(d, "run");
+    e.position = size_at(d, "position");
+    e.step = size_at(d, "step");
+    if (const json* a = member(d, "axis")) {
+      if (!a->is_string() || !calibration::axis_from_name(a->get<std::string>()))
+        throw RecordError("/axis", "expected X, Y or Z");
+      e.axis = calibration::axis_from_name(a->get<std::string>());
+    }
+    e.angle_deg = opt_double_at(d, "angle_deg");
+    if (const json* w = member(d, "dwell")) e.dwell = w->is_boolean() && w->get<bool>();
+    e.commanded_deg = angles_at(d, "commanded_deg");
+    e.measured_deg = angles_at(d, "measured_deg");
+    if (const json* m = member(d, "means_v"))
+      for (calibration::Axis c : calibration::all_axes)
+        if (m->contains(channel_key(c)))
+          e.means_v.emplace_back(c, opt_double_at(*m, channel_key(c).c_str()));
+    return e;
+  }
+  if (type == "state") {
+    StateEvent e{string_at(d, "run"), string_at(d, "state"), opt_size_at(d, "step"), std::nullopt};
+    if (d.contains("error")) e.error = string_at(d, "error");
+    return e;
+  }
+  if (type == "calibration")
+    return CalibrationEvent{string_at(d, "run"), size_at(d, "step"),
+                            d.contains("calibration") ? d.at("calibration") : json(nullptr)};
+  if (type == "prompt")
+    return PromptEvent{string_at(d, "run"), size_at(d, "step"), string_at(d, "message")};
+  throw RecordError("", "unknown event type " + std::string(type));
+}
+
+ReadingEvent reading_event(const std::string& run, const Reading& r) {
+  ReadingEvent e;
+  e.run = run;
+  e.position = r.position;
+  e.step = r.step;
+  e.axis = r.axis;
+  e.angle_deg = r.angle_deg;
+  e.dwell = r.dwell;
+  e.commanded_deg = r.commanded_deg;
+  e.measured_deg = r.measured_deg;
+  for (calibration::Axis c : calibration::all_axes)
+    if (const auto& ch = r.channels[std::size_t(calibration::index_of(c))])
+      e.means_v.emplace_back(
+          c, ch->samples_v.empty() ? std::nullopt : std::optional(mean_of(ch->samples_v)));
+  return e;
+}
+
+}  // namespace calbench::records

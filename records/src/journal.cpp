@@ -1,0 +1,155 @@
+#include "calbench/records/journal.hpp"
+
+#include <fcntl.h>
+#include <linux/falloc.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <chrono>
+#include <ctime>
+#include <system_error>
+
+#include "calbench/jsonio/parse.hpp"
+
+namespace calbench::records {
+
+namespace {
+
+[[noreturn]] void fail(const std::string& what, const std::filesystem::path& path) {
+  throw std::system_error(errno, std::generic_category(), what + " " + path.string());
+}
+
+}  // namespace
+
+std::string now_iso() {
+  const auto now = std::chrono::system_clock::now();
+  const std::time_t t = std::chrono::system_clock::to_time_t(now);
+  const auto us =
+      std::chrono::duration_cast<std::chrono::microseconds>(now.time_since_epoch()).count() %
+      1000000;
+  std::tm utc{};
+  gmtime_r(&t, &utc);
+  char buffer[64];
+  std::strftime(buffer, sizeof buffer, "%Y-%m-%dT%H:%M:%S", &utc);
+  char out[80];
+  std::snprintf(out, sizeof out, "%s.%06lldZ", buffer, static_cast<long long>(us));
+  return out;
+}
+
+JournalWriter::JournalWriter(std::filesystem::path path) : path_(std::move(path)) {
+  fd_ = ::open(path_.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+  if (fd_ < 0) fail("cannot open the journal", path_);
+  const off_t size = ::lseek(fd_, 0, SEEK_END);
+  if (size > 0) {
+    // Find the end of the last complete line and cut what follows it.
+    off_t keep = size;
+    char c = 0;
+    while (keep > 0) {
+      if (::pread(fd_, &c, 1, keep - 1) != 1) fail("cannot read the journal", path_);
+      if (c == '\n') break;
+      --keep;
+    }
+    if (keep != size) {
+      if (::ftruncate(fd_, keep) != 0) fail("cannot cut the torn line of the journal", path_);
+      ::fdatasync(fd_);
+    }
+  }
+  size_ = ::lseek(fd_, 0, SEEK_END);
+  reserve();
+}
+
+// Blocks kept beyond the end (the file's size unchanged), so that the end record still fits
+// when the disk fills up with something else. Where the file system cannot, nothing is lost.
+void JournalWriter::reserve() {
+  constexpr off_t chunk = 64 * 1024;
+  if (size_ + chunk / 2 <= reserved_to_) return;
+  if (::fallocate(fd_, FALLOC_FL_KEEP_SIZE, size_, chunk) == 0) reserved_to_ = size_ + chunk;
+}
+
+JournalWriter::~JournalWriter() {
+  if (fd_ >= 0) ::close(fd_);
+}
+
+void JournalWriter::append(const Record& record) {
+  if (!record.time.empty()) return append_line(to_line(record));
+  Record stamped = record;
+  stamped.time = now_iso();
+  append_line(to_line(stamped));
+}
+
+void JournalWriter::append_line(const std::string& text) {
+  const std::string line = text + "\n";
+  std::size_t written = 0;
+  while (written < line.size()) {
+    const ssize_t n = ::write(fd_, line.data() + written, line.size() - written);
+    if (n < 0) {
+      if (errno == EINTR) continue;
+      cut_back("cannot write the journal");
+    }
+    written += std::size_t(n);
+  }
+  if (::fdatasync(fd_) != 0) cut_back("cannot sync the journal");
+  size_ += off_t(line.size());
+  reserve();
+}
+
+// A record that did not make it is cut off whole: the journal ends with its last complete
+// record, and the next append (the end record) starts a line of its own.
+void JournalWriter::cut_back(const std::string& what) {
+  const int error = errno;
+  if (::ftruncate(fd_, size_) == 0) ::fdatasync(fd_);
+  ::lseek(fd_, size_, SEEK_SET);
+  errno = error;
+  fail(what, path_);
+}
+
+JournalReader::JournalReader(const std::filesystem::path& path)
+    : path_(path), in_(path, std::ios::binary) {
+  exists_ = bool(in_);
+}
+
+std::optional<Record> JournalReader::next() {
+  if (!exists_) return std::nullopt;
+  std::string line;
+  for (;;) {
+    if (!std::getline(in_, line)) return std::nullopt;
+    ++line_;
+    if (in_.eof()) {  // no newline: the writer died in the middle of it
+      if (line.find_first_not_of(" \t\r") != std::string::npos) torn_tail_ = true;
+      return std::nullopt;
+    }
+    if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
+    nlohmann::json j;
+    try {
+      j = jsonio::parse(line);
+    } catch (const nlohmann::json::parse_error& e) {
+      // A complete line that does not parse is a torn record only when it is the last one.
+      if (in_.peek() == std::char_traits<char>::eof()) {
+        torn_tail_ = true;
+        return std::nullopt;
+      }
+      throw JournalError(
+          path_.string() + ":" + std::to_string(line_) + ": not a JSON record: " + e.what(), line_);
+    }
+    try {
+      Record r = record_from_json(j);
+      ++records_;
+      return r;
+    } catch (const RecordError& e) {
+      throw JournalError(path_.string() + ": record " + std::to_string(records_ + 1) + " (line " +
+                             std::to_string(line_) + "): " + e.what(),
+                         line_);
+    }
+  }
+}
+
+JournalContents read_journal(const std::filesystem::path& path) {
+  JournalContents contents;
+  JournalReader reader(path);
+  while (auto r = reader.next()) contents.records.push_back(std::move(*r));
+  contents.torn_tail = reader.torn_tail();
+  return contents;
+}
+
+}  // namespace calbench::records
