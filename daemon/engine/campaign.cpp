@@ -440,7 +440,7 @@ void Campaign::home_stage(const std::string& stage, const PlannedPosition* p) {
   // latched (a stall that failed the run): reset it, journaled; one that stays fails the run.
   const std::optional<std::string> alarm =
       with_retry("reset alarm", p, [&] { return io_.reset_alarm(stage); });
-  if (alarm) journal({{"type", "alarm_reset"}, {"stage", stage}, {"alarm", *alarm}});
+  if (alarm) journal(records::AlarmReset{stage, *alarm});
   with_retry("home", p, [&] { io_.home(stage); });
   // Where the drive's zero is; the first move measures it (the target 0 is not "reached" yet).
   measured_deg_[stage] = 0.0;

@@ -257,6 +257,9 @@ json body_json(const Body& body) {
               {"position", opt_json(r.position)},
               {"reason", r.reason}};
     }
+    json operator()(const AlarmReset& a) const {
+      return {{"type", "alarm_reset"}, {"stage", a.stage}, {"alarm", a.alarm}};
+    }
     json operator()(const Overload& o) const {
       return {{"type", "overload"},         {"step", o.step},         {"position", o.position},
               {"instrument", o.instrument}, {"readings", o.readings}, {"error", o.error}};
@@ -366,6 +369,8 @@ Body body_from_json(const json& j, const std::string& type) {
   if (type == "rehome")
     return Rehome{opt_string(j, "stage", ""), opt_size(j, "step", ""), opt_size(j, "position", ""),
                   opt_string(j, "reason", "")};
+  if (type == "alarm_reset")
+    return AlarmReset{opt_string(j, "stage", ""), opt_string(j, "alarm", "")};
   if (type == "overload")
     return Overload{need_size(j, "step", ""), need_size(j, "position", ""),
                     opt_string(j, "instrument", ""), opt_size(j, "readings", "").value_or(0),
@@ -424,6 +429,7 @@ std::string_view type_name(const Body& body) {
     std::string_view operator()(const Fault&) const { return "fault"; }
     std::string_view operator()(const StageFault&) const { return "stage_fault"; }
     std::string_view operator()(const Rehome&) const { return "rehome"; }
+    std::string_view operator()(const AlarmReset&) const { return "alarm_reset"; }
     std::string_view operator()(const Overload&) const { return "overload"; }
     std::string_view operator()(const Pause&) const { return "pause"; }
     std::string_view operator()(const Resume&) const { return "resume"; }

@@ -60,6 +60,7 @@ TEST(Records, EveryRecordReadsBackAsWritten) {
       StageFault{{std::nullopt, std::nullopt, "home", "rot-1", "home", "alarm 2", 3, false, 0}},
       Rehome{"rot-1", 2, 7, "the drive is not homed after reconnecting"},
       Rehome{"rot-1", std::nullopt, std::nullopt, "r"},
+      AlarmReset{"rot-1", "2 (stall / following error)"},
       Overload{2, 7, "dmm-z", 3, "3 overload reading(s) (9.9E37): above range"},
       Pause{},
       Resume{},

@@ -139,6 +139,13 @@ struct Rehome {
   bool operator==(const Rehome&) const = default;
 };
 
+// A latched drive alarm reset when a run starts or resumes (the operator's acknowledgement).
+struct AlarmReset {
+  std::string stage;
+  std::string alarm;
+  bool operator==(const AlarmReset&) const = default;
+};
+
 struct Overload {
   std::size_t step = 0, position = 0;
   std::string instrument;
@@ -199,8 +206,8 @@ struct Unknown {
   bool operator==(const Unknown&) const = default;
 };
 
-using Body = std::variant<Start, Reading, Fault, StageFault, Rehome, Overload, Pause, Resume,
-                          Prompt, Ack, SweepComplete, Resumed, Shutdown, End, Unknown>;
+using Body = std::variant<Start, Reading, Fault, StageFault, Rehome, AlarmReset, Overload, Pause,
+                          Resume, Prompt, Ack, SweepComplete, Resumed, Shutdown, End, Unknown>;
 
 struct Record {
   Body body;
