@@ -325,9 +325,11 @@ void Campaign::journal_fault(const BenchFault& f, const char* phase, const Plann
   fault.retryable = f.retryable();
   fault.retry_in_s = retry_in_s;
   if (stage)
-    journal(records::StageFault{std::move(fault)});
+    journal(records::StageFault{fault});
   else
-    journal(records::Fault{std::move(fault)});
+    journal(records::Fault{fault});
+  // Journaled first; then on the bus, for the lifecycle log (warnings) and the dashboard.
+  events_.publish(records::FaultEvent{id_, stage, std::move(fault)});
 }
 
 double Campaign::tolerance_deg(const std::string& stage) const {
@@ -446,8 +448,9 @@ void Campaign::home_stage(const std::string& stage, const PlannedPosition* p) {
   measured_deg_[stage] = 0.0;
 }
 
-void Campaign::move_stages(const StageTargets& targets, const PlannedPosition* p) {
-  bool moved = false;
+void Campaign::move_stages(const StageTargets& targets, const StageSides& approach,
+                           const PlannedPosition* p) {
+  StageTargets todo;
   double settle_s = 0;
   for (const auto& [stage, deg] : targets) {
     const instruments::StageConfig* config = bench_.find_stage(stage);
@@ -459,33 +462,47 @@ void Campaign::move_stages(const StageTargets& targets, const PlannedPosition* p
     if (last != commanded_deg_.end() && std::fabs(last->second - deg) <= 1e-9 &&
         known != measured_deg_.end() && std::fabs(known->second - deg) <= tolerance)
       continue;
-    check_stop();
-    set_state(RunState::moving);
-    commanded_deg_.erase(stage);
-    const double reached = with_retry("move", p, [&] {
-      const double at = io_.move(stage, deg);
-      if (!(std::fabs(at - deg) <= tolerance))
-        throw BenchFault(stage + ": stopped at " + degrees_text(at) + ", not within " +
-                             degrees_text(tolerance) + " of the commanded " + degrees_text(deg),
-                         stage, "move to " + degrees_text(deg), true);
-      return at;
-    });
-    set_state(RunState::moving);  // a recovery may have homed in between
-    measured_deg_[stage] = reached;
-    commanded_deg_[stage] = deg;
-    moved = true;
+    todo.emplace_back(stage, deg);
     settle_s =
         std::max(settle_s, sequence_.motion.settle_s.value_or(config ? config->settle_s : 0.0));
   }
-  if (moved) {
-    set_state(RunState::settling);
-    interruptible_wait(settle_s * bench_.time_scale.value_or(1.0));
-  }
+  if (todo.empty()) return;
+  check_stop();
+  set_state(RunState::moving);
+  for (const auto& [stage, deg] : todo) commanded_deg_.erase(stage);
+  // The stages move together, each reaching its target from the plan's side (approach_legs);
+  // after a recovery the legs are planned again from where the stages then are.
+  std::set<std::string> arrived;
+  with_retry("move", p, [&] {
+    StageTargets left;
+    for (const auto& target : todo)
+      if (!arrived.count(target.first)) left.push_back(target);
+    for (const StageTargets& leg : approach_legs(bench_, left, approach, measured_deg_)) {
+      std::vector<StageTarget> go;
+      for (const auto& [stage, deg] : leg) go.push_back({stage, deg});
+      const std::vector<double> at = io_.move_together(go);
+      for (std::size_t i = 0; i < go.size(); ++i) {
+        const double tolerance = tolerance_deg(go[i].stage);
+        measured_deg_[go[i].stage] = at.at(i);
+        if (!(std::fabs(at[i] - go[i].target_deg) <= tolerance))
+          throw BenchFault(go[i].stage + ": stopped at " + degrees_text(at[i]) + ", not within " +
+                               degrees_text(tolerance) + " of the commanded " +
+                               degrees_text(go[i].target_deg),
+                           go[i].stage, "move to " + degrees_text(go[i].target_deg), true);
+        for (const auto& [stage, deg] : left)
+          if (stage == go[i].stage && deg == go[i].target_deg) arrived.insert(stage);
+      }
+    }
+  });
+  set_state(RunState::moving);  // a recovery may have homed in between
+  for (const auto& [stage, deg] : todo) commanded_deg_[stage] = deg;
+  set_state(RunState::settling);
+  interruptible_wait(settle_s * bench_.time_scale.value_or(1.0));
 }
 
 void Campaign::measure_position(const PlannedPosition& p) {
   beat();
-  move_stages(p.stage_deg, &p);
+  move_stages(p.stage_deg, p.approach, &p);
   set_state(RunState::measuring);
   // Equal samples are no evidence of a lost INIT (a noise-free channel that does not change
   // within a sweep reads the same every time): the driver detects a lost trigger by protocol.
@@ -537,23 +554,29 @@ void Campaign::measure_position(const PlannedPosition& p) {
       journal(records::Overload{
           p.step, p.index, r.meter, r.overloads,
           std::to_string(r.overloads) + " overload reading(s) (9.9E37): above range"});
-    record.channels[std::size_t(calibration::index_of(r.channel))] =
+    // A reference channel (ref_x..) is journaled beside the sum, for the noise gain.
+    (r.reference ? record.reference_channels
+                 : record.channels)[std::size_t(calibration::index_of(r.channel))] =
         records::ChannelSamples{r.meter, std::move(r.samples_v), r.overloads};
   }
   record.time_s = unix_now_s() - run_start_unix_s_;
   journal(record);  // durable before the engine moves on
   ++measured_this_session_;
+  records::ProgressEvent progress{id_, 0, 0, p.step, std::nullopt};
   {
+    // Not snapshot(): that copies the latest calibration, which grows with the run.
     std::lock_guard lock(mutex_);
     snapshot_.done = journaled_.measured_count;
     const double elapsed =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - started_).count();
     snapshot_.eta_s =
         elapsed / double(measured_this_session_) * double(snapshot_.total - snapshot_.done);
+    progress.done = snapshot_.done;
+    progress.total = snapshot_.total;
+    progress.eta_s = snapshot_.eta_s;
   }
   events_.publish(records::reading_event(id_, record));
-  const RunSnapshot s = snapshot();
-  events_.publish(records::ProgressEvent{id_, s.done, s.total, p.step, s.eta_s});
+  events_.publish(std::move(progress));
   // The live calibration's input, and readings.csv: one row each, nothing rebuilt.
   calibration_rows_.push_back(records::calibration_row(record, calibration_rows_.size() + 2));
   try {
@@ -570,7 +593,8 @@ void Campaign::complete_sweeps_up_to(std::size_t position) {
     const auto [first, last] = plan_.sweeps[k];
     if (last != position) continue;
     std::string why;
-    auto calibration = calibrate_rows(calibration_rows_, &why);
+    auto calibration =
+        calibrate_rows(calibration_rows_, calibration_options_for(bench_, sequence_.meter), &why);
     if (calibration) calibration = mark_partial(std::move(*calibration));
     const std::size_t step = plan_.positions[last].step;
     journal(records::SweepComplete{step, first, last, calibration ? *calibration : json(nullptr),
@@ -612,7 +636,7 @@ void Campaign::execute_action(const PlannedAction& a) {
       break;
     case PlannedAction::Kind::move:
     case PlannedAction::Kind::park:
-      move_stages(a.targets, nullptr);
+      move_stages(a.targets, a.approach, nullptr);
       break;
     case PlannedAction::Kind::measure:
       measure_position(plan_.positions[*a.position]);
@@ -692,7 +716,8 @@ records::BenchSetup Campaign::bench_setup() const {
                          : ms.autozero == sequences::Autozero::once ? "once"
                                                                     : "on";
   for (const instruments::MeterConfig& m : bench_.meters)
-    b.meters.push_back({m.name, m.endpoint, m.channel, m.timeout_s, ms.range_v, ms.resolution_v,
+    b.meters.push_back({m.name, m.endpoint, m.channel, m.reference, m.timeout_s, ms.range_v,
+                        ms.resolution_v,
                         ms.nplc, ms.nplc / bench_.mains_frequency_hz, ms.samples_per_position,
                         autozero, ms.trigger_delay_s});
   return b;
@@ -711,7 +736,7 @@ void Campaign::finish(RunState state, std::string error) {
     if (readings_csv_broken_) write_atomically(dir_ / "readings.csv", derived.readings_csv);
     csv = std::move(derived.readings_csv);
     report = report_data(std::move(derived));
-    calibration = calibrate_rows(calibration_rows_);
+    calibration = calibrate_rows(calibration_rows_, calibration_options_for(bench_, sequence_.meter));
     if (calibration) {
       calibration = mark_partial(std::move(*calibration));
       write_atomically(dir_ / "calibration.json", calibration->dump(2) + "\n");

@@ -102,7 +102,8 @@ class Campaign {
   void execute();
   void execute_action(const PlannedAction& action);
   void measure_position(const PlannedPosition& position);
-  void move_stages(const StageTargets& targets, const PlannedPosition* position);
+  void move_stages(const StageTargets& targets, const StageSides& approach,
+                   const PlannedPosition* position);
   void home_stage(const std::string& stage, const PlannedPosition* position);
   void complete_sweeps_up_to(std::size_t position);
   void set_state(RunState state);

@@ -18,9 +18,8 @@ namespace calbench::daemon {
 
 struct Event {
   std::uint64_t id = 0;
-  std::string type;     // "progress", "reading", "state", "calibration", "prompt"
-  nlohmann::json data;  // records::to_json(body)
-  records::EventBody body;
+  std::string type;  // the engine's (records/events.hpp) and the manager's: submitted, started, queue
+  nlohmann::json data;
 };
 
 class EventBus {
@@ -28,6 +27,8 @@ class EventBus {
   explicit EventBus(std::size_t window = 2000) : window_(window) {}
 
   void publish(records::EventBody event);
+  // The manager's own events (submitted, started, queue), which are not records of a run.
+  void publish(std::string type, nlohmann::json data);
   // Events after `after_id`, waiting up to `timeout` for one to come; empty on time-out or close.
   std::vector<Event> wait_after(std::uint64_t after_id, std::chrono::milliseconds timeout);
   std::uint64_t last_id() const;

@@ -3,6 +3,7 @@
 #include <fcntl.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <fstream>
 #include <map>
@@ -87,44 +88,83 @@ std::string readings_csv_text(std::span<const records::Reading> readings) {
   return out;
 }
 
-JournalDerived derive_from_journal(const std::filesystem::path& journal) {
+namespace {
+
+// One pass over the records: only the sweep readings' rows are kept per position (a resumed run
+// may repeat none, and the last one journaled wins); dwell readings are kept whole for the
+// report's noise figures.
+struct Deriving {
   JournalDerived d;
-  // Only the sweep readings' rows are kept per position (a resumed run may repeat none, and the
-  // last one journaled wins); dwell readings are kept whole for the report's noise figures.
   std::map<std::size_t, std::string> rows;
   std::map<std::size_t, calibration::Reading> calibration_rows;
-  records::JournalReader reader(journal);
-  while (auto record = reader.next()) {
-    d.summary.add(*record);
-    if (const auto* r = record->get<records::Reading>()) {
-      rows[r->position] = records::readings_csv_row(*r);
-      calibration_rows[r->position] = records::calibration_row(*r, 0);
-      if (r->dwell) {
-        std::erase_if(d.dwell_readings,
-                      [&](const records::Reading& o) { return o.position == r->position; });
-        d.dwell_readings.push_back(*r);
-      } else {
-        d.any_sweep = true;
-      }
+
+  void add(const records::Record& record) {
+    d.summary.add(record);
+    const auto* r = record.get<records::Reading>();
+    if (!r) return;
+    rows[r->position] = records::readings_csv_row(*r);
+    calibration_rows[r->position] = records::calibration_row(*r, 0);
+    if (r->dwell) {
+      std::erase_if(d.dwell_readings,
+                    [&](const records::Reading& o) { return o.position == r->position; });
+      d.dwell_readings.push_back(*r);
+      return;
+    }
+    d.any_sweep = true;
+    if (!r->f_g) return;
+    // Every sweep reading journaled counts, as in the report before the records library.
+    for (calibration::Axis c : calibration::all_axes) {
+      const auto k = std::size_t(calibration::index_of(c));
+      const double f = (*r->f_g)[k];
+      if (const auto& ch = r->channels[k]; ch && !ch->samples_v.empty())
+        d.swept[records::channel_key(c)].add(f, records::mean_of(ch->samples_v));
+      if (const auto& ch = r->reference_channels[k]; ch && !ch->samples_v.empty())
+        d.swept[records::reference_key(c)].add(f, records::mean_of(ch->samples_v));
     }
   }
-  d.bench = d.summary.bench;
-  d.readings_csv = std::string(records::readings_csv_header());
-  std::size_t line = 2;  // the header is line 1
-  for (auto& [position, row] : rows) {
-    d.readings_csv += row;
-    calibration::Reading c = calibration_rows.at(position);
-    c.source_line = line++;
-    d.calibration_rows.push_back(c);
+
+  JournalDerived finish() && {
+    d.bench = d.summary.bench;
+    d.readings_csv = std::string(records::readings_csv_header());
+    std::size_t line = 2;  // the header is line 1
+    for (auto& [position, row] : rows) {
+      d.readings_csv += row;
+      calibration::Reading c = calibration_rows.at(position);
+      c.source_line = line++;
+      d.calibration_rows.push_back(c);
+    }
+    return std::move(d);
   }
-  return d;
+};
+
+}  // namespace
+
+JournalDerived derive_from_journal(const std::filesystem::path& journal) {
+  Deriving deriving;
+  records::JournalReader reader(journal);
+  while (auto record = reader.next()) deriving.add(*record);
+  return std::move(deriving).finish();
+}
+
+JournalDerived derive_from_records(std::span<const records::Record> records) {
+  Deriving deriving;
+  for (const records::Record& record : records) deriving.add(record);
+  return std::move(deriving).finish();
 }
 
 std::optional<nlohmann::json> calibrate_rows(std::span<const calibration::Reading> rows,
                                              std::string* why) {
+  return calibrate_rows(rows, calibration::CalibrationOptions{}, why);
+}
+
+std::optional<nlohmann::json> calibrate_rows(std::span<const calibration::Reading> rows,
+                                             calibration::CalibrationOptions options,
+                                             std::string* why) {
   try {
     const auto positions = calibration::group_positions(rows);
-    return calibration::to_json(calibration::calibrate(positions, calibration::Method::all));
+    resolve_autorange(options.type_b, positions);
+    return calibration::to_json(
+        calibration::calibrate(positions, calibration::Method::all, options));
   } catch (const std::exception& e) {
     if (why) *why = e.what();
     return std::nullopt;
@@ -133,17 +173,39 @@ std::optional<nlohmann::json> calibrate_rows(std::span<const calibration::Readin
 
 std::optional<nlohmann::json> calibrate_readings_csv(const std::string& csv_text,
                                                      std::string* why) {
+  return calibrate_readings_csv(csv_text, calibration::CalibrationOptions{}, why);
+}
+
+std::optional<nlohmann::json> calibrate_readings_csv(const std::string& csv_text,
+                                                     calibration::CalibrationOptions options,
+                                                     std::string* why) {
   try {
     std::istringstream in(csv_text);
-    return calibrate_rows(calibration::parse_readings_csv(in, "readings.csv"), why);
+    return calibrate_rows(calibration::parse_readings_csv(in, "readings.csv"), std::move(options),
+                          why);
   } catch (const std::exception& e) {
     if (why) *why = e.what();
     return std::nullopt;
   }
 }
 
+void SweptSums::add(double x, double y) {
+  n += 1;
+  sx += x;
+  sy += y;
+  sxx += x * x;
+  sxy += x * y;
+}
+
+std::optional<double> SweptSums::slope() const {
+  const double var = sxx - sx * sx / std::max(n, 1.0);
+  if (n < 4 || !(var > 0.5)) return std::nullopt;  // the channel must have turned through g
+  return (sxy - sx * sy / n) / var;
+}
+
 ReportData report_data(JournalDerived&& derived) {
-  return {std::move(derived.bench), std::move(derived.dwell_readings), derived.any_sweep};
+  return {std::move(derived.bench), std::move(derived.dwell_readings), std::move(derived.swept),
+          derived.any_sweep};
 }
 
 }  // namespace calbench::daemon

@@ -49,8 +49,8 @@ StageAngles angles_at(const json& o, const char* key) {
 }  // namespace
 
 std::string_view event_type(const EventBody& event) {
-  static constexpr std::string_view names[] = {"progress", "reading", "state", "calibration",
-                                               "prompt"};
+  static constexpr std::string_view names[] = {"progress", "reading", "state",
+                                               "calibration", "prompt", "fault"};
   return names[event.index()];
 }
 
@@ -65,7 +65,7 @@ json to_json(const EventBody& event) {
     }
     json operator()(const ReadingEvent& e) const {
       json means = json::object();
-      for (const auto& [channel, mean] : e.means_v) means[channel_key(channel)] = opt(mean);
+      for (const auto& [channel, mean] : e.means_v) means[channel] = opt(mean);
       return {
           {"run", e.run},
           {"position", e.position},
@@ -90,6 +90,13 @@ json to_json(const EventBody& event) {
     }
     json operator()(const PromptEvent& e) const {
       return {{"run", e.run}, {"step", e.step}, {"message", e.message}};
+    }
+    json operator()(const FaultEvent& e) const {
+      // The journal's record, so that the keys are the journal's (README "Run directory").
+      json j = to_json(Record{e.stage ? Body(StageFault{e.fault}) : Body(Fault{e.fault}), ""});
+      j.erase("time");
+      j["run"] = e.run;
+      return j;
     }
   };
   return std::visit(Visitor{}, event);
@@ -116,8 +123,8 @@ EventBody event_from_json(std::string_view type, const json& d) {
     e.measured_deg = angles_at(d, "measured_deg");
     if (const json* m = member(d, "means_v"))
       for (calibration::Axis c : calibration::all_axes)
-        if (m->contains(channel_key(c)))
-          e.means_v.emplace_back(c, opt_double_at(*m, channel_key(c).c_str()));
+        for (const std::string& key : {channel_key(c), reference_key(c)})
+          if (m->contains(key)) e.means_v.emplace_back(key, opt_double_at(*m, key.c_str()));
     return e;
   }
   if (type == "state") {
@@ -130,6 +137,14 @@ EventBody event_from_json(std::string_view type, const json& d) {
                             d.contains("calibration") ? d.at("calibration") : json(nullptr)};
   if (type == "prompt")
     return PromptEvent{string_at(d, "run"), size_at(d, "step"), string_at(d, "message")};
+  if (type == "fault") {
+    json record = d;
+    record.erase("run");
+    const Record r = record_from_json(record);
+    if (const auto* f = r.get<Fault>()) return FaultEvent{string_at(d, "run"), false, *f};
+    if (const auto* f = r.get<StageFault>()) return FaultEvent{string_at(d, "run"), true, *f};
+    throw RecordError("/type", "expected fault or stage_fault");
+  }
   throw RecordError("", "unknown event type " + std::string(type));
 }
 
@@ -143,10 +158,15 @@ ReadingEvent reading_event(const std::string& run, const Reading& r) {
   e.dwell = r.dwell;
   e.commanded_deg = r.commanded_deg;
   e.measured_deg = r.measured_deg;
-  for (calibration::Axis c : calibration::all_axes)
-    if (const auto& ch = r.channels[std::size_t(calibration::index_of(c))])
-      e.means_v.emplace_back(
-          c, ch->samples_v.empty() ? std::nullopt : std::optional(mean_of(ch->samples_v)));
+  const auto mean = [](const ChannelSamples& ch) {
+    return ch.samples_v.empty() ? std::nullopt : std::optional(mean_of(ch.samples_v));
+  };
+  for (calibration::Axis c : calibration::all_axes) {
+    const auto k = std::size_t(calibration::index_of(c));
+    if (const auto& ch = r.channels[k]) e.means_v.emplace_back(channel_key(c), mean(*ch));
+    if (const auto& ch = r.reference_channels[k])
+      e.means_v.emplace_back(reference_key(c), mean(*ch));
+  }
   return e;
 }
 

@@ -103,6 +103,12 @@ calibration::Axis channel_of(const std::string& key, const std::string& pointer)
   throw RecordError(pointer, "expected u_x, u_y or u_z");
 }
 
+calibration::Axis reference_channel_of(const std::string& key, const std::string& pointer) {
+  for (calibration::Axis c : calibration::all_axes)
+    if (reference_key(c) == key) return c;
+  throw RecordError(pointer, "expected ref_x, ref_y or ref_z");
+}
+
 json to_json(const StageSetup& s) {
   return {{"name", s.name},
           {"role", s.role},
@@ -117,7 +123,7 @@ json to_json(const StageSetup& s) {
 json to_json(const MeterSetup& m) {
   return {{"name", m.name},
           {"endpoint", m.endpoint},
-          {"channel", channel_key(m.channel)},
+          {"channel", m.reference ? reference_key(m.channel) : channel_key(m.channel)},
           {"timeout_s", m.timeout_s},
           {"range_v", m.range_v ? json(*m.range_v) : json("auto")},
           {"resolution_v", opt_json(m.resolution_v)},
@@ -154,7 +160,10 @@ MeterSetup meter_setup_from_json(const json& j, const std::string& p) {
   MeterSetup m;
   m.name = need_string(j, "name", p);
   m.endpoint = opt_string(j, "endpoint", p);
-  m.channel = channel_of(need_string(j, "channel", p), at(p, "channel"));
+  const std::string channel = need_string(j, "channel", p);
+  m.reference = channel.rfind("ref_", 0) == 0;
+  m.channel = m.reference ? reference_channel_of(channel, at(p, "channel"))
+                          : channel_of(channel, at(p, "channel"));
   m.timeout_s = opt_double(j, "timeout_s", p).value_or(0);
   m.range_v = number_or_auto(j, "range_v", p);
   m.resolution_v = opt_double(j, "resolution_v", p);
@@ -222,10 +231,15 @@ json body_json(const Body& body) {
     }
     json operator()(const Reading& r) const {
       json channels = json::object();
-      for (calibration::Axis c : calibration::all_axes)
-        if (const auto& ch = r.channels[std::size_t(calibration::index_of(c))])
+      for (calibration::Axis c : calibration::all_axes) {
+        const auto k = std::size_t(calibration::index_of(c));
+        if (const auto& ch = r.channels[k])
           channels[channel_key(c)] = {
               {"meter", ch->meter}, {"samples_v", ch->samples_v}, {"overloads", ch->overloads}};
+        if (const auto& ch = r.reference_channels[k])
+          channels[reference_key(c)] = {
+              {"meter", ch->meter}, {"samples_v", ch->samples_v}, {"overloads", ch->overloads}};
+      }
       json j{{"type", "reading"},
              {"step", r.step},
              {"position", r.position},
@@ -336,7 +350,9 @@ Reading reading_from_json(const json& j) {
   require_object(*channels, "/channels");
   for (const auto& [key, c] : channels->items()) {
     const std::string p = "/channels/" + key;
-    const calibration::Axis axis = channel_of(key, p);
+    const bool reference = key.rfind("ref_", 0) == 0;
+    const calibration::Axis axis =
+        reference ? reference_channel_of(key, p) : channel_of(key, p);
     require_object(c, p);
     ChannelSamples s;
     s.meter = need_string(c, "meter", p);
@@ -347,7 +363,8 @@ Reading reading_from_json(const json& j) {
     for (std::size_t k = 0; k < samples->size(); ++k)
       s.samples_v.push_back(as_double((*samples)[k], at(p, "samples_v") + "/" + std::to_string(k)));
     s.overloads = opt_size(c, "overloads", p).value_or(0);
-    r.channels[std::size_t(calibration::index_of(axis))] = std::move(s);
+    (reference ? r.reference_channels : r.channels)[std::size_t(calibration::index_of(axis))] =
+        std::move(s);
   }
   r.time_s = opt_double(j, "time_s", "").value_or(0);
   return r;
@@ -420,6 +437,10 @@ double as_written(double v) {
 
 std::string channel_key(calibration::Axis channel) {
   return std::string("u_") + char('x' + calibration::index_of(channel));
+}
+
+std::string reference_key(calibration::Axis channel) {
+  return std::string("ref_") + char('x' + calibration::index_of(channel));
 }
 
 std::string_view type_name(const Body& body) {

@@ -48,8 +48,12 @@ Replay::Replay(const std::filesystem::path& run, double tolerance_deg,
       const long step = long(r->step);
       const long position = long(r->position);
       // The stages are commanded to the recorded commanded angles: that is what to match on.
-      for (const auto& channel : r->channels) {
-        if (!channel) continue;
+      // Served back per meter: a reference channel (ref_x..) has a meter of its own.
+      std::vector<const records::ChannelSamples*> read;
+      for (const auto* group : {&r->channels, &r->reference_channels})
+        for (const auto& channel : *group)
+          if (channel) read.push_back(&*channel);
+      for (const records::ChannelSamples* channel : read) {
         Entry& e = entry_for(step, position, channel->meter);
         e.sweep_deg = r->commanded_deg.sweep_deg;
         e.index_deg = r->commanded_deg.index_deg;

@@ -28,10 +28,13 @@ BenchSetup a_bench() {
   BenchSetup b{"bench", 60, 0.01, {}, {}};
   b.stages.push_back({"rot-1", "sweep", "modbus-tcp://h:502?unit=1", 1000, 30, 60, 0.05, 0.5});
   b.stages.push_back({"rot-2", "index", "modbus-tcp://h:502?unit=2", 1000, 30, 60, 0.05, 0.5});
-  b.meters.push_back({"dmm-x", "tcp://h:5025", calibration::Axis::x, 5, 10.0, std::nullopt, 1,
-                      1.0 / 60, 3, "once", std::nullopt});
-  b.meters.push_back({"dmm-z", "tcp://h:5026", calibration::Axis::z, 5, std::nullopt, 1e-6, 100,
-                      100.0 / 60, 1, "off", 0.25});
+  b.meters.push_back({"dmm-x", "tcp://h:5025", calibration::Axis::x, false, 5, 10.0,
+                      std::nullopt, 1, 1.0 / 60, 3, "once", std::nullopt});
+  b.meters.push_back({"dmm-z", "tcp://h:5026", calibration::Axis::z, false, 5, std::nullopt,
+                      1e-6, 100, 100.0 / 60, 1, "off", 0.25});
+  // A multisensor bench's single-element reference of X (ref_x).
+  b.meters.push_back({"dmm-ref-x", "tcp://h:5027", calibration::Axis::x, true, 5, 10.0,
+                      std::nullopt, 1, 1.0 / 60, 3, "once", std::nullopt});
   return b;
 }
 
@@ -47,6 +50,7 @@ TEST(Records, EveryRecordReadsBackAsWritten) {
   reading.f_g = calibration::Vector3{0.1, -0.2, 0.97};
   reading.channels[0] = ChannelSamples{"dmm-x", {8.5, 8.50001}, 0};
   reading.channels[2] = ChannelSamples{"dmm-z", {}, 3};
+  reading.reference_channels[0] = ChannelSamples{"dmm-ref-x", {0.95, 0.951}, 0};
   reading.time_s = 12.25;
   Reading dwell;
   dwell.dwell = true;
@@ -221,19 +225,33 @@ TEST(Records, EventsReadBackAsPublished) {
   r.commanded_deg = r.measured_deg = {140, 90};
   r.channels[0] = ChannelSamples{"dmm-x", {1.0, 3.0}, 0};
   r.channels[1] = ChannelSamples{"dmm-y", {}, 5};
+  r.reference_channels[0] = ChannelSamples{"dmm-ref-x", {0.5}, 0};
   const std::vector<EventBody> events{ProgressEvent{"run", 5, 108, 2, 12.5},
                                       ProgressEvent{"run", 0, 108, std::nullopt, std::nullopt},
                                       reading_event("run", r),
                                       StateEvent{"run", "measuring", 2, std::nullopt},
                                       StateEvent{"run", "completed", std::nullopt, ""},
                                       CalibrationEvent{"run", 2, json{{"axes", json::object()}}},
-                                      PromptEvent{"run", 3, "turn it"}};
+                                      PromptEvent{"run", 3, "turn it"},
+                                      FaultEvent{"run", false, {2, 5, "measure", "dmm-x", "READ?",
+                                                                "no reply", 1, true, 0.05}},
+                                      FaultEvent{"run", true, {std::nullopt, std::nullopt, "home",
+                                                               "rot-1", "home", "alarm 2", 3,
+                                                               false, 0}}};
   for (const EventBody& e : events) {
     SCOPED_TRACE(to_json(e).dump());
     EXPECT_EQ(event_from_json(event_type(e), json::parse(to_json(e).dump())), e);
   }
   const json reading = to_json(events[2]);
-  EXPECT_EQ(reading.at("means_v"), (json{{"u_x", 2.0}, {"u_y", nullptr}}));
+  EXPECT_EQ(reading.at("means_v"), (json{{"u_x", 2.0}, {"ref_x", 0.5}, {"u_y", nullptr}}));
+  // A fault event carries the journal's record: its keys are the journal's.
+  const json fault = to_json(events[7]);
+  EXPECT_EQ(fault.at("type"), "fault");
+  EXPECT_EQ(fault.at("run"), "run");
+  EXPECT_EQ(fault.at("instrument"), "dmm-x");
+  EXPECT_EQ(fault.at("retry_in_s"), 0.05);
+  EXPECT_EQ(to_json(events[8]).at("type"), "stage_fault");
+  EXPECT_EQ(event_type(events[8]), "fault");
   EXPECT_EQ(reading.at("axis"), "X");
   EXPECT_EQ(event_type(events[2]), "reading");
 }

@@ -107,7 +107,7 @@ TEST(RunFiles, ReportIsSelfContainedWithFiguresTablesAndNoise) {
       {"instruments", {{"dmm-x", "HEWLETT-PACKARD,34401A,0,11-5-2"}}},
       {"state", "completed"}};
   const std::string html = report_html(run, csv, calibrate_rows(rows_of(readings)),
-                                       {std::nullopt, {readings.back()}, true});
+                                       {std::nullopt, {readings.back()}, {}, true});
   EXPECT_EQ(std::count(html.begin(), html.end(), '<') > 100, true);
   std::size_t svgs = 0;
   for (auto at = html.find("<svg"); at != std::string::npos; at = html.find("<svg", at + 1)) ++svgs;
@@ -155,7 +155,7 @@ TEST(RunFiles, ReportTakesTheMeterSettingsFromTheJournalsBenchSetup) {
   meter.samples_per_position = 7;
   meter.range_v = 10;
   bench.meters.push_back(meter);
-  const std::string html = report_html(run, "", std::nullopt, {bench, {}, false});
+  const std::string html = report_html(run, "", std::nullopt, {bench, {}, {}, false});
   EXPECT_NE(html.find("NPLC 1 at 60 Hz mains (0.0166667 s)"), std::string::npos);
   EXPECT_NE(html.find("<th>samples per position</th><td class='l'>7</td>"), std::string::npos);
   // A journal written before the records library has no setup: run.json stands in.

@@ -19,8 +19,8 @@ if(TARGET calbench-sim AND TARGET calbenchd)
 
   # calbenchd against hostile clients, bad command lines and `daemon` objects, SIGHUP and SIGTERM.
   add_executable(test_daemon_http test_api_hostile_clients.cpp test_daemon_lifecycle.cpp
-                 daemon_under_test.cpp bench_processes.cpp test_dashboard_session.cpp
-                 ${PROJECT_SOURCE_DIR}/daemon/server/web_session.cpp)
+                 test_daemon_operations.cpp daemon_under_test.cpp bench_processes.cpp
+                 test_dashboard_session.cpp ${PROJECT_SOURCE_DIR}/daemon/server/web_session.cpp)
   target_include_directories(test_daemon_http PRIVATE ${PROJECT_SOURCE_DIR}/daemon/server)
   target_link_libraries(test_daemon_http PRIVATE calbench_client nlohmann_json::nlohmann_json
                         GTest::gtest_main calbench_warnings)
@@ -30,7 +30,7 @@ if(TARGET calbench-sim AND TARGET calbenchd)
   gtest_discover_tests(test_daemon_http DISCOVERY_TIMEOUT 30 PROPERTIES TIMEOUT 120)
 
   # The calbench client against the real daemon, and without one (daemon/cli: issue 8, 4).
-  add_executable(test_cli_client test_cli_client.cpp bench_processes.cpp)
+  add_executable(test_cli_client test_cli_client.cpp test_cli_bench.cpp bench_processes.cpp)
   target_link_libraries(test_cli_client PRIVATE calbench_client nlohmann_json::nlohmann_json GTest::gtest_main
                         calbench_warnings)
   target_compile_definitions(test_cli_client PRIVATE CALBENCH_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
@@ -43,6 +43,15 @@ if(TARGET calbench-sim AND TARGET calbenchd)
   target_link_libraries(bench_engine PRIVATE calbench_client nlohmann_json::nlohmann_json calbench_warnings)
   target_compile_definitions(bench_engine PRIVATE CALBENCH_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
                              CALBENCH_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
+
+  # The paper's campaign at --time-scale 0.1 beside its physical limit: not built by default
+  # (cmake --build build --target bench_campaign; it takes some 40 s to run).
+  add_executable(bench_campaign EXCLUDE_FROM_ALL bench_campaign.cpp bench_processes.cpp)
+  target_link_libraries(bench_campaign PRIVATE calbench_client calbench_engine
+                        nlohmann_json::nlohmann_json calbench_warnings)
+  target_compile_definitions(bench_campaign PRIVATE CALBENCH_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+                             CALBENCH_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
+  add_dependencies(bench_campaign calbench-sim calbenchd)
 endif()
 
 # The retry policy against the real executables: every fault kind at every phase, the

@@ -30,8 +30,9 @@ struct ReadingEvent {
   std::optional<double> angle_deg;
   bool dwell = false;
   StageAngles commanded_deg, measured_deg;
-  // Per channel read: the mean of its samples, nullopt when every sample was an overload.
-  std::vector<std::pair<calibration::Axis, std::optional<double>>> means_v;
+  // Per channel read, by its key (u_x.., ref_x..): the mean of its samples, nullopt when every
+  // sample was an overload.
+  std::vector<std::pair<std::string, std::optional<double>>> means_v;
   bool operator==(const ReadingEvent&) const = default;
 };
 
@@ -57,14 +58,23 @@ struct PromptEvent {
   bool operator==(const PromptEvent&) const = default;
 };
 
-using EventBody =
-    std::variant<ProgressEvent, ReadingEvent, StateEvent, CalibrationEvent, PromptEvent>;
+// One failed attempt of an instrument exchange, as journaled (a meter's `fault` or a stage's
+// `stage_fault`): the lifecycle log's warnings and the dashboard's last error.
+struct FaultEvent {
+  std::string run;
+  bool stage = false;
+  InstrumentFault fault;
+  bool operator==(const FaultEvent&) const = default;
+};
 
-// "progress", "reading", "state", "calibration", "prompt": the SSE event name.
+using EventBody = std::variant<ProgressEvent, ReadingEvent, StateEvent, CalibrationEvent,
+                               PromptEvent, FaultEvent>;
+
+// "progress", "reading", "state", "calibration", "prompt", "fault": the SSE event name.
 std::string_view event_type(const EventBody& event);
 nlohmann::json to_json(const EventBody& event);
 // For clients of the stream; throws RecordError for data of the wrong shape, and for an event
-// type that is not one of the five.
+// type that is not one of the six.
 EventBody event_from_json(std::string_view type, const nlohmann::json& data);
 
 // The reading event of a journaled reading.

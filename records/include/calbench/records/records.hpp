@@ -56,6 +56,7 @@ struct MeterSetup {
   std::string name;
   std::string endpoint;
   calibration::Axis channel = calibration::Axis::x;
+  bool reference = false;  // reads the single-element reference of `channel` (ref_x..)
   double timeout_s = 0;
   // The sequence's meter settings as the meter was configured.
   std::optional<double> range_v;  // nullopt: autorange
@@ -113,7 +114,10 @@ struct Reading {
   std::optional<double> tolerance_deg;      // the in-position tolerance applied
   std::optional<calibration::Vector3> f_g;  // specific force from the measured angles
   std::array<std::optional<ChannelSamples>, 3> channels{};  // u_x, u_y, u_z
-  double time_s = 0;                                        // since the run's start
+  // ref_x, ref_y, ref_z: one element of the multisensor read beside the sum (the noise gain);
+  // never a row of readings.csv nor an input of the calibration.
+  std::array<std::optional<ChannelSamples>, 3> reference_channels{};
+  double time_s = 0;  // since the run's start
   bool operator==(const Reading&) const = default;
 };
 
@@ -236,6 +240,8 @@ std::string to_line(const Record& record);
 
 // The channel's key in a reading and a readings CSV: "u_x", "u_y", "u_z".
 std::string channel_key(calibration::Axis channel);
+// The key of its single-element reference in a reading: "ref_x", "ref_y", "ref_z".
+std::string reference_key(calibration::Axis channel);
 
 // --- derived from readings --------------------------------------------------------------------
 
