@@ -3,15 +3,20 @@
 #include <unistd.h>
 
 #include <CLI/CLI.hpp>
+#include <cmath>
+#include <cstdlib>
 #include <fstream>
 #include <iostream>
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <sstream>
 
+#include "calbench/calibration/readings_csv.hpp"
 #include "calbench/jsonio/parse.hpp"
 #include "child_process.hpp"
 #include "commands.hpp"
+#include "engine/budget_inputs.hpp"
+#include "engine/run_files.hpp"
 #include "http_client.hpp"
 
 namespace calbench::cli {
@@ -45,16 +50,69 @@ json loopback_bench(json bench) {
   return bench;
 }
 
-// The readings CSV without its time column: the only thing a replay may change.
-std::vector<std::string> comparable_rows(const std::string& csv) {
-  std::vector<std::string> rows;
+// The readings CSV split into fields, without its time column (the only thing a replay may
+// change).
+std::vector<std::vector<std::string>> comparable_rows(const std::string& csv) {
+  std::vector<std::vector<std::string>> rows;
   std::istringstream in(csv);
   std::string line;
   while (std::getline(in, line)) {
-    const auto last = line.rfind(',');
-    rows.push_back(last == std::string::npos ? line : line.substr(0, last));
+    auto fields = calibration::split_csv_line(line);
+    if (!fields.empty()) fields.pop_back();
+    rows.push_back(std::move(fields));
   }
   return rows;
+}
+
+// Two rows are the same reading when every field is equal, except that the stage angles
+// (sweep_deg, index_deg) are orientations, equal modulo a turn (a later planner may reach a
+// recorded position a turn away), and the specific force f_*_g, computed from them, may differ
+// in its last digits (1e-12 g).
+bool same_reading(const std::vector<std::string>& header, const std::vector<std::string>& a,
+                  const std::vector<std::string>& b) {
+  if (a.size() != b.size()) return false;
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    if (a[i] == b[i]) continue;
+    const std::string name = i < header.size() ? header[i] : "";
+    char* end_a = nullptr;
+    char* end_b = nullptr;
+    const double x = std::strtod(a[i].c_str(), &end_a), y = std::strtod(b[i].c_str(), &end_b);
+    if (*end_a || *end_b || a[i].empty() || b[i].empty()) return false;
+    if (name == "sweep_deg" || name == "index_deg") {
+      if (std::fabs(std::remainder(x - y, 360.0)) > 1e-9) return false;
+    } else if (name.size() > 2 && name.rfind("f_", 0) == 0 && name.ends_with("_g")) {
+      if (std::fabs(x - y) > 1e-12) return false;
+    } else {
+      return false;
+    }
+  }
+  return true;
+}
+
+// Numbers equal to 1e-9 relative or 1e-9 absolute (numerically zero sensitivities of the
+// budget, from finite differences, come out anywhere below 1e-10): a calibration of readings whose
+// specific force differs in its last digits differs there too. Returns the JSON pointer of the
+// first difference, or nullopt.
+std::optional<std::string> first_difference(const json& a, const json& b, const std::string& at) {
+  if (a.is_number() && b.is_number()) {
+    const double x = a.get<double>(), y = b.get<double>();
+    if (std::fabs(x - y) <= 1e-9 + 1e-9 * std::max(std::fabs(x), std::fabs(y))) return std::nullopt;
+    return at;
+  }
+  if (a.type() != b.type() || a.size() != b.size()) return at.empty() ? "/" : at;
+  if (a.is_object()) {
+    for (const auto& [key, value] : a.items()) {
+      if (!b.contains(key)) return at + "/" + key;
+      if (auto d = first_difference(value, b.at(key), at + "/" + key)) return d;
+    }
+    return std::nullopt;
+  }
+  if (a.is_array()) {
+    for (std::size_t i = 0; i < a.size(); ++i)
+      if (auto d = first_difference(a[i], b[i], at + "/" + std::to_string(i))) return d;
+    return std::nullopt;
+  }
+  return a == b ? std::nullopt : std::optional<std::string>(at.empty() ? "/" : at);
 }
 
 struct ReplayOptions {
@@ -114,25 +172,44 @@ int run_replay(const ReplayOptions& o) {
   sim.stop();
 
   const auto a = comparable_rows(original_csv), b = comparable_rows(replay_csv);
-  bool identical = a == b;
-  if (!identical) {
-    std::cout << "readings differ (" << a.size() << " rows recorded, " << b.size()
-              << " replayed):\n";
-    for (std::size_t i = 0; i < std::max(a.size(), b.size()); ++i)
-      if (i >= a.size() || i >= b.size() || a[i] != b[i]) {
-        std::cout << "  row " << i << "\n    recorded: " << (i < a.size() ? a[i] : "(none)")
-                  << "\n    replayed: " << (i < b.size() ? b[i] : "(none)") << "\n";
-        break;
-      }
-  }
+  const std::vector<std::string> header = a.empty() ? std::vector<std::string>{} : a.front();
+  bool identical = a.size() == b.size();
+  for (std::size_t i = 0; i < std::max(a.size(), b.size()); ++i)
+    if (i >= a.size() || i >= b.size() || !same_reading(header, a[i], b[i])) {
+      const auto text = [](const std::vector<std::vector<std::string>>& rows, std::size_t k) {
+        std::string t;
+        if (k >= rows.size()) return std::string("(none)");
+        for (const std::string& f : rows[k]) t += (t.empty() ? "" : ",") + f;
+        return t;
+      };
+      std::cout << "readings differ (" << a.size() << " rows recorded, " << b.size()
+                << " replayed):\n  row " << i << "\n    recorded: " << text(a, i)
+                << "\n    replayed: " << text(b, i) << "\n";
+      identical = false;
+      break;
+    }
+  // The replayed calibration must be today's calibration of the recorded readings (with the
+  // run's budget inputs). The recorded calibration.json may come from another version of the
+  // calibration code: a difference there is reported, it is not the replay's.
   const bool have_cal = fs::exists(recorded / "calibration.json");
   if (have_cal != fs::exists(replayed / "calibration.json")) {
     identical = false;
     std::cout << "calibration: present in only one of the runs\n";
-  } else if (have_cal && jsonio::parse(slurp(recorded / "calibration.json")) !=
-                             jsonio::parse(slurp(replayed / "calibration.json"))) {
-    identical = false;
-    std::cout << "calibration differs\n";
+  } else if (have_cal) {
+    const json replayed_cal = jsonio::parse(slurp(replayed / "calibration.json"));
+    const auto expected =
+        daemon::calibrate_readings_csv(original_csv, daemon::calibration_options_for_run(run));
+    if (!expected) {
+      identical = false;
+      std::cout << "calibration: the recorded readings give none today\n";
+    } else if (const auto d = first_difference(*expected, replayed_cal, "")) {
+      identical = false;
+      std::cout << "calibration differs from that of the recorded readings at " << *d << "\n";
+    }
+    if (jsonio::parse(slurp(recorded / "calibration.json")) != replayed_cal)
+      std::cout << "note: the recorded calibration.json (software "
+                << run.value("software_version", std::string("unknown"))
+                << ") differs from today's calibration of the same readings\n";
   }
   std::cout << "replay run " << id << " " << state << ": "
             << (identical ? "identical readings and calibration" : "DIFFERENT") << "\n";

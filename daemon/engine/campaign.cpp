@@ -717,9 +717,8 @@ records::BenchSetup Campaign::bench_setup() const {
                                                                     : "on";
   for (const instruments::MeterConfig& m : bench_.meters)
     b.meters.push_back({m.name, m.endpoint, m.channel, m.reference, m.timeout_s, ms.range_v,
-                        ms.resolution_v,
-                        ms.nplc, ms.nplc / bench_.mains_frequency_hz, ms.samples_per_position,
-                        autozero, ms.trigger_delay_s});
+                        ms.resolution_v, ms.nplc, ms.nplc / bench_.mains_frequency_hz,
+                        ms.samples_per_position, autozero, ms.trigger_delay_s});
   return b;
 }
 
@@ -736,7 +735,8 @@ void Campaign::finish(RunState state, std::string error) {
     if (readings_csv_broken_) write_atomically(dir_ / "readings.csv", derived.readings_csv);
     csv = std::move(derived.readings_csv);
     report = report_data(std::move(derived));
-    calibration = calibrate_rows(calibration_rows_, calibration_options_for(bench_, sequence_.meter));
+    calibration =
+        calibrate_rows(calibration_rows_, calibration_options_for(bench_, sequence_.meter));
     if (calibration) {
       calibration = mark_partial(std::move(*calibration));
       write_atomically(dir_ / "calibration.json", calibration->dump(2) + "\n");

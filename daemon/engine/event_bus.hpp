@@ -18,7 +18,8 @@ namespace calbench::daemon {
 
 struct Event {
   std::uint64_t id = 0;
-  std::string type;  // the engine's (records/events.hpp) and the manager's: submitted, started, queue
+  std::string
+      type;  // the engine's (records/events.hpp) and the manager's: submitted, started, queue
   nlohmann::json data;
 };
 

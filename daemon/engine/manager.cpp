@@ -787,7 +787,8 @@ std::optional<std::string> Manager::run_file(const std::string& id, const std::s
     try {
       const json run = jsonio::parse_or_discarded(slurp(dir / "run.json").value_or("{}"));
       JournalDerived derived = derive_from_journal(dir / "journal.jsonl");
-      const auto calibration = calibrate_rows(derived.calibration_rows, calibration_options_for_run(run));
+      const auto calibration =
+          calibrate_rows(derived.calibration_rows, calibration_options_for_run(run));
       const std::string csv = std::move(derived.readings_csv);
       return report_html(run, csv, calibration, report_data(std::move(derived)));
     } catch (const std::exception&) {

@@ -5,8 +5,8 @@
 // paper's method and of the tumble fit with a zero line and the flagged outliers, the Allan
 // deviation of dwell positions.
 #include <algorithm>
-#include <map>
 #include <cmath>
+#include <map>
 #include <numbers>
 #include <sstream>
 
@@ -141,17 +141,15 @@ std::string svg_plot(const PlotOptions& o, const std::vector<Series>& series) {
   for (double v = std::ceil(x_lo / xs - 1e-9) * xs; v <= x_hi + 1e-9 * xs; v += xs) {
     const double X = left + (v - x_lo) / (x_hi - x_lo) * pw;
     s << "<line x1='" << X << "' x2='" << X << "' y1='" << top + ph << "' y2='" << top + ph + 4
-      << "' stroke='#555'/><text x='" << X << "' y='" << top + ph + 16
-      << "' text-anchor='middle'>"
+      << "' stroke='#555'/><text x='" << X << "' y='" << top + ph + 16 << "' text-anchor='middle'>"
       << (o.log_x ? "1e" + tick_label(v, 1) : tick_label(v, xs)) << "</text>";
   }
   for (double v = y_lo; v <= y_hi + 1e-9 * ys; v += ys) {
     const double Y = top + (1 - (v - y_lo) / (y_hi - y_lo)) * ph;
     s << "<line x1='" << left - 4 << "' x2='" << left << "' y1='" << Y << "' y2='" << Y
-      << "' stroke='#555'/><line x1='" << left << "' x2='" << left + pw << "' y1='" << Y
-      << "' y2='" << Y << "' stroke='#eee'/><text x='" << left - 6 << "' y='" << Y + 4
-      << "' text-anchor='end'>" << (o.log_y ? "1e" + tick_label(v, 1) : tick_label(v, ys))
-      << "</text>";
+      << "' stroke='#555'/><line x1='" << left << "' x2='" << left + pw << "' y1='" << Y << "' y2='"
+      << Y << "' stroke='#eee'/><text x='" << left - 6 << "' y='" << Y + 4 << "' text-anchor='end'>"
+      << (o.log_y ? "1e" + tick_label(v, 1) : tick_label(v, ys)) << "</text>";
   }
   if (o.zero_line && !o.log_y)
     s << "<line x1='" << left << "' x2='" << left + pw << "' y1='" << py(0) << "' y2='" << py(0)
@@ -190,8 +188,8 @@ std::string budget_cell(const json& value, const json& fit_u, const json& budget
   if (value.is_null() || !value.is_number()) return "<td>not determined</td>";
   if (budget.is_object() && budget.contains("U")) {
     const auto r = calibration::round_gum(value.get<double>(), budget.value("U", 0.0));
-    return "<td>" + r.value + " &plusmn; " + r.uncertainty + " <small>(k = " +
-           fmt(budget.value("k", 2.0), "%.2f") + ")</small></td>";
+    return "<td>" + r.value + " &plusmn; " + r.uncertainty +
+           " <small>(k = " + fmt(budget.value("k", 2.0), "%.2f") + ")</small></td>";
   }
   if (fit_u.is_number()) {
     const auto r = calibration::round_gum(value.get<double>(), fit_u.get<double>());
@@ -212,8 +210,8 @@ std::string verdict(const json& section) {
   const std::string p = fmt(l.at("p_value").get<double>(), "%.3g");
   const std::string stat = fmt(l.value("statistic", 0.0), "%.3g");
   return l.value("rejected", false)
-             ? "<span class='rejected'>rejected</span> (reduced &chi;&sup2; " + stat + ", p = " +
-                   p + ")"
+             ? "<span class='rejected'>rejected</span> (reduced &chi;&sup2; " + stat +
+                   ", p = " + p + ")"
              : "fits (reduced &chi;&sup2; " + stat + ", p = " + p + ")";
 }
 
@@ -229,7 +227,8 @@ std::string budget_table(const std::string& axis, const std::string& key, const 
       << escape(c.value("source", "")) << (counted ? "" : " (shown, not counted)") << "</td><td>"
       << escape(c.value("type", "")) << "</td><td>" << escape(c.value("distribution", ""))
       << "</td>" << plain_cell(c.value("value", json()), "%.3g") << "<td>"
-      << escape(c.value("unit", "")) << "</td>" << plain_cell(c.value("sensitivity", json()), "%.4g")
+      << escape(c.value("unit", "")) << "</td>"
+      << plain_cell(c.value("sensitivity", json()), "%.4g")
       << plain_cell(c.value("contribution", json()), "%.3g") << "<td>"
       << (c.value("dof", json()).is_number() ? fmt(c.at("dof").get<double>(), "%.0f")
                                              : std::string("&infin;"))
@@ -241,11 +240,10 @@ std::string budget_table(const std::string& axis, const std::string& key, const 
     << "<td>"
     << (b.value("dof", json()).is_number() ? fmt(b.at("dof").get<double>(), "%.0f")
                                            : std::string("&infin;"))
-    << "</td></tr><tr class='sum'><td class='l' colspan='8'>k = "
-    << fmt(b.value("k", 2.0), "%.3f") << " (" << escape(b.value("k_basis", "")) << "; t: "
-    << fmt(b.value("k_t", 2.0), "%.3f") << "), U(95 %) = " << fmt(b.value("U", 0.0), "%.3g")
-    << ": <b>" << r.value << " &plusmn; " << r.uncertainty << " " << escape(b.value("unit", ""))
-    << "</b></td></tr>";
+    << "</td></tr><tr class='sum'><td class='l' colspan='8'>k = " << fmt(b.value("k", 2.0), "%.3f")
+    << " (" << escape(b.value("k_basis", "")) << "; t: " << fmt(b.value("k_t", 2.0), "%.3f")
+    << "), U(95 %) = " << fmt(b.value("U", 0.0), "%.3g") << ": <b>" << r.value << " &plusmn; "
+    << r.uncertainty << " " << escape(b.value("unit", "")) << "</b></td></tr>";
   if (b.contains("monte_carlo")) {
     const json& m = b.at("monte_carlo");
     h << "<tr class='sum'><td class='l' colspan='8'>Monte Carlo (JCGM 101), "
@@ -275,9 +273,10 @@ double harmonic_model(const json& harmonics, double theta_rad) {
 std::string matrix_section(const std::string& title, const json& m, const json& trusted,
                            const std::string& key) {
   std::ostringstream h;
-  h << "<h3>" << title << (trusted.is_string() && trusted.get<std::string>() == key
-                               ? " <span class='trusted'>(the model to trust)</span>"
-                               : "")
+  h << "<h3>" << title
+    << (trusted.is_string() && trusted.get<std::string>() == key
+            ? " <span class='trusted'>(the model to trust)</span>"
+            : "")
     << "</h3><p>" << m.value("positions", 0) << " positions, residual RMS "
     << fmt(m.value("residual_rms_g", 0.0), "%.3g") << " g; lack of fit: " << verdict(m)
     << ". Uncertainties: fit only (k = 1).</p><table><tr><th></th><th>offset, V</th>"
@@ -285,7 +284,8 @@ std::string matrix_section(const std::string& title, const json& m, const json& 
     << (m.contains("k2_g_per_g2") ? "<th>K2, g/g&sup2;</th>" : "") << "</tr>";
   const json u = m.value("uncertainty", json::object());
   for (int c = 0; c < 3; ++c) {
-    h << "<tr><th>u_" << "xyz"[c] << "</th>"
+    h << "<tr><th>u_"
+      << "xyz"[c] << "</th>"
       << budget_cell(m["offset_v"][c], u.value("offset_v", json::array({0, 0, 0}))[c], json());
     for (int k = 0; k < 3; ++k)
       h << budget_cell(m["sensitivity_v_per_g"][c][k],
@@ -302,8 +302,9 @@ std::string matrix_section(const std::string& title, const json& m, const json& 
     for (const json& t : m.at("second_order")) {
       const auto r = calibration::round_gum(t.value("coefficient_v_per_g2", 0.0),
                                             t.value("uncertainty_v_per_g2", 0.0));
-      h << (first ? "" : "; ") << escape(t.value("channel", "")) << ": " << escape(t.value("term", ""))
-        << " " << r.value << " (u " << r.uncertainty << ") V/g&sup2;";
+      h << (first ? "" : "; ") << escape(t.value("channel", "")) << ": "
+        << escape(t.value("term", "")) << " " << r.value << " (u " << r.uncertainty
+        << ") V/g&sup2;";
       first = false;
     }
     h << ".</p>";
@@ -395,8 +396,7 @@ std::string paper_tables(const json& cal) {
                                     b.value(key, json())))
         << matrix_cell(matrix) << matrix_cell(extended)
         << (norm.is_object()
-                ? plain_cell(item(norm.value(additive ? "bias" : "scale_per_g", json()), c),
-                             "%.6f")
+                ? plain_cell(item(norm.value(additive ? "bias" : "scale_per_g", json()), c), "%.6f")
                 : std::string("<td>&ndash;</td>"))
         << "<td>" << fmt(published[table][c], "%.2f") << "</td></tr>";
     }
@@ -417,8 +417,8 @@ void flatten_numbers(const json& j, const std::string& pointer, std::ostringstre
     for (std::size_t i = 0; i < j.size(); ++i)
       flatten_numbers(j[i], pointer + "/" + std::to_string(i), out);
   } else if (j.is_number()) {
-    out << "<tr><td class='l'>" << escape(pointer) << "</td><td>"
-        << fmt(j.get<double>(), "%.10g") << "</td></tr>";
+    out << "<tr><td class='l'>" << escape(pointer) << "</td><td>" << fmt(j.get<double>(), "%.10g")
+        << "</td></tr>";
   }
 }
 
@@ -463,8 +463,8 @@ std::pair<std::vector<double>, std::vector<double>> noise_density_curve(
       psd[k] += (re * re + im * im);
     }
   for (std::size_t k = 1; k < psd.size(); ++k) {  // one-sided, V^2/Hz; the DC bin left out
-    const double one_sided = (k == psd.size() - 1 ? 1.0 : 2.0) * psd[k] * tau0_s /
-                             (w2 * double(segments));
+    const double one_sided =
+        (k == psd.size() - 1 ? 1.0 : 2.0) * psd[k] * tau0_s / (w2 * double(segments));
     f.push_back(double(k) / (double(segment) * tau0_s));
     asd.push_back(std::sqrt(one_sided * integration_s / tau0_s));
   }
@@ -519,8 +519,8 @@ std::string noise_section(const json& run, const ReportData& data) {
       const std::string c(1, char('x' + axis));
       std::vector<std::string> names;
       std::map<std::string, const std::vector<double>*> samples;
-      const std::optional<records::ChannelSamples>* read[] = {&r.channels[std::size_t(axis)],
-                                                              &r.reference_channels[std::size_t(axis)]};
+      const std::optional<records::ChannelSamples>* read[] = {
+          &r.channels[std::size_t(axis)], &r.reference_channels[std::size_t(axis)]};
       for (int k = 0; k < 2; ++k)
         if (*read[k] && (*read[k])->samples_v.size() >= 2) {
           const std::string n = (k == 0 ? "u_" : "ref_") + c;
@@ -545,13 +545,12 @@ std::string noise_section(const json& run, const ReportData& data) {
               << "</td><td>" << (kk ? fmt(*kk, "%.4f") : std::string("&ndash;")) << "</td><td>"
               << (kk ? fmt(rms / std::fabs(*kk) * 1e6, "%.3g") : std::string("&ndash;"))
               << "</td><td>"
-              << (kk ? fmt(calibration::noise_density_from_rms(rms / std::fabs(*kk), integration_s) *
+              << (kk ? fmt(calibration::noise_density_from_rms(rms / std::fabs(*kk),
+                                                               integration_s) *
                                1e6,
                            "%.3g")
-                     : fmt(calibration::noise_density_from_rms(rms, integration_s), "%.3g") +
-                           " V")
-              << "</td><td>"
-              << fmt(calibration::overlapping_allan_deviation(v, tau0_s, 1), "%.3g")
+                     : fmt(calibration::noise_density_from_rms(rms, integration_s), "%.3g") + " V")
+              << "</td><td>" << fmt(calibration::overlapping_allan_deviation(v, tau0_s, 1), "%.3g")
               << "</td><td>"
               << (floor.known ? fmt(floor.floor_v, "%.2g") + " <small>(" + fmt(floor.range_v) +
                                     " V, NPLC " + fmt(floor.nplc) + ")</small>"
@@ -559,8 +558,8 @@ std::string noise_section(const json& run, const ReportData& data) {
               << "</td><td class='l'>"
               << (floor.known && rms < 3 * floor.floor_v
                       ? std::string("<span class='rejected'>meter-limited</span>")
-                      : floor.known ? "sensor (" + fmt(rms / floor.floor_v, "%.0f") + "&times; floor)"
-                                    : std::string())
+                  : floor.known ? "sensor (" + fmt(rms / floor.floor_v, "%.0f") + "&times; floor)"
+                                : std::string())
               << "</td></tr>";
         const double scale = kk ? 1 / std::fabs(*kk) : 1.0;
         Series line, points;
@@ -582,7 +581,8 @@ std::string noise_section(const json& run, const ReportData& data) {
         for (double y : density) d.y.push_back(y * scale);
         asd.push_back(d);
       }
-      const bool in_g = std::all_of(names.begin(), names.end(), [&](const std::string& n) { return k[n].has_value(); });
+      const bool in_g = std::all_of(names.begin(), names.end(),
+                                    [&](const std::string& n) { return k[n].has_value(); });
       PlotOptions o;
       o.log_x = o.log_y = true;
       o.title = "Allan deviation, position " + position + ", " + c +
@@ -609,10 +609,10 @@ std::string noise_section(const json& run, const ReportData& data) {
           continue;
         }
         try {
-          const auto g = calibration::measured_snr_gain(sum, *k[names[0]], single, *k[names[1]],
-                                                        elements);
-          gains << "<td>" << fmt(g.gain_db, "%.2f") << "</td><td>[" << fmt(g.low_db, "%.2f")
-                << ", " << fmt(g.high_db, "%.2f") << "]</td><td>" << fmt(g.expected_db, "%.2f")
+          const auto g =
+              calibration::measured_snr_gain(sum, *k[names[0]], single, *k[names[1]], elements);
+          gains << "<td>" << fmt(g.gain_db, "%.2f") << "</td><td>[" << fmt(g.low_db, "%.2f") << ", "
+                << fmt(g.high_db, "%.2f") << "]</td><td>" << fmt(g.expected_db, "%.2f")
                 << " <small>(N = " << elements << (declared_n ? "" : ", the paper's; not declared")
                 << ")</small></td><td>" << g.sum_readings << " / " << g.single_readings
                 << "</td><td class='l'>"
@@ -631,10 +631,11 @@ std::string noise_section(const json& run, const ReportData& data) {
   if (!any_dwell) return "";
   std::ostringstream h;
   h << "<h2>Noise</h2><p>Dwell positions at rest. Integration time T = " << fmt(integration_s)
-    << " s (NPLC " << fmt(nplc) << " at " << fmt(mains) << " Hz), sample period &tau;0 = "
-    << fmt(tau0_s, "%.4g")
+    << " s (NPLC " << fmt(nplc) << " at " << fmt(mains)
+    << " Hz), sample period &tau;0 = " << fmt(tau0_s, "%.4g")
     << " s. Noise referred to the input with the channel's sensitivity from this run's sweeps "
-       "(least squares on the specific force); density n = &sigma; &radic;(2T). The meter's floor is "
+       "(least squares on the specific force); density n = &sigma; &radic;(2T). The meter's floor "
+       "is "
        "its specification at the run's range and NPLC: the additional noise error (a bound, "
        "/&radic;3) with the quantization of its resolution (/&radic;12); a channel within 3&times; "
        "of it is meter-limited.</p><table><tr><th>position</th><th>channel</th><th>readings</th>"
@@ -651,8 +652,8 @@ std::string noise_section(const json& run, const ReportData& data) {
          "<th>10 log<sub>10</sub> N, dB</th><th>readings (sum / element)</th><th>verdict</th></tr>"
       << gains.str() << "</table>";
   else
-    h << "<p>Theoretical gain of " << elements << " summed sensors: "
-      << fmt(calibration::summed_sensors_snr_gain_db(elements), "%.2f")
+    h << "<p>Theoretical gain of " << elements
+      << " summed sensors: " << fmt(calibration::summed_sensors_snr_gain_db(elements), "%.2f")
       << " dB (the paper reports 11.87 to 13.56 dB). A measured gain needs a single-sensor "
          "reference channel (a meter on ref_x, ref_y or ref_z) read in the same dwell.</p>";
   h << "<div class='figs'>" << figures.str() << "</div>";
@@ -710,11 +711,11 @@ std::string report_html(const json& run, const std::string& csv_text,
     << "<tr><th>meter range</th><td class='l'>" << escape(conditions.range_v)
     << " V</td></tr><tr><th>integration</th><td class='l'>NPLC " << fmt(nplc) << " at "
     << fmt(mains) << " Hz mains (" << fmt(integration_s) << " s)</td></tr>"
-    << "<tr><th>samples per position</th><td class='l'>"
-    << escape(conditions.samples_per_position) << "</td></tr>"
+    << "<tr><th>samples per position</th><td class='l'>" << escape(conditions.samples_per_position)
+    << "</td></tr>"
     << "<tr><th>autozero</th><td class='l'>" << escape(conditions.autozero)
-    << "</td></tr><tr><th>trigger delay</th><td class='l'>"
-    << escape(conditions.trigger_delay_s) << "</td></tr>"
+    << "</td></tr><tr><th>trigger delay</th><td class='l'>" << escape(conditions.trigger_delay_s)
+    << "</td></tr>"
     << "<tr><th>temperature</th><td class='l'>"
     << (meta.contains("temperature_c") ? escape(text_of(meta, "temperature_c")) + " &deg;C"
                                        : std::string("not recorded"))
@@ -722,15 +723,15 @@ std::string report_html(const json& run, const std::string& csv_text,
   {
     const json inputs = bench.value("uncertainty_inputs", json());
     h << "<tr><th>uncertainty inputs</th><td class='l'>"
-      << (inputs.is_object() ? "declared in the bench config (uncertainty_inputs): " +
-                                   escape(inputs.dump())
-                             : std::string("not declared in the bench config: the 34401A's "
-                                           "1-year specifications, standard gravity"))
+      << (inputs.is_object()
+              ? "declared in the bench config (uncertainty_inputs): " + escape(inputs.dump())
+              : std::string("not declared in the bench config: the 34401A's "
+                            "1-year specifications, standard gravity"))
       << "</td></tr>";
   }
   if (!conditions.time_scale.empty())
-    h << "<tr><th>bench</th><td class='l'>simulated (time scale "
-      << escape(conditions.time_scale) << ")</td></tr>";
+    h << "<tr><th>bench</th><td class='l'>simulated (time scale " << escape(conditions.time_scale)
+      << ")</td></tr>";
   if (!text_of(meta, "notes").empty())
     h << "<tr><th>notes</th><td class='l'>" << escape(text_of(meta, "notes")) << "</td></tr>";
   h << "</table>";
@@ -807,15 +808,16 @@ std::string report_html(const json& run, const std::string& csv_text,
       const json t = a.value("tumble", json::object());
       if (t.contains("pendulous_direction") && t.at("pendulous_direction").is_array()) {
         const json& d = t.at("pendulous_direction");
-        h << "<p>Axis " << escape(axis) << ": pendulous direction (" << fmt(d[0].get<double>(), "%.3f")
-          << ", " << fmt(d[1].get<double>(), "%.3f") << ", " << fmt(d[2].get<double>(), "%.3f")
-          << "); " << t.value("positions", 0) << " positions, harmonics up to "
-          << t.value("harmonics_resolved", 0) << ", " << t.value("degrees_of_freedom", 0)
-          << " dof.</p>";
+        h << "<p>Axis " << escape(axis) << ": pendulous direction ("
+          << fmt(d[0].get<double>(), "%.3f") << ", " << fmt(d[1].get<double>(), "%.3f") << ", "
+          << fmt(d[2].get<double>(), "%.3f") << "); " << t.value("positions", 0)
+          << " positions, harmonics up to " << t.value("harmonics_resolved", 0) << ", "
+          << t.value("degrees_of_freedom", 0) << " dof.</p>";
       }
     }
 
-    if (!axes.empty()) h << "<h2>The paper's Tables 1 and 2 beside the models</h2>" << paper_tables(cal);
+    if (!axes.empty())
+      h << "<h2>The paper's Tables 1 and 2 beside the models</h2>" << paper_tables(cal);
 
     // Budgets.
     bool any_budget = false;
@@ -872,14 +874,14 @@ std::string report_html(const json& run, const std::string& csv_text,
       }
       const bool has_paper = a.contains("paper");
       const double add = has_paper ? a["paper"].value("additive_v", 0.0) : t.value("bias_v", 0.0);
-      const double c =
-          has_paper ? a["paper"].value("multiplicative_v_per_g", 1.0) : t.value("scale_factor_v_per_g", 1.0);
+      const double c = has_paper ? a["paper"].value("multiplicative_v_per_g", 1.0)
+                                 : t.value("scale_factor_v_per_g", 1.0);
       std::vector<double> corrected, in_g, paper_residual;
       for (std::size_t i = 0; i < u.size(); ++i) {
         corrected.push_back(u[i] - add);
         in_g.push_back((u[i] - add) / c);
-        paper_residual.push_back(
-            (u[i] - (add + c * std::cos(x[i] * std::numbers::pi / 180.0))) * 1e6);
+        paper_residual.push_back((u[i] - (add + c * std::cos(x[i] * std::numbers::pi / 180.0))) *
+                                 1e6);
       }
       Series curve, curve_corrected, curve_g;
       curve.kind = curve_corrected.kind = curve_g.kind = "line";

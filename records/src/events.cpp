@@ -49,8 +49,8 @@ StageAngles angles_at(const json& o, const char* key) {
 }  // namespace
 
 std::string_view event_type(const EventBody& event) {
-  static constexpr std::string_view names[] = {"progress", "reading", "state",
-                                               "calibration", "prompt", "fault"};
+  static constexpr std::string_view names[] = {"progress",    "reading", "state",
+                                               "calibration", "prompt",  "fault"};
   return names[event.index()];
 }
 

@@ -351,8 +351,7 @@ Reading reading_from_json(const json& j) {
   for (const auto& [key, c] : channels->items()) {
     const std::string p = "/channels/" + key;
     const bool reference = key.rfind("ref_", 0) == 0;
-    const calibration::Axis axis =
-        reference ? reference_channel_of(key, p) : channel_of(key, p);
+    const calibration::Axis axis = reference ? reference_channel_of(key, p) : channel_of(key, p);
     require_object(c, p);
     ChannelSamples s;
     s.meter = need_string(c, "meter", p);

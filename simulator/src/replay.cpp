@@ -127,9 +127,12 @@ std::optional<SampleBatch> Replay::samples(const std::string& meter, std::size_t
     return std::nullopt;
   }
   MeterLog& log = it->second;
+  // A rotary stage's angle is matched as an orientation (modulo a turn): the planner may visit a
+  // recorded position a whole turn away from where an older plan did (-270 deg is 90 deg).
+  const auto apart_deg = [](double a, double b) { return std::fabs(std::remainder(a - b, 360.0)); };
   auto matches = [&](const Entry& e) {
-    return std::fabs(e.sweep_deg - sweep_deg) <= tolerance_deg_ &&
-           std::fabs(e.index_deg - index_deg) <= tolerance_deg_;
+    return apart_deg(e.sweep_deg, sweep_deg) <= tolerance_deg_ &&
+           apart_deg(e.index_deg, index_deg) <= tolerance_deg_;
   };
   std::size_t k = log.cursor;
   while (k < log.entries.size() && (log.entries[k].done() || !matches(log.entries[k]))) ++k;

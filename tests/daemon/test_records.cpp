@@ -28,10 +28,10 @@ BenchSetup a_bench() {
   BenchSetup b{"bench", 60, 0.01, {}, {}};
   b.stages.push_back({"rot-1", "sweep", "modbus-tcp://h:502?unit=1", 1000, 30, 60, 0.05, 0.5});
   b.stages.push_back({"rot-2", "index", "modbus-tcp://h:502?unit=2", 1000, 30, 60, 0.05, 0.5});
-  b.meters.push_back({"dmm-x", "tcp://h:5025", calibration::Axis::x, false, 5, 10.0,
-                      std::nullopt, 1, 1.0 / 60, 3, "once", std::nullopt});
-  b.meters.push_back({"dmm-z", "tcp://h:5026", calibration::Axis::z, false, 5, std::nullopt,
-                      1e-6, 100, 100.0 / 60, 1, "off", 0.25});
+  b.meters.push_back({"dmm-x", "tcp://h:5025", calibration::Axis::x, false, 5, 10.0, std::nullopt,
+                      1, 1.0 / 60, 3, "once", std::nullopt});
+  b.meters.push_back({"dmm-z", "tcp://h:5026", calibration::Axis::z, false, 5, std::nullopt, 1e-6,
+                      100, 100.0 / 60, 1, "off", 0.25});
   // A multisensor bench's single-element reference of X (ref_x).
   b.meters.push_back({"dmm-ref-x", "tcp://h:5027", calibration::Axis::x, true, 5, 10.0,
                       std::nullopt, 1, 1.0 / 60, 3, "once", std::nullopt});
@@ -204,13 +204,25 @@ TEST(Records, AJournalWrittenBeforeTheRecordsLibraryReadsWhole) {
 }
 
 // The derived files of the old run come out of the records byte for byte: readings.csv as the
-// old daemon wrote it, and the calibration it computed through readings.csv's text.
+// old daemon wrote it, and the calibration of its readings.csv text, exactly. (The old daemon's
+// calibration.json itself is kept as it was written; today's calibration adds the uncertainty
+// budgets and lack-of-fit checks, and keeps every number the old one had, checked below.)
 TEST(Records, AnOldRunsReadingsCsvAndCalibrationComeBackExactlyFromItsJournal) {
   daemon::JournalDerived derived = daemon::derive_from_journal(legacy_run / "journal.jsonl");
   EXPECT_EQ(derived.readings_csv, slurp(legacy_run / "readings.csv"));
   const auto calibration = daemon::calibrate_rows(derived.calibration_rows);
   ASSERT_TRUE(calibration);
-  EXPECT_EQ(*calibration, json::parse(slurp(legacy_run / "calibration.json")));
+  EXPECT_EQ(calibration, daemon::calibrate_readings_csv(derived.readings_csv));
+  const json old = json::parse(slurp(legacy_run / "calibration.json"));
+  for (const char* axis : {"X", "Y", "Z"})
+    for (const char* key : {"bias_v", "scale_factor_v_per_g"}) {
+      SCOPED_TRACE(std::string(axis) + " " + key);
+      EXPECT_NEAR(calibration->at("axes").at(axis).at("tumble").at(key).get<double>(),
+                  old.at("axes").at(axis).at("tumble").at(key).get<double>(), 1e-12);
+    }
+  for (const char* key : {"additive_v", "multiplicative_v_per_g"})
+    EXPECT_EQ(calibration->at("axes").at("Y").at("paper").at(key),
+              old.at("axes").at("Y").at("paper").at(key));
   ASSERT_EQ(derived.dwell_readings.size(), 1u);
   EXPECT_EQ(derived.dwell_readings[0].position, 12u);
   EXPECT_TRUE(derived.any_sweep);
@@ -226,18 +238,18 @@ TEST(Records, EventsReadBackAsPublished) {
   r.channels[0] = ChannelSamples{"dmm-x", {1.0, 3.0}, 0};
   r.channels[1] = ChannelSamples{"dmm-y", {}, 5};
   r.reference_channels[0] = ChannelSamples{"dmm-ref-x", {0.5}, 0};
-  const std::vector<EventBody> events{ProgressEvent{"run", 5, 108, 2, 12.5},
-                                      ProgressEvent{"run", 0, 108, std::nullopt, std::nullopt},
-                                      reading_event("run", r),
-                                      StateEvent{"run", "measuring", 2, std::nullopt},
-                                      StateEvent{"run", "completed", std::nullopt, ""},
-                                      CalibrationEvent{"run", 2, json{{"axes", json::object()}}},
-                                      PromptEvent{"run", 3, "turn it"},
-                                      FaultEvent{"run", false, {2, 5, "measure", "dmm-x", "READ?",
-                                                                "no reply", 1, true, 0.05}},
-                                      FaultEvent{"run", true, {std::nullopt, std::nullopt, "home",
-                                                               "rot-1", "home", "alarm 2", 3,
-                                                               false, 0}}};
+  const std::vector<EventBody> events{
+      ProgressEvent{"run", 5, 108, 2, 12.5},
+      ProgressEvent{"run", 0, 108, std::nullopt, std::nullopt},
+      reading_event("run", r),
+      StateEvent{"run", "measuring", 2, std::nullopt},
+      StateEvent{"run", "completed", std::nullopt, ""},
+      CalibrationEvent{"run", 2, json{{"axes", json::object()}}},
+      PromptEvent{"run", 3, "turn it"},
+      FaultEvent{"run", false, {2, 5, "measure", "dmm-x", "READ?", "no reply", 1, true, 0.05}},
+      FaultEvent{"run",
+                 true,
+                 {std::nullopt, std::nullopt, "home", "rot-1", "home", "alarm 2", 3, false, 0}}};
   for (const EventBody& e : events) {
     SCOPED_TRACE(to_json(e).dump());
     EXPECT_EQ(event_from_json(event_type(e), json::parse(to_json(e).dump())), e);

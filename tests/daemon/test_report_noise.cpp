@@ -56,10 +56,12 @@ TEST(ReportNoise, MeasuredGainWithItsIntervalBesideTenLogNAndTheMeterFloor) {
   calibration::SensorModel sensor = calibration::paper_multisensor();
   sensor.multisensor = calibration::adxl335_multisensor(9, 4);
   const auto records = multisensor_records(sensor);
-  const json run{{"id", "n1"},
-                 {"state", "completed"},
-                 {"sequence", {{"meter", {{"nplc", 10}, {"range_v", 10}, {"autozero", "on"}}}}},
-                 {"bench", {{"mains_frequency_hz", 50}, {"simulation", {{"multisensor", {{"elements", 9}}}}}}}};
+  const json run{
+      {"id", "n1"},
+      {"state", "completed"},
+      {"sequence", {{"meter", {{"nplc", 10}, {"range_v", 10}, {"autozero", "on"}}}}},
+      {"bench",
+       {{"mains_frequency_hz", 50}, {"simulation", {{"multisensor", {{"elements", 9}}}}}}}};
   const std::string html =
       report_html(run, "", std::nullopt, report_data(derive_from_records(records)));
   // The same estimate the report makes, from the same readings and swept sensitivities.
