@@ -554,7 +554,8 @@ std::string readings_csv_row(const Reading& r) {
     means += ",";
     sds += ",";
   }
-  out += means + sds + std::to_string(samples) + ",";
+  // None only when every channel read overloads alone (the engine journals no such reading).
+  out += means + sds + (samples ? std::to_string(samples) : std::string()) + ",";
   if (r.f_g)
     out += number((*r.f_g)[0]) + "," + number((*r.f_g)[1]) + "," + number((*r.f_g)[2]);
   else
@@ -567,9 +568,18 @@ calibration::Reading calibration_row(const Reading& r, std::size_t line) {
   calibration::Reading c;
   c.axis_under_test = r.axis;
   if (r.angle_deg) c.angle_deg = as_written(*r.angle_deg);
+  // As calibrate reads the row back: its one samples column (the most of any channel) counts
+  // for every channel with an output, with the channel's standard deviation where it has one.
+  std::size_t samples = 0;
+  for (const auto& ch : r.channels)
+    if (ch) samples = std::max(samples, ch->samples_v.size());
   for (std::size_t k = 0; k < 3; ++k)
-    if (r.channels[k] && !r.channels[k]->samples_v.empty())
-      c.output[k] = as_written(mean_of(r.channels[k]->samples_v));
+    if (r.channels[k] && !r.channels[k]->samples_v.empty()) {
+      const std::vector<double>& v = r.channels[k]->samples_v;
+      c.output[k] = as_written(mean_of(v));
+      c.samples[k] = samples;
+      if (v.size() > 1) c.output_sd_v[k] = as_written(sample_std_dev_of(v));
+    }
   if (r.f_g)
     c.specific_force_g = calibration::Vector3{as_written((*r.f_g)[0]), as_written((*r.f_g)[1]),
                                               as_written((*r.f_g)[2])};

@@ -137,6 +137,8 @@ TEST(RunFiles, CalibrationFromTheRecordsEqualsCalibrationOfReadingsCsvExactly) {
   const auto from_text = calibrate_readings_csv(readings_csv_text(readings));
   ASSERT_TRUE(from_records && from_text);
   EXPECT_EQ(*from_records, *from_text);
+  // Each row is the mean of 3 samples with their standard deviation: both ways count them.
+  EXPECT_EQ(from_records->at("axes").at("X").at("readings"), 36 * 3);
 }
 
 // The report's measurement conditions come from the journal's start record: the meters as
