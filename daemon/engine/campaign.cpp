@@ -6,6 +6,7 @@
 #include "bench_io.hpp"
 #include "calbench/jsonio/parse.hpp"
 #include "calbench/records/journal.hpp"
+#include "derived_worker.hpp"
 #include "event_bus.hpp"
 #include "run_files.hpp"
 
@@ -139,7 +140,9 @@ Campaign::Campaign(std::string id, std::filesystem::path run_dir, sequences::Seq
   journal_ = std::make_unique<records::JournalWriter>(dir_ / "journal.jsonl");
   // A crash between a reading's record and its row leaves readings.csv behind the journal:
   // it is made to agree with the journal before anything else happens.
-  readings_csv_ = std::make_unique<ReadingsCsv>(dir_ / "readings.csv", expected_csv);
+  derived_ = std::make_unique<DerivedWorker>(
+      std::make_unique<ReadingsCsv>(dir_ / "readings.csv", expected_csv),
+      calibration_options_for(bench_, sequence_.meter));
 }
 
 Campaign::~Campaign() {
@@ -502,6 +505,7 @@ void Campaign::move_stages(const StageTargets& targets, const StageSides& approa
 
 void Campaign::measure_position(const PlannedPosition& p) {
   beat();
+  take_calibrations(derived_->take_finished());
   move_stages(p.stage_deg, p.approach, &p);
   set_state(RunState::measuring);
   // Equal samples are no evidence of a lost INIT (a noise-free channel that does not change
@@ -560,6 +564,10 @@ void Campaign::measure_position(const PlannedPosition& p) {
         records::ChannelSamples{r.meter, std::move(r.samples_v), r.overloads};
   }
   record.time_s = unix_now_s() - run_start_unix_s_;
+  // readings.csv stays at most one row behind the journal: the previous row, appended while
+  // the stages moved, is on the disk before this reading is journaled.
+  derived_->wait_for_rows();
+  check_derived_files();
   journal(record);  // durable before the engine moves on
   ++measured_this_session_;
   records::ProgressEvent progress{id_, 0, 0, p.step, std::nullopt};
@@ -577,46 +585,58 @@ void Campaign::measure_position(const PlannedPosition& p) {
   }
   events_.publish(records::reading_event(id_, record));
   events_.publish(std::move(progress));
-  // The live calibration's input, and readings.csv: one row each, nothing rebuilt.
+  // The live calibration's input, and readings.csv: one row each, nothing rebuilt; the row is
+  // appended (and fdatasync'd) off the engine's thread.
   calibration_rows_.push_back(records::calibration_row(record, calibration_rows_.size() + 2));
-  try {
-    readings_csv_->append(record);
-  } catch (...) {
-    readings_csv_broken_ = true;
-    throw;
-  }
+  derived_->append_row(std::move(record));
   complete_sweeps_up_to(p.index);
 }
 
+void Campaign::check_derived_files() {
+  if (const auto error = derived_->csv_error())
+    throw std::runtime_error("cannot write the run's files: " + *error);
+}
+
+void Campaign::take_calibrations(std::vector<SweepCalibration> finished) {
+  for (SweepCalibration& sweep : finished) {
+    journal(records::SweepComplete{
+        sweep.step, sweep.first_position, sweep.last_position,
+        sweep.calibration ? *sweep.calibration : json(nullptr),
+        sweep.calibration ? std::nullopt : std::optional(sweep.not_computed)});
+    // The journal's summary would keep a second copy of a calibration that grows with the run.
+    journaled_.calibration = nullptr;
+    if (!sweep.calibration) {
+      events_.publish(records::CalibrationEvent{id_, sweep.step, json(nullptr)});
+      continue;
+    }
+    write_atomically(dir_ / "calibration.json", sweep.calibration->dump(2) + "\n");
+    {
+      std::lock_guard lock(mutex_);
+      snapshot_.calibration = *sweep.calibration;
+    }
+    last_calibration_rows_ = sweep.row_count;
+    last_calibration_measured_ = sweep.measured;
+    events_.publish(records::CalibrationEvent{id_, sweep.step, *sweep.calibration});
+    last_calibration_ = std::move(sweep.calibration);
+  }
+}
+
+// The calibration runs on the derived worker while the engine goes on to the next position;
+// it is journaled (sweep_complete) when it comes back.
 void Campaign::complete_sweeps_up_to(std::size_t position) {
   for (std::size_t k = 0; k < plan_.sweeps.size(); ++k) {
     const auto [first, last] = plan_.sweeps[k];
     if (last != position) continue;
-    std::string why;
-    auto calibration =
-        calibrate_rows(calibration_rows_, calibration_options_for(bench_, sequence_.meter), &why);
-    if (calibration) calibration = mark_partial(std::move(*calibration));
-    const std::size_t step = plan_.positions[last].step;
-    journal(records::SweepComplete{step, first, last, calibration ? *calibration : json(nullptr),
-                                   calibration ? std::nullopt : std::optional(why)});
-    if (calibration) write_atomically(dir_ / "calibration.json", calibration->dump(2) + "\n");
-    {
-      std::lock_guard lock(mutex_);
-      if (calibration) snapshot_.calibration = *calibration;
-    }
-    events_.publish(records::CalibrationEvent{
-        id_, step, calibration ? std::move(*calibration) : json(nullptr)});
+    SweepCalibration sweep;
+    sweep.step = plan_.positions[last].step;
+    sweep.first_position = first;
+    sweep.last_position = last;
+    sweep.rows = calibration_rows_;
+    sweep.row_count = calibration_rows_.size();
+    sweep.measured = journaled_.measured_count;
+    sweep.planned = plan_.positions.size();
+    derived_->calibrate(std::move(sweep));
   }
-}
-
-// A calibration of fewer positions than planned says so (positions used of planned).
-json Campaign::mark_partial(json calibration) const {
-  if (journaled_.measured_count < plan_.positions.size() && calibration.is_object()) {
-    calibration["partial"] = true;
-    calibration["positions_used"] = journaled_.measured_count;
-    calibration["positions_planned"] = plan_.positions.size();
-  }
-  return calibration;
 }
 
 void Campaign::execute_action(const PlannedAction& a) {
@@ -730,17 +750,31 @@ void Campaign::finish(RunState state, std::string error) {
   std::string csv;
   ReportData report;
   try {
+    // Every queued row appended and every sweep calibration journaled first.
+    try {
+      take_calibrations(derived_->drain());
+    } catch (const JournalBroken&) {
+      // Journaled by the end record's attempt below, which says so.
+    }
     // readings.csv was appended row by row; only an append that failed leaves it to rebuild.
     JournalDerived derived = derive_from_journal(dir_ / "journal.jsonl");
-    if (readings_csv_broken_) write_atomically(dir_ / "readings.csv", derived.readings_csv);
+    if (derived_->csv_error()) write_atomically(dir_ / "readings.csv", derived.readings_csv);
     csv = std::move(derived.readings_csv);
     report = report_data(std::move(derived));
-    calibration =
-        calibrate_rows(calibration_rows_, calibration_options_for(bench_, sequence_.meter));
-    if (calibration) {
-      calibration = mark_partial(std::move(*calibration));
-      write_atomically(dir_ / "calibration.json", calibration->dump(2) + "\n");
+    // The last sweep's calibration is the run's when nothing was measured after it (the same
+    // rows give the same numbers: the Monte Carlo is seeded).
+    if (last_calibration_ && last_calibration_rows_ == calibration_rows_.size() &&
+        last_calibration_measured_ == journaled_.measured_count) {
+      calibration = std::move(last_calibration_);
+    } else {
+      SweepCalibration all;
+      all.rows = calibration_rows_;
+      all.measured = journaled_.measured_count;
+      all.planned = plan_.positions.size();
+      calibration = calibrate_sweep(all, calibration_options_for(bench_, sequence_.meter), nullptr);
+      if (calibration) write_atomically(dir_ / "calibration.json", calibration->dump(2) + "\n");
     }
+    if (derived_->csv_error()) throw std::runtime_error(*derived_->csv_error());
   } catch (const std::exception& e) {
     if (state == RunState::completed) state = RunState::failed;
     also(std::string("cannot write the run's files: ") + e.what());

@@ -29,8 +29,9 @@ namespace calbench::daemon {
 
 class BenchFault;
 class BenchIo;
+class DerivedWorker;
 class EventBus;
-class ReadingsCsv;
+struct SweepCalibration;
 
 enum class RunState {
   idle,
@@ -106,6 +107,10 @@ class Campaign {
                    const PlannedPosition* position);
   void home_stage(const std::string& stage, const PlannedPosition* position);
   void complete_sweeps_up_to(std::size_t position);
+  // Journals the sweep calibrations the derived worker has finished, writes calibration.json,
+  // publishes them; throws when readings.csv could not be appended (the run's files are broken).
+  void take_calibrations(std::vector<SweepCalibration> finished);
+  void check_derived_files();
   void set_state(RunState state);
   void wait_while_paused();
   void interruptible_wait(double seconds);
@@ -119,7 +124,6 @@ class Campaign {
   records::BenchSetup bench_setup() const;
   bool is_measured(std::size_t position) const { return journaled_.is_measured(position); }
   void finish(RunState state, std::string error);
-  nlohmann::json mark_partial(nlohmann::json calibration) const;
   double tolerance_deg(const std::string& stage) const;
   void apply_motion(const std::string& stage);
 
@@ -148,8 +152,12 @@ class Campaign {
   records::JournalSummary journaled_;
   // readings.csv's rows as the calibration module reads them: the live calibration's input.
   std::vector<calibration::Reading> calibration_rows_;
-  std::unique_ptr<ReadingsCsv> readings_csv_;
-  bool readings_csv_broken_ = false;  // an append failed: finish() rebuilds it from the journal
+  // readings.csv's appends and the sweep calibrations, off the engine's thread.
+  std::unique_ptr<DerivedWorker> derived_;
+  // The latest sweep calibration journaled, and how many rows and positions it had: finish()
+  // reuses it when nothing was measured after it.
+  std::optional<nlohmann::json> last_calibration_;
+  std::size_t last_calibration_rows_ = 0, last_calibration_measured_ = 0;
   std::map<std::string, double> measured_deg_;   // where each stage said it arrived
   std::map<std::string, double> commanded_deg_;  // the target it arrived at (erased on a fault)
   std::chrono::steady_clock::time_point budget_deadline_;

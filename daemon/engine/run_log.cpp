@@ -187,9 +187,16 @@ std::vector<LogLine> RunLogFormatter::lines_for(const Event& e) {
       if (const auto it = run.step_axis.find(*run.step); it != run.step_axis.end())
         axis = it->second;
     const json calibration = d.contains("calibration") ? d["calibration"] : json(nullptr);
+    // The positions the sweep's calibration used (it comes back while the engine measures on):
+    // a partial calibration says how many, a whole one used them all.
+    std::size_t used = run.done;
+    if (calibration.is_object())
+      used = calibration.value("partial", false)
+                 ? count_of(calibration, "positions_used").value_or(run.done)
+                 : run.total;
     std::string line = who + " sweep complete (" + step_text(run.step) +
-                       (axis.empty() ? "" : ", axis " + axis) + ", " + std::to_string(run.done) +
-                       "/" + std::to_string(run.total) + " positions): ";
+                       (axis.empty() ? "" : ", axis " + axis) + ", " + std::to_string(used) + "/" +
+                       std::to_string(run.total) + " positions): ";
     line += calibration.is_null() ? std::string("not computed") : headline(calibration, axis);
     out.push_back({LogLevel::info, line});
   } else if (e.type == "fault") {

@@ -39,6 +39,9 @@ TEST(RunLogFormatter, EveryStageOfARunIsOneLineWithWhatAnOperatorNeeds) {
   feed(f, "progress", {{"run", "R1"}, {"done", 36}, {"total", 108}, {"step", 2}, {"eta_s", 71.6}});
   EXPECT_EQ(f.status(), "run R1: homing, 36/108 positions, step 2, X 350 deg, ETA 72 s");
   const json calibration = {
+      {"partial", true},
+      {"positions_used", 36},
+      {"positions_planned", 108},
       {"axes",
        {{"X",
          {{"paper", {{"additive_v", 8.58012}, {"multiplicative_v_per_g", 1.58003}}},

@@ -1,0 +1,117 @@
+#include "derived_worker.hpp"
+
+#include "run_files.hpp"
+
+namespace calbench::daemon {
+
+std::optional<nlohmann::json> calibrate_sweep(const SweepCalibration& sweep,
+                                              const calibration::CalibrationOptions& options,
+                                              std::string* why) {
+  auto calibration = calibrate_rows(sweep.rows, options, why);
+  if (calibration && sweep.measured < sweep.planned && calibration->is_object()) {
+    (*calibration)["partial"] = true;
+    (*calibration)["positions_used"] = sweep.measured;
+    (*calibration)["positions_planned"] = sweep.planned;
+  }
+  return calibration;
+}
+
+DerivedWorker::DerivedWorker(std::unique_ptr<ReadingsCsv> readings_csv,
+                             calibration::CalibrationOptions options)
+    : readings_csv_(std::move(readings_csv)), options_(std::move(options)) {
+  rows_thread_ = std::thread([this] { append_rows(); });
+  sweeps_thread_ = std::thread([this] { calibrate_sweeps(); });
+}
+
+DerivedWorker::~DerivedWorker() {
+  {
+    std::lock_guard lock(mutex_);
+    stopping_ = true;
+  }
+  changed_.notify_all();
+  rows_thread_.join();
+  sweeps_thread_.join();
+}
+
+void DerivedWorker::append_row(records::Reading reading) {
+  {
+    std::lock_guard lock(mutex_);
+    rows_.push_back(std::move(reading));
+  }
+  changed_.notify_all();
+}
+
+void DerivedWorker::calibrate(SweepCalibration sweep) {
+  {
+    std::lock_guard lock(mutex_);
+    sweeps_.push_back(std::move(sweep));
+  }
+  changed_.notify_all();
+}
+
+std::vector<SweepCalibration> DerivedWorker::take_finished() {
+  std::lock_guard lock(mutex_);
+  return std::exchange(finished_, {});
+}
+
+void DerivedWorker::wait_for_rows() {
+  std::unique_lock lock(mutex_);
+  changed_.wait(lock, [&] { return rows_.empty() && !appending_; });
+}
+
+std::vector<SweepCalibration> DerivedWorker::drain() {
+  std::unique_lock lock(mutex_);
+  changed_.wait(lock,
+                [&] { return rows_.empty() && !appending_ && sweeps_.empty() && !calibrating_; });
+  return std::exchange(finished_, {});
+}
+
+std::optional<std::string> DerivedWorker::csv_error() const {
+  std::lock_guard lock(mutex_);
+  return csv_error_;
+}
+
+// Stopping finishes the queues first: every journaled reading gets its row.
+void DerivedWorker::append_rows() {
+  std::unique_lock lock(mutex_);
+  for (;;) {
+    changed_.wait(lock, [&] { return stopping_ || !rows_.empty(); });
+    if (rows_.empty()) return;
+    const records::Reading reading = std::move(rows_.front());
+    rows_.pop_front();
+    // After a failed append the file is rebuilt from the journal at the end; no more rows.
+    const bool skip = csv_error_.has_value();
+    appending_ = true;
+    lock.unlock();
+    std::optional<std::string> error;
+    if (!skip) try {
+        readings_csv_->append(reading);
+      } catch (const std::exception& e) {
+        error = e.what();
+      }
+    lock.lock();
+    if (error && !csv_error_) csv_error_ = error;
+    appending_ = false;
+    changed_.notify_all();
+  }
+}
+
+void DerivedWorker::calibrate_sweeps() {
+  std::unique_lock lock(mutex_);
+  for (;;) {
+    changed_.wait(lock, [&] { return stopping_ || !sweeps_.empty(); });
+    if (sweeps_.empty()) return;
+    SweepCalibration sweep = std::move(sweeps_.front());
+    sweeps_.pop_front();
+    calibrating_ = true;
+    lock.unlock();
+    sweep.calibration = calibrate_sweep(sweep, options_, &sweep.not_computed);
+    sweep.rows = {};  // the result is what is kept, not its input
+    lock.lock();
+    finished_.push_back(std::move(sweep));
+    calibrating_ = false;
+    changed_.notify_all();
+  }
+}
+
+}  // namespace calbench::daemon

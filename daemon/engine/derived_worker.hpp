@@ -1,0 +1,78 @@
+// The consumers of a run's records that need not hold the engine up: readings.csv's appends
+// (each row fdatasync'd, in order) and the calibration at each sweep's end, each on a thread of
+// its own (a row never waits behind a calibration's Monte Carlo). The engine journals a reading
+// (durable) and goes on to the next position; it takes the finished calibrations back between
+// positions and journals them itself (one journal writer).
+#pragma once
+
+#include <condition_variable>
+#include <cstddef>
+#include <deque>
+#include <memory>
+#include <mutex>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "calbench/calibration/calibrate.hpp"
+#include "calbench/calibration/types.hpp"
+#include "calbench/records/records.hpp"
+
+namespace calbench::daemon {
+
+class ReadingsCsv;
+
+// A sweep's end: the calibration of the rows measured so far.
+struct SweepCalibration {
+  std::size_t step = 0, first_position = 0, last_position = 0;
+  std::vector<calibration::Reading> rows;  // every row so far, in journal order
+  std::size_t row_count = 0;               // rows.size() (rows are let go once calibrated)
+  std::size_t measured = 0, planned = 0;   // positions, for the partial mark
+  // The result: the calibration JSON (partial marked), or nullopt and why.
+  std::optional<nlohmann::json> calibration;
+  std::string not_computed;
+};
+
+class DerivedWorker {
+ public:
+  DerivedWorker(std::unique_ptr<ReadingsCsv> readings_csv, calibration::CalibrationOptions options);
+  ~DerivedWorker();  // finishes what is queued
+  DerivedWorker(const DerivedWorker&) = delete;
+  DerivedWorker& operator=(const DerivedWorker&) = delete;
+
+  void append_row(records::Reading reading);
+  void calibrate(SweepCalibration sweep);
+  // The calibrations finished so far (in the order asked), without waiting.
+  std::vector<SweepCalibration> take_finished();
+  // Waits until every row queued is appended (a calibration under way is not waited for).
+  void wait_for_rows();
+  // Waits until everything queued is done; then the calibrations not yet taken.
+  std::vector<SweepCalibration> drain();
+  // An append failed (the error of the first): readings.csv must be rebuilt from the journal.
+  std::optional<std::string> csv_error() const;
+
+ private:
+  void append_rows();
+  void calibrate_sweeps();
+
+  std::unique_ptr<ReadingsCsv> readings_csv_;
+  const calibration::CalibrationOptions options_;
+  mutable std::mutex mutex_;
+  std::condition_variable changed_;
+  std::deque<records::Reading> rows_;
+  std::deque<SweepCalibration> sweeps_;
+  std::vector<SweepCalibration> finished_;
+  std::optional<std::string> csv_error_;
+  bool appending_ = false, calibrating_ = false;
+  bool stopping_ = false;
+  std::thread rows_thread_, sweeps_thread_;
+};
+
+// The calibration JSON of a sweep's rows with its partial mark (positions used of planned).
+std::optional<nlohmann::json> calibrate_sweep(const SweepCalibration& sweep,
+                                              const calibration::CalibrationOptions& options,
+                                              std::string* why);
+
+}  // namespace calbench::daemon
