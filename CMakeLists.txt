@@ -57,6 +57,10 @@ foreach(dir ${CALBENCH_COMPONENTS})
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/CMakeLists.txt)
     add_subdirectory(${dir})
   endif()
+  # The journal's records (records/): above calibration, below simulator and daemon.
+  if(dir STREQUAL "calibration")
+    add_subdirectory(records)
+  endif()
 endforeach()
 # install() rules and the Debian package (cpack -G DEB), once every target exists.
 add_subdirectory(packaging)

@@ -1,4 +1,6 @@
 // Events for GET /api/v1/events: numbered, kept in a bounded window, waited for without polling.
+// What is published is a typed event (records/events.hpp); its JSON is made once, here, by the
+// records library, and every stream sends that text.
 #pragma once
 
 #include <chrono>
@@ -10,11 +12,14 @@
 #include <string>
 #include <vector>
 
+#include "calbench/records/events.hpp"
+
 namespace calbench::daemon {
 
 struct Event {
   std::uint64_t id = 0;
-  std::string type;  // "progress", "reading", "state", "calibration", "prompt"
+  std::string
+      type;  // the engine's (records/events.hpp) and the manager's: submitted, started, queue
   nlohmann::json data;
 };
 
@@ -22,6 +27,8 @@ class EventBus {
  public:
   explicit EventBus(std::size_t window = 2000) : window_(window) {}
 
+  void publish(records::EventBody event);
+  // The manager's own events (submitted, started, queue), which are not records of a run.
   void publish(std::string type, nlohmann::json data);
   // Events after `after_id`, waiting up to `timeout` for one to come; empty on time-out or close.
   std::vector<Event> wait_after(std::uint64_t after_id, std::chrono::milliseconds timeout);

@@ -14,13 +14,24 @@ namespace {
 
 using nlohmann::json;
 
-json channel(const std::vector<double>& v) { return {{"meter", "m"}, {"samples_v", v}}; }
+records::ChannelSamples channel(const std::vector<double>& v) { return {"m", v, 0}; }
+
+records::Record reading(std::size_t position, bool dwell, const calibration::Vector3& f,
+                        const std::vector<double>& u, const std::vector<double>& ref) {
+  records::Reading r;
+  r.position = position;
+  r.dwell = dwell;
+  r.f_g = f;
+  r.channels[0] = channel(u);
+  if (!ref.empty()) r.reference_channels[0] = channel(ref);
+  return {r, ""};
+}
 
 // A sweep of X (12 positions) and a dwell of 500 readings, sum and reference, from the
 // simulator's multisensor model; NPLC 10 at 50 Hz.
-std::vector<json> multisensor_records(const calibration::SensorModel& sensor) {
+std::vector<records::Record> multisensor_records(const calibration::SensorModel& sensor) {
   calibration::NormalSource noise(9), reference(10);
-  std::vector<json> records{{{"type", "start"}}};
+  std::vector<records::Record> records{{records::Start{}, ""}};
   const double t = 0.2;
   for (int k = 0; k < 12; ++k) {
     const double a = 30.0 * k * 3.14159265358979 / 180;
@@ -30,17 +41,14 @@ std::vector<json> multisensor_records(const calibration::SensorModel& sensor) {
       u.push_back(sensor.sample_v(calibration::Axis::x, f, t, noise));
       r.push_back(sensor.reference_sample_v(calibration::Axis::x, f, t, reference));
     }
-    records.push_back({{"type", "reading"}, {"position", k}, {"dwell", false},
-                       {"f_g", {f[0], f[1], f[2]}},
-                       {"channels", {{"u_x", channel(u)}, {"ref_x", channel(r)}}}});
+    records.push_back(reading(std::size_t(k), false, f, u, r));
   }
   std::vector<double> u, r;
   for (int s = 0; s < 500; ++s) {
     u.push_back(sensor.sample_v(calibration::Axis::x, {0, 0, 1}, t, noise));
     r.push_back(sensor.reference_sample_v(calibration::Axis::x, {0, 0, 1}, t, reference));
   }
-  records.push_back({{"type", "reading"}, {"position", 12}, {"dwell", true}, {"f_g", {0, 0, 1}},
-                     {"channels", {{"u_x", channel(u)}, {"ref_x", channel(r)}}}});
+  records.push_back(reading(12, true, {0, 0, 1}, u, r));
   return records;
 }
 
@@ -48,15 +56,18 @@ TEST(ReportNoise, MeasuredGainWithItsIntervalBesideTenLogNAndTheMeterFloor) {
   calibration::SensorModel sensor = calibration::paper_multisensor();
   sensor.multisensor = calibration::adxl335_multisensor(9, 4);
   const auto records = multisensor_records(sensor);
-  const json run{{"id", "n1"},
-                 {"state", "completed"},
-                 {"sequence", {{"meter", {{"nplc", 10}, {"range_v", 10}, {"autozero", "on"}}}}},
-                 {"bench", {{"mains_frequency_hz", 50}, {"simulation", {{"multisensor", {{"elements", 9}}}}}}}};
-  const std::string html = report_html(run, "", std::nullopt, records);
+  const json run{
+      {"id", "n1"},
+      {"state", "completed"},
+      {"sequence", {{"meter", {{"nplc", 10}, {"range_v", 10}, {"autozero", "on"}}}}},
+      {"bench",
+       {{"mains_frequency_hz", 50}, {"simulation", {{"multisensor", {{"elements", 9}}}}}}}};
+  const std::string html =
+      report_html(run, "", std::nullopt, report_data(derive_from_records(records)));
   // The same estimate the report makes, from the same readings and swept sensitivities.
-  const auto& dwell = records.back()["channels"];
-  const auto sum = dwell["u_x"]["samples_v"].get<std::vector<double>>();
-  const auto single = dwell["ref_x"]["samples_v"].get<std::vector<double>>();
+  const auto& dwell = *records.back().get<records::Reading>();
+  const auto sum = dwell.channels[0]->samples_v;
+  const auto single = dwell.reference_channels[0]->samples_v;
   const double k_single = sensor.multisensor->elements[0][0].sensitivity_v_per_g;
   const auto g = calibration::measured_snr_gain(sum, 1.58, single, k_single, 9);
   ASSERT_TRUE(g.expected_inside) << g.gain_db;
@@ -84,11 +95,15 @@ TEST(ReportNoise, AChannelBelowThreeTimesTheMeterFloorIsMarkedMeterLimited) {
   calibration::NormalSource noise(2);
   std::vector<double> u;
   for (int s = 0; s < 200; ++s) u.push_back(8.6 + 10e-6 * noise.next());
-  const std::vector<json> records{{{"type", "reading"}, {"position", 0}, {"dwell", true},
-                                   {"f_g", {0, 0, 1}}, {"channels", {{"u_z", channel(u)}}}}};
+  records::Reading quiet;
+  quiet.dwell = true;
+  quiet.f_g = calibration::Vector3{0, 0, 1};
+  quiet.channels[2] = channel(u);
+  const std::vector<records::Record> records{{quiet, ""}};
   const json run{{"sequence", {{"meter", {{"nplc", 0.02}, {"range_v", "auto"}}}}},
                  {"bench", {{"mains_frequency_hz", 50}}}};
-  const std::string html = report_html(run, "", std::nullopt, records);
+  const std::string html =
+      report_html(run, "", std::nullopt, report_data(derive_from_records(records)));
   EXPECT_NE(html.find("<small>(10 V, NPLC 0.02)</small>"), std::string::npos);  // autorange
   EXPECT_NE(html.find("meter-limited"), std::string::npos);
   EXPECT_NE(html.find("needs a single-sensor reference channel"), std::string::npos);
