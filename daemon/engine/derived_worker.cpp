@@ -1,5 +1,8 @@
 #include "derived_worker.hpp"
 
+#include <sys/resource.h>
+#include <unistd.h>
+
 #include "run_files.hpp"
 
 namespace calbench::daemon {
@@ -97,6 +100,9 @@ void DerivedWorker::append_rows() {
 }
 
 void DerivedWorker::calibrate_sweeps() {
+  // Background work: a sweep's Monte Carlo must not take a core from the engine and the
+  // instruments' replies (Linux gives each thread its own nice value).
+  ::setpriority(PRIO_PROCESS, static_cast<id_t>(::gettid()), 10);
   std::unique_lock lock(mutex_);
   for (;;) {
     changed_.wait(lock, [&] { return stopping_ || !sweeps_.empty(); });
