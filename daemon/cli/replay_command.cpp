@@ -9,10 +9,12 @@
 #include <iostream>
 #include <memory>
 #include <nlohmann/json.hpp>
+#include <set>
 #include <sstream>
 
 #include "calbench/calibration/readings_csv.hpp"
 #include "calbench/jsonio/parse.hpp"
+#include "calbench/records/journal.hpp"
 #include "child_process.hpp"
 #include "commands.hpp"
 #include "engine/budget_inputs.hpp"
@@ -153,18 +155,46 @@ int run_replay(const ReplayOptions& o) {
   if (submitted.status != 201)
     throw std::runtime_error("the replay daemon refused the sequence: " + submitted.body);
   const std::string id = jsonio::parse(submitted.body).at("id");
+  // The steps the recorded operator acknowledged: the rerun's prompts there are acknowledged
+  // for them (nobody is at a replay's bench), in the recorded order.
+  std::set<std::size_t> acknowledged;
+  {
+    records::JournalReader reader(recorded / "journal.jsonl");
+    while (const auto record = reader.next())
+      if (const auto* ack = record->get<records::Ack>()) acknowledged.insert(ack->step);
+  }
   std::string state;
-  client.follow_events([&](const std::string& type, const std::string& data) {
-    const json e = jsonio::parse_or_discarded(data);
-    if (type == "state" && e.value("run", "") == id) {
-      const std::string s = e.value("state", "");
-      if (s == "completed" || s == "aborted" || s == "failed" || s == "interrupted") {
-        state = s;
-        return false;
-      }
-    }
-    return true;
-  });
+  client.follow_events(
+      [&](const std::string& type, const std::string& data) {
+        const json e = jsonio::parse_or_discarded(data);
+        if (type == "prompt" && e.value("run", "") == id) {
+          const std::size_t step = e.value("step", std::size_t{0});
+          if (!acknowledged.contains(step)) {
+            std::cout << "the rerun waits at a prompt (step " << step
+                      << ") the recorded run has no acknowledgement for: stopping it\n";
+            client.post("/api/v1/runs/" + id + "/abort", "");
+            return true;
+          }
+          std::cout << "acknowledged the prompt at step " << step
+                    << " (as recorded): " << e.value("message", "") << "\n";
+          const HttpResponse r = client.post("/api/v1/runs/" + id + "/ack", "");
+          if (r.status != 202)
+            throw std::runtime_error("the replay daemon refused the acknowledgement: HTTP " +
+                                     std::to_string(r.status) + " " + r.body);
+          return true;
+        }
+        if (type == "state" && e.value("run", "") == id) {
+          const std::string s = e.value("state", "");
+          if (s == "completed" || s == "aborted" || s == "failed" || s == "interrupted") {
+            state = s;
+            return false;
+          }
+        }
+        return true;
+      },
+      // The private daemon's whole window: a prompt or the end that came before the stream
+      // opened is not missed.
+      EventsFrom::oldest);
   const fs::path replayed = work / "data" / "runs" / id;
   const std::string replay_csv =
       fs::exists(replayed / "readings.csv") ? slurp(replayed / "readings.csv") : "";

@@ -124,7 +124,7 @@ TEST(Campaign, PaperSequenceCompletesAndRecoversTheSimulatorsSensor) {
   // budget inputs: the bench's uncertainty_inputs, the sequence's range and NPLC).
   const fs::path again = bench.dir() / "again.json";
   ASSERT_EQ(run_cli("calibrate " + (run / "readings.csv").string() + " --run " +
-                        (run / "run.json").string() + " --json " + again.string()),
+                    (run / "run.json").string() + " --json " + again.string()),
             0);
   EXPECT_EQ(read_json(again), cal);
 
@@ -382,6 +382,16 @@ TEST(Campaign, PromptWaitsForTheOperatorsAcknowledgementThenDwells) {
   const json& dwell = records[std::size_t(reading - types.begin())];
   EXPECT_EQ(dwell["channels"]["u_z"]["samples_v"].size(), 50u);
   EXPECT_NE(slurp(bench.run_dir(id) / "report.html").find("Noise"), std::string::npos);
+
+  // A replay acknowledges the prompt as the recorded operator did, and reproduces the dwell.
+  std::string replay_output;
+  EXPECT_EQ(run_cli("replay " + bench.run_dir(id).string(), &replay_output), 0) << replay_output;
+  EXPECT_NE(replay_output.find("acknowledged the prompt at step 1 (as recorded): Check the "
+                               "sensor cable"),
+            std::string::npos)
+      << replay_output;
+  EXPECT_NE(replay_output.find("identical readings and calibration"), std::string::npos)
+      << replay_output;
 }
 
 TEST(Campaign, PauseHoldsBetweenPositionsAndResumeContinues) {
