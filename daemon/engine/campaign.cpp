@@ -610,14 +610,12 @@ void Campaign::take_calibrations(std::vector<SweepCalibration> finished) {
       continue;
     }
     write_atomically(dir_ / "calibration.json", sweep.calibration->dump(2) + "\n");
+    events_.publish(records::CalibrationEvent{id_, sweep.step, *sweep.calibration});
     {
       std::lock_guard lock(mutex_);
-      snapshot_.calibration = *sweep.calibration;
+      snapshot_.calibration = std::move(*sweep.calibration);
     }
-    last_calibration_rows_ = sweep.row_count;
-    last_calibration_measured_ = sweep.measured;
-    events_.publish(records::CalibrationEvent{id_, sweep.step, *sweep.calibration});
-    last_calibration_ = std::move(sweep.calibration);
+    last_calibration_of_ = std::pair(sweep.row_count, sweep.measured);
   }
 }
 
@@ -763,9 +761,9 @@ void Campaign::finish(RunState state, std::string error) {
     report = report_data(std::move(derived));
     // The last sweep's calibration is the run's when nothing was measured after it (the same
     // rows give the same numbers: the Monte Carlo is seeded).
-    if (last_calibration_ && last_calibration_rows_ == calibration_rows_.size() &&
-        last_calibration_measured_ == journaled_.measured_count) {
-      calibration = std::move(last_calibration_);
+    if (last_calibration_of_ == std::pair(calibration_rows_.size(), journaled_.measured_count)) {
+      std::lock_guard lock(mutex_);
+      calibration = snapshot_.calibration;
     } else {
       SweepCalibration all;
       all.rows = calibration_rows_;
@@ -814,7 +812,7 @@ void Campaign::finish(RunState state, std::string error) {
     snapshot_.state = state;
     snapshot_.last_error = error.empty() ? snapshot_.last_error : error;
     snapshot_.eta_s = std::nullopt;
-    if (calibration) snapshot_.calibration = *calibration;
+    if (calibration) snapshot_.calibration = std::move(*calibration);
     finished_ = true;
   }
   events_.publish(records::StateEvent{id_, std::string(name_of(state)), std::nullopt, error});

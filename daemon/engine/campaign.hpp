@@ -154,10 +154,9 @@ class Campaign {
   std::vector<calibration::Reading> calibration_rows_;
   // readings.csv's appends and the sweep calibrations, off the engine's thread.
   std::unique_ptr<DerivedWorker> derived_;
-  // The latest sweep calibration journaled, and how many rows and positions it had: finish()
-  // reuses it when nothing was measured after it.
-  std::optional<nlohmann::json> last_calibration_;
-  std::size_t last_calibration_rows_ = 0, last_calibration_measured_ = 0;
+  // How many rows and positions the latest sweep calibration (snapshot_.calibration, the one
+  // copy kept) had: finish() reuses it when nothing was measured after it.
+  std::optional<std::pair<std::size_t, std::size_t>> last_calibration_of_;
   std::map<std::string, double> measured_deg_;   // where each stage said it arrived
   std::map<std::string, double> commanded_deg_;  // the target it arrived at (erased on a fault)
   std::chrono::steady_clock::time_point budget_deadline_;

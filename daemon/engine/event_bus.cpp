@@ -7,10 +7,17 @@ void EventBus::publish(records::EventBody event) {
   publish(std::string(records::event_type(event)), records::to_json(event));
 }
 
+nlohmann::json Event::data() const {
+  return text ? nlohmann::json::parse(*text, nullptr, false) : nlohmann::json();
+}
+
 void EventBus::publish(std::string type, nlohmann::json data) {
+  auto text = std::make_shared<const std::string>(
+      data.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace));
+  data = nullptr;  // freed before the lock is taken
   {
     std::lock_guard lock(mutex_);
-    events_.push_back({next_id_, std::move(type), std::move(data)});
+    events_.push_back({next_id_, std::move(type), std::move(text)});
     ++next_id_;
     while (events_.size() > window_) events_.pop_front();
   }

@@ -7,6 +7,7 @@
 #include <condition_variable>
 #include <cstdint>
 #include <deque>
+#include <memory>
 #include <mutex>
 #include <nlohmann/json.hpp>
 #include <string>
@@ -16,11 +17,15 @@
 
 namespace calbench::daemon {
 
+// An event's data is kept as its JSON text, made once: a stream sends it as it is, the window
+// holds a line rather than a tree (a sweep's calibration is some 0.6 MB of text for 3240
+// positions and several times that as nlohmann::json), and copies share it.
 struct Event {
   std::uint64_t id = 0;
-  std::string
-      type;  // the engine's (records/events.hpp) and the manager's: submitted, started, queue
-  nlohmann::json data;
+  // The engine's (records/events.hpp) and the manager's: submitted, started, queue.
+  std::string type;
+  std::shared_ptr<const std::string> text;  // the data, one line of JSON
+  nlohmann::json data() const;              // parsed (subscribers in the daemon)
 };
 
 class EventBus {

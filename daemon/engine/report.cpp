@@ -256,7 +256,7 @@ std::string budget_table(const std::string& axis, const std::string& key, const 
       << "</td></tr>";
   }
   h << "</table>";
-  return h.str();
+  return std::move(h).str();
 }
 
 // The tumble fit's output at angle theta (planar: the harmonic series).
@@ -317,7 +317,7 @@ std::string matrix_section(const std::string& title, const json& m, const json& 
         << fmt(o.value("residual_v", 0.0) * 1e6, "%.0f") << " uV;";
     h << "</p>";
   }
-  return h.str();
+  return std::move(h).str();
 }
 
 // The meters' settings the report shows (every meter is configured alike).
@@ -405,7 +405,7 @@ std::string paper_tables(const json& cal) {
   h << "<p>The paper's additive constant (eq. 3, the mean over a turn) contains K1 K2 / 2 and is "
        "not the output at 0 g; its multiplicative constant (eq. 6, half the peak-to-peak) is "
        "biased by misalignment and K3. The tumble model separates those terms.</p>";
-  return h.str();
+  return std::move(h).str();
 }
 
 // Every number of calibration.json by its JSON pointer, %.10g: the annex that makes the page a
@@ -657,7 +657,7 @@ std::string noise_section(const json& run, const ReportData& data) {
       << " dB (the paper reports 11.87 to 13.56 dB). A measured gain needs a single-sensor "
          "reference channel (a meter on ref_x, ref_y or ref_z) read in the same dwell.</p>";
   h << "<div class='figs'>" << figures.str() << "</div>";
-  return h.str();
+  return std::move(h).str();
 }
 
 }  // namespace
@@ -943,7 +943,7 @@ std::string report_html(const json& run, const std::string& csv_text,
   }
   h << "<h2>Readings</h2><details><summary>readings.csv</summary><pre>" << escape(csv_text)
     << "</pre></details></body></html>\n";
-  return h.str();
+  return std::move(h).str();
 }
 
 }  // namespace calbench::daemon

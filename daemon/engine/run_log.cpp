@@ -105,8 +105,8 @@ std::string step_text(const std::optional<std::size_t>& step) {
 
 std::vector<LogLine> RunLogFormatter::lines_for(const Event& e) {
   std::vector<LogLine> out;
-  if (!e.data.is_object()) return out;
-  const json& d = e.data;
+  const json d = e.data();
+  if (!d.is_object()) return out;
   if (e.type == "queue") {
     queued_ = d.contains("queue") && d["queue"].is_array() ? d["queue"].size() : 0;
     return out;

@@ -706,7 +706,7 @@ class Session : public std::enable_shared_from_this<Session> {
     std::string chunk;
     for (const Event& e : batch) {
       chunk += "id: " + std::to_string(e.id) + "\nevent: " + e.type +
-               "\ndata: " + e.data.dump(-1, ' ', false, json::error_handler_t::replace) + "\n\n";
+               "\ndata: " + (e.text ? *e.text : std::string("null")) + "\n\n";
       last_event_ = e.id;
     }
     if (chunk.empty() && keep_alive_due_) chunk = ": keep-alive\n\n";

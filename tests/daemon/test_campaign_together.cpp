@@ -31,7 +31,7 @@ TEST(EngineTogether, TheStagesMoveAtOnceSettleOnceAndReachEveryPositionFromItsSi
   // Settling once per position and once for the park: an approach leg does not settle.
   int settles = 0;
   for (const Event& e : r.events.wait_after(0, std::chrono::milliseconds(0)))
-    if (e.type == "state" && e.data.value("state", "") == "settling") ++settles;
+    if (e.type == "state" && e.data().value("state", "") == "settling") ++settles;
   EXPECT_EQ(settles, 109);
 
   // Every reading was taken where the stages were moved to, each reached moving in its side's

@@ -452,7 +452,7 @@ std::string queued_body(const std::string& sequence) {
 std::vector<std::string> started_runs(const EventBus& events) {
   std::vector<std::string> ids;
   for (const Event& e : const_cast<EventBus&>(events).wait_after(0, 0ms))
-    if (e.type == "started") ids.push_back(e.data["run"]);
+    if (e.type == "started") ids.push_back(e.data()["run"]);
   return ids;
 }
 

@@ -13,7 +13,7 @@ using nlohmann::json;
 using namespace std::chrono_literals;
 
 std::vector<LogLine> feed(RunLogFormatter& f, const std::string& type, const json& data) {
-  return f.lines_for(Event{0, type, data});
+  return f.lines_for(Event{0, type, std::make_shared<const std::string>(data.dump())});
 }
 
 TEST(RunLogFormatter, EveryStageOfARunIsOneLineWithWhatAnOperatorNeeds) {
