@@ -230,6 +230,9 @@ class Watchdog {
     while (!stop_.wait_for(lock, period_, [&] { return stopping_; })) {
       if (alive_()) {
         sd_notify(0, "WATCHDOG=1");
+        if (late)
+          spdlog::default_logger()->warn(
+              "the engine beats again: systemd's watchdog is told that calbenchd is alive");
         late = false;
       } else if (!late) {
         late = true;
@@ -302,6 +305,15 @@ int main(int argc, char** argv) {
   app.add_option("--idle-timeout-s", idle_timeout_s,
                  "a kept-alive connection with no request is closed after this (default 60)")
       ->check(CLI::Range(0.01, 86400.0));
+  bool no_auto_resume = false;
+  int max_auto_resumes = 3;
+  app.add_flag("--no-auto-resume", no_auto_resume,
+               "at start-up, leave a run that calbenchd died under interrupted (README "
+               "\"Operations\")");
+  app.add_option("--max-auto-resumes", max_auto_resumes,
+                 "automatic resumes of one run in a row, without an operator's resume between "
+                 "(default 3)")
+      ->check(CLI::Range(1, 1000));
   double session_idle_timeout_s = 8 * 3600;
   app.add_option("--session-idle-timeout-s", session_idle_timeout_s,
                  "a dashboard session (cookie) unused for this long ends (default 28800)")
@@ -417,23 +429,30 @@ int main(int argc, char** argv) {
   };
   std::atomic<std::int64_t> last_beat_ns{steady_ns()};
   manager_options.heartbeat = [&last_beat_ns, steady_ns] { last_beat_ns = steady_ns(); };
+  // The engine beats at least 4 times per WatchdogSec while it waits (1 s at most), so that
+  // the checks every WatchdogSec/2 never find a waiting engine late.
+  if (watchdog) manager_options.heartbeat_interval_s = std::min(1.0, double(watchdog_usec) / 4e6);
+  manager_options.max_auto_resumes = no_auto_resume ? 0 : max_auto_resumes;
   calbench::daemon::Manager manager(bench, manager_options,
                                     calbench::daemon::make_hardware_bench(bench, wire_log), events);
+  if (const auto& a = manager.auto_resume_report(); !a.run.empty() && !a.resumed)
+    spdlog::warn(
+        "run {} held the bench when calbenchd ended; not resumed automatically: {}; "
+        "`calbench resume {}` continues it where it can be",
+        a.run, a.reason, a.run);
+  else if (!a.resumed && !a.reason.empty())
+    spdlog::warn("at start-up: {}", a.reason);
   std::unique_ptr<Watchdog> watchdog_thread;
   if (watchdog) {
-    if (!calbench::daemon::Manager::engine_heartbeat_wired())
-      spdlog::warn("the engine has no heartbeat hook: the watchdog sees the manager only");
     const std::int64_t limit_ns = std::int64_t(watchdog_usec) * 1000;
     // An idle bench has no engine loop: the manager answering is enough. A campaign must have
     // beaten within WatchdogSec, else systemd restarts the daemon (and the run is resumable).
     // A manager whose lock is held forever blocks the check, and systemd restarts it as well.
-    watchdog_thread =
-        std::make_unique<Watchdog>(std::chrono::microseconds(watchdog_usec / 2),
-                                   [&manager, &last_beat_ns, steady_ns, limit_ns] {
-                                     return !manager.campaign_running() ||
-                                            !calbench::daemon::Manager::engine_heartbeat_wired() ||
-                                            steady_ns() - last_beat_ns.load() < limit_ns;
-                                   });
+    watchdog_thread = std::make_unique<Watchdog>(
+        std::chrono::microseconds(watchdog_usec / 2),
+        [&manager, &last_beat_ns, steady_ns, limit_ns] {
+          return !manager.campaign_running() || steady_ns() - last_beat_ns.load() < limit_ns;
+        });
   }
   calbench::daemon::HttpServer server(manager, events, http);
   try {

@@ -116,9 +116,10 @@ Manager::Manager(instruments::BenchConfig bench, ManagerOptions options,
   fs::create_directories(runs);
   fs::permissions(runs, run_dir_perms);
   reload_queue();
+  auto_resume_at_start();
   {
     std::lock_guard lock(mutex_);
-    start_probe_locked();
+    start_probe_locked();  // not while the resumed run holds the bench
   }
   dispatcher_ = std::thread([this] { dispatch(); });
 }
@@ -153,10 +154,25 @@ void Manager::join_campaign(const std::shared_ptr<Campaign>& c) {
 void Manager::reap_finished_locked() {
   if (campaign_ && campaign_->finished()) {
     join_campaign(campaign_);
-    campaign_.reset();
-    campaign_id_.clear();
+    clear_campaign_locked();
     dispatch_.notify_all();
   }
+}
+
+fs::path Manager::current_run_path() const { return options_.data_dir / "current-run"; }
+
+void Manager::mark_current_run(const std::string& id, const char* state) const {
+  write_atomically(current_run_path(), json{{"run", id}, {"state", state}}.dump() + "\n");
+}
+
+void Manager::clear_campaign_locked() {
+  // Only a campaign that has ended leaves the slot: from here on a daemon that dies finds no
+  // run to resume (the run's journal ends with its end or shutdown record anyway).
+  std::error_code ec;
+  fs::remove(current_run_path(), ec);
+  campaign_.reset();
+  campaign_id_.clear();
+  campaign_auto_resumes_ = 0;
 }
 
 std::optional<ApiResult> Manager::refuse_start_locked() const {
@@ -211,33 +227,34 @@ json Manager::queue_json_locked() const {
 
 void Manager::publish_queue_locked() { events_.publish("queue", {{"queue", queue_json_locked()}}); }
 
-namespace {
-// CampaignOptions gains its heartbeat hook in the engine's own change; until then, and with
-// any older engine, the manager builds without it.
-template <class Options>
-constexpr bool has_heartbeat = requires(Options o) {
-  o.heartbeat = std::function<void()>();
-};
-template <class Options>
-void set_heartbeat(Options& options, const std::function<void()>& beat) {
-  if constexpr (has_heartbeat<Options>) options.heartbeat = beat;
-}
-}  // namespace
-
-bool Manager::engine_heartbeat_wired() { return has_heartbeat<CampaignOptions>; }
-
-void Manager::start_campaign_locked(const std::string& id, Prepared prepared, bool resume) {
+void Manager::start_campaign_locked(const std::string& id, Prepared prepared, bool resume,
+                                    int auto_resume) {
   CampaignOptions campaign_options{3, options_.software_version};
-  set_heartbeat(campaign_options, options_.heartbeat);
+  campaign_options.heartbeat = options_.heartbeat;
+  campaign_options.heartbeat_interval_s = options_.heartbeat_interval_s;
+  // Before the campaign touches the bench: a daemon that dies from here on leaves this mark,
+  // and the next one resumes the run (auto_resume_at_start).
+  mark_current_run(id, "running");
   // A new campaign starts its watch afresh: the time since the previous one is no hang.
   if (options_.heartbeat) options_.heartbeat();
-  campaign_ = std::make_shared<Campaign>(id, run_dir(id), std::move(prepared.sequence),
-                                         std::move(prepared.plan), bench_, *io_, events_,
-                                         campaign_options, resume);
+  try {
+    campaign_ = std::make_shared<Campaign>(id, run_dir(id), std::move(prepared.sequence),
+                                           std::move(prepared.plan), bench_, *io_, events_,
+                                           campaign_options, resume);
+  } catch (...) {
+    std::error_code ec;
+    fs::remove(current_run_path(), ec);  // it never held the bench
+    throw;
+  }
   campaign_id_ = id;
+  campaign_auto_resumes_ = auto_resume;
   const RunSnapshot s = campaign_->snapshot();
-  events_.publish(
-      "started", {{"run", id}, {"resume", resume}, {"done", s.done}, {"total_positions", s.total}});
+  json started{{"run", id}, {"resume", resume}, {"done", s.done}, {"total_positions", s.total}};
+  if (auto_resume > 0) {
+    started["auto_resume"] = auto_resume;
+    started["max_auto_resumes"] = options_.max_auto_resumes;
+  }
+  events_.publish("started", started);
   campaign_->start();
   dispatch_.notify_all();
 }
@@ -288,10 +305,7 @@ void Manager::dispatch() {
     // Until that campaign's thread has ended (the run has parked and closed the instruments).
     join_campaign(c);
     std::lock_guard lock(mutex_);
-    if (campaign_ == c) {
-      campaign_.reset();
-      campaign_id_.clear();
-    }
+    if (campaign_ == c) clear_campaign_locked();
   }
 }
 
@@ -355,9 +369,11 @@ void Manager::start_probe_locked() {
   });
 }
 
-std::shared_ptr<Campaign> Manager::running(const std::string& id) const {
+std::shared_ptr<Campaign> Manager::running(const std::string& id, int* auto_resumes) const {
   std::lock_guard lock(mutex_);
-  return campaign_ && campaign_id_ == id ? campaign_ : nullptr;
+  if (!campaign_ || campaign_id_ != id) return nullptr;
+  if (auto_resumes) *auto_resumes = campaign_auto_resumes_;
+  return campaign_;
 }
 
 ApiResult Manager::submit(const std::string& body) {
@@ -501,47 +517,145 @@ ApiResult Manager::submit(const std::string& body) {
   return {201, {{"id", id}, {"total_positions", total}}};
 }
 
-ApiResult Manager::resume_run(const std::string& id) {
+std::optional<Manager::Prepared> Manager::prepare_resume(const std::string& id,
+                                                         ApiResult& error) const {
   const json summary = summary_of(id);
-  if (summary.contains("damaged"))
-    return {409,
-            {{"error", "run " + id + " is damaged and cannot be resumed: " +
-                           summary["damaged"].get<std::string>()},
-             {"damaged", summary["damaged"]}}};
+  if (summary.contains("damaged")) {
+    error = {409,
+             {{"error", "run " + id + " is damaged and cannot be resumed: " +
+                            summary["damaged"].get<std::string>()},
+              {"damaged", summary["damaged"]}}};
+    return std::nullopt;
+  }
   const std::string state = summary.value("state", "");
-  if (state != "interrupted" && state != "failed")
-    return {409,
-            {{"error", "run " + id + " is " + state +
-                           ": only an interrupted, paused or failed run can be resumed"}}};
+  if (state != "interrupted" && state != "failed") {
+    error = {409,
+             {{"error", "run " + id + " is " + state +
+                            ": only an interrupted, paused or failed run can be resumed"}}};
+    return std::nullopt;
+  }
   // compute_summary checked run.json's sequence_text; a race with a hand edit still ends here.
   const json run = jsonio::parse_or_discarded(slurp(run_dir(id) / "run.json").value_or(""));
-  if (!run.is_object() || !run.contains("sequence_text") || !run["sequence_text"].is_string())
-    return {409, {{"error", "run " + id + " is damaged: run.json has no sequence_text"}}};
+  if (!run.is_object() || !run.contains("sequence_text") || !run["sequence_text"].is_string()) {
+    error = {409, {{"error", "run " + id + " is damaged: run.json has no sequence_text"}}};
+    return std::nullopt;
+  }
   Prepared prepared;
   try {
     prepared.sequence = sequences::parse_sequence(run["sequence_text"].get<std::string>(),
                                                   id + "/run.json", bench_);
     prepared.plan = options_.planner(prepared.sequence, bench_);
   } catch (const std::exception& e) {
-    return {409,
-            {{"error", std::string("the run's sequence no longer fits this bench: ") + e.what()}}};
+    error = {409,
+             {{"error", std::string("the run's sequence no longer fits this bench: ") + e.what()}}};
+    return std::nullopt;
   }
+  return prepared;
+}
+
+namespace {
+
+// run.json's count of automatic resumes since an operator last started or resumed the run.
+int auto_resumes_of(const json& run) {
+  const auto it = run.find("auto_resumes");
+  return it != run.end() && it->is_number_unsigned() && it->get<std::uint64_t>() < 1000000
+             ? int(it->get<std::uint64_t>())
+             : 0;
+}
+
+void set_auto_resumes(const fs::path& run_json, int count) {
+  json run = jsonio::parse(slurp(run_json).value_or(""));
+  if (auto_resumes_of(run) == count) return;
+  run["auto_resumes"] = count;
+  write_atomically(run_json, run.dump(2, ' ', false, json::error_handler_t::replace) + "\n");
+}
+
+}  // namespace
+
+ApiResult Manager::resume_run(const std::string& id) {
+  ApiResult refused;
+  std::optional<Prepared> prepared = prepare_resume(id, refused);
+  if (!prepared) return refused;
 
   std::unique_lock lock(mutex_);
   if (closing_) return {503, {{"error", shutting_down}}};
   probe_done_.wait(lock, [&] { return !probing_; });
   if (closing_) return {503, {{"error", shutting_down}}};
   try {
-    start_campaign_locked(id, std::move(prepared), true);
+    // An operator's resume: the automatic ones count afresh from here.
+    set_auto_resumes(run_dir(id) / "run.json", 0);
+    start_campaign_locked(id, std::move(*prepared), true);
   } catch (const std::exception& e) {
-    campaign_.reset();
-    campaign_id_.clear();
+    clear_campaign_locked();
     return {409, {{"error", "run " + id + " cannot be resumed: " + e.what()}}};
   }
   return {202, {{"id", id}, {"state", "resuming"}}};
 }
 
-json Manager::live_status(const std::string& id, const Campaign& c) const {
+void Manager::auto_resume_at_start() {
+  const fs::path marker = current_run_path();
+  const auto text = slurp(marker);
+  if (!text) return;
+  AutoResumeReport& report = auto_resume_;
+  report.max_attempts = options_.max_auto_resumes;
+  // Whatever is decided, the mark has done its work: the next start must not act on it again.
+  const auto not_resumed = [&](std::string why) {
+    report.reason = std::move(why);
+    std::error_code ec;
+    fs::remove(marker, ec);
+  };
+  const json mark = jsonio::parse_or_discarded(*text);
+  if (!mark.is_object() || !mark.contains("run") || !mark["run"].is_string())
+    return not_resumed(marker.string() + ": not a run mark ({\"run\", \"state\"})");
+  const std::string id = mark["run"];
+  report.run = id;
+  if (!valid_run_id(id)) {
+    report.run.clear();
+    return not_resumed(marker.string() + ": names no run directory (\"" + id + "\")");
+  }
+  if (mark.value("state", "") == "stopping")
+    return not_resumed("SIGTERM was stopping it when calbenchd ended (an operator's stop)");
+  // The run's last session (from its last start or resumed record) has no end or shutdown
+  // record: the daemon died under it (a crash, SIGKILL, systemd's watchdog).
+  bool session_open = false;
+  try {
+    records::JournalReader reader(run_dir(id) / "journal.jsonl");
+    while (const auto r = reader.next()) {
+      if (r->get<records::Start>() || r->get<records::Resumed>())
+        session_open = true;
+      else if (r->get<records::End>() || r->get<records::Shutdown>())
+        session_open = false;
+    }
+  } catch (const std::exception& e) {
+    return not_resumed(std::string("its journal cannot be read: ") + e.what());
+  }
+  if (!session_open)
+    return not_resumed("its journal ends with the run's end or shutdown: nothing to resume");
+  if (options_.max_auto_resumes <= 0)
+    return not_resumed("automatic resume is off (calbenchd --no-auto-resume)");
+  const fs::path run_json = run_dir(id) / "run.json";
+  const int done_before = auto_resumes_of(jsonio::parse_or_discarded(slurp(run_json).value_or("")));
+  if (done_before >= options_.max_auto_resumes)
+    return not_resumed("it was resumed automatically " + std::to_string(done_before) +
+                       " times in a row already (calbenchd --max-auto-resumes " +
+                       std::to_string(options_.max_auto_resumes) + ")");
+  ApiResult refused;
+  std::optional<Prepared> prepared = prepare_resume(id, refused);
+  if (!prepared) return not_resumed(refused.body.value("error", std::string("cannot resume")));
+  std::lock_guard lock(mutex_);
+  try {
+    // Counted before the campaign starts: a resume that kills the daemon again counts too.
+    set_auto_resumes(run_json, done_before + 1);
+    start_campaign_locked(id, std::move(*prepared), true, done_before + 1);
+  } catch (const std::exception& e) {
+    clear_campaign_locked();
+    return not_resumed(std::string("it cannot be resumed: ") + e.what());
+  }
+  report.resumed = true;
+  report.attempt = done_before + 1;
+}
+
+json Manager::live_status(const std::string& id, const Campaign& c, int auto_resumes) const {
   const RunSnapshot s = c.snapshot();
   json j{{"id", id},
          {"state", name_of(s.state)},
@@ -551,6 +665,7 @@ json Manager::live_status(const std::string& id, const Campaign& c) const {
          {"eta_s", s.eta_s ? json(*s.eta_s) : json(nullptr)},
          {"last_error", s.last_error.empty() ? json(nullptr) : json(s.last_error)}};
   if (!s.prompt.empty()) j["prompt"] = s.prompt;
+  if (auto_resumes > 0) j["auto_resumes"] = auto_resumes;
   return j;
 }
 
@@ -641,6 +756,7 @@ json Manager::compute_summary(const std::string& id) const {
       }
     }
     out["state"] = name_of(state_from_journal(journal));
+    if (const int n = auto_resumes_of(run); n > 0) out["auto_resumes"] = n;
     out["progress"]["done"] = journal.measured_count;
     out["last_error"] = journal.last_error.empty() ? json(nullptr) : json(journal.last_error);
   } catch (const Damaged& d) {
@@ -658,6 +774,7 @@ ApiResult Manager::list_runs() const {
   std::vector<std::string> ids;
   std::shared_ptr<Campaign> campaign;
   std::string campaign_id;
+  int campaign_auto_resumes = 0;
   std::map<std::string, json> queued;
   json queue;
   {
@@ -667,6 +784,7 @@ ApiResult Manager::list_runs() const {
       if (entry.is_directory(ec)) ids.push_back(entry.path().filename().string());
     campaign = campaign_;
     campaign_id = campaign_id_;
+    campaign_auto_resumes = campaign_auto_resumes_;
     for (std::size_t k = 0; k < queue_.size(); ++k) queued[queue_[k].id] = queued_status_locked(k);
     queue = queue_json_locked();
   }
@@ -676,13 +794,16 @@ ApiResult Manager::list_runs() const {
     if (const auto it = queued.find(id); it != queued.end())
       runs.push_back(it->second);
     else
-      runs.push_back(campaign && id == campaign_id ? live_status(id, *campaign) : summary_of(id));
+      runs.push_back(campaign && id == campaign_id
+                         ? live_status(id, *campaign, campaign_auto_resumes)
+                         : summary_of(id));
   }
   return {200, {{"runs", runs}, {"queue", queue}}};
 }
 
 ApiResult Manager::run_status(const std::string& id) const {
-  if (const auto c = running(id)) return {200, live_status(id, *c)};
+  int auto_resumes = 0;
+  if (const auto c = running(id, &auto_resumes)) return {200, live_status(id, *c, auto_resumes)};
   {
     std::lock_guard lock(mutex_);
     for (std::size_t k = 0; k < queue_.size(); ++k)
@@ -825,7 +946,15 @@ ApiResult Manager::bench_status() {
 void Manager::shut_down() {
   std::lock_guard lock(mutex_);
   closing_ = true;
-  if (campaign_) campaign_->shut_down();
+  if (campaign_) {
+    // An operator's stop: the next daemon does not resume the run by itself.
+    try {
+      mark_current_run(campaign_id_, "stopping");
+    } catch (const std::exception&) {
+      // A full disk: the journal's shutdown record still says so once the position is done.
+    }
+    campaign_->shut_down();
+  }
   // Queued runs stay queued on the disk: the next daemon starts them.
   dispatch_.notify_all();
 }
@@ -843,10 +972,7 @@ void Manager::wait_idle() {
     // The campaign stays in its slot while it drains (parks): nothing else can take the bench.
     join_campaign(c);
     std::lock_guard lock(mutex_);
-    if (campaign_ == c) {
-      campaign_.reset();
-      campaign_id_.clear();
-    }
+    if (campaign_ == c) clear_campaign_locked();
   }
   std::thread probe;
   {

@@ -55,6 +55,13 @@ struct ManagerOptions {
   // Called from the engine's own loop (CampaignOptions' heartbeat), and once as each campaign
   // starts: calbenchd's systemd watchdog. Must be cheap and never block.
   std::function<void()> heartbeat{};
+  // The engine's heartbeat while it waits (CampaignOptions::heartbeat_interval_s): calbenchd
+  // makes it a fraction of WatchdogSec.
+  double heartbeat_interval_s = 1.0;
+  // At construction, the run that held the bench when the previous daemon died (README
+  // "Operations", automatic resume) is resumed, at most this many times in a row without an
+  // operator's resume in between; 0: never (calbenchd --no-auto-resume).
+  int max_auto_resumes = 3;
   // Where GET /api/v1/bench looks for the machine's serial ports (a test points it elsewhere).
   std::filesystem::path serial_by_id_dir = "/dev/serial/by-id";
 };
@@ -63,6 +70,16 @@ struct ManagerOptions {
 // (token, password, secret, in any case, anywhere in the document) replaced by "<redacted>".
 // Text that is not JSON gives null.
 nlohmann::json redacted_config(const std::string& config_text);
+
+// What the manager found at start-up of the run that held the bench when the previous daemon
+// ended (DATA/current-run), and what it did with it.
+struct AutoResumeReport {
+  std::string run;  // empty: no run held the bench
+  bool resumed = false;
+  int attempt = 0;  // the automatic resume's number, 1 to max_attempts, when resumed
+  int max_attempts = 0;
+  std::string reason;  // why it was not resumed
+};
 
 class Manager {
  public:
@@ -97,11 +114,10 @@ class Manager {
   std::size_t summaries_computed() const;
   // True while a campaign holds the bench (the watchdog then wants the engine's heartbeat).
   bool campaign_running() const;
-  // Whether the engine calls ManagerOptions::heartbeat from its loop (the campaign's options
-  // have the hook); without it the watchdog can only see that the manager answers.
-  static bool engine_heartbeat_wired();
   // The queued runs' ids, first to start first.
   std::vector<std::string> queued() const;
+  // Set once by the constructor.
+  const AutoResumeReport& auto_resume_report() const { return auto_resume_; }
 
  private:
   struct FileStamp {
@@ -126,8 +142,8 @@ class Manager {
   nlohmann::json summary_of(const std::string& id) const;
   nlohmann::json compute_summary(const std::string& id) const;
   RunFilesStamp stamp_of(const std::string& id) const;
-  nlohmann::json live_status(const std::string& id, const Campaign& c) const;
-  std::shared_ptr<Campaign> running(const std::string& id) const;
+  nlohmann::json live_status(const std::string& id, const Campaign& c, int auto_resumes) const;
+  std::shared_ptr<Campaign> running(const std::string& id, int* auto_resumes = nullptr) const;
 
   // The next three with mutex_ held.
   std::optional<ApiResult> refuse_start_locked() const;  // 503 closing, 409 busy
@@ -149,7 +165,18 @@ class Manager {
   void reload_queue();
   // Joins each campaign as it ends and starts the next queued run.
   void dispatch();
-  void start_campaign_locked(const std::string& id, Prepared prepared, bool resume);
+  // auto_resume: this automatic resume's number (0: started or resumed by a request).
+  void start_campaign_locked(const std::string& id, Prepared prepared, bool resume,
+                             int auto_resume = 0);
+  // Empties the campaign slot (the campaign has ended) and DATA/current-run with it.
+  void clear_campaign_locked();
+  // DATA/current-run: which run holds the bench, and whether SIGTERM is stopping it.
+  std::filesystem::path current_run_path() const;
+  void mark_current_run(const std::string& id, const char* state) const;
+  // The constructor's: resumes the run a daemon that died left on the bench.
+  void auto_resume_at_start();
+  // The run's sequence parsed and planned again for a resume; nullopt with `error` set.
+  std::optional<Prepared> prepare_resume(const std::string& id, ApiResult& error) const;
 
   ApiResult resume_run(const std::string& id);
   void join_campaign(const std::shared_ptr<Campaign>& c);
@@ -165,6 +192,8 @@ class Manager {
   bool starting_ = false;  // a submit or resume holds the bench while it parses and plans
   std::shared_ptr<Campaign> campaign_;
   std::string campaign_id_;
+  int campaign_auto_resumes_ = 0;  // run.json's auto_resumes of the campaign
+  AutoResumeReport auto_resume_;
   bool probing_ = false;
   std::optional<std::chrono::steady_clock::time_point> last_probe_start_;
   std::string last_probe_end_;  // ISO time, empty before the first probe ended

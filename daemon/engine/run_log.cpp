@@ -132,11 +132,20 @@ std::vector<LogLine> RunLogFormatter::lines_for(const Event& e) {
     run.total = count_of(d, "total_positions").value_or(run.total);
     run.done = count_of(d, "done").value_or(0);
     run.state.clear();
-    out.push_back(
-        {LogLevel::info, d.value("resume", false)
-                             ? who + " resuming at " + std::to_string(run.done) + "/" +
-                                   std::to_string(run.total) + " positions"
-                             : who + " started: " + std::to_string(run.total) + " positions"});
+    const std::string progress =
+        std::to_string(run.done) + "/" + std::to_string(run.total) + " positions";
+    if (const auto attempt = count_of(d, "auto_resume"))
+      // A warning: the daemon died under the run (crash, SIGKILL, systemd's watchdog).
+      out.push_back({LogLevel::warning,
+                     who + " resuming automatically at " + progress + " (attempt " +
+                         std::to_string(*attempt) + " of " +
+                         std::to_string(count_of(d, "max_auto_resumes").value_or(*attempt)) +
+                         "): calbenchd ended without stopping it"});
+    else
+      out.push_back(
+          {LogLevel::info, d.value("resume", false)
+                               ? who + " resuming at " + progress
+                               : who + " started: " + std::to_string(run.total) + " positions"});
   } else if (e.type == "state") {
     const std::string s = text_of(d, "state");
     const std::string before = run.state;

@@ -90,6 +90,41 @@ class ManagerTest : public ::testing::Test {
 
   fs::path run_dir(const std::string& id) const { return dir_ / "data" / "runs" / id; }
 
+  // The data directory as SIGKILL (a crash, systemd's watchdog) leaves it while the engine
+  // measures position `at` of quick-check: copied while the engine is held there, then put in
+  // place of what the daemon that made it left after its own shutdown. `stopping`: SIGTERM had
+  // begun to stop the run when the copy was made.
+  std::string crashed_run(int at, bool stopping = false) {
+    Manager& m = start();
+    io_->measure_gate.hold();
+    const ApiResult r = m.submit(quick_check);
+    EXPECT_EQ(r.status, 201) << r.body.dump();
+    io_->measure_gate.allow(at);
+    EXPECT_TRUE(io_->measure_gate.wait_arrived(at + 1));
+    if (stopping) m.shut_down();
+    EXPECT_TRUE(fs::exists(dir_ / "data" / "current-run"));
+    fs::copy(dir_ / "data", dir_ / "crashed", fs::copy_options::recursive);
+    m.shut_down();
+    io_->measure_gate.release();
+    m.wait_idle();
+    manager_.reset();
+    fs::remove_all(dir_ / "data");
+    fs::rename(dir_ / "crashed", dir_ / "data");
+    return r.body.value("id", "");
+  }
+
+  // How many times each position was journaled, and the records of each type.
+  std::pair<std::map<std::size_t, int>, std::map<std::string, int>> journal_counts(
+      const std::string& id) const {
+    std::map<std::size_t, int> readings;
+    std::map<std::string, int> types;
+    for (const json& rec : testing::raw_journal(run_dir(id) / "journal.jsonl")) {
+      ++types[rec["type"].get<std::string>()];
+      if (rec["type"] == "reading") ++readings[rec["position"].get<std::size_t>()];
+    }
+    return {readings, types};
+  }
+
   json listed(const std::string& id) const {
     const ApiResult r = manager_->list_runs();
     EXPECT_EQ(r.status, 200);
@@ -409,6 +444,105 @@ TEST_F(ManagerTest, AFailedRunCanBeResumedOnceTheFaultIsCleared) {
 
   const ApiResult completed_again = m.control(id, "resume");
   EXPECT_EQ(completed_again.status, 409);
+}
+
+// --- automatic resume after a crash (README "Operations") ----------------------------------
+
+TEST_F(ManagerTest, ARunTheDaemonDiedUnderIsResumedAtStartUpAndMeasuresEachPositionOnce) {
+  const std::string id = crashed_run(4);
+  {
+    const json journal_before = testing::raw_journal(run_dir(id) / "journal.jsonl");
+    ASSERT_FALSE(journal_before.empty());
+    EXPECT_EQ(journal_before.back()["type"], "reading") << "a crash leaves no shutdown record";
+  }
+  Manager& m = start();
+  const AutoResumeReport& report = m.auto_resume_report();
+  EXPECT_EQ(report.run, id);
+  EXPECT_TRUE(report.resumed) << report.reason;
+  EXPECT_EQ(report.attempt, 1);
+  EXPECT_EQ(report.max_attempts, 3);
+  m.wait_idle();
+  const json status = m.run_status(id).body;
+  EXPECT_EQ(status["state"], "completed") << status.dump();
+  EXPECT_EQ(status["progress"]["done"], 18);
+  EXPECT_EQ(status["auto_resumes"], 1);
+  EXPECT_EQ(json::parse(slurp(run_dir(id) / "run.json"))["auto_resumes"], 1);
+  const auto [readings, types] = journal_counts(id);
+  EXPECT_EQ(readings.size(), 18u);
+  for (const auto& [position, n] : readings) EXPECT_EQ(n, 1) << "position " << position;
+  EXPECT_EQ(types.at("start"), 1);
+  EXPECT_EQ(types.at("resumed"), 1);
+  EXPECT_EQ(types.at("end"), 1);
+  EXPECT_EQ(types.count("shutdown"), 0u);
+  EXPECT_FALSE(fs::exists(dir_ / "data" / "current-run")) << "the run has ended";
+
+  // It ended: a later start finds nothing to resume.
+  Manager& again = start();
+  EXPECT_TRUE(again.auto_resume_report().run.empty());
+}
+
+TEST_F(ManagerTest, AutomaticResumesAreBoundedAndAnOperatorsResumeCountsAfresh) {
+  const std::string id = crashed_run(2);
+  // Three automatic resumes in a row already died with the daemon: the fourth is not tried.
+  json run = json::parse(slurp(run_dir(id) / "run.json"));
+  run["auto_resumes"] = 3;
+  spit(run_dir(id) / "run.json", run.dump());
+  Manager& m = start();
+  EXPECT_EQ(m.auto_resume_report().run, id);
+  EXPECT_FALSE(m.auto_resume_report().resumed);
+  EXPECT_NE(m.auto_resume_report().reason.find("resumed automatically 3 times in a row"),
+            std::string::npos)
+      << m.auto_resume_report().reason;
+  EXPECT_FALSE(fs::exists(dir_ / "data" / "current-run")) << "decided once, not at every start";
+  json status = m.run_status(id).body;
+  EXPECT_EQ(status["state"], "interrupted");
+  EXPECT_EQ(status["auto_resumes"], 3);
+  EXPECT_EQ(status["progress"]["done"], 2);
+
+  // The operator resumes it: the count starts again from 0.
+  ASSERT_EQ(m.control(id, "resume").status, 202);
+  m.wait_idle();
+  status = m.run_status(id).body;
+  EXPECT_EQ(status["state"], "completed");
+  EXPECT_FALSE(status.contains("auto_resumes")) << status.dump();
+  EXPECT_EQ(json::parse(slurp(run_dir(id) / "run.json"))["auto_resumes"], 0);
+}
+
+TEST_F(ManagerTest, NoAutomaticResumeWhenItIsOffOrSigtermWasStoppingTheRun) {
+  const std::string id = crashed_run(3);
+  ManagerOptions off;
+  off.max_auto_resumes = 0;  // calbenchd --no-auto-resume
+  Manager& m = start(off);
+  EXPECT_FALSE(m.auto_resume_report().resumed);
+  EXPECT_NE(m.auto_resume_report().reason.find("--no-auto-resume"), std::string::npos)
+      << m.auto_resume_report().reason;
+  EXPECT_EQ(m.run_status(id).body["state"], "interrupted");
+  manager_.reset();
+
+  // SIGTERM had begun to stop the run (and the daemon was killed before it had written its
+  // shutdown record): an operator's stop all the same.
+  fs::remove_all(dir_ / "data");
+  const std::string stopped = crashed_run(3, true);
+  Manager& next = start();
+  EXPECT_EQ(next.auto_resume_report().run, stopped);
+  EXPECT_FALSE(next.auto_resume_report().resumed);
+  EXPECT_NE(next.auto_resume_report().reason.find("SIGTERM"), std::string::npos)
+      << next.auto_resume_report().reason;
+  next.wait_idle();
+  EXPECT_EQ(next.run_status(stopped).body["state"], "interrupted");
+
+  // A run stopped by SIGTERM to the end (its journal's shutdown record): nothing is left to
+  // decide at the next start.
+  io_->measure_gate.hold();
+  ASSERT_EQ(next.control(stopped, "resume").status, 202);
+  ASSERT_TRUE(io_->measure_gate.wait_arrived(1));
+  next.shut_down();
+  io_->measure_gate.release();
+  next.wait_idle();
+  EXPECT_FALSE(fs::exists(dir_ / "data" / "current-run"));
+  Manager& last = start();
+  EXPECT_TRUE(last.auto_resume_report().run.empty());
+  EXPECT_EQ(last.run_status(stopped).body["state"], "interrupted");
 }
 
 // --- secrets and modes ---------------------------------------------------------------------

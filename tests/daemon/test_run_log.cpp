@@ -119,6 +119,19 @@ TEST(RunLogFormatter, QueuedRunsAndResumesAreNamed) {
   lines = feed(f, "state", {{"run", "R3"}, {"state", "interrupted"}, {"error", ""}});
   EXPECT_EQ(lines.at(0).level, LogLevel::warning);
   EXPECT_EQ(lines[0].text, "run R3 ended interrupted after 40/108 positions");
+  // The daemon died under the run and the next one resumed it: a warning that says so.
+  lines = feed(f, "started",
+               {{"run", "R3"},
+                {"resume", true},
+                {"done", 41},
+                {"total_positions", 108},
+                {"auto_resume", 2},
+                {"max_auto_resumes", 3}});
+  ASSERT_EQ(lines.size(), 1u);
+  EXPECT_EQ(lines[0].level, LogLevel::warning);
+  EXPECT_EQ(lines[0].text,
+            "run R3 resuming automatically at 41/108 positions (attempt 2 of 3): calbenchd ended "
+            "without stopping it");
   // Events without a run, or not objects, say nothing.
   EXPECT_TRUE(feed(f, "state", json::array()).empty());
   EXPECT_TRUE(feed(f, "progress", {{"done", 1}}).empty());

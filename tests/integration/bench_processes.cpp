@@ -54,14 +54,15 @@ BenchProcesses::~BenchProcesses() {
   if (!std::getenv("CALBENCH_KEEP_TEST_DIRS")) fs::remove_all(dir_);
 }
 
-void BenchProcesses::start_daemon() {
+void BenchProcesses::start_daemon(const std::vector<std::string>& extra) {
   fs::remove(dir_ / "daemon-ready.json");
-  daemon_ = std::make_unique<cli::ChildProcess>(
-      bin_dir / "calbenchd",
-      std::vector<std::string>{"--config", (dir_ / "sim-ready.json").string(), "--data-dir",
-                               data_dir().string(), "--listen", "127.0.0.1:0", "--ready-file",
-                               (dir_ / "daemon-ready.json").string(), "--log-level", "debug"},
-      dir_ / "daemon.log");
+  std::vector<std::string> args{"--config",     (dir_ / "sim-ready.json").string(),
+                                "--data-dir",   data_dir().string(),
+                                "--listen",     "127.0.0.1:0",
+                                "--ready-file", (dir_ / "daemon-ready.json").string(),
+                                "--log-level",  "debug"};
+  args.insert(args.end(), extra.begin(), extra.end());
+  daemon_ = std::make_unique<cli::ChildProcess>(bin_dir / "calbenchd", args, dir_ / "daemon.log");
   if (!cli::wait_for_file(dir_ / "daemon-ready.json", *daemon_, std::chrono::seconds(20)))
     throw std::runtime_error("calbenchd did not get ready: " + slurp(dir_ / "daemon.log"));
   url_ = read_json(dir_ / "daemon-ready.json").at("url");
@@ -71,6 +72,12 @@ void BenchProcesses::kill_daemon() {
   ::kill(daemon_->pid(), SIGKILL);
   daemon_->stop();  // reaps it
   daemon_.reset();
+}
+
+int BenchProcesses::stop_daemon() {
+  const int status = daemon_ ? daemon_->stop() : -1;
+  daemon_.reset();
+  return status;
 }
 
 void BenchProcesses::kill_simulator() {

@@ -7,6 +7,7 @@
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <string>
+#include <vector>
 
 #include "child_process.hpp"
 #include "http_client.hpp"
@@ -31,9 +32,11 @@ class BenchProcesses {
   BenchProcesses(const std::string& name, double time_scale, nlohmann::json bench = nullptr);
   ~BenchProcesses();
 
-  void start_daemon();
+  // A calbenchd on the same data directory, with `extra` flags (its log appends to daemon.log).
+  void start_daemon(const std::vector<std::string>& extra = {});
   pid_t daemon_pid() const { return daemon_ ? daemon_->pid() : -1; }
   void kill_daemon();  // SIGKILL: the crash test
+  int stop_daemon();   // SIGTERM and wait: the wait status
   // SIGKILL of calbench-sim, and a new one on the same ports (from its ready file): the bench
   // losing power and coming back (the stages unhomed).
   void kill_simulator();

@@ -174,7 +174,8 @@ TEST(Campaign, KillNineThenResumeMeasuresEveryPositionOnce) {
     if (r["type"] == "reading") measured_before.insert(r["position"].get<std::size_t>());
   EXPECT_GE(measured_before.size(), 40u);
 
-  bench.start_daemon();
+  // The operator's resume after a crash (the automatic one is DaemonOperations').
+  bench.start_daemon({"--no-auto-resume"});
   const auto api = bench.api();
   EXPECT_EQ(json::parse(api.get("/api/v1/runs/" + id).body)["state"], "interrupted");
   const auto resumed = api.post("/api/v1/runs/" + id + "/resume", "");

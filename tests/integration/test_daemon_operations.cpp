@@ -1,14 +1,20 @@
 // calbenchd for operators and systemd (issue 12 §2): the runs' lifecycle in the log, STATUS=
-// and WATCHDOG=1 through a NOTIFY_SOCKET the test binds, the run queue over HTTP.
+// and WATCHDOG=1 through a NOTIFY_SOCKET the test binds (an engine that hangs stops it), the
+// automatic resume of a run the daemon died under, the run queue over HTTP.
 #include <gtest/gtest.h>
 #include <poll.h>
+#include <signal.h>
 #include <stdlib.h>
 #include <sys/socket.h>
 #include <sys/un.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
 #include <cmath>
+#include <functional>
+#include <map>
 #include <mutex>
 #include <optional>
 #include <regex>
@@ -16,6 +22,7 @@
 #include <thread>
 
 #include "bench_processes.hpp"
+#include "daemon_under_test.hpp"
 
 namespace calbench::testing {
 namespace {
@@ -245,6 +252,242 @@ TEST(DaemonOperations, TheWatchdogIsToldWhileTheDaemonIsIdleAndWhileACampaignRun
     }
     previous = m.at;
   }
+}
+
+// The times between consecutive WATCHDOG=1 messages, each with the time it ended at.
+std::vector<std::pair<std::chrono::steady_clock::time_point, std::chrono::duration<double>>>
+watchdog_gaps(const NotifySocket& notify) {
+  std::vector<std::pair<std::chrono::steady_clock::time_point, std::chrono::duration<double>>> out;
+  std::optional<std::chrono::steady_clock::time_point> previous;
+  for (const auto& m : notify.messages()) {
+    if (m.text.find("WATCHDOG=1") == std::string::npos) continue;
+    if (previous) out.push_back({m.at, m.at - *previous});
+    previous = m.at;
+  }
+  return out;
+}
+
+std::size_t count_of_lines(const std::vector<std::string>& lines, const std::string& prefix) {
+  return std::size_t(std::count_if(lines.begin(), lines.end(),
+                                   [&](const std::string& l) { return l.rfind(prefix, 0) == 0; }));
+}
+
+TEST(DaemonOperations, TheWatchdogStopsWhileTheEngineHangsInOneCallAndComesBackAfter) {
+  const fs::path socket_path =
+      fs::temp_directory_path() / ("calbench-hang-" + std::to_string(::getpid()));
+  NotifySocket notify(socket_path);
+  ScopedEnv env("NOTIFY_SOCKET", socket_path.string());
+  ScopedEnv usec("WATCHDOG_USEC", "1000000");  // WatchdogSec 1 s: checked every 0.5 s
+  // The sweep stage's reply comes 2.5 s late, within its 5 s response time-out: the engine
+  // hangs in that one Modbus exchange (no fault, no retry), longer than WatchdogSec.
+  json config = read_json(source_dir / "config" / "sim-bench.json");
+  config["stages"][0]["response_timeout_s"] = 5;
+  BenchProcesses bench("ops-hang", 0.0, config);
+  const auto api = bench.api();
+  const auto submitted = api.post("/api/v1/runs", quick_with_prompt().dump());
+  ASSERT_EQ(submitted.status, 201) << submitted.body;
+  const std::string id = json::parse(submitted.body)["id"];
+  std::optional<std::chrono::steady_clock::time_point> acknowledged;
+  std::string final_state;
+  api.follow_events([&](const std::string& type, const std::string& data) {
+    const json e = json::parse(data);
+    if (e.value("run", "") != id) return true;
+    if (type == "prompt") {
+      // The engine waits here (and beats); its next move is the Y sweep's first.
+      const json added = bench.control(
+          {{"op", "add_fault"},
+           {"fault", {{"target", "sweep"}, {"kind", "delay"}, {"delay_s", 2.5}, {"count", 1}}}});
+      EXPECT_TRUE(added.value("ok", false)) << added.dump();
+      acknowledged = std::chrono::steady_clock::now();
+      EXPECT_EQ(api.post("/api/v1/runs/" + id + "/ack", "").status, 202);
+    }
+    if (type == "state" && (e["state"] == "completed" || e["state"] == "failed")) {
+      final_state = e["state"];
+      return false;
+    }
+    return true;
+  });
+  ASSERT_EQ(final_state, "completed") << slurp(bench.dir() / "daemon.log");
+  ASSERT_TRUE(acknowledged);
+  const json faults = bench.control({{"op", "list_faults"}});
+  ASSERT_EQ(faults["faults"].size(), 1u) << faults.dump();
+  EXPECT_EQ(faults["faults"][0]["fired"], 1) << faults.dump();
+  // Beats after the hang: the idle manager's, then (bounded wait) at least two.
+  const auto gaps_now = [&] { return watchdog_gaps(notify); };
+  for (int k = 0; k < 100; ++k) {
+    const auto g = gaps_now();
+    if (!g.empty() && g.back().first > *acknowledged + 4s) break;
+    std::this_thread::sleep_for(20ms);
+  }
+  const auto gaps = gaps_now();
+  ASSERT_FALSE(gaps.empty());
+  // Before the acknowledgement (idle, homing, the X sweep, the prompt) never a gap of
+  // WatchdogSec; after it exactly one: the 2.5 s reply less the 1 s the watchdog allows.
+  std::vector<double> long_gaps_s;
+  for (const auto& [end, gap] : gaps) {
+    if (end < *acknowledged) {
+      EXPECT_LT(gap.count(), 1.0);
+    }
+    if (gap.count() >= 1.0) long_gaps_s.push_back(gap.count());
+  }
+  ASSERT_EQ(long_gaps_s.size(), 1u) << "WATCHDOG=1 stops once, while the engine hangs";
+  std::printf("WATCHDOG=1 silent for %.2f s while the engine hung 2.5 s (WatchdogSec 1 s)\n",
+              long_gaps_s[0]);
+  EXPECT_GT(long_gaps_s[0], 1.4);
+  EXPECT_LT(long_gaps_s[0], 2.5 + 1.5);
+  std::size_t after = 0;
+  bool past = false;
+  for (const auto& [end, gap] : gaps) {
+    if (past) ++after;
+    if (gap.count() >= 1.0) past = true;
+  }
+  EXPECT_GE(after, 2u) << "WATCHDOG=1 comes back after the hang";
+  // The log says when the beats stopped and when they came back, once each, in that order.
+  const auto log = lines_of(slurp(bench.dir() / "daemon.log"));
+  EXPECT_EQ(count_of_lines(log, "<3>the engine has shown no heartbeat for 1 s"), 1u);
+  EXPECT_EQ(count_of_lines(log, "<4>the engine beats again"), 1u);
+  const auto stopped_at = std::find_if(log.begin(), log.end(), [](const std::string& l) {
+    return l.rfind("<3>the engine has shown no heartbeat", 0) == 0;
+  });
+  const auto back_at = std::find_if(log.begin(), log.end(), [](const std::string& l) {
+    return l.rfind("<4>the engine beats again", 0) == 0;
+  });
+  EXPECT_LT(stopped_at, back_at);
+  // A hang, not a fault: the run measured every position and journaled no fault.
+  std::map<std::string, int> types;
+  for (const std::string& line : lines_of(slurp(bench.run_dir(id) / "journal.jsonl")))
+    ++types[json::parse(line).value("type", "")];
+  EXPECT_EQ(types["reading"], 18);
+  EXPECT_EQ(types.count("stage_fault"), 0u);
+  EXPECT_EQ(types.count("fault"), 0u);
+}
+
+// The run's status by GET until `done(status)` or 30 s.
+json status_until(const cli::ApiClient& api, const std::string& id,
+                  const std::function<bool(const json&)>& done) {
+  json status;
+  for (int k = 0; k < 600; ++k) {
+    const auto r = api.get("/api/v1/runs/" + id);
+    status = r.status == 200 ? json::parse(r.body) : json{{"http", r.status}};
+    if (done(status)) break;
+    std::this_thread::sleep_for(50ms);
+  }
+  return status;
+}
+
+// The journal's records by type, and how many times each position was read.
+struct JournalCounts {
+  std::map<std::string, int> types;
+  std::map<std::size_t, int> readings;
+};
+JournalCounts journal_counts(const fs::path& run_dir) {
+  JournalCounts c;
+  for (const std::string& line : lines_of(slurp(run_dir / "journal.jsonl"))) {
+    if (line.empty()) continue;
+    const json r = json::parse(line);
+    ++c.types[r.value("type", "")];
+    if (r.value("type", "") == "reading") ++c.readings[r["position"].get<std::size_t>()];
+  }
+  return c;
+}
+
+// quick-check with the prompt after the X sweep, run until the engine waits at it.
+std::string run_to_the_prompt(const BenchProcesses& bench) {
+  const auto api = bench.api();
+  const auto submitted = api.post("/api/v1/runs", quick_with_prompt().dump());
+  EXPECT_EQ(submitted.status, 201) << submitted.body;
+  const std::string id = json::parse(submitted.body).value("id", "");
+  api.follow_events([&](const std::string& type, const std::string& data) {
+    return !(type == "prompt" && json::parse(data).value("run", "") == id);
+  });
+  return id;
+}
+
+TEST(DaemonOperations, ARunTheDaemonDiedUnderResumesByItselfAndMeasuresEachPositionOnce) {
+  BenchProcesses bench("ops-autoresume", 0.0);
+  const std::string id = run_to_the_prompt(bench);
+  // Acknowledged, the run goes on with the Y sweep; the x meter's next reply is held back 3 s,
+  // so that SIGKILL lands while position 6 is being measured.
+  const json added = bench.control(
+      {{"op", "add_fault"},
+       {"fault", {{"target", "dmm-x"}, {"kind", "delay"}, {"delay_s", 3.0}, {"count", 1}}}});
+  ASSERT_TRUE(added.value("ok", false)) << added.dump();
+  ASSERT_EQ(bench.api().post("/api/v1/runs/" + id + "/ack", "").status, 202);
+  bool fired = false;
+  for (int k = 0; k < 250 && !fired; ++k) {
+    fired = bench.control({{"op", "list_faults"}})["faults"][0].value("fired", 0) == 1;
+    if (!fired) std::this_thread::sleep_for(20ms);
+  }
+  ASSERT_TRUE(fired) << "the engine never asked the x meter again";
+  bench.kill_daemon();
+  {
+    const JournalCounts c = journal_counts(bench.run_dir(id));
+    EXPECT_EQ(c.readings.size(), 6u) << "the X sweep, and position 6 lost with the daemon";
+    EXPECT_EQ(c.types.count("shutdown"), 0u);
+    EXPECT_EQ(c.types.count("end"), 0u);
+  }
+  EXPECT_TRUE(fs::exists(bench.data_dir() / "current-run"));
+
+  bench.start_daemon();
+  const auto api = bench.api();
+  const json status = status_until(api, id, [](const json& s) {
+    const std::string state = s.value("state", "");
+    return state == "completed" || state == "failed" || state == "aborted" ||
+           state == "interrupted";
+  });
+  ASSERT_EQ(status.value("state", ""), "completed")
+      << status.dump() << slurp(bench.dir() / "daemon.log");
+  EXPECT_EQ(status["progress"]["done"], 18);
+  EXPECT_EQ(status["auto_resumes"], 1);
+  JournalCounts c = journal_counts(bench.run_dir(id));
+  ASSERT_EQ(c.readings.size(), 18u);
+  for (const auto& [position, n] : c.readings) EXPECT_EQ(n, 1) << "position " << position;
+  EXPECT_EQ(c.types["start"], 1);
+  EXPECT_EQ(c.types["resumed"], 1);
+  EXPECT_EQ(c.types["end"], 1);
+  EXPECT_EQ(c.types["prompt"], 1) << "the acknowledged prompt is not asked again";
+  EXPECT_EQ(c.types.count("shutdown"), 0u);
+  ASSERT_TRUE(wait_for_text(bench.dir() / "daemon.log", "run " + id + " ended completed", 5s));
+  const auto log = lines_of(slurp(bench.dir() / "daemon.log"));
+  EXPECT_EQ(only_line(log, "<4>run " + id + " resuming automatically"),
+            "<4>run " + id +
+                " resuming automatically at 6/18 positions (attempt 1 of 3): calbenchd ended "
+                "without stopping it");
+  EXPECT_FALSE(fs::exists(bench.data_dir() / "current-run"));
+}
+
+TEST(DaemonOperations, ARunStoppedBySigtermOrWithAutoResumeOffStaysInterrupted) {
+  BenchProcesses bench("ops-noresume", 0.0);
+  const std::string stopped = run_to_the_prompt(bench);
+  const int status = bench.stop_daemon();  // SIGTERM while the run waits for the operator
+  EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0) << status;
+  EXPECT_EQ(journal_counts(bench.run_dir(stopped)).types["shutdown"], 1);
+  EXPECT_FALSE(fs::exists(bench.data_dir() / "current-run"));
+  // The decision is taken before the daemon is ready: what it answers first is final.
+  bench.start_daemon();
+  auto api = bench.api();
+  EXPECT_EQ(json::parse(api.get("/api/v1/runs/" + stopped).body)["state"], "interrupted");
+  EXPECT_TRUE(json::parse(api.get("/api/v1/bench").body)["campaign"].is_null());
+  EXPECT_EQ(journal_counts(bench.run_dir(stopped)).types.count("resumed"), 0u);
+
+  // A crash, with --no-auto-resume: the run stays as the crash left it, and the log says why.
+  const auto aborted = api.post("/api/v1/runs/" + stopped + "/abort", "");
+  EXPECT_EQ(aborted.status, 409) << "not running: " << aborted.body;
+  const std::string crashed = run_to_the_prompt(bench);
+  bench.kill_daemon();
+  bench.start_daemon({"--no-auto-resume"});
+  api = bench.api();
+  EXPECT_EQ(json::parse(api.get("/api/v1/runs/" + crashed).body)["state"], "interrupted");
+  EXPECT_TRUE(json::parse(api.get("/api/v1/bench").body)["campaign"].is_null());
+  const auto log = lines_of(slurp(bench.dir() / "daemon.log"));
+  EXPECT_EQ(count_of_lines(log, "<4>run " + stopped + " resuming automatically"), 0u);
+  EXPECT_EQ(count_of_lines(log, "<4>run " + crashed + " resuming automatically"), 0u);
+  EXPECT_EQ(only_line(log, "<4>run " + crashed + " held the bench"),
+            "<4>run " + crashed +
+                " held the bench when calbenchd ended; not resumed automatically: automatic "
+                "resume is off (calbenchd --no-auto-resume); `calbench resume " +
+                crashed + "` continues it where it can be");
+  EXPECT_FALSE(fs::exists(bench.data_dir() / "current-run"));
 }
 
 }  // namespace
