@@ -211,7 +211,9 @@ const handlers = {
     if (e.step !== page.step) refreshStatus();
   },
   state(e) {
-    if (e.run !== page.runId) return showRun(e.run);
+    // Another run's state: follow it only when it holds the bench. A queued run that is removed
+    // ends "aborted" without ever running: the page stays with the run it shows.
+    if (e.run !== page.runId) return ACTIVE.has(e.state) ? showRun(e.run) : refreshRuns();
     showState(e.state);
     updateRunRow(e.run, e.state);
     if (e.error) text(ui["run-error"], e.error);

@@ -6,8 +6,8 @@ a wrong token is refused; the right one signs in (an HttpOnly cookie, nothing in
 bench table lists every instrument; quick-check.json is started from the form, its points
 appear per axis as they are measured and are the run's readings.csv, the fit is drawn when a
 sweep ends, pause holds the run (a reload then keeps the session and redraws the points from
-readings.csv) and resume finishes it, the calibration table shows
-calibration.json; a bad sequence's errors are listed with their JSON pointers; an uploaded
+readings.csv; a run queued behind it is listed in the queue panel and removed from it) and
+resume finishes it, the calibration table shows calibration.json; a bad sequence's errors are listed with their JSON pointers; an uploaded
 sequence's operator prompt is acknowledged and the run aborted; the report opens from the runs
 table; sign-out ends the session. Screenshots go to $CALBENCH_ARTIFACT_DIR.
 
@@ -198,6 +198,23 @@ def main():
                   for a, b in zip(sorted(points("X")), x_before)),
               "the reloaded points are those drawn live")
         wait(lambda: text_of("run-state") == "paused", "the paused state after a reload")
+
+        # The queue: a run queued behind the paused one is listed, then removed from the page.
+        el("queue").click()
+        upload("queued.json", PROMPT_SEQUENCE)
+        wait(lambda: text_of("start-result").startswith("queued "), "the run to be queued")
+        queued_id = text_of("start-result").split()[1]
+        check("number 1 in the queue" in text_of("start-result"), text_of("start-result"))
+        wait(lambda: el("queue-panel").is_displayed()
+             and queued_id in " ".join(texts("#queue-list li")), "the queue panel with the queued run")
+        check([q["id"] for q in bench.api_json("/api/v1/runs")["queue"]] == [queued_id],
+              "the daemon's queue")
+        check(text_of("run-id") == run_id, "a queued run does not replace the current one")
+        wait(lambda: click(By.CSS_SELECTOR, "#queue-list li[data-run='%s'] button" % queued_id),
+             "a click on the queued run's remove button")
+        wait(lambda: not el("queue-panel").is_displayed(), "the queue to empty")
+        check(bench.api_json("/api/v1/runs")["queue"] == [], "the daemon's queue is empty")
+        el("queue").click()
         el("resume").click()
         wait(lambda: text_of("run-state") == "completed", "the run to complete after resume", 40)
         wait(lambda: all(len(points(a)) == 6 and fit_length(a) > 0 for a in "XYZ"), "every axis' points and fit")
