@@ -5,6 +5,7 @@
 #include <poll.h>
 #include <signal.h>
 #include <stdlib.h>
+#include <sys/resource.h>
 #include <sys/socket.h>
 #include <sys/un.h>
 #include <sys/wait.h>
@@ -488,6 +489,68 @@ TEST(DaemonOperations, ARunStoppedBySigtermOrWithAutoResumeOffStaysInterrupted) 
                 "resume is off (calbenchd --no-auto-resume); `calbench resume " +
                 crashed + "` continues it where it can be");
   EXPECT_FALSE(fs::exists(bench.data_dir() / "current-run"));
+}
+
+// systemd's part played by the test: WatchdogSec 1 s; when WATCHDOG=1 has not come for that
+// long while the engine hangs, SIGABRT (what systemd sends), and a new calbenchd on the same
+// data directory, as Restart=on-failure starts it. The run resumes by itself and completes.
+TEST(DaemonOperations, AHungEngineKilledByTheWatchdogIsRestartedAndItsRunResumes) {
+  const rlimit no_core{0, 0};
+  ::setrlimit(RLIMIT_CORE, &no_core);  // SIGABRT: no core file from the daemon
+  const fs::path socket_path =
+      fs::temp_directory_path() / ("calbench-abrt-" + std::to_string(::getpid()));
+  NotifySocket notify(socket_path);
+  ScopedEnv env("NOTIFY_SOCKET", socket_path.string());
+  ScopedEnv usec("WATCHDOG_USEC", "1000000");
+  json config = read_json(source_dir / "config" / "sim-bench.json");
+  config["stages"][0]["response_timeout_s"] = 30;  // the hang outlasts the watchdog
+  BenchProcesses bench("ops-abrt", 0.0, config);
+  const std::string id = run_to_the_prompt(bench);
+  const json added = bench.control(
+      {{"op", "add_fault"},
+       {"fault", {{"target", "sweep"}, {"kind", "delay"}, {"delay_s", 20.0}, {"count", 1}}}});
+  ASSERT_TRUE(added.value("ok", false)) << added.dump();
+  ASSERT_EQ(bench.api().post("/api/v1/runs/" + id + "/ack", "").status, 202);
+  // Watch as systemd does: the time since the last WATCHDOG=1 (bounded: 15 s).
+  const auto last_beat = [&] {
+    std::optional<std::chrono::steady_clock::time_point> last;
+    for (const auto& m : notify.messages())
+      if (m.text.find("WATCHDOG=1") != std::string::npos) last = m.at;
+    return last;
+  };
+  bool overdue = false;
+  for (int k = 0; k < 750 && !overdue; ++k) {
+    const auto last = last_beat();
+    overdue = last && std::chrono::steady_clock::now() - *last > 1s;
+    if (!overdue) std::this_thread::sleep_for(20ms);
+  }
+  ASSERT_TRUE(overdue) << "WATCHDOG=1 never stopped";
+  EXPECT_EQ(bench.control({{"op", "list_faults"}})["faults"][0]["fired"], 1);
+  ::kill(bench.daemon_pid(), SIGABRT);
+  const int status = bench.stop_daemon();
+  EXPECT_TRUE(WIFSIGNALED(status) && WTERMSIG(status) == SIGABRT) << status;
+
+  bench.start_daemon();
+  const json end = status_until(bench.api(), id, [](const json& s) {
+    const std::string state = s.value("state", "");
+    return state == "completed" || state == "failed" || state == "aborted" ||
+           state == "interrupted";
+  });
+  ASSERT_EQ(end.value("state", ""), "completed") << end.dump() << slurp(bench.dir() / "daemon.log");
+  EXPECT_EQ(end["auto_resumes"], 1);
+  const JournalCounts c = journal_counts(bench.run_dir(id));
+  ASSERT_EQ(c.readings.size(), 18u);
+  for (const auto& [position, n] : c.readings) EXPECT_EQ(n, 1) << "position " << position;
+  EXPECT_EQ(c.types.at("resumed"), 1);
+  EXPECT_EQ(c.types.count("shutdown"), 0u);
+  // The new daemon beats again: READY=1 twice (one per daemon), WATCHDOG=1 after the second.
+  EXPECT_EQ(notify.values("READY").size(), 2u);
+  std::optional<std::chrono::steady_clock::time_point> second_ready;
+  for (const auto& m : notify.messages())
+    if (m.text.find("READY=1") != std::string::npos) second_ready = m.at;
+  ASSERT_TRUE(second_ready);
+  for (int k = 0; k < 100 && !(last_beat() > second_ready); ++k) std::this_thread::sleep_for(20ms);
+  EXPECT_GT(last_beat(), second_ready) << "no WATCHDOG=1 from the restarted daemon within 2 s";
 }
 
 }  // namespace
