@@ -15,6 +15,18 @@ std::string format(const char* pattern, auto... values) {
   return buffer;
 }
 
+// A model's lack-of-fit verdict, as the report gives it: the data reject a model whose
+// residuals exceed what the noise explains (README "Calibration JSON": lack_of_fit).
+std::string verdict(const std::optional<calibration::ModelCheck>& check) {
+  if (!check) return "not checked";
+  const calibration::LackOfFit& l = check->lack_of_fit;
+  std::string text = format("reduced chi-square %.3g on %.0f dof", l.statistic, l.dof);
+  if (l.p_value) text += format(", p = %.2g", *l.p_value);
+  text += l.rejected ? ": REJECTED by the data" : ": consistent with the noise";
+  if (!check->outliers.empty()) text += format("; %zu outlier(s) flagged", check->outliers.size());
+  return text + " (" + l.basis + ")";
+}
+
 // GUM 7.2.6: the uncertainty to two significant digits, the value to the same decimal place.
 std::string rounded(double value, double u) {
   const calibration::RoundedResult r = calibration::round_gum(value, u);
@@ -34,7 +46,7 @@ std::string with_uncertainty(const std::optional<double>& value, const std::opti
 }
 
 const calibration::ParameterBudget* budget_of(const calibration::AxisCalibration& axis,
-                                             std::string_view key) {
+                                              std::string_view key) {
   if (!axis.budget) return nullptr;
   for (const auto& p : axis.budget->parameters)
     if (p.parameter == key) return &p;
@@ -51,7 +63,9 @@ std::string row(const std::string& name, const std::string& unit, const std::str
 
 std::string calibration_table(const calibration::CalibrationResult& result) {
   std::string out;
-  if (result.partial) out += format("partial: %zu of %zu positions (the run did not complete its plan)\n\n", result.partial->positions_used, result.partial->positions_planned);
+  if (result.partial)
+    out += format("partial: %zu of %zu positions (the run did not complete its plan)\n\n",
+                  result.partial->positions_used, result.partial->positions_planned);
   for (const auto& axis : result.axes) {
     if (!axis) continue;
     const auto& t = axis->tumble;
@@ -71,16 +85,15 @@ std::string calibration_table(const calibration::CalibrationResult& result) {
                  : std::string("tumble fit: not computed"));
     const std::string none;
     out += row("additive (eq. 3)", "V", p ? format("%.6f", p->additive_v) : none, "");
-    out += row("bias at 0 g (K1 K0)", "V", "",
-               t ? with_uncertainty(t->bias_v, t->uncertainty.bias_v, budget_of(*axis, "bias_v"))
-                 : none);
+    out += row(
+        "bias at 0 g (K1 K0)", "V", "",
+        t ? with_uncertainty(t->bias_v, t->uncertainty.bias_v, budget_of(*axis, "bias_v")) : none);
     out += row("multiplicative (eq. 6)", "V/g",
                p ? format("%.6f", p->multiplicative_v_per_g) : none, "");
-    out += row(
-        "scale factor K1", "V/g", "",
-        t ? with_uncertainty(t->scale_factor_v_per_g, t->uncertainty.scale_factor_v_per_g,
-                             budget_of(*axis, "scale_factor_v_per_g"))
-          : none);
+    out += row("scale factor K1", "V/g", "",
+               t ? with_uncertainty(t->scale_factor_v_per_g, t->uncertainty.scale_factor_v_per_g,
+                                    budget_of(*axis, "scale_factor_v_per_g"))
+                 : none);
     if (t && axis->budget) {
       const auto& si = axis->budget->scale_factor_v_per_m_s2;
       out += row("scale factor K1 (SI)", "V/(m/s2)", "",
@@ -105,22 +118,36 @@ std::string calibration_table(const calibration::CalibrationResult& result) {
                  with_uncertainty(t->cross_coupling_ip_g_per_g2,
                                   t->uncertainty.cross_coupling_ip_g_per_g2));
       out += row("residual RMS", "V", "", format("%.3e", t->residual_rms_v));
+      out += "  lack of fit: " + verdict(axis->tumble_check) + "\n";
     }
     out += "\n";
   }
   if (result.matrix) {
     const auto& m = *result.matrix;
-    out += format("Three-axis linear model (12 parameters): %zu positions, residual RMS %.3e g "
-                  "(+/- standard uncertainties of the fit, k = 1)\n",
-                  m.positions, m.residual_rms_g);
+    out += format(
+        "Three-axis linear model (12 parameters): %zu positions, residual RMS %.3e g "
+        "(+/- standard uncertainties of the fit, k = 1)\n",
+        m.positions, m.residual_rms_g);
     for (int c = 0; c < 3; ++c) {
-      out += format("  u_%c = (", "xyz"[c]) +
-             rounded(m.offset_v[c], m.offset_uncertainty_v[c]) + ") V";
+      out += format("  u_%c = (", "xyz"[c]) + rounded(m.offset_v[c], m.offset_uncertainty_v[c]) +
+             ") V";
       for (int k = 0; k < 3; ++k)
-        out += "  (" + rounded(m.sensitivity_v_per_g[c][k], m.sensitivity_uncertainty_v_per_g[c][k]) +
+        out += "  (" +
+               rounded(m.sensitivity_v_per_g[c][k], m.sensitivity_uncertainty_v_per_g[c][k]) +
                format(") f_%c", "xyz"[k]);
       out += "   [V/g]\n";
     }
+    out += "  lack of fit: " + verdict(result.matrix_check) + "\n";
+    if (result.matrix_extended)
+      out += format(
+                 "Three-axis model with the second-order terms: %zu positions, residual RMS "
+                 "%.3e g\n  lack of fit: ",
+                 result.matrix_extended->positions, result.matrix_extended->residual_rms_g) +
+             verdict(result.matrix_extended_check) + "\n";
+    out += "  three-axis model to trust: " +
+           (result.trusted_three_axis_model.empty() ? std::string("none")
+                                                    : result.trusted_three_axis_model) +
+           (result.trust_reason.empty() ? std::string() : " (" + result.trust_reason + ")") + "\n";
     out += "\n";
   }
   if (result.norm) {

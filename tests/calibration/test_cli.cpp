@@ -105,16 +105,15 @@ TEST_F(Cli, CalibrateTableRoundsAsGum726WithUAndK) {
     const auto& b = t["uncertainty_budget"];
     const std::size_t from = r.out.find(std::string("Axis ") + axis + ":");
     ASSERT_NE(from, std::string::npos);
-    for (const auto& [label, key] :
-         std::vector<std::pair<std::string, std::string>>{{"scale factor K1", "scale_factor_v_per_g"},
-                                                          {"bias at 0 g (K1 K0)", "bias_v"},
-                                                          {"bias K0", "bias_g"},
-                                                          {"second order K2", "k2_g_per_g2"}}) {
+    for (const auto& [label, key] : std::vector<std::pair<std::string, std::string>>{
+             {"scale factor K1", "scale_factor_v_per_g"},
+             {"bias at 0 g (K1 K0)", "bias_v"},
+             {"bias K0", "bias_g"},
+             {"second order K2", "k2_g_per_g2"}}) {
       const std::string line = line_of(label, from);
-      const std::string expected =
-          gum_pair(t[key].get<double>(), b[key]["U"].get<double>());
-      EXPECT_NE(line.find(expected), std::string::npos) << axis << " " << key << ": " << line
-                                                        << " (expected " << expected << ")";
+      const std::string expected = gum_pair(t[key].get<double>(), b[key]["U"].get<double>());
+      EXPECT_NE(line.find(expected), std::string::npos)
+          << axis << " " << key << ": " << line << " (expected " << expected << ")";
       char k[32];
       std::snprintf(k, sizeof k, "(U, k = %.2f)", b[key]["k"].get<double>());
       EXPECT_NE(line.find(k), std::string::npos) << line;
@@ -122,8 +121,8 @@ TEST_F(Cli, CalibrateTableRoundsAsGum726WithUAndK) {
   }
   // The 12-parameter model: offsets rounded to their standard uncertainties.
   const auto& m = j["matrix"];
-  const std::string expected = gum_pair(m["offset_v"][0].get<double>(),
-                                        m["uncertainty"]["offset_v"][0].get<double>());
+  const std::string expected =
+      gum_pair(m["offset_v"][0].get<double>(), m["uncertainty"]["offset_v"][0].get<double>());
   EXPECT_NE(r.out.find("u_x = (" + expected + ") V"), std::string::npos) << r.out;
   // No figure carries more digits than its uncertainty: K1's U is 1e-4, so not six decimals.
   char unrounded[32];
@@ -205,6 +204,37 @@ TEST_F(Cli, CalibrateADaemonReadingsCsvCountsItsSamples) {
   EXPECT_EQ(l["reference_dof"], 144.0);  // 36 x (5 - 1)
   EXPECT_NE(l["basis"].get<std::string>().find("scatter within positions"), std::string::npos);
   EXPECT_FALSE(l["rejected"].get<bool>());
+  // The table gives the verdict too.
+  EXPECT_NE(r.out.find("  lack of fit: reduced chi-square "), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find(": consistent with the noise (scatter within positions"), std::string::npos)
+      << r.out;
+}
+
+// A 5th harmonic of 1 mV, which a 3-harmonic tumble fit cannot follow, against a mean's
+// scatter of 45 uV: the table says the data reject the model, with the JSON's statistic.
+TEST_F(Cli, CalibrateTableSaysWhenTheDataRejectAModel) {
+  std::string csv =
+      "step,position,axis,angle_deg,sweep_deg,index_deg,u_x,u_y,u_z,u_x_sd_v,u_y_sd_v,u_z_sd_v,"
+      "samples,f_x_g,f_y_g,f_z_g,time_s\n";
+  for (int k = 0; k < 36; ++k) {
+    const double a = 10.0 * k * M_PI / 180;
+    char row[200];
+    std::snprintf(row, sizeof row, "2,%d,X,%d,%d,90,%.12g,,,0.0001,,,5,%.12g,0,%.12g,%d\n", k,
+                  10 * k, 90 - 10 * k, 8.58 + 1.58 * std::cos(a) + 0.001 * std::cos(5 * a),
+                  std::cos(a), std::sin(a), k);
+    csv += row;
+  }
+  const fs::path json = dir_ / "cal.json";
+  const CommandResult r =
+      run("calibrate " + write("readings.csv", csv).string() + " --json " + json.string());
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const auto l = nlohmann::json::parse(slurp(json))["axes"]["X"]["tumble"]["lack_of_fit"];
+  ASSERT_TRUE(l["rejected"].get<bool>());
+  char statistic[64];
+  std::snprintf(statistic, sizeof statistic, "reduced chi-square %.3g on %.0f dof",
+                l["statistic"].get<double>(), l["dof"].get<double>());
+  EXPECT_NE(r.out.find(std::string("  lack of fit: ") + statistic), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find(": REJECTED by the data"), std::string::npos) << r.out;
 }
 
 TEST_F(Cli, UnwritableJsonIsAFailureNotBadInput) {
