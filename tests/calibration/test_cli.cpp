@@ -180,9 +180,9 @@ TEST_F(Cli, ErrorPathsExitTwoAndSayWhy) {
   }
 }
 
-// The daemon's readings.csv holds one row per position, the mean of `samples` samples: the
-// CLI counts the samples, and the lack-of-fit check compares with their scatter.
-TEST_F(Cli, CalibrateADaemonReadingsCsvCountsItsSamples) {
+// A sweep of X as the daemon writes readings.csv: one row per position, the mean of 5 samples
+// with their sd of 100 uV; `fifth_harmonic_v` adds what a 3-harmonic tumble fit cannot follow.
+std::string daemon_sweep_csv(double fifth_harmonic_v = 0) {
   std::string csv =
       "step,position,axis,angle_deg,sweep_deg,index_deg,u_x,u_y,u_z,u_x_sd_v,u_y_sd_v,u_z_sd_v,"
       "samples,f_x_g,f_y_g,f_z_g,time_s\n";
@@ -190,9 +190,18 @@ TEST_F(Cli, CalibrateADaemonReadingsCsvCountsItsSamples) {
     const double a = 10.0 * k * M_PI / 180;
     char row[200];
     std::snprintf(row, sizeof row, "2,%d,X,%d,%d,90,%.12g,,,0.0001,,,5,%.12g,0,%.12g,%d\n", k,
-                  10 * k, 90 - 10 * k, 8.58 + 1.58 * std::cos(a), std::cos(a), std::sin(a), k);
+                  10 * k, 90 - 10 * k,
+                  8.58 + 1.58 * std::cos(a) + fifth_harmonic_v * std::cos(5 * a), std::cos(a),
+                  std::sin(a), k);
     csv += row;
   }
+  return csv;
+}
+
+// The daemon's readings.csv holds one row per position, the mean of `samples` samples: the
+// CLI counts the samples, and the lack-of-fit check compares with their scatter.
+TEST_F(Cli, CalibrateADaemonReadingsCsvCountsItsSamples) {
+  const std::string csv = daemon_sweep_csv();
   const fs::path json = dir_ / "cal.json";
   const CommandResult r =
       run("calibrate " + write("readings.csv", csv).string() + " --json " + json.string());
@@ -213,17 +222,7 @@ TEST_F(Cli, CalibrateADaemonReadingsCsvCountsItsSamples) {
 // A 5th harmonic of 1 mV, which a 3-harmonic tumble fit cannot follow, against a mean's
 // scatter of 45 uV: the table says the data reject the model, with the JSON's statistic.
 TEST_F(Cli, CalibrateTableSaysWhenTheDataRejectAModel) {
-  std::string csv =
-      "step,position,axis,angle_deg,sweep_deg,index_deg,u_x,u_y,u_z,u_x_sd_v,u_y_sd_v,u_z_sd_v,"
-      "samples,f_x_g,f_y_g,f_z_g,time_s\n";
-  for (int k = 0; k < 36; ++k) {
-    const double a = 10.0 * k * M_PI / 180;
-    char row[200];
-    std::snprintf(row, sizeof row, "2,%d,X,%d,%d,90,%.12g,,,0.0001,,,5,%.12g,0,%.12g,%d\n", k,
-                  10 * k, 90 - 10 * k, 8.58 + 1.58 * std::cos(a) + 0.001 * std::cos(5 * a),
-                  std::cos(a), std::sin(a), k);
-    csv += row;
-  }
+  const std::string csv = daemon_sweep_csv(0.001);
   const fs::path json = dir_ / "cal.json";
   const CommandResult r =
       run("calibrate " + write("readings.csv", csv).string() + " --json " + json.string());
