@@ -11,6 +11,7 @@
 
 #include "calbench/instruments/bench_config.hpp"
 #include "calbench/instruments/register_map.hpp"
+#include "sim_bench_json.hpp"
 
 namespace {
 
@@ -21,13 +22,6 @@ using calbench::instruments::BenchConfigProblem;
 using calbench::instruments::parse_bench_config;
 using nlohmann::json;
 using ::testing::HasSubstr;
-
-const fs::path source_dir = fs::path(CALBENCH_INSTRUMENTS_TEST_DIR).parent_path().parent_path();
-
-json sim_bench() {
-  std::ifstream in(source_dir / "config/sim-bench.json");
-  return json::parse(in);
-}
 
 std::vector<BenchConfigProblem> problems_of(const std::string& text) {
   try {

@@ -8,6 +8,7 @@
 #include <nlohmann/json.hpp>
 
 #include "calbench/instruments/bench_config.hpp"
+#include "sim_bench_json.hpp"
 
 namespace {
 
@@ -16,13 +17,6 @@ using calbench::instruments::BenchConfigError;
 using calbench::instruments::parse_bench_config;
 using nlohmann::json;
 using ::testing::HasSubstr;
-
-const fs::path source_dir = fs::path(CALBENCH_INSTRUMENTS_TEST_DIR).parent_path().parent_path();
-
-json sim_bench() {
-  std::ifstream in(source_dir / "config/sim-bench.json");
-  return json::parse(in);
-}
 
 std::string first_problem(const json& doc) {
   try {
@@ -90,9 +84,10 @@ TEST(BenchUncertaintyInputs, DeclaredInputsAreReadWithTheirSources) {
   EXPECT_DOUBLE_EQ(other.meter_accuracy->reading_fraction, 4e-5);
   EXPECT_DOUBLE_EQ(other.meter_accuracy->range_fraction, 7e-6);
   EXPECT_THAT(other.meter_source, HasSubstr("34461A"));
-  EXPECT_NEAR(other.local_gravity_m_s2, 9.780327 * (1 + 0.0053024 * std::pow(std::sin(49.2 * M_PI / 180), 2) -
-                                                    0.0000058 * std::pow(std::sin(2 * 49.2 * M_PI / 180), 2)) -
-                                            3.086e-6 * 240,
+  EXPECT_NEAR(other.local_gravity_m_s2,
+              9.780327 * (1 + 0.0053024 * std::pow(std::sin(49.2 * M_PI / 180), 2) -
+                          0.0000058 * std::pow(std::sin(2 * 49.2 * M_PI / 180), 2)) -
+                  3.086e-6 * 240,
               1e-9);
   EXPECT_NEAR(other.local_gravity_m_s2, 9.8092, 0.0002);  // Brno, measured: 9.80910
   EXPECT_THAT(other.gravity_source, HasSubstr("49.2 deg, 240 m"));
@@ -104,7 +99,8 @@ TEST(BenchUncertaintyInputs, WrongInputsAreRefusedWithTheirPointer) {
     doc["uncertainty_inputs"] = json::parse(inputs);
     return first_problem(doc);
   };
-  EXPECT_THAT(with(R"({"meter": {"interval": "2y"}})"), HasSubstr("/uncertainty_inputs/meter/interval"));
+  EXPECT_THAT(with(R"({"meter": {"interval": "2y"}})"),
+              HasSubstr("/uncertainty_inputs/meter/interval"));
   EXPECT_THAT(with(R"({"gravity": {"value_m_s2": 9.81, "u_m_s2": 1e-5}})"),
               HasSubstr("/uncertainty_inputs/gravity"));  // no source
   EXPECT_THAT(with(R"({"gravity": {"value_m_s2": 9.81, "latitude_deg": 45, "u_m_s2": 1e-5,
@@ -112,8 +108,9 @@ TEST(BenchUncertaintyInputs, WrongInputsAreRefusedWithTheirPointer) {
               HasSubstr("/uncertainty_inputs/gravity: give exactly one of"));
   EXPECT_THAT(with(R"({"gravity": {"value_m_s2": 98.1, "u_m_s2": 1e-5, "source": "x"}})"),
               HasSubstr("/uncertainty_inputs/gravity/value_m_s2"));  // m/s^2, not dm/s^2
-  EXPECT_THAT(with(R"({"meter": {"accuracy": {"reading_fraction": 1e-5, "range_fraction": 1e-6}}})"),
-              HasSubstr("/uncertainty_inputs/meter/source: a declared accuracy needs its source"));
+  EXPECT_THAT(
+      with(R"({"meter": {"accuracy": {"reading_fraction": 1e-5, "range_fraction": 1e-6}}})"),
+      HasSubstr("/uncertainty_inputs/meter/source: a declared accuracy needs its source"));
   EXPECT_THAT(with(R"({"levelling": {"bound_deg": -1, "source": "x"}})"),
               HasSubstr("/uncertainty_inputs/levelling/bound_deg"));
   EXPECT_THAT(with(R"({"stage": {"encoder_resolution_deg": 0}})"),

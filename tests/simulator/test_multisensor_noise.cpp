@@ -7,12 +7,13 @@
 #include <cstdlib>
 #include <fstream>
 #include <map>
-#include <string>
 #include <nlohmann/json.hpp>
+#include <string>
 
 #include "calbench/calibration/noise.hpp"
 #include "calbench/instruments/bench_config.hpp"
 #include "calbench/simulator/sim_bench.hpp"
+#include "meter_reply.hpp"
 
 using namespace calbench;
 using calibration::Axis;
@@ -29,18 +30,6 @@ json multisensor_bench(const json& multisensor) {
                              {"endpoint", "tcp://127.0.0.1:0"},
                              {"channel", std::string("ref_") + c}});
   return doc;
-}
-
-std::vector<double> parse_readings(const std::string& reply) {
-  std::vector<double> v;
-  const char* p = reply.c_str();
-  while (*p) {
-    char* end = nullptr;
-    v.push_back(std::strtod(p, &end));
-    p = end;
-    while (*p == ',' || *p == '\n' || *p == '\r') ++p;
-  }
-  return v;
 }
 
 // `count` readings of every meter at rest, NPLC 1 (20 ms at 50 Hz), 10 V range.
@@ -82,8 +71,8 @@ TEST(MultisensorNoise, NineIndependentElementsGiveTenLog9WithinTheInterval) {
     const double k_single = ms.elements[ms.reference_element][i].sensitivity_v_per_g;
     const auto gain = calibration::measured_snr_gain(sum, sensor.channel[i].sensitivity_v_per_g,
                                                      single, k_single, ms.elements.size());
-    EXPECT_TRUE(gain.expected_inside) << c << ": " << gain.gain_db << " dB in [" << gain.low_db
-                                      << ", " << gain.high_db << "]";
+    EXPECT_TRUE(gain.expected_inside)
+        << c << ": " << gain.gain_db << " dB in [" << gain.low_db << ", " << gain.high_db << "]";
     EXPECT_NEAR(gain.gain_db, 9.54, 0.5) << c;
     EXPECT_LT(gain.high_db - gain.low_db, 1.0) << c;  // 2000 + 2000 readings: about +/- 0.38 dB
     // The reference element reads its own 0 g offset and 0.3 V/g, not the sum's 8.6 V.
@@ -117,7 +106,8 @@ TEST(MultisensorNoise, AReferenceChannelNeedsTheMultisensorAndExistingBenchesAre
   } catch (const instruments::BenchConfigError& e) {
     EXPECT_EQ(e.problems().front().pointer, "/meters/3/channel") << e.what();
   }
-  doc["meters"].push_back({{"name", "ref-x2"}, {"endpoint", "tcp://127.0.0.1:0"}, {"channel", "ref_x"}});
+  doc["meters"].push_back(
+      {{"name", "ref-x2"}, {"endpoint", "tcp://127.0.0.1:0"}, {"channel", "ref_x"}});
   doc["simulation"]["multisensor"] = json::object();
   EXPECT_THROW((void)instruments::parse_bench_config(doc.dump(), "bench.json"),
                instruments::BenchConfigError);  // two meters on ref_x

@@ -13,6 +13,7 @@
 #include "calbench/calibration/tumble.hpp"
 #include "calbench/instruments/bench_config.hpp"
 #include "calbench/simulator/sim_bench.hpp"
+#include "meter_reply.hpp"
 
 using namespace calbench;
 using calibration::Axis;
@@ -20,18 +21,6 @@ using calibration::Axis;
 namespace {
 
 const std::string sim_bench = std::string(CALBENCH_SOURCE_DIR) + "/config/sim-bench.json";
-
-std::vector<double> parse_readings(const std::string& reply) {
-  std::vector<double> v;
-  const char* p = reply.c_str();
-  while (*p) {
-    char* end = nullptr;
-    v.push_back(std::strtod(p, &end));
-    p = end;
-    while (*p == ',' || *p == '\n' || *p == '\r') ++p;
-  }
-  return v;
-}
 
 // The bench homed, every meter at NPLC 10 (the paper's setting) taking 5 samples per READ?.
 void prepare(simulator::SimBench& bench) {
