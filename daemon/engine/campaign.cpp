@@ -1,5 +1,7 @@
 #include "campaign.hpp"
 
+#include <sys/prctl.h>
+
 #include <cmath>
 #include <fstream>
 
@@ -564,10 +566,6 @@ void Campaign::measure_position(const PlannedPosition& p) {
         records::ChannelSamples{r.meter, std::move(r.samples_v), r.overloads};
   }
   record.time_s = unix_now_s() - run_start_unix_s_;
-  // readings.csv stays at most one row behind the journal: the previous row, appended while
-  // the stages moved, is on the disk before this reading is journaled.
-  derived_->wait_for_rows();
-  check_derived_files();
   journal(record);  // durable before the engine moves on
   ++measured_this_session_;
   records::ProgressEvent progress{id_, 0, 0, p.step, std::nullopt};
@@ -586,8 +584,14 @@ void Campaign::measure_position(const PlannedPosition& p) {
   events_.publish(records::reading_event(id_, record));
   events_.publish(std::move(progress));
   // The live calibration's input, and readings.csv: one row each, nothing rebuilt; the row is
-  // appended (and fdatasync'd) off the engine's thread.
+  // appended (and fdatasync'd) off the engine's thread. The previous row is waited for only
+  // now, after this reading's journal record: its fdatasync ran beside the stages' motion and
+  // beside this record's, never before it (at time scale 0 the two fdatasyncs followed each
+  // other on every position). readings.csv is at most two rows behind the journal on a
+  // crash, and rebuilt from it on resume.
   calibration_rows_.push_back(records::calibration_row(record, calibration_rows_.size() + 2));
+  derived_->wait_for_rows();
+  check_derived_files();
   derived_->append_row(std::move(record));
   complete_sweeps_up_to(p.index);
 }
@@ -819,6 +823,10 @@ void Campaign::finish(RunState state, std::string error) {
 }
 
 void Campaign::run() {
+  // The engine's timed waits (a settle, a stage's status read at a motion's expected end) wake
+  // at their deadline rather than up to 50 us after it (a thread's default timer slack): at
+  // time scale 0.1 a position has two such waits.
+  ::prctl(PR_SET_TIMERSLACK, 1UL, 0UL, 0UL, 0UL);
   started_ = std::chrono::steady_clock::now();
   RunState final_state = RunState::completed;
   std::string error;

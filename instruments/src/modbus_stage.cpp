@@ -222,6 +222,16 @@ StageState ModbusStage::read_state() {
     status_word = decode(status, words, first);
     s.alarm_code = decode(alarm, words, first);
     raw = range_text(first, end - first) + ":" + raw;
+    // What the motion registers hold comes with the same read where they lie within it.
+    const auto within = [&](StageField field) -> std::optional<std::int64_t> {
+      if (!profile_.has(field)) return std::nullopt;
+      const RegisterField& f = profile_.at(field);
+      if (f.address < first || f.address + f.register_count() > end) return std::nullopt;
+      return decode(f, words, first);
+    };
+    s.speed_counts = within(StageField::speed);
+    s.acceleration_counts = within(StageField::acceleration);
+    s.deceleration_counts = within(StageField::deceleration);
   } else {
     const auto read = [&](StageField field) {
       const auto& f = profile_.at(field);
@@ -472,7 +482,27 @@ void ModbusStage::command_attempt(MoveProgress& m) {
       counts_for(StageField::speed, options_.speed_deg_per_s, "speed_deg_per_s");
   const auto accel_counts = counts_for(StageField::acceleration, options_.acceleration_deg_per_s2,
                                        "acceleration_deg_per_s2");
-  for (const auto& w : profile_.move_writes(m.target_counts, speed_counts, accel_counts)) {
+  // The speed and acceleration are written only when the drive does not hold them: the read
+  // that came just before (the status before the move, or the poll that found a miss) read
+  // them back. A drive that restarted (default speed) or was set by someone else gets them
+  // again; one that does not read back what it was written gets them every time.
+  const auto holds = [&](const std::optional<std::int64_t>& has, StageField field,
+                         std::int64_t want) {
+    return !profile_.has(field) || (has && *has == want);
+  };
+  const bool motion_held = holds(m.state.speed_counts, StageField::speed, speed_counts) &&
+                           holds(m.state.acceleration_counts, StageField::acceleration,
+                                 accel_counts) &&
+                           holds(m.state.deceleration_counts, StageField::deceleration,
+                                 accel_counts);
+  std::vector<RegisterWrite> writes =
+      profile_.move_writes(m.target_counts, speed_counts, accel_counts);
+  if (motion_held) {
+    // Only when it saves a request: a block that holds them (oriental-az's) stays one write.
+    auto lean = profile_.move_writes(m.target_counts, speed_counts, accel_counts, false);
+    if (lean.size() < writes.size()) writes = std::move(lean);
+  }
+  for (const auto& w : writes) {
     const auto field = profile_.field_at(w.address).value_or(StageField::target);
     write_words(w.address, w.words, field);
   }

@@ -280,7 +280,8 @@ std::uint32_t RegisterMapProfile::encode_status(const StageStatus& status) const
 
 std::vector<RegisterWrite> RegisterMapProfile::move_writes(std::int64_t target_counts,
                                                            std::int64_t speed_counts_per_s,
-                                                           std::int64_t accel_counts_per_s2) const {
+                                                           std::int64_t accel_counts_per_s2,
+                                                           bool with_motion) const {
   std::map<std::uint16_t, std::uint16_t> words;  // address -> word, sorted
   const auto put = [&](StageField f, std::int64_t value) {
     const RegisterField& field = at(f);
@@ -290,9 +291,11 @@ std::vector<RegisterWrite> RegisterMapProfile::move_writes(std::int64_t target_c
     }
   };
   put(StageField::target, target_counts);
-  put(StageField::speed, speed_counts_per_s);
-  if (has(StageField::acceleration)) put(StageField::acceleration, accel_counts_per_s2);
-  if (has(StageField::deceleration)) put(StageField::deceleration, accel_counts_per_s2);
+  if (with_motion) {
+    put(StageField::speed, speed_counts_per_s);
+    if (has(StageField::acceleration)) put(StageField::acceleration, accel_counts_per_s2);
+    if (has(StageField::deceleration)) put(StageField::deceleration, accel_counts_per_s2);
+  }
   for (const auto& [field, value] : move_constants) put(field, value);
 
   std::vector<RegisterWrite> out;

@@ -422,6 +422,79 @@ TEST(ModbusStage, WireLogRecordsEveryRequestAndResponseAndErrors) {
   }
 }
 
+// issue 10: a move writes the speed and acceleration only when the status read before it (the
+// generic map's 0x0002-0x000A spans 0x0004-0x0007) shows the drive not holding them: the first
+// move, and any move after the drive lost them (a restart, another client); otherwise the
+// target and the command alone (4 requests a move instead of 5 before).
+TEST(ModbusStage, AMoveWritesTheSpeedOnlyWhenTheDriveDoesNotHoldIt) {
+  FakeStage fake(FakeStage::Link::tcp, ci::generic_profile());
+  auto log = std::make_shared<ci::WireLog>();
+  ci::ModbusStage stage("sweep", ci::parse_modbus_uri(fake.uri(1)), ci::generic_profile(),
+                        fast_options(), nullptr, log);
+  stage.home();
+  // The requests of one move, the status polls after the command left out.
+  const auto move_requests = [&](double deg) {
+    (void)log->take();
+    EXPECT_NEAR(stage.move_to(deg).position_deg, deg, 0.01);
+    std::vector<std::string> sent;
+    for (const auto& e : log->take())
+      if (e.direction == ci::WireDirection::sent) sent.push_back(e.text);
+    const auto command = std::find(sent.begin(), sent.end(),
+                                   "unit 1 FC16 write 0x0008 (command): 0x0001");
+    EXPECT_NE(command, sent.end());
+    return std::vector<std::string>(sent.begin(), command == sent.end() ? command : command + 1);
+  };
+  const std::string status = "unit 1 FC03 read 0x0002-0x000A (position, status, alarm)";
+  const std::string command = "unit 1 FC16 write 0x0008 (command): 0x0001";
+  // 360 deg/s and 3600 deg/s^2 at 1000 counts/deg: 360000 = 0x00057E40, 3600000 = 0x0036EE80.
+  const std::string motion = "unit 1 FC16 write 0x0004-0x0007 (speed): 0x0005 0x7E40 0x0036 0xEE80";
+  EXPECT_EQ(move_requests(10.0),
+            (std::vector<std::string>{
+                status, "unit 1 FC16 write 0x0000-0x0001 (target): 0x0000 0x2710", motion, command}));
+  EXPECT_EQ(move_requests(20.0),
+            (std::vector<std::string>{
+                status, "unit 1 FC16 write 0x0000-0x0001 (target): 0x0000 0x4E20", command}));
+  // A drive that lost its motion settings (here another client wrote its own): written again.
+  ci::ModbusStage other("other", ci::parse_modbus_uri(fake.uri(1)), ci::generic_profile(),
+                        fast_options());
+  other.set_motion(90.0, 900.0);
+  other.write_motion();
+  EXPECT_EQ(move_requests(30.0),
+            (std::vector<std::string>{
+                status, "unit 1 FC16 write 0x0000-0x0001 (target): 0x0000 0x7530", motion, command}));
+  EXPECT_EQ(move_requests(25.0).size(), 3u);
+  // New motion settings (the sequence's): written with the next move, once.
+  stage.set_motion(180.0, 1800.0);
+  EXPECT_EQ(move_requests(15.0),
+            (std::vector<std::string>{
+                status, "unit 1 FC16 write 0x0000-0x0001 (target): 0x0000 0x3A98",
+                "unit 1 FC16 write 0x0004-0x0007 (speed): 0x0002 0xBF20 0x001B 0x7740", command}));
+  EXPECT_EQ(move_requests(5.0).size(), 3u);
+}
+
+// oriental-az's direct-data block holds the speed: it stays one write of the whole block (with
+// the trigger that starts the move), every move.
+TEST(ModbusStage, OrientalAzWritesItsWholeBlockEveryMove) {
+  FakeStage fake(FakeStage::Link::tcp, ci::oriental_az_profile());
+  auto log = std::make_shared<ci::WireLog>();
+  ci::ModbusStage stage("index", ci::parse_modbus_uri(fake.uri(1)), ci::oriental_az_profile(),
+                        fast_options(), nullptr, log);
+  stage.home();
+  for (const double deg : {10.0, 20.0}) {
+    (void)log->take();
+    (void)stage.move_to(deg);
+    int block = 0, writes = 0;
+    for (const auto& e : log->take()) {
+      if (e.direction != ci::WireDirection::sent || e.text.find("FC16") == std::string::npos)
+        continue;
+      ++writes;
+      block += e.text.rfind("unit 1 FC16 write 0x0058-0x0067 (data_number):", 0) == 0;
+    }
+    EXPECT_EQ(block, 1) << deg;
+    EXPECT_EQ(writes, 1) << deg;
+  }
+}
+
 // issue 9 §2: after a link loss, the refused reconnects must not hide what went wrong first.
 TEST(ModbusStage, ALostLinkKeepsItsFirstErrorBesideTheRefusedReconnects) {
   FakeStage fake(FakeStage::Link::tcp, ci::generic_profile());

@@ -99,6 +99,9 @@ TEST(GenericProfile, MoveWritesSkipReadOnlyPosition) {
   ASSERT_EQ(writes.size(), 2u);
   EXPECT_EQ(writes[0], (ci::RegisterWrite{0, {0xFFFE, 0xA070}}));
   EXPECT_EQ(writes[1], (ci::RegisterWrite{4, {0, 10000, 0, 50000}}));
+  // Without the motion registers (the drive holds them): the target alone.
+  EXPECT_EQ(p.move_writes(-90000, 10000, 50000, false),
+            (std::vector<ci::RegisterWrite>{{0, {0xFFFE, 0xA070}}}));
   EXPECT_EQ(p.counts_from_deg(-90.0), -90000);
   EXPECT_EQ(p.counts_from_deg(0.0004), 0);
   EXPECT_EQ(p.counts_from_deg(0.0006), 1);

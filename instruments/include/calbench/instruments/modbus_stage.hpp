@@ -52,6 +52,10 @@ struct StageState {
   std::int64_t position_counts = 0;
   double position_deg = 0.0;
   std::int64_t alarm_code = 0;
+  // The speed, acceleration and deceleration registers as the drive reads them back, when the
+  // one request for position, status and alarm spans them (generic: 0x0002-0x000A holds
+  // 0x0004-0x0007); nullopt otherwise.
+  std::optional<std::int64_t> speed_counts, acceleration_counts, deceleration_counts;
 };
 
 struct MoveResult {

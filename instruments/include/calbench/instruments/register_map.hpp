@@ -131,10 +131,13 @@ struct RegisterMapProfile {
   std::uint32_t encode_status(const StageStatus& status) const;  // unset flags are 0
 
   // The writes that start a move, grouped into runs of consecutive registers (FC16 at most
-  // 123 registers each): oriental-az's whole direct-data block is one write.
+  // 123 registers each): oriental-az's whole direct-data block is one write. Without
+  // `with_motion`, the speed, acceleration and deceleration are left out (for a drive that
+  // reads back holding them already): the target and the move constants only.
   std::vector<RegisterWrite> move_writes(std::int64_t target_counts,
                                          std::int64_t speed_counts_per_s,
-                                         std::int64_t accel_counts_per_s2) const;
+                                         std::int64_t accel_counts_per_s2,
+                                         bool with_motion = true) const;
 
   // Lowest and one past the highest address any field uses (the server's mapping).
   std::uint16_t first_address() const;
