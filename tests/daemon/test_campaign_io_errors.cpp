@@ -39,7 +39,9 @@ TEST(EngineIoErrors, ARunFileThatCannotBeWrittenFailsTheRunAndTheJournalSaysSo) 
   EXPECT_EQ(records.back()["state"], "failed");
   EXPECT_EQ(state_from_journal(typed(records)), s.state);
   EXPECT_EQ(temporaries(r.dir), std::vector<std::string>{}) << "no stray temporary";
-  EXPECT_EQ(r.records_of("reading").size(), 5u) << "the journaled readings stay";
+  // The fifth row's failure is seen once the sixth reading is journaled (the engine waits for
+  // the previous row after a reading's journal record, issue 10): six readings, all kept.
+  EXPECT_EQ(r.records_of("reading").size(), 6u) << "the journaled readings stay";
   // The failed run resumes and completes.
   EXPECT_EQ(r.run(true).state, RunState::completed);
   EXPECT_EQ(r.times_measured().size(), 18u);
