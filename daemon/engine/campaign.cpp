@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <fstream>
+#include <ostream>
 
 #include "bench_io.hpp"
 #include "calbench/jsonio/parse.hpp"
@@ -745,7 +746,7 @@ records::BenchSetup Campaign::bench_setup() const {
 void Campaign::finish(RunState state, std::string error) {
   const auto also = [&](const std::string& what) { error += (error.empty() ? "" : "; ") + what; };
   std::optional<json> calibration;
-  std::string csv;
+  TextSource csv = [](const TextSink&) {};  // the journal could not be read: no readings
   ReportData report;
   try {
     // Every queued row appended and every sweep calibration journaled first.
@@ -755,9 +756,14 @@ void Campaign::finish(RunState state, std::string error) {
       // Journaled by the end record's attempt below, which says so.
     }
     // readings.csv was appended row by row; only an append that failed leaves it to rebuild.
-    JournalDerived derived = derive_from_journal(dir_ / "journal.jsonl");
-    if (derived_->csv_error()) write_atomically(dir_ / "readings.csv", derived.readings_csv);
-    csv = std::move(derived.readings_csv);
+    // Its text (and the report's copy of it) is streamed from the journal, never held whole.
+    JournalDerived derived = derive_from_journal(
+        dir_ / "journal.jsonl", DeriveOptions{.readings_csv = false, .calibration_rows = false});
+    csv = readings_csv_source(dir_ / "journal.jsonl", derived);
+    if (derived_->csv_error())
+      write_atomically(dir_ / "readings.csv", [&](std::ostream& out) {
+        csv([&](std::string_view piece) { out << piece; });
+      });
     report = report_data(std::move(derived));
     // The last sweep's calibration is the run's when nothing was measured after it (the same
     // rows give the same numbers: the Monte Carlo is seeded).
@@ -787,7 +793,9 @@ void Campaign::finish(RunState state, std::string error) {
   };
   try {
     write_run_json();
-    write_atomically(dir_ / "report.html", report_html(run, csv, calibration, report));
+    write_atomically(dir_ / "report.html", [&](std::ostream& out) {
+      write_report_html(out, run, csv, calibration, report);
+    });
   } catch (const std::exception& e) {
     if (state == RunState::completed) state = RunState::failed;
     also(std::string("cannot write the run's files: ") + e.what());

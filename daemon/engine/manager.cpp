@@ -7,6 +7,7 @@
 #include <fstream>
 #include <random>
 #include <set>
+#include <sstream>
 #include <tuple>
 
 #include "bench_check.hpp"
@@ -907,11 +908,15 @@ std::optional<std::string> Manager::run_file(const std::string& id, const std::s
     if (!running(id) && summary_of(id).contains("damaged")) return std::nullopt;
     try {
       const json run = jsonio::parse_or_discarded(slurp(dir / "run.json").value_or("{}"));
-      JournalDerived derived = derive_from_journal(dir / "journal.jsonl");
+      JournalDerived derived =
+          derive_from_journal(dir / "journal.jsonl", DeriveOptions{.readings_csv = false});
       const auto calibration =
           calibrate_rows(derived.calibration_rows, calibration_options_for_run(run));
-      const std::string csv = std::move(derived.readings_csv);
-      return report_html(run, csv, calibration, report_data(std::move(derived)));
+      derived.calibration_rows = {};
+      const TextSource csv = readings_csv_source(dir / "journal.jsonl", derived);
+      std::ostringstream page;
+      write_report_html(page, run, csv, calibration, report_data(std::move(derived)));
+      return std::move(page).str();
     } catch (const std::exception&) {
       return std::nullopt;
     }

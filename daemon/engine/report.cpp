@@ -8,7 +8,9 @@
 #include <cmath>
 #include <map>
 #include <numbers>
+#include <ostream>
 #include <sstream>
+#include <string_view>
 
 #include "calbench/calibration/noise.hpp"
 #include "calbench/calibration/uncertainty.hpp"
@@ -19,7 +21,7 @@ namespace {
 
 using nlohmann::json;
 
-std::string escape(const std::string& s) {
+std::string escape(std::string_view s) {
   std::string out;
   for (char c : s) {
     switch (c) {
@@ -43,6 +45,29 @@ std::string escape(const std::string& s) {
     }
   }
   return out;
+}
+
+// escape(s) onto the stream, a run of plain characters at a time.
+void write_escaped(std::ostream& out, std::string_view s) {
+  std::size_t plain = 0;
+  for (std::size_t i = 0; i < s.size(); ++i) {
+    const char c = s[i];
+    if (c != '<' && c != '>' && c != '&' && c != '"' && c != '\'') continue;
+    out.write(s.data() + plain, std::streamsize(i - plain));
+    out << escape(s.substr(i, 1));
+    plain = i + 1;
+  }
+  out.write(s.data() + plain, std::streamsize(s.size() - plain));
+}
+
+const json empty_object = json::object(), empty_array = json::array();
+
+// j.value(key, fallback) without the copy: a calibration's residuals grow with the run, and
+// the page reads them several times.
+const json& member(const json& j, const char* key, const json& fallback) {
+  if (!j.is_object()) (void)j.value(key, json());  // throws as value() does
+  const auto it = j.find(key);
+  return it == j.end() ? fallback : *it;
 }
 
 std::string fmt(double v, const char* pattern = "%.6g") {
@@ -356,7 +381,7 @@ MeterConditions meter_conditions(const ReportData& data, const json& meter, cons
 // K1 (with U), the three-axis models' offset and diagonal sensitivity (u, fit only), the norm
 // model's bias and scale; and the values Smelko et al. publish for their own sensor.
 std::string paper_tables(const json& cal) {
-  const json axes = cal.value("axes", json::object());
+  const json& axes = member(cal, "axes", empty_object);
   const json matrix = cal.value("matrix", json()), extended = cal.value("matrix_extended", json());
   const json norm = cal.value("norm", json());
   const double published[2][3] = {{8.58, 8.47, 8.65}, {1.58, 1.62, 1.66}};
@@ -370,10 +395,10 @@ std::string paper_tables(const json& cal) {
          "order</th><th>gravity-norm model</th><th>Smelko et al., their sensor</th></tr>";
     for (int c = 0; c < 3; ++c) {
       const std::string name(1, char('X' + c));
-      const json a = axes.value(name, json::object());
-      const json paper = a.value("paper", json::object());
-      const json t = a.value("tumble", json::object());
-      const json b = t.value("uncertainty_budget", json::object());
+      const json& a = member(axes, name.c_str(), empty_object);
+      const json& paper = member(a, "paper", empty_object);
+      const json& t = member(a, "tumble", empty_object);
+      const json& b = member(t, "uncertainty_budget", empty_object);
       const char* key = additive ? "bias_v" : "scale_factor_v_per_g";
       const auto item = [](const json& j, int i) {
         return j.is_array() && std::size_t(i) < j.size() ? j[std::size_t(i)] : json();
@@ -410,7 +435,7 @@ std::string paper_tables(const json& cal) {
 
 // Every number of calibration.json by its JSON pointer, %.10g: the annex that makes the page a
 // complete record of the calibration (the tables above round as GUM 7.2.6).
-void flatten_numbers(const json& j, const std::string& pointer, std::ostringstream& out) {
+void flatten_numbers(const json& j, const std::string& pointer, std::ostream& out) {
   if (j.is_object()) {
     for (const auto& [key, value] : j.items()) flatten_numbers(value, pointer + "/" + key, out);
   } else if (j.is_array()) {
@@ -662,9 +687,8 @@ std::string noise_section(const json& run, const ReportData& data) {
 
 }  // namespace
 
-std::string report_html(const json& run, const std::string& csv_text,
-                        const std::optional<json>& calibration, const ReportData& data) {
-  std::ostringstream h;
+void write_report_html(std::ostream& h, const json& run, const TextSource& csv,
+                       const std::optional<json>& calibration, const ReportData& data) {
   const json seq = run.value("sequence", json::object());
   const json meta = seq.value("metadata", json::object());
   const json meter = seq.value("meter", json::object());
@@ -754,7 +778,7 @@ std::string report_html(const json& run, const std::string& csv_text,
       h << "<p>No calibration yet: no sweep has completed.</p>";
   } else {
     const json& cal = *calibration;
-    const json axes = cal.value("axes", json::object());
+    const json& axes = member(cal, "axes", empty_object);
     if (cal.value("partial", false))
       h << "<p class='partial'><strong>partial: " << cal.value("positions_used", 0) << " of "
         << cal.value("positions_planned", 0)
@@ -771,7 +795,7 @@ std::string report_html(const json& run, const std::string& csv_text,
     h << "<h2>Results</h2><p>Values &plusmn; expanded uncertainty U (95 %, coverage factor k); "
          "g is the local gravity";
     for (const auto& [axis, a] : axes.items()) {
-      const json b = a.value("tumble", json::object()).value("uncertainty_budget", json::object());
+      const json& b = member(member(a, "tumble", empty_object), "uncertainty_budget", empty_object);
       if (b.contains("local_gravity_m_s2")) {
         h << ", " << fmt(b.at("local_gravity_m_s2").get<double>(), "%.7g") << " m/s&sup2; ("
           << escape(b.value("gravity_source", "")) << ")";
@@ -784,10 +808,10 @@ std::string report_html(const json& run, const std::string& csv_text,
          "<th>d_o, rad</th><th>K_ip, g/g&sup2;</th><th>residual RMS, V</th><th>lack of fit</th>"
          "</tr>";
     for (const auto& [axis, a] : axes.items()) {
-      const json paper = a.value("paper", json::object());
-      const json t = a.value("tumble", json::object());
-      const json u = t.value("uncertainty", json::object());
-      const json b = t.value("uncertainty_budget", json::object());
+      const json& paper = member(a, "paper", empty_object);
+      const json& t = member(a, "tumble", empty_object);
+      const json& u = member(t, "uncertainty", empty_object);
+      const json& b = member(t, "uncertainty_budget", empty_object);
       const auto cell = [&](const char* key) {
         return budget_cell(t.value(key, json()), u.value(key, json()), b.value(key, json()));
       };
@@ -805,7 +829,7 @@ std::string report_html(const json& run, const std::string& csv_text,
     }
     h << "</table>";
     for (const auto& [axis, a] : axes.items()) {
-      const json t = a.value("tumble", json::object());
+      const json& t = member(a, "tumble", empty_object);
       if (t.contains("pendulous_direction") && t.at("pendulous_direction").is_array()) {
         const json& d = t.at("pendulous_direction");
         h << "<p>Axis " << escape(axis) << ": pendulous direction ("
@@ -823,7 +847,7 @@ std::string report_html(const json& run, const std::string& csv_text,
     bool any_budget = false;
     std::ostringstream budgets;
     for (const auto& [axis, a] : axes.items()) {
-      const json b = a.value("tumble", json::object()).value("uncertainty_budget", json::object());
+      const json& b = member(member(a, "tumble", empty_object), "uncertainty_budget", empty_object);
       for (const auto& [key, pb] : b.items()) {
         if (!pb.is_object()) continue;
         any_budget = true;
@@ -867,7 +891,7 @@ std::string report_html(const json& run, const std::string& csv_text,
       if (!a.contains("tumble")) continue;
       const json& t = a["tumble"];
       std::vector<double> x, u, r;
-      for (const auto& p : t.value("residuals", json::array())) {
+      for (const auto& p : member(t, "residuals", empty_array)) {
         x.push_back(p.value("angle_deg", 0.0));
         u.push_back(p.value("output_v", 0.0));
         r.push_back(p.value("residual_v", 0.0) * 1e6);
@@ -898,7 +922,7 @@ std::string report_html(const json& run, const std::string& csv_text,
       }
       Series flagged;
       flagged.kind = "flagged";
-      for (const json& o : t.value("outliers", json::array())) {
+      for (const json& o : member(t, "outliers", empty_array)) {
         if (!o.value("angle_deg", json()).is_number()) continue;
         const double angle = o.at("angle_deg").get<double>();
         for (std::size_t i = 0; i < x.size(); ++i)
@@ -934,15 +958,22 @@ std::string report_html(const json& run, const std::string& csv_text,
 
   h << noise_section(run, data);
   if (calibration) {
-    std::ostringstream rows;
-    flatten_numbers(*calibration, "", rows);
     h << "<h2>Annex: every figure of calibration.json</h2><details class='annex'><summary>by "
          "JSON pointer, 10 significant digits</summary><table><tr><th>pointer</th><th>value</th>"
-         "</tr>"
-      << rows.str() << "</table></details>";
+         "</tr>";
+    flatten_numbers(*calibration, "", h);
+    h << "</table></details>";
   }
-  h << "<h2>Readings</h2><details><summary>readings.csv</summary><pre>" << escape(csv_text)
-    << "</pre></details></body></html>\n";
+  h << "<h2>Readings</h2><details><summary>readings.csv</summary><pre>";
+  csv([&](std::string_view piece) { write_escaped(h, piece); });
+  h << "</pre></details></body></html>\n";
+}
+
+std::string report_html(const json& run, const std::string& csv_text,
+                        const std::optional<json>& calibration, const ReportData& data) {
+  std::ostringstream h;
+  write_report_html(
+      h, run, [&](const TextSink& sink) { sink(csv_text); }, calibration, data);
   return std::move(h).str();
 }
 

@@ -7,7 +7,9 @@
 #include <cerrno>
 #include <fstream>
 #include <map>
+#include <ostream>
 #include <sstream>
+#include <streambuf>
 #include <system_error>
 
 #include "calbench/calibration/calibrate.hpp"
@@ -43,6 +45,82 @@ void write_atomically(const std::filesystem::path& path, const std::string& cont
     if (n < 0 && errno == EINTR) continue;
     if (n < 0) fail(errno, fd);
     written += std::size_t(n);
+  }
+  if (::fdatasync(fd) != 0 && errno != EINVAL) fail(errno, fd);  // EINVAL: /dev/null and kin
+  if (::close(fd) != 0) fail(errno, -1);
+  if (::rename(temporary.c_str(), path.c_str()) != 0) fail(errno, -1);
+}
+
+namespace {
+
+// An ostream's buffer over a file descriptor, written 64 KiB at a time; the first write error
+// is kept (the stream then fails) for write_atomically to report.
+class FdBuffer : public std::streambuf {
+ public:
+  explicit FdBuffer(int fd) : fd_(fd), buffer_(std::size_t(1) << 16) { reset(); }
+  int error() const { return error_; }
+
+ protected:
+  int_type overflow(int_type c) override {
+    if (!drain()) return traits_type::eof();
+    if (!traits_type::eq_int_type(c, traits_type::eof())) {
+      *pptr() = traits_type::to_char_type(c);
+      pbump(1);
+    }
+    return traits_type::not_eof(c);
+  }
+  int sync() override { return drain() ? 0 : -1; }
+
+ private:
+  void reset() { setp(buffer_.data(), buffer_.data() + buffer_.size()); }
+  bool drain() {
+    if (error_ != 0) return false;
+    const char* p = pbase();
+    std::size_t left = std::size_t(pptr() - pbase());
+    while (left > 0) {
+      const ssize_t n = ::write(fd_, p, left);
+      if (n < 0 && errno == EINTR) continue;
+      if (n < 0) {
+        error_ = errno;
+        return false;
+      }
+      p += n;
+      left -= std::size_t(n);
+    }
+    reset();
+    return true;
+  }
+
+  int fd_;
+  std::vector<char> buffer_;
+  int error_ = 0;
+};
+
+}  // namespace
+
+void write_atomically(const std::filesystem::path& path,
+                      const std::function<void(std::ostream&)>& write) {
+  const std::filesystem::path temporary = path.string() + ".tmp";
+  const auto fail = [&](int error, int fd) {
+    if (fd >= 0) ::close(fd);
+    ::unlink(temporary.c_str());
+    throw std::system_error(error, std::generic_category(), "cannot write " + path.string());
+  };
+  const int fd = ::open(temporary.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  if (fd < 0) fail(errno, -1);
+  {
+    FdBuffer buffer(fd);
+    std::ostream out(&buffer);
+    try {
+      write(out);
+    } catch (...) {
+      ::close(fd);
+      ::unlink(temporary.c_str());
+      throw;
+    }
+    out.flush();
+    if (buffer.error() != 0) fail(buffer.error(), fd);
+    if (!out) fail(EIO, fd);
   }
   if (::fdatasync(fd) != 0 && errno != EINVAL) fail(errno, fd);  // EINVAL: /dev/null and kin
   if (::close(fd) != 0) fail(errno, -1);
@@ -94,16 +172,20 @@ namespace {
 // may repeat none, and the last one journaled wins); dwell readings are kept whole for the
 // report's noise figures.
 struct Deriving {
+  DeriveOptions options;
   JournalDerived d;
   std::map<std::size_t, std::string> rows;
   std::map<std::size_t, calibration::Reading> calibration_rows;
+  std::optional<std::size_t> last_position;
 
   void add(const records::Record& record) {
     d.summary.add(record);
     const auto* r = record.get<records::Reading>();
     if (!r) return;
-    rows[r->position] = records::readings_csv_row(*r);
-    calibration_rows[r->position] = records::calibration_row(*r, 0);
+    if (last_position && r->position <= *last_position) d.readings_in_position_order = false;
+    last_position = r->position;
+    if (options.readings_csv) rows[r->position] = records::readings_csv_row(*r);
+    if (options.calibration_rows) calibration_rows[r->position] = records::calibration_row(*r, 0);
     if (r->dwell) {
       std::erase_if(d.dwell_readings,
                     [&](const records::Reading& o) { return o.position == r->position; });
@@ -125,13 +207,14 @@ struct Deriving {
 
   JournalDerived finish() && {
     d.bench = d.summary.bench;
-    d.readings_csv = std::string(records::readings_csv_header());
+    if (options.readings_csv) {
+      d.readings_csv = std::string(records::readings_csv_header());
+      for (const auto& [position, row] : rows) d.readings_csv += row;
+    }
     std::size_t line = 2;  // the header is line 1
-    for (auto& [position, row] : rows) {
-      d.readings_csv += row;
-      calibration::Reading c = calibration_rows.at(position);
-      c.source_line = line++;
-      d.calibration_rows.push_back(c);
+    for (auto& [position, row] : calibration_rows) {
+      row.source_line = line++;
+      d.calibration_rows.push_back(row);
     }
     return std::move(d);
   }
@@ -139,17 +222,50 @@ struct Deriving {
 
 }  // namespace
 
-JournalDerived derive_from_journal(const std::filesystem::path& journal) {
+JournalDerived derive_from_journal(const std::filesystem::path& journal, DeriveOptions options) {
   Deriving deriving;
+  deriving.options = options;
   records::JournalReader reader(journal);
   while (auto record = reader.next()) deriving.add(*record);
   return std::move(deriving).finish();
 }
 
-JournalDerived derive_from_records(std::span<const records::Record> records) {
+JournalDerived derive_from_records(std::span<const records::Record> records,
+                                   DeriveOptions options) {
   Deriving deriving;
+  deriving.options = options;
   for (const records::Record& record : records) deriving.add(record);
   return std::move(deriving).finish();
+}
+
+void stream_readings_csv(const std::filesystem::path& journal, const JournalDerived& derived,
+                         const TextSink& sink) {
+  if (!derived.readings_csv.empty()) return sink(derived.readings_csv);  // made already
+  sink(records::readings_csv_header());
+  std::map<std::size_t, std::string> rows;  // only when out of order: by position, last wins
+  records::JournalReader reader(journal);
+  for (std::size_t n = 0; n < derived.summary.records; ++n) {
+    const auto record = reader.next();
+    if (!record) break;
+    const auto* r = record->get<records::Reading>();
+    if (!r) continue;
+    if (derived.readings_in_position_order)
+      sink(records::readings_csv_row(*r));
+    else
+      rows[r->position] = records::readings_csv_row(*r);
+  }
+  for (const auto& [position, row] : rows) sink(row);
+}
+
+TextSource readings_csv_source(const std::filesystem::path& journal,
+                               const JournalDerived& derived) {
+  JournalDerived shape;  // what the second pass needs: no record, no row
+  shape.summary.records = derived.summary.records;
+  shape.readings_in_position_order = derived.readings_in_position_order;
+  shape.readings_csv = derived.readings_csv;
+  return [journal, shape = std::move(shape)](const TextSink& sink) {
+    stream_readings_csv(journal, shape, sink);
+  };
 }
 
 std::optional<nlohmann::json> calibrate_rows(std::span<const calibration::Reading> rows,

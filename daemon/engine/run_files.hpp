@@ -5,6 +5,8 @@
 #include <sys/types.h>
 
 #include <filesystem>
+#include <functional>
+#include <iosfwd>
 #include <map>
 #include <nlohmann/json.hpp>
 #include <optional>
@@ -45,13 +47,25 @@ struct SweptSums {
   std::optional<double> slope() const;
 };
 
+// What of a journal derive_from_journal keeps beside the summary: a run's end needs neither
+// text nor rows (readings.csv was appended row by row, and the engine has the rows), and each
+// grows with the run.
+struct DeriveOptions {
+  bool readings_csv = true;
+  bool calibration_rows = true;
+};
+
 // What the derived files need from a journal, read in one pass (record by record).
 struct JournalDerived {
   records::JournalSummary summary;
-  // The readings, one per position (the last journaled), in position order: readings.csv's rows.
+  // The readings, one per position (the last journaled), in position order: readings.csv's rows
+  // (DeriveOptions::readings_csv; else empty, and stream_readings_csv makes the same text).
   std::string readings_csv;
   std::vector<calibration::Reading>
       calibration_rows;  // readings.csv's rows as calibrate reads them
+  // Every reading's position above the one before (a plain run, or a resumed one): readings.csv
+  // is then the readings in journal order, and can be streamed in one more pass.
+  bool readings_in_position_order = true;
   // For the report: the configuration in effect and the dwell readings (with their samples).
   std::optional<records::BenchSetup> bench;
   std::vector<records::Reading> dwell_readings;
@@ -59,12 +73,28 @@ struct JournalDerived {
   bool any_sweep = false;
 };
 // Throws records::JournalError for a journal that cannot be read.
-JournalDerived derive_from_journal(const std::filesystem::path& journal);
+JournalDerived derive_from_journal(const std::filesystem::path& journal,
+                                   DeriveOptions options = {});
 // The same from records in memory (tests, a journal already read).
-JournalDerived derive_from_records(std::span<const records::Record> records);
+JournalDerived derive_from_records(std::span<const records::Record> records,
+                                   DeriveOptions options = {});
 
 // readings.csv text of readings, in the order given.
 std::string readings_csv_text(std::span<const records::Reading> readings);
+
+// Text handed over in pieces, in order: a file that grows with the run is written as it is made
+// rather than built in memory first.
+using TextSink = std::function<void(std::string_view)>;
+using TextSource = std::function<void(const TextSink&)>;
+
+// readings.csv of the journal as derive_from_journal(journal).readings_csv makes it, byte for
+// byte, streamed: a second pass over the journal's first `derived.summary.records` records (a
+// journal appended to meanwhile gives the same text). Only a journal whose readings are out of
+// position order has its rows held (by position) until the end.
+void stream_readings_csv(const std::filesystem::path& journal, const JournalDerived& derived,
+                         const TextSink& sink);
+// The same as a source, for report.html and write_atomically (copies what it needs).
+TextSource readings_csv_source(const std::filesystem::path& journal, const JournalDerived& derived);
 
 // Calibration JSON of readings.csv rows exactly as `calbench calibrate FILE --json` computes it;
 // nullopt (and the reason) when no method applies yet.
@@ -93,10 +123,19 @@ struct ReportData {
 };
 ReportData report_data(JournalDerived&& derived);
 
-// Self-contained HTML: figures as inline SVG, tables, the run's identity.
+// Self-contained HTML: figures as inline SVG, tables, the run's identity. Written as it is made:
+// the per-position tables (the annex, readings.csv) grow with the run.
+void write_report_html(std::ostream& out, const nlohmann::json& run, const TextSource& csv,
+                       const std::optional<nlohmann::json>& calibration, const ReportData& data);
+// The same page in memory (the live report over HTTP, tests).
 std::string report_html(const nlohmann::json& run, const std::string& csv_text,
                         const std::optional<nlohmann::json>& calibration, const ReportData& data);
 
+// Written beside and renamed, fdatasync'd first: a reader (or a crash) never sees half a file.
 void write_atomically(const std::filesystem::path& path, const std::string& contents);
+// The same for contents written to the stream as they are made (never held whole); an error of
+// `write` (an exception) or of the disk leaves the old file and no temporary.
+void write_atomically(const std::filesystem::path& path,
+                      const std::function<void(std::ostream&)>& write);
 
 }  // namespace calbench::daemon

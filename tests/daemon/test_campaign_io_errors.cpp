@@ -5,6 +5,7 @@
 #include <csignal>
 
 #include "calbench/records/journal.hpp"
+#include "engine/run_files.hpp"
 #include "fake_bench.hpp"
 
 namespace calbench::daemon::testing {
@@ -40,6 +41,10 @@ TEST(EngineIoErrors, ARunFileThatCannotBeWrittenFailsTheRunAndTheJournalSaysSo) 
   EXPECT_EQ(state_from_journal(typed(records)), s.state);
   EXPECT_EQ(temporaries(r.dir), std::vector<std::string>{}) << "no stray temporary";
   EXPECT_EQ(r.records_of("reading").size(), 5u) << "the journaled readings stay";
+  // readings.csv is rebuilt from the journal at the end (streamed), a file again.
+  EXPECT_FALSE(fs::is_symlink(r.dir / "readings.csv"));
+  EXPECT_EQ(slurp(r.dir / "readings.csv"),
+            derive_from_journal(r.dir / "journal.jsonl").readings_csv);
   // The failed run resumes and completes.
   EXPECT_EQ(r.run(true).state, RunState::completed);
   EXPECT_EQ(r.times_measured().size(), 18u);

@@ -1,0 +1,146 @@
+// The run's files that grow with it are written as they are made (report.html, a rebuilt
+// readings.csv): byte for byte what building them in memory gives.
+#include <gtest/gtest.h>
+
+#include <unistd.h>
+
+#include <ostream>
+#include <sstream>
+#include <system_error>
+
+#include "calbench/records/journal.hpp"
+#include "engine/run_files.hpp"
+#include "fake_bench.hpp"
+
+namespace calbench::daemon::testing {
+namespace {
+
+using nlohmann::json;
+
+std::string streamed_csv(const fs::path& journal, const JournalDerived& derived) {
+  std::string out;
+  stream_readings_csv(journal, derived, [&](std::string_view piece) { out += piece; });
+  return out;
+}
+
+// The value of a row of the report's identification table.
+std::string row_of(const std::string& html, const std::string& header) {
+  const std::string open = "<tr><th>" + header + "</th><td class='l'>";
+  const auto at = html.find(open);
+  if (at == std::string::npos) return "";
+  const auto from = at + open.size();
+  return html.substr(from, html.find("</td>", from) - from);
+}
+
+TEST(RunFilesStream, TheReportWrittenAtTheEndIsTheOneBuiltInMemoryByteForByte) {
+  EngineRun r("stream-report");
+  const RunSnapshot s = r.run();
+  ASSERT_EQ(s.state, RunState::completed) << s.last_error;
+  const fs::path journal = r.dir / "journal.jsonl";
+
+  // As the run's end made them before they were streamed: the journal's readings.csv text and
+  // the page in one string.
+  JournalDerived whole = derive_from_journal(journal);
+  const std::string csv = whole.readings_csv;
+  EXPECT_EQ(std::count(csv.begin(), csv.end(), '\n'), 19) << "the header and 18 rows";
+  EXPECT_EQ(slurp(r.dir / "readings.csv"), csv);
+  json run = json::parse(slurp(r.dir / "run.json"));
+  const std::string html = slurp(r.dir / "report.html");
+  // run.json is written again after the end record, with a later time.
+  ASSERT_FALSE(row_of(html, "ended").empty());
+  run["ended"] = row_of(html, "ended");
+  const json calibration = json::parse(slurp(r.dir / "calibration.json"));
+  const std::string in_memory = report_html(run, csv, calibration, report_data(std::move(whole)));
+  EXPECT_EQ(html.size(), in_memory.size());
+  EXPECT_TRUE(html == in_memory) << "report.html differs from the page built in memory";
+  // It holds the per-position tables that grow with the run: every reading, every residual.
+  EXPECT_NE(html.find("<pre>" + csv.substr(0, csv.find('\n'))), std::string::npos);
+  EXPECT_NE(html.find("/axes/X/tumble/residuals/5/residual_v"), std::string::npos);
+
+  // The same streamed by hand from a journal read without its rows.
+  const JournalDerived lean =
+      derive_from_journal(journal, DeriveOptions{.readings_csv = false, .calibration_rows = false});
+  EXPECT_TRUE(lean.readings_csv.empty());
+  EXPECT_TRUE(lean.calibration_rows.empty());
+  EXPECT_TRUE(lean.readings_in_position_order);
+  EXPECT_EQ(streamed_csv(journal, lean), csv);
+  const fs::path copy = r.dir / "report-copy.html";
+  write_atomically(copy, [&](std::ostream& out) {
+    write_report_html(out, run, readings_csv_source(journal, lean), calibration,
+                      report_data(derive_from_journal(journal)));
+  });
+  EXPECT_TRUE(slurp(copy) == in_memory);
+}
+
+TEST(RunFilesStream, ReadingsOutOfPositionOrderStreamAsTheLastOfEachPositionInPositionOrder) {
+  EngineRun r("stream-order");
+  ASSERT_EQ(r.run().state, RunState::completed);
+  const fs::path journal = r.dir / "journal.jsonl";
+  // A journal whose readings came out of order, one position twice (the last one counts).
+  const records::JournalContents contents = records::read_journal(journal);
+  std::vector<records::Record> shuffled;
+  for (const records::Record& record : contents.records)
+    if (!record.get<records::Reading>()) shuffled.push_back(record);
+  std::vector<records::Record> readings;
+  for (const records::Record& record : contents.records)
+    if (record.get<records::Reading>()) readings.push_back(record);
+  ASSERT_EQ(readings.size(), 18u);
+  for (std::size_t k = readings.size(); k-- > 0;) shuffled.push_back(readings[k]);
+  records::Record again = readings[4];
+  std::get<records::Reading>(again.body).channels[0]->samples_v.at(0) += 0.125;
+  shuffled.push_back(again);
+  const fs::path out_of_order = r.dir / "shuffled.jsonl";
+  {
+    records::JournalWriter writer(out_of_order);
+    for (const records::Record& record : shuffled) writer.append(record);
+  }
+  const JournalDerived whole = derive_from_journal(out_of_order);
+  EXPECT_FALSE(whole.readings_in_position_order);
+  EXPECT_EQ(whole.readings_csv, derive_from_records(shuffled).readings_csv);
+  EXPECT_NE(whole.readings_csv, slurp(r.dir / "readings.csv")) << "position 4 changed";
+  const JournalDerived lean = derive_from_journal(out_of_order, DeriveOptions{false, false});
+  EXPECT_EQ(streamed_csv(out_of_order, lean), whole.readings_csv);
+
+  // Records appended after the journal was read are not in its text.
+  {
+    records::JournalWriter writer(out_of_order);
+    writer.append(readings[2]);
+  }
+  EXPECT_EQ(streamed_csv(out_of_order, lean), whole.readings_csv);
+}
+
+TEST(RunFilesStream, AStreamedFileThatCannotBeWrittenLeavesTheOldOneAndNoTemporary) {
+  const fs::path dir =
+      fs::temp_directory_path() / ("calbench-stream-write-" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  const fs::path path = dir / "report.html";
+  write_atomically(path, std::string("old\n"));
+  const std::string big(300000, 'x');  // more than the stream's buffer
+  // The disk is full: the error names the file.
+  fs::create_symlink("/dev/full", dir / "report.html.tmp");
+  try {
+    write_atomically(path, [&](std::ostream& out) { out << big; });
+    ADD_FAILURE() << "no error on a full disk";
+  } catch (const std::system_error& e) {
+    EXPECT_EQ(e.code().value(), ENOSPC);
+    EXPECT_NE(std::string(e.what()).find(path.string()), std::string::npos) << e.what();
+  }
+  EXPECT_EQ(slurp(path), "old\n");
+  EXPECT_FALSE(fs::exists(fs::symlink_status(dir / "report.html.tmp")));
+  // The writer fails half-way: its error comes out, the old file stays.
+  EXPECT_THROW(write_atomically(path,
+                                [&](std::ostream& out) {
+                                  out << big;
+                                  throw std::runtime_error("no calibration");
+                                }),
+               std::runtime_error);
+  EXPECT_EQ(slurp(path), "old\n");
+  EXPECT_FALSE(fs::exists(dir / "report.html.tmp"));
+  write_atomically(path, [&](std::ostream& out) { out << big << "\n"; });
+  EXPECT_EQ(slurp(path), big + "\n");
+  fs::remove_all(dir);
+}
+
+}  // namespace
+}  // namespace calbench::daemon::testing
