@@ -93,6 +93,12 @@ std::string headline(const json& calibration, const std::string& axis) {
   return out.empty() ? "no constants for " + axis : out;
 }
 
+bool is_engine_event(const std::string& type) {
+  for (const char* t : {"progress", "reading", "state", "calibration", "prompt", "fault"})
+    if (type == t) return true;
+  return false;
+}
+
 bool is_terminal(const std::string& s) {
   return s == "completed" || s == "aborted" || s == "failed" || s == "interrupted";
 }
@@ -104,7 +110,9 @@ std::string step_text(const std::optional<std::size_t>& step) {
 }  // namespace
 
 std::vector<LogLine> RunLogFormatter::lines_for(const Event& e) {
+  if (is_engine_event(e.type)) return engine_event_lines(e);
   std::vector<LogLine> out;
+  // The manager's own events (submitted, started, queue: README "HTTP API").
   const json d = e.data();
   if (!d.is_object()) return out;
   if (e.type == "queue") {
@@ -115,7 +123,6 @@ std::vector<LogLine> RunLogFormatter::lines_for(const Event& e) {
   if (id.empty()) return out;
   RunSeen& run = runs_[id];
   const std::string who = "run " + id;
-  if (const auto step = count_of(d, "step")) run.step = step;
 
   if (e.type == "submitted") {
     run.total = count_of(d, "total_positions").value_or(run.total);
@@ -146,86 +153,120 @@ std::vector<LogLine> RunLogFormatter::lines_for(const Event& e) {
           {LogLevel::info, d.value("resume", false)
                                ? who + " resuming at " + progress
                                : who + " started: " + std::to_string(run.total) + " positions"});
-  } else if (e.type == "state") {
-    const std::string s = text_of(d, "state");
-    const std::string before = run.state;
-    run.state = s;
-    if (is_terminal(s)) {
-      const std::string error = text_of(d, "error");
-      std::string line = who + " ended " + s + " after " + std::to_string(run.done) + "/" +
-                         std::to_string(run.total) + " positions";
-      if (!error.empty()) line += ": " + error;
-      out.push_back({s == "failed"        ? LogLevel::error
-                     : s == "interrupted" ? LogLevel::warning
-                                          : LogLevel::info,
-                     line});
-      if (active_ == id) active_.clear();
-      runs_.erase(id);  // nothing more comes for it, unless it is resumed (a new "started")
-    } else if (s == "paused") {
-      out.push_back({LogLevel::info, who + " paused at " + std::to_string(run.done) + "/" +
-                                         std::to_string(run.total) + " positions (" +
-                                         step_text(run.step) + ")"});
-    } else if (before == "paused") {
-      out.push_back({LogLevel::info, who + " resumed (" + step_text(run.step) + ")"});
-    } else if (before == "waiting-for-operator") {
-      out.push_back({LogLevel::info, who + " acknowledged by the operator (" +
-                                         step_text(run.prompt_step ? run.prompt_step : run.step) +
-                                         "), going on"});
-    }
-  } else if (e.type == "prompt") {
-    run.prompt_step = run.step;
-    out.push_back({LogLevel::info, who + " waits for the operator (" + step_text(run.step) +
-                                       "): " + text_of(d, "message")});
-  } else if (e.type == "reading") {
-    const std::string axis = text_of(d, "axis");
-    if (const auto step = count_of(d, "step"); step && !axis.empty()) run.step_axis[*step] = axis;
-    run.position = axis.empty() ? "dwell" : axis;
-    if (const auto angle = number_of(d, "angle_deg"); angle && !axis.empty())
-      run.position += " " + number_text(*angle) + " deg";
-    const auto position = count_of(d, "position");
-    out.push_back({LogLevel::debug, who + " position " +
-                                        (position ? std::to_string(*position) : std::string("?")) +
-                                        " (" + step_text(run.step) + "): " + run.position});
-  } else if (e.type == "progress") {
-    run.done = count_of(d, "done").value_or(run.done);
-    run.total = count_of(d, "total").value_or(run.total);
-    run.eta_s = number_of(d, "eta_s");
-  } else if (e.type == "calibration") {
-    std::string axis;
-    if (run.step)
-      if (const auto it = run.step_axis.find(*run.step); it != run.step_axis.end())
-        axis = it->second;
-    const json calibration = d.contains("calibration") ? d["calibration"] : json(nullptr);
-    // The positions the sweep's calibration used (it comes back while the engine measures on):
-    // a partial calibration says how many, a whole one used them all.
-    std::size_t used = run.done;
-    if (calibration.is_object())
-      used = calibration.value("partial", false)
-                 ? count_of(calibration, "positions_used").value_or(run.done)
-                 : run.total;
-    std::string line = who + " sweep complete (" + step_text(run.step) +
-                       (axis.empty() ? "" : ", axis " + axis) + ", " + std::to_string(used) + "/" +
-                       std::to_string(run.total) + " positions): ";
-    line += calibration.is_null() ? std::string("not computed") : headline(calibration, axis);
-    out.push_back({LogLevel::info, line});
-  } else if (e.type == "fault") {
-    // Every failed attempt of an instrument exchange; one with a retry is a warning, the
-    // attempt after which the engine gives up an error (the run's end follows).
-    const std::string instrument = text_of(d, "instrument");
-    const std::string command = text_of(d, "command");
-    const double retry_in_s = number_of(d, "retry_in_s").value_or(0);
-    std::string line = who + " fault: " + (instrument.empty() ? "bench" : instrument) +
-                       (command.empty() ? "" : " (" + command + ")") + " during " +
-                       text_of(d, "phase") + ", attempt " +
-                       std::to_string(count_of(d, "attempt").value_or(1)) + ": " +
-                       text_of(d, "error");
-    if (retry_in_s > 0)
-      line += "; retrying in " + seconds_text(retry_in_s);
-    else
-      line += "; not retried";
-    out.push_back({retry_in_s > 0 ? LogLevel::warning : LogLevel::error, line});
   }
   return out;
+}
+
+// The engine's events are records (records/events.hpp): read as their types, never by key.
+std::vector<LogLine> RunLogFormatter::engine_event_lines(const Event& e) {
+  std::vector<LogLine> out;
+  records::EventBody event;
+  try {
+    event = records::event_from_json(e.type, e.data());
+  } catch (const std::exception& error) {  // RecordError, or text that is not JSON
+    out.push_back({LogLevel::warning,
+                   "a " + e.type + " event of the wrong shape is not logged: " + error.what()});
+    return out;
+  }
+  const std::string id = std::visit([](const auto& typed) { return typed.run; }, event);
+  if (id.empty()) return out;
+  RunSeen& run = runs_[id];
+  std::visit([&](const auto& typed) { engine_lines("run " + id, run, typed, out); }, event);
+  if (const auto* state = std::get_if<records::StateEvent>(&event);
+      state && is_terminal(state->state)) {
+    if (active_ == id) active_.clear();
+    runs_.erase(id);  // nothing more comes for it, unless it is resumed (a new "started")
+  }
+  return out;
+}
+
+void RunLogFormatter::engine_lines(const std::string& who, RunSeen& run,
+                                   const records::StateEvent& e, std::vector<LogLine>& out) {
+  if (e.step) run.step = e.step;
+  const std::string before = run.state;
+  run.state = e.state;
+  if (is_terminal(e.state)) {
+    std::string line = who + " ended " + e.state + " after " + std::to_string(run.done) + "/" +
+                       std::to_string(run.total) + " positions";
+    if (e.error && !e.error->empty()) line += ": " + *e.error;
+    out.push_back({e.state == "failed"        ? LogLevel::error
+                   : e.state == "interrupted" ? LogLevel::warning
+                                              : LogLevel::info,
+                   line});
+  } else if (e.state == "paused") {
+    out.push_back({LogLevel::info, who + " paused at " + std::to_string(run.done) + "/" +
+                                       std::to_string(run.total) + " positions (" +
+                                       step_text(run.step) + ")"});
+  } else if (before == "paused") {
+    out.push_back({LogLevel::info, who + " resumed (" + step_text(run.step) + ")"});
+  } else if (before == "waiting-for-operator") {
+    out.push_back({LogLevel::info, who + " acknowledged by the operator (" +
+                                       step_text(run.prompt_step ? run.prompt_step : run.step) +
+                                       "), going on"});
+  }
+}
+
+void RunLogFormatter::engine_lines(const std::string& who, RunSeen& run,
+                                   const records::PromptEvent& e, std::vector<LogLine>& out) {
+  run.step = e.step;
+  run.prompt_step = run.step;
+  out.push_back({LogLevel::info,
+                 who + " waits for the operator (" + step_text(run.step) + "): " + e.message});
+}
+
+void RunLogFormatter::engine_lines(const std::string& who, RunSeen& run,
+                                   const records::ReadingEvent& e, std::vector<LogLine>& out) {
+  run.step = e.step;
+  const std::string axis = e.axis ? std::string(1, calibration::name_of(*e.axis)) : std::string();
+  if (!axis.empty()) run.step_axis[e.step] = axis;
+  run.position = axis.empty() ? "dwell" : axis;
+  if (e.angle_deg && !axis.empty()) run.position += " " + number_text(*e.angle_deg) + " deg";
+  out.push_back({LogLevel::debug, who + " position " + std::to_string(e.position) + " (" +
+                                      step_text(run.step) + "): " + run.position});
+}
+
+void RunLogFormatter::engine_lines(const std::string&, RunSeen& run,
+                                   const records::ProgressEvent& e, std::vector<LogLine>&) {
+  if (e.step) run.step = e.step;
+  run.done = e.done;
+  run.total = e.total;
+  run.eta_s = e.eta_s;
+}
+
+void RunLogFormatter::engine_lines(const std::string& who, RunSeen& run,
+                                   const records::CalibrationEvent& e, std::vector<LogLine>& out) {
+  run.step = e.step;
+  std::string axis;
+  if (const auto it = run.step_axis.find(e.step); it != run.step_axis.end()) axis = it->second;
+  const json& calibration = e.calibration;
+  // The positions the sweep's calibration used (it comes back while the engine measures on):
+  // a partial calibration says how many, a whole one used them all.
+  std::size_t used = run.done;
+  if (calibration.is_object())
+    used = calibration.value("partial", false)
+               ? count_of(calibration, "positions_used").value_or(run.done)
+               : run.total;
+  std::string line = who + " sweep complete (" + step_text(run.step) +
+                     (axis.empty() ? "" : ", axis " + axis) + ", " + std::to_string(used) + "/" +
+                     std::to_string(run.total) + " positions): ";
+  line += calibration.is_null() ? std::string("not computed") : headline(calibration, axis);
+  out.push_back({LogLevel::info, line});
+}
+
+// Every failed attempt of an instrument exchange; one with a retry is a warning, the attempt
+// after which the engine gives up an error (the run's end follows).
+void RunLogFormatter::engine_lines(const std::string& who, RunSeen& run,
+                                   const records::FaultEvent& e, std::vector<LogLine>& out) {
+  const records::InstrumentFault& f = e.fault;
+  if (f.step) run.step = f.step;
+  std::string line = who + " fault: " + (f.instrument.empty() ? "bench" : f.instrument) +
+                     (f.command.empty() ? "" : " (" + f.command + ")") + " during " + f.phase +
+                     ", attempt " + std::to_string(f.attempt > 0 ? f.attempt : 1) + ": " + f.error;
+  if (f.retry_in_s > 0)
+    line += "; retrying in " + seconds_text(f.retry_in_s);
+  else
+    line += "; not retried";
+  out.push_back({f.retry_in_s > 0 ? LogLevel::warning : LogLevel::error, line});
 }
 
 std::string RunLogFormatter::status() const {

@@ -44,6 +44,20 @@ class RunLogFormatter {
     std::string position;  // "X 110 deg", "dwell"
     std::map<std::size_t, std::string> step_axis;
   };
+  std::vector<LogLine> engine_event_lines(const Event& event);
+  // One per engine event type (records/events.hpp), appending its lines.
+  void engine_lines(const std::string& who, RunSeen& run, const records::StateEvent& e,
+                    std::vector<LogLine>& out);
+  void engine_lines(const std::string& who, RunSeen& run, const records::PromptEvent& e,
+                    std::vector<LogLine>& out);
+  void engine_lines(const std::string& who, RunSeen& run, const records::ReadingEvent& e,
+                    std::vector<LogLine>& out);
+  void engine_lines(const std::string& who, RunSeen& run, const records::ProgressEvent& e,
+                    std::vector<LogLine>& out);
+  void engine_lines(const std::string& who, RunSeen& run, const records::CalibrationEvent& e,
+                    std::vector<LogLine>& out);
+  void engine_lines(const std::string& who, RunSeen& run, const records::FaultEvent& e,
+                    std::vector<LogLine>& out);
   std::map<std::string, RunSeen> runs_;
   std::string active_;  // the run that holds the bench, empty when idle
   std::size_t queued_ = 0;

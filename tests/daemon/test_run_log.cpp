@@ -16,6 +16,39 @@ std::vector<LogLine> feed(RunLogFormatter& f, const std::string& type, const jso
   return f.lines_for(Event{0, type, std::make_shared<const std::string>(data.dump())});
 }
 
+// An engine event as the bus carries it: its JSON made by the records library.
+std::vector<LogLine> feed(RunLogFormatter& f, const records::EventBody& event) {
+  return feed(f, std::string(records::event_type(event)), records::to_json(event));
+}
+
+records::ReadingEvent reading(std::size_t position, std::size_t step, calibration::Axis axis,
+                              double angle_deg) {
+  records::ReadingEvent e;
+  e.run = "R1";
+  e.position = position;
+  e.step = step;
+  e.axis = axis;
+  e.angle_deg = angle_deg;
+  e.commanded_deg = {angle_deg, 0};
+  e.measured_deg = {angle_deg + 0.0004, 0};
+  e.means_v = {{"u_x", 8.58}, {"u_y", 8.47}, {"u_z", 10.31}};
+  return e;
+}
+
+records::FaultEvent read_timeout(int attempt, double retry_in_s) {
+  records::InstrumentFault fault;
+  fault.step = 2;
+  fault.position = 35;
+  fault.phase = "measure";
+  fault.instrument = "dmm-y";
+  fault.command = "READ?";
+  fault.error = "timeout after 2 s";
+  fault.attempt = attempt;
+  fault.retryable = true;
+  fault.retry_in_s = retry_in_s;
+  return {"R1", false, fault};
+}
+
 TEST(RunLogFormatter, EveryStageOfARunIsOneLineWithWhatAnOperatorNeeds) {
   RunLogFormatter f;
   auto lines =
@@ -28,15 +61,15 @@ TEST(RunLogFormatter, EveryStageOfARunIsOneLineWithWhatAnOperatorNeeds) {
       feed(f, "started", {{"run", "R1"}, {"resume", false}, {"done", 0}, {"total_positions", 108}});
   ASSERT_EQ(lines.size(), 1u);
   EXPECT_EQ(lines[0].text, "run R1 started: 108 positions");
-  EXPECT_TRUE(feed(f, "state", {{"run", "R1"}, {"state", "homing"}}).empty());
+  EXPECT_TRUE(feed(f, records::StateEvent{"R1", "homing", std::nullopt, std::nullopt}).empty());
   EXPECT_EQ(f.status(), "run R1: homing, 0/108 positions");
 
   // The sweep's axis comes from its readings; the constants from the calibration.
-  lines = feed(f, "reading",
-               {{"run", "R1"}, {"position", 35}, {"step", 2}, {"axis", "X"}, {"angle_deg", 350.0}});
+  lines = feed(f, reading(35, 2, calibration::Axis::x, 350.0));
   ASSERT_EQ(lines.size(), 1u);
   EXPECT_EQ(lines[0].level, LogLevel::debug);
-  feed(f, "progress", {{"run", "R1"}, {"done", 36}, {"total", 108}, {"step", 2}, {"eta_s", 71.6}});
+  EXPECT_EQ(lines[0].text, "run R1 position 35 (step 2): X 350 deg");
+  feed(f, records::ProgressEvent{"R1", 36, 108, 2, 71.6});
   EXPECT_EQ(f.status(), "run R1: homing, 36/108 positions, step 2, X 350 deg, ETA 72 s");
   const json calibration = {
       {"partial", true},
@@ -50,7 +83,7 @@ TEST(RunLogFormatter, EveryStageOfARunIsOneLineWithWhatAnOperatorNeeds) {
             {"bias_v", 8.58121},
             {"residual_rms_v", 0.00012},
             {"uncertainty", {{"scale_factor_v_per_g", 2.1234e-05}, {"bias_v", 0.000131}}}}}}}}}};
-  lines = feed(f, "calibration", {{"run", "R1"}, {"step", 2}, {"calibration", calibration}});
+  lines = feed(f, records::CalibrationEvent{"R1", 2, calibration});
   ASSERT_EQ(lines.size(), 1u);
   EXPECT_EQ(lines[0].level, LogLevel::info);
   EXPECT_EQ(lines[0].text,
@@ -58,48 +91,34 @@ TEST(RunLogFormatter, EveryStageOfARunIsOneLineWithWhatAnOperatorNeeds) {
             "multiplicative 1.58003 V/g; tumble K1 1.58001 +/- 2.1e-05 V/g, bias 8.58121 +/- "
             "0.00013 V, residual rms 0.00012 V");
 
-  lines = feed(f, "state", {{"run", "R1"}, {"state", "paused"}, {"step", 3}});
+  lines = feed(f, records::StateEvent{"R1", "paused", 3, std::nullopt});
   ASSERT_EQ(lines.size(), 1u);
   EXPECT_EQ(lines[0].text, "run R1 paused at 36/108 positions (step 3)");
-  lines = feed(f, "state", {{"run", "R1"}, {"state", "moving"}, {"step", 3}});
+  lines = feed(f, records::StateEvent{"R1", "moving", 3, std::nullopt});
   ASSERT_EQ(lines.size(), 1u);
   EXPECT_EQ(lines[0].text, "run R1 resumed (step 3)");
 
-  lines = feed(f, "prompt", {{"run", "R1"}, {"step", 4}, {"message", "turn the sensor"}});
+  lines = feed(f, records::PromptEvent{"R1", 4, "turn the sensor"});
   ASSERT_EQ(lines.size(), 1u);
   EXPECT_EQ(lines[0].text, "run R1 waits for the operator (step 4): turn the sensor");
-  feed(f, "state", {{"run", "R1"}, {"state", "waiting-for-operator"}, {"step", 4}});
-  lines = feed(f, "state", {{"run", "R1"}, {"state", "homing"}, {"step", 5}});
+  feed(f, records::StateEvent{"R1", "waiting-for-operator", 4, std::nullopt});
+  lines = feed(f, records::StateEvent{"R1", "homing", 5, std::nullopt});
   ASSERT_EQ(lines.size(), 1u);
   EXPECT_EQ(lines[0].text, "run R1 acknowledged by the operator (step 4), going on");
 
   // A retried fault is a warning, the one the engine gives up on an error.
-  lines = feed(f, "fault",
-               {{"run", "R1"},
-                {"phase", "measure"},
-                {"instrument", "dmm-y"},
-                {"command", "READ?"},
-                {"error", "timeout after 2 s"},
-                {"attempt", 1},
-                {"retry_in_s", 0.05}});
+  lines = feed(f, read_timeout(1, 0.05));
   ASSERT_EQ(lines.size(), 1u);
   EXPECT_EQ(lines[0].level, LogLevel::warning);
   EXPECT_EQ(lines[0].text,
             "run R1 fault: dmm-y (READ?) during measure, attempt 1: timeout after 2 s; retrying "
             "in 0.05 s");
-  lines = feed(f, "fault",
-               {{"run", "R1"},
-                {"phase", "measure"},
-                {"instrument", "dmm-y"},
-                {"command", "READ?"},
-                {"error", "timeout after 2 s"},
-                {"attempt", 3},
-                {"retry_in_s", 0.0}});
+  lines = feed(f, read_timeout(3, 0.0));
   EXPECT_EQ(lines.at(0).level, LogLevel::error);
   EXPECT_NE(lines[0].text.find("attempt 3: timeout after 2 s; not retried"), std::string::npos);
 
-  lines = feed(f, "state",
-               {{"run", "R1"}, {"state", "failed"}, {"error", "dmm-y (READ?): timeout after 2 s"}});
+  lines = feed(
+      f, records::StateEvent{"R1", "failed", std::nullopt, "dmm-y (READ?): timeout after 2 s"});
   ASSERT_EQ(lines.size(), 1u);
   EXPECT_EQ(lines[0].level, LogLevel::error);
   EXPECT_EQ(lines[0].text,
@@ -119,7 +138,7 @@ TEST(RunLogFormatter, QueuedRunsAndResumesAreNamed) {
       feed(f, "started", {{"run", "R3"}, {"resume", true}, {"done", 40}, {"total_positions", 108}});
   EXPECT_EQ(lines.at(0).text, "run R3 resuming at 40/108 positions");
   EXPECT_EQ(f.status(), "run R3: starting, 40/108 positions, 1 queued");
-  lines = feed(f, "state", {{"run", "R3"}, {"state", "interrupted"}, {"error", ""}});
+  lines = feed(f, records::StateEvent{"R3", "interrupted", std::nullopt, ""});
   EXPECT_EQ(lines.at(0).level, LogLevel::warning);
   EXPECT_EQ(lines[0].text, "run R3 ended interrupted after 40/108 positions");
   // The daemon died under the run and the next one resumed it: a warning that says so.
@@ -135,9 +154,19 @@ TEST(RunLogFormatter, QueuedRunsAndResumesAreNamed) {
   EXPECT_EQ(lines[0].text,
             "run R3 resuming automatically at 41/108 positions (attempt 2 of 3): calbenchd ended "
             "without stopping it");
-  // Events without a run, or not objects, say nothing.
-  EXPECT_TRUE(feed(f, "state", json::array()).empty());
-  EXPECT_TRUE(feed(f, "progress", {{"done", 1}}).empty());
+  // The manager's events without a run, or not objects, say nothing; an engine event the
+  // records library cannot read is a warning that names it (it would be an engine defect).
+  EXPECT_TRUE(feed(f, "submitted", json::array()).empty());
+  EXPECT_TRUE(feed(f, "started", {{"done", 1}}).empty());
+  lines = feed(f, "state", json::array());
+  ASSERT_EQ(lines.size(), 1u);
+  EXPECT_EQ(lines[0].level, LogLevel::warning);
+  EXPECT_EQ(lines[0].text.rfind("a state event of the wrong shape is not logged: ", 0), 0u);
+  lines = feed(f, "progress", {{"done", 1}});
+  ASSERT_EQ(lines.size(), 1u);
+  EXPECT_EQ(lines[0].text,
+            "a progress event of the wrong shape is not logged: /total: expected a whole number");
+  EXPECT_EQ(f.status(), "run R3: starting, 41/108 positions, 1 queued");
 }
 
 TEST(EventSubscriber, HandsOverEveryEventInOrderAndTheLastOnesOnStop) {
