@@ -16,6 +16,7 @@
 
 #include "calbench/calibration/result_json.hpp"
 #include "calbench/jsonio/parse.hpp"
+#include "calbench/records/events.hpp"
 #include "client_options.hpp"
 #include "commands.hpp"
 #include "http_client.hpp"
@@ -68,9 +69,9 @@ class ProgressDisplay {
   ProgressDisplay(bool terminal, std::function<std::string(std::size_t)> step_type)
       : terminal_(terminal), step_type_(std::move(step_type)) {}
 
-  void state(const json& e) {
-    const std::string s = e.value("state", "");
-    if (e.contains("step") && e["step"].is_number_unsigned()) step_ = e["step"].get<std::size_t>();
+  void state(const records::StateEvent& e) {
+    const std::string& s = e.state;
+    if (e.step) step_ = e.step;
     const auto busy = [](const std::string& x) {
       return x == "moving" || x == "settling" || x == "measuring";
     };
@@ -80,33 +81,31 @@ class ProgressDisplay {
     if (is_terminal_state(s) || (!terminal_ && s == "waiting-for-operator")) return;
     if (terminal_ || notable) draw();
   }
-  void prompt(const json& e) {
-    if (e.contains("step") && e["step"].is_number_unsigned()) step_ = e["step"].get<std::size_t>();
+  void prompt(const records::PromptEvent& e) {
+    step_ = e.step;
     draw();
   }
   void counts(std::size_t done, std::size_t total) {
     done_ = done;
     total_ = total;
   }
-  void reading(const json& e) {
-    if (e.contains("axis") && e["axis"].is_string()) {
-      position_ = e["axis"].get<std::string>();
-      if (e.contains("angle_deg") && e["angle_deg"].is_number()) {
+  void reading(const records::ReadingEvent& e) {
+    if (e.axis) {
+      position_ = std::string(1, calibration::name_of(*e.axis));
+      if (e.angle_deg) {
         char angle[32];
-        std::snprintf(angle, sizeof angle, " %g deg", e["angle_deg"].get<double>());
+        std::snprintf(angle, sizeof angle, " %g deg", *e.angle_deg);
         position_ += angle;
       }
     } else {
       position_ = "dwell";
     }
   }
-  void progress(const json& e) {
-    done_ = e.value("done", std::size_t(0));
-    total_ = e.value("total", std::size_t(0));
-    if (e.contains("step") && e["step"].is_number_unsigned()) step_ = e["step"].get<std::size_t>();
-    eta_ = e.contains("eta_s") && e["eta_s"].is_number()
-               ? std::to_string(long(std::lround(e["eta_s"].get<double>()))) + " s"
-               : "-";
+  void progress(const records::ProgressEvent& e) {
+    done_ = e.done;
+    total_ = e.total;
+    if (e.step) step_ = e.step;
+    eta_ = e.eta_s ? std::to_string(long(std::lround(*e.eta_s))) + " s" : "-";
     draw();
   }
   // Ends the redrawn line before other output.
@@ -182,22 +181,33 @@ int follow_run(const char* name, const ApiClient& client, const ClientOptions& o
   try {
     client.follow_events(
         [&](const std::string& type, const std::string& data) {
-          const json e = jsonio::parse_or_discarded(data);
-          if (e.is_discarded() || !e.is_object() || e.value("run", "") != id) return true;
-          if (type == "reading") display.reading(e);
-          if (type == "progress") display.progress(e);
-          if (type == "prompt") {
-            display.prompt(e);
+          // The engine's events, read as the records library's types; the manager's own
+          // (submitted, started, queue) say nothing the display shows.
+          if (type != "reading" && type != "progress" && type != "prompt" && type != "state")
+            return true;
+          records::EventBody event;
+          try {
+            event = records::event_from_json(type, jsonio::parse(data));
+          } catch (const std::exception& bad) {
             display.interrupt_line();
-            std::cout << "operator: " << e.value("message", "") << "  (calbench ack " << id
-                      << ")\n";
+            std::cerr << "calbench " << name << ": a " << type
+                      << " event from calbenchd that this client cannot read is ignored: "
+                      << bad.what() << "\n";
+            return true;
           }
-          if (type == "state") {
-            const std::string s = e.value("state", "");
-            display.state(e);
-            if (is_terminal_state(s)) {
-              final_state = s;
-              if (e.contains("error") && e["error"].is_string()) error = e["error"];
+          if (std::visit([](const auto& e) { return e.run; }, event) != id) return true;
+          if (const auto* e = std::get_if<records::ReadingEvent>(&event)) display.reading(*e);
+          if (const auto* e = std::get_if<records::ProgressEvent>(&event)) display.progress(*e);
+          if (const auto* e = std::get_if<records::PromptEvent>(&event)) {
+            display.prompt(*e);
+            display.interrupt_line();
+            std::cout << "operator: " << e->message << "  (calbench ack " << id << ")\n";
+          }
+          if (const auto* e = std::get_if<records::StateEvent>(&event)) {
+            display.state(*e);
+            if (is_terminal_state(e->state)) {
+              final_state = e->state;
+              error = e->error.value_or("");
               return false;
             }
           }
@@ -220,8 +230,14 @@ int follow_run(const char* name, const ApiClient& client, const ClientOptions& o
       display.interrupt_line();
       std::cerr << "calbench " << name << ": lost calbenchd while following run " << id << ": "
                 << e.what() << "\n";
-      std::cout << "if calbenchd stopped, the run stays resumable; once it is back: "
-                << resume_command(options, id) << "\n";
+      // Which of the two the client cannot tell: a stream ends the same way.
+      std::cout << "if calbenchd was stopped (SIGTERM), the run stays resumable; once calbenchd "
+                   "is back: "
+                << resume_command(options, id)
+                << "\nif calbenchd died (a crash, a kill, the watchdog), it resumes the run by "
+                   "itself when it is back, unless it runs with --no-auto-resume or has resumed "
+                   "it --max-auto-resumes times (see `auto_resumes` in calbench status "
+                << id << ")\n";
       return exit_failure;
     }
   }
