@@ -431,7 +431,10 @@ int main(int argc, char** argv) {
   manager_options.heartbeat = [&last_beat_ns, steady_ns] { last_beat_ns = steady_ns(); };
   // The engine beats at least 4 times per WatchdogSec while it waits (1 s at most), so that
   // the checks every WatchdogSec/2 never find a waiting engine late.
-  if (watchdog) manager_options.heartbeat_interval_s = std::min(1.0, double(watchdog_usec) / 4e6);
+  if (watchdog) {
+    manager_options.heartbeat_interval_s = std::min(1.0, double(watchdog_usec) / 4e6);
+    manager_options.watchdog_s = double(watchdog_usec) / 1e6;
+  }
   manager_options.max_auto_resumes = no_auto_resume ? 0 : max_auto_resumes;
   calbench::daemon::Manager manager(bench, manager_options,
                                     calbench::daemon::make_hardware_bench(bench, wire_log), events);

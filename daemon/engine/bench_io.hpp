@@ -13,6 +13,7 @@
 
 namespace calbench::instruments {
 struct BenchConfig;
+struct Meter34401AConfig;
 class WireLog;
 }  // namespace calbench::instruments
 namespace calbench::sequences {
@@ -136,6 +137,10 @@ class BenchIo {
   virtual void probe() = 0;
   virtual void close() noexcept = 0;  // meters and Modbus links
 };
+
+// What configure_meters() asks of every 34401A for a sequence's meter settings.
+instruments::Meter34401AConfig meter_config_of(const sequences::MeterSettings& settings,
+                                               int samples);
 
 std::unique_ptr<BenchIo> make_hardware_bench(const instruments::BenchConfig& bench,
                                              std::shared_ptr<instruments::WireLog> wire_log);

@@ -120,15 +120,7 @@ class HardwareBench final : public BenchIo {
 
   void configure_meters(const sequences::MeterSettings& settings, int samples) override {
     std::lock_guard io(io_mutex_);
-    Meter34401AConfig c;
-    c.range_v = settings.range_v;
-    c.resolution_v = settings.resolution_v;
-    c.nplc = settings.nplc;
-    c.autozero = settings.autozero == sequences::Autozero::off    ? AutoZero::off
-                 : settings.autozero == sequences::Autozero::once ? AutoZero::once
-                                                                  : AutoZero::on;
-    c.trigger_delay_s = settings.trigger_delay_s;
-    c.sample_count = std::size_t(samples);
+    const Meter34401AConfig c = meter_config_of(settings, samples);
     for (auto& [channel, slot] : meters_) {
       slot.wanted = c;
       ready_meter(slot);
@@ -510,6 +502,19 @@ class HardwareBench final : public BenchIo {
 };
 
 }  // namespace
+
+Meter34401AConfig meter_config_of(const sequences::MeterSettings& settings, int samples) {
+  Meter34401AConfig c;
+  c.range_v = settings.range_v;
+  c.resolution_v = settings.resolution_v;
+  c.nplc = settings.nplc;
+  c.autozero = settings.autozero == sequences::Autozero::off    ? AutoZero::off
+               : settings.autozero == sequences::Autozero::once ? AutoZero::once
+                                                                : AutoZero::on;
+  c.trigger_delay_s = settings.trigger_delay_s;
+  c.sample_count = std::size_t(samples);
+  return c;
+}
 
 std::unique_ptr<BenchIo> make_hardware_bench(const BenchConfig& bench,
                                              std::shared_ptr<WireLog> wire_log) {

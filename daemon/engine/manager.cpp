@@ -1,4 +1,5 @@
 #include "manager.hpp"
+#include "watchdog_check.hpp"
 
 #include <sys/stat.h>
 
@@ -448,6 +449,15 @@ ApiResult Manager::submit(const std::string& body) {
               json::array({{{"source", "request body"},
                             {"pointer", "/steps"},
                             {"reason", "the plan does not fit in memory: too many positions"}}})}}};
+  }
+  if (const auto problems =
+          calls_outlasting_watchdog(prepared.sequence, bench_, prepared.plan, options_.watchdog_s);
+      !problems.empty()) {
+    json list = json::array();
+    for (const auto& p : problems)
+      list.push_back({{"source", "request body"}, {"pointer", p.pointer}, {"reason", p.reason}});
+    return {400,
+            {{"error", "the sequence cannot run under calbenchd's watchdog"}, {"errors", list}}};
   }
   const std::size_t total = prepared.plan.positions.size();
   json run{

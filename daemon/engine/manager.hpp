@@ -58,6 +58,9 @@ struct ManagerOptions {
   // The engine's heartbeat while it waits (CampaignOptions::heartbeat_interval_s): calbenchd
   // makes it a fraction of WatchdogSec.
   double heartbeat_interval_s = 1.0;
+  // systemd's WatchdogSec (0: no watchdog): a run one of whose instrument calls can last that
+  // long is refused at submission (watchdog_check.hpp).
+  double watchdog_s = 0;
   // At construction, the run that held the bench when the previous daemon died (README
   // "Operations", automatic resume) is resumed, at most this many times in a row without an
   // operator's resume in between; 0: never (calbenchd --no-auto-resume).

@@ -346,6 +346,7 @@ PlanTime physical_limit(const Plan& plan, const sequences::Sequence& sequence,
         leg_s = std::max(leg_s, motion_time_s(d, v, a) + in_position_s(name));
         settle = std::max(settle, sequence.motion.settle_s.value_or(stage->settle_s));
         t.travel_deg += d;
+        t.longest_leg_deg[name] = std::max(t.longest_leg_deg[name], d);
         at[name] = deg;
       }
       t.motion_s += leg_s;

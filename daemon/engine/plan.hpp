@@ -120,6 +120,8 @@ struct PlanTime {
   std::size_t legs = 0;  // approach legs included
   std::size_t approach_legs = 0;
   double travel_deg = 0;  // summed over the stages
+  // Per stage, its longest single leg: what bounds one move call (watchdog_check.hpp).
+  std::map<std::string, double> longest_leg_deg;
 };
 PlanTime physical_limit(const Plan& plan, const sequences::Sequence& sequence,
                         const instruments::BenchConfig& bench);

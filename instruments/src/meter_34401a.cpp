@@ -292,29 +292,55 @@ void Meter34401A::require_config(const char* what) const {
 }
 
 std::chrono::milliseconds Meter34401A::measurement_deadline() const {
-  const Meter34401AConfig c = config_.value_or(Meter34401AConfig{});
+  return instruments::measurement_deadline(config_.value_or(Meter34401AConfig{}), session_.uri(),
+                                           options_);
+}
+
+namespace {
+
+struct MeasurementTimes {
+  double measuring_s = 0;  // integration, zero readings, delays
+  double transfer_s = 0;   // the reply over RS-232
+};
+
+MeasurementTimes measurement_times(const Meter34401AConfig& c, const ScpiUri& uri,
+                                   const MeterOptions& options) {
+  MeasurementTimes t;
   const double n = static_cast<double>(c.sample_count);
   // 1000 readings/s is the meter's fastest: no reading takes less than 1 ms.
-  const double integration_s = std::max(c.nplc / options_.mains_hz, 1.0e-3);
+  const double integration_s = std::max(c.nplc / options.mains_hz, 1.0e-3);
   const double delay_s = c.trigger_delay_s.value_or(c.nplc >= 1.0 ? 1.5e-3 : 1.0e-3);
   // Autozero on takes a zero reading per reading (about half the rate).
   const double per_reading_s =
       (integration_s + delay_s) * (c.autozero == AutoZero::on ? 2.0 : 1.0) + 1.0e-3;
-  const double measuring_s = n * per_reading_s * 1.25 * options_.time_scale;
-  double transfer_s = 0.0;
-  if (session_.uri().rs232_rules()) {
+  t.measuring_s = n * per_reading_s * options.time_scale;
+  if (uri.rs232_rules()) {
     // "+1.23456789E+00," is 16 characters; start + data + parity + stop bits each.
     unsigned baud = 9600, bits = 11;
-    if (const auto* s = std::get_if<SerialSettings>(&session_.uri().link)) {
+    if (const auto* s = std::get_if<SerialSettings>(&uri.link)) {
       baud = s->baud;
       bits = 1 + s->data_bits + (s->parity == Parity::none ? 0 : 1) + s->stop_bits;
     }
-    transfer_s = (n * 16.0 + 2.0) * bits / baud;
+    t.transfer_s = (n * 16.0 + 2.0) * bits / baud;
   }
+  return t;
+}
+
+}  // namespace
+
+std::chrono::milliseconds measurement_deadline(const Meter34401AConfig& c, const ScpiUri& uri,
+                                               const MeterOptions& options) {
+  const MeasurementTimes t = measurement_times(c, uri, options);
   const double ext_s =
-      c.trigger_source == TriggerSource::external ? options_.external_trigger_wait_s : 0.0;
-  const double total_s = measuring_s + transfer_s + ext_s + options_.deadline_margin_s;
+      c.trigger_source == TriggerSource::external ? options.external_trigger_wait_s : 0.0;
+  const double total_s = t.measuring_s * 1.25 + t.transfer_s + ext_s + options.deadline_margin_s;
   return std::chrono::milliseconds(static_cast<long>(std::ceil(total_s * 1000.0)));
+}
+
+double expected_measurement_s(const Meter34401AConfig& c, const ScpiUri& uri,
+                              const MeterOptions& options) {
+  const MeasurementTimes t = measurement_times(c, uri, options);
+  return t.measuring_s + t.transfer_s;
 }
 
 Measurement Meter34401A::parse_readings(const std::string& reply, const std::string& command,

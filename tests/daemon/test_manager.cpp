@@ -10,10 +10,10 @@
 #include <thread>
 
 #include "engine/event_bus.hpp"
-#include "journal_lines.hpp"
 #include "engine/manager.hpp"
 #include "engine/plan.hpp"
 #include "fake_bench_io.hpp"
+#include "journal_lines.hpp"
 
 namespace calbench::daemon {
 namespace {
@@ -711,6 +711,45 @@ TEST(RedactedConfig, ReplacesEverySecretKeyAtAnyDepth) {
       json::parse(
           R"({"daemon":{"token":"<redacted>","TOKEN_FILE":"<redacted>"},"x":[{"db_password":"<redacted>"},{"Secret":"<redacted>"}],"keep":"d"})"));
   EXPECT_TRUE(redacted_config("not json").is_null());
+}
+
+}  // namespace
+}  // namespace calbench::daemon
+
+namespace calbench::daemon {
+namespace {
+
+// Under systemd's watchdog a run one of whose instrument calls can outlast WatchdogSec is
+// refused at submission, naming the field (watchdog_check.hpp); without one it runs.
+TEST_F(ManagerTest, ARunWhoseReadingsCanOutlastTheWatchdogIsRefusedNamingTheField) {
+  bench_.time_scale = 1.0;  // the deadlines as on a real bench
+  json slow = json::parse(quick_check);
+  slow["meter"]["nplc"] = 100;
+  slow["meter"]["samples_per_position"] = 512;
+  ManagerOptions watched;
+  watched.watchdog_s = 600;
+  Manager& m = start(watched);
+  const ApiResult refused = m.submit(slow.dump());
+  ASSERT_EQ(refused.status, 400) << refused.body.dump();
+  EXPECT_EQ(refused.body["error"], "the sequence cannot run under calbenchd's watchdog");
+  ASSERT_EQ(refused.body["errors"].size(), 1u) << refused.body.dump();
+  EXPECT_EQ(refused.body["errors"][0]["pointer"], "/meter/samples_per_position");
+  EXPECT_EQ(refused.body["errors"][0]["source"], "request body");
+  // 512 x 4.004 s on the simulated TCP meters (their deadline x 1.25 + 1 s).
+  EXPECT_NE(refused.body["errors"][0]["reason"].get<std::string>().find(
+                "takes 2050 s on healthy instruments (its time-outs allow 2564 s)"),
+            std::string::npos)
+      << refused.body.dump();
+  EXPECT_TRUE(m.list_runs().body["runs"].empty()) << "a refused run leaves nothing behind";
+
+  bench_.time_scale = 0.01;  // as in sim-bench.json: the run is aborted, its park settles fast
+  Manager& unwatched = start();
+  io_->measure_gate.hold();
+  const ApiResult accepted = unwatched.submit(slow.dump());
+  ASSERT_EQ(accepted.status, 201) << accepted.body.dump();
+  EXPECT_EQ(unwatched.control(accepted.body["id"], "abort").status, 202);
+  io_->measure_gate.release();
+  unwatched.wait_idle();
 }
 
 }  // namespace

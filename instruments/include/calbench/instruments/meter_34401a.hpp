@@ -70,6 +70,17 @@ struct Measurement {
   double std_dev_v() const;                    // sample (n-1) of valid samples; NaN for n < 2
 };
 
+// The deadline of one READ? of `config`'s sample count on a meter at `uri`: samples x
+// (NPLC / mains + trigger delay), twice with autozero on, + 1 ms each, x 1.25; the RS-232
+// transfer; the wait for an external trigger; the margin. Known before any meter is opened, so
+// that a run whose one position can outlast systemd's WatchdogSec is refused at submission.
+std::chrono::milliseconds measurement_deadline(const Meter34401AConfig& config, const ScpiUri& uri,
+                                               const MeterOptions& options);
+// What a healthy meter takes for the same READ?, in seconds: the deadline without its x 1.25,
+// the external trigger's wait and the margin.
+double expected_measurement_s(const Meter34401AConfig& config, const ScpiUri& uri,
+                              const MeterOptions& options);
+
 // One thread uses a meter at a time (the daemon's engine); the wire log may be shared.
 class Meter34401A {
  public:
