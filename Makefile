@@ -60,7 +60,10 @@ demo: build
 test: build
 	cd $(BUILD_DIR) && ctest --output-on-failure -j $(JOBS) --timeout 300
 
+# bench_campaign is left out of `build` (CI does not run it): built here, it runs the paper
+# campaign at time scale 0.1 (some 40 s) beside the others.
 bench: build
+	cmake --build $(BUILD_DIR) -j $(JOBS) --target bench_campaign
 	@for b in $(BUILD_DIR)/bin/bench_*; do echo "== $$b"; $$b; done
 
 format:
