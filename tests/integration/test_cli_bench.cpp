@@ -99,13 +99,22 @@ TEST(CliBench, ABenchWithoutItsInstrumentsIsNotReadyAndSaysWhichExitThree) {
   BenchProcesses bench("cli-bench-down", 0.0);
   bench.kill_simulator();
   // The daemon probes its idle bench at most once a second, and a probe under way when the
-  // simulator died may have reached some instruments: ask until a probe started after the kill
-  // (bounded).
+  // simulator died may have reached some instruments (on a loaded machine one probe may also
+  // answer before it reached them all): ask until every instrument reads as not connected,
+  // bounded, and then check the whole answer.
+  const auto every_instrument_down = [](const std::string& out) {
+    const auto at = out.find("not ready:");
+    if (at == std::string::npos) return false;
+    for (const char* name : {"sweep", "index", "dmm-x", "dmm-y", "dmm-z"})
+      if (out.find(std::string("  ") + name + ": not connected", at) == std::string::npos)
+        return false;
+    return true;
+  };
   Cli r;
-  for (int k = 0; k < 10; ++k) {
+  for (int k = 0; k < 15; ++k) {
     std::this_thread::sleep_for(1100ms);
     r = calbench_cli("bench" + client_flags(bench));
-    if (r.out.find("HEWLETT-PACKARD") == std::string::npos) break;
+    if (r.out.find("HEWLETT-PACKARD") == std::string::npos && every_instrument_down(r.out)) break;
   }
   EXPECT_EQ(r.exit_code, 3) << r.all();
   EXPECT_EQ(row_of(r.out, "dmm-x").at(3), "no") << r.out;
