@@ -5,6 +5,7 @@
 #include <csignal>
 
 #include "calbench/records/journal.hpp"
+#include "engine/run_files.hpp"
 #include "fake_bench.hpp"
 
 namespace calbench::daemon::testing {
@@ -42,6 +43,10 @@ TEST(EngineIoErrors, ARunFileThatCannotBeWrittenFailsTheRunAndTheJournalSaysSo) 
   // The fifth row's failure is seen once the sixth reading is journaled (the engine waits for
   // the previous row after a reading's journal record, issue 10): six readings, all kept.
   EXPECT_EQ(r.records_of("reading").size(), 6u) << "the journaled readings stay";
+  // readings.csv is rebuilt from the journal at the end (streamed), a file again.
+  EXPECT_FALSE(fs::is_symlink(r.dir / "readings.csv"));
+  EXPECT_EQ(slurp(r.dir / "readings.csv"),
+            derive_from_journal(r.dir / "journal.jsonl").readings_csv);
   // The failed run resumes and completes.
   EXPECT_EQ(r.run(true).state, RunState::completed);
   EXPECT_EQ(r.times_measured().size(), 18u);
