@@ -3,6 +3,7 @@
 // and status() come from the engine's one thread (a libmodbus context is not thread safe).
 #pragma once
 
+#include <functional>
 #include <memory>
 #include <optional>
 #include <stdexcept>
@@ -116,6 +117,21 @@ class BenchIo {
     for (const StageTarget& t : targets) at.push_back(move(t.stage, t.target_deg));
     return at;
   }
+  // move_together(), calling `commanded` once every move is commanded, before the first status
+  // read: the engine's work that need not come before the motion (events, readings.csv) runs
+  // while the stages turn. This default calls it first and then move_together().
+  virtual std::vector<double> move_together_then(const std::vector<StageTarget>& targets,
+                                                 const std::function<void()>& commanded) {
+    commanded();
+    return move_together(targets);
+  }
+  // The next move's first leg, handed to the drives ahead of it (the engine calls it as the
+  // stages begin to settle): each drive's state is checked and its target written, nothing
+  // moves, so that move_together() to the same targets only commands the motion (one request
+  // after the reading is journaled instead of three). Anything else a drive is asked in
+  // between makes its move start afresh; an empty list forgets every preparation (a pause).
+  // Errors are not reported here: the move checks, writes and reports again. Default: nothing.
+  virtual void prepare_moves(const std::vector<StageTarget>& targets) { (void)targets; }
   // All meters of the channels integrate at once: READ? is sent to every meter (each has its
   // own link), then each reply is read. A lost trigger is detected by the protocol (no reply
   // to READ?: a retryable timeout), never by comparing values; readings are never stale.

@@ -208,7 +208,15 @@ bool Campaign::finished() const {
   return finished_;
 }
 
+void Campaign::flush_deferred() {
+  while (!deferred_.empty()) {
+    std::vector<std::function<void()>> work = std::exchange(deferred_, {});
+    for (auto& w : work) w();
+  }
+}
+
 void Campaign::set_state(RunState state) {
+  flush_deferred();
   records::StateEvent event{id_, std::string(name_of(state)), std::nullopt, std::nullopt};
   {
     std::lock_guard lock(mutex_);
@@ -221,6 +229,7 @@ void Campaign::set_state(RunState state) {
 }
 
 void Campaign::journal(records::Body body) {
+  flush_deferred();  // what came before this record, first
   if (journal_broken_) throw JournalBroken{"the journal could not be written before"};
   records::Record record{std::move(body), now_iso()};
   try {
@@ -432,6 +441,7 @@ void Campaign::wait_while_paused() {
   if (!pause_requested_ || abort_requested_ || shutdown_requested_) return;
   const RunState before = snapshot_.state;
   lock.unlock();
+  io_.prepare_moves({});  // the drives are checked again after the pause
   journal(records::Pause{});
   set_state(RunState::paused);
   lock.lock();
@@ -454,27 +464,54 @@ void Campaign::home_stage(const std::string& stage, const PlannedPosition* p) {
   measured_deg_[stage] = 0.0;
 }
 
-void Campaign::move_stages(const StageTargets& targets, const StageSides& approach,
-                           const PlannedPosition* p) {
+StageTargets Campaign::moves_needed(const StageTargets& targets) const {
   StageTargets todo;
-  double settle_s = 0;
   for (const auto& [stage, deg] : targets) {
-    const instruments::StageConfig* config = bench_.find_stage(stage);
-    const double tolerance = tolerance_deg(stage);
     // Skip a move only to the very target the stage was last commanded to and reached: a
     // tolerance is for judging arrival, never for deciding that a different angle will do.
     const auto last = commanded_deg_.find(stage);
     const auto known = measured_deg_.find(stage);
     if (last != commanded_deg_.end() && std::fabs(last->second - deg) <= 1e-9 &&
-        known != measured_deg_.end() && std::fabs(known->second - deg) <= tolerance)
+        known != measured_deg_.end() && std::fabs(known->second - deg) <= tolerance_deg(stage))
       continue;
     todo.emplace_back(stage, deg);
+  }
+  return todo;
+}
+
+// While the stages settle, the next move's first leg (as move_stages() will plan it from where
+// the stages now are) is checked and written into the drives: after the reading's journal
+// record only the command is left to send.
+void Campaign::prepare_next_move() {
+  const PlannedAction* a = next_action_;
+  std::vector<StageTarget> first;
+  if (a && (a->kind == PlannedAction::Kind::measure || a->kind == PlannedAction::Kind::move ||
+            a->kind == PlannedAction::Kind::park)) {
+    const PlannedPosition* p =
+        a->kind == PlannedAction::Kind::measure ? &plan_.positions[*a->position] : nullptr;
+    const StageTargets todo = moves_needed(p ? p->stage_deg : a->targets);
+    if (!todo.empty()) {
+      const auto legs = approach_legs(bench_, todo, p ? p->approach : a->approach, measured_deg_);
+      if (!legs.empty())
+        for (const auto& [stage, deg] : legs.front()) first.push_back({stage, deg});
+    }
+  }
+  io_.prepare_moves(first);
+}
+
+void Campaign::move_stages(const StageTargets& targets, const StageSides& approach,
+                           const PlannedPosition* p) {
+  const StageTargets todo = moves_needed(targets);
+  double settle_s = 0;
+  for (const auto& [stage, deg] : todo) {
+    const instruments::StageConfig* config = bench_.find_stage(stage);
     settle_s =
         std::max(settle_s, sequence_.motion.settle_s.value_or(config ? config->settle_s : 0.0));
   }
   if (todo.empty()) return;
   check_stop();
-  set_state(RunState::moving);
+  // "moving" once the drives are commanded, after the previous position's events.
+  defer([this] { set_state(RunState::moving); });
   for (const auto& [stage, deg] : todo) commanded_deg_.erase(stage);
   // The stages move together, each reaching its target from the plan's side (approach_legs);
   // after a recovery the legs are planned again from where the stages then are.
@@ -486,7 +523,7 @@ void Campaign::move_stages(const StageTargets& targets, const StageSides& approa
     for (const StageTargets& leg : approach_legs(bench_, left, approach, measured_deg_)) {
       std::vector<StageTarget> go;
       for (const auto& [stage, deg] : leg) go.push_back({stage, deg});
-      const std::vector<double> at = io_.move_together(go);
+      const std::vector<double> at = io_.move_together_then(go, [this] { flush_deferred(); });
       for (std::size_t i = 0; i < go.size(); ++i) {
         const double tolerance = tolerance_deg(go[i].stage);
         measured_deg_[go[i].stage] = at.at(i);
@@ -500,10 +537,15 @@ void Campaign::move_stages(const StageTargets& targets, const StageSides& approa
       }
     }
   });
+  const auto arrived_at = std::chrono::steady_clock::now();
   set_state(RunState::moving);  // a recovery may have homed in between
   for (const auto& [stage, deg] : todo) commanded_deg_[stage] = deg;
   set_state(RunState::settling);
-  interruptible_wait(settle_s * bench_.time_scale.value_or(1.0));
+  prepare_next_move();
+  // The settle counts from the arrival: the preparation's requests fall within it.
+  interruptible_wait(settle_s * bench_.time_scale.value_or(1.0) -
+                     std::chrono::duration<double>(std::chrono::steady_clock::now() - arrived_at)
+                         .count());
 }
 
 void Campaign::measure_position(const PlannedPosition& p) {
@@ -582,19 +624,23 @@ void Campaign::measure_position(const PlannedPosition& p) {
     progress.total = snapshot_.total;
     progress.eta_s = snapshot_.eta_s;
   }
-  events_.publish(records::reading_event(id_, record));
-  events_.publish(std::move(progress));
-  // The live calibration's input, and readings.csv: one row each, nothing rebuilt; the row is
-  // appended (and fdatasync'd) off the engine's thread. The previous row is waited for only
-  // now, after this reading's journal record: its fdatasync ran beside the stages' motion and
-  // beside this record's, never before it (at time scale 0 the two fdatasyncs followed each
-  // other on every position). readings.csv is at most two rows behind the journal on a
-  // crash, and rebuilt from it on resume.
   calibration_rows_.push_back(records::calibration_row(record, calibration_rows_.size() + 2));
-  derived_->wait_for_rows();
-  check_derived_files();
-  derived_->append_row(std::move(record));
-  complete_sweeps_up_to(p.index);
+  // The events, and readings.csv (one row each, nothing rebuilt; the row appended and
+  // fdatasync'd off the engine's thread), once the next move is commanded: the consumers the
+  // events wake and the row's fdatasync take the cores and the disk while the stages turn,
+  // not between this record and the command. The previous row is waited for only then, after
+  // this reading's journal record: its fdatasync never comes before this record's (at time
+  // scale 0 the two followed each other on every position). readings.csv is at most two rows
+  // behind the journal on a crash, and rebuilt from it on resume.
+  defer([this, event = records::reading_event(id_, record), progress = std::move(progress),
+         record = std::move(record), index = p.index]() mutable {
+    events_.publish(std::move(event));
+    events_.publish(std::move(progress));
+    derived_->wait_for_rows();
+    check_derived_files();
+    derived_->append_row(std::move(record));
+    complete_sweeps_up_to(index);
+  });
 }
 
 void Campaign::check_derived_files() {
@@ -714,8 +760,15 @@ void Campaign::execute() {
       if (shutdown_requested_) throw Stop{RunState::interrupted};
     }
     check_stop();
+    next_action_ = nullptr;
+    for (std::size_t j = i + 1; j < plan_.actions.size() && !next_action_; ++j) {
+      const PlannedAction& n = plan_.actions[j];
+      if (!(n.kind == PlannedAction::Kind::measure && is_measured(*n.position)))
+        next_action_ = &n;
+    }
     execute_action(a);
   }
+  next_action_ = nullptr;
 }
 
 // The configuration in effect, for the start and resumed records: the report shows the meters'
@@ -892,6 +945,12 @@ void Campaign::run() {
     }
   }
   try {
+    try {
+      flush_deferred();  // the last position's events and row
+    } catch (const std::exception& e) {
+      if (final_state == RunState::completed) final_state = RunState::failed;
+      error += (error.empty() ? "" : "; ") + std::string(e.what());
+    }
     finish(final_state, error);
   } catch (const std::exception& e) {
     // finish() guards every write; this is the last resort (bad_alloc and the like).

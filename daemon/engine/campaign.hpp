@@ -105,6 +105,10 @@ class Campaign {
   void measure_position(const PlannedPosition& position);
   void move_stages(const StageTargets& targets, const StageSides& approach,
                    const PlannedPosition* position);
+  // The stages of `targets` that must move (not already at the very target commanded).
+  StageTargets moves_needed(const StageTargets& targets) const;
+  // Hands the next action's first leg to the bench ahead of its move (BenchIo::prepare_moves).
+  void prepare_next_move();
   void home_stage(const std::string& stage, const PlannedPosition* position);
   void complete_sweeps_up_to(std::size_t position);
   // Journals the sweep calibrations the derived worker has finished, writes calibration.json,
@@ -159,6 +163,13 @@ class Campaign {
   std::optional<std::pair<std::size_t, std::size_t>> last_calibration_of_;
   std::map<std::string, double> measured_deg_;   // where each stage said it arrived
   std::map<std::string, double> commanded_deg_;  // the target it arrived at (erased on a fault)
+  const PlannedAction* next_action_ = nullptr;   // the one after the action under way
+  // A position's work after its journal record that need not come before the next move's
+  // command (the reading and progress events, readings.csv's row): run by flush_deferred() as
+  // soon as the next move is commanded, or before anything else is journaled or published.
+  std::vector<std::function<void()>> deferred_;
+  void defer(std::function<void()> work) { deferred_.push_back(std::move(work)); }
+  void flush_deferred();
   std::chrono::steady_clock::time_point budget_deadline_;
   bool journal_broken_ = false;  // an append failed: nothing more is written to it
   std::chrono::steady_clock::time_point started_;

@@ -185,6 +185,11 @@ class HardwareBench final : public BenchIo {
   // Every move is commanded first, then each drive is read when its own schedule says (the
   // earliest due first), one thread and one link at a time: the stages turn at once.
   std::vector<double> move_together(const std::vector<StageTarget>& targets) override {
+    return move_together_then(targets, [] {});
+  }
+
+  std::vector<double> move_together_then(const std::vector<StageTarget>& targets,
+                                         const std::function<void()>& commanded) override {
     std::lock_guard io(io_mutex_);
     struct Moving {
       const StageTarget* target;
@@ -216,6 +221,8 @@ class HardwareBench final : public BenchIo {
         m.progress = guarded(m.target->stage, m.command,
                              [&] { return m.stage->start_move(m.target->target_deg); });
       }
+      current = nullptr;
+      commanded();
       for (;;) {
         Moving* due = nullptr;
         for (Moving& m : moves)
@@ -237,6 +244,21 @@ class HardwareBench final : public BenchIo {
     std::vector<double> at;
     for (const Moving& m : moves) at.push_back(*m.at_deg);
     return at;
+  }
+
+  void prepare_moves(const std::vector<StageTarget>& targets) override {
+    std::lock_guard io(io_mutex_);
+    for (auto& [name, slot] : stages_)
+      if (slot.stage) slot.stage->forget_prepared_move();
+    for (const StageTarget& t : targets) {
+      const auto it = stages_.find(t.stage);
+      if (it == stages_.end() || !it->second.stage) continue;
+      try {
+        it->second.stage->prepare_move(t.target_deg);
+      } catch (const std::exception&) {
+        // Only requests saved: the move itself checks, writes and reports this again.
+      }
+    }
   }
 
   std::vector<ChannelReading> measure(const std::vector<calibration::Axis>& channels) override {

@@ -102,6 +102,7 @@ void ModbusStage::set_motion(double speed_deg_per_s, double acceleration_deg_per
 }
 
 void ModbusStage::write_motion() {
+  prepared_.reset();
   char buf[96];
   std::snprintf(buf, sizeof buf, "set motion: speed %g deg/s, acceleration %g deg/s^2",
                 options_.speed_deg_per_s, options_.acceleration_deg_per_s2);
@@ -258,6 +259,7 @@ std::optional<bool> ModbusStage::homed() {
 }
 
 StageState ModbusStage::reconnect() {
+  prepared_.reset();
   log(WireDirection::event, "reconnect " + link_key(uri_));
   link_->close();
   return read_state();
@@ -304,6 +306,7 @@ void ModbusStage::check_abort(const std::string& during) {
 }
 
 void ModbusStage::stop() {
+  prepared_.reset();
   logged(log_.get(), name_, "stop", [&] {
     issue(StageAction::stop);
     return 0;
@@ -311,6 +314,7 @@ void ModbusStage::stop() {
 }
 
 void ModbusStage::home() {
+  prepared_.reset();
   logged(log_.get(), name_, "home", [&] {
     home_impl();
     return 0;
@@ -318,6 +322,7 @@ void ModbusStage::home() {
 }
 
 void ModbusStage::reset_alarm() {
+  prepared_.reset();
   logged(log_.get(), name_, "reset alarm", [&] {
     reset_alarm_impl();
     return 0;
@@ -431,7 +436,47 @@ std::optional<MoveResult> ModbusStage::poll_move(MoveProgress& progress) {
   }
 }
 
+void ModbusStage::prepare_move(double target_deg) {
+  prepared_.reset();
+  logged(log_.get(), name_, "prepare move to " + deg_text(target_deg), [&] {
+    PreparedMove p{checked_move(target_deg), false, options_.speed_deg_per_s,
+                   options_.acceleration_deg_per_s2};
+    // A drive that starts on its block's trigger would start now: its block waits for the move.
+    if (profile_.commands.contains(StageAction::move)) {
+      write_move_registers(p.progress);
+      p.written = true;
+    }
+    prepared_ = std::move(p);
+    return 0;
+  });
+}
+
+bool ModbusStage::move_prepared(double target_deg) const {
+  return prepared_ && prepared_->progress.target_deg == target_deg &&
+         prepared_->speed_deg_per_s == options_.speed_deg_per_s &&
+         prepared_->acceleration_deg_per_s2 == options_.acceleration_deg_per_s2;
+}
+
 MoveProgress ModbusStage::start_move_impl(double target_deg) {
+  if (move_prepared(target_deg)) {
+    // Checked and written ahead of the move: the command alone starts it. A drive that
+    // restarted since (behind an intact RTU line) reads not homed at the first status read,
+    // right after the command (poll_move_impl), and is stopped.
+    PreparedMove p = std::move(*prepared_);
+    prepared_.reset();
+    check_abort("during the move to " + deg_text(target_deg));
+    p.progress.move_start = Clock::now();
+    command_attempt(p.progress, p.written);
+    return p.progress;
+  }
+  prepared_.reset();
+  MoveProgress m = checked_move(target_deg);
+  m.move_start = Clock::now();
+  command_attempt(m);
+  return m;
+}
+
+MoveProgress ModbusStage::checked_move(double target_deg) {
   if (!std::isfinite(target_deg)) {
     throw SoftLimitError(describe() + ": move target is not a number");
   }
@@ -458,12 +503,10 @@ MoveProgress ModbusStage::start_move_impl(double target_deg) {
             "): the drive restarted or was never homed; home it first",
         "read " + hex(profile_.at(StageField::status).address) + " (status)");
   }
-  m.move_start = Clock::now();
-  command_attempt(m);
   return m;
 }
 
-void ModbusStage::command_attempt(MoveProgress& m) {
+void ModbusStage::command_attempt(MoveProgress& m, bool registers_written) {
   ++m.attempt;
   const double distance_deg = std::fabs(m.target_deg - m.state.position_deg);
   // The timeout keeps its margin over the profile's upper bound; the reads follow the
@@ -478,6 +521,13 @@ void ModbusStage::command_attempt(MoveProgress& m) {
       options_.time_scale;
   m.seen_moving = false;
   m.settling = false;
+  if (!registers_written) write_move_registers(m);
+  if (profile_.commands.contains(StageAction::move)) issue(StageAction::move);
+  m.attempt_start = Clock::now();
+  m.next_read = m.attempt_start;  // the first status read follows the command at once
+}
+
+void ModbusStage::write_move_registers(MoveProgress& m) {
   const auto speed_counts =
       counts_for(StageField::speed, options_.speed_deg_per_s, "speed_deg_per_s");
   const auto accel_counts = counts_for(StageField::acceleration, options_.acceleration_deg_per_s2,
@@ -506,9 +556,6 @@ void ModbusStage::command_attempt(MoveProgress& m) {
     const auto field = profile_.field_at(w.address).value_or(StageField::target);
     write_words(w.address, w.words, field);
   }
-  if (profile_.commands.contains(StageAction::move)) issue(StageAction::move);
-  m.attempt_start = Clock::now();
-  m.next_read = m.attempt_start;  // the first status read follows the command at once
 }
 
 std::optional<MoveResult> ModbusStage::poll_move_impl(MoveProgress& m) {
@@ -516,6 +563,22 @@ std::optional<MoveResult> ModbusStage::poll_move_impl(MoveProgress& m) {
   check_abort(during);
   StageState& s = m.state;
   s = read_state();
+  if (profile_.status_bits.homed && !s.status.homed.value_or(false)) {
+    // A drive that restarted (power, behind an intact RTU line) since the checks before the
+    // command forgot its home, and its target and speed: stopped, and homed again by the
+    // engine (retryable) rather than failed on the alarm it may have raised (3, not homed).
+    try {
+      issue(StageAction::stop);
+    } catch (const InstrumentError&) {
+    }
+    throw StageNotHomedError(
+        describe() + ": " + during + ": not homed (bit " +
+            std::to_string(*profile_.status_bits.homed) + " of status register " +
+            hex(profile_.at(StageField::status).address) + " reads 0, status " +
+            hex(s.status.raw) + ", alarm " + profile_.alarm_text(s.alarm_code) +
+            "): the drive restarted; stopped",
+        "read " + hex(profile_.at(StageField::status).address) + " (status)");
+  }
   if (s.alarm_code != 0 || s.status.alarm.value_or(false)) throw_alarm(s, during);
   if (m.settling)
     return MoveResult{m.target_deg, s.position_deg, m.attempt, seconds_since(m.move_start)};

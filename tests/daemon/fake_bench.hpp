@@ -118,6 +118,21 @@ class FakeBench final : public BenchIo {
     position_deg[stage] = arrive ? arrive(stage, target_deg) : target_deg;
     return position_deg[stage];
   }
+  // Every prepare_moves() list, in order, with how many calls() came before it (not in calls():
+  // the engine's calls stay as they were).
+  std::vector<std::pair<std::size_t, std::vector<StageTarget>>> prepared;
+  void prepare_moves(const std::vector<StageTarget>& targets) override {
+    std::lock_guard lock(mutex_);
+    prepared.emplace_back(calls_.size(), targets);
+  }
+  // Called as each move_together_then() has commanded its moves, before `commanded` runs.
+  std::function<void()> on_commanded;
+  std::vector<double> move_together_then(const std::vector<StageTarget>& targets,
+                                         const std::function<void()>& commanded) override {
+    if (on_commanded) on_commanded();
+    commanded();
+    return move_together(targets);
+  }
   // Logged as one "move_together" call naming the stages ("[sweep,index]"), then each move.
   std::vector<double> move_together(const std::vector<StageTarget>& targets) override {
     std::string stages;

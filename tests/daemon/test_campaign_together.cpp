@@ -78,5 +78,64 @@ TEST(EngineTogether, TheStagesMoveAtOnceSettleOnceAndReachEveryPositionFromItsSi
   EXPECT_EQ(within, 105);
 }
 
+// issue 10: while the stages settle, the engine hands the bench the next move's first leg
+// (BenchIo::prepare_moves), so that after the reading's journal record only the command is
+// left: every preparation is exactly the next move_together's stages and targets.
+TEST(EngineTogether, TheNextMoveIsPreparedWhileTheStagesSettle) {
+  EngineRun r("prepared", "paper-3axis.json");
+  ASSERT_EQ(r.run().state, RunState::completed);
+  const auto calls = r.io.calls();
+  std::size_t matched = 0, empty = 0;
+  for (const auto& [before, targets] : r.io.prepared) {
+    if (targets.empty()) {
+      ++empty;
+      continue;
+    }
+    // The next move_together after the preparation, and its moves.
+    std::size_t k = before;
+    while (k < calls.size() && calls[k].op != "move_together") ++k;
+    ASSERT_LT(k, calls.size()) << "a preparation without a move after it";
+    std::vector<std::pair<std::string, double>> moved, wanted;
+    for (std::size_t j = k + 1; j < calls.size() && calls[j].op == "move"; ++j)
+      moved.emplace_back(calls[j].instrument, calls[j].target_deg);
+    for (const StageTarget& t : targets) wanted.emplace_back(t.stage, t.target_deg);
+    EXPECT_EQ(moved, wanted) << "preparation " << matched + empty;
+    // Nothing measured in between: the preparation is for the move after this position.
+    for (std::size_t j = before; j < k; ++j) EXPECT_NE(calls[j].op, "home");
+    ++matched;
+  }
+  // After every settle but the park's (nothing moves after it): 108 positions, one a move.
+  EXPECT_EQ(matched, 108u);
+  EXPECT_EQ(empty, 1u);
+}
+
+// issue 10: a position's reading and progress events (and its readings.csv row) come once the
+// next move is commanded, not between the reading's journal record and the command: when the
+// move to position n + 1 is commanded, n readings are journaled and n - 1 published (n where
+// another record came in between: a sweep's calibration, or the second leg of an approach).
+TEST(EngineTogether, APositionsEventsComeOnceTheNextMoveIsCommanded) {
+  EngineRun r("deferred", "paper-3axis.json");
+  std::vector<std::pair<std::size_t, std::size_t>> at_command;  // (journaled, published)
+  r.io.on_commanded = [&] {
+    std::size_t published = 0;
+    for (const Event& e : r.events.wait_after(0, std::chrono::milliseconds(0)))
+      published += e.type == "reading";
+    at_command.emplace_back(r.records_of("reading").size(), published);
+  };
+  ASSERT_EQ(r.run().state, RunState::completed);
+  ASSERT_EQ(at_command.size(), 109u + 3u);  // each position's move, 3 approach legs, the park
+  std::size_t deferred = 0;
+  for (const auto& [journaled, published] : at_command) {
+    EXPECT_LE(published, journaled);
+    EXPECT_GE(published + 1, journaled) << "at the move after reading " << journaled;
+    deferred += published + 1 == journaled;
+  }
+  EXPECT_GE(deferred, 100u);
+  std::size_t published = 0;
+  for (const Event& e : r.events.wait_after(0, std::chrono::milliseconds(0)))
+    published += e.type == "reading";
+  EXPECT_EQ(published, 108u) << "the last position's events at the end";
+}
+
 }  // namespace
 }  // namespace calbench::daemon::testing

@@ -472,6 +472,66 @@ TEST(ModbusStage, AMoveWritesTheSpeedOnlyWhenTheDriveDoesNotHoldIt) {
   EXPECT_EQ(move_requests(5.0).size(), 3u);
 }
 
+// issue 10: a move prepared while the stage settles (its checks and its target written, no
+// command) is started by the command alone; another target, or anything else in between,
+// starts afresh. A drive that restarted in between reads not homed right after the command:
+// stopped, StageNotHomedError (retryable: the engine homes it), never a move from a lost zero.
+TEST(ModbusStage, APreparedMoveIsStartedByItsCommandAlone) {
+  FakeStage fake(FakeStage::Link::tcp, ci::generic_profile());
+  auto log = std::make_shared<ci::WireLog>();
+  ci::ModbusStage stage("sweep", ci::parse_modbus_uri(fake.uri(1)), ci::generic_profile(),
+                        fast_options(), nullptr, log);
+  stage.home();
+  (void)stage.move_to(10.0);
+  const auto sent = [&] {
+    std::vector<std::string> out;
+    for (const auto& e : log->take())
+      if (e.direction == ci::WireDirection::sent) out.push_back(e.text);
+    return out;
+  };
+  const std::string status = "unit 1 FC03 read 0x0002-0x000A (position, status, alarm)";
+  const std::string command = "unit 1 FC16 write 0x0008 (command): 0x0001";
+  (void)sent();
+  stage.prepare_move(20.0);
+  EXPECT_EQ(sent(), (std::vector<std::string>{
+                        status, "unit 1 FC16 write 0x0000-0x0001 (target): 0x0000 0x4E20"}));
+  EXPECT_EQ(fake.position_counts(1), 10000) << "a prepared move does not move";
+  EXPECT_TRUE(stage.move_prepared(20.0));
+  EXPECT_NEAR(stage.move_to(20.0).position_deg, 20.0, 0.01);
+  auto move = sent();
+  ASSERT_GE(move.size(), 2u);
+  EXPECT_EQ(move[0], command) << "the command is the move's first request";
+  for (std::size_t k = 1; k < move.size(); ++k) EXPECT_EQ(move[k], status);
+  // Prepared for another target (or the settings changed): the move starts afresh.
+  stage.prepare_move(30.0);
+  EXPECT_FALSE(stage.move_prepared(35.0));
+  (void)sent();
+  EXPECT_NEAR(stage.move_to(35.0).position_deg, 35.0, 0.01);
+  move = sent();
+  ASSERT_GE(move.size(), 3u);
+  EXPECT_EQ(move[0], status);
+  EXPECT_EQ(move[1], "unit 1 FC16 write 0x0000-0x0001 (target): 0x0000 0x88B8");
+  EXPECT_EQ(move[2], command);
+  stage.prepare_move(40.0);
+  stage.stop();
+  EXPECT_FALSE(stage.move_prepared(40.0)) << "any other operation forgets it";
+  // The drive restarts between the preparation and the command.
+  stage.prepare_move(50.0);
+  fake.set_homed(1, false);
+  try {
+    (void)stage.move_to(50.0);
+    FAIL() << "a move on a drive that lost its home went through";
+  } catch (const ci::StageNotHomedError& e) {
+    EXPECT_NE(std::string(e.what()).find("not homed (bit 3 of status register 0x0009 reads 0"),
+              std::string::npos)
+        << e.what();
+    EXPECT_NE(std::string(e.what()).find("the drive restarted; stopped"), std::string::npos)
+        << e.what();
+  }
+  EXPECT_EQ(sent().back(), "unit 1 FC16 write 0x0008 (command): 0x0003") << "stopped";
+  EXPECT_NE(fake.position_counts(1), 50000);
+}
+
 // oriental-az's direct-data block holds the speed: it stays one write of the whole block (with
 // the trigger that starts the move), every move.
 TEST(ModbusStage, OrientalAzWritesItsWholeBlockEveryMove) {

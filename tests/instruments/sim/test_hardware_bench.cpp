@@ -365,6 +365,39 @@ TEST_F(HardwareBenchVsSim, ARestartedSimulatorIsReconnectedAndTheLostHomeIsSeen)
   EXPECT_EQ(io_->measure({calbench::calibration::Axis::y}).at(0).samples_v.size(), 2u);
 }
 
+// issue 10: the next move prepared while the stage settles leaves one request, the command,
+// between the reading and the motion; against the simulator restarted in between (not homed,
+// its registers at their defaults) the move is a retryable fault, never a move from a lost zero.
+TEST_F(HardwareBenchVsSim, APreparedMoveIsOneCommandAndARestartInBetweenIsRetryable) {
+  io_->open();
+  io_->home("sweep");
+  EXPECT_NEAR(io_->move("sweep", 20.0), 20.0, 0.05);
+  io_->prepare_moves({{"sweep", 30.0}});
+  (void)log_->take();
+  EXPECT_NEAR(io_->move_together({{"sweep", 30.0}}).at(0), 30.0, 0.05);
+  std::vector<std::string> sent;
+  for (const auto& e : log_->take())
+    if (e.instrument == "sweep" && e.direction == ci::WireDirection::sent) sent.push_back(e.text);
+  ASSERT_GE(sent.size(), 2u);
+  EXPECT_EQ(sent[0], "unit 1 FC16 write 0x0008 (command): 0x0001");
+  for (std::size_t k = 1; k < sent.size(); ++k)
+    EXPECT_EQ(sent[k], "unit 1 FC03 read 0x0002-0x000A (position, status, alarm)");
+
+  io_->prepare_moves({{"sweep", 40.0}});
+  restart_sim_on_the_same_ports();
+  try {
+    (void)io_->move_together({{"sweep", 40.0}});
+    FAIL() << "a move on a drive that lost its home went through";
+  } catch (const BenchFault& f) {
+    EXPECT_TRUE(f.retryable()) << f.what();
+    EXPECT_EQ(f.instrument(), "sweep");
+  }
+  io_->recover("sweep");
+  EXPECT_FALSE(io_->homed("sweep"));
+  io_->home("sweep");
+  EXPECT_NEAR(io_->move_together({{"sweep", 40.0}}).at(0), 40.0, 0.05);
+}
+
 // issue 9 §2: after a persistent fault the message kept only "... not connected".
 TEST_F(HardwareBenchVsSim, APersistentFaultKeepsTheFirstErrorAfterAFailedReconnect) {
   io_->open();

@@ -110,6 +110,17 @@ class ModbusStage {
   // after a miss. Both throw what move_to() throws, and log as it does.
   MoveProgress start_move(double target_deg);
   std::optional<MoveResult> poll_move(MoveProgress& progress);
+  // The first half of a move ahead of it (while the stage settles at its present position):
+  // the same checks as start_move(), and the target (and the speed and acceleration where
+  // the drive does not hold them) written, but no command: the drive stays where it is. A
+  // start_move() or move_to() to the same target with the same motion settings then only
+  // commands it (one request). Any other operation of this driver in between (home, stop,
+  // reset_alarm, reconnect, write_motion, another target) makes the move start afresh. A
+  // profile that starts its moves by the block's trigger (oriental-az) writes nothing here.
+  // Throws what start_move() throws before its command.
+  void prepare_move(double target_deg);
+  bool move_prepared(double target_deg) const;
+  void forget_prepared_move() { prepared_.reset(); }
   // Sleeps until `until`, waking early on request_abort() (then stops the stage and throws
   // StageAbortedError).
   void wait_for(std::chrono::steady_clock::time_point until, const std::string& during);
@@ -150,8 +161,10 @@ class ModbusStage {
   void home_impl();
   MoveResult move_to_impl(double target_deg);
   MoveProgress start_move_impl(double target_deg);
+  MoveProgress checked_move(double target_deg);
   std::optional<MoveResult> poll_move_impl(MoveProgress& progress);
-  void command_attempt(MoveProgress& progress);
+  void write_move_registers(MoveProgress& progress);
+  void command_attempt(MoveProgress& progress, bool registers_written = false);
   std::chrono::steady_clock::time_point next_read_after(std::chrono::steady_clock::time_point start,
                                                         double expected_s) const;
   void reset_alarm_impl();
@@ -172,6 +185,14 @@ class ModbusStage {
   StageOptions options_;
   std::shared_ptr<ModbusLink> link_;
   std::shared_ptr<WireLog> log_;
+  // A move prepared by prepare_move(): its checks made and (written) its registers written,
+  // with the motion settings it was prepared for.
+  struct PreparedMove {
+    MoveProgress progress;
+    bool written = false;
+    double speed_deg_per_s = 0, acceleration_deg_per_s2 = 0;
+  };
+  std::optional<PreparedMove> prepared_;
   std::mutex abort_mutex_;
   std::condition_variable abort_cv_;
   bool abort_requested_ = false;
