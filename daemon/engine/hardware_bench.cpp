@@ -1,3 +1,4 @@
+#include <algorithm>
 #include <cctype>
 #include <cstdio>
 #include <map>
@@ -249,7 +250,9 @@ class HardwareBench final : public BenchIo {
   void prepare_moves(const std::vector<StageTarget>& targets) override {
     std::lock_guard io(io_mutex_);
     for (auto& [name, slot] : stages_)
-      if (slot.stage) slot.stage->forget_prepared_move();
+      if (slot.stage && std::none_of(targets.begin(), targets.end(),
+                                     [&](const StageTarget& t) { return t.stage == name; }))
+        slot.stage->forget_prepared_move();
     for (const StageTarget& t : targets) {
       const auto it = stages_.find(t.stage);
       if (it == stages_.end() || !it->second.stage) continue;

@@ -103,6 +103,7 @@ void ModbusStage::set_motion(double speed_deg_per_s, double acceleration_deg_per
 
 void ModbusStage::write_motion() {
   prepared_.reset();
+  arrival_state_.reset();
   char buf[96];
   std::snprintf(buf, sizeof buf, "set motion: speed %g deg/s, acceleration %g deg/s^2",
                 options_.speed_deg_per_s, options_.acceleration_deg_per_s2);
@@ -260,6 +261,7 @@ std::optional<bool> ModbusStage::homed() {
 
 StageState ModbusStage::reconnect() {
   prepared_.reset();
+  arrival_state_.reset();
   log(WireDirection::event, "reconnect " + link_key(uri_));
   link_->close();
   return read_state();
@@ -307,6 +309,7 @@ void ModbusStage::check_abort(const std::string& during) {
 
 void ModbusStage::stop() {
   prepared_.reset();
+  arrival_state_.reset();
   logged(log_.get(), name_, "stop", [&] {
     issue(StageAction::stop);
     return 0;
@@ -315,6 +318,7 @@ void ModbusStage::stop() {
 
 void ModbusStage::home() {
   prepared_.reset();
+  arrival_state_.reset();
   logged(log_.get(), name_, "home", [&] {
     home_impl();
     return 0;
@@ -323,6 +327,7 @@ void ModbusStage::home() {
 
 void ModbusStage::reset_alarm() {
   prepared_.reset();
+  arrival_state_.reset();
   logged(log_.get(), name_, "reset alarm", [&] {
     reset_alarm_impl();
     return 0;
@@ -439,7 +444,7 @@ std::optional<MoveResult> ModbusStage::poll_move(MoveProgress& progress) {
 void ModbusStage::prepare_move(double target_deg) {
   prepared_.reset();
   logged(log_.get(), name_, "prepare move to " + deg_text(target_deg), [&] {
-    PreparedMove p{checked_move(target_deg), false, options_.speed_deg_per_s,
+    PreparedMove p{checked_move(target_deg, true), false, options_.speed_deg_per_s,
                    options_.acceleration_deg_per_s2};
     // A drive that starts on its block's trigger would start now: its block waits for the move.
     if (profile_.commands.contains(StageAction::move)) {
@@ -464,19 +469,21 @@ MoveProgress ModbusStage::start_move_impl(double target_deg) {
     // right after the command (poll_move_impl), and is stopped.
     PreparedMove p = std::move(*prepared_);
     prepared_.reset();
+    arrival_state_.reset();
     check_abort("during the move to " + deg_text(target_deg));
     p.progress.move_start = Clock::now();
     command_attempt(p.progress, p.written);
     return p.progress;
   }
   prepared_.reset();
+  arrival_state_.reset();
   MoveProgress m = checked_move(target_deg);
   m.move_start = Clock::now();
   command_attempt(m);
   return m;
 }
 
-MoveProgress ModbusStage::checked_move(double target_deg) {
+MoveProgress ModbusStage::checked_move(double target_deg, bool at_arrival) {
   if (!std::isfinite(target_deg)) {
     throw SoftLimitError(describe() + ": move target is not a number");
   }
@@ -490,7 +497,10 @@ MoveProgress ModbusStage::checked_move(double target_deg) {
   MoveProgress m;
   m.target_deg = target_deg;
   m.target_counts = profile_.counts_from_deg(target_deg);
-  m.state = read_state();
+  // Right after an arrival nothing was sent to the drive since the poll that found it in
+  // position (alarm, homed bit and motion registers checked then): that read is the state.
+  m.state = at_arrival && arrival_state_ ? *arrival_state_ : read_state();
+  arrival_state_.reset();
   const StageState& s = m.state;
   if (s.alarm_code != 0 || s.status.alarm.value_or(false)) {
     throw_alarm(s, "before the move to " + deg_text(target_deg) + " (reset the alarm first)");
@@ -580,8 +590,10 @@ std::optional<MoveResult> ModbusStage::poll_move_impl(MoveProgress& m) {
         "read " + hex(profile_.at(StageField::status).address) + " (status)");
   }
   if (s.alarm_code != 0 || s.status.alarm.value_or(false)) throw_alarm(s, during);
-  if (m.settling)
+  if (m.settling) {
+    arrival_state_ = s;
     return MoveResult{m.target_deg, s.position_deg, m.attempt, seconds_since(m.move_start)};
+  }
   const bool moving = moving_of(s.status);
   m.seen_moving = m.seen_moving || moving;
   const bool stopped = !moving && s.status.in_position.value_or(true);
@@ -591,8 +603,10 @@ std::optional<MoveResult> ModbusStage::poll_move_impl(MoveProgress& m) {
   // believed once it was seen moving or the motion's expected time has passed.
   const bool started = m.seen_moving || elapsed_s >= m.expected_s;
   if (stopped && started && miss_deg <= options_.tolerance_deg) {
-    if (options_.settle_s <= 0)
+    if (options_.settle_s <= 0) {
+      arrival_state_ = s;
       return MoveResult{m.target_deg, s.position_deg, m.attempt, seconds_since(m.move_start)};
+    }
     m.settling = true;
     m.next_read = Clock::now() + std::chrono::duration_cast<Clock::duration>(
                                      std::chrono::duration<double>(options_.settle_s));

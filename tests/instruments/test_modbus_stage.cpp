@@ -492,9 +492,11 @@ TEST(ModbusStage, APreparedMoveIsStartedByItsCommandAlone) {
   const std::string status = "unit 1 FC03 read 0x0002-0x000A (position, status, alarm)";
   const std::string command = "unit 1 FC16 write 0x0008 (command): 0x0001";
   (void)sent();
+  // Right after the arrival the poll that found the stage in position is the state checked:
+  // the target alone is written.
   stage.prepare_move(20.0);
-  EXPECT_EQ(sent(), (std::vector<std::string>{
-                        status, "unit 1 FC16 write 0x0000-0x0001 (target): 0x0000 0x4E20"}));
+  EXPECT_EQ(sent(),
+            (std::vector<std::string>{"unit 1 FC16 write 0x0000-0x0001 (target): 0x0000 0x4E20"}));
   EXPECT_EQ(fake.position_counts(1), 10000) << "a prepared move does not move";
   EXPECT_TRUE(stage.move_prepared(20.0));
   EXPECT_NEAR(stage.move_to(20.0).position_deg, 20.0, 0.01);
@@ -515,6 +517,11 @@ TEST(ModbusStage, APreparedMoveIsStartedByItsCommandAlone) {
   stage.prepare_move(40.0);
   stage.stop();
   EXPECT_FALSE(stage.move_prepared(40.0)) << "any other operation forgets it";
+  // Not right after an arrival (the stop was sent since): the status is read first.
+  (void)sent();
+  stage.prepare_move(40.0);
+  EXPECT_EQ(sent(), (std::vector<std::string>{
+                        status, "unit 1 FC16 write 0x0000-0x0001 (target): 0x0000 0x9C40"}));
   // The drive restarts between the preparation and the command.
   stage.prepare_move(50.0);
   fake.set_homed(1, false);

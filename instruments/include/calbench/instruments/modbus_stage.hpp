@@ -120,7 +120,10 @@ class ModbusStage {
   // Throws what start_move() throws before its command.
   void prepare_move(double target_deg);
   bool move_prepared(double target_deg) const;
-  void forget_prepared_move() { prepared_.reset(); }
+  void forget_prepared_move() {
+    prepared_.reset();
+    arrival_state_.reset();
+  }
   // Sleeps until `until`, waking early on request_abort() (then stops the stage and throws
   // StageAbortedError).
   void wait_for(std::chrono::steady_clock::time_point until, const std::string& during);
@@ -161,7 +164,7 @@ class ModbusStage {
   void home_impl();
   MoveResult move_to_impl(double target_deg);
   MoveProgress start_move_impl(double target_deg);
-  MoveProgress checked_move(double target_deg);
+  MoveProgress checked_move(double target_deg, bool at_arrival = false);
   std::optional<MoveResult> poll_move_impl(MoveProgress& progress);
   void write_move_registers(MoveProgress& progress);
   void command_attempt(MoveProgress& progress, bool registers_written = false);
@@ -193,6 +196,9 @@ class ModbusStage {
     double speed_deg_per_s = 0, acceleration_deg_per_s2 = 0;
   };
   std::optional<PreparedMove> prepared_;
+  // The read of the poll that found the last move in position, until anything else is sent to
+  // the drive: prepare_move() right after the arrival checks that read instead of reading again.
+  std::optional<StageState> arrival_state_;
   std::mutex abort_mutex_;
   std::condition_variable abort_cv_;
   bool abort_requested_ = false;
