@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <fstream>
+#include <iomanip>
 #include <ostream>
 
 #include "bench_io.hpp"
@@ -51,6 +52,11 @@ using records::now_iso;
 
 double unix_now_s() {
   return std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count();
+}
+
+// calibration.json as dump(2) and a newline make it, serialized straight to the file.
+void write_calibration_json(const std::filesystem::path& path, const json& calibration) {
+  write_atomically(path, [&](std::ostream& out) { out << std::setw(2) << calibration << "\n"; });
 }
 
 json read_json_file(const std::filesystem::path& path) {
@@ -229,6 +235,21 @@ void Campaign::journal(records::Body body) {
     throw JournalBroken{e.what()};
   }
   journaled_.add(record);
+}
+
+json Campaign::journal_sweep_complete(records::SweepComplete sweep) {
+  if (journal_broken_) throw JournalBroken{"the journal could not be written before"};
+  records::Record record{std::move(sweep), now_iso()};
+  try {
+    journal_->append(record);
+  } catch (const std::exception& e) {
+    journal_broken_ = true;
+    throw JournalBroken{e.what()};
+  }
+  json calibration = std::move(std::get<records::SweepComplete>(record.body).calibration);
+  std::get<records::SweepComplete>(record.body).calibration = nullptr;
+  journaled_.add(record);
+  return calibration;
 }
 
 void Campaign::beat() {
@@ -600,22 +621,24 @@ void Campaign::check_derived_files() {
 
 void Campaign::take_calibrations(std::vector<SweepCalibration> finished) {
   for (SweepCalibration& sweep : finished) {
-    journal(records::SweepComplete{
-        sweep.step, sweep.first_position, sweep.last_position,
-        sweep.calibration ? *sweep.calibration : json(nullptr),
-        sweep.calibration ? std::nullopt : std::optional(sweep.not_computed)});
-    // The journal's summary would keep a second copy of a calibration that grows with the run.
-    journaled_.calibration = nullptr;
-    if (!sweep.calibration) {
+    // A calibration grows with the run (its residuals): the engine keeps one tree, the
+    // snapshot's; the journal line and calibration.json are written from it, the event copies it.
+    const bool computed = sweep.calibration.has_value();
+    json calibration = journal_sweep_complete(
+        records::SweepComplete{sweep.step, sweep.first_position, sweep.last_position,
+                               computed ? std::move(*sweep.calibration) : json(nullptr),
+                               computed ? std::nullopt : std::optional(sweep.not_computed)});
+    if (!computed) {
       events_.publish(records::CalibrationEvent{id_, sweep.step, json(nullptr)});
       continue;
     }
-    write_atomically(dir_ / "calibration.json", sweep.calibration->dump(2) + "\n");
-    events_.publish(records::CalibrationEvent{id_, sweep.step, *sweep.calibration});
+    write_calibration_json(dir_ / "calibration.json", calibration);
     {
       std::lock_guard lock(mutex_);
-      snapshot_.calibration = std::move(*sweep.calibration);
+      snapshot_.calibration = std::move(calibration);  // the previous sweep's goes first
     }
+    // Only this thread writes the snapshot's calibration: reading it needs no lock.
+    events_.publish(records::CalibrationEvent{id_, sweep.step, snapshot_.calibration});
     last_calibration_of_ = std::pair(sweep.row_count, sweep.measured);
   }
 }
@@ -745,7 +768,9 @@ records::BenchSetup Campaign::bench_setup() const {
 // and when even it cannot be written the run is interrupted (resumable), in memory as on disk.
 void Campaign::finish(RunState state, std::string error) {
   const auto also = [&](const std::string& what) { error += (error.empty() ? "" : "; ") + what; };
-  std::optional<json> calibration;
+  // The run's calibration: the snapshot's (the last sweep's, not copied) or `computed`.
+  const json* calibration = nullptr;
+  std::optional<json> computed;
   TextSource csv = [](const TextSink&) {};  // the journal could not be read: no readings
   ReportData report;
   try {
@@ -758,7 +783,8 @@ void Campaign::finish(RunState state, std::string error) {
     // readings.csv was appended row by row; only an append that failed leaves it to rebuild.
     // Its text (and the report's copy of it) is streamed from the journal, never held whole.
     JournalDerived derived = derive_from_journal(
-        dir_ / "journal.jsonl", DeriveOptions{.readings_csv = false, .calibration_rows = false});
+        dir_ / "journal.jsonl",
+        DeriveOptions{.readings_csv = false, .calibration_rows = false, .calibration = false});
     csv = readings_csv_source(dir_ / "journal.jsonl", derived);
     if (derived_->csv_error())
       write_atomically(dir_ / "readings.csv", [&](std::ostream& out) {
@@ -768,15 +794,18 @@ void Campaign::finish(RunState state, std::string error) {
     // The last sweep's calibration is the run's when nothing was measured after it (the same
     // rows give the same numbers: the Monte Carlo is seeded).
     if (last_calibration_of_ == std::pair(calibration_rows_.size(), journaled_.measured_count)) {
-      std::lock_guard lock(mutex_);
-      calibration = snapshot_.calibration;
+      // Only this thread writes the snapshot's calibration: reading it needs no lock.
+      calibration = &snapshot_.calibration;
     } else {
       SweepCalibration all;
-      all.rows = calibration_rows_;
+      all.rows = std::move(calibration_rows_);  // nothing is measured after the end
       all.measured = journaled_.measured_count;
       all.planned = plan_.positions.size();
-      calibration = calibrate_sweep(all, calibration_options_for(bench_, sequence_.meter), nullptr);
-      if (calibration) write_atomically(dir_ / "calibration.json", calibration->dump(2) + "\n");
+      computed = calibrate_sweep(all, calibration_options_for(bench_, sequence_.meter), nullptr);
+      if (computed) {
+        calibration = &*computed;
+        write_calibration_json(dir_ / "calibration.json", *computed);
+      }
     }
     if (derived_->csv_error()) throw std::runtime_error(*derived_->csv_error());
   } catch (const std::exception& e) {
@@ -820,7 +849,7 @@ void Campaign::finish(RunState state, std::string error) {
     snapshot_.state = state;
     snapshot_.last_error = error.empty() ? snapshot_.last_error : error;
     snapshot_.eta_s = std::nullopt;
-    if (calibration) snapshot_.calibration = std::move(*calibration);
+    if (computed) snapshot_.calibration = std::move(*computed);
     finished_ = true;
   }
   events_.publish(records::StateEvent{id_, std::string(name_of(state)), std::nullopt, error});

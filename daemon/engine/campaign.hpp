@@ -121,6 +121,9 @@ class Campaign {
   void beat();
   void check_stop();
   void journal(records::Body body);
+  // Journals a sweep's end and gives its calibration back: the one copy of a tree that grows
+  // with the run goes through the journal line and on to the snapshot, the summary takes none.
+  nlohmann::json journal_sweep_complete(records::SweepComplete sweep);
   records::BenchSetup bench_setup() const;
   bool is_measured(std::size_t position) const { return journaled_.is_measured(position); }
   void finish(RunState state, std::string error);

@@ -4,7 +4,8 @@ namespace calbench::daemon {
 
 void EventBus::publish(records::EventBody event) {
   // The JSON is made outside the lock: a big calibration must not hold up the streams.
-  publish(std::string(records::event_type(event)), records::to_json(event));
+  std::string type(records::event_type(event));
+  publish(std::move(type), records::to_json(std::move(event)));
 }
 
 nlohmann::json Event::data() const {

@@ -918,14 +918,15 @@ std::optional<std::string> Manager::run_file(const std::string& id, const std::s
     if (!running(id) && summary_of(id).contains("damaged")) return std::nullopt;
     try {
       const json run = jsonio::parse_or_discarded(slurp(dir / "run.json").value_or("{}"));
-      JournalDerived derived =
-          derive_from_journal(dir / "journal.jsonl", DeriveOptions{.readings_csv = false});
+      JournalDerived derived = derive_from_journal(
+          dir / "journal.jsonl", DeriveOptions{.readings_csv = false, .calibration = false});
       const auto calibration =
           calibrate_rows(derived.calibration_rows, calibration_options_for_run(run));
       derived.calibration_rows = {};
       const TextSource csv = readings_csv_source(dir / "journal.jsonl", derived);
       std::ostringstream page;
-      write_report_html(page, run, csv, calibration, report_data(std::move(derived)));
+      write_report_html(page, run, csv, calibration ? &*calibration : nullptr,
+                        report_data(std::move(derived)));
       return std::move(page).str();
     } catch (const std::exception&) {
       return std::nullopt;

@@ -688,7 +688,7 @@ std::string noise_section(const json& run, const ReportData& data) {
 }  // namespace
 
 void write_report_html(std::ostream& h, const json& run, const TextSource& csv,
-                       const std::optional<json>& calibration, const ReportData& data) {
+                       const json* calibration, const ReportData& data) {
   const json seq = run.value("sequence", json::object());
   const json meta = seq.value("metadata", json::object());
   const json meter = seq.value("meter", json::object());
@@ -973,7 +973,8 @@ std::string report_html(const json& run, const std::string& csv_text,
                         const std::optional<json>& calibration, const ReportData& data) {
   std::ostringstream h;
   write_report_html(
-      h, run, [&](const TextSink& sink) { sink(csv_text); }, calibration, data);
+      h, run, [&](const TextSink& sink) { sink(csv_text); }, calibration ? &*calibration : nullptr,
+      data);
   return std::move(h).str();
 }
 

@@ -180,7 +180,9 @@ struct Deriving {
 
   void add(const records::Record& record) {
     d.summary.add(record);
+    if (!options.calibration) d.summary.calibration = nullptr;
     const auto* r = record.get<records::Reading>();
+    if (!options.readings_csv) d.is_reading.push_back(r != nullptr);
     if (!r) return;
     if (last_position && r->position <= *last_position) d.readings_in_position_order = false;
     last_position = r->position;
@@ -245,6 +247,10 @@ void stream_readings_csv(const std::filesystem::path& journal, const JournalDeri
   std::map<std::size_t, std::string> rows;  // only when out of order: by position, last wins
   records::JournalReader reader(journal);
   for (std::size_t n = 0; n < derived.summary.records; ++n) {
+    if (n < derived.is_reading.size() && !derived.is_reading[n]) {
+      if (!reader.skip()) break;
+      continue;
+    }
     const auto record = reader.next();
     if (!record) break;
     const auto* r = record->get<records::Reading>();
@@ -263,6 +269,7 @@ TextSource readings_csv_source(const std::filesystem::path& journal,
   shape.summary.records = derived.summary.records;
   shape.readings_in_position_order = derived.readings_in_position_order;
   shape.readings_csv = derived.readings_csv;
+  shape.is_reading = derived.is_reading;
   return [journal, shape = std::move(shape)](const TextSink& sink) {
     stream_readings_csv(journal, shape, sink);
   };

@@ -53,6 +53,7 @@ struct SweptSums {
 struct DeriveOptions {
   bool readings_csv = true;
   bool calibration_rows = true;
+  bool calibration = true;  // summary.calibration, the latest sweep_complete's
 };
 
 // What the derived files need from a journal, read in one pass (record by record).
@@ -66,6 +67,9 @@ struct JournalDerived {
   // Every reading's position above the one before (a plain run, or a resumed one): readings.csv
   // is then the readings in journal order, and can be streamed in one more pass.
   bool readings_in_position_order = true;
+  // Which of the journal's records are readings, by ordinal (without readings_csv): the second
+  // pass reads those alone, and passes over the others (a sweep's calibration) unparsed.
+  std::vector<bool> is_reading;
   // For the report: the configuration in effect and the dwell readings (with their samples).
   std::optional<records::BenchSetup> bench;
   std::vector<records::Reading> dwell_readings;
@@ -126,7 +130,7 @@ ReportData report_data(JournalDerived&& derived);
 // Self-contained HTML: figures as inline SVG, tables, the run's identity. Written as it is made:
 // the per-position tables (the annex, readings.csv) grow with the run.
 void write_report_html(std::ostream& out, const nlohmann::json& run, const TextSource& csv,
-                       const std::optional<nlohmann::json>& calibration, const ReportData& data);
+                       const nlohmann::json* calibration, const ReportData& data);
 // The same page in memory (the live report over HTTP, tests).
 std::string report_html(const nlohmann::json& run, const std::string& csv_text,
                         const std::optional<nlohmann::json>& calibration, const ReportData& data);

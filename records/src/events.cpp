@@ -1,5 +1,7 @@
 #include "calbench/records/events.hpp"
 
+#include <utility>
+
 namespace calbench::records {
 
 using nlohmann::json;
@@ -100,6 +102,16 @@ json to_json(const EventBody& event) {
     }
   };
   return std::visit(Visitor{}, event);
+}
+
+json to_json(EventBody&& event) {
+  // A calibration grows with the run: moved into the event's JSON, not copied.
+  if (auto* c = std::get_if<CalibrationEvent>(&event)) {
+    json j{{"run", c->run}, {"step", c->step}};
+    j["calibration"] = std::move(c->calibration);
+    return j;
+  }
+  return to_json(std::as_const(event));
 }
 
 EventBody event_from_json(std::string_view type, const json& d) {

@@ -109,6 +109,19 @@ JournalReader::JournalReader(const std::filesystem::path& path)
   exists_ = bool(in_);
 }
 
+bool JournalReader::skip() {
+  if (!exists_) return false;
+  std::string line;
+  for (;;) {
+    if (!std::getline(in_, line)) return false;
+    ++line_;
+    if (in_.eof()) return false;  // a torn last line is no record
+    if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
+    ++records_;
+    return true;
+  }
+}
+
 std::optional<Record> JournalReader::next() {
   if (!exists_) return std::nullopt;
   std::string line;

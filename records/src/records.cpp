@@ -514,7 +514,21 @@ Record record_from_json(const json& j) {
 }
 
 std::string to_line(const Record& record) {
-  return to_json(record).dump(-1, ' ', false, json::error_handler_t::replace);
+  const auto dump = [](const json& j) {
+    return j.dump(-1, ' ', false, json::error_handler_t::replace);
+  };
+  // A sweep's calibration grows with the run: dumped where it is rather than copied into the
+  // record's JSON first. "calibration" is the line's first key (keys are sorted), so the line
+  // is the rest of the record's with the calibration in place of its null.
+  if (const auto* s = record.get<SweepComplete>(); s && !s->calibration.is_null()) {
+    const std::string rest = dump(to_json(Record{
+        SweepComplete{s->step, s->first_position, s->last_position, nullptr, s->not_computed},
+        record.time}));
+    constexpr std::string_view head = "{\"calibration\":null";
+    if (rest.compare(0, head.size(), head) == 0)
+      return "{\"calibration\":" + dump(s->calibration) + rest.substr(head.size());
+  }
+  return dump(to_json(record));
 }
 
 double mean_of(const std::vector<double>& v) {

@@ -50,6 +50,15 @@ TEST(RunFilesStream, TheReportWrittenAtTheEndIsTheOneBuiltInMemoryByteForByte) {
   ASSERT_FALSE(row_of(html, "ended").empty());
   run["ended"] = row_of(html, "ended");
   const json calibration = json::parse(slurp(r.dir / "calibration.json"));
+  // calibration.json is serialized straight to its file, as dump(2) and a newline make it.
+  EXPECT_EQ(slurp(r.dir / "calibration.json"), calibration.dump(2) + "\n");
+  // And the journal's sweep_complete line holds it as the record's own JSON would.
+  for (const records::Record& record : records::read_journal(journal).records)
+    if (record.get<records::SweepComplete>()) {
+      EXPECT_EQ(records::to_line(record),
+                records::to_json(record).dump(-1, ' ', false, json::error_handler_t::replace));
+    }
+  EXPECT_EQ(r.records_of("sweep_complete").back()["calibration"], calibration);
   const std::string in_memory = report_html(run, csv, calibration, report_data(std::move(whole)));
   EXPECT_EQ(html.size(), in_memory.size());
   EXPECT_TRUE(html == in_memory) << "report.html differs from the page built in memory";
@@ -63,10 +72,12 @@ TEST(RunFilesStream, TheReportWrittenAtTheEndIsTheOneBuiltInMemoryByteForByte) {
   EXPECT_TRUE(lean.readings_csv.empty());
   EXPECT_TRUE(lean.calibration_rows.empty());
   EXPECT_TRUE(lean.readings_in_position_order);
+  EXPECT_EQ(std::count(lean.is_reading.begin(), lean.is_reading.end(), true), 18);
+  EXPECT_EQ(lean.is_reading.size(), lean.summary.records);
   EXPECT_EQ(streamed_csv(journal, lean), csv);
   const fs::path copy = r.dir / "report-copy.html";
   write_atomically(copy, [&](std::ostream& out) {
-    write_report_html(out, run, readings_csv_source(journal, lean), calibration,
+    write_report_html(out, run, readings_csv_source(journal, lean), &calibration,
                       report_data(derive_from_journal(journal)));
   });
   EXPECT_TRUE(slurp(copy) == in_memory);

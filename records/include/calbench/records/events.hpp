@@ -73,6 +73,8 @@ using EventBody = std::variant<ProgressEvent, ReadingEvent, StateEvent, Calibrat
 // "progress", "reading", "state", "calibration", "prompt", "fault": the SSE event name.
 std::string_view event_type(const EventBody& event);
 nlohmann::json to_json(const EventBody& event);
+// The same, taking what it can (a calibration) instead of copying it.
+nlohmann::json to_json(EventBody&& event);
 // For clients of the stream; throws RecordError for data of the wrong shape, and for an event
 // type that is not one of the six.
 EventBody event_from_json(std::string_view type, const nlohmann::json& data);

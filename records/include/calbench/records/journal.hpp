@@ -64,6 +64,9 @@ class JournalReader {
   explicit JournalReader(const std::filesystem::path& path);  // a missing file reads empty
   bool exists() const { return exists_; }
   std::optional<Record> next();
+  // Passes over the next record without reading it (a second pass that knows from the first
+  // which records it needs); false at the end.
+  bool skip();
   bool torn_tail() const { return torn_tail_; }
   std::size_t records_read() const { return records_; }
   std::size_t line() const { return line_; }  // of the record last returned
