@@ -138,12 +138,13 @@ Campaign::Campaign(std::string id, std::filesystem::path run_dir, sequences::Seq
     // One pass over the journal: what was done, and readings.csv as it must be.
     JournalDerived derived = derive_from_journal(dir_ / "journal.jsonl");
     journaled_ = std::move(derived.summary);
-    calibration_rows_ = std::move(derived.calibration_rows);
+    *calibration_rows_ = std::move(derived.calibration_rows);
     expected_csv = std::move(derived.readings_csv);
     snapshot_.calibration = journaled_.calibration;
     if (journaled_.start) run_start_unix_s_ = journaled_.start->time_unix_s;
     snapshot_.done = journaled_.measured_count;
   }
+  calibration_rows_->reserve(std::max(plan_.positions.size(), calibration_rows_->size()));
   journal_ = std::make_unique<records::JournalWriter>(dir_ / "journal.jsonl");
   // A crash between a reading's record and its row leaves readings.csv behind the journal:
   // it is made to agree with the journal before anything else happens.
@@ -609,9 +610,21 @@ void Campaign::measure_position(const PlannedPosition& p) {
   events_.publish(std::move(progress));
   // The live calibration's input, and readings.csv: one row each, nothing rebuilt; the row is
   // appended (and fdatasync'd) off the engine's thread.
-  calibration_rows_.push_back(records::calibration_row(record, calibration_rows_.size() + 2));
+  add_calibration_row(record);
   derived_->append_row(std::move(record));
   complete_sweeps_up_to(p.index);
+}
+
+void Campaign::add_calibration_row(const records::Reading& reading) {
+  if (calibration_rows_->size() == calibration_rows_->capacity()) {
+    // More rows than planned positions (never in a plan's run): a larger store; the sweeps
+    // under way keep the old one alive.
+    auto larger = std::make_shared<std::vector<calibration::Reading>>();
+    larger->reserve(std::max<std::size_t>(2 * calibration_rows_->capacity(), 64));
+    larger->assign(calibration_rows_->begin(), calibration_rows_->end());
+    calibration_rows_ = std::move(larger);
+  }
+  calibration_rows_->push_back(records::calibration_row(reading, calibration_rows_->size() + 2));
 }
 
 void Campaign::check_derived_files() {
@@ -654,7 +667,7 @@ void Campaign::complete_sweeps_up_to(std::size_t position) {
     sweep.first_position = first;
     sweep.last_position = last;
     sweep.rows = calibration_rows_;
-    sweep.row_count = calibration_rows_.size();
+    sweep.row_count = calibration_rows_->size();
     sweep.measured = journaled_.measured_count;
     sweep.planned = plan_.positions.size();
     derived_->calibrate(std::move(sweep));
@@ -793,12 +806,13 @@ void Campaign::finish(RunState state, std::string error) {
     report = report_data(std::move(derived));
     // The last sweep's calibration is the run's when nothing was measured after it (the same
     // rows give the same numbers: the Monte Carlo is seeded).
-    if (last_calibration_of_ == std::pair(calibration_rows_.size(), journaled_.measured_count)) {
+    if (last_calibration_of_ == std::pair(calibration_rows_->size(), journaled_.measured_count)) {
       // Only this thread writes the snapshot's calibration: reading it needs no lock.
       calibration = &snapshot_.calibration;
     } else {
       SweepCalibration all;
-      all.rows = std::move(calibration_rows_);  // nothing is measured after the end
+      all.rows = calibration_rows_;
+      all.row_count = calibration_rows_->size();
       all.measured = journaled_.measured_count;
       all.planned = plan_.positions.size();
       computed = calibrate_sweep(all, calibration_options_for(bench_, sequence_.meter), nullptr);

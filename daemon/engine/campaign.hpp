@@ -154,7 +154,11 @@ class Campaign {
   // disk): a summary, never the records themselves, so a run's memory does not grow with it.
   records::JournalSummary journaled_;
   // readings.csv's rows as the calibration module reads them: the live calibration's input.
-  std::vector<calibration::Reading> calibration_rows_;
+  // Reserved for the whole plan, so that appending never moves a row: the sweep calibrations
+  // under way share it (each reads the rows before its own) instead of copying it.
+  std::shared_ptr<std::vector<calibration::Reading>> calibration_rows_ =
+      std::make_shared<std::vector<calibration::Reading>>();
+  void add_calibration_row(const records::Reading& reading);
   // readings.csv's appends and the sweep calibrations, off the engine's thread.
   std::unique_ptr<DerivedWorker> derived_;
   // How many rows and positions the latest sweep calibration (snapshot_.calibration, the one

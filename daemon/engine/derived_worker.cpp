@@ -3,6 +3,8 @@
 #include <sys/resource.h>
 #include <unistd.h>
 
+#include <span>
+
 #include "run_files.hpp"
 
 namespace calbench::daemon {
@@ -10,7 +12,10 @@ namespace calbench::daemon {
 std::optional<nlohmann::json> calibrate_sweep(const SweepCalibration& sweep,
                                               const calibration::CalibrationOptions& options,
                                               std::string* why) {
-  auto calibration = calibrate_rows(sweep.rows, options, why);
+  const std::span<const calibration::Reading> rows =
+      sweep.rows ? std::span(sweep.rows->data(), sweep.row_count)
+                 : std::span<const calibration::Reading>();
+  auto calibration = calibrate_rows(rows, options, why);
   if (calibration && sweep.measured < sweep.planned && calibration->is_object()) {
     (*calibration)["partial"] = true;
     (*calibration)["positions_used"] = sweep.measured;
@@ -112,7 +117,7 @@ void DerivedWorker::calibrate_sweeps() {
     calibrating_ = true;
     lock.unlock();
     sweep.calibration = calibrate_sweep(sweep, options_, &sweep.not_computed);
-    sweep.rows = {};  // the result is what is kept, not its input
+    sweep.rows.reset();  // the result is what is kept, not its input
     lock.lock();
     finished_.push_back(std::move(sweep));
     calibrating_ = false;

@@ -27,9 +27,12 @@ class ReadingsCsv;
 // A sweep's end: the calibration of the rows measured so far.
 struct SweepCalibration {
   std::size_t step = 0, first_position = 0, last_position = 0;
-  std::vector<calibration::Reading> rows;  // every row so far, in journal order
-  std::size_t row_count = 0;               // rows.size() (rows are let go once calibrated)
-  std::size_t measured = 0, planned = 0;   // positions, for the partial mark
+  // Every row so far, in journal order: the first row_count of *rows. The engine goes on
+  // appending after them (the store never moves them: campaign.cpp), so a sweep shares the
+  // rows rather than copying them; they are let go once calibrated.
+  std::shared_ptr<const std::vector<calibration::Reading>> rows;
+  std::size_t row_count = 0;
+  std::size_t measured = 0, planned = 0;  // positions, for the partial mark
   // The result: the calibration JSON (partial marked), or nullopt and why.
   std::optional<nlohmann::json> calibration;
   std::string not_computed;
