@@ -1,5 +1,6 @@
 // calbenchd: runs calibration campaigns on one bench, unattended, behind an HTTP/JSON API.
 #include <fcntl.h>
+#include <malloc.h>
 #include <signal.h>
 #include <sys/stat.h>
 #include <systemd/sd-daemon.h>
@@ -276,6 +277,11 @@ std::shared_ptr<spdlog::logger> make_logger(const std::string& file) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  // Each thread that allocates (the engine, readings.csv's appends, the sweep calibrations, the
+  // HTTP sessions) would get a malloc arena of its own, and the daemon's resident memory would
+  // stack their high-water marks: about 4 MB of a 3240-position run (README, Performance). Two
+  // arenas; MALLOC_ARENA_MAX in the environment still decides.
+  if (!std::getenv("MALLOC_ARENA_MAX")) ::mallopt(M_ARENA_MAX, 2);
   CLI::App app{"calbenchd: the calbench campaign daemon"};
   std::string config_path, data_dir, listen = "127.0.0.1:8470", ready_file, log_level = "info",
                                      log_file;

@@ -1,5 +1,6 @@
 #include "derived_worker.hpp"
 
+#include <malloc.h>
 #include <sys/resource.h>
 #include <unistd.h>
 
@@ -118,6 +119,10 @@ void DerivedWorker::calibrate_sweeps() {
     lock.unlock();
     sweep.calibration = calibrate_sweep(sweep, options_, &sweep.not_computed);
     sweep.rows.reset();  // the result is what is kept, not its input
+    // A calibration's working memory (fits, Monte Carlo) is freed here, in this thread's own
+    // malloc arena: handed back to the system, so that the process's peak does not stack the
+    // arenas' high-water marks.
+    ::malloc_trim(0);
     lock.lock();
     finished_.push_back(std::move(sweep));
     calibrating_ = false;
