@@ -269,13 +269,18 @@ Plan make_plan(const sequences::Sequence& sequence, const instruments::BenchConf
   // A move step right before a position: that position's move carries its target (every
   // position holds every stage's), so the stages go together and settle once.
   std::vector<PlannedAction> actions;
+  actions.reserve(plan.actions.size());
   for (std::size_t i = 0; i < plan.actions.size(); ++i) {
     const bool folded = plan.actions[i].kind == PlannedAction::Kind::move &&
                         i + 1 < plan.actions.size() &&
                         plan.actions[i + 1].kind == PlannedAction::Kind::measure;
     if (!folded) actions.push_back(std::move(plan.actions[i]));
   }
+  // Both live as long as the run: no capacity beyond their size (a quarter of a 3240-position
+  // plan's bytes were slack).
+  actions.shrink_to_fit();
   plan.actions = std::move(actions);
+  plan.positions.shrink_to_fit();
   return plan;
 }
 

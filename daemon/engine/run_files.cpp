@@ -228,7 +228,9 @@ JournalDerived derive_from_journal(const std::filesystem::path& journal, DeriveO
   Deriving deriving;
   deriving.options = options;
   records::JournalReader reader(journal);
-  while (auto record = reader.next()) deriving.add(*record);
+  // Without its calibration, a sweep's record needs no parsing: it holds nothing else here.
+  while (auto record = options.calibration ? reader.next() : reader.next_without_calibrations())
+    deriving.add(*record);
   return std::move(deriving).finish();
 }
 

@@ -53,7 +53,9 @@ struct SweptSums {
 struct DeriveOptions {
   bool readings_csv = true;
   bool calibration_rows = true;
-  bool calibration = true;  // summary.calibration, the latest sweep_complete's
+  // summary.calibration, the latest sweep_complete's; without it those records are passed
+  // over unparsed (JournalReader::next_without_calibrations).
+  bool calibration = true;
 };
 
 // What the derived files need from a journal, read in one pass (record by record).

@@ -8,6 +8,7 @@
 #include <cerrno>
 #include <chrono>
 #include <ctime>
+#include <string_view>
 #include <system_error>
 
 #include "calbench/jsonio/parse.hpp"
@@ -109,6 +110,15 @@ JournalReader::JournalReader(const std::filesystem::path& path)
   exists_ = bool(in_);
 }
 
+std::optional<Record> JournalReader::next_without_calibrations() {
+  without_calibrations_ = true;
+  struct Restore {
+    bool& flag;
+    ~Restore() { flag = false; }
+  } restore{without_calibrations_};
+  return next();
+}
+
 bool JournalReader::skip() {
   if (!exists_) return false;
   std::string line;
@@ -133,6 +143,15 @@ std::optional<Record> JournalReader::next() {
       return std::nullopt;
     }
     if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
+    // to_line() sorts the keys: a sweep's line opens with its calibration and ends with its
+    // type (a string inside holds no bare quote, and a nested object would close after it).
+    constexpr std::string_view head = "{\"calibration\":", tail = ",\"type\":\"sweep_complete\"}";
+    if (without_calibrations_ && line.size() > head.size() + tail.size() &&
+        line.compare(0, head.size(), head) == 0 &&
+        line.compare(line.size() - tail.size(), tail.size(), tail) == 0) {
+      ++records_;
+      return Record{SweepComplete{}, ""};
+    }
     nlohmann::json j;
     try {
       j = jsonio::parse(line);

@@ -67,11 +67,15 @@ TEST(RunFilesStream, TheReportWrittenAtTheEndIsTheOneBuiltInMemoryByteForByte) {
   EXPECT_NE(html.find("/axes/X/tumble/residuals/5/residual_v"), std::string::npos);
 
   // The same streamed by hand from a journal read without its rows.
-  const JournalDerived lean =
-      derive_from_journal(journal, DeriveOptions{.readings_csv = false, .calibration_rows = false});
+  const JournalDerived lean = derive_from_journal(
+      journal,
+      DeriveOptions{.readings_csv = false, .calibration_rows = false, .calibration = false});
   EXPECT_TRUE(lean.readings_csv.empty());
   EXPECT_TRUE(lean.calibration_rows.empty());
   EXPECT_TRUE(lean.readings_in_position_order);
+  EXPECT_TRUE(lean.summary.calibration.is_null()) << "not kept, not even parsed";
+  EXPECT_EQ(lean.summary.records, records::read_journal(journal).records.size());
+  EXPECT_EQ(lean.summary.measured_count, 18u);
   EXPECT_EQ(std::count(lean.is_reading.begin(), lean.is_reading.end(), true), 18);
   EXPECT_EQ(lean.is_reading.size(), lean.summary.records);
   EXPECT_EQ(streamed_csv(journal, lean), csv);
@@ -118,6 +122,28 @@ TEST(RunFilesStream, ReadingsOutOfPositionOrderStreamAsTheLastOfEachPositionInPo
     writer.append(readings[2]);
   }
   EXPECT_EQ(streamed_csv(out_of_order, lean), whole.readings_csv);
+}
+
+TEST(RunFilesStream, TheReaderPassesOverASweepsLineOnlyWhenAskedAndReadsTheRestAlike) {
+  EngineRun r("stream-reader");
+  ASSERT_EQ(r.run().state, RunState::completed);
+  const records::JournalContents contents = records::read_journal(r.dir / "journal.jsonl");
+  std::size_t sweeps = 0;
+  records::JournalReader reader(r.dir / "journal.jsonl");
+  for (const records::Record& expected : contents.records) {
+    const auto record = reader.next_without_calibrations();
+    ASSERT_TRUE(record);
+    if (expected.get<records::SweepComplete>()) {
+      ++sweeps;
+      EXPECT_EQ(*record, (records::Record{records::SweepComplete{}, ""}));
+      EXPECT_FALSE(expected.get<records::SweepComplete>()->calibration.is_null());
+    } else {
+      EXPECT_EQ(*record, expected);
+    }
+  }
+  EXPECT_FALSE(reader.next_without_calibrations());
+  EXPECT_EQ(sweeps, 3u);
+  EXPECT_EQ(reader.records_read(), contents.records.size());
 }
 
 TEST(RunFilesStream, AStreamedFileThatCannotBeWrittenLeavesTheOldOneAndNoTemporary) {

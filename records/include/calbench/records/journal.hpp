@@ -64,6 +64,10 @@ class JournalReader {
   explicit JournalReader(const std::filesystem::path& path);  // a missing file reads empty
   bool exists() const { return exists_; }
   std::optional<Record> next();
+  // The same, but a sweep_complete record (its calibration grows with the run) is passed over
+  // unparsed, known by the shape to_line() gives its line, and returned as an empty
+  // SweepComplete: for a look at what else a run's journal holds (its end, its report).
+  std::optional<Record> next_without_calibrations();
   // Passes over the next record without reading it (a second pass that knows from the first
   // which records it needs); false at the end.
   bool skip();
@@ -76,6 +80,7 @@ class JournalReader {
   std::ifstream in_;
   bool exists_ = false;
   bool torn_tail_ = false;
+  bool without_calibrations_ = false;
   std::size_t line_ = 0, records_ = 0;
 };
 
