@@ -29,28 +29,6 @@ std::optional<std::string> slurp(const std::filesystem::path& p) {
 
 }  // namespace
 
-void write_atomically(const std::filesystem::path& path, const std::string& contents) {
-  const std::filesystem::path temporary = path.string() + ".tmp";
-  // On any failure the temporary goes too: a full disk leaves no stray *.tmp behind.
-  const auto fail = [&](int error, int fd) {
-    if (fd >= 0) ::close(fd);
-    ::unlink(temporary.c_str());
-    throw std::system_error(error, std::generic_category(), "cannot write " + path.string());
-  };
-  const int fd = ::open(temporary.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
-  if (fd < 0) fail(errno, -1);
-  std::size_t written = 0;
-  while (written < contents.size()) {
-    const ssize_t n = ::write(fd, contents.data() + written, contents.size() - written);
-    if (n < 0 && errno == EINTR) continue;
-    if (n < 0) fail(errno, fd);
-    written += std::size_t(n);
-  }
-  if (::fdatasync(fd) != 0 && errno != EINVAL) fail(errno, fd);  // EINVAL: /dev/null and kin
-  if (::close(fd) != 0) fail(errno, -1);
-  if (::rename(temporary.c_str(), path.c_str()) != 0) fail(errno, -1);
-}
-
 namespace {
 
 // An ostream's buffer over a file descriptor, written 64 KiB at a time; the first write error
@@ -101,6 +79,7 @@ class FdBuffer : public std::streambuf {
 void write_atomically(const std::filesystem::path& path,
                       const std::function<void(std::ostream&)>& write) {
   const std::filesystem::path temporary = path.string() + ".tmp";
+  // On any failure the temporary goes too: a full disk leaves no stray *.tmp behind.
   const auto fail = [&](int error, int fd) {
     if (fd >= 0) ::close(fd);
     ::unlink(temporary.c_str());
@@ -125,6 +104,12 @@ void write_atomically(const std::filesystem::path& path,
   if (::fdatasync(fd) != 0 && errno != EINVAL) fail(errno, fd);  // EINVAL: /dev/null and kin
   if (::close(fd) != 0) fail(errno, -1);
   if (::rename(temporary.c_str(), path.c_str()) != 0) fail(errno, -1);
+}
+
+void write_atomically(const std::filesystem::path& path, const std::string& contents) {
+  write_atomically(path, [&](std::ostream& out) {
+    out.write(contents.data(), std::streamsize(contents.size()));
+  });
 }
 
 ReadingsCsv::ReadingsCsv(std::filesystem::path path, const std::string& expected)

@@ -11,14 +11,7 @@
 #include <string>
 #include <vector>
 
-#include "plan.hpp"
-
-namespace calbench::instruments {
-struct BenchConfig;
-}
-namespace calbench::sequences {
-struct Sequence;
-}
+#include "plan.hpp"  // and its declarations of BenchConfig and Sequence
 
 namespace calbench::daemon {
 
