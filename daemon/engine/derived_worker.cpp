@@ -1,6 +1,8 @@
 #include "derived_worker.hpp"
 
 #include <malloc.h>
+#include <pthread.h>
+#include <sched.h>
 #include <sys/resource.h>
 #include <unistd.h>
 
@@ -28,8 +30,15 @@ std::optional<nlohmann::json> calibrate_sweep(const SweepCalibration& sweep,
 DerivedWorker::DerivedWorker(std::unique_ptr<ReadingsCsv> readings_csv,
                              calibration::CalibrationOptions options)
     : readings_csv_(std::move(readings_csv)), options_(std::move(options)) {
-  rows_thread_ = std::thread([this] { append_rows(); });
-  sweeps_thread_ = std::thread([this] { calibrate_sweeps(); });
+  // Named, so that `top -H` and /proc/PID/task say which is which.
+  rows_thread_ = std::thread([this] {
+    ::pthread_setname_np(::pthread_self(), "calbench-csv");
+    append_rows();
+  });
+  sweeps_thread_ = std::thread([this] {
+    ::pthread_setname_np(::pthread_self(), "calbench-calib");
+    calibrate_sweeps();
+  });
 }
 
 DerivedWorker::~DerivedWorker() {
@@ -107,8 +116,12 @@ void DerivedWorker::append_rows() {
 
 void DerivedWorker::calibrate_sweeps() {
   // Background work: a sweep's Monte Carlo must not take a core from the engine and the
-  // instruments' replies (Linux gives each thread its own nice value).
-  ::setpriority(PRIO_PROCESS, static_cast<id_t>(::gettid()), 10);
+  // instruments' replies. SCHED_IDLE runs it only on a core nothing else wants (a nice value
+  // still takes its share: at nice 10 about a tenth, enough to slow the positions measured
+  // while it runs); the engine waits for the last one at the run's end, when the core is free.
+  sched_param idle{};
+  if (::sched_setscheduler(0, SCHED_IDLE, &idle) != 0)
+    ::setpriority(PRIO_PROCESS, static_cast<id_t>(::gettid()), 19);
   std::unique_lock lock(mutex_);
   for (;;) {
     changed_.wait(lock, [&] { return stopping_ || !sweeps_.empty(); });
