@@ -210,6 +210,11 @@ RunSnapshot Campaign::snapshot() const {
   return snapshot_;
 }
 
+RunProgress Campaign::progress() const {
+  std::lock_guard lock(mutex_);
+  return static_cast<const RunProgress&>(snapshot_);
+}
+
 bool Campaign::finished() const {
   std::lock_guard lock(mutex_);
   return finished_;
@@ -565,9 +570,9 @@ void Campaign::move_stages(const StageTargets& targets, const StageSides& approa
   set_state(RunState::settling);
   prepare_next_move();
   // The settle counts from the arrival: the preparation's requests fall within it.
-  interruptible_wait(settle_s * bench_.time_scale.value_or(1.0) -
-                     std::chrono::duration<double>(std::chrono::steady_clock::now() - arrived_at)
-                         .count());
+  interruptible_wait(
+      settle_s * bench_.time_scale.value_or(1.0) -
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - arrived_at).count());
 }
 
 void Campaign::measure_position(const PlannedPosition& p) {
@@ -799,8 +804,7 @@ void Campaign::execute() {
     next_action_ = nullptr;
     for (std::size_t j = i + 1; j < plan_.actions.size() && !next_action_; ++j) {
       const PlannedAction& n = plan_.actions[j];
-      if (!(n.kind == PlannedAction::Kind::measure && is_measured(*n.position)))
-        next_action_ = &n;
+      if (!(n.kind == PlannedAction::Kind::measure && is_measured(*n.position))) next_action_ = &n;
     }
     execute_action(a);
   }

@@ -49,7 +49,8 @@ enum class RunState {
 std::string_view name_of(RunState state);
 bool is_terminal(RunState state);
 
-struct RunSnapshot {
+// What a status answer needs: small, copied at every GET /api/v1/runs.
+struct RunProgress {
   std::string id;
   RunState state = RunState::idle;
   std::size_t done = 0;
@@ -59,7 +60,12 @@ struct RunSnapshot {
   std::optional<double> eta_s;
   std::string last_error;
   std::string prompt;
-  nlohmann::json calibration;  // latest, null before the first completed sweep
+};
+
+// With the latest calibration (null before the first completed sweep), which grows with the
+// run: some 2-3 MB as a tree at 3240 positions, its residuals.
+struct RunSnapshot : RunProgress {
+  nlohmann::json calibration;
 };
 
 // The bounded retry of every instrument exchange (open, configure, measure, move, home).
@@ -96,6 +102,9 @@ class Campaign {
   void shut_down();
 
   RunSnapshot snapshot() const;
+  // The same without the calibration, for the status answers: not a copy of the calibration
+  // tree at every request of a dashboard that polls.
+  RunProgress progress() const;
   bool finished() const;
 
  private:

@@ -250,7 +250,7 @@ void Manager::start_campaign_locked(const std::string& id, Prepared prepared, bo
   }
   campaign_id_ = id;
   campaign_auto_resumes_ = auto_resume;
-  const RunSnapshot s = campaign_->snapshot();
+  const RunProgress s = campaign_->progress();
   json started{{"run", id}, {"resume", resume}, {"done", s.done}, {"total_positions", s.total}};
   if (auto_resume > 0) {
     started["auto_resume"] = auto_resume;
@@ -667,7 +667,7 @@ void Manager::auto_resume_at_start() {
 }
 
 json Manager::live_status(const std::string& id, const Campaign& c, int auto_resumes) const {
-  const RunSnapshot s = c.snapshot();
+  const RunProgress s = c.progress();
   json j{{"id", id},
          {"state", name_of(s.state)},
          {"progress", {{"done", s.done}, {"total", s.total}}},
