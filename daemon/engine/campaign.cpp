@@ -242,6 +242,11 @@ void Campaign::set_state(RunState state) {
 
 void Campaign::journal(records::Body body) {
   flush_deferred();  // what came before this record, first
+  records::Record record = append_to_journal(std::move(body));
+  journaled_.add(record);
+}
+
+records::Record Campaign::append_to_journal(records::Body body) {
   if (journal_broken_) throw JournalBroken{"the journal could not be written before"};
   records::Record record{std::move(body), now_iso()};
   try {
@@ -251,18 +256,11 @@ void Campaign::journal(records::Body body) {
     journal_broken_ = true;
     throw JournalBroken{e.what()};
   }
-  journaled_.add(record);
+  return record;
 }
 
 json Campaign::journal_sweep_complete(records::SweepComplete sweep) {
-  if (journal_broken_) throw JournalBroken{"the journal could not be written before"};
-  records::Record record{std::move(sweep), now_iso()};
-  try {
-    journal_->append(record);
-  } catch (const std::exception& e) {
-    journal_broken_ = true;
-    throw JournalBroken{e.what()};
-  }
+  records::Record record = append_to_journal(std::move(sweep));
   json calibration = std::move(std::get<records::SweepComplete>(record.body).calibration);
   std::get<records::SweepComplete>(record.body).calibration = nullptr;
   journaled_.add(record);

@@ -134,6 +134,8 @@ class Campaign {
   void beat();
   void check_stop();
   void journal(records::Body body);
+  // Appends one record (durable), or marks the journal broken and throws JournalBroken.
+  records::Record append_to_journal(records::Body body);
   // Journals a sweep's end and gives its calibration back: the one copy of a tree that grows
   // with the run goes through the journal line and on to the snapshot, the summary takes none.
   nlohmann::json journal_sweep_complete(records::SweepComplete sweep);
