@@ -1,8 +1,13 @@
 #include "calbench/calibration/result_json.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <nlohmann/json.hpp>
+#include <stdexcept>
+#include <string_view>
+#include <utility>
+#include <vector>
 
 namespace calbench::calibration {
 namespace {
@@ -16,15 +21,62 @@ json matrix_json(const Matrix3& m) {
   return json::array({vector_json(m[0]), vector_json(m[1]), vector_json(m[2])});
 }
 
-json tumble_json(const TumbleFit& t) {
+// One entry of a tumble's "residuals" array, as the tree and as text: its members in the order
+// a json object (a std::map) holds and dumps them, so that both come from this one list.
+struct ResidualMember {
+  std::string_view key;
+  const std::vector<double> TumbleFit::*values;
+};
+constexpr ResidualMember residual_members[] = {{"angle_deg", &TumbleFit::angle_deg},
+                                               {"output_v", &TumbleFit::output_v},
+                                               {"residual_v", &TumbleFit::residual_v}};
+static_assert(std::ranges::is_sorted(residual_members, {}, &ResidualMember::key),
+              "write_residuals writes the members in this order, dump() in sorted order");
+
+json residuals_json(const TumbleFit& t) {
+  json residuals = json::array();
+  for (std::size_t i = 0; i < t.angle_deg.size(); ++i) {
+    json entry = json::object();
+    for (const ResidualMember& m : residual_members) entry[std::string(m.key)] = (t.*m.values)[i];
+    residuals.push_back(std::move(entry));
+  }
+  return residuals;
+}
+
+// Appends to `out` the text residuals_json(t).dump() gives. The keys and every number go
+// through nlohmann's own serializer (`serializer` writes into `out`), so that each is written
+// as dump() writes it: shortest round-trip digits, ".0" on integral values, null for NaN and
+// infinity.
+void write_residuals(std::string& out, nlohmann::detail::serializer<json>& serializer,
+                     const TumbleFit& t) {
+  std::array<std::string, std::size(residual_members)> prefixes;  // {"angle_deg": ,"output_v":
+  for (std::size_t k = 0; k < prefixes.size(); ++k)
+    prefixes[k] = (k == 0 ? "{" : ",") + json(residual_members[k].key).dump() + ":";
+  out += '[';
+  for (std::size_t i = 0; i < t.angle_deg.size(); ++i) {
+    if (i > 0) out += ',';
+    for (std::size_t k = 0; k < prefixes.size(); ++k) {
+      out += prefixes[k];
+      serializer.dump(json((t.*residual_members[k].values)[i]), false, false, 0);
+    }
+    out += '}';
+  }
+  out += ']';
+}
+
+// The longest text write_residuals gives for `entries` entries: a dumped double takes at most
+// 24 characters ("-1.2345678901234567e-308").
+std::size_t residual_text_bound(std::size_t entries) {
+  std::size_t per_entry = 2;  // the closing brace and the comma before the next entry
+  for (const ResidualMember& m : residual_members) per_entry += 1 + (m.key.size() + 2) + 1 + 24;
+  return 2 + entries * per_entry;
+}
+
+// The tumble's members; its residuals (the only part that grows with the positions) as given.
+json tumble_json(const TumbleFit& t, json residuals) {
   json harmonics_a = json::array(), harmonics_b = json::array();
   for (const auto& a : t.harmonic_a_v) harmonics_a.push_back(optional_json(a));
   for (const auto& b : t.harmonic_b_v) harmonics_b.push_back(optional_json(b));
-  json residuals = json::array();
-  for (std::size_t i = 0; i < t.angle_deg.size(); ++i)
-    residuals.push_back({{"angle_deg", t.angle_deg[i]},
-                         {"output_v", t.output_v[i]},
-                         {"residual_v", t.residual_v[i]}});
   return {
       {"scale_factor_v_per_g", t.scale_factor_v_per_g},
       {"bias_g", t.bias_g},
@@ -52,7 +104,7 @@ json tumble_json(const TumbleFit& t) {
       {"harmonics_resolved", t.harmonics_resolved},
       {"degrees_of_freedom", t.degrees_of_freedom},
       {"harmonics_v", {{"a", harmonics_a}, {"b", harmonics_b}}},
-      {"residuals", residuals},
+      {"residuals", std::move(residuals)},
   };
 }
 
@@ -153,9 +205,12 @@ ParameterBudget budget_from(const std::string& key, const json& j) {
   }
   if (j.contains("monte_carlo")) {
     const json& m = j.at("monte_carlo");
-    b.monte_carlo = MonteCarloSummary{m.value("trials", std::size_t{0}), m.value("mean", 0.0),
-                                      m.value("u", 0.0),        m.value("low_95", 0.0),
-                                      m.value("high_95", 0.0),  m.value("tolerance", 0.0),
+    b.monte_carlo = MonteCarloSummary{m.value("trials", std::size_t{0}),
+                                      m.value("mean", 0.0),
+                                      m.value("u", 0.0),
+                                      m.value("low_95", 0.0),
+                                      m.value("high_95", 0.0),
+                                      m.value("tolerance", 0.0),
                                       m.value("agrees_with_lpu", false)};
   }
   return b;
@@ -180,8 +235,10 @@ TumbleBudget tumble_budget_from(Axis axis, const json& j) {
   t.axis = axis;
   for (const auto& [key, v] : j.items()) {
     if (!v.is_object()) continue;
-    if (key == "scale_factor_v_per_m_s2") t.scale_factor_v_per_m_s2 = budget_from(key, v);
-    else t.parameters.push_back(budget_from(key, v));
+    if (key == "scale_factor_v_per_m_s2")
+      t.scale_factor_v_per_m_s2 = budget_from(key, v);
+    else
+      t.parameters.push_back(budget_from(key, v));
   }
   // Keep the order of the budget as computed: scale factor, bias, ...
   std::stable_sort(t.parameters.begin(), t.parameters.end(), [](const auto& a, const auto& b) {
@@ -258,14 +315,14 @@ json matrix_json(const MatrixFit& m, const std::optional<ModelCheck>& check) {
     static constexpr const char* f[] = {"f_x", "f_y", "f_z"};
     for (int c = 0; c < 3; ++c)
       for (const SecondOrderTerm& t : m.second_order[std::size_t(c)])
-        terms.push_back({{"channel", std::string("u_") + "xyz"[c]},
-                         {"term", t.first == t.second
-                                      ? std::string(f[t.first]) + "^2"
-                                      : std::string(f[t.first]) + " " + f[t.second]},
-                         {"first", t.first},
-                         {"second", t.second},
-                         {"coefficient_v_per_g2", t.coefficient_v},
-                         {"uncertainty_v_per_g2", t.uncertainty_v}});
+        terms.push_back(
+            {{"channel", std::string("u_") + "xyz"[c]},
+             {"term", t.first == t.second ? std::string(f[t.first]) + "^2"
+                                          : std::string(f[t.first]) + " " + f[t.second]},
+             {"first", t.first},
+             {"second", t.second},
+             {"coefficient_v_per_g2", t.coefficient_v},
+             {"uncertainty_v_per_g2", t.uncertainty_v}});
     j["second_order"] = terms;
     json k2 = json::array(), uk2 = json::array();
     for (int c = 0; c < 3; ++c) {
@@ -279,9 +336,9 @@ json matrix_json(const MatrixFit& m, const std::optional<ModelCheck>& check) {
   return j;
 }
 
-}  // namespace
-
-json to_json(const CalibrationResult& result) {
+// The whole document; `residuals(axis, fit)` gives each tumble's "residuals" member.
+template <class Residuals>
+json calibration_tree(const CalibrationResult& result, const Residuals& residuals) {
   json doc{{"schema", calibration_schema}, {"axes", json::object()}};
   for (const auto& axis : result.axes) {
     if (!axis) continue;
@@ -290,7 +347,7 @@ json to_json(const CalibrationResult& result) {
       a["paper"] = {{"additive_v", axis->paper->additive_v},
                     {"multiplicative_v_per_g", axis->paper->multiplicative_v_per_g}};
     if (axis->tumble) {
-      a["tumble"] = tumble_json(*axis->tumble);
+      a["tumble"] = tumble_json(*axis->tumble, residuals(axis->axis, *axis->tumble));
       if (axis->tumble_check) a["tumble"].update(check_json(*axis->tumble_check));
       if (axis->budget) a["tumble"]["uncertainty_budget"] = tumble_budget_json(*axis->budget);
     }
@@ -328,6 +385,84 @@ json to_json(const CalibrationResult& result) {
     doc["positions_planned"] = result.partial->positions_planned;
   }
   return doc;
+}
+
+// Whether the tumble of `axis` in `doc` still has `placeholder` as its residuals (a top-level
+// member given to to_json_text may have replaced "axes").
+bool holds_placeholder(const json& doc, char axis, const std::string& placeholder) {
+  const auto find = [](const json& j, const std::string& key) -> const json* {
+    if (!j.is_object()) return nullptr;
+    const auto it = j.find(key);
+    return it == j.end() ? nullptr : &*it;
+  };
+  const json* j = find(doc, "axes");
+  for (const std::string& key :
+       {std::string(1, axis), std::string("tumble"), std::string("residuals")})
+    if (j) j = find(*j, key);
+  return j && j->is_string() && j->get_ref<const std::string&>() == placeholder;
+}
+
+}  // namespace
+
+json to_json(const CalibrationResult& result) {
+  return calibration_tree(result, [](Axis, const TumbleFit& t) { return residuals_json(t); });
+}
+
+std::string to_json_text(const CalibrationResult& result, const json& top_level_members) {
+  // Each tumble's residuals stand in the tree as a string that begins with a control
+  // character, which no text of real data holds; dump() writes it as \u0001..., and the
+  // residuals' text is written where that stands.
+  std::array<std::string, 3> placeholders;
+  json doc = calibration_tree(result, [&](Axis axis, const TumbleFit&) {
+    std::string& p = placeholders[std::size_t(index_of(axis))];
+    p = std::string(
+            "\x01"
+            "calbench residuals of ") +
+        name_of(axis) + "\x01";
+    return json(p);
+  });
+  for (const auto& [key, value] : top_level_members.items()) doc[key] = value;
+
+  struct Splice {
+    std::size_t at;
+    std::size_t length;
+    const TumbleFit* fit;
+  };
+  std::vector<Splice> splices;
+  std::size_t bound = 0;
+  std::string text;
+  {
+    std::vector<std::pair<std::string, const TumbleFit*>> present;
+    for (const auto& axis : result.axes) {
+      if (!axis || !axis->tumble) continue;
+      const std::string& p = placeholders[std::size_t(index_of(axis->axis))];
+      if (holds_placeholder(doc, name_of(axis->axis), p))
+        present.emplace_back(json(p).dump(), &*axis->tumble);
+    }
+    text = doc.dump();
+    doc = nullptr;
+    for (const auto& [dumped, fit] : present) {
+      const std::size_t at = text.find(dumped);
+      if (at == std::string::npos || text.find(dumped, at + 1) != std::string::npos)
+        throw std::logic_error("to_json_text: the residuals' placeholder is not in the text once");
+      splices.push_back({at, dumped.size(), fit});
+      bound += residual_text_bound(fit->angle_deg.size());
+    }
+  }
+  std::sort(splices.begin(), splices.end(),
+            [](const Splice& a, const Splice& b) { return a.at < b.at; });
+
+  std::string out;
+  out.reserve(text.size() + bound);
+  nlohmann::detail::serializer<json> serializer(nlohmann::detail::output_adapter<char>(out), ' ');
+  std::size_t from = 0;
+  for (const Splice& s : splices) {
+    out.append(text, from, s.at - from);
+    write_residuals(out, serializer, *s.fit);
+    from = s.at + s.length;
+  }
+  out.append(text, from, std::string::npos);
+  return out;
 }
 
 CalibrationResult calibration_from_json(const json& doc) {
@@ -398,7 +533,8 @@ CalibrationResult calibration_from_json(const json& doc) {
     fit.offset_v = vector_from(required(m, "offset_v", path), path + "/offset_v");
     const json& s = required(m, "sensitivity_v_per_g", path);
     if (!s.is_array() || s.size() != 3)
-      throw std::runtime_error("calibration JSON: " + path + "/sensitivity_v_per_g is not a 3x3 matrix");
+      throw std::runtime_error("calibration JSON: " + path +
+                               "/sensitivity_v_per_g is not a 3x3 matrix");
     for (int r = 0; r < 3; ++r)
       fit.sensitivity_v_per_g[r] =
           vector_from(s[r], path + "/sensitivity_v_per_g/" + std::to_string(r));
