@@ -1,9 +1,10 @@
 # Below everything else, so that every library and executable can link them:
-# calbench_jsonio: JSON from outside the process, parsed with a depth limit (parse.hpp).
+# calbench_jsonio: JSON from outside the process, parsed with a depth limit (parse.hpp), and
+# compact JSON text pretty-printed and walked for its numbers without a tree (text.hpp).
 # calbench_jsonschema: JSON Schema validation with errors a user can act on (schema.hpp), for
 # the bench config, the register-map profiles and the sequences. valijson stays inside
 # src/schema.cpp (header-only and slow to compile).
-add_library(calbench_jsonio STATIC src/parse.cpp)
+add_library(calbench_jsonio STATIC src/parse.cpp src/text.cpp)
 target_include_directories(calbench_jsonio PUBLIC include)
 target_link_libraries(calbench_jsonio PUBLIC nlohmann_json::nlohmann_json PRIVATE calbench_warnings)
 
