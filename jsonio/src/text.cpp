@@ -16,7 +16,9 @@ namespace {
 class IndentedWriter {
  public:
   IndentedWriter(std::ostream& out, std::string_view text, int indent)
-      : out_(out), text_(text), indent_(indent) {}
+      : out_(out), text_(text), indent_(indent) {
+    buffer_.reserve(2 * flush_size);
+  }
 
   void run() {
     bool need_value = true;
@@ -181,8 +183,10 @@ class IndentedWriter {
     throw std::runtime_error("JSON text, byte " + std::to_string(at) + ": " + why);
   }
 
-  // Written in pieces of about 64 KiB rather than a token at a time.
-  bool flush_due() const { return buffer_.size() >= 65536; }
+  // Written in pieces of about 32 KiB rather than a token at a time; the buffer grows past its
+  // reserve only for a string longer than that.
+  static constexpr std::size_t flush_size = 32768;
+  bool flush_due() const { return buffer_.size() >= flush_size; }
   void flush() {
     out_.write(buffer_.data(), std::streamsize(buffer_.size()));
     buffer_.clear();

@@ -89,6 +89,7 @@ TEST(CalibrationJsonText, IsTheDumpOfTheTreeForALargeThreeAxisCalibration) {
   const std::string text = to_json_text(result);
   EXPECT_SAME_TEXT(text, dumped(result));
   EXPECT_GT(text.size(), 250000u);
+  EXPECT_LT(text.capacity(), text.size() + text.size() / 100);  // allocated at its size
 
   // Each axis's residuals in its own place: a splice that put one axis's text where another's
   // placeholder stood would still make valid JSON of the same size.

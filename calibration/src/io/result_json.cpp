@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <memory>
 #include <nlohmann/json.hpp>
 #include <stdexcept>
 #include <string_view>
@@ -43,34 +44,34 @@ json residuals_json(const TumbleFit& t) {
   return residuals;
 }
 
-// Appends to `out` the text residuals_json(t).dump() gives. The keys and every number go
-// through nlohmann's own serializer (`serializer` writes into `out`), so that each is written
-// as dump() writes it: shortest round-trip digits, ".0" on integral values, null for NaN and
-// infinity.
-void write_residuals(std::string& out, nlohmann::detail::serializer<json>& serializer,
-                     const TumbleFit& t) {
+// Writes to `out` the text residuals_json(t).dump() gives. The keys and every number go
+// through nlohmann's own serializer, so that each is written as dump() writes it: shortest
+// round-trip digits, ".0" on integral values, null for NaN and infinity.
+void write_residuals(const nlohmann::detail::output_adapter_t<char>& out, const TumbleFit& t) {
+  nlohmann::detail::serializer<json> serializer(out, ' ');
   std::array<std::string, std::size(residual_members)> prefixes;  // {"angle_deg": ,"output_v":
   for (std::size_t k = 0; k < prefixes.size(); ++k)
     prefixes[k] = (k == 0 ? "{" : ",") + json(residual_members[k].key).dump() + ":";
-  out += '[';
+  out->write_character('[');
   for (std::size_t i = 0; i < t.angle_deg.size(); ++i) {
-    if (i > 0) out += ',';
+    if (i > 0) out->write_character(',');
     for (std::size_t k = 0; k < prefixes.size(); ++k) {
-      out += prefixes[k];
+      out->write_characters(prefixes[k].data(), prefixes[k].size());
       serializer.dump(json((t.*residual_members[k].values)[i]), false, false, 0);
     }
-    out += '}';
+    out->write_character('}');
   }
-  out += ']';
+  out->write_character(']');
 }
 
-// The longest text write_residuals gives for `entries` entries: a dumped double takes at most
-// 24 characters ("-1.2345678901234567e-308").
-std::size_t residual_text_bound(std::size_t entries) {
-  std::size_t per_entry = 2;  // the closing brace and the comma before the next entry
-  for (const ResidualMember& m : residual_members) per_entry += 1 + (m.key.size() + 2) + 1 + 24;
-  return 2 + entries * per_entry;
-}
+// Counts what write_residuals would write, so that the text is allocated once at its size (an
+// estimate would leave a quarter of it unused for as long as the text is kept).
+class CountingOutput : public nlohmann::detail::output_adapter_protocol<char> {
+ public:
+  void write_character(char) override { ++size; }
+  void write_characters(const char*, std::size_t length) override { size += length; }
+  std::size_t size = 0;
+};
 
 // The tumble's members; its residuals (the only part that grows with the positions) as given.
 json tumble_json(const TumbleFit& t, json residuals) {
@@ -415,10 +416,8 @@ std::string to_json_text(const CalibrationResult& result, const json& top_level_
   std::array<std::string, 3> placeholders;
   json doc = calibration_tree(result, [&](Axis axis, const TumbleFit&) {
     std::string& p = placeholders[std::size_t(index_of(axis))];
-    p = std::string(
-            "\x01"
-            "calbench residuals of ") +
-        name_of(axis) + "\x01";
+    constexpr char mark = '\x01';
+    p = std::string(1, mark) + "calbench residuals of " + name_of(axis) + mark;
     return json(p);
   });
   for (const auto& [key, value] : top_level_members.items()) doc[key] = value;
@@ -429,7 +428,6 @@ std::string to_json_text(const CalibrationResult& result, const json& top_level_
     const TumbleFit* fit;
   };
   std::vector<Splice> splices;
-  std::size_t bound = 0;
   std::string text;
   {
     std::vector<std::pair<std::string, const TumbleFit*>> present;
@@ -446,19 +444,26 @@ std::string to_json_text(const CalibrationResult& result, const json& top_level_
       if (at == std::string::npos || text.find(dumped, at + 1) != std::string::npos)
         throw std::logic_error("to_json_text: the residuals' placeholder is not in the text once");
       splices.push_back({at, dumped.size(), fit});
-      bound += residual_text_bound(fit->angle_deg.size());
     }
   }
   std::sort(splices.begin(), splices.end(),
             [](const Splice& a, const Splice& b) { return a.at < b.at; });
 
+  const auto counted = std::make_shared<CountingOutput>();
+  std::size_t size = text.size();
+  for (const Splice& s : splices) {
+    counted->size = 0;
+    write_residuals(counted, *s.fit);
+    size += counted->size - s.length;
+  }
   std::string out;
-  out.reserve(text.size() + bound);
-  nlohmann::detail::serializer<json> serializer(nlohmann::detail::output_adapter<char>(out), ' ');
+  out.reserve(size);
+  const nlohmann::detail::output_adapter_t<char> output =
+      nlohmann::detail::output_adapter<char>(out);
   std::size_t from = 0;
   for (const Splice& s : splices) {
     out.append(text, from, s.at - from);
-    write_residuals(out, serializer, *s.fit);
+    write_residuals(output, *s.fit);
     from = s.at + s.length;
   }
   out.append(text, from, std::string::npos);
