@@ -352,7 +352,7 @@ json calibration_tree(const CalibrationResult& result, const Residuals& residual
       if (axis->tumble_check) a["tumble"].update(check_json(*axis->tumble_check));
       if (axis->budget) a["tumble"]["uncertainty_budget"] = tumble_budget_json(*axis->budget);
     }
-    doc["axes"][std::string(1, name_of(axis->axis))] = a;
+    doc["axes"][std::string(1, name_of(axis->axis))] = std::move(a);
   }
   if (result.matrix) doc["matrix"] = matrix_json(*result.matrix, result.matrix_check);
   if (result.matrix_extended)
