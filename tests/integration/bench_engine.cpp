@@ -6,11 +6,13 @@
 // against the last tenth's (a cost that grows with the run shows there), the daemon's CPU per
 // position, and the daemon's peak RSS (each run in a daemon of its own).
 //   bench_engine [--positions 108,3240] [--repeat N]
+// CALBENCH_BENCH_KEEP=DIR copies each run's directory there (DIR/run-3240, ...).
 // CALBENCH_BIN_DIR=DIR runs the calbenchd and calbench-sim of another build (before/after).
 #include <unistd.h>
 
 #include <algorithm>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <fstream>
 #include <sstream>
@@ -101,6 +103,13 @@ Figures run_once(std::size_t positions) {
   out.last_tenth_ms = quantile({per_position_ms.end() - long(tenth), per_position_ms.end()}, 0.5);
   out.cpu_ms_per_position = 1e3 * (after.cpu_s - before.cpu_s) / double(out.positions);
   out.peak_rss_mb = after.peak_rss_kb / 1024.0;
+  // CALBENCH_BENCH_KEEP=DIR keeps each run's files (calibration.json, journal) for a look.
+  if (const char* keep = std::getenv("CALBENCH_BENCH_KEEP")) {
+    const fs::path to = fs::path(keep) / ("run-" + std::to_string(out.positions));
+    fs::remove_all(to);
+    fs::create_directories(to.parent_path());
+    fs::copy(bench.run_dir(id), to, fs::copy_options::recursive);
+  }
   return out;
 }
 
