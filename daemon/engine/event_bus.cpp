@@ -8,18 +8,67 @@ void EventBus::publish(records::EventBody event) {
   publish(std::move(type), records::to_json(std::move(event)));
 }
 
+std::vector<std::string_view> Event::pieces() const {
+  const std::string_view rest = text ? std::string_view(*text) : std::string_view("null");
+  if (!calibration) return {rest};
+  // rest is the other members' object, "{...}" or "{}".
+  const std::string_view members = rest.size() > 2 ? rest.substr(1) : std::string_view("}");
+  return {"{\"calibration\":", *calibration, members.size() > 1 ? "," : "", members};
+}
+
+std::string Event::joined() const {
+  std::string out;
+  std::size_t size = 0;
+  for (const std::string_view p : pieces()) size += p.size();
+  out.reserve(size);
+  for (const std::string_view p : pieces()) out += p;
+  return out;
+}
+
 nlohmann::json Event::data() const {
-  return text ? nlohmann::json::parse(*text, nullptr, false) : nlohmann::json();
+  if (!text) return nlohmann::json();
+  return nlohmann::json::parse(calibration ? joined() : *text, nullptr, false);
+}
+
+nlohmann::json Event::summary() const {
+  if (!text) return nlohmann::json();
+  const auto without_residuals = [](int, nlohmann::json::parse_event_t event,
+                                    nlohmann::json& parsed) {
+    return !(event == nlohmann::json::parse_event_t::key && parsed == "residuals");
+  };
+  if (!calibration) return nlohmann::json::parse(*text, without_residuals, false);
+  nlohmann::json data = nlohmann::json::parse(*text, nullptr, false);
+  if (data.is_object())
+    data["calibration"] = nlohmann::json::parse(*calibration, without_residuals, false);
+  return data;
 }
 
 void EventBus::publish(std::string type, nlohmann::json data) {
   auto text = std::make_shared<const std::string>(
       data.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace));
   data = nullptr;  // freed before the lock is taken
+  push(Event{0, std::move(type), std::move(text), nullptr});
+}
+
+void EventBus::publish_calibration(std::string run, std::size_t step,
+                                   std::shared_ptr<const std::string> calibration_text) {
+  if (!calibration_text || calibration_text->empty() || *calibration_text == "null")
+    return publish(records::CalibrationEvent{std::move(run), step, nullptr});
+  // The event's other members, as records::to_json makes them without the calibration.
+  nlohmann::json members = records::to_json(
+      records::EventBody(records::CalibrationEvent{std::move(run), step, nullptr}));
+  members.erase("calibration");
+  push(Event{0, "calibration",
+             std::make_shared<const std::string>(
+                 members.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace)),
+             std::move(calibration_text)});
+}
+
+void EventBus::push(Event event) {
   {
     std::lock_guard lock(mutex_);
-    events_.push_back({next_id_, std::move(type), std::move(text)});
-    ++next_id_;
+    event.id = next_id_++;
+    events_.push_back(std::move(event));
     while (events_.size() > window_) events_.pop_front();
   }
   changed_.notify_all();

@@ -11,6 +11,7 @@
 #include <mutex>
 #include <nlohmann/json.hpp>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "calbench/records/events.hpp"
@@ -18,14 +19,24 @@
 namespace calbench::daemon {
 
 // An event's data is kept as its JSON text, made once: a stream sends it as it is, the window
-// holds a line rather than a tree (a sweep's calibration is some 0.6 MB of text for 3240
-// positions and several times that as nlohmann::json), and copies share it.
+// holds a line rather than a tree, and copies share it. A calibration event does not copy the
+// calibration either (some 0.34 MB of text at 3240 positions, several times that as a tree):
+// it shares the campaign's text.
 struct Event {
   std::uint64_t id = 0;
   // The engine's (records/events.hpp) and the manager's: submitted, started, queue.
   std::string type;
-  std::shared_ptr<const std::string> text;  // the data, one line of JSON
-  nlohmann::json data() const;              // parsed (subscribers in the daemon)
+  std::shared_ptr<const std::string> text;  // the data, one line of JSON (but see calibration)
+  // When set, the data is `text` with this calibration's text as its first member,
+  // "calibration" (the place nlohmann's sorted keys give it).
+  std::shared_ptr<const std::string> calibration;
+
+  std::vector<std::string_view> pieces() const;  // the data's text, in order
+  std::string joined() const;                    // the data's text in one string
+  nlohmann::json data() const;                   // parsed (subscribers in the daemon)
+  // Parsed without the per-position arrays (a calibration's "residuals"), for a subscriber
+  // that reads a calibration's summary: a tree of a few kB whatever the run's size.
+  nlohmann::json summary() const;
 };
 
 class EventBus {
@@ -33,6 +44,9 @@ class EventBus {
   explicit EventBus(std::size_t window = 2000) : window_(window) {}
 
   void publish(records::EventBody event);
+  // A calibration event for a calibration already made as compact JSON text (null: none yet).
+  void publish_calibration(std::string run, std::size_t step,
+                           std::shared_ptr<const std::string> calibration_text);
   // The manager's own events (submitted, started, queue), which are not records of a run.
   void publish(std::string type, nlohmann::json data);
   // Events after `after_id`, waiting up to `timeout` for one to come; empty on time-out or close.
@@ -41,6 +55,7 @@ class EventBus {
   void close();  // wakes every waiter for good (daemon shutdown)
 
  private:
+  void push(Event event);
   mutable std::mutex mutex_;
   std::condition_variable changed_;
   std::deque<Event> events_;

@@ -162,7 +162,7 @@ std::vector<LogLine> RunLogFormatter::engine_event_lines(const Event& e) {
   std::vector<LogLine> out;
   records::EventBody event;
   try {
-    event = records::event_from_json(e.type, e.data());
+    event = records::event_from_json(e.type, e.summary());
   } catch (const std::exception& error) {  // RecordError, or text that is not JSON
     out.push_back({LogLevel::warning,
                    "a " + e.type + " event of the wrong shape is not logged: " + error.what()});

@@ -678,7 +678,7 @@ class Session : public std::enable_shared_from_this<Session> {
     text << head.base();
     disarm(Phase::streaming);
     stream_dirty_ = true;  // once the head is out: what came after Last-Event-ID
-    write_stream(text.str());
+    write_stream({std::move(text).str()}, {});
     watch_stream_close();
   }
 
@@ -702,20 +702,32 @@ class Session : public std::enable_shared_from_this<Session> {
     }
     if (server_->events_closed) return close();
     // Non-blocking: the stream takes whatever came after the last event it sent.
-    const auto batch = server_->events.wait_after(last_event_, 0ms);
-    std::string chunk;
+    // Each event's text is sent from the bus's own copy (a calibration's is 0.34 MB at 3240
+    // positions): the chunk is a sequence of buffers, its small heads kept beside them.
+    auto batch = server_->events.wait_after(last_event_, 0ms);
+    std::vector<std::string> heads;
+    heads.reserve(batch.size() + 1);
     for (const Event& e : batch) {
-      chunk += "id: " + std::to_string(e.id) + "\nevent: " + e.type +
-               "\ndata: " + (e.text ? *e.text : std::string("null")) + "\n\n";
+      heads.push_back("id: " + std::to_string(e.id) + "\nevent: " + e.type + "\ndata: ");
       last_event_ = e.id;
     }
-    if (chunk.empty() && keep_alive_due_) chunk = ": keep-alive\n\n";
+    if (batch.empty() && keep_alive_due_) heads.push_back(": keep-alive\n\n");
     keep_alive_due_ = false;
-    if (!chunk.empty()) write_stream(std::move(chunk));
+    if (!heads.empty()) write_stream(std::move(heads), std::move(batch));
   }
 
-  void write_stream(std::string chunk) {
-    stream_chunk_ = std::move(chunk);
+  void write_stream(std::vector<std::string> heads, std::vector<Event> events) {
+    stream_heads_ = std::move(heads);
+    stream_events_ = std::move(events);
+    std::vector<asio::const_buffer> chunk;
+    static constexpr std::string_view event_end = "\n\n";
+    for (std::size_t i = 0; i < stream_heads_.size(); ++i) {
+      chunk.push_back(asio::buffer(stream_heads_[i]));
+      if (i >= stream_events_.size()) continue;
+      for (const std::string_view piece : stream_events_[i].pieces())
+        if (!piece.empty()) chunk.push_back(asio::buffer(piece.data(), piece.size()));
+      chunk.push_back(asio::buffer(event_end.data(), event_end.size()));
+    }
     stream_writing_ = true;
     // The timer is the write's: a client that stops reading is dropped after write_timeout.
     const auto generation = ++generation_;
@@ -723,12 +735,14 @@ class Session : public std::enable_shared_from_this<Session> {
     timer_.async_wait([self = shared_from_this(), generation](beast::error_code ec) {
       if (!ec && generation == self->generation_) self->close();
     });
-    asio::async_write(socket_, asio::buffer(stream_chunk_),
+    asio::async_write(socket_, chunk,
                       [self = shared_from_this()](beast::error_code ec, std::size_t) {
                         if (self->closed_) return;
                         ++self->generation_;
                         self->timer_.cancel();
                         self->stream_writing_ = false;
+                        self->stream_heads_.clear();
+                        self->stream_events_.clear();  // the texts are the bus's to let go
                         if (ec) return self->close();
                         if (self->stream_dirty_ || self->server_->events_closed) {
                           self->stream_dirty_ = false;
@@ -756,7 +770,8 @@ class Session : public std::enable_shared_from_this<Session> {
   std::vector<char> sink_;  // what is read and dropped (after a 413, on a stream): sized then
   std::string client_;
   std::string web_session_;  // the dashboard session that opened this stream, if any
-  std::string stream_chunk_;
+  std::vector<std::string> stream_heads_;  // the chunk being written: its events' heads
+  std::vector<Event> stream_events_;       // and its events, whose texts it sends
   std::uint64_t last_event_ = 0;
   std::uint64_t generation_ = 0;
   std::size_t drained_bytes_ = 0;

@@ -3,8 +3,10 @@
 #include <fcntl.h>
 #include <linux/falloc.h>
 #include <sys/stat.h>
+#include <sys/uio.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <chrono>
 #include <ctime>
@@ -79,19 +81,59 @@ void JournalWriter::append(const Record& record) {
   append_line(to_line(stamped));
 }
 
-void JournalWriter::append_line(const std::string& text) {
-  const std::string line = text + "\n";
-  std::size_t written = 0;
-  while (written < line.size()) {
-    const ssize_t n = ::write(fd_, line.data() + written, line.size() - written);
+void JournalWriter::append_line(std::string_view line) { append_pieces({line}); }
+
+void JournalWriter::append_sweep_complete(const SweepComplete& sweep,
+                                          std::string_view calibration_text) {
+  if (calibration_text.empty() || calibration_text == "null")
+    return append(Record{SweepComplete{sweep.step, sweep.first_position, sweep.last_position,
+                                       nullptr, sweep.not_computed},
+                         ""});
+  // The shape to_line() gives it: "calibration" is the first key, so the line is the rest of
+  // the record's with the text in place of its null.
+  const std::string rest =
+      to_line(Record{SweepComplete{sweep.step, sweep.first_position, sweep.last_position, nullptr,
+                                   sweep.not_computed},
+                     now_iso()});
+  constexpr std::string_view head = "{\"calibration\":null";
+  if (rest.compare(0, head.size(), head) != 0)
+    throw std::logic_error("a sweep_complete line does not start with its calibration");
+  append_pieces(
+      {"{\"calibration\":", calibration_text, std::string_view(rest).substr(head.size())});
+}
+
+// One line: the pieces and a newline in one writev (a short write goes on where it stopped),
+// then fdatasync.
+void JournalWriter::append_pieces(std::initializer_list<std::string_view> pieces) {
+  std::vector<iovec> io;
+  io.reserve(pieces.size() + 1);
+  std::size_t total = 0;
+  for (const std::string_view p : pieces) {
+    if (p.empty()) continue;
+    io.push_back({const_cast<char*>(p.data()), p.size()});
+    total += p.size();
+  }
+  static const char newline = '\n';
+  io.push_back({const_cast<char*>(&newline), 1});
+  ++total;
+  std::size_t first = 0;
+  for (std::size_t left = total; left > 0;) {
+    const ssize_t n = ::writev(fd_, io.data() + first, int(io.size() - first));
     if (n < 0) {
       if (errno == EINTR) continue;
       cut_back("cannot write the journal");
     }
-    written += std::size_t(n);
+    left -= std::size_t(n);
+    for (std::size_t done = std::size_t(n); done > 0 && first < io.size();) {
+      const std::size_t step = std::min(done, io[first].iov_len);
+      io[first].iov_base = static_cast<char*>(io[first].iov_base) + step;
+      io[first].iov_len -= step;
+      done -= step;
+      if (io[first].iov_len == 0) ++first;
+    }
   }
   if (::fdatasync(fd_) != 0) cut_back("cannot sync the journal");
-  size_ += off_t(line.size());
+  size_ += off_t(total);
   reserve();
 }
 

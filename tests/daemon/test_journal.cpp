@@ -44,6 +44,46 @@ TEST_F(JournalTest, RecordsAreAppendedOnePerLineEachWithItsTime) {
   EXPECT_FALSE(c.torn_tail);
 }
 
+// The engine journals a sweep's calibration from its text (never a tree): the line must be
+// the one the record itself makes, and read back as the same calibration.
+TEST_F(JournalTest, ASweepCompleteFromCalibrationTextIsTheLineTheRecordMakes) {
+  const nlohmann::json calibration = {
+      {"axes",
+       {{"X", {{"tumble", {{"residuals", {{{"angle_deg", 0.0}, {"residual_v", 1e-5}}}}}}}}}},
+      {"partial", true},
+      {"schema", "calbench.calibration/1"}};
+  const std::string time = "2026-12-15T19:00:00.000000Z";
+  {
+    JournalWriter j(path);
+    j.append_sweep_complete(SweepComplete{2, 36, 71, nullptr, std::nullopt}, calibration.dump());
+    j.append_sweep_complete(SweepComplete{3, 72, 107, nullptr, "fewer than 4 positions"}, "");
+    j.append({SweepComplete{2, 36, 71, calibration, std::nullopt}, time});
+  }
+  const auto c = read_journal(path);
+  ASSERT_EQ(c.records.size(), 3u);
+  const auto* first = c.records[0].get<SweepComplete>();
+  ASSERT_TRUE(first);
+  EXPECT_EQ(first->step, 2u);
+  EXPECT_EQ(first->first_position, 36u);
+  EXPECT_EQ(first->last_position, 71u);
+  EXPECT_EQ(first->calibration, calibration);
+  EXPECT_FALSE(first->not_computed);
+  const auto* second = c.records[1].get<SweepComplete>();
+  ASSERT_TRUE(second);
+  EXPECT_TRUE(second->calibration.is_null());
+  EXPECT_EQ(second->not_computed, "fewer than 4 positions");
+  // Byte for byte the line of the record with its tree, but for the time.
+  std::ifstream in(path);
+  std::string spliced, from_tree;
+  std::getline(in, spliced);
+  std::getline(in, from_tree);
+  std::getline(in, from_tree);
+  const Record expected{SweepComplete{2, 36, 71, calibration, std::nullopt}, c.records[0].time};
+  EXPECT_EQ(expected, c.records[0]);
+  EXPECT_EQ(from_tree, to_line(c.records[2]));
+  EXPECT_EQ(spliced, to_line(c.records[0]));
+}
+
 TEST_F(JournalTest, ATornLastLineIsDetectedDroppedAndCutBeforeTheNextRecord) {
   {
     JournalWriter j(path);

@@ -13,12 +13,40 @@ using nlohmann::json;
 using namespace std::chrono_literals;
 
 std::vector<LogLine> feed(RunLogFormatter& f, const std::string& type, const json& data) {
-  return f.lines_for(Event{0, type, std::make_shared<const std::string>(data.dump())});
+  return f.lines_for(Event{0, type, std::make_shared<const std::string>(data.dump()), nullptr});
 }
 
 // An engine event as the bus carries it: its JSON made by the records library.
 std::vector<LogLine> feed(RunLogFormatter& f, const records::EventBody& event) {
   return feed(f, std::string(records::event_type(event)), records::to_json(event));
+}
+
+// A calibration event published from the calibration's text carries that text itself (no
+// copy) and reads as the event the records library makes; its summary leaves the residuals.
+TEST(EventBus, ACalibrationEventSharesItsTextAndReadsAsTheRecordsEvent) {
+  const json calibration = {
+      {"axes",
+       {{"X",
+         {{"tumble",
+           {{"bias_v", 8.58}, {"residuals", {{{"angle_deg", 0.0}, {"residual_v", 1e-5}}}}}}}}}},
+      {"partial", true}};
+  EventBus bus;
+  const auto text = std::make_shared<const std::string>(calibration.dump());
+  bus.publish_calibration("R1", 2, text);
+  bus.publish_calibration("R1", 3, nullptr);
+  const auto events = bus.wait_after(0, 0ms);
+  ASSERT_EQ(events.size(), 2u);
+  EXPECT_EQ(events[0].type, "calibration");
+  EXPECT_EQ(events[0].calibration.get(), text.get());
+  const records::EventBody expected = records::CalibrationEvent{"R1", 2, calibration};
+  EXPECT_EQ(events[0].joined(), records::to_json(expected).dump());
+  EXPECT_EQ(events[0].data(), records::to_json(expected));
+  json summary = calibration;
+  summary["axes"]["X"]["tumble"].erase("residuals");
+  EXPECT_EQ(events[0].summary()["calibration"], summary);
+  const records::EventBody none = records::CalibrationEvent{"R1", 3, nullptr};
+  EXPECT_EQ(events[1].joined(), records::to_json(none).dump());
+  EXPECT_FALSE(events[1].calibration);
 }
 
 records::ReadingEvent reading(std::size_t position, std::size_t step, calibration::Axis axis,

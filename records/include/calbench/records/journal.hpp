@@ -9,9 +9,11 @@
 #include <filesystem>
 #include <fstream>
 #include <functional>
+#include <initializer_list>
 #include <optional>
 #include <stdexcept>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "calbench/records/records.hpp"
@@ -31,11 +33,16 @@ class JournalWriter {
   // Throws std::system_error, after cutting off whatever part of the record was written.
   void append(const Record& record);
   // The same for a line already made by to_line() (no newline).
-  void append_line(const std::string& line);
+  void append_line(std::string_view line);
+  // A sweep_complete record whose calibration is already compact JSON text (as dump() makes
+  // it): the line to_line() would make of it, written in pieces, so that a calibration that
+  // grows with the run is neither parsed nor copied. `sweep.calibration` is ignored.
+  void append_sweep_complete(const SweepComplete& sweep, std::string_view calibration_text);
   const std::filesystem::path& path() const { return path_; }
 
  private:
   void reserve();
+  void append_pieces(std::initializer_list<std::string_view> pieces);
   [[noreturn]] void cut_back(const std::string& what);
 
   std::filesystem::path path_;
