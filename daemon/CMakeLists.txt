@@ -6,7 +6,7 @@ find_package(spdlog REQUIRED)
 file(GLOB engine_sources CONFIGURE_DEPENDS engine/*.cpp)
 add_library(calbench_engine STATIC ${engine_sources})
 target_include_directories(calbench_engine PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(calbench_engine PUBLIC calbench_records calbench_sequences calbench_instruments calbench_calibration_io
+target_link_libraries(calbench_engine PUBLIC calbench_records calbench_sequences calbench_instruments calbench_calibration_io calbench_jsonio
                       nlohmann_json::nlohmann_json Threads::Threads PRIVATE calbench_warnings)
 
 # The dashboard (daemon/web/), Debian's Chart.js and the shipped sequences, embedded in calbenchd

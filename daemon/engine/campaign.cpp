@@ -56,11 +56,6 @@ double unix_now_s() {
   return std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count();
 }
 
-// calibration.json as dump(2) and a newline make it, serialized straight to the file.
-void write_calibration_json(const std::filesystem::path& path, const json& calibration) {
-  write_atomically(path, [&](std::ostream& out) { out << std::setw(2) << calibration << "\n"; });
-}
-
 json read_json_file(const std::filesystem::path& path) {
   std::ifstream in(path);
   if (!in) return json::object();
@@ -142,7 +137,11 @@ Campaign::Campaign(std::string id, std::filesystem::path run_dir, sequences::Seq
     journaled_ = std::move(derived.summary);
     *calibration_rows_ = std::move(derived.calibration_rows);
     expected_csv = std::move(derived.readings_csv);
-    snapshot_.calibration = journaled_.calibration;
+    // Kept as text, like the sweeps' to come; the tree is let go.
+    if (!journaled_.calibration.is_null())
+      snapshot_.calibration = std::make_shared<const std::string>(
+          journaled_.calibration.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace));
+    journaled_.calibration = nullptr;
     if (journaled_.start) run_start_unix_s_ = journaled_.start->time_unix_s;
     snapshot_.done = journaled_.measured_count;
   }
@@ -205,6 +204,10 @@ void Campaign::shut_down() {
   wake_.notify_all();
 }
 
+json RunSnapshot::calibration_json() const {
+  return calibration ? json::parse(*calibration, nullptr, false) : json();
+}
+
 RunSnapshot Campaign::snapshot() const {
   std::lock_guard lock(mutex_);
   return snapshot_;
@@ -259,12 +262,22 @@ records::Record Campaign::append_to_journal(records::Body body) {
   return record;
 }
 
-json Campaign::journal_sweep_complete(records::SweepComplete sweep) {
-  records::Record record = append_to_journal(std::move(sweep));
-  json calibration = std::move(std::get<records::SweepComplete>(record.body).calibration);
-  std::get<records::SweepComplete>(record.body).calibration = nullptr;
+// The line is written from the calibration's text, which is neither parsed nor copied.
+void Campaign::journal_sweep_complete(const records::SweepComplete& sweep,
+                                      const std::shared_ptr<const std::string>& calibration_text) {
+  if (journal_broken_) throw JournalBroken{"the journal could not be written before"};
+  records::Record record{records::SweepComplete{sweep.step, sweep.first_position,
+                                                sweep.last_position, nullptr, sweep.not_computed},
+                         now_iso()};
+  try {
+    journal_->append_sweep_complete(
+        std::get<records::SweepComplete>(record.body),
+        calibration_text ? std::string_view(*calibration_text) : std::string_view(), record.time);
+  } catch (const std::exception& e) {
+    journal_broken_ = true;
+    throw JournalBroken{e.what()};
+  }
   journaled_.add(record);
-  return calibration;
 }
 
 void Campaign::beat() {
@@ -687,24 +700,24 @@ void Campaign::check_derived_files() {
 
 void Campaign::take_calibrations(std::vector<SweepCalibration> finished) {
   for (SweepCalibration& sweep : finished) {
-    // A calibration grows with the run (its residuals): the engine keeps one tree, the
-    // snapshot's; the journal line and calibration.json are written from it, the event copies it.
-    const bool computed = sweep.calibration.has_value();
-    json calibration = journal_sweep_complete(
-        records::SweepComplete{sweep.step, sweep.first_position, sweep.last_position,
-                               computed ? std::move(*sweep.calibration) : json(nullptr),
-                               computed ? std::nullopt : std::optional(sweep.not_computed)});
-    if (!computed) {
+    // A calibration grows with the run (its residuals): the engine holds it as one text, made
+    // on the calibration thread, that the journal line, calibration.json, the snapshot and the
+    // event all come from or share.
+    std::shared_ptr<const std::string> calibration = std::move(sweep.calibration);
+    journal_sweep_complete(
+        records::SweepComplete{sweep.step, sweep.first_position, sweep.last_position, nullptr,
+                               calibration ? std::nullopt : std::optional(sweep.not_computed)},
+        calibration);
+    if (!calibration) {
       events_.publish(records::CalibrationEvent{id_, sweep.step, json(nullptr)});
       continue;
     }
-    write_calibration_json(dir_ / "calibration.json", calibration);
+    write_calibration_json(dir_ / "calibration.json", *calibration);
     {
       std::lock_guard lock(mutex_);
-      snapshot_.calibration = std::move(calibration);  // the previous sweep's goes first
+      snapshot_.calibration = calibration;  // the previous sweep's goes
     }
-    // Only this thread writes the snapshot's calibration: reading it needs no lock.
-    events_.publish(records::CalibrationEvent{id_, sweep.step, snapshot_.calibration});
+    events_.publish_calibration(id_, sweep.step, std::move(calibration));
     last_calibration_of_ = std::pair(sweep.row_count, sweep.measured);
   }
 }
@@ -840,9 +853,9 @@ records::BenchSetup Campaign::bench_setup() const {
 // and when even it cannot be written the run is interrupted (resumable), in memory as on disk.
 void Campaign::finish(RunState state, std::string error) {
   const auto also = [&](const std::string& what) { error += (error.empty() ? "" : "; ") + what; };
-  // The run's calibration: the snapshot's (the last sweep's, not copied) or `computed`.
-  const json* calibration = nullptr;
-  std::optional<json> computed;
+  // The run's calibration: the snapshot's (the last sweep's) or one computed here.
+  std::shared_ptr<const std::string> calibration;
+  bool computed = false;
   TextSource csv = [](const TextSink&) {};  // the journal could not be read: no readings
   ReportData report;
   try {
@@ -867,18 +880,16 @@ void Campaign::finish(RunState state, std::string error) {
     // rows give the same numbers: the Monte Carlo is seeded).
     if (last_calibration_of_ == std::pair(calibration_rows_->size(), journaled_.measured_count)) {
       // Only this thread writes the snapshot's calibration: reading it needs no lock.
-      calibration = &snapshot_.calibration;
+      calibration = snapshot_.calibration;
     } else {
       SweepCalibration all;
       all.rows = calibration_rows_;
       all.row_count = calibration_rows_->size();
       all.measured = journaled_.measured_count;
       all.planned = plan_.positions.size();
-      computed = calibrate_sweep(all, calibration_options_for(bench_, sequence_.meter), nullptr);
-      if (computed) {
-        calibration = &*computed;
-        write_calibration_json(dir_ / "calibration.json", *computed);
-      }
+      calibration = calibrate_sweep(all, calibration_options_for(bench_, sequence_.meter), nullptr);
+      computed = calibration != nullptr;
+      if (computed) write_calibration_json(dir_ / "calibration.json", *calibration);
     }
     if (derived_->csv_error()) throw std::runtime_error(*derived_->csv_error());
   } catch (const std::exception& e) {
@@ -896,7 +907,7 @@ void Campaign::finish(RunState state, std::string error) {
   try {
     write_run_json();
     write_atomically(dir_ / "report.html", [&](std::ostream& out) {
-      write_report_html(out, run, csv, calibration, report);
+      write_report_html(out, run, csv, calibration.get(), report);
     });
   } catch (const std::exception& e) {
     if (state == RunState::completed) state = RunState::failed;
@@ -922,7 +933,7 @@ void Campaign::finish(RunState state, std::string error) {
     snapshot_.state = state;
     snapshot_.last_error = error.empty() ? snapshot_.last_error : error;
     snapshot_.eta_s = std::nullopt;
-    if (computed) snapshot_.calibration = std::move(*computed);
+    if (computed) snapshot_.calibration = std::move(calibration);
     finished_ = true;
   }
   events_.publish(records::StateEvent{id_, std::string(name_of(state)), std::nullopt, error});

@@ -62,10 +62,12 @@ struct RunProgress {
   std::string prompt;
 };
 
-// With the latest calibration (null before the first completed sweep), which grows with the
-// run: some 2-3 MB as a tree at 3240 positions, its residuals.
+// With the latest calibration (null before the first completed sweep) as its compact JSON
+// text, shared with the event that announced it: it grows with the run (0.34 MB at 3240
+// positions, some 2 MB as a tree), and is never held as a tree by the engine.
 struct RunSnapshot : RunProgress {
-  nlohmann::json calibration;
+  std::shared_ptr<const std::string> calibration;
+  nlohmann::json calibration_json() const;  // parsed; null when there is none
 };
 
 // The bounded retry of every instrument exchange (open, configure, measure, move, home).
@@ -138,7 +140,8 @@ class Campaign {
   records::Record append_to_journal(records::Body body);
   // Journals a sweep's end and gives its calibration back: the one copy of a tree that grows
   // with the run goes through the journal line and on to the snapshot, the summary takes none.
-  nlohmann::json journal_sweep_complete(records::SweepComplete sweep);
+  void journal_sweep_complete(const records::SweepComplete& sweep,
+                              const std::shared_ptr<const std::string>& calibration_text);
   records::BenchSetup bench_setup() const;
   bool is_measured(std::size_t position) const { return journaled_.is_measured(position); }
   void finish(RunState state, std::string error);

@@ -12,19 +12,18 @@
 
 namespace calbench::daemon {
 
-std::optional<nlohmann::json> calibrate_sweep(const SweepCalibration& sweep,
-                                              const calibration::CalibrationOptions& options,
-                                              std::string* why) {
+std::shared_ptr<const std::string> calibrate_sweep(const SweepCalibration& sweep,
+                                                   const calibration::CalibrationOptions& options,
+                                                   std::string* why) {
   const std::span<const calibration::Reading> rows =
       sweep.rows ? std::span(sweep.rows->data(), sweep.row_count)
                  : std::span<const calibration::Reading>();
-  auto calibration = calibrate_rows(rows, options, why);
-  if (calibration && sweep.measured < sweep.planned && calibration->is_object()) {
-    (*calibration)["partial"] = true;
-    (*calibration)["positions_used"] = sweep.measured;
-    (*calibration)["positions_planned"] = sweep.planned;
-  }
-  return calibration;
+  nlohmann::json partial = nlohmann::json::object();
+  if (sweep.measured < sweep.planned)
+    partial = {{"partial", true},
+               {"positions_used", sweep.measured},
+               {"positions_planned", sweep.planned}};
+  return calibrate_rows_text(rows, options, partial, why);
 }
 
 DerivedWorker::DerivedWorker(std::unique_ptr<ReadingsCsv> readings_csv,

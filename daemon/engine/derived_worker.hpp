@@ -33,8 +33,8 @@ struct SweepCalibration {
   std::shared_ptr<const std::vector<calibration::Reading>> rows;
   std::size_t row_count = 0;
   std::size_t measured = 0, planned = 0;  // positions, for the partial mark
-  // The result: the calibration JSON (partial marked), or nullopt and why.
-  std::optional<nlohmann::json> calibration;
+  // The result: the calibration JSON as compact text (partial marked), or null and why.
+  std::shared_ptr<const std::string> calibration;
   std::string not_computed;
 };
 
@@ -73,9 +73,9 @@ class DerivedWorker {
   std::thread rows_thread_, sweeps_thread_;
 };
 
-// The calibration JSON of a sweep's rows with its partial mark (positions used of planned).
-std::optional<nlohmann::json> calibrate_sweep(const SweepCalibration& sweep,
-                                              const calibration::CalibrationOptions& options,
-                                              std::string* why);
+// The calibration JSON text of a sweep's rows with its partial mark (positions used of planned).
+std::shared_ptr<const std::string> calibrate_sweep(const SweepCalibration& sweep,
+                                                   const calibration::CalibrationOptions& options,
+                                                   std::string* why);
 
 }  // namespace calbench::daemon

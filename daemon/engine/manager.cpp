@@ -891,7 +891,7 @@ ApiResult Manager::calibration(const std::string& id) const {
   const auto c = running(id);
   if (c) {
     const RunSnapshot s = c->snapshot();
-    if (!s.calibration.is_null()) return {200, s.calibration};
+    if (s.calibration) return {200, nullptr, s.calibration};
   } else {
     const json summary = summary_of(id);
     if (summary.contains("damaged"))

@@ -38,6 +38,9 @@ struct Plan;
 struct ApiResult {
   int status = 200;
   nlohmann::json body;
+  // When set, the body as compact JSON text instead (a running campaign's calibration, which
+  // is not made a tree to be answered).
+  std::shared_ptr<const std::string> text = nullptr;
 };
 
 struct ManagerOptions {

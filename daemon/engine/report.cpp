@@ -6,6 +6,7 @@
 // deviation of dwell positions.
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <map>
 #include <numbers>
 #include <ostream>
@@ -14,6 +15,7 @@
 
 #include "calbench/calibration/noise.hpp"
 #include "calbench/calibration/uncertainty.hpp"
+#include "calbench/jsonio/text.hpp"
 #include "run_files.hpp"
 
 namespace calbench::daemon {
@@ -68,6 +70,15 @@ const json& member(const json& j, const char* key, const json& fallback) {
   if (!j.is_object()) (void)j.value(key, json());  // throws as value() does
   const auto it = j.find(key);
   return it == j.end() ? fallback : *it;
+}
+
+// j.value(key, fallback) for a number that the calibration writes as null where it is NaN
+// (JSON has no NaN): null reads as NaN again, as the tree it was dumped from had it.
+double number_of(const json& j, const char* key, double fallback) {
+  const auto it = j.find(key);
+  if (it == j.end()) return fallback;
+  if (it->is_null()) return std::numeric_limits<double>::quiet_NaN();
+  return it->get<double>();
 }
 
 std::string fmt(double v, const char* pattern = "%.6g") {
@@ -212,9 +223,9 @@ std::string svg_plot(const PlotOptions& o, const std::vector<Series>& series) {
 std::string budget_cell(const json& value, const json& fit_u, const json& budget) {
   if (value.is_null() || !value.is_number()) return "<td>not determined</td>";
   if (budget.is_object() && budget.contains("U")) {
-    const auto r = calibration::round_gum(value.get<double>(), budget.value("U", 0.0));
+    const auto r = calibration::round_gum(value.get<double>(), number_of(budget, "U", 0.0));
     return "<td>" + r.value + " &plusmn; " + r.uncertainty +
-           " <small>(k = " + fmt(budget.value("k", 2.0), "%.2f") + ")</small></td>";
+           " <small>(k = " + fmt(number_of(budget, "k", 2.0), "%.2f") + ")</small></td>";
   }
   if (fit_u.is_number()) {
     const auto r = calibration::round_gum(value.get<double>(), fit_u.get<double>());
@@ -232,8 +243,9 @@ std::string verdict(const json& section) {
   if (!section.is_object() || !section.contains("lack_of_fit")) return "not checked";
   const json& l = section.at("lack_of_fit");
   if (!l.value("p_value", json()).is_number()) return escape(l.value("basis", "not checked"));
-  const std::string p = fmt(l.at("p_value").get<double>(), "%.3g");
-  const std::string stat = fmt(l.value("statistic", 0.0), "%.3g");
+  const std::string p =
+      fmt(number_of(l, "p_value", std::numeric_limits<double>::quiet_NaN()), "%.3g");
+  const std::string stat = fmt(number_of(l, "statistic", 0.0), "%.3g");
   return l.value("rejected", false)
              ? "<span class='rejected'>rejected</span> (reduced &chi;&sup2; " + stat +
                    ", p = " + p + ")"
@@ -259,22 +271,23 @@ std::string budget_table(const std::string& axis, const std::string& key, const 
                                              : std::string("&infin;"))
       << "</td></tr>";
   }
-  const auto r = calibration::round_gum(b.value("value", 0.0), b.value("U", 0.0));
+  const auto r = calibration::round_gum(number_of(b, "value", 0.0), number_of(b, "U", 0.0));
   h << "<tr class='sum'><td class='l' colspan='6'>combined standard uncertainty u<sub>c</sub>, "
     << "effective dof (Welch-Satterthwaite)</td>" << plain_cell(b.value("combined", json()), "%.3g")
     << "<td>"
     << (b.value("dof", json()).is_number() ? fmt(b.at("dof").get<double>(), "%.0f")
                                            : std::string("&infin;"))
-    << "</td></tr><tr class='sum'><td class='l' colspan='8'>k = " << fmt(b.value("k", 2.0), "%.3f")
-    << " (" << escape(b.value("k_basis", "")) << "; t: " << fmt(b.value("k_t", 2.0), "%.3f")
-    << "), U(95 %) = " << fmt(b.value("U", 0.0), "%.3g") << ": <b>" << r.value << " &plusmn; "
+    << "</td></tr><tr class='sum'><td class='l' colspan='8'>k = "
+    << fmt(number_of(b, "k", 2.0), "%.3f") << " (" << escape(b.value("k_basis", ""))
+    << "; t: " << fmt(number_of(b, "k_t", 2.0), "%.3f")
+    << "), U(95 %) = " << fmt(number_of(b, "U", 0.0), "%.3g") << ": <b>" << r.value << " &plusmn; "
     << r.uncertainty << " " << escape(b.value("unit", "")) << "</b></td></tr>";
   if (b.contains("monte_carlo")) {
     const json& m = b.at("monte_carlo");
     h << "<tr class='sum'><td class='l' colspan='8'>Monte Carlo (JCGM 101), "
-      << m.value("trials", 0) << " trials: u = " << fmt(m.value("u", 0.0), "%.3g")
-      << ", 95 % interval [" << fmt(m.value("low_95", 0.0), "%.10g") << ", "
-      << fmt(m.value("high_95", 0.0), "%.10g") << "]: "
+      << m.value("trials", 0) << " trials: u = " << fmt(number_of(m, "u", 0.0), "%.3g")
+      << ", 95 % interval [" << fmt(number_of(m, "low_95", 0.0), "%.10g") << ", "
+      << fmt(number_of(m, "high_95", 0.0), "%.10g") << "]: "
       << (m.value("agrees_with_lpu", false)
               ? "agrees with the law of propagation"
               : "<span class='rejected'>disagrees with the law of propagation</span>")
@@ -303,7 +316,7 @@ std::string matrix_section(const std::string& title, const json& m, const json& 
             ? " <span class='trusted'>(the model to trust)</span>"
             : "")
     << "</h3><p>" << m.value("positions", 0) << " positions, residual RMS "
-    << fmt(m.value("residual_rms_g", 0.0), "%.3g") << " g; lack of fit: " << verdict(m)
+    << fmt(number_of(m, "residual_rms_g", 0.0), "%.3g") << " g; lack of fit: " << verdict(m)
     << ". Uncertainties: fit only (k = 1).</p><table><tr><th></th><th>offset, V</th>"
     << "<th>S x, V/g</th><th>S y, V/g</th><th>S z, V/g</th>"
     << (m.contains("k2_g_per_g2") ? "<th>K2, g/g&sup2;</th>" : "") << "</tr>";
@@ -325,8 +338,8 @@ std::string matrix_section(const std::string& title, const json& m, const json& 
     h << "<p>Second-order terms: ";
     bool first = true;
     for (const json& t : m.at("second_order")) {
-      const auto r = calibration::round_gum(t.value("coefficient_v_per_g2", 0.0),
-                                            t.value("uncertainty_v_per_g2", 0.0));
+      const auto r = calibration::round_gum(number_of(t, "coefficient_v_per_g2", 0.0),
+                                            number_of(t, "uncertainty_v_per_g2", 0.0));
       h << (first ? "" : "; ") << escape(t.value("channel", "")) << ": "
         << escape(t.value("term", "")) << " " << r.value << " (u " << r.uncertainty
         << ") V/g&sup2;";
@@ -339,7 +352,7 @@ std::string matrix_section(const std::string& title, const json& m, const json& 
     h << "<p class='rejected'>Flagged outliers (kept in the fit):";
     for (const json& o : outliers)
       h << " position " << o.value("position", 0) << " " << escape(o.value("channel", "")) << " "
-        << fmt(o.value("residual_v", 0.0) * 1e6, "%.0f") << " uV;";
+        << fmt(number_of(o, "residual_v", 0.0) * 1e6, "%.0f") << " uV;";
     h << "</p>";
   }
   return std::move(h).str();
@@ -365,8 +378,8 @@ MeterConditions meter_conditions(const ReportData& data, const json& meter, cons
     if (data.bench->time_scale) c.time_scale = fmt(*data.bench->time_scale);
     return c;
   }
-  c.nplc = meter.value("nplc", 10.0);
-  c.mains_hz = bench.value("mains_frequency_hz", 50.0);
+  c.nplc = number_of(meter, "nplc", 10.0);
+  c.mains_hz = number_of(bench, "mains_frequency_hz", 50.0);
   c.integration_s = c.nplc / c.mains_hz;
   c.range_v = text_of(meter, "range_v");
   c.samples_per_position = text_of(meter, "samples_per_position");
@@ -505,7 +518,7 @@ struct MeterFloor {
 };
 MeterFloor meter_floor(const json& meter, double mean_v) {
   MeterFloor m;
-  m.nplc = meter.value("nplc", 10.0);
+  m.nplc = number_of(meter, "nplc", 10.0);
   const json range = meter.value("range_v", json());
   m.range_v = range.is_number() ? range.get<double>() : autorange_v(std::fabs(mean_v));
   try {
@@ -526,8 +539,8 @@ std::string noise_section(const json& run, const ReportData& data) {
   const json seq = run.value("sequence", json::object());
   const json meter = seq.value("meter", json::object());
   const json bench = run.value("bench", json::object());
-  const double nplc = meter.value("nplc", 10.0);
-  const double mains = bench.value("mains_frequency_hz", 50.0);
+  const double nplc = number_of(meter, "nplc", 10.0);
+  const double mains = number_of(bench, "mains_frequency_hz", 50.0);
   const double integration_s = nplc / mains;
   const double tau0_s = sample_period_s(integration_s, nplc, meter);
   const json ms = bench.value("simulation", json::object()).value("multisensor", json());
@@ -687,8 +700,22 @@ std::string noise_section(const json& run, const ReportData& data) {
 
 }  // namespace
 
-void write_report_html(std::ostream& h, const json& run, const TextSource& csv,
-                       const json* calibration, const ReportData& data) {
+// A tumble's per-position series, as the figures plot them.
+struct ResidualSeries {
+  std::vector<double> angle_deg, output_v, residual_v;
+};
+
+// Where the report reads the calibration from: a tree, or the text with a tree of it that leaves
+// out the residuals (the figures' series and the annex are then walks over the text).
+struct CalibrationSource {
+  const json* tree = nullptr;
+  std::function<ResidualSeries(const std::string& axis, const json& tumble)> residuals_of;
+  std::function<void(std::ostream&)> annex;
+};
+
+void write_report(std::ostream& h, const json& run, const TextSource& csv,
+                  const CalibrationSource& source, const ReportData& data) {
+  const json* calibration = source.tree;
   const json seq = run.value("sequence", json::object());
   const json meta = seq.value("metadata", json::object());
   const json meter = seq.value("meter", json::object());
@@ -874,32 +901,33 @@ void write_report_html(std::ostream& h, const json& run, const TextSource& csv,
       const json& n = cal.at("norm");
       const json mis = n.value("misalignment_rad", json::object());
       h << "<h2>Gravity-norm model (9 parameters)</h2><p>residual RMS "
-        << fmt(n.value("residual_rms_g", 0.0), "%.3g") << " g over " << n.value("positions", 0)
+        << fmt(number_of(n, "residual_rms_g", 0.0), "%.3g") << " g over " << n.value("positions", 0)
         << " positions, " << n.value("iterations", 0)
         << " iterations (no uncertainties: the model ignores the platform angles)</p><table><tr>"
            "<th></th><th>x</th><th>y</th><th>z</th></tr><tr><th>bias, V</th>";
       for (int c = 0; c < 3; ++c) h << plain_cell(n["bias"][c], "%.6f");
       h << "</tr><tr><th>scale, V/g</th>";
       for (int c = 0; c < 3; ++c) h << plain_cell(n["scale_per_g"][c], "%.6f");
-      h << "</tr></table><p>misalignment yz " << fmt(mis.value("yz", 0.0), "%.3e") << ", zy "
-        << fmt(mis.value("zy", 0.0), "%.3e") << ", zx " << fmt(mis.value("zx", 0.0), "%.3e")
-        << " rad</p>";
+      h << "</tr></table><p>misalignment yz " << fmt(number_of(mis, "yz", 0.0), "%.3e") << ", zy "
+        << fmt(number_of(mis, "zy", 0.0), "%.3e") << ", zx "
+        << fmt(number_of(mis, "zx", 0.0), "%.3e") << " rad</p>";
     }
 
     // Figures.
     for (const auto& [axis, a] : axes.items()) {
       if (!a.contains("tumble")) continue;
       const json& t = a["tumble"];
-      std::vector<double> x, u, r;
-      for (const auto& p : member(t, "residuals", empty_array)) {
-        x.push_back(p.value("angle_deg", 0.0));
-        u.push_back(p.value("output_v", 0.0));
-        r.push_back(p.value("residual_v", 0.0) * 1e6);
-      }
+      const ResidualSeries residuals = source.residuals_of(axis, t);
+      const std::vector<double>& x = residuals.angle_deg;
+      const std::vector<double>& u = residuals.output_v;
+      std::vector<double> r;
+      r.reserve(residuals.residual_v.size());
+      for (const double v : residuals.residual_v) r.push_back(v * 1e6);
       const bool has_paper = a.contains("paper");
-      const double add = has_paper ? a["paper"].value("additive_v", 0.0) : t.value("bias_v", 0.0);
-      const double c = has_paper ? a["paper"].value("multiplicative_v_per_g", 1.0)
-                                 : t.value("scale_factor_v_per_g", 1.0);
+      const double add =
+          has_paper ? number_of(a["paper"], "additive_v", 0.0) : number_of(t, "bias_v", 0.0);
+      const double c = has_paper ? number_of(a["paper"], "multiplicative_v_per_g", 1.0)
+                                 : number_of(t, "scale_factor_v_per_g", 1.0);
       std::vector<double> corrected, in_g, paper_residual;
       for (std::size_t i = 0; i < u.size(); ++i) {
         corrected.push_back(u[i] - add);
@@ -961,12 +989,72 @@ void write_report_html(std::ostream& h, const json& run, const TextSource& csv,
     h << "<h2>Annex: every figure of calibration.json</h2><details class='annex'><summary>by "
          "JSON pointer, 10 significant digits</summary><table><tr><th>pointer</th><th>value</th>"
          "</tr>";
-    flatten_numbers(*calibration, "", h);
+    source.annex(h);
     h << "</table></details>";
   }
   h << "<h2>Readings</h2><details><summary>readings.csv</summary><pre>";
   csv([&](std::string_view piece) { write_escaped(h, piece); });
   h << "</pre></details></body></html>\n";
+}
+
+void write_report_html(std::ostream& h, const json& run, const TextSource& csv,
+                       const json* calibration, const ReportData& data) {
+  CalibrationSource source;
+  source.tree = calibration;
+  source.residuals_of = [](const std::string&, const json& tumble) {
+    ResidualSeries s;
+    for (const auto& p : member(tumble, "residuals", empty_array)) {
+      s.angle_deg.push_back(number_of(p, "angle_deg", 0.0));
+      s.output_v.push_back(number_of(p, "output_v", 0.0));
+      s.residual_v.push_back(number_of(p, "residual_v", 0.0));
+    }
+    return s;
+  };
+  source.annex = [&](std::ostream& out) {
+    if (calibration) flatten_numbers(*calibration, "", out);
+  };
+  write_report(h, run, csv, source, data);
+}
+
+void write_report_html(std::ostream& h, const json& run, const TextSource& csv,
+                       const std::string* calibration_text, const ReportData& data) {
+  if (!calibration_text)
+    return write_report_html(h, run, csv, static_cast<const json*>(nullptr), data);
+  const auto without_residuals = [](int, json::parse_event_t event, json& parsed) {
+    return !(event == json::parse_event_t::key && parsed == "residuals");
+  };
+  const json summary = json::parse(*calibration_text, without_residuals, false);
+  // The tumbles' series in one walk: /axes/A/tumble/residuals/N/field.
+  std::map<std::string, ResidualSeries> series;
+  constexpr std::string_view axes = "/axes/", tumble = "/tumble/residuals/";
+  jsonio::for_each_number(*calibration_text, [&](const std::string& pointer, double value) {
+    if (pointer.compare(0, axes.size(), axes) != 0) return;
+    const std::size_t axis_end = pointer.find('/', axes.size());
+    if (axis_end == std::string::npos || pointer.compare(axis_end, tumble.size(), tumble) != 0)
+      return;
+    const std::size_t field = pointer.rfind('/');
+    ResidualSeries& s = series[pointer.substr(axes.size(), axis_end - axes.size())];
+    const std::string_view name = std::string_view(pointer).substr(field + 1);
+    if (name == "angle_deg")
+      s.angle_deg.push_back(value);
+    else if (name == "output_v")
+      s.output_v.push_back(value);
+    else if (name == "residual_v")
+      s.residual_v.push_back(value);
+  });
+  CalibrationSource source;
+  source.tree = summary.is_discarded() ? nullptr : &summary;
+  source.residuals_of = [&](const std::string& axis, const json&) {
+    const auto it = series.find(axis);
+    return it == series.end() ? ResidualSeries{} : it->second;
+  };
+  source.annex = [&](std::ostream& out) {
+    jsonio::for_each_number(*calibration_text, [&](const std::string& pointer, double value) {
+      out << "<tr><td class='l'>" << escape(pointer) << "</td><td>" << fmt(value, "%.10g")
+          << "</td></tr>";
+    });
+  };
+  write_report(h, run, csv, source, data);
 }
 
 std::string report_html(const json& run, const std::string& csv_text,

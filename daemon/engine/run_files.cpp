@@ -15,6 +15,7 @@
 #include "calbench/calibration/calibrate.hpp"
 #include "calbench/calibration/readings_csv.hpp"
 #include "calbench/calibration/result_json.hpp"
+#include "calbench/jsonio/text.hpp"
 #include "calbench/records/journal.hpp"
 
 namespace calbench::daemon {
@@ -279,6 +280,28 @@ std::optional<nlohmann::json> calibrate_rows(std::span<const calibration::Readin
     if (why) *why = e.what();
     return std::nullopt;
   }
+}
+
+std::shared_ptr<const std::string> calibrate_rows_text(std::span<const calibration::Reading> rows,
+                                                       calibration::CalibrationOptions options,
+                                                       const nlohmann::json& members,
+                                                       std::string* why) {
+  try {
+    const auto positions = calibration::group_positions(rows);
+    resolve_autorange(options.type_b, positions);
+    return std::make_shared<const std::string>(calibration::to_json_text(
+        calibration::calibrate(positions, calibration::Method::all, options), members));
+  } catch (const std::exception& e) {
+    if (why) *why = e.what();
+    return nullptr;
+  }
+}
+
+void write_calibration_json(const std::filesystem::path& path, std::string_view calibration_text) {
+  write_atomically(path, [&](std::ostream& out) {
+    jsonio::write_indented(out, calibration_text, 2);
+    out << "\n";
+  });
 }
 
 std::optional<nlohmann::json> calibrate_readings_csv(const std::string& csv_text,

@@ -8,6 +8,7 @@
 #include <functional>
 #include <iosfwd>
 #include <map>
+#include <memory>
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <span>
@@ -111,6 +112,13 @@ std::optional<nlohmann::json> calibrate_rows(std::span<const calibration::Readin
 std::optional<nlohmann::json> calibrate_rows(std::span<const calibration::Reading> rows,
                                              calibration::CalibrationOptions options,
                                              std::string* why = nullptr);
+// The same as compact JSON text (what dump() makes of it) with `members` added at its top
+// (a sweep's partial mark), made without a tree of the per-position residuals: the daemon keeps
+// a run's calibration as this text (0.34 MB at 3240 positions, some 2 MB as a tree).
+std::shared_ptr<const std::string> calibrate_rows_text(std::span<const calibration::Reading> rows,
+                                                       calibration::CalibrationOptions options,
+                                                       const nlohmann::json& members,
+                                                       std::string* why = nullptr);
 // The same from readings.csv text.
 std::optional<nlohmann::json> calibrate_readings_csv(const std::string& csv_text,
                                                      std::string* why = nullptr);
@@ -133,6 +141,10 @@ ReportData report_data(JournalDerived&& derived);
 // the per-position tables (the annex, readings.csv) grow with the run.
 void write_report_html(std::ostream& out, const nlohmann::json& run, const TextSource& csv,
                        const nlohmann::json* calibration, const ReportData& data);
+// The same from the calibration's compact JSON text (calibrate_rows_text), read without a tree
+// of its residuals: the figures' series and the annex come from walks over the text.
+void write_report_html(std::ostream& out, const nlohmann::json& run, const TextSource& csv,
+                       const std::string* calibration_text, const ReportData& data);
 // The same page in memory (the live report over HTTP, tests).
 std::string report_html(const nlohmann::json& run, const std::string& csv_text,
                         const std::optional<nlohmann::json>& calibration, const ReportData& data);
@@ -143,5 +155,8 @@ void write_atomically(const std::filesystem::path& path, const std::string& cont
 // `write` (an exception) or of the disk leaves the old file and no temporary.
 void write_atomically(const std::filesystem::path& path,
                       const std::function<void(std::ostream&)>& write);
+// calibration.json (as dump(2) and a newline make it) from the calibration's compact text,
+// laid out as it is streamed.
+void write_calibration_json(const std::filesystem::path& path, std::string_view calibration_text);
 
 }  // namespace calbench::daemon

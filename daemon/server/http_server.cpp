@@ -28,6 +28,7 @@
 
 #include "../engine/event_bus.hpp"
 #include "../engine/manager.hpp"
+#include "calbench/jsonio/text.hpp"
 #include "web_assets.hpp"
 #include "web_session.hpp"
 
@@ -332,7 +333,13 @@ struct HttpServer::Impl {
     const auto not_found = [&] {
       return error_reply(req, 404, "no such resource: " + shown(path));
     };
-    const auto result = [&](const ApiResult& r) { return json_reply(req, r.status, r.body); };
+    const auto result = [&](const ApiResult& r) {
+      if (!r.text) return json_reply(req, r.status, r.body);
+      std::ostringstream body;  // laid out as json_reply lays out a tree
+      jsonio::write_indented(body, *r.text, 2);
+      body << "\n";
+      return reply(req, r.status, std::move(body).str(), "application/json");
+    };
 
     const auto segments = split_path(path);
     if (!segments || segments->size() < 3 || (*segments)[0] != "api" || (*segments)[1] != "v1")
@@ -769,7 +776,7 @@ class Session : public std::enable_shared_from_this<Session> {
   Response response_;
   std::vector<char> sink_;  // what is read and dropped (after a 413, on a stream): sized then
   std::string client_;
-  std::string web_session_;  // the dashboard session that opened this stream, if any
+  std::string web_session_;                // the dashboard session that opened this stream, if any
   std::vector<std::string> stream_heads_;  // the chunk being written: its events' heads
   std::vector<Event> stream_events_;       // and its events, whose texts it sends
   std::uint64_t last_event_ = 0;

@@ -84,17 +84,18 @@ void JournalWriter::append(const Record& record) {
 void JournalWriter::append_line(std::string_view line) { append_pieces({line}); }
 
 void JournalWriter::append_sweep_complete(const SweepComplete& sweep,
-                                          std::string_view calibration_text) {
+                                          std::string_view calibration_text,
+                                          const std::string& time) {
   if (calibration_text.empty() || calibration_text == "null")
     return append(Record{SweepComplete{sweep.step, sweep.first_position, sweep.last_position,
                                        nullptr, sweep.not_computed},
-                         ""});
+                         time});
   // The shape to_line() gives it: "calibration" is the first key, so the line is the rest of
   // the record's with the text in place of its null.
   const std::string rest =
       to_line(Record{SweepComplete{sweep.step, sweep.first_position, sweep.last_position, nullptr,
                                    sweep.not_computed},
-                     now_iso()});
+                     time.empty() ? now_iso() : time});
   constexpr std::string_view head = "{\"calibration\":null";
   if (rest.compare(0, head.size(), head) != 0)
     throw std::logic_error("a sweep_complete line does not start with its calibration");

@@ -47,7 +47,7 @@ TEST(EngineResume, AFailedRunResumesToCompletionMeasuringEveryPositionOnce) {
   EXPECT_EQ(partial.value("partial", false), true) << partial.dump();
   EXPECT_EQ(partial.value("positions_used", 0), 13);
   EXPECT_EQ(partial.value("positions_planned", 0), 18);
-  EXPECT_EQ(s.calibration.value("partial", false), true);
+  EXPECT_EQ(s.calibration_json().value("partial", false), true);
   for (const json& sweep : r.records_of("sweep_complete"))
     EXPECT_EQ(sweep["calibration"].value("partial", false), true) << "before the last sweep";
 

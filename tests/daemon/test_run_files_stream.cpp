@@ -85,6 +85,13 @@ TEST(RunFilesStream, TheReportWrittenAtTheEndIsTheOneBuiltInMemoryByteForByte) {
                       report_data(derive_from_journal(journal)));
   });
   EXPECT_TRUE(slurp(copy) == in_memory);
+  // And from the calibration's compact text, as the engine keeps it (read without a tree of
+  // its residuals: the figures' series and the annex are walks over the text).
+  const std::string text = calibration.dump();
+  std::ostringstream from_text;
+  write_report_html(from_text, run, readings_csv_source(journal, lean), &text,
+                    report_data(derive_from_journal(journal)));
+  EXPECT_TRUE(from_text.str() == in_memory) << "the report from the text differs";
 }
 
 TEST(RunFilesStream, ReadingsOutOfPositionOrderStreamAsTheLastOfEachPositionInPositionOrder) {

@@ -36,8 +36,10 @@ class JournalWriter {
   void append_line(std::string_view line);
   // A sweep_complete record whose calibration is already compact JSON text (as dump() makes
   // it): the line to_line() would make of it, written in pieces, so that a calibration that
-  // grows with the run is neither parsed nor copied. `sweep.calibration` is ignored.
-  void append_sweep_complete(const SweepComplete& sweep, std::string_view calibration_text);
+  // grows with the run is neither parsed nor copied. `sweep.calibration` is ignored; an empty
+  // time is now.
+  void append_sweep_complete(const SweepComplete& sweep, std::string_view calibration_text,
+                             const std::string& time = {});
   const std::filesystem::path& path() const { return path_; }
 
  private:
