@@ -13,9 +13,15 @@ struct LinearFit {
   Eigen::Index degrees_of_freedom = 0;
 };
 
+// The singular values of a, largest first, as JacobiSVD gives them to within rounding; for a
+// tall a computed in its own storage (left overwritten): a fit's tall designs are the largest
+// blocks it allocates, and JacobiSVD would copy one twice.
+Eigen::VectorXd singular_values_in_place(Eigen::Ref<Eigen::MatrixXd> a);
+
 // Ratio of the smallest to the largest singular value of X with unit-norm columns: 0 for
-// columns that are linearly dependent, 1 for orthogonal ones.
-double column_conditioning(const Eigen::MatrixXd& design);
+// columns that are linearly dependent, 1 for orthogonal ones. By value: it works in the
+// design's own storage, so that a caller passing a temporary pays for no copy.
+double column_conditioning(Eigen::MatrixXd design);
 
 inline constexpr double rank_tolerance = 1e-8;
 

@@ -18,9 +18,8 @@ Eigen::Matrix3d to_eigen(const Matrix3& m) {
 }
 
 // The number of independent directions the specific force spans, from its singular values.
-int spanned_dimensions(const Eigen::MatrixXd& forces) {
-  const Eigen::JacobiSVD<Eigen::MatrixXd> svd(forces);
-  const auto& s = svd.singularValues();
+int spanned_dimensions(Eigen::MatrixXd forces) {
+  const Eigen::VectorXd s = detail::singular_values_in_place(forces);
   int rank = 0;
   for (Eigen::Index i = 0; i < s.size(); ++i)
     if (s(i) > 1e-6 * s(0)) ++rank;
@@ -40,7 +39,8 @@ struct Regressor {
   }
 };
 
-Eigen::MatrixXd design(const std::vector<Regressor>& terms, const std::vector<const Position*>& used) {
+Eigen::MatrixXd design(const std::vector<Regressor>& terms,
+                       const std::vector<const Position*>& used) {
   Eigen::MatrixXd x(Eigen::Index(used.size()), Eigen::Index(terms.size()));
   for (std::size_t r = 0; r < used.size(); ++r)
     for (std::size_t c = 0; c < terms.size(); ++c)
@@ -51,6 +51,9 @@ Eigen::MatrixXd design(const std::vector<Regressor>& terms, const std::vector<co
 MatrixFit fit_matrix_model(std::span<const Position> positions, bool extended) {
   std::vector<const Position*> used;
   MatrixFit fit;
+  // A sweep uses every position: reserving for all of them allocates once instead of doubling.
+  used.reserve(positions.size());
+  fit.position_index.reserve(positions.size());
   for (std::size_t i = 0; i < positions.size(); ++i) {
     const Position& p = positions[i];
     if (p.specific_force_g && p.has_all_outputs()) {
@@ -66,13 +69,15 @@ MatrixFit fit_matrix_model(std::span<const Position> positions, bool extended) {
         " positions with the specific force and all three outputs; it needs at least " +
         std::to_string(parameters_per_channel + 1) + " (4 parameters per channel + 1)");
 
+  const std::vector<Regressor> forces{{0, -1}, {1, -1}, {2, -1}};
   const std::vector<Regressor> linear{{-1, -1}, {0, -1}, {1, -1}, {2, -1}};
-  const Eigen::MatrixXd x = design(linear, used);
   Eigen::MatrixXd u(n, 3);
   for (Eigen::Index r = 0; r < n; ++r)
     for (int c = 0; c < 3; ++c) u(r, c) = used[std::size_t(r)]->channel[c].mean;
-  const int dimensions = spanned_dimensions(x.rightCols(3));
-  if (dimensions < 3 || detail::column_conditioning(x) < detail::rank_tolerance)
+  // The designs are temporaries, rebuilt where needed (cheap: products of f), so that none is
+  // kept through the channels' fits.
+  const int dimensions = spanned_dimensions(design(forces, used));
+  if (dimensions < 3 || detail::column_conditioning(design(linear, used)) < detail::rank_tolerance)
     throw CalibrationError(
         std::string(name) + ": degenerate geometry: the specific force spans " +
         std::to_string(dimensions) +
@@ -119,6 +124,8 @@ MatrixFit fit_matrix_model(std::span<const Position> positions, bool extended) {
     }
     fit.residual_rms_v[c] = std::sqrt(lin.residuals.squaredNorm() / double(n));
     dof = std::min(dof, std::size_t(lin.degrees_of_freedom));
+    fit.residual_v[c].reserve(std::size_t(n));
+    fit.fitted_v[c].reserve(std::size_t(n));
     for (Eigen::Index r = 0; r < n; ++r) {
       fit.residual_v[c].push_back(lin.residuals(r));
       fit.fitted_v[c].push_back(u(r, c) - lin.residuals(r));

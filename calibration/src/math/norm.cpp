@@ -8,6 +8,8 @@
 #include <Eigen/Dense>
 #include <unsupported/Eigen/NonLinearOptimization>
 
+#include "least_squares.hpp"
+
 namespace calbench::calibration {
 namespace {
 
@@ -76,11 +78,10 @@ void check_conditioning(const Eigen::MatrixXd& u) {
   Eigen::MatrixXd q(u.rows(), 10);
   for (Eigen::Index j = 0; j < u.rows(); ++j) {
     const Eigen::RowVector3d v = (u.row(j) - centre) / half_range;
-    q.row(j) << v(0) * v(0), v(1) * v(1), v(2) * v(2), v(0) * v(1), v(0) * v(2), v(1) * v(2),
-        v(0), v(1), v(2), 1.0;
+    q.row(j) << v(0) * v(0), v(1) * v(1), v(2) * v(2), v(0) * v(1), v(0) * v(2), v(1) * v(2), v(0),
+        v(1), v(2), 1.0;
   }
-  const Eigen::JacobiSVD<Eigen::MatrixXd> svd(q);
-  const Eigen::VectorXd& s = svd.singularValues();
+  const Eigen::VectorXd s = detail::singular_values_in_place(q);
   int rank = 0;
   for (Eigen::Index k = 0; k < s.size(); ++k)
     if (s(k) > norm_conditioning_limit * s(0)) ++rank;
@@ -94,7 +95,8 @@ void check_conditioning(const Eigen::MatrixXd& u) {
                          " positions " + where +
                          " and do not determine all nine parameters (the ninth singular value "
                          "of the quadric design is " +
-                         ratio + " of the first, below 0.003); tumble in a third plane or spread "
+                         ratio +
+                         " of the first, below 0.003); tumble in a third plane or spread "
                          "the orientations");
 }
 
@@ -127,19 +129,26 @@ NormFit fit_norm(std::span<const Position> positions, const NormOptions& options
   check_conditioning(u);
 
   NormResiduals residuals{u};
-  Eigen::LevenbergMarquardt<NormResiduals> lm(residuals);
-  lm.parameters.maxfev = options.max_iterations * (parameter_count + 1);
-  lm.parameters.xtol = 1e-14;
-  lm.parameters.ftol = 1e-14;
-  const auto status = lm.minimize(x);
-  using namespace Eigen::LevenbergMarquardtSpace;
-  const bool converged = status == RelativeReductionTooSmall || status == RelativeErrorTooSmall ||
-                         status == RelativeErrorAndReductionTooSmall || status == CosinusTooSmall ||
-                         status == FtolTooSmall || status == XtolTooSmall || status == GtolTooSmall;
-  if (!converged)
-    throw CalibrationError("norm model: Levenberg-Marquardt did not converge (status " +
-                           std::to_string(int(status)) + " after " + std::to_string(lm.iter) +
-                           " iterations)");
+  // In a scope of its own: the minimiser keeps an n x 9 Jacobian and four n-vectors of its own,
+  // which need not coexist with the Jacobian checked below.
+  int iterations = 0;
+  {
+    Eigen::LevenbergMarquardt<NormResiduals> lm(residuals);
+    lm.parameters.maxfev = options.max_iterations * (parameter_count + 1);
+    lm.parameters.xtol = 1e-14;
+    lm.parameters.ftol = 1e-14;
+    const auto status = lm.minimize(x);
+    using namespace Eigen::LevenbergMarquardtSpace;
+    const bool converged = status == RelativeReductionTooSmall || status == RelativeErrorTooSmall ||
+                           status == RelativeErrorAndReductionTooSmall ||
+                           status == CosinusTooSmall || status == FtolTooSmall ||
+                           status == XtolTooSmall || status == GtolTooSmall;
+    if (!converged)
+      throw CalibrationError("norm model: Levenberg-Marquardt did not converge (status " +
+                             std::to_string(int(status)) + " after " + std::to_string(lm.iter) +
+                             " iterations)");
+    iterations = int(lm.iter);
+  }
 
   // A well-spread set determines all nine parameters; a poor one leaves J^T J singular.
   Eigen::MatrixXd jac(n, parameter_count);
@@ -149,8 +158,7 @@ NormFit fit_norm(std::span<const Position> positions, const NormOptions& options
     jac.col(3 + a) *= x(3 + a);
     jac.col(6 + a) *= x(3 + a);
   }
-  const Eigen::JacobiSVD<Eigen::MatrixXd> svd(jac);
-  const auto& s = svd.singularValues();
+  const Eigen::VectorXd s = detail::singular_values_in_place(jac);
   // Measured: 0.055 on the hand-placed Xsens recording, 0.35 on three tumble planes, 2.6e-5 on
   // the two planes of the paper's sequence (a_yz trades against s_y there).
   if (!(s(s.size() - 1) > 1e-3 * s(0)))
@@ -168,7 +176,7 @@ NormFit fit_norm(std::span<const Position> positions, const NormOptions& options
   Eigen::VectorXd r(n);
   residuals(x, r);
   fit.residual_rms_g = std::sqrt(r.squaredNorm() / double(n));
-  fit.iterations = int(lm.iter);
+  fit.iterations = iterations;
   return fit;
 }
 

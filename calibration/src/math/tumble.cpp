@@ -94,6 +94,9 @@ TumbleFit fit_tumble(std::span<const Position> positions, Axis axis, const Tumbl
 
   fit.degrees_of_freedom = std::size_t(lin.degrees_of_freedom);
   fit.residual_rms_v = std::sqrt(lin.residuals.squaredNorm() / double(n));
+  fit.angle_deg.reserve(n);
+  fit.output_v.reserve(n);
+  fit.residual_v.reserve(n);
   for (std::size_t r = 0; r < n; ++r) {
     // [0, 360) as the plan writes angle_deg, so that residuals and readings name one angle.
     const double deg = std::fmod(g.theta_rad[r] * deg_per_rad + 360.0, 360.0);

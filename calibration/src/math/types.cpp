@@ -106,6 +106,10 @@ std::vector<Position> group_positions(std::span<const Reading> readings) {
   std::map<Key, std::size_t> index;
   std::vector<Position> positions;
   std::vector<std::array<Accumulator, 3>> sums;
+  // At most one position per row, and exactly one for the daemon's readings.csv (a row per
+  // position): the vector the calibration keeps is allocated once, at its size, not doubled.
+  positions.reserve(readings.size());
+  sums.reserve(readings.size());
 
   for (std::size_t i = 0; i < readings.size(); ++i) {
     const Reading& r = readings[i];
@@ -145,6 +149,8 @@ std::vector<Position> group_positions(std::span<const Reading> readings) {
       if (a.n > 1 && a.scatter_known) s.std_dev = std::sqrt(a.m2 / static_cast<double>(a.n - 1));
     }
   }
+  // Rows repeating positions left capacity unused: give it back (a no-op at one row each).
+  positions.shrink_to_fit();
   return positions;
 }
 

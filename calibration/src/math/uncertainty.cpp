@@ -694,7 +694,11 @@ TumbleBudget tumble_budget(const TumbleFit& fit, std::span<const Position> posit
       block_u[i].push_back(std::sqrt(s / double(h - 1)));
     }
   };
-  run_block(std::max<std::size_t>(mc.trials, 100));
+  const std::size_t first_block = std::max<std::size_t>(mc.trials, 100);
+  // Six samples of 10^4 draws: at their size rather than doubled into 16384 (0.3 MB less at the
+  // peak); adaptive blocks after the first grow them as push_back does.
+  for (std::vector<double>& s : samples) s.reserve(first_block);
+  run_block(first_block);
   if (mc.adaptive) {
     // JCGM 101 7.9.4: more blocks until twice the standard deviation of the block estimates
     // of u, over sqrt(blocks), is within the numerical tolerance of every u.
