@@ -38,9 +38,11 @@ if(TARGET calbench-sim AND TARGET calbenchd)
   add_dependencies(test_cli_client calbench-sim calbenchd calbench)
   gtest_discover_tests(test_cli_client DISCOVERY_TIMEOUT 30 PROPERTIES TIMEOUT 120)
 
-  # The engine's overhead per position at --time-scale 0 (median, p99): `make bench` prints it.
+  # The engine's overhead per position at --time-scale 0 (median, p99) and the heap of the run's
+  # plan (make_plan in-process): `make bench` prints it.
   add_executable(bench_engine bench_engine.cpp bench_processes.cpp)
-  target_link_libraries(bench_engine PRIVATE calbench_client nlohmann_json::nlohmann_json calbench_warnings)
+  target_link_libraries(bench_engine PRIVATE calbench_client calbench_engine
+                        nlohmann_json::nlohmann_json calbench_warnings)
   target_compile_definitions(bench_engine PRIVATE CALBENCH_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
                              CALBENCH_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
 

@@ -4,9 +4,11 @@
 // simulator's replies. Printed for the paper sequence (108 positions) and for the same three
 // sweeps at a third of a degree (3240 positions): median and p99, the first tenth's median
 // against the last tenth's (a cost that grows with the run shows there), the daemon's CPU per
-// position, and the daemon's peak RSS (each run in a daemon of its own).
+// position, and the daemon's peak RSS (each run in a daemon of its own). Before the runs, the
+// heap the run's plan holds for as long as the run (make_plan in this process, mallinfo2).
 //   bench_engine [--positions 108,3240] [--repeat N]
 // CALBENCH_BIN_DIR=DIR runs the calbenchd and calbench-sim of another build (before/after).
+#include <malloc.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -16,6 +18,9 @@
 #include <sstream>
 
 #include "bench_processes.hpp"
+#include "calbench/instruments/bench_config.hpp"
+#include "calbench/sequences/sequence.hpp"
+#include "engine/plan.hpp"
 
 namespace {
 
@@ -61,6 +66,25 @@ fs::path sequence_with(std::size_t per_sweep, const fs::path& dir) {
   const fs::path file = dir / (s["name"].get<std::string>() + ".json");
   std::ofstream(file) << s.dump(2);
   return file;
+}
+
+// The heap bytes the plan of `positions` positions holds (what calbenchd keeps for the whole
+// run): in use after make_plan less in use before, the plan alive (malloc's chunk headers in).
+void print_plan_heap(std::size_t positions) {
+  const fs::path dir =
+      fs::temp_directory_path() / ("bench-engine-plan-" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  const auto bench =
+      calbench::instruments::load_bench_config(source_dir / "config" / "sim-bench.json");
+  const auto sequence =
+      calbench::sequences::load_sequence(sequence_with(positions / 3, dir), bench);
+  fs::remove_all(dir);
+  const std::size_t before = ::mallinfo2().uordblks;
+  const calbench::daemon::Plan plan = calbench::daemon::make_plan(sequence, bench);
+  const std::size_t after = ::mallinfo2().uordblks;
+  std::printf("plan of %zu positions, %zu actions: %.1f KB on the heap (%.1f bytes per position)\n",
+              plan.positions.size(), plan.actions.size(), double(after - before) / 1024.0,
+              double(after - before) / double(plan.positions.size()));
 }
 
 struct Figures {
@@ -118,6 +142,7 @@ int main(int argc, char** argv) {
       repeat = std::max(1, std::atoi(argv[i + 1]));
     }
   }
+  for (std::size_t n : sizes) print_plan_heap(n);
   std::printf("engine overhead per position at --time-scale 0 (calbenchd and calbench-sim of %s)\n",
               bin_dir.c_str());
   std::printf("%9s %10s %9s %9s %9s %12s %11s %9s %11s %8s\n", "positions", "state", "median",
