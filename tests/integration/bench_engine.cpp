@@ -68,6 +68,12 @@ fs::path sequence_with(std::size_t per_sweep, const fs::path& dir) {
   return file;
 }
 
+// Bytes malloc has handed out: from the arenas, and mmapped (a block of 128 KB and more).
+std::size_t heap_in_use() {
+  const struct mallinfo2 m = ::mallinfo2();
+  return m.uordblks + m.hblkhd;
+}
+
 // The heap bytes the plan of `positions` positions holds (what calbenchd keeps for the whole
 // run): in use after make_plan less in use before, the plan alive (malloc's chunk headers in).
 void print_plan_heap(std::size_t positions) {
@@ -79,9 +85,9 @@ void print_plan_heap(std::size_t positions) {
   const auto sequence =
       calbench::sequences::load_sequence(sequence_with(positions / 3, dir), bench);
   fs::remove_all(dir);
-  const std::size_t before = ::mallinfo2().uordblks;
+  const std::size_t before = heap_in_use();
   const calbench::daemon::Plan plan = calbench::daemon::make_plan(sequence, bench);
-  const std::size_t after = ::mallinfo2().uordblks;
+  const std::size_t after = heap_in_use();
   std::printf("plan of %zu positions, %zu actions: %.1f KB on the heap (%.1f bytes per position)\n",
               plan.positions.size(), plan.actions.size(), double(after - before) / 1024.0,
               double(after - before) / double(plan.positions.size()));
