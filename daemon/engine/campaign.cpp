@@ -491,7 +491,9 @@ void Campaign::home_stage(const std::string& stage, const PlannedPosition* p) {
 
 StageTargets Campaign::moves_needed(const StageTargets& targets) const {
   StageTargets todo;
-  for (const auto& [stage, deg] : targets) {
+  for (const PlannedTarget& target : targets) {
+    const std::string& stage = stage_name(bench_, target.stage);
+    const double deg = target.deg;
     // Skip a move only to the very target the stage was last commanded to and reached: a
     // tolerance is for judging arrival, never for deciding that a different angle will do.
     const auto last = commanded_deg_.find(stage);
@@ -499,7 +501,7 @@ StageTargets Campaign::moves_needed(const StageTargets& targets) const {
     if (last != commanded_deg_.end() && std::fabs(last->second - deg) <= 1e-9 &&
         known != measured_deg_.end() && std::fabs(known->second - deg) <= tolerance_deg(stage))
       continue;
-    todo.emplace_back(stage, deg);
+    todo.push_back(target);
   }
   return todo;
 }
@@ -512,42 +514,38 @@ void Campaign::prepare_next_move() {
   std::vector<StageTarget> first;
   if (a && (a->kind == PlannedAction::Kind::measure || a->kind == PlannedAction::Kind::move ||
             a->kind == PlannedAction::Kind::park)) {
-    const PlannedPosition* p =
-        a->kind == PlannedAction::Kind::measure ? &plan_.positions[*a->position] : nullptr;
-    const StageTargets todo = moves_needed(p ? p->stage_deg : a->targets);
+    const StageTargets todo = moves_needed(plan_.targets_of(*a));
     if (!todo.empty()) {
-      const auto legs = approach_legs(bench_, todo, p ? p->approach : a->approach, measured_deg_);
+      const auto legs = approach_legs(bench_, todo, measured_deg_);
       if (!legs.empty())
-        for (const auto& [stage, deg] : legs.front()) first.push_back({stage, deg});
+        for (const PlannedTarget& t : legs.front())
+          first.push_back({stage_name(bench_, t.stage), t.deg});
     }
   }
   io_.prepare_moves(first);
 }
 
-void Campaign::move_stages(const StageTargets& targets, const StageSides& approach,
-                           const PlannedPosition* p) {
+void Campaign::move_stages(const StageTargets& targets, const PlannedPosition* p) {
   const StageTargets todo = moves_needed(targets);
   double settle_s = 0;
-  for (const auto& [stage, deg] : todo) {
-    const instruments::StageConfig* config = bench_.find_stage(stage);
+  for (const PlannedTarget& t : todo)
     settle_s =
-        std::max(settle_s, sequence_.motion.settle_s.value_or(config ? config->settle_s : 0.0));
-  }
+        std::max(settle_s, sequence_.motion.settle_s.value_or(bench_.stages[t.stage].settle_s));
   if (todo.empty()) return;
   check_stop();
   // "moving" once the drives are commanded, after the previous position's events.
   defer([this] { set_state(RunState::moving); });
-  for (const auto& [stage, deg] : todo) commanded_deg_.erase(stage);
+  for (const PlannedTarget& t : todo) commanded_deg_.erase(stage_name(bench_, t.stage));
   // The stages move together, each reaching its target from the plan's side (approach_legs);
   // after a recovery the legs are planned again from where the stages then are.
-  std::set<std::string> arrived;
+  std::set<StageIndex> arrived;
   with_retry("move", p, [&] {
     StageTargets left;
-    for (const auto& target : todo)
-      if (!arrived.count(target.first)) left.push_back(target);
-    for (const StageTargets& leg : approach_legs(bench_, left, approach, measured_deg_)) {
+    for (const PlannedTarget& target : todo)
+      if (!arrived.count(target.stage)) left.push_back(target);
+    for (const StageTargets& leg : approach_legs(bench_, left, measured_deg_)) {
       std::vector<StageTarget> go;
-      for (const auto& [stage, deg] : leg) go.push_back({stage, deg});
+      for (const PlannedTarget& t : leg) go.push_back({stage_name(bench_, t.stage), t.deg});
       const std::vector<double> at = io_.move_together_then(go, [this] { flush_deferred(); });
       for (std::size_t i = 0; i < go.size(); ++i) {
         const double tolerance = tolerance_deg(go[i].stage);
@@ -557,14 +555,14 @@ void Campaign::move_stages(const StageTargets& targets, const StageSides& approa
                                degrees_text(tolerance) + " of the commanded " +
                                degrees_text(go[i].target_deg),
                            go[i].stage, "move to " + degrees_text(go[i].target_deg), true);
-        for (const auto& [stage, deg] : left)
-          if (stage == go[i].stage && deg == go[i].target_deg) arrived.insert(stage);
+        for (const PlannedTarget& t : left)
+          if (t.stage == leg[i].stage && t.deg == go[i].target_deg) arrived.insert(t.stage);
       }
     }
   });
   const auto arrived_at = std::chrono::steady_clock::now();
   set_state(RunState::moving);  // a recovery may have homed in between
-  for (const auto& [stage, deg] : todo) commanded_deg_[stage] = deg;
+  for (const PlannedTarget& t : todo) commanded_deg_[stage_name(bench_, t.stage)] = t.deg;
   set_state(RunState::settling);
   prepare_next_move();
   // The settle counts from the arrival: the preparation's requests fall within it.
@@ -576,13 +574,13 @@ void Campaign::move_stages(const StageTargets& targets, const StageSides& approa
 void Campaign::measure_position(const PlannedPosition& p) {
   beat();
   take_calibrations(derived_->take_finished());
-  move_stages(p.stage_deg, p.approach, &p);
+  move_stages(p.stage_deg, &p);
   set_state(RunState::measuring);
   // Equal samples are no evidence of a lost INIT (a noise-free channel that does not change
   // within a sweep reads the same every time): the driver detects a lost trigger by protocol.
   with_retry("configure", &p, [&] { io_.configure_meters(sequence_.meter, p.samples); });
   std::vector<ChannelReading> readings = with_retry("measure", &p, [&] {
-    std::vector<ChannelReading> r = io_.measure(p.channels);
+    std::vector<ChannelReading> r = io_.measure(p.channels.to_vector());
     // Every reading above range once may be a glitch; three times, the range is too small.
     for (const ChannelReading& c : r)
       if (c.samples_v.empty())
@@ -593,7 +591,9 @@ void Campaign::measure_position(const PlannedPosition& p) {
     return r;
   });
   // A reading is journaled only at the angles commanded: every stage within its tolerance.
-  for (const auto& [stage, deg] : p.stage_deg) {
+  for (const PlannedTarget& t : p.stage_deg) {
+    const std::string& stage = stage_name(bench_, t.stage);
+    const double deg = t.deg;
     const auto at = measured_deg_.find(stage);
     const auto target = commanded_deg_.find(stage);
     if (at == measured_deg_.end() || target == commanded_deg_.end() ||
@@ -615,11 +615,11 @@ void Campaign::measure_position(const PlannedPosition& p) {
   records::Reading record;
   record.step = p.step;
   record.position = p.index;
-  record.axis = p.axis;
-  record.angle_deg = p.angle_deg;
+  record.axis = p.axis();
+  record.angle_deg = p.angle_deg();
   record.dwell = p.dwell;
-  record.commanded_deg = {p.stage_deg.empty() ? 0.0 : p.stage_deg.front().second,
-                          p.stage_deg.size() > 1 ? p.stage_deg[1].second : 0.0};
+  record.commanded_deg = {p.stage_deg.empty() ? 0.0 : p.stage_deg[0].deg,
+                          p.stage_deg.size() > 1 ? p.stage_deg[1].deg : 0.0};
   record.measured_deg = {sweep, index};
   record.tolerance_deg = tolerance_deg(bench_.sweep_stage().name);
   record.f_g = bench_.specific_force_g(sweep, index);
@@ -737,28 +737,29 @@ void Campaign::execute_action(const PlannedAction& a) {
   switch (a.kind) {
     case PlannedAction::Kind::home:
       set_state(RunState::homing);
-      for (const std::string& stage : a.stages) {
+      for (const PlannedTarget& t : plan_.targets_of(a)) {
         check_stop();
-        home_stage(stage, nullptr);
+        home_stage(stage_name(bench_, t.stage), nullptr);
       }
       break;
     case PlannedAction::Kind::move:
     case PlannedAction::Kind::park:
-      move_stages(a.targets, a.approach, nullptr);
+      move_stages(plan_.targets_of(a), nullptr);
       break;
     case PlannedAction::Kind::measure:
-      measure_position(plan_.positions[*a.position]);
+      measure_position(plan_.position_of(a));
       break;
     case PlannedAction::Kind::prompt: {
-      journal(records::Prompt{a.step, a.message});
+      const std::string& message = plan_.message_of(a);
+      journal(records::Prompt{a.step, message});
       {
         std::lock_guard lock(mutex_);
-        snapshot_.prompt = a.message;
+        snapshot_.prompt = message;
         ack_pending_ = true;
         acked_ = false;
       }
       set_state(RunState::waiting_for_operator);
-      events_.publish(records::PromptEvent{id_, a.step, a.message});
+      events_.publish(records::PromptEvent{id_, a.step, message});
       std::unique_lock lock(mutex_);
       wait_beating(lock, std::nullopt,
                    [&] { return acked_ || abort_requested_ || shutdown_requested_; });
@@ -782,7 +783,7 @@ void Campaign::execute() {
     for (std::size_t i = 0; i < plan_.actions.size(); ++i) {
       const PlannedAction& a = plan_.actions[i];
       const bool done =
-          (a.kind == PlannedAction::Kind::measure && is_measured(*a.position)) ||
+          (a.kind == PlannedAction::Kind::measure && is_measured(plan_.position_of(a).index)) ||
           (a.kind == PlannedAction::Kind::prompt && journaled_.is_acknowledged(a.step));
       if (done) first = i + 1;
     }
@@ -792,7 +793,7 @@ void Campaign::execute() {
   }
   for (std::size_t i = first; i < plan_.actions.size(); ++i) {
     const PlannedAction& a = plan_.actions[i];
-    if (a.kind == PlannedAction::Kind::measure && is_measured(*a.position)) continue;
+    if (a.kind == PlannedAction::Kind::measure && is_measured(plan_.position_of(a).index)) continue;
     wait_while_paused();
     {
       std::lock_guard lock(mutex_);
@@ -802,7 +803,8 @@ void Campaign::execute() {
     next_action_ = nullptr;
     for (std::size_t j = i + 1; j < plan_.actions.size() && !next_action_; ++j) {
       const PlannedAction& n = plan_.actions[j];
-      if (!(n.kind == PlannedAction::Kind::measure && is_measured(*n.position))) next_action_ = &n;
+      if (!(n.kind == PlannedAction::Kind::measure && is_measured(plan_.position_of(n).index)))
+        next_action_ = &n;
     }
     execute_action(a);
   }

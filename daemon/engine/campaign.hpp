@@ -112,8 +112,7 @@ class Campaign {
   void execute();
   void execute_action(const PlannedAction& action);
   void measure_position(const PlannedPosition& position);
-  void move_stages(const StageTargets& targets, const StageSides& approach,
-                   const PlannedPosition* position);
+  void move_stages(const StageTargets& targets, const PlannedPosition* position);
   // The stages of `targets` that must move (not already at the very target commanded).
   StageTargets moves_needed(const StageTargets& targets) const;
   // Hands the next action's first leg to the bench ahead of its move (BenchIo::prepare_moves).

@@ -33,7 +33,6 @@ std::optional<double> within_limits(const instruments::StageConfig& stage, doubl
   return best;
 }
 
-
 bool within(const instruments::StageConfig& stage, double deg) {
   return deg >= stage.soft_limits_deg[0] - 1e-9 && deg <= stage.soft_limits_deg[1] + 1e-9;
 }
@@ -111,6 +110,57 @@ std::vector<std::optional<double>> sweep_stage_angles(const instruments::StageCo
 PlanError::PlanError(std::vector<PlanProblem> problems)
     : std::runtime_error(joined(problems)), problems_(std::move(problems)) {}
 
+void StageTargets::push_back(const PlannedTarget& target) {
+  if (size_ == capacity)
+    throw std::length_error("a move holds at most " + std::to_string(capacity) +
+                            " stages (bench.schema.json /stages maxItems)");
+  stage_[size_] = target.stage;
+  deg_[size_] = target.deg;
+  side_[size_] = std::int8_t(target.side);
+  ++size_;
+}
+
+PlannedTarget StageTargets::at(std::size_t i) const {
+  if (i >= size_)
+    throw std::out_of_range("target " + std::to_string(i) + " of " + std::to_string(size_));
+  return (*this)[i];
+}
+
+std::optional<PlannedTarget> StageTargets::find(StageIndex stage) const {
+  for (std::size_t i = 0; i < size_; ++i)
+    if (stage_[i] == stage) return (*this)[i];
+  return std::nullopt;
+}
+
+bool operator==(const StageTargets& a, const StageTargets& b) {
+  if (a.size_ != b.size_) return false;
+  for (std::size_t i = 0; i < a.size_; ++i)
+    if (a.stage_[i] != b.stage_[i] || a.deg_[i] != b.deg_[i] || a.side_[i] != b.side_[i])
+      return false;
+  return true;
+}
+
+void ChannelList::push_back(calibration::Axis channel) {
+  if (size_ == capacity)
+    throw std::length_error("a position reads at most " + std::to_string(capacity) + " channels");
+  axis_[size_++] = std::uint8_t(calibration::index_of(channel));
+}
+
+bool operator==(const ChannelList& a, const ChannelList& b) {
+  return a.size_ == b.size_ && std::equal(a.begin(), a.end(), b.begin());
+}
+
+const std::string& stage_name(const instruments::BenchConfig& bench, StageIndex stage) {
+  return bench.stages.at(stage).name;
+}
+
+std::optional<StageIndex> stage_index(const instruments::BenchConfig& bench,
+                                      std::string_view name) {
+  for (std::size_t i = 0; i < bench.stages.size() && i < max_stages; ++i)
+    if (bench.stages[i].name == name) return StageIndex(i);
+  return std::nullopt;
+}
+
 std::optional<double> sweep_zero_deg(const instruments::BenchConfig& bench, calibration::Axis axis,
                                      double index_deg) {
   // In the sweep plane the axis's component of f is cos(sweep - zero): two samples give zero.
@@ -133,89 +183,164 @@ int tumble_direction(const instruments::BenchConfig& bench, calibration::Axis ax
   return along > 0 ? 1 : -1;
 }
 
+namespace {
+
+// A move step's action goes with the position right after it (every position holds every
+// stage's target): the stages go together and settle once.
+bool followed_by_a_position(const sequences::Sequence& sequence, std::size_t s) {
+  if (s + 1 >= sequence.steps.size()) return false;
+  const sequences::Step& next = sequence.steps[s + 1];
+  if (std::holds_alternative<sequences::DwellStep>(next)) return true;
+  const auto* sweep = std::get_if<sequences::SweepStep>(&next);
+  return sweep && sweep->count > 0;
+}
+
+}  // namespace
+
 Plan make_plan(const sequences::Sequence& sequence, const instruments::BenchConfig& bench) {
+  if (bench.stages.size() > max_stages)
+    throw PlanError({{"", "the bench has " + std::to_string(bench.stages.size()) +
+                              " stages; a plan holds at most " + std::to_string(max_stages) +
+                              " (bench.schema.json /stages maxItems)"}});
   Plan plan;
+  // The plan lives as long as the run: every vector exactly its size, never regrown.
+  std::size_t n_actions = 0, n_positions = 0, n_targets = 0, n_messages = 0;
+  for (std::size_t s = 0; s < sequence.steps.size(); ++s) {
+    const sequences::Step& step = sequence.steps[s];
+    if (const auto* sweep = std::get_if<sequences::SweepStep>(&step)) {
+      const std::size_t count = std::size_t(std::max(0, sweep->count));
+      n_actions += count;
+      n_positions += count;
+    } else if (std::holds_alternative<sequences::DwellStep>(step)) {
+      ++n_actions;
+      ++n_positions;
+    } else if (std::holds_alternative<sequences::PromptStep>(step)) {
+      ++n_actions;
+      ++n_messages;
+    } else if (!std::holds_alternative<sequences::MoveStep>(step) ||
+               !followed_by_a_position(sequence, s)) {
+      ++n_actions;
+      ++n_targets;
+    }
+  }
+  plan.actions.reserve(n_actions);
+  plan.positions.reserve(n_positions);
+  plan.targets.reserve(n_targets);
+  plan.messages.reserve(n_messages);
+
   std::vector<PlanProblem> problems;
-  std::map<std::string, double> where;  // the plan's idea of every stage's position
-  for (const auto& stage : bench.stages) where[stage.name] = 0.0;
-  const auto targets_now = [&] {
+  // The plan's idea of every stage's position, and the side each stage last reached its target
+  // from: the index stage always from below, the sweep stage in its sweep's direction (a dwell
+  // keeps them).
+  std::array<double, max_stages> where{};
+  std::array<int, max_stages> sides{};
+  sides.fill(+1);
+  const auto stands = [&] {
     StageTargets t;
-    for (const auto& stage : bench.stages) t.emplace_back(stage.name, where[stage.name]);
+    for (std::size_t i = 0; i < bench.stages.size(); ++i)
+      t.push_back({StageIndex(i), where[i], sides[i]});
     return t;
   };
-  const auto index_name = bench.index_stage() ? bench.index_stage()->name : std::string();
-  // The side each stage last reached its target from, as the plan has it: the index stage
-  // always from below, the sweep stage in its sweep's direction (a dwell keeps them).
-  std::map<std::string, int> sides;
-  for (const auto& stage : bench.stages) sides[stage.name] = +1;
-  const auto sides_now = [&] {
-    StageSides t;
-    for (const auto& stage : bench.stages) t.emplace_back(stage.name, sides[stage.name]);
-    return t;
+  const auto known_stage = [&](const std::string& name,
+                               const std::string& pointer) -> std::optional<StageIndex> {
+    const auto i = stage_index(bench, name);
+    if (!i) problems.push_back({pointer, "no stage \"" + name + "\" on the bench"});
+    return i;
   };
+  const auto add_target = [&](StageTargets& targets, const PlannedTarget& t,
+                              const std::string& pointer) {
+    if (targets.size() < StageTargets::capacity)
+      targets.push_back(t);
+    else
+      problems.push_back({pointer, "more stages than the bench has (" +
+                                       std::to_string(bench.stages.size()) + ")"});
+  };
+  const auto channels_of = [&](const std::vector<calibration::Axis>& channels,
+                               const std::string& pointer) {
+    ChannelList list;
+    for (calibration::Axis c : channels)
+      if (list.size() < ChannelList::capacity)
+        list.push_back(c);
+      else
+        problems.push_back(
+            {pointer, "more than " + std::to_string(ChannelList::capacity) + " channels"});
+    return list;
+  };
+  const auto next_index = [&]() { return std::uint32_t(plan.positions.size()); };
+  const std::optional<StageIndex> index_stage =
+      bench.index_stage() ? stage_index(bench, bench.index_stage()->name) : std::nullopt;
 
   for (std::size_t s = 0; s < sequence.steps.size(); ++s) {
     const std::string pointer = "/steps/" + std::to_string(s);
+    const auto step_u32 = std::uint32_t(s);
     std::visit(
         [&](const auto& step) {
           using T = std::decay_t<decltype(step)>;
           if constexpr (std::is_same_v<T, sequences::HomeStep>) {
-            PlannedAction a{PlannedAction::Kind::home, s, step.stages, {}, {}, std::nullopt, {}};
-            for (const auto& name : step.stages) where[name] = 0.0;
-            plan.actions.push_back(a);
+            StageTargets homed;
+            for (std::size_t k = 0; k < step.stages.size(); ++k) {
+              const std::string q = pointer + "/stages/" + std::to_string(k);
+              const auto i = known_stage(step.stages[k], q);
+              if (!i) continue;
+              where[*i] = 0.0;
+              add_target(homed, {*i, 0.0, 0}, q);
+            }
+            plan.targets.push_back(homed);
+            plan.actions.push_back(
+                {PlannedAction::Kind::home, step_u32, std::uint32_t(plan.targets.size() - 1)});
           } else if constexpr (std::is_same_v<T, sequences::MoveStep>) {
-            where[step.stage] = step.position_deg;
-            sides[step.stage] = +1;
-            plan.actions.push_back({PlannedAction::Kind::move,
-                                    s,
-                                    {},
-                                    {{step.stage, step.position_deg}},
-                                    {{step.stage, +1}},
-                                    std::nullopt,
-                                    {}});
+            const auto i = known_stage(step.stage, pointer + "/stage");
+            if (!i) return;
+            where[*i] = step.position_deg;
+            sides[*i] = +1;
+            if (followed_by_a_position(sequence, s)) return;  // that position's move does it
+            plan.targets.push_back({{*i, step.position_deg, +1}});
+            plan.actions.push_back(
+                {PlannedAction::Kind::move, step_u32, std::uint32_t(plan.targets.size() - 1)});
           } else if constexpr (std::is_same_v<T, sequences::ParkStep>) {
             // The shortest way: the equivalent of the angle within the limits nearest to where
             // the stage stands (a rotary stage parked at 360 deg is parked at 0).
             StageTargets targets;
-            StageSides either;
             for (const auto& [name, deg] : step.positions_deg) {
-              const instruments::StageConfig* stage = bench.find_stage(name);
-              const double at = where.count(name) ? where[name] : 0.0;
-              const double target = stage ? within_limits(*stage, deg, at).value_or(deg) : deg;
-              where[name] = target;
-              targets.emplace_back(name, target);
-              either.emplace_back(name, 0);
+              const std::string q = pointer + "/positions_deg/" + name;
+              const auto i = known_stage(name, q);
+              if (!i) continue;
+              const double target = within_limits(bench.stages[*i], deg, where[*i]).value_or(deg);
+              where[*i] = target;
+              add_target(targets, {*i, target, 0}, q);
             }
+            plan.targets.push_back(targets);
             plan.actions.push_back(
-                {PlannedAction::Kind::park, s, {}, targets, either, std::nullopt, {}});
+                {PlannedAction::Kind::park, step_u32, std::uint32_t(plan.targets.size() - 1)});
           } else if constexpr (std::is_same_v<T, sequences::PromptStep>) {
+            plan.messages.push_back(step.message);
             plan.actions.push_back(
-                {PlannedAction::Kind::prompt, s, {}, {}, {}, std::nullopt, step.message});
+                {PlannedAction::Kind::prompt, step_u32, std::uint32_t(plan.messages.size() - 1)});
           } else if constexpr (std::is_same_v<T, sequences::DwellStep>) {
             PlannedPosition p;
-            p.index = plan.positions.size();
-            p.step = s;
-            p.stage_deg = targets_now();
-            p.approach = sides_now();
-            p.channels = step.channels;
+            p.index = next_index();
+            p.step = step_u32;
+            p.stage_deg = stands();
+            p.channels = channels_of(step.channels, pointer + "/channels");
             p.samples = step.readings;
             p.dwell = true;
-            plan.actions.push_back({PlannedAction::Kind::measure, s, {}, {}, {}, p.index, {}});
+            plan.actions.push_back({PlannedAction::Kind::measure, step_u32, p.index});
             plan.positions.push_back(p);
           } else if constexpr (std::is_same_v<T, sequences::SweepStep>) {
-            const instruments::StageConfig* stage = bench.find_stage(step.stage);
-            if (!stage) {
+            const std::optional<StageIndex> sweep_stage = stage_index(bench, step.stage);
+            if (!sweep_stage) {
               problems.push_back(
                   {pointer + "/stage", "no stage \"" + step.stage + "\" on the bench"});
               return;
             }
+            const instruments::StageConfig* stage = &bench.stages[*sweep_stage];
             if (stage != &bench.sweep_stage()) {
               problems.push_back({pointer + "/stage", "\"" + step.stage +
                                                           "\" is not the sweep stage (\"" +
                                                           bench.sweep_stage().name + "\")"});
               return;
             }
-            const double index_deg = index_name.empty() ? 0.0 : where[index_name];
+            const double index_deg = index_stage ? where[*index_stage] : 0.0;
             const auto zero = sweep_zero_deg(bench, step.axis, index_deg);
             if (!zero) {
               problems.push_back(
@@ -227,11 +352,12 @@ Plan make_plan(const sequences::Sequence& sequence, const instruments::BenchConf
             }
             const int turn = tumble_direction(bench, step.axis, index_deg, *zero);
             std::vector<double> raw;
+            raw.reserve(std::size_t(std::max(0, step.count)));
             for (int k = 0; k < step.count; ++k) raw.push_back(*zero + turn * step.angle_deg(k));
             // The stage's direction: that of the tumble angle through the kinematics (a sweep
             // of one position has none of its own: the sequence's direction says it).
             const int side = turn * step.direction * (step.step_deg < 0 ? -1 : 1);
-            const auto stage_deg = sweep_stage_angles(*stage, raw, side, where[stage->name]);
+            const auto stage_deg = sweep_stage_angles(*stage, raw, side, where[*sweep_stage]);
             if (const auto outside = std::find_if(stage_deg.begin(), stage_deg.end(),
                                                   [](const auto& d) { return !d; });
                 outside != stage_deg.end()) {
@@ -243,21 +369,20 @@ Plan make_plan(const sequences::Sequence& sequence, const instruments::BenchConf
                                                stage->name + "\""});
               return;
             }
-            sides[stage->name] = side;
+            sides[*sweep_stage] = side;
+            const ChannelList channels = channels_of(step.channels, pointer + "/channels");
             const std::size_t first = plan.positions.size();
             for (int k = 0; k < step.count; ++k) {
               const double angle = step.angle_deg(k);
-              where[stage->name] = *stage_deg[std::size_t(k)];
+              where[*sweep_stage] = *stage_deg[std::size_t(k)];
               PlannedPosition p;
-              p.index = plan.positions.size();
-              p.step = s;
-              p.axis = step.axis;
-              p.angle_deg = std::fmod(std::fmod(angle, 360.0) + 360.0, 360.0);
-              p.stage_deg = targets_now();
-              p.approach = sides_now();
-              p.channels = step.channels;
+              p.index = next_index();
+              p.step = step_u32;
+              p.set_tumble(step.axis, std::fmod(std::fmod(angle, 360.0) + 360.0, 360.0));
+              p.stage_deg = stands();
+              p.channels = channels;
               p.samples = sequence.meter.samples_per_position;
-              plan.actions.push_back({PlannedAction::Kind::measure, s, {}, {}, {}, p.index, {}});
+              plan.actions.push_back({PlannedAction::Kind::measure, step_u32, p.index});
               plan.positions.push_back(p);
             }
             plan.sweeps.emplace_back(first, plan.positions.size() - 1);
@@ -266,56 +391,36 @@ Plan make_plan(const sequences::Sequence& sequence, const instruments::BenchConf
         sequence.steps[s]);
   }
   if (!problems.empty()) throw PlanError(problems);
-  // A move step right before a position: that position's move carries its target (every
-  // position holds every stage's), so the stages go together and settle once.
-  std::vector<PlannedAction> actions;
-  actions.reserve(plan.actions.size());
-  for (std::size_t i = 0; i < plan.actions.size(); ++i) {
-    const bool folded = plan.actions[i].kind == PlannedAction::Kind::move &&
-                        i + 1 < plan.actions.size() &&
-                        plan.actions[i + 1].kind == PlannedAction::Kind::measure;
-    if (!folded) actions.push_back(std::move(plan.actions[i]));
-  }
-  // Both live as long as the run: no capacity beyond their size (a quarter of a 3240-position
-  // plan's bytes were slack).
-  actions.shrink_to_fit();
-  plan.actions = std::move(actions);
-  plan.positions.shrink_to_fit();
   return plan;
 }
 
 std::vector<StageTargets> approach_legs(const instruments::BenchConfig& bench,
-                                        const StageTargets& targets, const StageSides& sides,
+                                        const StageTargets& targets,
                                         const std::map<std::string, double>& from_deg) {
   StageTargets first, last;
-  for (const auto& [name, deg] : targets) {
-    const instruments::StageConfig* stage = bench.find_stage(name);
-    int side = 0;
-    for (const auto& [n, sd] : sides)
-      if (n == name) side = sd;
-    const double approach = stage ? stage->approach_deg : 0.0;
-    const auto from = from_deg.find(name);
+  for (const PlannedTarget& t : targets) {
+    const instruments::StageConfig& stage = bench.stages.at(t.stage);
+    const auto from = from_deg.find(stage.name);
     // From the other side, from the target itself (which side it came from is not known
     // here), or from an unknown position (after homing or a recovery): approach.
-    const bool turn = side != 0 && approach > 0 &&
-                      (from == from_deg.end() || side * (deg - from->second) <= 1e-9);
-    double point = deg - side * approach;
-    if (stage) point = std::clamp(point, stage->soft_limits_deg[0], stage->soft_limits_deg[1]);
-    if (turn && std::fabs(point - deg) > 1e-9) {
-      first.emplace_back(name, point);
-      last.emplace_back(name, deg);
+    const bool turn = t.side != 0 && stage.approach_deg > 0 &&
+                      (from == from_deg.end() || t.side * (t.deg - from->second) <= 1e-9);
+    const double point = std::clamp(t.deg - t.side * stage.approach_deg, stage.soft_limits_deg[0],
+                                    stage.soft_limits_deg[1]);
+    if (turn && std::fabs(point - t.deg) > 1e-9) {
+      first.push_back({t.stage, point, 0});
+      last.push_back({t.stage, t.deg, 0});
     } else {
-      first.emplace_back(name, deg);  // straight there, while the others approach
+      first.push_back({t.stage, t.deg, 0});  // straight there, while the others approach
     }
   }
   std::vector<StageTargets> legs;
-  if (!first.empty()) legs.push_back(std::move(first));
-  if (!last.empty()) legs.push_back(std::move(last));
+  if (!first.empty()) legs.push_back(first);
+  if (!last.empty()) legs.push_back(last);
   return legs;
 }
 
-double motion_time_s(double distance_deg, double speed_deg_per_s,
-                     double acceleration_deg_per_s2) {
+double motion_time_s(double distance_deg, double speed_deg_per_s, double acceleration_deg_per_s2) {
   const double d = std::fabs(distance_deg), v = speed_deg_per_s, a = acceleration_deg_per_s2;
   if (!(d > 0) || !(v > 0) || !(a > 0)) return 0.0;
   return d >= v * v / a ? d / v + v / a : 2.0 * std::sqrt(d / a);
@@ -329,36 +434,37 @@ PlanTime physical_limit(const Plan& plan, const sequences::Sequence& sequence,
   const auto in_position_s = [&](const std::string& name) {
     return bench.simulation ? bench.simulation->stage_options(name).in_position_settle_s : 0.0;
   };
-  const auto move = [&](const StageTargets& targets, const StageSides& sides) {
+  const auto move = [&](const StageTargets& targets) {
     // The engine moves a stage unless it was last commanded to this very target.
     StageTargets todo;
-    for (const auto& [name, deg] : targets) {
-      const auto c = commanded.find(name);
-      if (c == commanded.end() || std::fabs(c->second - deg) > 1e-9) todo.emplace_back(name, deg);
+    for (const PlannedTarget& target : targets) {
+      const auto c = commanded.find(stage_name(bench, target.stage));
+      if (c == commanded.end() || std::fabs(c->second - target.deg) > 1e-9) todo.push_back(target);
     }
     if (todo.empty()) return;
     double settle = 0;
-    const auto legs = approach_legs(bench, todo, sides, at);
+    const auto legs = approach_legs(bench, todo, at);
     for (std::size_t i = 0; i < legs.size(); ++i) {
       double leg_s = 0;
-      for (const auto& [name, deg] : legs[i]) {
-        const instruments::StageConfig* stage = bench.find_stage(name);
-        if (!stage) continue;
-        const double d = std::fabs(deg - at[name]);
-        const double v = sequence.motion.speed_deg_per_s.value_or(stage->speed_deg_per_s);
+      for (const PlannedTarget& target : legs[i]) {
+        const instruments::StageConfig& stage = bench.stages[target.stage];
+        const std::string& name = stage.name;
+        const double d = std::fabs(target.deg - at[name]);
+        const double v = sequence.motion.speed_deg_per_s.value_or(stage.speed_deg_per_s);
         const double a =
-            sequence.motion.acceleration_deg_per_s2.value_or(stage->acceleration_deg_per_s2);
+            sequence.motion.acceleration_deg_per_s2.value_or(stage.acceleration_deg_per_s2);
         leg_s = std::max(leg_s, motion_time_s(d, v, a) + in_position_s(name));
-        settle = std::max(settle, sequence.motion.settle_s.value_or(stage->settle_s));
+        settle = std::max(settle, sequence.motion.settle_s.value_or(stage.settle_s));
         t.travel_deg += d;
         t.longest_leg_deg[name] = std::max(t.longest_leg_deg[name], d);
-        at[name] = deg;
+        at[name] = target.deg;
       }
       t.motion_s += leg_s;
       ++t.legs;
       if (i + 1 < legs.size()) ++t.approach_legs;
     }
-    for (const auto& [name, deg] : todo) commanded[name] = deg;
+    for (const PlannedTarget& target : todo)
+      commanded[stage_name(bench, target.stage)] = target.deg;
     t.settle_s += settle;
   };
   // A sample: the trigger delay (automatic: 1.5 ms at NPLC >= 1, 1 ms below; 34401A User's
@@ -370,7 +476,8 @@ PlanTime physical_limit(const Plan& plan, const sequences::Sequence& sequence,
   for (const PlannedAction& a : plan.actions) {
     switch (a.kind) {
       case PlannedAction::Kind::home:
-        for (const std::string& name : a.stages) {
+        for (const PlannedTarget& homed : plan.targets_of(a)) {
+          const std::string& name = stage_name(bench, homed.stage);
           t.travel_deg += std::fabs(at[name]);
           at[name] = 0.0;  // as the engine has it after homing
           commanded.erase(name);
@@ -378,11 +485,11 @@ PlanTime physical_limit(const Plan& plan, const sequences::Sequence& sequence,
         break;
       case PlannedAction::Kind::move:
       case PlannedAction::Kind::park:
-        move(a.targets, a.approach);
+        move(plan.targets_of(a));
         break;
       case PlannedAction::Kind::measure: {
-        const PlannedPosition& p = plan.positions[*a.position];
-        move(p.stage_deg, p.approach);
+        const PlannedPosition& p = plan.position_of(a);
+        move(p.stage_deg);
         t.integration_s += p.samples * sample_s;
         break;
       }

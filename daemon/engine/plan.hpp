@@ -2,10 +2,16 @@
 // computed from the kinematics, every measurement position numbered. Pure: no I/O.
 #pragma once
 
+#include <array>
+#include <cstddef>
+#include <cstdint>
+#include <initializer_list>
+#include <iterator>
 #include <map>
 #include <optional>
 #include <stdexcept>
 #include <string>
+#include <string_view>
 #include <utility>
 #include <vector>
 
@@ -20,34 +26,147 @@ struct Sequence;
 
 namespace calbench::daemon {
 
-using StageTargets = std::vector<std::pair<std::string, double>>;  // stage name -> degrees
-// The side each stage reaches its target from: +1 moving positively, -1 negatively, 0 either.
-// A geared stage's backlash puts it at a slightly different angle for the same target when it
-// arrives from the other side: every measured position of a sweep is reached moving in the
-// sweep's direction, the index stage's positions moving positively.
-using StageSides = std::vector<std::pair<std::string, int>>;
+// A stage by its place in BenchConfig::stages (0: the sweep stage, 1: the index stage).
+using StageIndex = std::uint8_t;
+// The stages a bench can have (bench.schema.json /stages maxItems): what the plan's inline
+// containers hold, so that a position carries no heap block of its own.
+inline constexpr std::size_t max_stages = 2;
 
-struct PlannedPosition {
-  std::size_t index = 0;                  // 0-based over the whole run: the journal's "position"
-  std::size_t step = 0;                   // index of the sequence step it belongs to
-  std::optional<calibration::Axis> axis;  // the axis under test (sweeps), none for a dwell
-  std::optional<double> angle_deg;        // tumble angle of that axis: 0 = pointing up
-  StageTargets stage_deg;                 // where every stage stands for this position
-  StageSides approach;                    // the side every stage reaches it from
-  std::vector<calibration::Axis> channels;
-  int samples = 1;  // readings per channel
-  bool dwell = false;
+// One stage's target, in degrees, and the side it reaches it from: +1 moving positively, -1
+// negatively, 0 either. A geared stage's backlash puts it at a slightly different angle for the
+// same target when it arrives from the other side: every measured position of a sweep is reached
+// moving in the sweep's direction, the index stage's positions moving positively.
+struct PlannedTarget {
+  StageIndex stage = 0;
+  double deg = 0;
+  int side = 0;
 };
 
+namespace plan_detail {
+// Walks a container that hands out its elements by value (it stores them packed).
+template <class Container, class Value>
+class ValueIterator {
+ public:
+  using iterator_category = std::input_iterator_tag;
+  using value_type = Value;
+  using difference_type = std::ptrdiff_t;
+  using reference = Value;
+  using pointer = void;
+  ValueIterator() = default;
+  ValueIterator(const Container* c, std::size_t i) : c_(c), i_(i) {}
+  Value operator*() const { return (*c_)[i_]; }
+  ValueIterator& operator++() {
+    ++i_;
+    return *this;
+  }
+  ValueIterator operator++(int) {
+    ValueIterator before = *this;
+    ++i_;
+    return before;
+  }
+  friend bool operator==(const ValueIterator& a, const ValueIterator& b) { return a.i_ == b.i_; }
+  friend bool operator!=(const ValueIterator& a, const ValueIterator& b) { return a.i_ != b.i_; }
+
+ private:
+  const Container* c_ = nullptr;
+  std::size_t i_ = 0;
+};
+}  // namespace plan_detail
+
+// The targets of one move (or the stages of a home), in order, inline: at most max_stages of
+// them (push_back beyond throws std::length_error). Elements are read by value.
+class StageTargets {
+ public:
+  static constexpr std::size_t capacity = max_stages;
+  using const_iterator = plan_detail::ValueIterator<StageTargets, PlannedTarget>;
+
+  StageTargets() = default;
+  StageTargets(std::initializer_list<PlannedTarget> targets) {
+    for (const PlannedTarget& t : targets) push_back(t);
+  }
+  void push_back(const PlannedTarget& target);
+  std::size_t size() const { return size_; }
+  bool empty() const { return size_ == 0; }
+  PlannedTarget operator[](std::size_t i) const { return {stage_[i], deg_[i], side_[i]}; }
+  PlannedTarget at(std::size_t i) const;  // std::out_of_range beyond size()
+  // The target of `stage`, nullopt when it has none here.
+  std::optional<PlannedTarget> find(StageIndex stage) const;
+  const_iterator begin() const { return {this, 0}; }
+  const_iterator end() const { return {this, size_}; }
+  friend bool operator==(const StageTargets& a, const StageTargets& b);
+
+ private:
+  std::array<double, capacity> deg_{};
+  std::array<StageIndex, capacity> stage_{};
+  std::array<std::int8_t, capacity> side_{};
+  std::uint8_t size_ = 0;
+};
+
+// The channels a position reads, in the sequence's order (the meters are sent READ? in it),
+// inline: at most the three outputs (push_back beyond throws std::length_error).
+class ChannelList {
+ public:
+  static constexpr std::size_t capacity = 3;
+  using const_iterator = plan_detail::ValueIterator<ChannelList, calibration::Axis>;
+
+  ChannelList() = default;
+  ChannelList(std::initializer_list<calibration::Axis> channels) {
+    for (calibration::Axis c : channels) push_back(c);
+  }
+  void push_back(calibration::Axis channel);
+  std::size_t size() const { return size_; }
+  bool empty() const { return size_ == 0; }
+  calibration::Axis operator[](std::size_t i) const { return calibration::Axis(axis_[i]); }
+  const_iterator begin() const { return {this, 0}; }
+  const_iterator end() const { return {this, size_}; }
+  std::vector<calibration::Axis> to_vector() const { return {begin(), end()}; }
+  friend bool operator==(const ChannelList& a, const ChannelList& b);
+
+ private:
+  std::array<std::uint8_t, capacity> axis_{};
+  std::uint8_t size_ = 0;
+};
+
+// One measured position. A plan holds thousands for the whole run: 56 bytes each, no heap.
+struct PlannedPosition {
+ private:
+  // The tumble angle first and the axis last, beside dwell: no padding between the fields.
+  double angle_deg_ = 0;
+
+ public:
+  StageTargets stage_deg;   // where every stage stands for this position, and its side
+  std::uint32_t index = 0;  // 0-based over the whole run: the journal's "position"
+  std::uint32_t step = 0;   // index of the sequence step it belongs to
+  int samples = 1;          // readings per channel
+  ChannelList channels;
+  bool dwell = false;
+
+  // The axis under test (sweeps) and its tumble angle (0 = pointing up); neither for a dwell.
+  std::optional<calibration::Axis> axis() const {
+    if (axis_ < 0) return std::nullopt;
+    return calibration::Axis(axis_);
+  }
+  std::optional<double> angle_deg() const {
+    if (axis_ < 0) return std::nullopt;
+    return angle_deg_;
+  }
+  void set_tumble(calibration::Axis axis, double angle_deg) {
+    axis_ = std::int8_t(calibration::index_of(axis));
+    angle_deg_ = angle_deg;
+  }
+
+ private:
+  std::int8_t axis_ = -1;  // calibration::index_of the axis, -1 for none
+};
+
+// What the engine does, in order. Small (12 bytes): what it works on is in the plan, by index.
 struct PlannedAction {
-  enum class Kind { home, move, measure, prompt, park };
+  enum class Kind : std::uint8_t { home, move, measure, prompt, park };
   Kind kind = Kind::home;
-  std::size_t step = 0;
-  std::vector<std::string> stages;      // home
-  StageTargets targets;                 // move, park
-  StageSides approach;                  // move: +1; park: 0 (the shortest way)
-  std::optional<std::size_t> position;  // measure
-  std::string message;                  // prompt
+  std::uint32_t step = 0;
+  // measure: its position in Plan::positions; home, move and park: its targets in
+  // Plan::targets; prompt: its message in Plan::messages. Read it through Plan's accessors.
+  std::uint32_t item = 0;
 };
 
 struct Plan {
@@ -56,7 +175,26 @@ struct Plan {
   // The positions of each sweep step, [first, last]: when the last is measured the sweep is
   // complete and goes to the calibration module.
   std::vector<std::pair<std::size_t, std::size_t>> sweeps;
+  // Of the home (the stages it homes, in order, at 0), move and park actions (side 0: the
+  // shortest way).
+  std::vector<StageTargets> targets;
+  std::vector<std::string> messages;  // of the prompts
+
+  const PlannedPosition& position_of(const PlannedAction& measure) const {
+    return positions[measure.item];
+  }
+  // Where the action takes the stages: a measure's are its position's.
+  const StageTargets& targets_of(const PlannedAction& action) const {
+    return action.kind == PlannedAction::Kind::measure ? positions[action.item].stage_deg
+                                                       : targets[action.item];
+  }
+  const std::string& message_of(const PlannedAction& prompt) const { return messages[prompt.item]; }
 };
+
+// The name of a stage of the bench; std::out_of_range when it has none of that index.
+const std::string& stage_name(const instruments::BenchConfig& bench, StageIndex stage);
+// The index of the stage of that name, nullopt when the bench has none.
+std::optional<StageIndex> stage_index(const instruments::BenchConfig& bench, std::string_view name);
 
 // A sequence step that cannot be carried out on this bench: the pointer names the step field.
 struct PlanProblem {
@@ -94,11 +232,11 @@ Plan make_plan(const sequences::Sequence& sequence, const instruments::BenchConf
 
 // The moves that take the stages to `targets`, each stage arriving from its side: a stage that
 // would otherwise arrive from the other side (or whose position is unknown: absent from
-// from_deg) first goes to its approach point, the target less side x its `approach_deg`, within
-// its soft limits. Every leg moves its stages together; the last one ends at the targets.
-// Stages whose target equals where they stand and that need no approach are left out.
+// from_deg, by stage name) first goes to its approach point, the target less side x its
+// `approach_deg`, within its soft limits. Every leg moves its stages together (side 0 in a leg);
+// the last one ends at the targets.
 std::vector<StageTargets> approach_legs(const instruments::BenchConfig& bench,
-                                        const StageTargets& targets, const StageSides& sides,
+                                        const StageTargets& targets,
                                         const std::map<std::string, double>& from_deg);
 
 // The trapezoid profile's duration of a move of `distance_deg` (triangular when it never

@@ -47,7 +47,7 @@ INSTANTIATE_TEST_SUITE_P(Engine, LargeTolerance, ::testing::Values(0.05, 70.0, 1
 TEST(EngineMotion, AStageThatStopsShortIsNeverJournaledThere) {
   EngineRun r("short");
   // The third position's sweep target: the stage stops half a degree short of it.
-  const double target = make_plan(r.sequence, r.bench).positions[2].stage_deg[0].second;
+  const double target = make_plan(r.sequence, r.bench).positions[2].stage_deg[0].deg;
   r.io.arrive = [&](const std::string& stage, double deg) {
     return stage == "sweep" && deg == target ? deg - 0.5 : deg;  // tolerance 0.05
   };

@@ -49,10 +49,10 @@ TEST(EngineTogether, TheStagesMoveAtOnceSettleOnceAndReachEveryPositionFromItsSi
     if (c.op == "measure" && c.instrument == "dmm-x") {
       ASSERT_LT(next_reading, plan.positions.size());
       const PlannedPosition& p = plan.positions[next_reading++];
-      for (const auto& [stage, side] : p.approach) {
-        double target = 0;
-        for (const auto& [n, d] : p.stage_deg)
-          if (n == stage) target = d;
+      for (const PlannedTarget& t : p.stage_deg) {
+        const std::string& stage = stage_name(r.bench, t.stage);
+        const int side = t.side;
+        const double target = t.deg;
         EXPECT_DOUBLE_EQ(at[stage], target) << stage << " at position " << p.index;
         EXPECT_GT(side * (at[stage] - arrived_from[stage]), 0.0)
             << stage << " reached position " << p.index << " (" << target << " deg) from "

@@ -21,10 +21,21 @@ sequences::Sequence paper(const instruments::BenchConfig& bench) {
   return sequences::load_sequence(source + "/sequences/paper-3axis.json", bench);
 }
 
-int side_of(const StageSides& sides, const std::string& stage) {
-  for (const auto& [name, side] : sides)
-    if (name == stage) return side;
-  return 0;
+}  // namespace
+
+// gtest's text of a target in a failed expectation.
+void PrintTo(const PlannedTarget& t, std::ostream* os) {
+  *os << "{stage " << int(t.stage) << ", " << t.deg << " deg, side " << t.side << "}";
+}
+
+namespace {
+
+// The stages of config/sim-bench.json, by their index in its stages.
+constexpr StageIndex sweep = 0, index = 1;
+
+int side_of(const StageTargets& targets, StageIndex stage) {
+  const auto t = targets.find(stage);
+  return t ? t->side : 0;
 }
 
 // Every leg the engine moves, stage by stage, as it carries out the plan (approach_legs from
@@ -39,32 +50,34 @@ std::vector<Leg> walk(const Plan& plan, const instruments::BenchConfig& bench) {
   std::vector<Leg> legs;
   std::map<std::string, double> at, commanded;
   for (const auto& s : bench.stages) at[s.name] = 0.0;
-  const auto move = [&](const StageTargets& targets, const StageSides& sides,
-                        std::optional<std::size_t> position) {
+  const auto move = [&](const StageTargets& targets, std::optional<std::size_t> position) {
     StageTargets todo;
-    for (const auto& [name, deg] : targets)
-      if (!commanded.count(name) || commanded[name] != deg) todo.emplace_back(name, deg);
-    const auto planned = approach_legs(bench, todo, sides, at);
+    for (const PlannedTarget& t : targets) {
+      const std::string& name = stage_name(bench, t.stage);
+      if (!commanded.count(name) || commanded[name] != t.deg) todo.push_back(t);
+    }
+    const auto planned = approach_legs(bench, todo, at);
     for (std::size_t i = 0; i < planned.size(); ++i)
-      for (const auto& [name, deg] : planned[i]) {
+      for (const PlannedTarget& t : planned[i]) {
+        const std::string& name = stage_name(bench, t.stage);
         bool final = false;
-        for (const auto& [n, d] : todo) final = final || (n == name && d == deg);
-        legs.push_back({name, at[name], deg, position, final});
-        at[name] = deg;
+        for (const PlannedTarget& u : todo) final = final || (u.stage == t.stage && u.deg == t.deg);
+        legs.push_back({name, at[name], t.deg, position, final});
+        at[name] = t.deg;
       }
-    for (const auto& [name, deg] : todo) commanded[name] = deg;
+    for (const PlannedTarget& t : todo) commanded[stage_name(bench, t.stage)] = t.deg;
   };
   for (const PlannedAction& a : plan.actions) {
     if (a.kind == PlannedAction::Kind::home)
-      for (const auto& name : a.stages) {
-        at[name] = 0.0;
-        commanded.erase(name);
+      for (const PlannedTarget& t : plan.targets_of(a)) {
+        at[stage_name(bench, t.stage)] = 0.0;
+        commanded.erase(stage_name(bench, t.stage));
       }
     if (a.kind == PlannedAction::Kind::move || a.kind == PlannedAction::Kind::park)
-      move(a.targets, a.approach, std::nullopt);
+      move(plan.targets_of(a), std::nullopt);
     if (a.kind == PlannedAction::Kind::measure) {
-      const PlannedPosition& p = plan.positions[*a.position];
-      move(p.stage_deg, p.approach, p.index);
+      const PlannedPosition& p = plan.position_of(a);
+      move(p.stage_deg, p.index);
     }
   }
   return legs;
@@ -76,23 +89,23 @@ TEST(PlanMotion, PaperSweepsRunOneWayWithinTheSoftLimitsWithoutAnUnwind) {
   const auto& limits = bench.sweep_stage().soft_limits_deg;
   ASSERT_EQ(plan.sweeps.size(), 3u);
   for (const auto& [first, last] : plan.sweeps) {
-    const int side = side_of(plan.positions[first].approach, "sweep");
+    const int side = side_of(plan.positions[first].stage_deg, sweep);
     ASSERT_NE(side, 0);
     for (std::size_t i = first; i <= last; ++i) {
-      const double deg = plan.positions[i].stage_deg[0].second;
+      const double deg = plan.positions[i].stage_deg[0].deg;
       EXPECT_GE(deg, limits[0]);
       EXPECT_LE(deg, limits[1]);
-      EXPECT_EQ(side_of(plan.positions[i].approach, "sweep"), side) << "position " << i;
-      EXPECT_EQ(side_of(plan.positions[i].approach, "index"), +1) << "position " << i;
+      EXPECT_EQ(side_of(plan.positions[i].stage_deg, sweep), side) << "position " << i;
+      EXPECT_EQ(side_of(plan.positions[i].stage_deg, index), +1) << "position " << i;
       if (i > first) {  // 10 deg further the same way, every step
-        EXPECT_NEAR(side * (deg - plan.positions[i - 1].stage_deg[0].second), 10.0, 1e-9)
+        EXPECT_NEAR(side * (deg - plan.positions[i - 1].stage_deg[0].deg), 10.0, 1e-9)
             << "position " << i;
       }
     }
     // The 36 positions span 350 deg: no turn back in the middle.
-    EXPECT_NEAR(std::fabs(plan.positions[last].stage_deg[0].second -
-                          plan.positions[first].stage_deg[0].second),
-                350.0, 1e-9);
+    EXPECT_NEAR(
+        std::fabs(plan.positions[last].stage_deg[0].deg - plan.positions[first].stage_deg[0].deg),
+        350.0, 1e-9);
   }
 }
 
@@ -101,9 +114,9 @@ TEST(PlanMotion, EveryPaperPositionIsReachedFromItsSideAndTheIndexMovesWithTheSw
   const Plan plan = make_plan(paper(bench), bench);
   // The index moves of the sequence are carried out with the first position of each sweep.
   for (const PlannedAction& a : plan.actions) EXPECT_NE(a.kind, PlannedAction::Kind::move);
-  EXPECT_EQ(plan.positions[0].stage_deg[1].second, 90.0);
-  EXPECT_EQ(plan.positions[36].stage_deg[1].second, 0.0);
-  EXPECT_EQ(plan.positions[72].stage_deg[1].second, 45.0);
+  EXPECT_EQ(plan.positions[0].stage_deg[1].deg, 90.0);
+  EXPECT_EQ(plan.positions[36].stage_deg[1].deg, 0.0);
+  EXPECT_EQ(plan.positions[72].stage_deg[1].deg, 45.0);
 
   const std::vector<Leg> legs = walk(plan, bench);
   std::map<std::size_t, int> final_legs;
@@ -111,13 +124,12 @@ TEST(PlanMotion, EveryPaperPositionIsReachedFromItsSideAndTheIndexMovesWithTheSw
   for (const Leg& leg : legs) {
     if (!leg.position) continue;
     const PlannedPosition& p = plan.positions[*leg.position];
-    const int side = side_of(p.approach, leg.stage);
+    const StageIndex stage = *stage_index(bench, leg.stage);
+    const int side = side_of(p.stage_deg, stage);
     if (!leg.last) {
       ++approaches;
       // An approach leg ends short of the target on the far side of its side: 1 deg.
-      double target = 0;
-      for (const auto& [n, d] : p.stage_deg)
-        if (n == leg.stage) target = d;
+      const double target = p.stage_deg.find(stage).value().deg;
       EXPECT_NEAR(side * (target - leg.to_deg), bench.find_stage(leg.stage)->approach_deg, 1e-9);
       continue;
     }
@@ -142,11 +154,11 @@ TEST(PlanMotion, ParkGoesTheShortestWayToAnEquivalentAngle) {
   const Plan plan = make_plan(paper(bench), bench);
   const PlannedAction& park = plan.actions.back();
   ASSERT_EQ(park.kind, PlannedAction::Kind::park);
-  const double from = plan.positions.back().stage_deg[0].second;
-  const double to = park.targets[0].second;
+  const double from = plan.positions.back().stage_deg[0].deg;
+  const double to = plan.targets_of(park)[0].deg;
   EXPECT_NEAR(std::remainder(to, 360.0), 0.0, 1e-9) << "parked at an equivalent of 0 deg";
   EXPECT_LE(std::fabs(to - from), 180.0) << "from " << from << " to " << to;
-  EXPECT_EQ(side_of(park.approach, "sweep"), 0) << "a park needs no approach";
+  EXPECT_EQ(side_of(plan.targets_of(park), sweep), 0) << "a park needs no approach";
 }
 
 TEST(PlanMotion, ASweepWiderThanTheSoftLimitsTurnsBackOnceAndApproachesAgain) {
@@ -161,12 +173,12 @@ TEST(PlanMotion, ASweepWiderThanTheSoftLimitsTurnsBackOnceAndApproachesAgain) {
   const sequences::Sequence s = sequences::parse_sequence(text, "narrow.json", bench);
   const Plan plan = make_plan(s, bench);
   int turns = 0;
-  const int side = side_of(plan.positions[0].approach, "sweep");
+  const int side = side_of(plan.positions[0].stage_deg, sweep);
   for (std::size_t i = 0; i < plan.positions.size(); ++i) {
-    const double deg = plan.positions[i].stage_deg[0].second;
+    const double deg = plan.positions[i].stage_deg[0].deg;
     EXPECT_GE(deg, -100.0);
     EXPECT_LE(deg, 255.0);
-    if (i > 0 && side * (deg - plan.positions[i - 1].stage_deg[0].second) < 0) ++turns;
+    if (i > 0 && side * (deg - plan.positions[i - 1].stage_deg[0].deg) < 0) ++turns;
   }
   EXPECT_EQ(turns, 1);
   for (const Leg& leg : walk(plan, bench))
@@ -177,28 +189,29 @@ TEST(PlanMotion, ASweepWiderThanTheSoftLimitsTurnsBackOnceAndApproachesAgain) {
 
 TEST(PlanMotion, ApproachLegsTurnOnlyWhereTheDirectionWouldChange) {
   const auto bench = sim_bench();  // approach_deg 1 (the default)
-  const StageSides up{{"sweep", +1}, {"index", +1}};
+  // Both stages reached from below (+1).
+  const StageTargets up{{sweep, 30, +1}, {index, 45, +1}};
   // From below: straight there, both stages in one leg.
-  auto legs = approach_legs(bench, {{"sweep", 30}, {"index", 45}}, up, {{"sweep", 20}, {"index", 0}});
+  auto legs = approach_legs(bench, up, {{"sweep", 20}, {"index", 0}});
   ASSERT_EQ(legs.size(), 1u);
-  EXPECT_EQ(legs[0], (StageTargets{{"sweep", 30}, {"index", 45}}));
+  EXPECT_EQ(legs[0], (StageTargets{{sweep, 30}, {index, 45}}));
   // The index from above: to 44 while the sweep goes straight, then up to 45.
-  legs = approach_legs(bench, {{"sweep", 30}, {"index", 45}}, up, {{"sweep", 20}, {"index", 90}});
+  legs = approach_legs(bench, up, {{"sweep", 20}, {"index", 90}});
   ASSERT_EQ(legs.size(), 2u);
-  EXPECT_EQ(legs[0], (StageTargets{{"sweep", 30}, {"index", 44}}));
-  EXPECT_EQ(legs[1], (StageTargets{{"index", 45}}));
+  EXPECT_EQ(legs[0], (StageTargets{{sweep, 30}, {index, 44}}));
+  EXPECT_EQ(legs[1], (StageTargets{{index, 45}}));
   // Unknown position (after a recovery), and a negative side: from 31 down to 30.
-  legs = approach_legs(bench, {{"sweep", 30}}, {{"sweep", -1}}, {});
+  legs = approach_legs(bench, {{sweep, 30, -1}}, {});
   ASSERT_EQ(legs.size(), 2u);
-  EXPECT_EQ(legs[0], (StageTargets{{"sweep", 31}}));
-  EXPECT_EQ(legs[1], (StageTargets{{"sweep", 30}}));
+  EXPECT_EQ(legs[0], (StageTargets{{sweep, 31}}));
+  EXPECT_EQ(legs[1], (StageTargets{{sweep, 30}}));
   // Either side (a park), or no approach distance: one leg.
-  EXPECT_EQ(approach_legs(bench, {{"sweep", 0}}, {{"sweep", 0}}, {{"sweep", 350}}).size(), 1u);
+  EXPECT_EQ(approach_legs(bench, {{sweep, 0, 0}}, {{"sweep", 350}}).size(), 1u);
   auto direct = bench;
   direct.stages[0].approach_deg = 0;
-  EXPECT_EQ(approach_legs(direct, {{"sweep", 30}}, up, {{"sweep", 40}}).size(), 1u);
+  EXPECT_EQ(approach_legs(direct, {{sweep, 30, +1}}, {{"sweep", 40}}).size(), 1u);
   // The approach point stays within the soft limits: at the low limit there is none.
-  EXPECT_EQ(approach_legs(bench, {{"sweep", -370}}, up, {{"sweep", 0}}).size(), 1u);
+  EXPECT_EQ(approach_legs(bench, {{sweep, -370, +1}}, {{"sweep", 0}}).size(), 1u);
 }
 
 TEST(PlanMotion, PhysicalLimitOfThePaperSequenceAddsItsParts) {

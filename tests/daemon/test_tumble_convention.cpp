@@ -50,14 +50,14 @@ std::vector<records::Reading> simulated_records(const Plan& plan,
   sensor.channel[0].k2_g_per_g2 = 0.002;
   std::vector<records::Reading> readings;
   for (const PlannedPosition& p : plan.positions) {
-    const double sweep = p.stage_deg.at(0).second;
-    const double index = p.stage_deg.size() > 1 ? p.stage_deg[1].second : 0.0;
+    const double sweep = p.stage_deg.at(0).deg;
+    const double index = p.stage_deg.size() > 1 ? p.stage_deg[1].deg : 0.0;
     const auto f = bench.specific_force_g(sweep, index);
     records::Reading r;
     r.step = p.step;
     r.position = p.index;
-    r.axis = p.axis;
-    r.angle_deg = p.angle_deg;
+    r.axis = p.axis();
+    r.angle_deg = p.angle_deg();
     r.dwell = p.dwell;
     r.commanded_deg = r.measured_deg = {sweep, index};
     r.f_g = f;
@@ -88,7 +88,7 @@ TEST(TumbleConvention, EverySweepOfEveryShippedSequenceGrowsTowardsTheReportedPe
       const auto readings = calibration::parse_readings_csv(in, "readings.csv");
       for (const auto& [first, last] : plan.sweeps) {
         const PlannedPosition& p0 = plan.positions[first];
-        const Axis axis = *p0.axis;
+        const Axis axis = *p0.axis();
         const std::string name(1, calibration::name_of(axis));
         SCOPED_TRACE("sweep of axis " + name);
         const json& t = calibration->at("axes").at(name).at("tumble");
@@ -101,8 +101,8 @@ TEST(TumbleConvention, EverySweepOfEveryShippedSequenceGrowsTowardsTheReportedPe
         // At tumble angle 10 deg the force along the pendulous direction is +sin(10 deg) and
         // along the input axis cos(10 deg): the stage angles of the sweep's own index position.
         const double sweep0 =
-            *sweep_zero_deg(bench, axis, p0.stage_deg.size() > 1 ? p0.stage_deg[1].second : 0.0);
-        const double index = p0.stage_deg.size() > 1 ? p0.stage_deg[1].second : 0.0;
+            *sweep_zero_deg(bench, axis, p0.stage_deg.size() > 1 ? p0.stage_deg[1].deg : 0.0);
+        const double index = p0.stage_deg.size() > 1 ? p0.stage_deg[1].deg : 0.0;
         const double turn = tumble_direction(bench, axis, index, sweep0);
         const auto f10 = bench.specific_force_g(sweep0 + turn * 10.0, index);
         EXPECT_NEAR(f10[0] * d[0] + f10[1] * d[1] + f10[2] * d[2], std::sin(radians(10)), 1e-9);
@@ -110,10 +110,10 @@ TEST(TumbleConvention, EverySweepOfEveryShippedSequenceGrowsTowardsTheReportedPe
         // And every planned position of the sweep: f along d is sin(angle), as in readings.csv.
         for (std::size_t k = first; k <= last; ++k) {
           const PlannedPosition& p = plan.positions[k];
-          const auto f = bench.specific_force_g(p.stage_deg[0].second, index);
-          EXPECT_NEAR(f[0] * d[0] + f[1] * d[1] + f[2] * d[2], std::sin(radians(*p.angle_deg)),
+          const auto f = bench.specific_force_g(p.stage_deg[0].deg, index);
+          EXPECT_NEAR(f[0] * d[0] + f[1] * d[1] + f[2] * d[2], std::sin(radians(*p.angle_deg())),
                       1e-9)
-              << "position " << k << " at " << *p.angle_deg << " deg";
+              << "position " << k << " at " << *p.angle_deg() << " deg";
         }
 
         // The residuals carry the readings' angles, in the readings' order.

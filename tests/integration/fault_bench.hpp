@@ -40,7 +40,7 @@ inline std::vector<double> sweep_targets(const json& config) {
   const auto sequence = sequences::parse_sequence(slurp(quick_check), "quick-check.json", bench);
   std::vector<double> deg;
   for (const auto& p : daemon::make_plan(sequence, bench).positions)
-    deg.push_back(p.stage_deg.front().second);
+    deg.push_back(p.stage_deg[0].deg);
   return deg;
 }
 
