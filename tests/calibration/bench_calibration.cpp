@@ -165,17 +165,25 @@ void print_heap_figures() {
   const std::vector<Reading> rows = sweep_rows(1080);
   std::vector<Position> grouped;
   const HeapUse grouping = heap_use([&] { grouped = group_positions(rows); });
-  std::optional<CalibrationResult> result;
-  const HeapUse calibration = heap_use([&] { result.emplace(calibrate(grouped, Method::all)); });
+  const HeapUse calibration =
+      heap_use([&] { benchmark::DoNotOptimize(calibrate(grouped, Method::all)); });
+  CalibrationOptions no_budget;
+  no_budget.uncertainty_budget = false;  // the fits alone, without the Monte Carlo's draws
+  const HeapUse fits =
+      heap_use([&] { benchmark::DoNotOptimize(calibrate(grouped, Method::all, no_budget)); });
   const HeapUse both = heap_use([&] {
     const std::vector<Position> p = group_positions(rows);
     benchmark::DoNotOptimize(calibrate(p, Method::all));
   });
   std::printf(
       "calibrate(%zu positions): peak heap above entry %.3f MB, %zu allocations, %.0f ms CPU; "
-      "group_positions %.3f MB peak (%zu allocations); group_positions + calibrate %.3f MB peak\n",
+      "without the uncertainty budget %.3f MB, %.0f ms CPU\n",
       grouped.size(), double(calibration.peak_bytes) / 1e6, calibration.allocations,
-      1e3 * calibration.seconds, double(grouping.peak_bytes) / 1e6, grouping.allocations,
+      1e3 * calibration.seconds, double(fits.peak_bytes) / 1e6, 1e3 * fits.seconds);
+  std::printf(
+      "group_positions(%zu rows): peak heap %.3f MB, %zu allocations; group_positions + "
+      "calibrate %.3f MB\n",
+      rows.size(), double(grouping.peak_bytes) / 1e6, grouping.allocations,
       double(both.peak_bytes) / 1e6);
 }
 

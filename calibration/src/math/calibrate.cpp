@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <optional>
 
 namespace calbench::calibration {
 
@@ -65,7 +66,8 @@ NoiseModel noise_model(const TypeBInputs& in) {
   constexpr double rad_per_deg = 3.14159265358979323846 / 180.0;
   try {
     if (!in.meter_accuracy) {
-      m.u_resolution_v = 0.5 * hp34401a_resolution_v(in.meter_range_v, in.meter_nplc) / std::sqrt(3.0);
+      m.u_resolution_v =
+          0.5 * hp34401a_resolution_v(in.meter_range_v, in.meter_nplc) / std::sqrt(3.0);
       m.adder_v = hp34401a_noise_adder_v(in.meter_range_v, in.meter_nplc);
     }
   } catch (const CalibrationError&) {
@@ -89,8 +91,7 @@ NoiseReference noise_reference(const std::vector<const Position*>& used, int c,
     const double n = double(std::max<std::size_t>(1, used[i]->channel[std::size_t(c)].count));
     const double random = dof > 0 ? pooled_var / n : m.adder_v * m.adder_v / 3.0 / n;
     const double angle = slope_v_per_rad[i] * m.u_angle_rad;
-    ref.sigma_v.push_back(
-        std::sqrt(random + m.u_resolution_v * m.u_resolution_v + angle * angle));
+    ref.sigma_v.push_back(std::sqrt(random + m.u_resolution_v * m.u_resolution_v + angle * angle));
   }
   return ref;
 }
@@ -111,7 +112,8 @@ ModelCheck check_tumble(const TumbleFit& fit, std::span<const Position> position
   if (used.size() != fit.residual_v.size()) return check;
   std::vector<double> slope;
   for (double a : fit.angle_deg)
-    slope.push_back(std::fabs(fit.scale_factor_v_per_g * std::sin(a * 3.14159265358979323846 / 180.0)));
+    slope.push_back(
+        std::fabs(fit.scale_factor_v_per_g * std::sin(a * 3.14159265358979323846 / 180.0)));
   const NoiseReference ref = noise_reference(used, index_of(fit.axis), slope, m);
   check.lack_of_fit = check_lack_of_fit(fit.residual_v, ref, double(fit.degrees_of_freedom));
   for (Outlier o : find_outliers(fit.residual_v, ref.sigma_v)) {
@@ -147,8 +149,10 @@ ModelCheck check_matrix(const MatrixFit& fit, std::span<const Position> position
     if (!one.p_value) usable = false;
     chi2 += one.statistic * channel_dof;
     dof += channel_dof;
-    if (std::isinf(ref.dof)) infinite_reference = true;
-    else reference_dof += ref.dof;
+    if (std::isinf(ref.dof))
+      infinite_reference = true;
+    else
+      reference_dof += ref.dof;
     basis = ref.basis;
     for (Outlier o : find_outliers(fit.residual_v[std::size_t(c)], ref.sigma_v)) {
       const std::size_t i = o.position;
@@ -197,6 +201,23 @@ CalibrationResult calibrate(std::span<const Position> positions, Method method,
     }
   };
 
+  bool any_force_with_outputs = false, any_three_outputs = false;
+  for (const Position& p : positions) {
+    any_three_outputs = any_three_outputs || p.has_all_outputs();
+    any_force_with_outputs = any_force_with_outputs || (p.has_all_outputs() && p.specific_force_g);
+  }
+  // The norm fit depends on the positions alone: it runs first, while no other result is held,
+  // so that its minimiser's n x 9 Jacobian and that Jacobian's QR do not add to them (at 3240
+  // positions they made the peak). Its failure keeps its place, last, in not_computed.
+  std::optional<NotComputed> norm_failure;
+  if (method == Method::norm || (all && any_three_outputs)) {
+    attempt("norm", [&] { result.norm = fit_norm(positions, options.norm); });
+    if (!result.norm && !result.not_computed.empty()) {
+      norm_failure = std::move(result.not_computed.back());
+      result.not_computed.pop_back();
+    }
+  }
+
   if (want_axes) {
     for (Axis a : all_axes) {
       AxisCalibration axis;
@@ -216,7 +237,8 @@ CalibrationResult calibrate(std::span<const Position> positions, Method method,
         axis.tumble_check = check_tumble(*axis.tumble, positions, noise);
         if (options.uncertainty_budget)
           attempt("uncertainty budget" + suffix, [&] {
-            axis.budget = tumble_budget(*axis.tumble, positions, options.type_b, options.monte_carlo);
+            axis.budget =
+                tumble_budget(*axis.tumble, positions, options.type_b, options.monte_carlo);
           });
       }
       if (axis.paper || axis.tumble) result.axes[std::size_t(index_of(a))] = std::move(axis);
@@ -231,11 +253,6 @@ CalibrationResult calibrate(std::span<const Position> positions, Method method,
     }
   }
 
-  bool any_force_with_outputs = false, any_three_outputs = false;
-  for (const Position& p : positions) {
-    any_three_outputs = any_three_outputs || p.has_all_outputs();
-    any_force_with_outputs = any_force_with_outputs || (p.has_all_outputs() && p.specific_force_g);
-  }
   if (method == Method::matrix || (all && any_force_with_outputs)) {
     attempt("matrix", [&] { result.matrix = fit_matrix(positions); });
     if (result.matrix) {
@@ -248,7 +265,8 @@ CalibrationResult calibrate(std::span<const Position> positions, Method method,
     const auto checked = [](const std::optional<ModelCheck>& c) {
       return c && c->lack_of_fit.p_value.has_value();
     };
-    if (result.matrix && checked(result.matrix_check) && !result.matrix_check->lack_of_fit.rejected) {
+    if (result.matrix && checked(result.matrix_check) &&
+        !result.matrix_check->lack_of_fit.rejected) {
       result.trusted_three_axis_model = "matrix";
       result.trust_reason = "the 12-parameter model fits within the noise";
     } else if (result.matrix_extended && checked(result.matrix_extended_check) &&
@@ -266,8 +284,7 @@ CalibrationResult calibrate(std::span<const Position> positions, Method method,
               : "not checked: no noise reference (one reading per position and no meter noise)";
     }
   }
-  if (method == Method::norm || (all && any_three_outputs))
-    attempt("norm", [&] { result.norm = fit_norm(positions, options.norm); });
+  if (norm_failure) result.not_computed.push_back(std::move(*norm_failure));
 
   if (all && !result.matrix && !result.norm &&
       std::none_of(result.axes.begin(), result.axes.end(),

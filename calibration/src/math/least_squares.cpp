@@ -34,10 +34,16 @@ double column_conditioning(Eigen::MatrixXd design) {
   return s(s.size() - 1) / s(0);
 }
 
-LinearFit solve_least_squares(const Eigen::MatrixXd& design, const Eigen::VectorXd& observations) {
+Eigen::VectorXd least_squares_coefficients(Eigen::MatrixXd design,
+                                           const Eigen::VectorXd& observations) {
+  const Eigen::ColPivHouseholderQR<Eigen::Ref<Eigen::MatrixXd>> qr(design);
+  return qr.solve(observations);
+}
+
+LinearFit linear_fit(const Eigen::MatrixXd& design, const Eigen::VectorXd& observations,
+                     Eigen::VectorXd coefficients) {
   LinearFit fit;
-  const Eigen::ColPivHouseholderQR<Eigen::MatrixXd> qr(design);
-  fit.coefficients = qr.solve(observations);
+  fit.coefficients = std::move(coefficients);
   fit.residuals = observations - design * fit.coefficients;
   fit.degrees_of_freedom = design.rows() - design.cols();
   fit.residual_variance =
@@ -46,6 +52,10 @@ LinearFit solve_least_squares(const Eigen::MatrixXd& design, const Eigen::Vector
   fit.covariance = fit.residual_variance *
                    normal.ldlt().solve(Eigen::MatrixXd::Identity(design.cols(), design.cols()));
   return fit;
+}
+
+LinearFit solve_least_squares(const Eigen::MatrixXd& design, const Eigen::VectorXd& observations) {
+  return linear_fit(design, observations, least_squares_coefficients(design, observations));
 }
 
 }  // namespace calbench::calibration::detail

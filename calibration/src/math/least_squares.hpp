@@ -28,4 +28,12 @@ inline constexpr double rank_tolerance = 1e-8;
 // Requires rows > cols and a full-rank design (checked by the callers, who know what to say).
 LinearFit solve_least_squares(const Eigen::MatrixXd& design, const Eigen::VectorXd& observations);
 
+// solve_least_squares in two steps, for a caller that can build its design twice rather than
+// hold it and its decomposition's copy at once: the coefficients by column-pivoting QR in the
+// design's own storage (pass a temporary), then the residuals and covariance from the design.
+Eigen::VectorXd least_squares_coefficients(Eigen::MatrixXd design,
+                                           const Eigen::VectorXd& observations);
+LinearFit linear_fit(const Eigen::MatrixXd& design, const Eigen::VectorXd& observations,
+                     Eigen::VectorXd coefficients);
+
 }  // namespace calbench::calibration::detail

@@ -71,9 +71,8 @@ MatrixFit fit_matrix_model(std::span<const Position> positions, bool extended) {
 
   const std::vector<Regressor> forces{{0, -1}, {1, -1}, {2, -1}};
   const std::vector<Regressor> linear{{-1, -1}, {0, -1}, {1, -1}, {2, -1}};
-  Eigen::MatrixXd u(n, 3);
-  for (Eigen::Index r = 0; r < n; ++r)
-    for (int c = 0; c < 3; ++c) u(r, c) = used[std::size_t(r)]->channel[c].mean;
+  // The outputs, read from the positions where needed rather than copied into an n x 3 matrix.
+  const auto u = [&](Eigen::Index r, int c) { return used[std::size_t(r)]->channel[c].mean; };
   // The designs are temporaries, rebuilt where needed (cheap: products of f), so that none is
   // kept through the channels' fits.
   const int dimensions = spanned_dimensions(design(forces, used));
@@ -100,8 +99,14 @@ MatrixFit fit_matrix_model(std::span<const Position> positions, bool extended) {
           terms = std::move(trial);
       }
     }
-    const Eigen::MatrixXd xc = design(terms, used);
-    const detail::LinearFit lin = detail::solve_least_squares(xc, u.col(c));
+    Eigen::VectorXd y(n);
+    for (Eigen::Index r = 0; r < n; ++r) y(r) = u(r, c);
+    // The design built twice, decomposed in place and then multiplied, rather than held with
+    // a decomposition's copy of it: the two were this fit's largest blocks. Two statements: a
+    // by-value argument lives to the end of its full expression.
+    Eigen::VectorXd coefficients = detail::least_squares_coefficients(design(terms, used), y);
+    const detail::LinearFit lin =
+        detail::linear_fit(design(terms, used), y, std::move(coefficients));
     fit.offset_v[c] = lin.coefficients(0);
     fit.offset_uncertainty_v[c] = std::sqrt(lin.covariance(0, 0));
     for (int k = 0; k < 3; ++k) {

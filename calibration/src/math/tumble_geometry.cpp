@@ -10,6 +10,10 @@ namespace calbench::calibration::detail {
 TumbleGeometry tumble_geometry(const std::vector<const Position*>& used, Axis axis) {
   TumbleGeometry g;
   if (used.empty()) return g;
+  // One value per position, held through the fit and its budget: allocated at that size.
+  g.theta_rad.reserve(used.size());
+  g.a_i.reserve(used.size());
+  g.a_p.reserve(used.size());
   if (!used.front()->specific_force_g) {
     for (const Position* p : used) {
       const double t = *p->angle_deg * std::numbers::pi / 180.0;
@@ -56,6 +60,7 @@ TumbleGeometry tumble_geometry(const std::vector<const Position*>& used, Axis ax
     for (double& c : d) c = -c;
   const double pj = d[std::size_t(j)], pk = d[std::size_t(k)];
   g.pendulous_direction = d;
+  g.a_o.reserve(used.size());
   if (std::fabs(pj) > std::cos(1e-3)) g.pendulous = static_cast<Axis>(j);
   if (std::fabs(pk) > std::cos(1e-3)) g.pendulous = static_cast<Axis>(k);
   for (const Position* p : used) {

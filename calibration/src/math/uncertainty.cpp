@@ -294,6 +294,8 @@ Refit make_refit(const TumbleFit& fit, std::span<const Position> positions) {
   const Eigen::MatrixXd& x = r.design.x;
   r.projection = (x.transpose() * x).ldlt().solve(x.transpose());
   const auto n = x.rows();
+  // The refits need the projection, not the design it came from.
+  r.design.x.resize(0, 0);
   Eigen::VectorXd y(n);
   for (Eigen::Index i = 0; i < n; ++i)
     y(i) = r.design.used[std::size_t(i)]->channel[index_of(fit.axis)].mean;
@@ -309,10 +311,13 @@ Refit make_refit(const TumbleFit& fit, std::span<const Position> positions) {
                         (2 * h);
   }
   const auto& g = r.design.geometry;
+  r.frame.reserve(g.a_i.size());
+  r.readings.reserve(g.a_i.size());
   for (std::size_t i = 0; i < g.a_i.size(); ++i) {
     r.frame.emplace_back(g.a_i[i], g.a_p[i], g.a_o.empty() ? 0.0 : g.a_o[i]);
     r.readings.push_back(double(r.design.used[i]->channel[index_of(fit.axis)].count));
   }
+  r.design.geometry = {};  // what the refits need of it is in the frame
   return r;
 }
 
@@ -407,8 +412,9 @@ TumbleBudget tumble_budget(const TumbleFit& fit, std::span<const Position> posit
   const Eigen::VectorXd p0 = refit.parameters(nominal_y);
   const double k1 = p0(0);
 
-  // Per-position sensitivities of every parameter to that position's output.
-  const Eigen::MatrixXd d_param_d_y = refit.jacobian * refit.projection;  // 8 x n
+  // Per-position sensitivities of every parameter to that position's output (released before
+  // the Monte Carlo, which does not need them).
+  Eigen::MatrixXd d_param_d_y = refit.jacobian * refit.projection;  // 8 x n
   std::vector<double> d_y_d_angle(n);
   for (std::size_t r = 0; r < n; ++r) {
     const double h = 1e-6;
@@ -638,6 +644,8 @@ TumbleBudget tumble_budget(const TumbleFit& fit, std::span<const Position> posit
   }
 
   if (mc.trials == 0) return out;
+  d_param_d_y.resize(0, 0);
+  std::vector<double>().swap(d_y_d_angle);
 
   // Monte Carlo (JCGM 101): every input drawn from its distribution, systematic ones once per
   // trial for the whole sweep, and the sweep refitted on its design.
@@ -723,7 +731,8 @@ TumbleBudget tumble_budget(const TumbleFit& fit, std::span<const Position> posit
 
   for (std::size_t i = 0; i < count; ++i) {
     ParameterBudget& pb = i + 1 < count ? out.parameters[i] : out.scale_factor_v_per_m_s2;
-    std::vector<double> v = samples[i];
+    // Taken, not copied: each parameter's draws are sorted for its quantiles and then freed.
+    std::vector<double> v = std::move(samples[i]);
     MonteCarloSummary s;
     s.trials = v.size();
     for (double x : v) s.mean += x / double(v.size());
