@@ -215,7 +215,7 @@ std::string svg_plot(const PlotOptions& o, const std::vector<Series>& series) {
     }
   }
   s << "</svg>";
-  return s.str();
+  return std::move(s).str();  // its buffer, not a copy: a figure of 1080 points is ~0.1 MB
 }
 
 // "value +/- U (k = ...)" rounded by GUM 7.2.6 when a budget is there, else the value with its

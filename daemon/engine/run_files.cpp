@@ -287,10 +287,14 @@ std::shared_ptr<const std::string> calibrate_rows_text(std::span<const calibrati
                                                        const nlohmann::json& members,
                                                        std::string* why) {
   try {
-    const auto positions = calibration::group_positions(rows);
+    std::vector<calibration::Position> positions = calibration::group_positions(rows);
     resolve_autorange(options.type_b, positions);
-    return std::make_shared<const std::string>(calibration::to_json_text(
-        calibration::calibrate(positions, calibration::Method::all, options), members));
+    const calibration::CalibrationResult result =
+        calibration::calibrate(positions, calibration::Method::all, options);
+    // The positions (0.44 MB at 3240) are let go before the text is made: the result holds
+    // what the text needs, and the text is the largest thing a sweep's end makes.
+    std::vector<calibration::Position>().swap(positions);
+    return std::make_shared<const std::string>(calibration::to_json_text(result, members));
   } catch (const std::exception& e) {
     if (why) *why = e.what();
     return nullptr;

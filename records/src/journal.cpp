@@ -164,12 +164,29 @@ std::optional<Record> JournalReader::next_without_calibrations() {
 
 bool JournalReader::skip() {
   if (!exists_) return false;
-  std::string line;
+  // Read through the buffer rather than into a line: a sweep's line is its calibration
+  // (0.34 MB at 3240 positions), and nothing of it is wanted here.
+  std::streambuf& in = *in_.rdbuf();
   for (;;) {
-    if (!std::getline(in_, line)) return false;
+    bool any = false, blank = true, ended = false;
+    for (int c = in.sbumpc(); c != std::char_traits<char>::eof(); c = in.sbumpc()) {
+      any = true;
+      if (c == '\n') {
+        ended = true;
+        break;
+      }
+      if (c != ' ' && c != '\t' && c != '\r') blank = false;
+    }
+    if (!any) {
+      in_.setstate(std::ios::eofbit | std::ios::failbit);
+      return false;
+    }
     ++line_;
-    if (in_.eof()) return false;  // a torn last line is no record
-    if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
+    if (!ended) {  // a torn last line is no record
+      in_.setstate(std::ios::eofbit);
+      return false;
+    }
+    if (blank) continue;
     ++records_;
     return true;
   }
