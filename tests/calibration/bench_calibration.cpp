@@ -181,9 +181,9 @@ void print_heap_figures() {
       grouped.size(), double(calibration.peak_bytes) / 1e6, calibration.allocations,
       1e3 * calibration.seconds, double(fits.peak_bytes) / 1e6, 1e3 * fits.seconds);
   std::printf(
-      "group_positions(%zu rows): peak heap %.3f MB, %zu allocations; group_positions + "
-      "calibrate %.3f MB\n",
-      rows.size(), double(grouping.peak_bytes) / 1e6, grouping.allocations,
+      "group_positions(%zu rows): peak heap %.3f MB, %zu allocations, %.2f ms CPU; "
+      "group_positions + calibrate %.3f MB\n",
+      rows.size(), double(grouping.peak_bytes) / 1e6, grouping.allocations, 1e3 * grouping.seconds,
       double(both.peak_bytes) / 1e6);
 }
 

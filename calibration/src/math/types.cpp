@@ -1,9 +1,11 @@
 #include "calbench/calibration/types.hpp"
 
+#include <algorithm>
+#include <bit>
 #include <cctype>
 #include <cmath>
-#include <map>
-#include <tuple>
+#include <cstdint>
+#include <limits>
 
 namespace calbench::calibration {
 
@@ -82,73 +84,91 @@ void check_finite(const Reading& r) {
 // Count, mean and sum of squared deviations, merged group by group (Chan, Golub and LeVeque):
 // a row that is the mean m of n samples with standard deviation s is the group (n, m, (n-1) s^2),
 // a single reading the group (1, x, 0). Merging adds the spread between the groups' means, and
-// stays stable for volts sitting on an 8 V offset.
-struct Accumulator {
-  std::size_t n = 0;
-  double mean = 0;
-  double m2 = 0;
-  bool scatter_known = true;  // false once a group of n >= 2 came without its scatter
-  void add(std::size_t count, double group_mean, std::optional<double> group_sd) {
-    if (count >= 2 && !group_sd) scatter_known = false;
-    const double group_m2 = group_sd ? double(count - 1) * *group_sd * *group_sd : 0.0;
-    const double total = double(n + count);
-    const double d = group_mean - mean;
-    mean += d * double(count) / total;
-    m2 += group_m2 + d * d * double(n) * double(count) / total;
-    n += count;
-  }
+// stays stable for volts sitting on an 8 V offset. The sums are kept in the position's own
+// ChannelStats while grouping, so that grouping needs no second per-position array: the sum of
+// squared deviations in std_dev (NaN once a group of n >= 2 came without its scatter) until
+// finish() makes it the standard deviation.
+void add(ChannelStats& s, std::size_t count, double group_mean, std::optional<double> group_sd) {
+  if (s.count == 0) s.mean = s.std_dev = 0;
+  double& m2 = s.std_dev;
+  if (count >= 2 && !group_sd) m2 = std::numeric_limits<double>::quiet_NaN();
+  const double group_m2 = group_sd ? double(count - 1) * *group_sd * *group_sd : 0.0;
+  const double total = double(s.count + count);
+  const double d = group_mean - s.mean;
+  s.mean += d * double(count) / total;
+  m2 += group_m2 + d * d * double(s.count) * double(count) / total;
+  s.count += count;
+}
+
+void finish(ChannelStats& s) {
+  s.std_dev = s.count > 1 ? std::sqrt(s.std_dev / static_cast<double>(s.count - 1))
+                          : std::numeric_limits<double>::quiet_NaN();
+}
+
+// What makes rows one position: the axis under test and the angle, or the specific force.
+// Compared by value (-0.0 is 0.0), as the std::map this replaced compared them.
+struct Key {
+  int axis = 0;
+  bool has_force = false;
+  double angle_deg = 0;
+  Vector3 force_g{};
+  bool operator==(const Key&) const = default;
 };
+
+Key key_of(const std::optional<Axis>& axis, const std::optional<double>& angle_deg,
+           const std::optional<Vector3>& force_g) {
+  return {axis ? index_of(*axis) : -1, force_g.has_value(), angle_deg.value_or(0.0),
+          force_g.value_or(Vector3{0, 0, 0})};
+}
+
+std::uint64_t hash_of(const Key& k) {
+  std::uint64_t h = std::uint64_t(k.axis + 1) * 2 + (k.has_force ? 1 : 0);
+  for (const double v : {k.angle_deg, k.force_g[0], k.force_g[1], k.force_g[2]}) {
+    h = (h ^ std::bit_cast<std::uint64_t>(v == 0 ? 0.0 : v)) * 0x9E3779B97F4A7C15ull;
+    h ^= h >> 29;
+  }
+  return h;
+}
 
 }  // namespace
 
 std::vector<Position> group_positions(std::span<const Reading> readings) {
-  using Key = std::tuple<int, int, double, double, double, double>;
-  std::map<Key, std::size_t> index;
   std::vector<Position> positions;
-  std::vector<std::array<Accumulator, 3>> sums;
   // At most one position per row, and exactly one for the daemon's readings.csv (a row per
   // position): the vector the calibration keeps is allocated once, at its size, not doubled.
   positions.reserve(readings.size());
-  sums.reserve(readings.size());
+  // The keyed positions by their key: open addressing over indices into `positions`, a key
+  // compared with the position's own fields, so that the index costs a slot per row where a
+  // std::map cost a tree node per position. At most half full.
+  constexpr std::size_t empty = std::numeric_limits<std::size_t>::max();
+  std::vector<std::size_t> index(std::bit_ceil(std::max<std::size_t>(16, 2 * readings.size())),
+                                 empty);
+  const std::size_t mask = index.size() - 1;
 
-  for (std::size_t i = 0; i < readings.size(); ++i) {
-    const Reading& r = readings[i];
+  for (const Reading& r : readings) {
     check_finite(r);
     const bool keyed = r.axis_under_test && (r.angle_deg || r.specific_force_g);
-    std::size_t slot;
+    std::size_t slot = positions.size();
     if (keyed) {
-      const Vector3 f = r.specific_force_g.value_or(Vector3{0, 0, 0});
-      const Key key{index_of(*r.axis_under_test),
-                    r.specific_force_g ? 1 : 0,
-                    r.angle_deg.value_or(0.0),
-                    f[0],
-                    f[1],
-                    f[2]};
-      const auto [it, inserted] = index.try_emplace(key, positions.size());
-      slot = it->second;
-      if (inserted) {
-        positions.push_back(
-            {r.axis_under_test, r.angle_deg, r.specific_force_g, {}, r.source_line});
-        sums.emplace_back();
+      const Key key = key_of(r.axis_under_test, r.angle_deg, r.specific_force_g);
+      std::size_t i = hash_of(key) & mask;
+      while (index[i] != empty) {
+        const Position& p = positions[index[i]];
+        if (key_of(p.axis_under_test, p.angle_deg, p.specific_force_g) == key) break;
+        i = (i + 1) & mask;
       }
-    } else {
-      slot = positions.size();
-      positions.push_back({r.axis_under_test, r.angle_deg, r.specific_force_g, {}, r.source_line});
-      sums.emplace_back();
+      if (index[i] == empty) index[i] = positions.size();
+      slot = index[i];
     }
+    if (slot == positions.size())
+      positions.push_back({r.axis_under_test, r.angle_deg, r.specific_force_g, {}, r.source_line});
     for (std::size_t c = 0; c < 3; ++c)
-      if (r.output[c]) sums[slot][c].add(r.samples[c].value_or(1), *r.output[c], r.output_sd_v[c]);
+      if (r.output[c])
+        add(positions[slot].channel[c], r.samples[c].value_or(1), *r.output[c], r.output_sd_v[c]);
   }
 
-  for (std::size_t p = 0; p < positions.size(); ++p) {
-    for (int c = 0; c < 3; ++c) {
-      const Accumulator& a = sums[p][c];
-      ChannelStats& s = positions[p].channel[c];
-      s.count = a.n;
-      if (a.n > 0) s.mean = a.mean;
-      if (a.n > 1 && a.scatter_known) s.std_dev = std::sqrt(a.m2 / static_cast<double>(a.n - 1));
-    }
-  }
+  for (Position& p : positions)
+    for (ChannelStats& s : p.channel) finish(s);
   // Rows repeating positions left capacity unused: give it back (a no-op at one row each).
   positions.shrink_to_fit();
   return positions;
