@@ -66,9 +66,10 @@ TumbleDesign tumble_design(std::span<const Position> positions, Axis axis, int h
 
   std::vector<const Position*> used;
   // Counted first so that the list the fit and its budget keep is allocated at its size.
-  used.reserve(std::size_t(std::count_if(positions.begin(), positions.end(), [&](const Position& p) {
+  const auto tested = [&](const Position& p) {
     return p.axis_under_test == axis && p.has_output(axis) && (p.specific_force_g || p.angle_deg);
-  })));
+  };
+  used.reserve(std::size_t(std::count_if(positions.begin(), positions.end(), tested)));
   bool any_force = false, any_angle_only = false;
   for (const Position& p : positions) {
     if (p.axis_under_test != axis || !p.has_output(axis)) continue;
