@@ -41,7 +41,10 @@ struct Event {
 
 class EventBus {
  public:
-  explicit EventBus(std::size_t window = 2000) : window_(window) {}
+  // The last `window` events are kept for a stream that comes back with Last-Event-ID: 1000
+  // is some 250 positions (each has its moving and measuring states, its reading and its
+  // progress), minutes of a real bench, and 0.28 MB at about 280 bytes an event.
+  explicit EventBus(std::size_t window = 1000) : window_(window) {}
 
   void publish(records::EventBody event);
   // A calibration event for a calibration already made as compact JSON text (null: none yet).

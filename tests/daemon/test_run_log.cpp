@@ -197,6 +197,19 @@ TEST(RunLogFormatter, QueuedRunsAndResumesAreNamed) {
   EXPECT_EQ(f.status(), "run R3: starting, 41/108 positions, 1 queued");
 }
 
+// A stream coming back with Last-Event-ID catches up on the last 1000 events (README, HTTP API):
+// what a 3240-position run's daemon holds of them does not grow past that.
+TEST(EventBus, KeepsTheLastThousandEventsByDefault) {
+  EventBus bus;
+  for (int k = 0; k < 1005; ++k) bus.publish("progress", {{"k", k}});
+  const auto kept = bus.wait_after(0, 0ms);
+  ASSERT_EQ(kept.size(), 1000u);
+  EXPECT_EQ(kept.front().id, 6u);
+  EXPECT_EQ(kept.back().id, 1005u);
+  EXPECT_EQ(kept.front().data()["k"], 5);
+  EXPECT_EQ(bus.wait_after(1000, 0ms).size(), 5u);
+}
+
 TEST(EventSubscriber, HandsOverEveryEventInOrderAndTheLastOnesOnStop) {
   EventBus bus(4);
   bus.publish("state", {{"before", true}});  // published before it subscribed: not seen
