@@ -249,11 +249,15 @@ void Campaign::journal(records::Body body) {
   journaled_.add(record);
 }
 
-records::Record Campaign::append_to_journal(records::Body body) {
+records::Record Campaign::append_to_journal(records::Body body, std::string_view calibration_text) {
   if (journal_broken_) throw JournalBroken{"the journal could not be written before"};
   records::Record record{std::move(body), now_iso()};
   try {
-    journal_->append(record);
+    if (const auto* sweep = record.get<records::SweepComplete>();
+        sweep && sweep->calibration.is_null())
+      journal_->append_sweep_complete(*sweep, calibration_text, record.time);
+    else
+      journal_->append(record);
   } catch (const std::exception& e) {
     // The journal cut the partial line: it still ends with its last complete record.
     journal_broken_ = true;
@@ -265,19 +269,10 @@ records::Record Campaign::append_to_journal(records::Body body) {
 // The line is written from the calibration's text, which is neither parsed nor copied.
 void Campaign::journal_sweep_complete(const records::SweepComplete& sweep,
                                       const std::shared_ptr<const std::string>& calibration_text) {
-  if (journal_broken_) throw JournalBroken{"the journal could not be written before"};
-  records::Record record{records::SweepComplete{sweep.step, sweep.first_position,
-                                                sweep.last_position, nullptr, sweep.not_computed},
-                         now_iso()};
-  try {
-    journal_->append_sweep_complete(
-        std::get<records::SweepComplete>(record.body),
-        calibration_text ? std::string_view(*calibration_text) : std::string_view(), record.time);
-  } catch (const std::exception& e) {
-    journal_broken_ = true;
-    throw JournalBroken{e.what()};
-  }
-  journaled_.add(record);
+  journaled_.add(append_to_journal(
+      records::SweepComplete{sweep.step, sweep.first_position, sweep.last_position, nullptr,
+                             sweep.not_computed},
+      calibration_text ? std::string_view(*calibration_text) : std::string_view()));
 }
 
 void Campaign::beat() {

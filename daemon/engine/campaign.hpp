@@ -136,9 +136,10 @@ class Campaign {
   void check_stop();
   void journal(records::Body body);
   // Appends one record (durable), or marks the journal broken and throws JournalBroken.
-  records::Record append_to_journal(records::Body body);
-  // Journals a sweep's end and gives its calibration back: the one copy of a tree that grows
-  // with the run goes through the journal line and on to the snapshot, the summary takes none.
+  // A sweep_complete without its tree is written with `calibration_text` as its calibration.
+  records::Record append_to_journal(records::Body body, std::string_view calibration_text = {});
+  // Journals a sweep's end from its calibration's text (null: not computed), which is neither
+  // parsed nor copied; the summary takes none of it.
   void journal_sweep_complete(const records::SweepComplete& sweep,
                               const std::shared_ptr<const std::string>& calibration_text);
   records::BenchSetup bench_setup() const;
