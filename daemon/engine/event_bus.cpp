@@ -1,5 +1,7 @@
 #include "event_bus.hpp"
 
+#include "calbench/jsonio/text.hpp"
+
 namespace calbench::daemon {
 
 void EventBus::publish(records::EventBody event) {
@@ -32,14 +34,9 @@ nlohmann::json Event::data() const {
 
 nlohmann::json Event::summary() const {
   if (!text) return nlohmann::json();
-  const auto without_residuals = [](int, nlohmann::json::parse_event_t event,
-                                    nlohmann::json& parsed) {
-    return !(event == nlohmann::json::parse_event_t::key && parsed == "residuals");
-  };
-  if (!calibration) return nlohmann::json::parse(*text, without_residuals, false);
+  if (!calibration) return jsonio::parse_without(*text, "residuals");
   nlohmann::json data = nlohmann::json::parse(*text, nullptr, false);
-  if (data.is_object())
-    data["calibration"] = nlohmann::json::parse(*calibration, without_residuals, false);
+  if (data.is_object()) data["calibration"] = jsonio::parse_without(*calibration, "residuals");
   return data;
 }
 

@@ -448,6 +448,11 @@ std::string paper_tables(const json& cal) {
 
 // Every number of calibration.json by its JSON pointer, %.10g: the annex that makes the page a
 // complete record of the calibration (the tables above round as GUM 7.2.6).
+void annex_row(std::ostream& out, const std::string& pointer, double value) {
+  out << "<tr><td class='l'>" << escape(pointer) << "</td><td>" << fmt(value, "%.10g")
+      << "</td></tr>";
+}
+
 void flatten_numbers(const json& j, const std::string& pointer, std::ostream& out) {
   if (j.is_object()) {
     for (const auto& [key, value] : j.items()) flatten_numbers(value, pointer + "/" + key, out);
@@ -455,8 +460,7 @@ void flatten_numbers(const json& j, const std::string& pointer, std::ostream& ou
     for (std::size_t i = 0; i < j.size(); ++i)
       flatten_numbers(j[i], pointer + "/" + std::to_string(i), out);
   } else if (j.is_number()) {
-    out << "<tr><td class='l'>" << escape(pointer) << "</td><td>" << fmt(j.get<double>(), "%.10g")
-        << "</td></tr>";
+    annex_row(out, pointer, j.get<double>());
   }
 }
 
@@ -1020,10 +1024,7 @@ void write_report_html(std::ostream& h, const json& run, const TextSource& csv,
                        const std::string* calibration_text, const ReportData& data) {
   if (!calibration_text)
     return write_report_html(h, run, csv, static_cast<const json*>(nullptr), data);
-  const auto without_residuals = [](int, json::parse_event_t event, json& parsed) {
-    return !(event == json::parse_event_t::key && parsed == "residuals");
-  };
-  const json summary = json::parse(*calibration_text, without_residuals, false);
+  const json summary = jsonio::parse_without(*calibration_text, "residuals");
   // The tumbles' series in one walk: /axes/A/tumble/residuals/N/field.
   std::map<std::string, ResidualSeries> series;
   constexpr std::string_view axes = "/axes/", tumble = "/tumble/residuals/";
@@ -1050,8 +1051,7 @@ void write_report_html(std::ostream& h, const json& run, const TextSource& csv,
   };
   source.annex = [&](std::ostream& out) {
     jsonio::for_each_number(*calibration_text, [&](const std::string& pointer, double value) {
-      out << "<tr><td class='l'>" << escape(pointer) << "</td><td>" << fmt(value, "%.10g")
-          << "</td></tr>";
+      annex_row(out, pointer, value);
     });
   };
   write_report(h, run, csv, source, data);

@@ -280,4 +280,14 @@ void for_each_number(std::string_view json_text,
   nlohmann::json::sax_parse(json_text, &walk);
 }
 
+nlohmann::json parse_without(std::string_view json_text, std::string_view key) {
+  return nlohmann::json::parse(
+      json_text,
+      [key](int, nlohmann::json::parse_event_t event, nlohmann::json& parsed) {
+        return !(event == nlohmann::json::parse_event_t::key &&
+                 parsed.get_ref<const std::string&>() == key);
+      },
+      false);
+}
+
 }  // namespace calbench::jsonio

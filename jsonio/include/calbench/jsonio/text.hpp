@@ -5,6 +5,7 @@
 
 #include <functional>
 #include <iosfwd>
+#include <nlohmann/json_fwd.hpp>
 #include <string>
 #include <string_view>
 
@@ -23,5 +24,10 @@ void write_indented(std::ostream& out, std::string_view compact_json, int indent
 // is built but the pointer. Throws std::runtime_error for text that is not JSON.
 void for_each_number(std::string_view json_text,
                      const std::function<void(const std::string& pointer, double value)>& visit);
+
+// The document without any member named `key`, at any depth (a calibration's per-position
+// "residuals"): a tree of what is left, the rest never built. Discarded (is_discarded()) for
+// text that is not JSON.
+nlohmann::json parse_without(std::string_view json_text, std::string_view key);
 
 }  // namespace calbench::jsonio
