@@ -7,7 +7,8 @@
 // position, and the daemon's peak RSS (each run in a daemon of its own). Before the runs, the
 // heap the run's plan holds for as long as the run (make_plan in this process, mallinfo2).
 //   bench_engine [--positions 108,3240] [--repeat N]
-// CALBENCH_BENCH_KEEP=DIR copies each run's directory there (DIR/run-3240, ...).
+// CALBENCH_BENCH_KEEP=DIR copies each run's directory there (DIR/run-3240, ...), with the
+// daemon's wire.log and daemon.log.
 // CALBENCH_BIN_DIR=DIR runs the calbenchd and calbench-sim of another build (before/after).
 #include <malloc.h>
 #include <unistd.h>
@@ -139,6 +140,10 @@ Figures run_once(std::size_t positions) {
     fs::remove_all(to);
     fs::create_directories(to.parent_path());
     fs::copy(bench.run_dir(id), to, fs::copy_options::recursive);
+    // The daemon's wire log (one line per exchange, microsecond stamps: where a position's
+    // time goes) and its own log.
+    for (const fs::path& log : {bench.dir() / "data" / "wire.log", bench.dir() / "daemon.log"})
+      if (fs::exists(log)) fs::copy_file(log, to / log.filename());
   }
   return out;
 }
