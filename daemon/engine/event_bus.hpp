@@ -46,6 +46,14 @@ class EventBus {
   // progress), minutes of a real bench, and 0.28 MB at about 280 bytes an event.
   explicit EventBus(std::size_t window = 1000) : window_(window) {}
 
+  // A subscriber that has just taken a batch lets this much time pass before it waits again:
+  // what is published meanwhile (at --time-scale 0 some five events a millisecond: a position's
+  // states, reading and progress) comes as one batch, and publish(), finding nobody waiting,
+  // wakes no thread. A wake costs the engine some 25 us between two instrument exchanges on a
+  // 2-core machine, and each woken subscriber takes a core from the engine and the simulator.
+  // Every event still reaches every subscriber, at most this much later.
+  static constexpr std::chrono::milliseconds gather_time{20};
+
   void publish(records::EventBody event);
   // A calibration event for a calibration already made as compact JSON text (null: none yet).
   void publish_calibration(std::string run, std::size_t step,

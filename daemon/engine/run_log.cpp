@@ -308,7 +308,10 @@ void EventSubscriber::loop() {
       last_ = e.id;
       on_event_(e);
     }
-    if (!batch.empty()) continue;
+    if (!batch.empty()) {
+      if (!last_round) std::this_thread::sleep_for(EventBus::gather_time);
+      continue;
+    }
     if (last_round) return;
     // wait_after returns empty before its time-out only when the bus is closed: nothing more
     // will come.

@@ -852,6 +852,7 @@ void HttpServer::Impl::pump_events() {
       last = batch.back().id;
       quiet_since = now;
       for_each_stream(false);
+      std::this_thread::sleep_for(EventBus::gather_time);
     } else if (now - asked < 500ms) {
       // An empty answer before the time-out: the bus is closed (daemon shutdown).
       events_closed = true;
