@@ -126,16 +126,26 @@ class BenchIo {
     return move_together(targets);
   }
   // The next move's first leg, handed to the drives ahead of it (the engine calls it as the
-  // stages begin to settle): each drive's state is checked and its target written, nothing
-  // moves, so that move_together() to the same targets only commands the motion (one request
-  // after the reading is journaled instead of three). Anything else a drive is asked in
-  // between makes its move start afresh; an empty list forgets every preparation (a pause).
-  // Errors are not reported here: the move checks, writes and reports again. Default: nothing.
+  // stages begin to settle after a move, and while the meters integrate at a position, through
+  // measure_preparing): each drive's state is checked and its target written, nothing moves, so
+  // that move_together() to the same targets only commands the motion (one request after the
+  // reading is journaled instead of three). Anything else a drive is asked in between makes its
+  // move start afresh; an empty list forgets every preparation (a pause). Errors are not reported
+  // here: the move checks, writes and reports again. Default: nothing.
   virtual void prepare_moves(const std::vector<StageTarget>& targets) { (void)targets; }
   // All meters of the channels integrate at once: READ? is sent to every meter (each has its
   // own link), then each reply is read. A lost trigger is detected by the protocol (no reply
   // to READ?: a retryable timeout), never by comparing values; readings are never stale.
   virtual std::vector<ChannelReading> measure(const std::vector<calibration::Axis>& channels) = 0;
+  // measure(), with prepare_moves(next_moves) while the meters integrate: once every READ? is
+  // sent and before the first reply is read (the drives and the meters are on links of their
+  // own), so that the preparation's requests cost the position no time of their own. This
+  // default prepares first, then measures.
+  virtual std::vector<ChannelReading> measure_preparing(
+      const std::vector<calibration::Axis>& channels, const std::vector<StageTarget>& next_moves) {
+    prepare_moves(next_moves);
+    return measure(channels);
+  }
   // After a retryable fault: reconnect the instrument and restore its settings. A meter is
   // reopened (device clear, *IDN?, *RST, then its configuration again), also when it failed in
   // the middle of open(); a stage's link is closed and connected again and the stage's state

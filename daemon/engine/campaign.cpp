@@ -514,10 +514,11 @@ StageTargets Campaign::moves_needed(const StageTargets& targets) const {
   return todo;
 }
 
-// While the stages settle, the next move's first leg (as move_stages() will plan it from where
-// the stages now are) is checked and written into the drives: after the reading's journal
-// record only the command is left to send.
-void Campaign::prepare_next_move() {
+// The next move's first leg, as move_stages() will plan it from where the stages now are:
+// checked and written into the drives ahead of it (while the meters integrate at a position,
+// while the stages settle after a move), so that after the reading's journal record only the
+// command is left to send.
+std::vector<StageTarget> Campaign::next_first_leg() const {
   const PlannedAction* a = next_action_;
   std::vector<StageTarget> first;
   if (a && (a->kind == PlannedAction::Kind::measure || a->kind == PlannedAction::Kind::move ||
@@ -530,7 +531,7 @@ void Campaign::prepare_next_move() {
           first.push_back({stage_name(bench_, t.stage), t.deg});
     }
   }
-  io_.prepare_moves(first);
+  return first;
 }
 
 void Campaign::move_stages(const StageTargets& targets, const PlannedPosition* p) {
@@ -572,7 +573,7 @@ void Campaign::move_stages(const StageTargets& targets, const PlannedPosition* p
   set_state(RunState::moving);  // a recovery may have homed in between
   for (const PlannedTarget& t : todo) commanded_deg_[stage_name(bench_, t.stage)] = t.deg;
   set_state(RunState::settling);
-  prepare_next_move();
+  if (!p) io_.prepare_moves(next_first_leg());  // a position's: while its meters integrate
   // The settle counts from the arrival: the preparation's requests fall within it.
   interruptible_wait(
       settle_s * bench_.time_scale.value_or(1.0) -
@@ -588,7 +589,7 @@ void Campaign::measure_position(const PlannedPosition& p) {
   // within a sweep reads the same every time): the driver detects a lost trigger by protocol.
   with_retry("configure", &p, [&] { io_.configure_meters(sequence_.meter, p.samples); });
   std::vector<ChannelReading> readings = with_retry("measure", &p, [&] {
-    std::vector<ChannelReading> r = io_.measure(p.channels.to_vector());
+    std::vector<ChannelReading> r = io_.measure_preparing(p.channels.to_vector(), next_first_leg());
     // Every reading above range once may be a glitch; three times, the range is too small.
     for (const ChannelReading& c : r)
       if (c.samples_v.empty())
@@ -659,17 +660,14 @@ void Campaign::measure_position(const PlannedPosition& p) {
   }
   add_calibration_row(record);
   // The events, and readings.csv (one row each, nothing rebuilt; the row appended and
-  // fdatasync'd off the engine's thread), once the next move is commanded: the consumers the
-  // events wake and the row's fdatasync take the cores and the disk while the stages turn,
-  // not between this record and the command. The previous row is waited for only then, after
-  // this reading's journal record: its fdatasync never comes before this record's (at time
-  // scale 0 the two followed each other on every position). readings.csv is at most two rows
-  // behind the journal on a crash, and rebuilt from it on resume.
+  // fdatasync'd off the engine's thread, never waited for), once the next move is commanded:
+  // what they cost the engine, and the consumers they wake, come while the stages turn, not
+  // between this record and the command. readings.csv follows the journal by at most the rows
+  // of DerivedWorker::rows_gather_time on a crash, and is rebuilt from it on resume.
   defer([this, event = records::reading_event(id_, record), progress = std::move(progress),
          record = std::move(record), index = p.index]() mutable {
     events_.publish(std::move(event));
     events_.publish(std::move(progress));
-    derived_->wait_for_rows();
     check_derived_files();
     derived_->append_row(std::move(record));
     complete_sweeps_up_to(index);

@@ -29,6 +29,7 @@ namespace calbench::daemon {
 
 class BenchFault;
 class BenchIo;
+struct StageTarget;
 class DerivedWorker;
 class EventBus;
 struct SweepCalibration;
@@ -118,7 +119,7 @@ class Campaign {
   // The stages of `targets` that must move (not already at the very target commanded).
   StageTargets moves_needed(const StageTargets& targets) const;
   // Hands the next action's first leg to the bench ahead of its move (BenchIo::prepare_moves).
-  void prepare_next_move();
+  std::vector<StageTarget> next_first_leg() const;
   void home_stage(const std::string& stage, const PlannedPosition* position);
   void complete_sweeps_up_to(std::size_t position);
   // Journals the sweep calibrations the derived worker has finished, writes calibration.json,

@@ -45,7 +45,8 @@ DerivedWorker::~DerivedWorker() {
     std::lock_guard lock(mutex_);
     stopping_ = true;
   }
-  changed_.notify_all();
+  rows_queued_.notify_all();
+  sweep_queued_.notify_all();
   rows_thread_.join();
   sweeps_thread_.join();
 }
@@ -55,7 +56,7 @@ void DerivedWorker::append_row(records::Reading reading) {
     std::lock_guard lock(mutex_);
     rows_.push_back(std::move(reading));
   }
-  changed_.notify_all();
+  rows_queued_.notify_one();
 }
 
 void DerivedWorker::calibrate(SweepCalibration sweep) {
@@ -63,7 +64,7 @@ void DerivedWorker::calibrate(SweepCalibration sweep) {
     std::lock_guard lock(mutex_);
     sweeps_.push_back(std::move(sweep));
   }
-  changed_.notify_all();
+  sweep_queued_.notify_one();
 }
 
 std::vector<SweepCalibration> DerivedWorker::take_finished() {
@@ -71,15 +72,10 @@ std::vector<SweepCalibration> DerivedWorker::take_finished() {
   return std::exchange(finished_, {});
 }
 
-void DerivedWorker::wait_for_rows() {
-  std::unique_lock lock(mutex_);
-  changed_.wait(lock, [&] { return rows_.empty() && !appending_; });
-}
-
 std::vector<SweepCalibration> DerivedWorker::drain() {
   std::unique_lock lock(mutex_);
-  changed_.wait(lock,
-                [&] { return rows_.empty() && !appending_ && sweeps_.empty() && !calibrating_; });
+  work_done_.wait(lock,
+                  [&] { return rows_.empty() && !appending_ && sweeps_.empty() && !calibrating_; });
   return std::exchange(finished_, {});
 }
 
@@ -92,24 +88,29 @@ std::optional<std::string> DerivedWorker::csv_error() const {
 void DerivedWorker::append_rows() {
   std::unique_lock lock(mutex_);
   for (;;) {
-    changed_.wait(lock, [&] { return stopping_ || !rows_.empty(); });
+    rows_queued_.wait(lock, [&] { return stopping_ || !rows_.empty(); });
     if (rows_.empty()) return;
-    const records::Reading reading = std::move(rows_.front());
-    rows_.pop_front();
+    const std::vector<records::Reading> rows(std::make_move_iterator(rows_.begin()),
+                                             std::make_move_iterator(rows_.end()));
+    rows_.clear();
     // After a failed append the file is rebuilt from the journal at the end; no more rows.
     const bool skip = csv_error_.has_value();
     appending_ = true;
     lock.unlock();
     std::optional<std::string> error;
     if (!skip) try {
-        readings_csv_->append(reading);
+        readings_csv_->append(rows);
       } catch (const std::exception& e) {
         error = e.what();
       }
     lock.lock();
     if (error && !csv_error_) csv_error_ = error;
     appending_ = false;
-    changed_.notify_all();
+    work_done_.notify_all();
+    if (stopping_) continue;
+    lock.unlock();
+    std::this_thread::sleep_for(rows_gather_time);
+    lock.lock();
   }
 }
 
@@ -123,7 +124,7 @@ void DerivedWorker::calibrate_sweeps() {
     ::setpriority(PRIO_PROCESS, static_cast<id_t>(::gettid()), 19);
   std::unique_lock lock(mutex_);
   for (;;) {
-    changed_.wait(lock, [&] { return stopping_ || !sweeps_.empty(); });
+    sweep_queued_.wait(lock, [&] { return stopping_ || !sweeps_.empty(); });
     if (sweeps_.empty()) return;
     SweepCalibration sweep = std::move(sweeps_.front());
     sweeps_.pop_front();
@@ -138,7 +139,7 @@ void DerivedWorker::calibrate_sweeps() {
     lock.lock();
     finished_.push_back(std::move(sweep));
     calibrating_ = false;
-    changed_.notify_all();
+    work_done_.notify_all();
   }
 }
 

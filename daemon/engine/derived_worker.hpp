@@ -1,10 +1,11 @@
 // The consumers of a run's records that need not hold the engine up: readings.csv's appends
-// (each row fdatasync'd, in order) and the calibration at each sweep's end, each on a thread of
-// its own (a row never waits behind a calibration's Monte Carlo). The engine journals a reading
+// (in order, fdatasync'd) and the calibration at each sweep's end, each on a thread of its own
+// (a row never waits behind a calibration's Monte Carlo). The engine journals a reading
 // (durable) and goes on to the next position; it takes the finished calibrations back between
 // positions and journals them itself (one journal writer).
 #pragma once
 
+#include <chrono>
 #include <condition_variable>
 #include <cstddef>
 #include <deque>
@@ -45,12 +46,18 @@ class DerivedWorker {
   DerivedWorker(const DerivedWorker&) = delete;
   DerivedWorker& operator=(const DerivedWorker&) = delete;
 
+  // After an append the rows thread lets this much time pass before it takes the next rows:
+  // the rows queued meanwhile (at --time-scale 0 some twenty) go in one write and one
+  // fdatasync, and append_row, finding the thread not waiting, wakes nothing. On a real bench
+  // positions are seconds apart: each row is appended and fdatasync'd on its own, at once.
+  static constexpr std::chrono::milliseconds rows_gather_time{20};
+
+  // Queued, not waited for: readings.csv follows the journal by at most rows_gather_time and
+  // the row under way (rebuilt from the journal on resume when a crash leaves it behind).
   void append_row(records::Reading reading);
   void calibrate(SweepCalibration sweep);
   // The calibrations finished so far (in the order asked), without waiting.
   std::vector<SweepCalibration> take_finished();
-  // Waits until every row queued is appended (a calibration under way is not waited for).
-  void wait_for_rows();
   // Waits until everything queued is done; then the calibrations not yet taken.
   std::vector<SweepCalibration> drain();
   // An append failed (the error of the first): readings.csv must be rebuilt from the journal.
@@ -63,7 +70,8 @@ class DerivedWorker {
   std::unique_ptr<ReadingsCsv> readings_csv_;
   const calibration::CalibrationOptions options_;
   mutable std::mutex mutex_;
-  std::condition_variable changed_;
+  // One for each waiter, so that a row queued wakes the rows thread alone.
+  std::condition_variable rows_queued_, sweep_queued_, work_done_;
   std::deque<records::Reading> rows_;
   std::deque<SweepCalibration> sweeps_;
   std::vector<SweepCalibration> finished_;

@@ -249,6 +249,21 @@ class HardwareBench final : public BenchIo {
 
   void prepare_moves(const std::vector<StageTarget>& targets) override {
     std::lock_guard io(io_mutex_);
+    prepare_moves_locked(targets);
+  }
+
+  std::vector<ChannelReading> measure(const std::vector<calibration::Axis>& channels) override {
+    std::lock_guard io(io_mutex_);
+    return measure_locked(channels, nullptr);
+  }
+
+  std::vector<ChannelReading> measure_preparing(const std::vector<calibration::Axis>& channels,
+                                                const std::vector<StageTarget>& next) override {
+    std::lock_guard io(io_mutex_);
+    return measure_locked(channels, &next);
+  }
+
+  void prepare_moves_locked(const std::vector<StageTarget>& targets) {
     for (auto& [name, slot] : stages_)
       if (slot.stage && std::none_of(targets.begin(), targets.end(),
                                      [&](const StageTarget& t) { return t.stage == name; }))
@@ -264,8 +279,9 @@ class HardwareBench final : public BenchIo {
     }
   }
 
-  std::vector<ChannelReading> measure(const std::vector<calibration::Axis>& channels) override {
-    std::lock_guard io(io_mutex_);
+  // With `next`, the moves are prepared once every READ? is sent (measure_preparing).
+  std::vector<ChannelReading> measure_locked(const std::vector<calibration::Axis>& channels,
+                                             const std::vector<StageTarget>* next) {
     std::vector<MeterSlot*> slots;
     std::vector<std::pair<calibration::Axis, bool>> read;  // (channel, reference) of each slot
     for (calibration::Axis c : channels) {
@@ -292,6 +308,7 @@ class HardwareBench final : public BenchIo {
         Meter34401A& m = *slots[started]->meter;
         guarded(m.name(), "READ?", [&] { m.start_measurement(); });
       }
+      if (next) prepare_moves_locked(*next);  // never throws: the move reports its errors
       std::vector<ChannelReading> readings;
       for (std::size_t i = 0; i < slots.size(); ++i) {
         Meter34401A& m = *slots[i]->meter;

@@ -119,10 +119,11 @@ ReadingsCsv::ReadingsCsv(std::filesystem::path path, const std::string& expected
   size_ = off_t(expected.size());
 }
 
-// Opened for each row: a row costs one open, write, fdatasync and close, whatever the run's
+// Opened for each append: rows cost one open, write, fdatasync and close, whatever the run's
 // length, and a file replaced behind the daemon's back is written where its name points.
-void ReadingsCsv::append(const records::Reading& reading) {
-  const std::string row = records::readings_csv_row(reading);
+void ReadingsCsv::append(std::span<const records::Reading> readings) {
+  std::string row;
+  for (const records::Reading& reading : readings) row += records::readings_csv_row(reading);
   const int fd = ::open(path_.c_str(), O_WRONLY | O_APPEND | O_CLOEXEC);
   const auto fail = [&](int error) {
     if (fd >= 0) {

@@ -29,8 +29,10 @@ class ReadingsCsv {
   // readings). A file that differs (a crash between the journal and the row, a hand edit, none
   // yet) is written anew (atomically) first.
   ReadingsCsv(std::filesystem::path path, const std::string& expected);
-  // Throws std::system_error naming the file; a row written in part is cut off again.
-  void append(const records::Reading& reading);
+  // The rows in one write and one fdatasync. Throws std::system_error naming the file; rows
+  // written in part are cut off again.
+  void append(std::span<const records::Reading> readings);
+  void append(const records::Reading& reading) { append(std::span(&reading, 1)); }
   const std::filesystem::path& path() const { return path_; }
 
  private:

@@ -24,10 +24,11 @@ TEST(EngineIoErrors, ARunFileThatCannotBeWrittenFailsTheRunAndTheJournalSaysSo) 
   EngineRun r("devfull");
   int measures = 0;
   r.io.hook = [&](const std::string& op, const std::string& instrument) {
-    // readings.csv becomes /dev/full: appending its next row fails with ENOSPC.
+    // readings.csv becomes /dev/full: appending its next row fails with ENOSPC. In one
+    // rename: the rows thread may be opening the file at this very moment.
     if (op == "measure" && instrument == "dmm-x" && ++measures == 5) {
-      fs::remove(r.dir / "readings.csv");
-      fs::create_symlink("/dev/full", r.dir / "readings.csv");
+      fs::create_symlink("/dev/full", r.dir / "readings.csv.full");
+      fs::rename(r.dir / "readings.csv.full", r.dir / "readings.csv");
     }
   };
   const RunSnapshot s = r.run();
@@ -40,9 +41,10 @@ TEST(EngineIoErrors, ARunFileThatCannotBeWrittenFailsTheRunAndTheJournalSaysSo) 
   EXPECT_EQ(records.back()["state"], "failed");
   EXPECT_EQ(state_from_journal(typed(records)), s.state);
   EXPECT_EQ(temporaries(r.dir), std::vector<std::string>{}) << "no stray temporary";
-  // The fifth row's failure is seen once the sixth reading is journaled (the engine waits for
-  // the previous row after a reading's journal record, issue 10): six readings, all kept.
-  EXPECT_EQ(r.records_of("reading").size(), 6u) << "the journaled readings stay";
+  // The fifth row's failure is seen a few positions later (the rows are appended off the
+  // engine's thread, never waited for, issue 10), at the latest at the run's end: every
+  // reading journaled until then stays.
+  EXPECT_GE(r.records_of("reading").size(), 5u) << "the journaled readings stay";
   // readings.csv is rebuilt from the journal at the end (streamed), a file again.
   EXPECT_FALSE(fs::is_symlink(r.dir / "readings.csv"));
   EXPECT_EQ(slurp(r.dir / "readings.csv"),

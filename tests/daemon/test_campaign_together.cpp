@@ -78,10 +78,11 @@ TEST(EngineTogether, TheStagesMoveAtOnceSettleOnceAndReachEveryPositionFromItsSi
   EXPECT_EQ(within, 105);
 }
 
-// issue 10: while the stages settle, the engine hands the bench the next move's first leg
+// issue 10: while the meters integrate at a position (BenchIo::measure_preparing), and while
+// the stages settle after a plain move, the engine hands the bench the next move's first leg
 // (BenchIo::prepare_moves), so that after the reading's journal record only the command is
 // left: every preparation is exactly the next move_together's stages and targets.
-TEST(EngineTogether, TheNextMoveIsPreparedWhileTheStagesSettle) {
+TEST(EngineTogether, TheNextMoveIsPreparedWhileTheMetersIntegrate) {
   EngineRun r("prepared", "paper-3axis.json");
   ASSERT_EQ(r.run().state, RunState::completed);
   const auto calls = r.io.calls();

@@ -398,6 +398,44 @@ TEST_F(HardwareBenchVsSim, APreparedMoveIsOneCommandAndARestartInBetweenIsRetrya
   EXPECT_NEAR(io_->move_together({{"sweep", 40.0}}).at(0), 40.0, 0.05);
 }
 
+// issue 10: at a position the next move is prepared while the meters integrate: every READ?
+// is sent before the drive's target is written, and every reply is read after it, so that the
+// preparation's request costs the position no round trip of its own; the move after it is
+// then the command alone.
+TEST_F(HardwareBenchVsSim, TheNextMoveIsPreparedWhileTheMetersIntegrate) {
+  io_->open();
+  io_->home("sweep");
+  io_->configure_meters(settings(), 2);
+  EXPECT_NEAR(io_->move("sweep", 20.0), 20.0, 0.05);
+  (void)log_->take();
+  const auto readings =
+      io_->measure_preparing({calbench::calibration::Axis::x, calbench::calibration::Axis::y,
+                              calbench::calibration::Axis::z},
+                             {{"sweep", 30.0}});
+  ASSERT_EQ(readings.size(), 3u);
+  for (const auto& r : readings) EXPECT_EQ(r.samples_v.size(), 2u) << r.meter;
+  std::vector<std::string> order;  // "dmm-x >", "sweep > unit 1 FC16 write 0x0000...", ...
+  for (const auto& e : log_->take())
+    if (e.direction != ci::WireDirection::event)
+      order.push_back(e.instrument + " " + char(e.direction) +
+                      (e.instrument == "sweep" ? " " + e.text : ""));
+  const auto at = [&](const std::string& line) {
+    return std::find(order.begin(), order.end(), line) - order.begin();
+  };
+  const auto target = at("sweep > unit 1 FC16 write 0x0000-0x0001 (target): 0x0000 0x7530");
+  ASSERT_LT(target, static_cast<long>(order.size())) << ::testing::PrintToString(order);
+  for (const std::string meter : {"dmm-x", "dmm-y", "dmm-z"}) {
+    EXPECT_LT(at(meter + " >"), target) << meter << ": " << ::testing::PrintToString(order);
+    EXPECT_GT(at(meter + " <"), target) << meter << ": " << ::testing::PrintToString(order);
+  }
+  EXPECT_NEAR(io_->move_together({{"sweep", 30.0}}).at(0), 30.0, 0.05);
+  std::vector<std::string> sent;
+  for (const auto& e : log_->take())
+    if (e.instrument == "sweep" && e.direction == ci::WireDirection::sent) sent.push_back(e.text);
+  ASSERT_FALSE(sent.empty());
+  EXPECT_EQ(sent[0], "unit 1 FC16 write 0x0008 (command): 0x0001");
+}
+
 // issue 9 §2: after a persistent fault the message kept only "... not connected".
 TEST_F(HardwareBenchVsSim, APersistentFaultKeepsTheFirstErrorAfterAFailedReconnect) {
   io_->open();
