@@ -51,8 +51,10 @@ class EventBus {
   // states, reading and progress) comes as one batch, and publish(), finding nobody waiting,
   // wakes no thread. A wake costs the engine some 25 us between two instrument exchanges on a
   // 2-core machine, and each woken subscriber takes a core from the engine and the simulator.
-  // Every event still reaches every subscriber, at most this much later.
-  static constexpr std::chrono::milliseconds gather_time{20};
+  // Every event still reaches every subscriber, at most this much later (5 ms: the end of a
+  // run reaches a client that follows it no later than the time a position's fdatasync takes,
+  // and at time scale 0 a batch still holds some 35 events).
+  static constexpr std::chrono::milliseconds gather_time{5};
 
   void publish(records::EventBody event);
   // A calibration event for a calibration already made as compact JSON text (null: none yet).

@@ -4,7 +4,8 @@
 // trapezoid profiles and in-position windows, one settle per move, the slowest meter's
 // integration with every meter integrating at once). Their ratio is what the engine, the
 // drivers and the protocols cost on top of physics; the daemon's wire log (microsecond
-// timestamps of every exchange) says where that goes.
+// timestamps of every exchange) says where that goes. CALBENCH_BENCH_KEEP=DIR keeps the run's
+// files and logs in DIR/campaign.
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -208,5 +209,15 @@ int main(int argc, char** argv) {
   std::printf("    integration   %8.2f s\n", limit.integration_s);
   std::printf("  ratio           %8.4f   (wall time / physical limit)\n", wall_s / limit.total_s);
   attribute(bench.data_dir() / "wire.log", config, sequence, scale, submitted_s, ended_s);
+  // CALBENCH_BENCH_KEEP=DIR keeps the run's directory, the wire log and the daemon's log
+  // (DIR/campaign): the journal's timestamps say what the run's end took.
+  if (const char* keep = std::getenv("CALBENCH_BENCH_KEEP")) {
+    const fs::path to = fs::path(keep) / "campaign";
+    fs::remove_all(to);
+    fs::create_directories(to.parent_path());
+    fs::copy(bench.run_dir(id), to, fs::copy_options::recursive);
+    for (const fs::path& log : {bench.data_dir() / "wire.log", bench.dir() / "daemon.log"})
+      if (fs::exists(log)) fs::copy_file(log, to / log.filename());
+  }
   return state == "completed" ? 0 : 1;
 }
