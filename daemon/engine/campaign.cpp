@@ -135,7 +135,10 @@ Campaign::Campaign(std::string id, std::filesystem::path run_dir, sequences::Seq
     // One pass over the journal: what was done, and readings.csv as it must be.
     JournalDerived derived = derive_from_journal(dir_ / "journal.jsonl");
     journaled_ = std::move(derived.summary);
-    *calibration_rows_ = std::move(derived.calibration_rows);
+    calibration_rows_->reserve(std::max(plan_.positions.size(), derived.calibration_rows.size()));
+    for (const calibration::Reading& row : derived.calibration_rows)
+      calibration_rows_->emplace_back(row);
+    derived.calibration_rows = {};
     expected_csv = std::move(derived.readings_csv);
     // Kept as text, like the sweeps' to come; the tree is let go.
     if (!journaled_.calibration.is_null())
@@ -678,12 +681,12 @@ void Campaign::add_calibration_row(const records::Reading& reading) {
   if (calibration_rows_->size() == calibration_rows_->capacity()) {
     // More rows than planned positions (never in a plan's run): a larger store; the sweeps
     // under way keep the old one alive.
-    auto larger = std::make_shared<std::vector<calibration::Reading>>();
+    auto larger = std::make_shared<std::vector<calibration::PackedReading>>();
     larger->reserve(std::max<std::size_t>(2 * calibration_rows_->capacity(), 64));
     larger->assign(calibration_rows_->begin(), calibration_rows_->end());
     calibration_rows_ = std::move(larger);
   }
-  calibration_rows_->push_back(records::calibration_row(reading, calibration_rows_->size() + 2));
+  calibration_rows_->emplace_back(records::calibration_row(reading, calibration_rows_->size() + 2));
 }
 
 void Campaign::check_derived_files() {

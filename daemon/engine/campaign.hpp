@@ -175,8 +175,10 @@ class Campaign {
   // readings.csv's rows as the calibration module reads them: the live calibration's input.
   // Reserved for the whole plan, so that appending never moves a row: the sweep calibrations
   // under way share it (each reads the rows before its own) instead of copying it.
-  std::shared_ptr<std::vector<calibration::Reading>> calibration_rows_ =
-      std::make_shared<std::vector<calibration::Reading>>();
+  // Packed: 104 bytes a row instead of 208 (0.34 MB less at 3240 positions, all of it at the
+  // last sweep's calibration, the daemon's peak).
+  std::shared_ptr<std::vector<calibration::PackedReading>> calibration_rows_ =
+      std::make_shared<std::vector<calibration::PackedReading>>();
   void add_calibration_row(const records::Reading& reading);
   // readings.csv's appends and the sweep calibrations, off the engine's thread.
   std::unique_ptr<DerivedWorker> derived_;

@@ -15,9 +15,9 @@ namespace calbench::daemon {
 std::shared_ptr<const std::string> calibrate_sweep(const SweepCalibration& sweep,
                                                    const calibration::CalibrationOptions& options,
                                                    std::string* why) {
-  const std::span<const calibration::Reading> rows =
+  const std::span<const calibration::PackedReading> rows =
       sweep.rows ? std::span(sweep.rows->data(), sweep.row_count)
-                 : std::span<const calibration::Reading>();
+                 : std::span<const calibration::PackedReading>();
   nlohmann::json partial = nlohmann::json::object();
   if (sweep.measured < sweep.planned)
     partial = {{"partial", true},

@@ -31,7 +31,7 @@ struct SweepCalibration {
   // Every row so far, in journal order: the first row_count of *rows. The engine goes on
   // appending after them (the store never moves them: campaign.cpp), so a sweep shares the
   // rows rather than copying them; they are let go once calibrated.
-  std::shared_ptr<const std::vector<calibration::Reading>> rows;
+  std::shared_ptr<const std::vector<calibration::PackedReading>> rows;
   std::size_t row_count = 0;
   std::size_t measured = 0, planned = 0;  // positions, for the partial mark
   // The result: the calibration JSON as compact text (partial marked), or null and why.

@@ -121,6 +121,10 @@ std::shared_ptr<const std::string> calibrate_rows_text(std::span<const calibrati
                                                        calibration::CalibrationOptions options,
                                                        const nlohmann::json& members,
                                                        std::string* why = nullptr);
+// The same of the engine's store of a run's rows (half the bytes a row).
+std::shared_ptr<const std::string> calibrate_rows_text(
+    std::span<const calibration::PackedReading> rows, calibration::CalibrationOptions options,
+    const nlohmann::json& members, std::string* why = nullptr);
 // The same from readings.csv text.
 std::optional<nlohmann::json> calibrate_readings_csv(const std::string& csv_text,
                                                      std::string* why = nullptr);

@@ -90,10 +90,10 @@ bool same(double a, double b) {
          (std::isnan(a) && std::isnan(b));
 }
 
-TEST(GroupPositions, GroupsAndPoolsAsTheMapIndexDidOnInterleavedRepeats) {
-  // 4000 rows over about 700 keys, repeats far apart and in any order: angle-keyed and
-  // force-keyed positions with the same numbers (distinct), 0.0 and -0.0 (one position), rows
-  // with no key (a position each), channels missing, sample means with and without scatter.
+// 4000 rows over about 700 keys, repeats far apart and in any order: angle-keyed and
+// force-keyed positions with the same numbers (distinct), 0.0 and -0.0 (one position), rows
+// with no key (a position each), channels missing, sample means with and without scatter.
+std::vector<Reading> interleaved_readings() {
   std::mt19937_64 random(17);
   const auto pick = [&](int n) { return int(random() % std::uint64_t(n)); };
   std::vector<Reading> readings;
@@ -117,11 +117,12 @@ TEST(GroupPositions, GroupsAndPoolsAsTheMapIndexDidOnInterleavedRepeats) {
     r.source_line = std::size_t(i + 2);
     readings.push_back(r);
   }
-  const std::vector<Position> expected = map_grouping(readings);
-  const std::vector<Position> got = group_positions(readings);
+  return readings;
+}
+
+void expect_same_positions(const std::vector<Position>& got,
+                           const std::vector<Position>& expected) {
   ASSERT_EQ(got.size(), expected.size());
-  EXPECT_GT(expected.size(), 500u);
-  EXPECT_LT(expected.size(), 2000u);
   for (std::size_t p = 0; p < got.size(); ++p) {
     EXPECT_EQ(got[p].axis_under_test, expected[p].axis_under_test) << p;
     EXPECT_EQ(got[p].angle_deg.has_value(), expected[p].angle_deg.has_value()) << p;
@@ -138,6 +139,51 @@ TEST(GroupPositions, GroupsAndPoolsAsTheMapIndexDidOnInterleavedRepeats) {
           << expected[p].channel[c].std_dev;
     }
   }
+}
+
+TEST(GroupPositions, GroupsAndPoolsAsTheMapIndexDidOnInterleavedRepeats) {
+  const std::vector<Reading> readings = interleaved_readings();
+  const std::vector<Position> expected = map_grouping(readings);
+  const std::vector<Position> got = group_positions(readings);
+  EXPECT_GT(expected.size(), 500u);
+  EXPECT_LT(expected.size(), 2000u);
+  expect_same_positions(got, expected);
+}
+
+// The daemon keeps a run's rows packed (issue 10, peak RSS): every value comes back bit for
+// bit (-0.0, the absent ones absent), the rows group as the readings do, in half the bytes.
+TEST(PackedReading, GivesEveryReadingBackBitForBitAndGroupsAsTheReadingsDo) {
+  const std::vector<Reading> readings = interleaved_readings();
+  std::vector<PackedReading> packed;
+  for (const Reading& r : readings) packed.emplace_back(r);
+  const auto same_optional = [](const std::optional<double>& a, const std::optional<double>& b) {
+    return a.has_value() == b.has_value() && (!a || same(*a, *b));
+  };
+  for (std::size_t i = 0; i < readings.size(); ++i) {
+    const Reading& r = readings[i];
+    const Reading back = packed[i].reading();
+    EXPECT_EQ(back.axis_under_test, r.axis_under_test) << i;
+    EXPECT_TRUE(same_optional(back.angle_deg, r.angle_deg)) << i;
+    EXPECT_EQ(back.specific_force_g.has_value(), r.specific_force_g.has_value()) << i;
+    if (back.specific_force_g && r.specific_force_g) {
+      for (std::size_t c = 0; c < 3; ++c) {
+        EXPECT_TRUE(same((*back.specific_force_g)[c], (*r.specific_force_g)[c])) << i;
+      }
+    }
+    for (std::size_t c = 0; c < 3; ++c) {
+      EXPECT_TRUE(same_optional(back.output[c], r.output[c])) << i << " " << c;
+      EXPECT_EQ(back.samples[c], r.samples[c]) << i << " " << c;
+      EXPECT_TRUE(same_optional(back.output_sd_v[c], r.output_sd_v[c])) << i << " " << c;
+    }
+    EXPECT_EQ(back.source_line, r.source_line) << i;
+  }
+  expect_same_positions(group_positions(packed), group_positions(readings));
+  EXPECT_LE(sizeof(PackedReading), sizeof(Reading) / 2);
+
+  Reading too_many;
+  too_many.output[0] = 1.0;
+  too_many.samples[0] = std::size_t(1) << 32;
+  EXPECT_THROW(PackedReading{too_many}, std::out_of_range);
 }
 
 TEST(CalibrateOrder, NormFailureIsListedLastAfterTheMatrixModel) {

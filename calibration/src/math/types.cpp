@@ -130,22 +130,22 @@ std::uint64_t hash_of(const Key& k) {
   return h;
 }
 
-}  // namespace
-
-std::vector<Position> group_positions(std::span<const Reading> readings) {
+// The rows reading_at(0..count-1), each a Reading or a reference to one.
+template <typename ReadingAt>
+std::vector<Position> group(std::size_t count, ReadingAt&& reading_at) {
   std::vector<Position> positions;
   // At most one position per row, and exactly one for the daemon's readings.csv (a row per
   // position): the vector the calibration keeps is allocated once, at its size, not doubled.
-  positions.reserve(readings.size());
+  positions.reserve(count);
   // The keyed positions by their key: open addressing over indices into `positions`, a key
   // compared with the position's own fields, so that the index costs a slot per row where a
   // std::map cost a tree node per position. At most half full.
   constexpr std::size_t empty = std::numeric_limits<std::size_t>::max();
-  std::vector<std::size_t> index(std::bit_ceil(std::max<std::size_t>(16, 2 * readings.size())),
-                                 empty);
+  std::vector<std::size_t> index(std::bit_ceil(std::max<std::size_t>(16, 2 * count)), empty);
   const std::size_t mask = index.size() - 1;
 
-  for (const Reading& r : readings) {
+  for (std::size_t row = 0; row < count; ++row) {
+    const Reading& r = reading_at(row);
     check_finite(r);
     const bool keyed = r.axis_under_test && (r.angle_deg || r.specific_force_g);
     std::size_t slot = positions.size();
@@ -172,6 +172,81 @@ std::vector<Position> group_positions(std::span<const Reading> readings) {
   // Rows repeating positions left capacity unused: give it back (a no-op at one row each).
   positions.shrink_to_fit();
   return positions;
+}
+
+}  // namespace
+
+std::vector<Position> group_positions(std::span<const Reading> readings) {
+  return group(readings.size(), [&](std::size_t i) -> const Reading& { return readings[i]; });
+}
+
+std::vector<Position> group_positions(std::span<const PackedReading> readings) {
+  return group(readings.size(), [&](std::size_t i) { return readings[i].reading(); });
+}
+
+namespace {
+
+enum Bit : std::uint16_t {
+  output_bit = 0,   // + channel
+  samples_bit = 3,  // + channel
+  sd_bit = 6,       // + channel
+  force_bit = 9,
+  angle_bit = 10,
+  axis_bit = 11,
+};
+
+std::uint32_t narrow(std::size_t value, const char* what) {
+  if (value > std::numeric_limits<std::uint32_t>::max())
+    throw std::out_of_range(std::string("PackedReading: ") + what + " " + std::to_string(value) +
+                            " does not fit in 32 bits");
+  return static_cast<std::uint32_t>(value);
+}
+
+}  // namespace
+
+PackedReading::PackedReading(const Reading& r) : source_line_(narrow(r.source_line, "line")) {
+  const auto set = [&](int bit) { present_ = std::uint16_t(present_ | (1u << bit)); };
+  for (std::size_t c = 0; c < 3; ++c) {
+    if (r.output[c]) {
+      output_[c] = *r.output[c];
+      set(output_bit + int(c));
+    }
+    if (r.samples[c]) {
+      samples_[c] = narrow(*r.samples[c], "sample count");
+      set(samples_bit + int(c));
+    }
+    if (r.output_sd_v[c]) {
+      output_sd_v_[c] = *r.output_sd_v[c];
+      set(sd_bit + int(c));
+    }
+  }
+  if (r.specific_force_g) {
+    specific_force_g_ = *r.specific_force_g;
+    set(force_bit);
+  }
+  if (r.angle_deg) {
+    angle_deg_ = *r.angle_deg;
+    set(angle_bit);
+  }
+  if (r.axis_under_test) {
+    axis_ = std::uint8_t(index_of(*r.axis_under_test));
+    set(axis_bit);
+  }
+}
+
+Reading PackedReading::reading() const {
+  const auto has = [&](int bit) { return (present_ >> bit) & 1u; };
+  Reading r;
+  for (std::size_t c = 0; c < 3; ++c) {
+    if (has(output_bit + int(c))) r.output[c] = output_[c];
+    if (has(samples_bit + int(c))) r.samples[c] = samples_[c];
+    if (has(sd_bit + int(c))) r.output_sd_v[c] = output_sd_v_[c];
+  }
+  if (has(force_bit)) r.specific_force_g = specific_force_g_;
+  if (has(angle_bit)) r.angle_deg = angle_deg_;
+  if (has(axis_bit)) r.axis_under_test = static_cast<Axis>(axis_);
+  r.source_line = source_line_;
+  return r;
 }
 
 }  // namespace calbench::calibration

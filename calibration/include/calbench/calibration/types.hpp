@@ -4,6 +4,7 @@
 
 #include <array>
 #include <cstddef>
+#include <cstdint>
 #include <limits>
 #include <optional>
 #include <span>
@@ -81,5 +82,27 @@ struct Position {
 // samples of 0, and for a standard deviation that is negative, not finite, without its output
 // or with fewer than 2 samples, naming the line.
 std::vector<Position> group_positions(std::span<const Reading> readings);
+
+// A Reading in 104 bytes instead of 208, for a store that holds every row of a run (the
+// daemon's, shared with the calibration of each sweep's end): the same values, bit for bit,
+// which of them are present in a bit set, the counts in 32 bits (a count or a line that does
+// not fit is refused: std::out_of_range). reading() gives the Reading back.
+class PackedReading {
+ public:
+  PackedReading() = default;
+  explicit PackedReading(const Reading& reading);
+  Reading reading() const;
+
+ private:
+  std::array<double, 3> output_{}, output_sd_v_{}, specific_force_g_{};
+  double angle_deg_ = 0;
+  std::array<std::uint32_t, 3> samples_{};
+  std::uint32_t source_line_ = 0;
+  std::uint16_t present_ = 0;  // bits: output 0-2, samples 3-5, sd 6-8, force 9, angle 10, axis 11
+  std::uint8_t axis_ = 0;
+};
+
+// group_positions of the rows the packed readings hold, without unpacking them all at once.
+std::vector<Position> group_positions(std::span<const PackedReading> readings);
 
 }  // namespace calbench::calibration
