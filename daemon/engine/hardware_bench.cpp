@@ -263,74 +263,6 @@ class HardwareBench final : public BenchIo {
     return measure_locked(channels, &next);
   }
 
-  void prepare_moves_locked(const std::vector<StageTarget>& targets) {
-    for (auto& [name, slot] : stages_)
-      if (slot.stage && std::none_of(targets.begin(), targets.end(),
-                                     [&](const StageTarget& t) { return t.stage == name; }))
-        slot.stage->forget_prepared_move();
-    for (const StageTarget& t : targets) {
-      const auto it = stages_.find(t.stage);
-      if (it == stages_.end() || !it->second.stage) continue;
-      try {
-        it->second.stage->prepare_move(t.target_deg);
-      } catch (const std::exception&) {
-        // Only requests saved: the move itself checks, writes and reports this again.
-      }
-    }
-  }
-
-  // With `next`, the moves are prepared once every READ? is sent (measure_preparing).
-  std::vector<ChannelReading> measure_locked(const std::vector<calibration::Axis>& channels,
-                                             const std::vector<StageTarget>* next) {
-    std::vector<MeterSlot*> slots;
-    std::vector<std::pair<calibration::Axis, bool>> read;  // (channel, reference) of each slot
-    for (calibration::Axis c : channels) {
-      const auto it = meters_.find({c, false});
-      if (it == meters_.end()) {
-        const std::string channel = std::string("u_") + char(std::tolower(calibration::name_of(c)));
-        throw BenchFault("no meter reads channel " + channel, channel, "READ?", false);
-      }
-      slots.push_back(&it->second);
-      read.emplace_back(c, false);
-    }
-    // A channel's single-sensor reference (metrology: the noise gain) integrates with it.
-    for (calibration::Axis c : channels)
-      if (const auto it = meters_.find({c, true}); it != meters_.end()) {
-        slots.push_back(&it->second);
-        read.emplace_back(c, true);
-      }
-    // A meter whose link was closed by an earlier error is reopened and configured first.
-    for (MeterSlot* s : slots) ready_meter(*s);
-    // READ? to all, then each reply: the meters of one position integrate together.
-    std::size_t started = 0;
-    try {
-      for (; started < slots.size(); ++started) {
-        Meter34401A& m = *slots[started]->meter;
-        guarded(m.name(), "READ?", [&] { m.start_measurement(); });
-      }
-      if (next) prepare_moves_locked(*next);  // never throws: the move reports its errors
-      std::vector<ChannelReading> readings;
-      for (std::size_t i = 0; i < slots.size(); ++i) {
-        Meter34401A& m = *slots[i]->meter;
-        const Measurement r = guarded(m.name(), "READ?", [&] { return m.finish_measurement(); });
-        readings.push_back(
-            {read[i].first, m.name(), r.valid_values_v(), r.overload_count(), read[i].second});
-      }
-      return readings;
-    } catch (...) {
-      // No meter is left with a reply due: the next measurement starts clean.
-      for (std::size_t i = 0; i < started; ++i) {
-        Meter34401A& m = *slots[i]->meter;
-        if (!m.measurement_started()) continue;
-        try {
-          m.abort_measurement();
-        } catch (const std::exception&) {
-        }
-      }
-      throw;
-    }
-  }
-
   void recover(const std::string& instrument) override {
     std::lock_guard io(io_mutex_);
     for (auto& [channel, slot] : meters_) {
@@ -430,6 +362,74 @@ class HardwareBench final : public BenchIo {
   }
 
  private:
+  void prepare_moves_locked(const std::vector<StageTarget>& targets) {
+    for (auto& [name, slot] : stages_)
+      if (slot.stage && std::none_of(targets.begin(), targets.end(),
+                                     [&](const StageTarget& t) { return t.stage == name; }))
+        slot.stage->forget_prepared_move();
+    for (const StageTarget& t : targets) {
+      const auto it = stages_.find(t.stage);
+      if (it == stages_.end() || !it->second.stage) continue;
+      try {
+        it->second.stage->prepare_move(t.target_deg);
+      } catch (const std::exception&) {
+        // Only requests saved: the move itself checks, writes and reports this again.
+      }
+    }
+  }
+
+  // With `next`, the moves are prepared once every READ? is sent (measure_preparing).
+  std::vector<ChannelReading> measure_locked(const std::vector<calibration::Axis>& channels,
+                                             const std::vector<StageTarget>* next) {
+    std::vector<MeterSlot*> slots;
+    std::vector<std::pair<calibration::Axis, bool>> read;  // (channel, reference) of each slot
+    for (calibration::Axis c : channels) {
+      const auto it = meters_.find({c, false});
+      if (it == meters_.end()) {
+        const std::string channel = std::string("u_") + char(std::tolower(calibration::name_of(c)));
+        throw BenchFault("no meter reads channel " + channel, channel, "READ?", false);
+      }
+      slots.push_back(&it->second);
+      read.emplace_back(c, false);
+    }
+    // A channel's single-sensor reference (metrology: the noise gain) integrates with it.
+    for (calibration::Axis c : channels)
+      if (const auto it = meters_.find({c, true}); it != meters_.end()) {
+        slots.push_back(&it->second);
+        read.emplace_back(c, true);
+      }
+    // A meter whose link was closed by an earlier error is reopened and configured first.
+    for (MeterSlot* s : slots) ready_meter(*s);
+    // READ? to all, then each reply: the meters of one position integrate together.
+    std::size_t started = 0;
+    try {
+      for (; started < slots.size(); ++started) {
+        Meter34401A& m = *slots[started]->meter;
+        guarded(m.name(), "READ?", [&] { m.start_measurement(); });
+      }
+      if (next) prepare_moves_locked(*next);  // never throws: the move reports its errors
+      std::vector<ChannelReading> readings;
+      for (std::size_t i = 0; i < slots.size(); ++i) {
+        Meter34401A& m = *slots[i]->meter;
+        const Measurement r = guarded(m.name(), "READ?", [&] { return m.finish_measurement(); });
+        readings.push_back(
+            {read[i].first, m.name(), r.valid_values_v(), r.overload_count(), read[i].second});
+      }
+      return readings;
+    } catch (...) {
+      // No meter is left with a reply due: the next measurement starts clean.
+      for (std::size_t i = 0; i < started; ++i) {
+        Meter34401A& m = *slots[i]->meter;
+        if (!m.measurement_started()) continue;
+        try {
+          m.abort_measurement();
+        } catch (const std::exception&) {
+        }
+      }
+      throw;
+    }
+  }
+
   struct StageSlot {
     StageConfig config;
     std::unique_ptr<ModbusStage> stage;
