@@ -114,7 +114,8 @@ TEST(CliBench, ABenchWithoutItsInstrumentsIsNotReadyAndSaysWhichExitThree) {
   for (int k = 0; k < 15; ++k) {
     std::this_thread::sleep_for(1100ms);
     r = calbench_cli("bench" + client_flags(bench));
-    if (r.out.find("HEWLETT-PACKARD") == std::string::npos && every_instrument_down(r.out)) break;
+    // (A meter's last identity stays beside its "no": the break waits on the connections.)
+    if (every_instrument_down(r.out)) break;
   }
   EXPECT_EQ(r.exit_code, 3) << r.all();
   EXPECT_EQ(row_of(r.out, "dmm-x").at(3), "no") << r.out;
