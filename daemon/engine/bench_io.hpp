@@ -126,12 +126,13 @@ class BenchIo {
     return move_together(targets);
   }
   // The next move's first leg, handed to the drives ahead of it (the engine calls it as the
-  // stages begin to settle after a move, and while the meters integrate at a position, through
-  // measure_preparing): each drive's state is checked and its target written, nothing moves, so
+  // stages begin to settle after a plain move, a step's or the park's, and, through
+  // measure_preparing, while the meters integrate at a position): each drive's state is
+  // checked and its target written, nothing moves, so
   // that move_together() to the same targets only commands the motion (one request after the
   // reading is journaled instead of three). Anything else a drive is asked in between makes its
   // move start afresh; an empty list forgets every preparation (a pause). Errors are not reported
-  // here: the move checks, writes and reports again. Default: nothing.
+  // here (it never throws): the move checks, writes and reports again. Default: nothing.
   virtual void prepare_moves(const std::vector<StageTarget>& targets) { (void)targets; }
   // All meters of the channels integrate at once: READ? is sent to every meter (each has its
   // own link), then each reply is read. A lost trigger is detected by the protocol (no reply

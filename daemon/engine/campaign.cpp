@@ -576,8 +576,9 @@ void Campaign::move_stages(const StageTargets& targets, const PlannedPosition* p
   set_state(RunState::moving);  // a recovery may have homed in between
   for (const PlannedTarget& t : todo) commanded_deg_[stage_name(bench_, t.stage)] = t.deg;
   set_state(RunState::settling);
-  if (!p) io_.prepare_moves(next_first_leg());  // a position's: while its meters integrate
-  // The settle counts from the arrival: the preparation's requests fall within it.
+  // After a plain move the next one is prepared now, within the settle (which counts from the
+  // arrival); after a position's, while its meters integrate (measure_preparing).
+  if (!p) io_.prepare_moves(next_first_leg());
   interruptible_wait(
       settle_s * bench_.time_scale.value_or(1.0) -
       std::chrono::duration<double>(std::chrono::steady_clock::now() - arrived_at).count());

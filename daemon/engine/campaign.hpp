@@ -118,7 +118,7 @@ class Campaign {
   void move_stages(const StageTargets& targets, const PlannedPosition* position);
   // The stages of `targets` that must move (not already at the very target commanded).
   StageTargets moves_needed(const StageTargets& targets) const;
-  // Hands the next action's first leg to the bench ahead of its move (BenchIo::prepare_moves).
+  // The next action's first leg, for the bench to prepare ahead of the move (prepare_moves).
   std::vector<StageTarget> next_first_leg() const;
   void home_stage(const std::string& stage, const PlannedPosition* position);
   void complete_sweeps_up_to(std::size_t position);

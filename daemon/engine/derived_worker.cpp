@@ -53,7 +53,8 @@ DerivedWorker::~DerivedWorker() {
 
 void DerivedWorker::append_row(records::Reading reading) {
   {
-    std::lock_guard lock(mutex_);
+    std::unique_lock lock(mutex_);
+    work_done_.wait(lock, [&] { return rows_.size() < max_rows_queued; });
     rows_.push_back(std::move(reading));
   }
   rows_queued_.notify_one();

@@ -52,8 +52,15 @@ class DerivedWorker {
   // positions are seconds apart: each row is appended and fdatasync'd on its own, at once.
   static constexpr std::chrono::milliseconds rows_gather_time{20};
 
-  // Queued, not waited for: readings.csv follows the journal by at most rows_gather_time and
-  // the row under way (rebuilt from the journal on resume when a crash leaves it behind).
+  // Rows queued and not yet taken by the rows thread, at most: append_row waits beyond it, so
+  // that a disk that stalls holds the engine back instead of the rows growing in memory. At
+  // --time-scale 0 a batch holds some twenty rows; a real bench never comes near it.
+  static constexpr std::size_t max_rows_queued = 1024;
+
+  // Queued, not waited for (unless max_rows_queued are): readings.csv follows the journal by
+  // at most the rows journaled within rows_gather_time and those of the batch being written
+  // and fdatasync'd; a crash leaves it that far behind, and resume rebuilds it from the
+  // journal. A failed append is seen by the engine a few positions later (csv_error).
   void append_row(records::Reading reading);
   void calibrate(SweepCalibration sweep);
   // The calibrations finished so far (in the order asked), without waiting.

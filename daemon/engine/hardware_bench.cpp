@@ -362,7 +362,9 @@ class HardwareBench final : public BenchIo {
   }
 
  private:
-  void prepare_moves_locked(const std::vector<StageTarget>& targets) {
+  // Never throws, whatever a drive answers: it runs between a position's READ? and their
+  // replies, and a preparation only saves requests (the move checks, writes and reports again).
+  void prepare_moves_locked(const std::vector<StageTarget>& targets) noexcept {
     for (auto& [name, slot] : stages_)
       if (slot.stage && std::none_of(targets.begin(), targets.end(),
                                      [&](const StageTarget& t) { return t.stage == name; }))
@@ -372,8 +374,8 @@ class HardwareBench final : public BenchIo {
       if (it == stages_.end() || !it->second.stage) continue;
       try {
         it->second.stage->prepare_move(t.target_deg);
-      } catch (const std::exception&) {
-        // Only requests saved: the move itself checks, writes and reports this again.
+      } catch (...) {
+        it->second.stage->forget_prepared_move();
       }
     }
   }
@@ -407,7 +409,7 @@ class HardwareBench final : public BenchIo {
         Meter34401A& m = *slots[started]->meter;
         guarded(m.name(), "READ?", [&] { m.start_measurement(); });
       }
-      if (next) prepare_moves_locked(*next);  // never throws: the move reports its errors
+      if (next) prepare_moves_locked(*next);
       std::vector<ChannelReading> readings;
       for (std::size_t i = 0; i < slots.size(); ++i) {
         Meter34401A& m = *slots[i]->meter;

@@ -21,8 +21,8 @@
 
 namespace calbench::daemon {
 
-// readings.csv of a run, appended one row per position, each row durable (fdatasync) before
-// append() returns; never rebuilt while the run goes on.
+// readings.csv of a run, one row per position, appended in batches (one write and one fdatasync
+// per append()), each batch durable before append() returns; never rebuilt while the run goes on.
 class ReadingsCsv {
  public:
   // `expected`: the file as the journal says it must be (readings_csv_text of the journal's

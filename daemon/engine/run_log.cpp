@@ -298,7 +298,8 @@ void EventSubscriber::stop() {
 void EventSubscriber::loop() {
   using namespace std::chrono_literals;
   for (;;) {
-    // Bounded waits so that stop() is seen without an event; the bus wakes it for each event.
+    // Bounded waits so that stop() is seen without an event; the bus wakes it once per batch
+    // (it sleeps EventBus::gather_time after each, so a batch holds what came in meanwhile).
     const bool last_round = stopping_;
     const auto wait = last_round ? 0ms : 200ms;
     const auto t0 = std::chrono::steady_clock::now();

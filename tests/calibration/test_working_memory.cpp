@@ -184,6 +184,16 @@ TEST(PackedReading, GivesEveryReadingBackBitForBitAndGroupsAsTheReadingsDo) {
   too_many.output[0] = 1.0;
   too_many.samples[0] = std::size_t(1) << 32;
   EXPECT_THROW(PackedReading{too_many}, std::out_of_range);
+  // The widest that fits comes back whole; one more does not fit, for counts and lines alike.
+  Reading widest = too_many;
+  widest.samples[0] = UINT32_MAX;
+  widest.source_line = UINT32_MAX;
+  const Reading widest_back = PackedReading(widest).reading();
+  EXPECT_EQ(widest_back.samples[0], std::size_t(UINT32_MAX));
+  EXPECT_EQ(widest_back.source_line, std::size_t(UINT32_MAX));
+  Reading far_line = widest;
+  far_line.source_line = std::size_t(1) << 32;
+  EXPECT_THROW(PackedReading{far_line}, std::out_of_range);
 }
 
 TEST(CalibrateOrder, NormFailureIsListedLastAfterTheMatrixModel) {

@@ -81,7 +81,10 @@ TEST(EngineTogether, TheStagesMoveAtOnceSettleOnceAndReachEveryPositionFromItsSi
 // issue 10: while the meters integrate at a position (BenchIo::measure_preparing), and while
 // the stages settle after a plain move, the engine hands the bench the next move's first leg
 // (BenchIo::prepare_moves), so that after the reading's journal record only the command is
-// left: every preparation is exactly the next move_together's stages and targets.
+// left: every preparation is exactly the next move_together's stages and targets. FakeBench
+// keeps BenchIo's default measure_preparing (prepare, then measure), so this checks what is
+// prepared and when; the order on the wire (every READ? sent, the target written, then the
+// replies) is checked against the simulator: HardwareBenchVsSim.TheNextMoveIsPreparedWhile...
 TEST(EngineTogether, TheNextMoveIsPreparedWhileTheMetersIntegrate) {
   EngineRun r("prepared", "paper-3axis.json");
   ASSERT_EQ(r.run().state, RunState::completed);
@@ -101,11 +104,13 @@ TEST(EngineTogether, TheNextMoveIsPreparedWhileTheMetersIntegrate) {
       moved.emplace_back(calls[j].instrument, calls[j].target_deg);
     for (const StageTarget& t : targets) wanted.emplace_back(t.stage, t.target_deg);
     EXPECT_EQ(moved, wanted) << "preparation " << matched + empty;
-    // Nothing measured in between: the preparation is for the move after this position.
+    // No homing in between (it would make the move start afresh): the preparation is the
+    // one the move after it uses.
     for (std::size_t j = before; j < k; ++j) EXPECT_NE(calls[j].op, "home");
     ++matched;
   }
-  // After every settle but the park's (nothing moves after it): 108 positions, one a move.
+  // One at each of the 108 positions (the last one prepares the park), and the park's settle
+  // prepares nothing: nothing moves after it.
   EXPECT_EQ(matched, 108u);
   EXPECT_EQ(empty, 1u);
 }

@@ -1,13 +1,17 @@
-// The derived worker's threads (daemon/engine/derived_worker.*): the sweep calibrations run
-// under SCHED_IDLE, so that their Monte Carlo only takes a core the engine and the
-// instruments' replies leave free (bench_engine's last tenth against its first).
+// The derived worker (daemon/engine/derived_worker.*): readings.csv appended off the engine's
+// thread in batches, a failed append kept and the rows after it not written, a bounded queue;
+// the sweep calibrations run under SCHED_IDLE, so that their Monte Carlo only takes a core the
+// engine and the instruments' replies leave free (bench_engine's last tenth against its first).
+#include <fcntl.h>
 #include <gtest/gtest.h>
 #include <sched.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <chrono>
 #include <filesystem>
 #include <fstream>
+#include <future>
 #include <sstream>
 #include <thread>
 
@@ -58,6 +62,127 @@ TEST(DerivedWorker, TheCalibrationThreadRunsOnlyOnAnIdleCoreAndTheRowsThreadAsUs
     EXPECT_TRUE(worker.drain().empty());
   }
   fs::remove_all(dir);
+}
+
+std::string slurp(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+}
+
+// A reading whose row tells it apart from every other: its position and time in the file.
+records::Reading reading_at(std::size_t position) {
+  records::Reading r;
+  r.step = 1;
+  r.position = position;
+  r.axis = calibration::Axis::x;
+  r.angle_deg = double(position % 36) * 10.0;
+  r.commanded_deg.sweep_deg = *r.angle_deg + 90.0;
+  r.measured_deg.sweep_deg = r.commanded_deg.sweep_deg + 0.001;
+  r.channels[0] = records::ChannelSamples{"dmm-x", {8.58 + 1e-6 * double(position), 8.581}, 0};
+  r.time_s = 0.5 * double(position);
+  return r;
+}
+
+class DerivedWorkerRows : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = fs::temp_directory_path() /
+           ("calbench-derived-worker-" + std::to_string(::getpid()) + "-" +
+            ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+  // `path` is replaced by `by` in one rename: the rows thread may be opening it at this moment.
+  void replace(const fs::path& path, const fs::path& by) { fs::rename(by, path); }
+  fs::path dir_;
+};
+
+TEST_F(DerivedWorkerRows, RowsQueuedTogetherAreAppendedInTheirOrderAndDrainWaitsForThem) {
+  const fs::path csv = dir_ / "readings.csv";
+  std::vector<records::Reading> rows;
+  for (std::size_t i = 0; i < 300; ++i) rows.push_back(reading_at(i));
+  {
+    DerivedWorker worker(std::make_unique<ReadingsCsv>(csv, readings_csv_text({})),
+                         calibration::CalibrationOptions{});
+    for (const records::Reading& r : rows) worker.append_row(r);
+    EXPECT_TRUE(worker.drain().empty());
+    EXPECT_EQ(worker.csv_error(), std::nullopt);
+    // Drained: every row is in the file, in the order queued, before the worker is gone.
+    EXPECT_EQ(slurp(csv), readings_csv_text(rows));
+    worker.append_row(reading_at(300));
+    rows.push_back(reading_at(300));
+  }
+  EXPECT_EQ(slurp(csv), readings_csv_text(rows)) << "the destructor finishes the queue";
+}
+
+TEST_F(DerivedWorkerRows, AFailedAppendIsKeptAndNoRowIsWrittenAfterIt) {
+  const fs::path csv = dir_ / "readings.csv";
+  DerivedWorker worker(std::make_unique<ReadingsCsv>(csv, readings_csv_text({})),
+                       calibration::CalibrationOptions{});
+  worker.append_row(reading_at(0));
+  worker.drain();
+  const std::string before = readings_csv_text(std::vector{reading_at(0)});
+  ASSERT_EQ(slurp(csv), before);
+
+  fs::create_symlink("/dev/full", dir_ / "full");
+  replace(csv, dir_ / "full");
+  worker.append_row(reading_at(1));
+  worker.drain();
+  const std::optional<std::string> error = worker.csv_error();
+  ASSERT_TRUE(error.has_value()) << "ENOSPC must be kept";
+  EXPECT_NE(error->find(csv.string()), std::string::npos) << *error;
+  EXPECT_NE(error->find("No space left on device"), std::string::npos) << *error;
+
+  // The disk has room again, but the file is already behind the journal: the engine rebuilds
+  // it from the journal; the worker writes nothing more, and keeps the first error.
+  { std::ofstream(dir_ / "again") << before; }
+  replace(csv, dir_ / "again");
+  worker.append_row(reading_at(2));
+  worker.append_row(reading_at(3));
+  worker.drain();
+  EXPECT_EQ(slurp(csv), before);
+  EXPECT_EQ(worker.csv_error(), error);
+}
+
+// readings.csv becomes a FIFO nobody reads: the rows thread blocks in open() as on a stalled
+// disk. The engine may queue max_rows_queued rows beyond the batch under way, no more.
+TEST_F(DerivedWorkerRows, AStalledFileHoldsTheEngineBackOnceTheQueueIsFull) {
+  const fs::path csv = dir_ / "readings.csv";
+  DerivedWorker worker(std::make_unique<ReadingsCsv>(csv, readings_csv_text({})),
+                       calibration::CalibrationOptions{});
+  ASSERT_EQ(::mkfifo((dir_ / "fifo").c_str(), 0600), 0);
+  replace(csv, dir_ / "fifo");
+  worker.append_row(reading_at(0));  // the batch under way, its open() blocked
+  std::vector<records::Reading> rows{reading_at(0)};
+  // Until the rows thread has taken the first row, the queue holds it: wait for that.
+  std::this_thread::sleep_for(DerivedWorker::rows_gather_time * 5);
+  for (std::size_t i = 1; i <= DerivedWorker::max_rows_queued; ++i) {
+    worker.append_row(reading_at(i));  // returns at once: the queue has room
+    rows.push_back(reading_at(i));
+  }
+  auto one_more = std::async(std::launch::async, [&] {
+    worker.append_row(reading_at(DerivedWorker::max_rows_queued + 1));
+  });
+  EXPECT_EQ(one_more.wait_for(300ms), std::future_status::timeout)
+      << "append_row returned with " << DerivedWorker::max_rows_queued << " rows queued";
+  rows.push_back(reading_at(DerivedWorker::max_rows_queued + 1));
+
+  // A reader: each batch's open/write/close reaches it; the queue drains, append_row returns.
+  const std::string header = readings_csv_text({});
+  const std::string wanted = readings_csv_text(rows).substr(header.size());
+  std::string got;
+  while (got.size() < wanted.size()) {
+    const int fd = ::open(csv.c_str(), O_RDONLY | O_CLOEXEC);
+    ASSERT_GE(fd, 0);
+    char buffer[65536];
+    for (ssize_t n; (n = ::read(fd, buffer, sizeof buffer)) > 0;) got.append(buffer, size_t(n));
+    ::close(fd);
+  }
+  EXPECT_EQ(one_more.wait_for(10s), std::future_status::ready);
+  worker.drain();
+  EXPECT_EQ(got, wanted) << "every row, in order, none twice";
+  EXPECT_EQ(worker.csv_error(), std::nullopt);
 }
 
 }  // namespace

@@ -424,7 +424,11 @@ TEST_F(HardwareBenchVsSim, TheNextMoveIsPreparedWhileTheMetersIntegrate) {
   };
   const auto target = at("sweep > unit 1 FC16 write 0x0000-0x0001 (target): 0x0000 0x7530");
   ASSERT_LT(target, static_cast<long>(order.size())) << ::testing::PrintToString(order);
+  const auto size = static_cast<long>(order.size());
   for (const std::string meter : {"dmm-x", "dmm-y", "dmm-z"}) {
+    // Both present first: a line missing would sit "after" everything.
+    ASSERT_LT(at(meter + " >"), size) << meter << ": " << ::testing::PrintToString(order);
+    ASSERT_LT(at(meter + " <"), size) << meter << ": " << ::testing::PrintToString(order);
     EXPECT_LT(at(meter + " >"), target) << meter << ": " << ::testing::PrintToString(order);
     EXPECT_GT(at(meter + " <"), target) << meter << ": " << ::testing::PrintToString(order);
   }

@@ -110,12 +110,13 @@ class ModbusStage {
   // after a miss. Both throw what move_to() throws, and log as it does.
   MoveProgress start_move(double target_deg);
   std::optional<MoveResult> poll_move(MoveProgress& progress);
-  // The first half of a move ahead of it (while the stage settles at its present position):
-  // the same checks as start_move(), and the target (and the speed and acceleration where
-  // the drive does not hold them) written, but no command: the drive stays where it is. A
-  // start_move() or move_to() to the same target with the same motion settings then only
-  // commands it (one request). Any other operation of this driver in between (home, stop,
-  // reset_alarm, reconnect, write_motion, another target) makes the move start afresh. A
+  // The first half of a move ahead of it (while the stage settles at its present position, or
+  // while the meters integrate there): the same checks as start_move(), and the target (and
+  // the speed and acceleration where the drive does not hold them) written, but no command:
+  // the drive stays where it is. A start_move() or move_to() to the same target with the same
+  // motion settings then only commands it (one request). Any other operation of this driver
+  // in between (home, stop, reset_alarm, reconnect, write_motion, another target) makes the
+  // move start afresh. A
   // profile that starts its moves by the block's trigger (oriental-az) writes nothing here.
   // Throws what start_move() throws before its command.
   void prepare_move(double target_deg);
