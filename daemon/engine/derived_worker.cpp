@@ -85,6 +85,11 @@ std::optional<std::string> DerivedWorker::csv_error() const {
   return csv_error_;
 }
 
+std::size_t DerivedWorker::rows_waiting() const {
+  std::lock_guard lock(mutex_);
+  return rows_.size();
+}
+
 // Stopping finishes the queues first: every journaled reading gets its row.
 void DerivedWorker::append_rows() {
   std::unique_lock lock(mutex_);

@@ -69,6 +69,8 @@ class DerivedWorker {
   std::vector<SweepCalibration> drain();
   // An append failed (the error of the first): readings.csv must be rebuilt from the journal.
   std::optional<std::string> csv_error() const;
+  // Rows queued that the rows thread has not taken yet (not those of the batch under way).
+  std::size_t rows_waiting() const;
 
  private:
   void append_rows();

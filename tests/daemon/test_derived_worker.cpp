@@ -156,11 +156,13 @@ TEST_F(DerivedWorkerRows, AStalledFileHoldsTheEngineBackOnceTheQueueIsFull) {
   worker.append_row(reading_at(0));  // the batch under way, its open() blocked
   std::vector<records::Reading> rows{reading_at(0)};
   // Until the rows thread has taken the first row, the queue holds it: wait for that.
-  std::this_thread::sleep_for(DerivedWorker::rows_gather_time * 5);
+  for (int k = 0; k < 10000 && worker.rows_waiting() > 0; ++k) std::this_thread::sleep_for(1ms);
+  ASSERT_EQ(worker.rows_waiting(), 0u);
   for (std::size_t i = 1; i <= DerivedWorker::max_rows_queued; ++i) {
     worker.append_row(reading_at(i));  // returns at once: the queue has room
     rows.push_back(reading_at(i));
   }
+  EXPECT_EQ(worker.rows_waiting(), DerivedWorker::max_rows_queued);
   auto one_more = std::async(std::launch::async, [&] {
     worker.append_row(reading_at(DerivedWorker::max_rows_queued + 1));
   });
