@@ -128,11 +128,11 @@ class BenchIo {
   // The next move's first leg, handed to the drives ahead of it (the engine calls it as the
   // stages begin to settle after a plain move, a step's or the park's, and, through
   // measure_preparing, while the meters integrate at a position): each drive's state is
-  // checked and its target written, nothing moves, so
-  // that move_together() to the same targets only commands the motion (one request after the
-  // reading is journaled instead of three). Anything else a drive is asked in between makes its
-  // move start afresh; an empty list forgets every preparation (a pause). Errors are not reported
-  // here (it never throws): the move checks, writes and reports again. Default: nothing.
+  // checked and its target written, nothing moves, so that move_together() to the same targets
+  // only commands the motion (one request after the reading is journaled instead of three).
+  // Anything else a drive is asked in between makes its move start afresh; an empty list
+  // forgets every preparation (a pause). Errors are not reported here (it never throws): the
+  // move checks, writes and reports again. Default: nothing.
   virtual void prepare_moves(const std::vector<StageTarget>& targets) { (void)targets; }
   // All meters of the channels integrate at once: READ? is sent to every meter (each has its
   // own link), then each reply is read. A lost trigger is detected by the protocol (no reply

@@ -116,9 +116,8 @@ class ModbusStage {
   // the drive stays where it is. A start_move() or move_to() to the same target with the same
   // motion settings then only commands it (one request). Any other operation of this driver
   // in between (home, stop, reset_alarm, reconnect, write_motion, another target) makes the
-  // move start afresh. A
-  // profile that starts its moves by the block's trigger (oriental-az) writes nothing here.
-  // Throws what start_move() throws before its command.
+  // move start afresh. A profile that starts its moves by the block's trigger (oriental-az)
+  // writes nothing here. Throws what start_move() throws before its command.
   void prepare_move(double target_deg);
   bool move_prepared(double target_deg) const;
   void forget_prepared_move() {
