@@ -17,6 +17,7 @@
 
 #include "engine/derived_worker.hpp"
 #include "engine/run_files.hpp"
+#include "fake_bench.hpp"
 
 namespace calbench::daemon {
 namespace {
@@ -64,10 +65,7 @@ TEST(DerivedWorker, TheCalibrationThreadRunsOnlyOnAnIdleCoreAndTheRowsThreadAsUs
   fs::remove_all(dir);
 }
 
-std::string slurp(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
-}
+using testing::slurp;
 
 // A reading whose row tells it apart from every other: its position and time in the file.
 records::Reading reading_at(std::size_t position) {
@@ -93,8 +91,6 @@ class DerivedWorkerRows : public ::testing::Test {
     fs::create_directories(dir_);
   }
   void TearDown() override { fs::remove_all(dir_); }
-  // `path` is replaced by `by` in one rename: the rows thread may be opening it at this moment.
-  void replace(const fs::path& path, const fs::path& by) { fs::rename(by, path); }
   fs::path dir_;
 };
 
@@ -125,8 +121,9 @@ TEST_F(DerivedWorkerRows, AFailedAppendIsKeptAndNoRowIsWrittenAfterIt) {
   const std::string before = readings_csv_text(std::vector{reading_at(0)});
   ASSERT_EQ(slurp(csv), before);
 
+  // Each replacement in one rename: the rows thread may be opening the file at this moment.
   fs::create_symlink("/dev/full", dir_ / "full");
-  replace(csv, dir_ / "full");
+  fs::rename(dir_ / "full", csv);
   worker.append_row(reading_at(1));
   worker.drain();
   const std::optional<std::string> error = worker.csv_error();
@@ -137,7 +134,7 @@ TEST_F(DerivedWorkerRows, AFailedAppendIsKeptAndNoRowIsWrittenAfterIt) {
   // The disk has room again, but the file is already behind the journal: the engine rebuilds
   // it from the journal; the worker writes nothing more, and keeps the first error.
   { std::ofstream(dir_ / "again") << before; }
-  replace(csv, dir_ / "again");
+  fs::rename(dir_ / "again", csv);
   worker.append_row(reading_at(2));
   worker.append_row(reading_at(3));
   worker.drain();
@@ -152,7 +149,7 @@ TEST_F(DerivedWorkerRows, AStalledFileHoldsTheEngineBackOnceTheQueueIsFull) {
   DerivedWorker worker(std::make_unique<ReadingsCsv>(csv, readings_csv_text({})),
                        calibration::CalibrationOptions{});
   ASSERT_EQ(::mkfifo((dir_ / "fifo").c_str(), 0600), 0);
-  replace(csv, dir_ / "fifo");
+  fs::rename(dir_ / "fifo", csv);
   worker.append_row(reading_at(0));  // the batch under way, its open() blocked
   std::vector<records::Reading> rows{reading_at(0)};
   // Until the rows thread has taken the first row, the queue holds it: wait for that.
