@@ -54,6 +54,8 @@ include(CTest)
 # which every folder needs (jsonio/CMakeLists.txt).
 add_subdirectory(base)
 add_subdirectory(jsonio)
+# The record store (store/CMakeLists.txt): SQLite and PostgreSQL behind one interface, on base.
+add_subdirectory(store)
 
 # The folders to build, in dependency order; a developer may build a subset while another
 # folder is in pieces (-DCALBENCH_COMPONENTS="calibration;daemon").

@@ -8,13 +8,17 @@ JOBS ?= $(shell nproc)
 # imports serial_asyncio for its serial client and server, but python3-pymodbus only recommends
 # python3-serial-asyncio. The ctest `environment.test_dependencies` checks every module the
 # test scripts import against this list (tests/environment/check_test_dependencies.py).
+# The record store (store/): libsqlite3-dev and libpq-dev recommend nothing; postgresql-15 (the
+# tests' private cluster, tests/support/postgres_cluster.hpp) recommends only sysstat, which
+# nothing here uses.
 PACKAGES := cmake g++ make pkg-config ccache \
   libboost-dev libboost-system-dev libmodbus-dev nlohmann-json3-dev libeigen3-dev \
   libcli11-dev libspdlog-dev libfmt-dev libsystemd-dev \
   libgtest-dev libgmock-dev libbenchmark-dev \
   python3 python3-pymodbus python3-serial python3-serial-asyncio python3-pyvisa \
   python3-pyvisa-py socat \
-  chromium chromium-driver python3-selenium libjs-chart.js
+  chromium chromium-driver python3-selenium libjs-chart.js \
+  libsqlite3-dev libpq-dev postgresql-15
 # Only `make format` needs it (it pulls in LLVM): installed by that target, not by `make deps`.
 FORMAT_PACKAGES := clang-format
 

@@ -1,0 +1,194 @@
+#include "location.hpp"
+
+#include <libpq-fe.h>
+
+#include <algorithm>
+#include <cctype>
+#include <cstdlib>
+#include <memory>
+
+#include "calbench/store/record_store.hpp"
+
+namespace calbench::store {
+
+namespace {
+
+constexpr std::string_view kSqlitePrefix = "sqlite:";
+constexpr std::string_view kPostgresPrefixes[] = {"postgresql://", "postgres://"};
+constexpr std::string_view kPostgresKeywordPrefix = "postgresql:";
+
+bool starts_with(std::string_view text, std::string_view prefix) {
+  return text.substr(0, prefix.size()) == prefix;
+}
+
+std::string percent_decoded(std::string_view text) {
+  std::string decoded;
+  for (std::size_t i = 0; i < text.size(); ++i) {
+    if (text[i] == '%' && i + 2 < text.size()) {
+      const std::string hex(text.substr(i + 1, 2));
+      char* end = nullptr;
+      const long byte = std::strtol(hex.c_str(), &end, 16);
+      if (hex.size() == 2 && end == hex.c_str() + 2) {
+        decoded += static_cast<char>(byte);
+        i += 2;
+        continue;
+      }
+    }
+    decoded += text[i];
+  }
+  return decoded;
+}
+
+// The password of a URI's user info ("scheme://user:PASSWORD@host"), as written and decoded,
+// found without libpq so that it is known even when libpq cannot parse the URI.
+std::vector<std::string> uri_passwords(std::string_view uri) {
+  const auto scheme_end = uri.find("://");
+  if (scheme_end == std::string_view::npos) return {};
+  std::string_view rest = uri.substr(scheme_end + 3);
+  const auto authority_end = rest.find_first_of("/?");
+  const std::string_view authority = rest.substr(0, authority_end);
+  const auto at = authority.rfind('@');
+  if (at == std::string_view::npos) return {};
+  const std::string_view user_info = authority.substr(0, at);
+  const auto colon = user_info.find(':');
+  if (colon == std::string_view::npos || colon + 1 == user_info.size()) return {};
+  const std::string_view password = user_info.substr(colon + 1);
+  return {std::string(password), percent_decoded(password)};
+}
+
+// The value after every "password=" of a key=value string or a URI's query, as written.
+std::vector<std::string> keyword_passwords(std::string_view text) {
+  std::vector<std::string> found;
+  for (std::size_t at = text.find("password"); at != std::string_view::npos;
+       at = text.find("password", at + 1)) {
+    std::size_t i = at + 8;
+    while (i < text.size() && text[i] == ' ') ++i;
+    if (i >= text.size() || text[i] != '=') continue;
+    ++i;
+    while (i < text.size() && text[i] == ' ') ++i;
+    std::size_t end = i;
+    if (i < text.size() && text[i] == '\'') {
+      end = text.find('\'', i + 1);
+      if (end == std::string_view::npos) end = text.size();
+      found.emplace_back(text.substr(i + 1, end - i - 1));
+    } else {
+      end = text.find_first_of(" &", i);
+      if (end == std::string_view::npos) end = text.size();
+      found.emplace_back(text.substr(i, end - i));
+      found.push_back(percent_decoded(found.back()));
+    }
+  }
+  return found;
+}
+
+struct ConninfoOptions {
+  std::vector<std::pair<std::string, std::string>> set;  // keyword, value; only those given
+};
+
+// libpq's own parse of a connection string: its options, or its message when malformed.
+ConninfoOptions parsed_conninfo(const std::string& conninfo, const Location& location) {
+  char* error = nullptr;
+  PQconninfoOption* options = PQconninfoParse(conninfo.c_str(), &error);
+  if (options == nullptr) {
+    std::string why = error != nullptr ? error : "libpq cannot parse it";
+    PQfreemem(error);
+    while (!why.empty() && (why.back() == '\n' || why.back() == ' ')) why.pop_back();
+    std::vector<std::string> secrets = location.secrets;
+    secrets.push_back(conninfo);
+    throw StoreError(StoreError::Kind::bad_location,
+                     "the store location is not a usable PostgreSQL connection string: " +
+                         without_secrets(why, secrets));
+  }
+  ConninfoOptions parsed;
+  for (const PQconninfoOption* option = options; option->keyword != nullptr; ++option) {
+    if (option->val != nullptr) parsed.set.emplace_back(option->keyword, option->val);
+  }
+  PQconninfoFree(options);
+  return parsed;
+}
+
+Location postgres_location(std::string conninfo) {
+  Location location;
+  location.backend = Location::Backend::postgresql;
+  location.secrets = uri_passwords(conninfo);
+  for (std::string& secret : keyword_passwords(conninfo)) location.secrets.push_back(secret);
+  const ConninfoOptions options = parsed_conninfo(conninfo, location);
+  // What identifies the database, and nothing that may be secret (password, sslpassword).
+  constexpr std::string_view shown[] = {"service", "host", "hostaddr", "port", "dbname", "user"};
+  std::string display = "postgresql:";
+  for (const std::string_view keyword : shown) {
+    for (const auto& [key, value] : options.set) {
+      if (key != keyword) continue;
+      display += (display.back() == ':' ? "" : " ") + key + "=" + value;
+    }
+  }
+  for (const auto& [key, value] : options.set) {
+    if (key == "password" || key == "sslpassword") location.secrets.push_back(value);
+  }
+  location.display = display.back() == ':' ? display + " (libpq's defaults)" : display;
+  location.target = std::move(conninfo);
+  return location;
+}
+
+Location sqlite_location(std::string_view path) {
+  if (path.empty()) {
+    throw StoreError(StoreError::Kind::bad_location,
+                     "the store location names no SQLite file (sqlite:PATH)");
+  }
+  Location location;
+  location.backend = Location::Backend::sqlite;
+  location.target = std::string(path);
+  location.display = std::string(kSqlitePrefix) + location.target;
+  return location;
+}
+
+}  // namespace
+
+std::string without_secrets(std::string message, const std::vector<std::string>& secrets) {
+  std::vector<std::string> longest_first = secrets;
+  std::sort(longest_first.begin(), longest_first.end(),
+            [](const std::string& a, const std::string& b) { return a.size() > b.size(); });
+  for (const std::string& secret : longest_first) {
+    if (secret.empty()) continue;
+    for (std::size_t at = message.find(secret); at != std::string::npos;
+         at = message.find(secret, at + 3)) {
+      message.replace(at, secret.size(), "***");
+    }
+  }
+  return message;
+}
+
+Location parse_location(std::string_view text) {
+  if (text.empty()) {
+    throw StoreError(StoreError::Kind::bad_location,
+                     "the store location is empty: give a path, sqlite:PATH or postgresql://...");
+  }
+  for (const std::string_view prefix : kPostgresPrefixes) {
+    if (starts_with(text, prefix)) return postgres_location(std::string(text));
+  }
+  if (starts_with(text, kPostgresKeywordPrefix)) {
+    const std::string_view conninfo = text.substr(kPostgresKeywordPrefix.size());
+    if (conninfo.find_first_not_of(' ') == std::string_view::npos) {
+      throw StoreError(StoreError::Kind::bad_location,
+                       "the store location 'postgresql:' names no database: give "
+                       "postgresql://HOST/DB, postgresql:service=NAME or key=value settings");
+    }
+    return postgres_location(std::string(conninfo));
+  }
+  if (starts_with(text, kSqlitePrefix)) return sqlite_location(text.substr(kSqlitePrefix.size()));
+  const auto scheme_end = text.find("://");
+  if (scheme_end != std::string_view::npos) {
+    const std::string_view scheme = text.substr(0, scheme_end);
+    const bool word = !scheme.empty() && std::all_of(scheme.begin(), scheme.end(), [](char c) {
+      return std::isalnum(static_cast<unsigned char>(c)) || c == '+' || c == '-' || c == '.';
+    });
+    throw StoreError(StoreError::Kind::bad_location,
+                     "the store location's scheme " +
+                         (word ? "'" + std::string(scheme) + "'" : std::string("(unreadable)")) +
+                         " is not one calbench knows: give a path, sqlite:PATH, "
+                         "postgresql://... or postgresql:KEY=VALUE ...");
+  }
+  return sqlite_location(text);
+}
+
+}  // namespace calbench::store

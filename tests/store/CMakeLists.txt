@@ -1,0 +1,21 @@
+# The record store (store/): one typed suite against both backends, SQLite and a private
+# PostgreSQL 15 cluster (tests/support/postgres_cluster.hpp), and each backend's locations.
+# Registered as two tests per binary (one per backend) rather than one per case: each test
+# process starts its own cluster once.
+add_library(calbench_store_test_backends STATIC store_backends.cpp)
+target_include_directories(calbench_store_test_backends PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}
+                           ${PROJECT_SOURCE_DIR}/store/src)
+target_link_libraries(calbench_store_test_backends PUBLIC calbench_store calbench_test_postgres
+                      PRIVATE calbench_warnings)
+
+add_executable(store_worker store_worker.cpp)
+target_link_libraries(store_worker PRIVATE calbench_store calbench_warnings)
+
+add_executable(test_store test_record_store.cpp test_store_locations.cpp)
+target_link_libraries(test_store PRIVATE calbench_store_test_backends calbench_base
+                      GTest::gtest_main Threads::Threads calbench_warnings)
+target_compile_definitions(test_store PRIVATE CALBENCH_STORE_WORKER="$<TARGET_FILE:store_worker>")
+add_dependencies(test_store store_worker)
+add_test(NAME store.sqlite COMMAND test_store --gtest_filter=*Sqlite*)
+add_test(NAME store.postgresql COMMAND test_store --gtest_filter=*Postgres*)
+set_tests_properties(store.sqlite store.postgresql PROPERTIES TIMEOUT 120)
