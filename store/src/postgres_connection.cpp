@@ -139,28 +139,34 @@ class PostgresConnection final : public sql::Connection {
     return count;
   }
 
-  sql::Rows query(std::string_view statement, const sql::Params& params = {}) override {
+  void each_row(std::string_view statement, const sql::Params& params,
+                const sql::RowHandler& handler) override {
     PGresult* result = run(statement, params);
     const int row_count = PQntuples(result);
-    const int column_count = PQnfields(result);
-    sql::Rows rows;
-    rows.reserve(static_cast<std::size_t>(row_count));
-    for (int row = 0; row < row_count; ++row) {
-      std::vector<sql::Value> cells;
-      cells.reserve(static_cast<std::size_t>(column_count));
-      for (int column = 0; column < column_count; ++column) {
-        if (PQgetisnull(result, row, column)) {
-          cells.emplace_back(std::monostate{});
-        } else {
-          cells.emplace_back(
-              std::string(PQgetvalue(result, row, column),
-                          static_cast<std::size_t>(PQgetlength(result, row, column))));
+    const auto column_count = static_cast<std::size_t>(PQnfields(result));
+    sql::Row row;
+    try {
+      for (int index = 0; index < row_count; ++index) {
+        std::vector<sql::Value>& cells = row.cells();
+        cells.resize(column_count);
+        for (std::size_t column = 0; column < column_count; ++column) {
+          const int field = static_cast<int>(column);
+          if (PQgetisnull(result, index, field)) {
+            cells[column] = std::monostate{};
+          } else {
+            sql::assign_text(
+                cells[column],
+                std::string_view(PQgetvalue(result, index, field),
+                                 static_cast<std::size_t>(PQgetlength(result, index, field))));
+          }
         }
+        handler(row);
       }
-      rows.emplace_back(std::move(cells));
+    } catch (...) {
+      PQclear(result);
+      throw;
     }
     PQclear(result);
-    return rows;
   }
 
  private:

@@ -41,6 +41,7 @@ const std::vector<Migration>& migrations() {
   equipment_override BIGINT NOT NULL,
   conditions TEXT,
   calibration_sha256 TEXT NOT NULL,
+  value_lines TEXT NOT NULL,
   content TEXT NOT NULL,
   recorded_utc TEXT NOT NULL,
   PRIMARY KEY (bench_id, run_id)))sql",

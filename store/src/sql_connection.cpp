@@ -51,6 +51,25 @@ bool Row::is_null(std::size_t column) const {
   return std::holds_alternative<std::monostate>(at(column));
 }
 
+void assign_text(Value& cell, std::string_view text) {
+  if (auto* held = std::get_if<std::string>(&cell)) {
+    held->assign(text);
+  } else {
+    cell.emplace<std::string>(text);
+  }
+}
+
+Rows Connection::query(std::string_view statement, const Params& params) {
+  Rows rows;
+  each_row(statement, params, [&](const Row& row) { rows.push_back(row); });
+  return rows;
+}
+
+std::string_view Row::text_view(std::size_t column) const {
+  if (const auto* text = std::get_if<std::string>(&at(column))) return *text;
+  return {};
+}
+
 std::string Row::text(std::size_t column) const {
   const Value& cell = at(column);
   if (const auto* text = std::get_if<std::string>(&cell)) return *text;

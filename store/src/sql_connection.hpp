@@ -5,6 +5,7 @@
 #pragma once
 
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <optional>
 #include <stdexcept>
@@ -26,19 +27,29 @@ Value optional_real(const std::optional<double>& value);
 
 class Row {
  public:
+  Row() = default;
   explicit Row(std::vector<Value> cells) : cells_(std::move(cells)) {}
   std::size_t size() const { return cells_.size(); }
   bool is_null(std::size_t column) const;
   std::string text(std::size_t column) const;  // "" for NULL
+  // A text cell without a copy (valid as long as the row); "" for anything but text.
+  std::string_view text_view(std::size_t column) const;
   std::int64_t integer(std::size_t column) const;
   double real(std::size_t column) const;
   std::optional<double> optional_real(std::size_t column) const;
+  // For a connection filling one row after the other in place.
+  std::vector<Value>& cells() { return cells_; }
 
  private:
   const Value& at(std::size_t column) const;
   std::vector<Value> cells_;
 };
 using Rows = std::vector<Row>;
+// Called once per result row, in order; the row is only valid during the call.
+using RowHandler = std::function<void(const Row&)>;
+
+// Sets `cell` to the text, reusing the cell's buffer when it holds text already.
+void assign_text(Value& cell, std::string_view text);
 
 // What a transaction does: read only, write, or migrate the schema (which also keeps every
 // other process's migration out until it commits).
@@ -62,7 +73,11 @@ class Connection {
   // A statement without result rows: the number of rows it changed. Every failure is a
   // StoreError naming the location, or RetryTransaction.
   virtual std::int64_t exec(std::string_view statement, const Params& params = {}) = 0;
-  virtual Rows query(std::string_view statement, const Params& params = {}) = 0;
+  // A statement's result rows, one call of `handler` each (no copy of the whole result).
+  virtual void each_row(std::string_view statement, const Params& params,
+                        const RowHandler& handler) = 0;
+  // Every result row.
+  Rows query(std::string_view statement, const Params& params = {});
 };
 
 // Runs `work` in one transaction of `connection`: committed when it returns, rolled back when

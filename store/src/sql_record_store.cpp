@@ -65,7 +65,7 @@ sql::Value json_text(const nlohmann::json& value) {
 
 constexpr std::string_view kRunColumns =
     "bench_id, run_id, dut_serial, state, sequence_name, started_utc, ended_utc, "
-    "equipment_override, conditions, calibration_sha256";
+    "equipment_override, conditions, calibration_sha256, value_lines";
 
 StoredRun run_of(const Row& row) {
   StoredRun run;
@@ -79,6 +79,7 @@ StoredRun run_of(const Row& row) {
   run.equipment_override = row.integer(7) != 0;
   run.conditions = json_or_null(row, 8, "the conditions of " + of_run(run.bench_id, run.run_id));
   run.calibration_sha256 = row.text(9);
+  run.values = values_of_lines(row.text_view(10), of_run(run.bench_id, run.run_id));
   return run;
 }
 
@@ -194,13 +195,13 @@ bool SqlRecordStore::record_run_in_transaction(const StoredRun& run, const std::
     db.exec("DELETE FROM run_equipment WHERE bench_id = $1 AND run_id = $2", key);
     db.exec("DELETE FROM runs WHERE bench_id = $1 AND run_id = $2", key);
   }
-  db.exec(
-      "INSERT INTO runs (" + text(kRunColumns) +
-          ", content, recorded_utc) VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, "
-          "$12)",
-      {run.bench_id, run.run_id, sql::text_or_null(run.dut_serial), run.state, run.sequence_name,
-       run.started_utc, run.ended_utc, std::int64_t{run.equipment_override ? 1 : 0},
-       json_text(run.conditions), run.calibration_sha256, content, now_utc()});
+  db.exec("INSERT INTO runs (" + text(kRunColumns) +
+              ", content, recorded_utc) VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, "
+              "$12, $13)",
+          {run.bench_id, run.run_id, sql::text_or_null(run.dut_serial), run.state,
+           run.sequence_name, run.started_utc, run.ended_utc,
+           std::int64_t{run.equipment_override ? 1 : 0}, json_text(run.conditions),
+           run.calibration_sha256, value_lines_of(run.values), content, now_utc()});
   std::vector<Params> equipment;
   for (std::size_t i = 0; i < run.equipment.size(); ++i) {
     const RunEquipment& item = run.equipment[i];
@@ -229,39 +230,32 @@ bool SqlRecordStore::record_run_in_transaction(const StoredRun& run, const std::
 std::vector<StoredRun> SqlRecordStore::runs_where(std::string_view condition,
                                                   const Params& params) const {
   sql::Connection& db = *connection_;
-  const Rows run_rows =
-      db.query("SELECT " + text(kRunColumns) + " FROM runs r WHERE " + text(condition), params);
   std::vector<StoredRun> runs;
   std::unordered_map<std::string, std::size_t> index_of;
-  for (const Row& row : run_rows) {
-    runs.push_back(run_of(row));
-    index_of.emplace(runs.back().bench_id + '\n' + runs.back().run_id, runs.size() - 1);
-  }
+  db.each_row("SELECT " + text(kRunColumns) + " FROM runs r WHERE " + text(condition), params,
+              [&](const Row& row) {
+                runs.push_back(run_of(row));
+                index_of.emplace(runs.back().bench_id + '\n' + runs.back().run_id, runs.size() - 1);
+              });
   if (runs.empty()) return runs;
+  // The rows of one run come together (ORDER BY its key): the run is looked up once per run.
+  StoredRun* current = nullptr;
   const auto run_at = [&](const Row& row) -> StoredRun& {
-    return runs[index_of.at(row.text(0) + '\n' + row.text(1))];
+    if (current == nullptr || current->bench_id != row.text_view(0) ||
+        current->run_id != row.text_view(1)) {
+      current = &runs[index_of.at(row.text(0) + '\n' + row.text(1))];
+    }
+    return *current;
   };
-  const Rows equipment_rows = db.query(
+  db.each_row(
       "SELECT e.bench_id, e.run_id, e.instrument, e.asset_number, e.identity, e.due_date, "
       "e.past_due FROM run_equipment e JOIN runs r ON r.bench_id = e.bench_id AND r.run_id = "
       "e.run_id WHERE " +
-          text(condition) + " ORDER BY e.position",
-      params);
-  for (const Row& row : equipment_rows) {
-    run_at(row).equipment.push_back(
-        RunEquipment{row.text(2), row.text(3), row.text(4), row.text(5), row.integer(6) != 0});
-  }
-  const Rows value_rows = db.query(
-      "SELECT v.bench_id, v.run_id, v.model, v.axis, v.quantity, v.value, v.u, v.expanded_u, "
-      "v.k FROM run_values v JOIN runs r ON r.bench_id = v.bench_id AND r.run_id = v.run_id "
-      "WHERE " +
-          text(condition) + " ORDER BY v.position",
-      params);
-  for (const Row& row : value_rows) {
-    run_at(row).values.push_back(CalibratedValue{row.text(2), row.text(3), row.text(4), row.real(5),
-                                                 row.optional_real(6), row.optional_real(7),
-                                                 row.optional_real(8)});
-  }
+          text(condition) + " ORDER BY e.bench_id, e.run_id, e.position",
+      params, [&](const Row& row) {
+        run_at(row).equipment.push_back(
+            RunEquipment{row.text(2), row.text(3), row.text(4), row.text(5), row.integer(6) != 0});
+      });
   return runs;
 }
 

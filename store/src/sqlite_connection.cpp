@@ -18,6 +18,8 @@ using Kind = StoreError::Kind;
 
 // Long enough for another bench process's transaction (a few statements) to finish.
 constexpr int kBusyTimeoutMs = 5000;
+constexpr int kCacheKiB = 32 * 1024;
+constexpr long long kMmapBytes = 256LL * 1024 * 1024;
 
 // The StoreError kind of an SQLite result code (extended codes on).
 Kind kind_of(int code) {
@@ -77,6 +79,9 @@ class SqliteConnection final : public sql::Connection {
       }
       exec("PRAGMA foreign_keys=ON");
       exec("PRAGMA synchronous=FULL");
+      // A lab's history (some tens of MB) read from memory rather than through read() calls.
+      exec("PRAGMA cache_size=-" + std::to_string(kCacheKiB));
+      exec("PRAGMA mmap_size=" + std::to_string(kMmapBytes));
     } catch (const StoreError& error) {
       if (error.kind() == Kind::bad_location || error.kind() == Kind::schema) {
         close();
@@ -107,19 +112,25 @@ class SqliteConnection final : public sql::Connection {
     return sqlite3_changes64(db_);
   }
 
-  sql::Rows query(std::string_view statement, const sql::Params& params = {}) override {
+  void each_row(std::string_view statement, const sql::Params& params,
+                const sql::RowHandler& handler) override {
     sqlite3_stmt* prepared = prepare(statement, params);
-    sql::Rows rows;
+    sql::Row row;
     int stepped = sqlite3_step(prepared);
     for (; stepped == SQLITE_ROW; stepped = sqlite3_step(prepared)) {
-      const int columns = sqlite3_column_count(prepared);
-      std::vector<sql::Value> cells;
-      cells.reserve(static_cast<std::size_t>(columns));
-      for (int column = 0; column < columns; ++column) cells.push_back(cell(prepared, column));
-      rows.emplace_back(std::move(cells));
+      std::vector<sql::Value>& cells = row.cells();
+      cells.resize(static_cast<std::size_t>(sqlite3_column_count(prepared)));
+      for (std::size_t column = 0; column < cells.size(); ++column) {
+        set_cell(cells[column], prepared, static_cast<int>(column));
+      }
+      try {
+        handler(row);
+      } catch (...) {
+        sqlite3_reset(prepared);
+        throw;
+      }
     }
     finish(prepared, stepped, statement);
-    return rows;
   }
 
  private:
@@ -150,33 +161,51 @@ class SqliteConnection final : public sql::Connection {
   }
 
   void close() noexcept {
-    for (auto& [text, prepared] : statements_) sqlite3_finalize(prepared);
+    for (auto& [text, prepared] : statements_) sqlite3_finalize(prepared.statement);
     statements_.clear();
     if (db_ != nullptr) sqlite3_close_v2(db_);
     db_ = nullptr;
   }
 
+  struct Prepared {
+    sqlite3_stmt* statement = nullptr;
+    std::vector<int> parameter_numbers;  // of each bound parameter (index - 1): its $N
+  };
+
   // The prepared statement for `statement` (prepared once per connection), reset and bound.
   sqlite3_stmt* prepare(std::string_view statement, const sql::Params& params) {
     auto found = statements_.find(std::string(statement));
-    if (found == statements_.end()) {
-      sqlite3_stmt* prepared = nullptr;
-      const int code = sqlite3_prepare_v3(db_, statement.data(), static_cast<int>(statement.size()),
-                                          SQLITE_PREPARE_PERSISTENT, &prepared, nullptr);
-      if (code != SQLITE_OK) fail(code, statement);
-      found = statements_.emplace(std::string(statement), prepared).first;
-    }
-    sqlite3_stmt* prepared = found->second;
-    sqlite3_reset(prepared);
-    sqlite3_clear_bindings(prepared);
-    const int count = sqlite3_bind_parameter_count(prepared);
-    for (int index = 1; index <= count; ++index) {
-      const int number = parameter_number(sqlite3_bind_parameter_name(prepared, index));
-      if (number < 1 || static_cast<std::size_t>(number) > params.size()) {
-        throw std::logic_error("statement parameter " + std::to_string(index) + " of '" +
+    if (found == statements_.end())
+      found = statements_.emplace(statement, compile(statement)).first;
+    const Prepared& prepared = found->second;
+    sqlite3_reset(prepared.statement);
+    sqlite3_clear_bindings(prepared.statement);
+    for (std::size_t index = 0; index < prepared.parameter_numbers.size(); ++index) {
+      const int number = prepared.parameter_numbers[index];
+      if (static_cast<std::size_t>(number) > params.size()) {
+        throw std::logic_error("parameter $" + std::to_string(number) + " of '" +
                                std::string(statement) + "' has no value");
       }
-      bind(prepared, index, params[static_cast<std::size_t>(number - 1)]);
+      bind(prepared.statement, static_cast<int>(index + 1),
+           params[static_cast<std::size_t>(number - 1)]);
+    }
+    return prepared.statement;
+  }
+
+  Prepared compile(std::string_view statement) {
+    Prepared prepared;
+    const int code = sqlite3_prepare_v3(db_, statement.data(), static_cast<int>(statement.size()),
+                                        SQLITE_PREPARE_PERSISTENT, &prepared.statement, nullptr);
+    if (code != SQLITE_OK) fail(code, statement);
+    const int count = sqlite3_bind_parameter_count(prepared.statement);
+    for (int index = 1; index <= count; ++index) {
+      const int number = parameter_number(sqlite3_bind_parameter_name(prepared.statement, index));
+      if (number < 1) {
+        sqlite3_finalize(prepared.statement);
+        throw std::logic_error("parameter " + std::to_string(index) + " of '" +
+                               std::string(statement) + "' is not of the form $N");
+      }
+      prepared.parameter_numbers.push_back(number);
     }
     return prepared;
   }
@@ -196,17 +225,21 @@ class SqliteConnection final : public sql::Connection {
     if (code != SQLITE_OK) fail(code, "binding a parameter");
   }
 
-  static sql::Value cell(sqlite3_stmt* prepared, int column) {
+  static void set_cell(sql::Value& cell, sqlite3_stmt* prepared, int column) {
     switch (sqlite3_column_type(prepared, column)) {
       case SQLITE_INTEGER:
-        return static_cast<std::int64_t>(sqlite3_column_int64(prepared, column));
+        cell = static_cast<std::int64_t>(sqlite3_column_int64(prepared, column));
+        break;
       case SQLITE_FLOAT:
-        return sqlite3_column_double(prepared, column);
+        cell = sqlite3_column_double(prepared, column);
+        break;
       case SQLITE_NULL:
-        return std::monostate{};
+        cell = std::monostate{};
+        break;
       default: {
         const auto* text = reinterpret_cast<const char*>(sqlite3_column_text(prepared, column));
-        return std::string(text, static_cast<std::size_t>(sqlite3_column_bytes(prepared, column)));
+        sql::assign_text(cell, std::string_view(text, static_cast<std::size_t>(
+                                                          sqlite3_column_bytes(prepared, column))));
       }
     }
   }
@@ -230,7 +263,7 @@ class SqliteConnection final : public sql::Connection {
 
   std::string display_;
   sqlite3* db_ = nullptr;
-  std::unordered_map<std::string, sqlite3_stmt*> statements_;
+  std::unordered_map<std::string, Prepared> statements_;
 };
 
 }  // namespace

@@ -1,5 +1,6 @@
 #include "stored_content.hpp"
 
+#include <charconv>
 #include <cmath>
 #include <cstdio>
 
@@ -72,6 +73,10 @@ void check_run(const StoredRun& run) {
                              value.axis + " " + value.quantity + ") of " + of_run;
     if (value.model.empty()) invalid("the model of " + what + " is empty");
     if (value.quantity.empty()) invalid("the quantity of " + what + " is empty");
+    if (has_control_character(value.model) || has_control_character(value.axis) ||
+        has_control_character(value.quantity)) {
+      invalid("the model, axis or quantity of " + what + " holds a control character");
+    }
     check_number(value.value, "the value of " + what);
     check_number(value.u, "u of " + what);
     check_number(value.expanded_u, "U of " + what);
@@ -141,6 +146,79 @@ std::string content_of(const StoredRun& run) {
                                   {"conditions", run.conditions},
                                   {"calibration_sha256", run.calibration_sha256}};
   return content.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
+}
+
+namespace {
+
+void append_number(std::string& line, double number) {
+  char buffer[32];
+  line.append(buffer, std::to_chars(buffer, buffer + sizeof buffer, number).ptr);
+}
+
+void append_optional(std::string& line, const std::optional<double>& number) {
+  line += '\t';
+  if (number) append_number(line, *number);
+}
+
+std::optional<double> number_in(std::string_view field, bool optional, const std::string& what) {
+  if (field.empty() && optional) return std::nullopt;
+  double number = 0;
+  const auto [end, error] = std::from_chars(field.data(), field.data() + field.size(), number);
+  if (error != std::errc{} || end != field.data() + field.size()) {
+    throw StoreError(Kind::schema, what + " holds '" + std::string(field) +
+                                       "' in its value_lines where a number belongs");
+  }
+  return number;
+}
+
+}  // namespace
+
+std::string value_lines_of(const std::vector<CalibratedValue>& values) {
+  std::string lines;
+  lines.reserve(values.size() * 64);
+  for (const CalibratedValue& value : values) {
+    lines += value.model;
+    lines += '\t';
+    lines += value.axis;
+    lines += '\t';
+    lines += value.quantity;
+    lines += '\t';
+    append_number(lines, value.value);
+    append_optional(lines, value.u);
+    append_optional(lines, value.expanded_u);
+    append_optional(lines, value.k);
+    lines += '\n';
+  }
+  return lines;
+}
+
+std::vector<CalibratedValue> values_of_lines(std::string_view lines, const std::string& what) {
+  std::vector<CalibratedValue> values;
+  while (!lines.empty()) {
+    const std::size_t end = lines.find('\n');
+    std::string_view line = lines.substr(0, end);
+    lines = end == std::string_view::npos ? std::string_view() : lines.substr(end + 1);
+    std::string_view fields[7];
+    std::size_t count = 0;
+    for (; count < 7; ++count) {
+      const std::size_t tab = line.find('\t');
+      fields[count] = line.substr(0, tab);
+      if (tab == std::string_view::npos) {
+        line = {};
+        ++count;
+        break;
+      }
+      line = line.substr(tab + 1);
+    }
+    if (count != 7 || !line.empty()) {
+      throw StoreError(Kind::schema, what + " has a line of value_lines without 7 fields");
+    }
+    values.push_back(
+        CalibratedValue{std::string(fields[0]), std::string(fields[1]), std::string(fields[2]),
+                        *number_in(fields[3], false, what), number_in(fields[4], true, what),
+                        number_in(fields[5], true, what), number_in(fields[6], true, what)});
+  }
+  return values;
 }
 
 std::string certificate_number(std::string_view year, std::int64_t count) {

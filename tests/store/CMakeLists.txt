@@ -19,3 +19,9 @@ add_dependencies(test_store store_worker)
 add_test(NAME store.sqlite COMMAND test_store --gtest_filter=*Sqlite*)
 add_test(NAME store.postgresql COMMAND test_store --gtest_filter=*Postgres*)
 set_tests_properties(store.sqlite store.postgresql PROPERTIES TIMEOUT 120)
+
+# 10,000 recorded calibrations on each backend: the history of one DUT, the list of DUTs,
+# recording a run (`make bench` runs it; figures in docs/performance.md).
+add_executable(bench_store bench_store.cpp)
+target_link_libraries(bench_store PRIVATE calbench_store_test_backends Threads::Threads
+                      calbench_warnings)

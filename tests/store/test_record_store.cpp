@@ -86,6 +86,12 @@ TYPED_TEST(RecordStoreTest, record_run_is_idempotent_and_a_change_is_recorded) {
   changed.conditions = nullptr;
   EXPECT_TRUE(store->record_run(changed));
   EXPECT_EQ(*store->run("bench-a", "run-1"), changed);
+  // The values' table for SQL users holds the same values, one row each.
+  EXPECT_EQ(testing::query_text(this->location_, "SELECT COUNT(*) FROM run_values"), "4");
+  EXPECT_EQ(testing::query_text(this->location_,
+                                "SELECT value FROM run_values WHERE quantity = 'g_local'"),
+            "9.80665");
+  EXPECT_EQ(testing::query_text(this->location_, "SELECT COUNT(*) FROM run_equipment"), "1");
   EXPECT_FALSE(store->record_run(changed));
   EXPECT_EQ(store->run_ids("bench-a"), std::vector<std::string>{"run-1"});
   EXPECT_FALSE(store->run("bench-a", "run-2").has_value());
@@ -300,10 +306,14 @@ TYPED_TEST(RecordStoreTest, certificate_numbers_are_unique_under_concurrent_proc
   std::vector<std::thread> threads;
   for (int t = 0; t < 2; ++t) {
     threads.emplace_back([&, t] {
-      const auto store = open_record_store(this->location_);
-      for (int i = 0; i < kPerWriter; ++i) {
-        const std::string run_id = "t" + std::to_string(t + 1) + "-" + std::to_string(i);
-        numbers[t].push_back(store->issue_certificate("bench-a", run_id, "thread").number);
+      try {
+        const auto store = open_record_store(this->location_);
+        for (int i = 0; i < kPerWriter; ++i) {
+          const std::string run_id = "t" + std::to_string(t + 1) + "-" + std::to_string(i);
+          numbers[t].push_back(store->issue_certificate("bench-a", run_id, "thread").number);
+        }
+      } catch (const std::exception& error) {
+        ADD_FAILURE() << "thread " << t << ": " << error.what();
       }
     });
   }
@@ -328,11 +338,15 @@ TYPED_TEST(RecordStoreTest, the_same_run_recorded_by_two_connections_at_once_is_
   std::vector<std::thread> threads;
   for (RecordStore* store : {first.get(), second.get()}) {
     threads.emplace_back([&, store] {
-      for (int i = 0; i < 20; ++i) {
-        const bool is_new = store->record_run(
-            sample_run("bench-a", "run-" + std::to_string(i), "", "2026-12-24T11:00:00Z"));
-        const std::scoped_lock lock(count_mutex);
-        new_count += is_new ? 1 : 0;
+      try {
+        for (int i = 0; i < 20; ++i) {
+          const bool is_new = store->record_run(
+              sample_run("bench-a", "run-" + std::to_string(i), "", "2026-12-24T11:00:00Z"));
+          const std::scoped_lock lock(count_mutex);
+          new_count += is_new ? 1 : 0;
+        }
+      } catch (const std::exception& error) {
+        ADD_FAILURE() << error.what();
       }
     });
   }
