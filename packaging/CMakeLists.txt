@@ -65,8 +65,9 @@ set(CPACK_DEBIAN_PACKAGE_SECTION science)
 set(CPACK_DEBIAN_PACKAGE_PRIORITY optional)
 # Debian 12's packages of the shared libraries the executables link (the packaging test checks
 # every NEEDED library against this list); adduser-free: useradd is in passwd (required).
+# libsqlite3-0 and libpq5: the record store (store/), once the daemon links it.
 set(CPACK_DEBIAN_PACKAGE_DEPENDS
-    "libc6 (>= 2.36), libstdc++6 (>= 12), libgcc-s1, libmodbus5 (>= 3.1), libsystemd0, libspdlog1.10, libfmt9, passwd")
+    "libc6 (>= 2.36), libstdc++6 (>= 12), libgcc-s1, libmodbus5 (>= 3.1), libsystemd0, libspdlog1.10, libfmt9, libsqlite3-0 (>= 3.40), libpq5, passwd")
 set(CPACK_DEBIAN_PACKAGE_CONTROL_EXTRA
     ${CMAKE_CURRENT_SOURCE_DIR}/debian/postinst ${CMAKE_CURRENT_SOURCE_DIR}/debian/prerm
     ${CMAKE_CURRENT_SOURCE_DIR}/debian/postrm)

@@ -15,6 +15,7 @@ namespace {
 // Enough for two writers that keep colliding on one row (a certificate counter) to get through:
 // every attempt but one of them commits.
 constexpr int kMaxAttempts = 40;
+constexpr std::chrono::seconds kMaxRetrying{20};
 
 template <typename Number>
 Number parse_number(const std::string& text, std::size_t column) {
@@ -108,8 +109,9 @@ std::optional<double> Row::optional_real(std::size_t column) const {
   return real(column);
 }
 
-void before_retry(const Connection& connection, int attempt, const std::string& why) {
-  if (attempt >= kMaxAttempts) {
+void before_retry(const Connection& connection, int attempt,
+                  std::chrono::steady_clock::time_point started, const std::string& why) {
+  if (attempt >= kMaxAttempts || std::chrono::steady_clock::now() - started > kMaxRetrying) {
     throw StoreError(StoreError::Kind::unreachable,
                      "the record store at " + connection.location() + " stayed busy over " +
                          std::to_string(attempt) + " attempts: " + why);

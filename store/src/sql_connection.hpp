@@ -4,6 +4,7 @@
 // store's logic is written once over this interface, in SQL that both databases accept.
 #pragma once
 
+#include <chrono>
 #include <cstdint>
 #include <functional>
 #include <memory>
@@ -86,12 +87,15 @@ class Connection {
 template <typename Work>
 auto in_transaction(Connection& connection, Access access, Work&& work) -> decltype(work());
 
-// The attempt loop's bookkeeping (sql_connection.cpp): waits before attempt `attempt` (from 1),
-// or throws StoreError unreachable naming the location once the attempts are used up.
-void before_retry(const Connection& connection, int attempt, const std::string& why);
+// The attempt loop's bookkeeping (sql_connection.cpp): waits before the attempt after
+// `attempt` (from 1), or throws StoreError unreachable naming the location once the attempts
+// or the time since `started` are used up (an SQLite busy wait takes its whole timeout).
+void before_retry(const Connection& connection, int attempt,
+                  std::chrono::steady_clock::time_point started, const std::string& why);
 
 template <typename Work>
 auto in_transaction(Connection& connection, Access access, Work&& work) -> decltype(work()) {
+  const auto started = std::chrono::steady_clock::now();
   for (int attempt = 1;; ++attempt) {
     try {
       connection.begin(access);
@@ -106,7 +110,7 @@ auto in_transaction(Connection& connection, Access access, Work&& work) -> declt
       }
     } catch (const RetryTransaction& lost) {
       connection.rollback();
-      before_retry(connection, attempt, lost.what());
+      before_retry(connection, attempt, started, lost.what());
     } catch (...) {
       connection.rollback();
       throw;

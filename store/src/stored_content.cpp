@@ -1,5 +1,6 @@
 #include "stored_content.hpp"
 
+#include <algorithm>
 #include <charconv>
 #include <cmath>
 #include <cstdio>
@@ -194,6 +195,7 @@ std::string value_lines_of(const std::vector<CalibratedValue>& values) {
 
 std::vector<CalibratedValue> values_of_lines(std::string_view lines, const std::string& what) {
   std::vector<CalibratedValue> values;
+  values.reserve(static_cast<std::size_t>(std::count(lines.begin(), lines.end(), '\n')));
   while (!lines.empty()) {
     const std::size_t end = lines.find('\n');
     std::string_view line = lines.substr(0, end);

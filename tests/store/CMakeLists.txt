@@ -11,12 +11,12 @@ target_link_libraries(calbench_store_test_backends PUBLIC calbench_store calbenc
 add_executable(store_worker store_worker.cpp)
 target_link_libraries(store_worker PRIVATE calbench_store calbench_warnings)
 
-add_executable(test_store test_record_store.cpp test_store_locations.cpp)
+add_executable(test_store test_record_store.cpp test_store_locations.cpp test_sql_connection.cpp)
 target_link_libraries(test_store PRIVATE calbench_store_test_backends calbench_base
                       GTest::gtest_main Threads::Threads calbench_warnings)
 target_compile_definitions(test_store PRIVATE CALBENCH_STORE_WORKER="$<TARGET_FILE:store_worker>")
 add_dependencies(test_store store_worker)
-add_test(NAME store.sqlite COMMAND test_store --gtest_filter=*Sqlite*)
+add_test(NAME store.sqlite COMMAND test_store --gtest_filter=*Sqlite*:SqlTransaction.*)
 add_test(NAME store.postgresql COMMAND test_store --gtest_filter=*Postgres*)
 set_tests_properties(store.sqlite store.postgresql PROPERTIES TIMEOUT 120)
 

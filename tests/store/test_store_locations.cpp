@@ -145,5 +145,42 @@ TEST(PostgresLocation, a_server_restarted_between_calls_is_reconnected) {
   EXPECT_TRUE(store->dut("SN-1").has_value());
 }
 
+// Without the PostgreSQL binaries the fixture fails (and every test that needs it), naming what
+// is missing and where it comes from; it never skips.
+TEST(PostgresCluster, missing_binaries_fail_with_what_to_install) {
+  test_support::PostgresCluster cluster({.durable = false, .binaries = "/nonexistent/pg/bin"});
+  try {
+    cluster.start();
+    ADD_FAILURE() << "a cluster started without binaries";
+  } catch (const std::runtime_error& error) {
+    EXPECT_TRUE(mentions(error.what(), "/nonexistent/pg/bin/initdb")) << error.what();
+    EXPECT_TRUE(mentions(error.what(), "postgresql-15")) << error.what();
+  }
+  EXPECT_FALSE(cluster.running());
+}
+
+// The fixture's own life: a restart keeps the data, stop() ends the server by its pid, and the
+// cluster's directory is gone with the fixture.
+TEST(PostgresCluster, a_restart_keeps_the_data_and_the_directory_goes_at_the_end) {
+  std::filesystem::path directory;
+  {
+    test_support::PostgresCluster cluster;
+    cluster.start();
+    directory = cluster.directory();
+    const std::string location = "postgresql:" + cluster.create_database("kept");
+    open_record_store(location)->add_dut(Dut{"SN-1", "", "", "", "", "", ""});
+    long pid = 0;
+    std::ifstream(directory / "data" / "postmaster.pid") >> pid;
+    ASSERT_GT(pid, 0);
+    cluster.stop();
+    EXPECT_FALSE(cluster.running());
+    EXPECT_FALSE(std::filesystem::exists(directory / "data" / "postmaster.pid"));
+    EXPECT_EQ(failure_of_opening(location).kind, StoreError::Kind::unreachable);
+    cluster.start();
+    EXPECT_TRUE(open_record_store(location)->dut("SN-1").has_value());
+  }
+  EXPECT_FALSE(std::filesystem::exists(directory));
+}
+
 }  // namespace
 }  // namespace calbench::store

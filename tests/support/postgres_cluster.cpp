@@ -25,7 +25,6 @@ namespace fs = std::filesystem;
 
 namespace {
 
-const fs::path kBinaries = "/usr/lib/postgresql/15/bin";
 constexpr const char* kSuperuser = "calbench";
 
 bool is_root() { return ::geteuid() == 0; }
@@ -49,10 +48,11 @@ int free_port() {
 
 // Runs a PostgreSQL tool (as `postgres` through runuser when we are root) and waits for it;
 // its output goes to `log`. Throws when it cannot start or exits non-zero.
-void run_tool(const std::string& tool, const std::vector<std::string>& args, const fs::path& log) {
+void run_tool(const fs::path& binaries, const std::string& tool,
+              const std::vector<std::string>& args, const fs::path& log) {
   std::vector<std::string> argv;
   if (is_root()) argv = {"/usr/sbin/runuser", "-u", "postgres", "--"};
-  argv.push_back((kBinaries / tool).string());
+  argv.push_back((binaries / tool).string());
   argv.insert(argv.end(), args.begin(), args.end());
   const pid_t pid = ::fork();
   if (pid < 0) throw std::runtime_error(std::string("fork: ") + std::strerror(errno));
@@ -76,7 +76,16 @@ void run_tool(const std::string& tool, const std::vector<std::string>& args, con
   }
 }
 
-bool process_alive(pid_t pid) { return ::kill(pid, 0) == 0 || errno == EPERM; }
+// Alive, and not a zombie that nobody reaps (the postmaster is not our child: pg_ctl leaves it
+// to init, which in a container may never reap it).
+bool process_alive(pid_t pid) {
+  if (::kill(pid, 0) != 0 && errno != EPERM) return false;
+  std::ifstream stat("/proc/" + std::to_string(pid) + "/stat");
+  std::string line;
+  if (!std::getline(stat, line)) return false;
+  const auto name_end = line.rfind(')');
+  return name_end == std::string::npos || name_end + 2 >= line.size() || line[name_end + 2] != 'Z';
+}
 
 void run_sql(const std::string& conninfo, std::string_view sql) {
   PGconn* connection = PQconnectdb(conninfo.c_str());
@@ -114,9 +123,10 @@ PostgresCluster::~PostgresCluster() {
 
 void PostgresCluster::initialise() {
   for (const char* tool : {"initdb", "pg_ctl", "postgres"}) {
-    if (!fs::exists(kBinaries / tool)) {
-      throw std::runtime_error("PostgreSQL 15 is not installed: " + (kBinaries / tool).string() +
-                               " is missing (Debian's postgresql-15; `make deps` installs it)");
+    if (!fs::exists(options_.binaries / tool)) {
+      throw std::runtime_error(
+          "PostgreSQL 15 is not installed: " + (options_.binaries / tool).string() +
+          " is missing (Debian's postgresql-15; `make deps` installs it)");
     }
   }
   std::string pattern = (fs::temp_directory_path() / "calbench-pg-XXXXXX").string();
@@ -136,7 +146,7 @@ void PostgresCluster::initialise() {
     }
   }
   port_ = free_port();
-  run_tool("initdb",
+  run_tool(options_.binaries, "initdb",
            {"-D", (directory_ / "data").string(), "-A", "trust", "-U", kSuperuser, "-N", "-E",
             "UTF8", "--locale=C.UTF-8"},
            directory_ / "initdb.log");
@@ -153,7 +163,7 @@ std::string PostgresCluster::start() {
       "-k " + directory_.string() + " -p " + std::to_string(port_) + " -c listen_addresses=''";
   if (!options_.durable) settings += " -c fsync=off -c synchronous_commit=off";
   try {
-    run_tool("pg_ctl",
+    run_tool(options_.binaries, "pg_ctl",
              {"-D", (directory_ / "data").string(), "-o", settings, "-l",
               (directory_ / "server.log").string(), "-w", "-t", "60", "start"},
              directory_ / "pg_ctl.log");
@@ -178,9 +188,12 @@ void PostgresCluster::stop() {
   while (process_alive(pid) && std::chrono::steady_clock::now() < deadline) {
     std::this_thread::sleep_for(std::chrono::milliseconds(20));
   }
-  if (process_alive(pid)) ::kill(pid, SIGKILL);
-  // The postmaster is not our child (pg_ctl started it): it is gone once kill(pid, 0) fails.
-  while (process_alive(pid)) std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  if (!process_alive(pid)) return;
+  ::kill(pid, SIGKILL);
+  const auto killed_by = std::chrono::steady_clock::now() + std::chrono::seconds(5);
+  while (process_alive(pid) && std::chrono::steady_clock::now() < killed_by) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
 }
 
 std::string PostgresCluster::create_database(std::string_view name) {

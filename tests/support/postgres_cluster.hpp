@@ -28,6 +28,8 @@ class PostgresCluster {
     // fsync off makes the cluster quick for tests; a benchmark of what reaches the disk sets
     // it on.
     bool durable = false;
+    // Where initdb, pg_ctl and postgres are (Debian's postgresql-15 puts them off PATH).
+    std::filesystem::path binaries = "/usr/lib/postgresql/15/bin";
   };
   PostgresCluster() : PostgresCluster(Options{}) {}
   explicit PostgresCluster(Options options);
