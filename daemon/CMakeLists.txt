@@ -10,6 +10,12 @@ target_link_libraries(calbench_engine PUBLIC calbench_records calbench_sequences
                       nlohmann_json::nlohmann_json Threads::Threads PRIVATE calbench_warnings)
 # The webhook sink (run/webhook_sink.cpp): Boost.Beast's HTTP client, and its lines to the log.
 target_link_libraries(calbench_engine PRIVATE calbench_asio spdlog::spdlog)
+# The record store's sink and the StoredRun of a run directory (run/store_sink.*, run/stored_run.*):
+# the store's interface, and OpenSSL's SHA-256 of calibration.json (libssl-dev, a Depends of
+# libpq-dev).
+find_package(OpenSSL REQUIRED)
+target_include_directories(calbench_engine PUBLIC ${PROJECT_SOURCE_DIR}/store/include)
+target_link_libraries(calbench_engine PRIVATE OpenSSL::Crypto)
 
 # The dashboard (daemon/web/), Debian's Chart.js and the shipped sequences, embedded in calbenchd
 # at build time (web/embed.cmake): the page needs no network and no files beside the binary.
@@ -66,7 +72,8 @@ target_link_libraries(calbench_client PUBLIC calbench_base CLI11::CLI11 Threads:
 
 # calbench: the command-line client.
 add_executable(calbench cli/main.cpp cli/calibrate_command.cpp cli/apply_command.cpp cli/table.cpp
-               cli/output_file.cpp cli/run_commands.cpp cli/replay_command.cpp cli/bench_command.cpp)
+               cli/output_file.cpp cli/run_commands.cpp cli/replay_command.cpp cli/bench_command.cpp
+               cli/records_command.cpp)
 # calbench_engine: the budget inputs of `calibrate`, and `calbench bench --config --probe` (the
 # hardware bench and its checks).
 target_link_libraries(calbench PRIVATE calbench_client calbench_calibration_io calbench_jsonio

@@ -34,6 +34,7 @@
 #include "engine/manager.hpp"
 #include "engine/run_files.hpp"
 #include "engine/run_log.hpp"
+#include "run/store_sink.hpp"
 #include "server/http_server.hpp"
 
 namespace fs = std::filesystem;
@@ -282,6 +283,8 @@ struct CommandLine {
   bool listen_given = false;  // --listen beats the config's daemon.listen
   bool no_auto_resume = false;
   int max_auto_resumes = 3;
+  std::string store;  // --store: beats the config's `store`
+  double store_retry_max_s = 10;
   calbench::daemon::HttpServerOptions http;  // the limits and time-outs the flags set
 };
 
@@ -323,6 +326,13 @@ std::optional<int> parse_command_line(int argc, char** argv, CommandLine& out) {
                  "automatic resumes of one run in a row, without an operator's resume between "
                  "(default 3)")
       ->check(CLI::Range(1, 1000));
+  app.add_option("--store", out.store,
+                 "the record store: a SQLite file or postgresql://... (default: the bench "
+                 "config's store, else DATA/records.sqlite; docs/operations.md)");
+  app.add_option("--store-retry-max-s", out.store_retry_max_s,
+                 "while the record store does not answer, the longest wait between two "
+                 "attempts (default 10)")
+      ->check(CLI::Range(0.01, 3600.0));
   app.add_option("--session-idle-timeout-s", session_idle_timeout_s,
                  "a dashboard session (cookie) unused for this long ends (default 28800)")
       ->check(CLI::Range(0.01, 30.0 * 86400));
@@ -588,9 +598,24 @@ int main(int argc, char** argv) {
   Heartbeat heartbeat;
   heartbeat.configure(manager_options);
   manager_options.max_auto_resumes = cli.no_auto_resume ? 0 : cli.max_auto_resumes;
-  calbench::daemon::Manager manager(config.bench, manager_options,
-                                    calbench::daemon::make_hardware_bench(config.bench, wire_log),
-                                    events);
+  manager_options.store_location = !cli.store.empty() ? cli.store : config.bench.store.value_or("");
+  manager_options.store_retry_max_s = cli.store_retry_max_s;
+  std::unique_ptr<calbench::daemon::Manager> managed;
+  try {
+    managed = std::make_unique<calbench::daemon::Manager>(
+        config.bench, manager_options,
+        calbench::daemon::make_hardware_bench(config.bench, wire_log), events);
+  } catch (const calbench::store::StoreError& e) {
+    // A store location that can never be used (malformed, a newer schema): the daemon does
+    // not start without its records. One that is only away is retried instead.
+    const std::string where = !cli.store.empty()      ? std::string("--store")
+                              : config.bench.store ? config.bench.source + ": /store"
+                                                   : std::string("the record store");
+    spdlog::error("{} {}: {}", where,
+                  calbench::daemon::store_location_shown(manager_options.store_location), e.what());
+    return exit_bad_input;
+  }
+  calbench::daemon::Manager& manager = *managed;
   log_auto_resume(manager.auto_resume_report());
   std::unique_ptr<Watchdog> watchdog_thread = heartbeat.start(manager);
   calbench::daemon::HttpServer server(manager, events, http);

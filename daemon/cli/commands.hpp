@@ -27,5 +27,7 @@ void add_client_commands(CLI::App& app, int& exit_code);
 void add_replay_command(CLI::App& app, int& exit_code);
 // bench [--config BENCH.json [--probe]]: the bench's instruments, serial ports and problems.
 void add_bench_command(CLI::App& app, int& exit_code);
+// records rebuild DIR: the record store's runs recorded again from the run directories.
+void add_records_command(CLI::App& app, int& exit_code);
 
 }  // namespace calbench::cli

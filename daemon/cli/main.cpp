@@ -139,6 +139,7 @@ int main(int argc, char** argv) {
   calbench::cli::add_client_commands(app, exit_code);
   calbench::cli::add_replay_command(app, exit_code);
   calbench::cli::add_bench_command(app, exit_code);
+  calbench::cli::add_records_command(app, exit_code);
   describe_commands(app);
   try {
     app.parse(argc, argv);

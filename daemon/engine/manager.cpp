@@ -15,6 +15,8 @@
 #include "event_bus.hpp"
 #include "manager_detail.hpp"
 #include "readings_json.hpp"
+#include "run/store_sink.hpp"
+#include "run/stored_run.hpp"
 #include "run_files.hpp"
 
 namespace calbench::daemon {
@@ -40,6 +42,10 @@ Manager::Manager(instruments::BenchConfig bench, ManagerOptions options,
   const fs::path runs = options_.data_dir / "runs";
   fs::create_directories(runs);
   fs::permissions(runs, manager_detail::run_dir_perms);
+  store_writer_ = open_store_writer(options_.store_location, options_.data_dir,
+                                    bench_id_of(bench_), options_.store_retry_max_s);
+  // Every run a kill -9 left unrecorded (or recorded as it was before) is recorded again.
+  store_writer_->reconcile(runs);
   reload_queue();
   auto_resume_at_start();
   {
@@ -67,6 +73,10 @@ bool Manager::valid_run_id(const std::string& id) const {
 fs::path Manager::run_dir(const std::string& id) const { return options_.data_dir / "runs" / id; }
 
 std::size_t Manager::summaries_computed() const { return summaries_.computed(); }
+
+std::shared_ptr<store::RecordStore> Manager::record_store() const {
+  return store_writer_->store();
+}
 
 // --- the campaign slot ----------------------------------------------------------------------
 
@@ -125,7 +135,7 @@ void Manager::start_campaign_locked(const std::string& id, Prepared prepared, bo
   if (options_.heartbeat) options_.heartbeat();
   try {
     RunRecording recording = record_run(id, run_dir(id), prepared.sequence, prepared.plan, bench_,
-                                        events_, resume, &summaries_);
+                                        events_, resume, &summaries_, store_writer_);
     campaign_ =
         std::make_shared<Campaign>(id, std::move(prepared.sequence), std::move(prepared.plan),
                                    bench_, *io_, std::move(recording), campaign_options, resume);

@@ -32,11 +32,16 @@ namespace calbench::sequences {
 struct Sequence;
 }
 
+namespace calbench::store {
+class RecordStore;
+}
+
 namespace calbench::daemon {
 
 class BenchIo;
 class Campaign;
 class EventBus;
+class RunStoreWriter;
 struct Plan;
 
 struct ApiResult {
@@ -74,6 +79,13 @@ struct ManagerOptions {
   int max_auto_resumes = 3;
   // Where GET /api/v1/bench looks for the machine's serial ports (a test points it elsewhere).
   std::filesystem::path serial_by_id_dir = "/dev/serial/by-id";
+  // Where the run records go (store::open_record_store's location): calbenchd's --store, else
+  // the bench config's `store`; empty: DATA/records.sqlite. A relative SQLite path is under
+  // the data directory.
+  std::string store_location;
+  // The record store's writer waits at most this long between two attempts while the database
+  // does not answer (store_sink.hpp).
+  double store_retry_max_s = 10;
 };
 
 // Bench config text for run.json: the JSON with the value of every key that names a secret
@@ -134,6 +146,13 @@ class Manager {
   ApiResult move_queued(const std::string& id, const std::string& body);
   // Set once by the constructor.
   const AutoResumeReport& auto_resume_report() const { return auto_resume_; }
+  // The lab's record store this bench records its runs to (DUTs, assets, certificates, the
+  // runs' records), opened at construction; shared with whoever reads or adds to it (the
+  // records' API). Null while the database cannot be reached (a server that is away): the
+  // next call tries again. Safe from any thread.
+  std::shared_ptr<store::RecordStore> record_store() const;
+  // The writer that records this bench's runs to the store (what waits, what was recorded).
+  const RunStoreWriter& store_writer() const { return *store_writer_; }
 
  private:
   struct Prepared;
@@ -148,6 +167,7 @@ class Manager {
   struct Submission {
     std::string sequence_text;
     bool queue = false;
+    bool equipment_override = false;  // the request's "equipment_override"
   };
 
   std::filesystem::path run_dir(const std::string& id) const;
@@ -174,6 +194,13 @@ class Manager {
   // Parsed, planned and checked against the watchdog; a 400 with the errors otherwise.
   std::optional<ApiResult> prepare(const std::string& sequence_text, Prepared& out) const;
   // With mutex_ held: the new run, created on the disk and queued (202) or started (201).
+  // --- the record store (manager_records.cpp) ----------------------------------------------
+  // Without mutex_: the bench's reference equipment against the store's assets (unknown,
+  // past due without an override: 400) and the sequence's DUT (unknown without `register`:
+  // 400; registered here otherwise); 503 when the store cannot be reached. Sets
+  // info.equipment to what was checked.
+  std::optional<ApiResult> check_records(const sequences::Sequence& sequence,
+                                         bool request_override, records::RunInfo& info) const;
   ApiResult enqueue_locked(const std::string& id, records::RunInfo info, Prepared prepared,
                            nlohmann::json submitted);
   ApiResult start_submitted_locked(std::unique_lock<std::mutex>& lock, const std::string& id,
@@ -210,6 +237,7 @@ class Manager {
   std::unique_ptr<BenchIo> io_;
   EventBus& events_;
   RunSummaries summaries_;
+  std::shared_ptr<RunStoreWriter> store_writer_;  // shared with each run's StoreSink
 
   mutable std::mutex mutex_;
   std::condition_variable probe_done_;

@@ -106,13 +106,18 @@ json redacted_config(const std::string& config_text) {
 std::optional<ApiResult> Manager::split_submission(const std::string& body, Submission& out) {
   out.sequence_text = body;
   json doc = jsonio::parse_or_discarded(body);
-  if (!doc.is_object() || !doc.contains("queue")) return std::nullopt;
-  if (!doc["queue"].is_boolean())
-    return unrunnable("invalid request", "/queue",
-                      std::string("expected true or false, got ") + doc["queue"].type_name());
-  out.queue = doc["queue"].get<bool>();
-  // "queue" sits beside the sequence's keys; the sequence is the rest (run.json keeps that).
-  doc.erase("queue");
+  if (!doc.is_object() || (!doc.contains("queue") && !doc.contains("equipment_override")))
+    return std::nullopt;
+  // "queue" and "equipment_override" sit beside the sequence's keys; the sequence is the rest
+  // (run.json keeps that).
+  for (const char* key : {"queue", "equipment_override"}) {
+    if (!doc.contains(key)) continue;
+    if (!doc[key].is_boolean())
+      return unrunnable("invalid request", std::string("/") + key,
+                        std::string("expected true or false, got ") + doc[key].type_name());
+    (key == std::string("queue") ? out.queue : out.equipment_override) = doc[key].get<bool>();
+    doc.erase(key);
+  }
   out.sequence_text = doc.dump(2) + "\n";
   return std::nullopt;
 }
@@ -165,8 +170,9 @@ ApiResult Manager::submit(const std::string& body) {
   const StartingGuard release(*this, own_start);
 
   Submission submission{body, false};
-  if (may_queue) {
+  if (may_queue || body.find("\"equipment_override\"") != std::string::npos)
     if (auto refused = split_submission(body, submission)) return *refused;
+  if (may_queue) {
     if (!own_start && !submission.queue) {
       std::lock_guard lock(mutex_);
       if (auto refused = refuse_start_locked()) return *refused;
@@ -186,6 +192,9 @@ ApiResult Manager::submit(const std::string& body) {
   info.software_version = options_.software_version;
   info.state = "created";
   info.total_positions = total;
+  // Last: a DUT registered with the run is added only once nothing else refuses it.
+  if (auto refused = check_records(prepared.sequence, submission.equipment_override, info))
+    return *refused;
   json submitted = submitted_event(prepared.sequence, total);
 
   std::unique_lock lock(mutex_);

@@ -122,6 +122,11 @@ ReportRun report_run(const json& document) {
     for (const auto& [name, idn] : instruments.value->items())
       r.instruments.emplace_back(name, idn.is_string() ? idn.get<std::string>() : idn.dump());
   }
+  // The record store's equipment check (issue 22): a run allowed with equipment past due says so.
+  if (const RunMember o = run.at("equipment").at("override"); o.value && *o.value == true)
+    r.instruments.emplace_back("equipment override",
+                               "run with reference equipment past its calibration due date: " +
+                                   run.at("equipment").at("instruments").text());
   if (const RunMember inputs = bench.at("uncertainty_inputs");
       inputs.present() && inputs.value->is_object())
     r.uncertainty_inputs = inputs.value->dump();

@@ -7,6 +7,7 @@
 #include "held_until_bench_busy.hpp"
 #include "readings_csv_sink.hpp"
 #include "run_summary_keeper.hpp"
+#include "store_sink.hpp"
 #include "sweep_calibrator.hpp"
 #include "webhook_sink.hpp"
 
@@ -15,7 +16,7 @@ namespace calbench::daemon {
 RunRecording record_run(const std::string& id, const std::filesystem::path& dir,
                         const sequences::Sequence& sequence, const Plan& plan,
                         const instruments::BenchConfig& bench, EventBus& events, bool resume,
-                        const RunSummaries* summaries) {
+                        const RunSummaries* summaries, std::shared_ptr<RunStoreWriter> store) {
   const std::filesystem::path journal = dir / "journal.jsonl";
   RunSnapshot initial;
   initial.id = id;
@@ -74,6 +75,8 @@ RunRecording record_run(const std::string& id, const std::filesystem::path& dir,
   recorder.add(std::make_unique<ReportFile>(dir));
   // After RunInfoFile: run.json holds the run's end when the summary is made.
   if (summaries) recorder.add(std::make_unique<RunSummaryKeeper>(*summaries, id, dir / "run.json"));
+  // After RunInfoFile: the run's record is made from run.json, on the store writer's thread.
+  if (store) recorder.add(std::make_unique<StoreSink>(std::move(store), dir));
   // Last: it tells of the end once the run's files hold it.
   if (bench.notify)
     recorder.add(

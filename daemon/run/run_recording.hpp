@@ -16,6 +16,7 @@
 namespace calbench::daemon {
 
 class EventBus;
+class RunStoreWriter;
 class RunSummaries;
 
 struct RunRecording {
@@ -27,10 +28,12 @@ struct RunRecording {
 // in `dir`: read once, readings.csv made to agree with it (a crash between a reading's record and
 // its row leaves it behind), the live calibration's rows and the last calibration taken back.
 // Throws records::JournalError for a journal that cannot be read. `summaries`, when given, is
-// handed the run's summary when it ends (RunSummaryKeeper).
+// handed the run's summary when it ends (RunSummaryKeeper). `store`, when given, records the run
+// to the record store (StoreSink).
 RunRecording record_run(const std::string& id, const std::filesystem::path& dir,
                         const sequences::Sequence& sequence, const Plan& plan,
                         const instruments::BenchConfig& bench, EventBus& events, bool resume,
-                        const RunSummaries* summaries = nullptr);
+                        const RunSummaries* summaries = nullptr,
+                        std::shared_ptr<RunStoreWriter> store = nullptr);
 
 }  // namespace calbench::daemon

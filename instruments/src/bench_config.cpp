@@ -232,7 +232,7 @@ StageConfig parse_stage(const Reader& in, const json& j, const std::string& p) {
   in.only_keys(j, p,
                {"name", "endpoint", "profile", "counts_per_deg", "soft_limits_deg",
                 "speed_deg_per_s", "acceleration_deg_per_s2", "tolerance_deg", "settle_s",
-                "approach_deg", "response_timeout_s", "kinematics", "description"});
+                "approach_deg", "response_timeout_s", "kinematics", "description", "asset"});
   StageConfig s;
   s.name = in.name(in.require(j, p, "name"), p + "/name");
   s.endpoint = endpoint(in, j, p, parse_modbus_uri);
@@ -257,6 +257,7 @@ StageConfig parse_stage(const Reader& in, const json& j, const std::string& p) {
   s.settle_s = in.non_negative_or(j, p, "settle_s", s.settle_s);
   s.approach_deg = in.non_negative_or(j, p, "approach_deg", s.approach_deg);
   s.response_timeout_s = in.positive_or(j, p, "response_timeout_s", s.response_timeout_s);
+  if (const auto it = j.find("asset"); it != j.end()) s.asset = in.string(*it, p + "/asset");
 
   const std::string kp = p + "/kinematics";
   const json& k = in.require(j, p, "kinematics");
@@ -270,7 +271,7 @@ StageConfig parse_stage(const Reader& in, const json& j, const std::string& p) {
 
 MeterConfig parse_meter(const Reader& in, const json& j, const std::string& p) {
   in.require_object(j, p);
-  in.only_keys(j, p, {"name", "endpoint", "channel", "timeout_s", "description"});
+  in.only_keys(j, p, {"name", "endpoint", "channel", "timeout_s", "description", "asset"});
   MeterConfig m;
   m.name = in.name(in.require(j, p, "name"), p + "/name");
   m.endpoint = endpoint(in, j, p, parse_scpi_uri);
@@ -280,6 +281,7 @@ MeterConfig parse_meter(const Reader& in, const json& j, const std::string& p) {
                                           p + "/channel")
                           : parse_channel(in, channel, p + "/channel");
   m.timeout_s = in.positive_or(j, p, "timeout_s", m.timeout_s);
+  if (const auto it = j.find("asset"); it != j.end()) m.asset = in.string(*it, p + "/asset");
   return m;
 }
 
@@ -687,6 +689,8 @@ BenchConfig parse_bench_config(std::string_view json_text, std::string_view sour
     collect(problems, [&] { cfg.daemon = parse_daemon(in, *it, "/daemon"); });
   if (const auto it = doc.find("notify"); it != doc.end())
     collect(problems, [&] { cfg.notify = parse_notify(in, *it, "/notify"); });
+  if (const auto it = doc.find("store"); it != doc.end())
+    collect(problems, [&] { cfg.store = in.string(*it, "/store"); });
   if (!problems.empty()) throw BenchConfigError(std::string(source), std::move(problems));
 
   // The sweep stage is mounted on the world; the index stage, if any, on the sweep stage.

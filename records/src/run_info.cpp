@@ -29,6 +29,7 @@ constexpr const char* k_bench = "bench";
 constexpr const char* k_instruments = "instruments";
 constexpr const char* k_software_version = "software_version";
 constexpr const char* k_auto_resumes = "auto_resumes";
+constexpr const char* k_equipment = "equipment";
 
 // A JSON Pointer's reference token for `key`, its slash first.
 std::string pointer_of(const std::string& key) { return jsonio::pointer_of({key}); }
@@ -92,6 +93,7 @@ constexpr std::tuple run_info_fields{
     Field{k_instruments, &RunInfo::instruments, strings_at},
     Field{k_software_version, &RunInfo::software_version, string_at},
     Field{k_auto_resumes, &RunInfo::auto_resumes, whole_at<std::uint32_t>},
+    Field{k_equipment, &RunInfo::equipment, object_at},
 };
 
 // Reads `value` into the member when `key` is the field's; false when it is not.

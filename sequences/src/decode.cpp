@@ -68,6 +68,10 @@ class Decoder {
         seq.metadata.sensor_serial = v->get<std::string>();
       if (const json* v = string_at(*m, "/metadata/notes", "notes"))
         seq.metadata.notes = v->get<std::string>();
+      if (const json* d = object_at(*m, "/metadata/dut")) seq.metadata.dut = decode_dut(*d);
+      if (const json* v = member(*m, "/metadata/equipment_override", nullptr);
+          v && v->is_boolean())
+        seq.metadata.equipment_override = v->get<bool>();
     }
     if (const json* m = object_at(doc, "/meter")) seq.meter = decode_meter(*m);
     if (const json* m = object_at(doc, "/motion")) seq.motion = decode_motion(*m);
@@ -134,6 +138,24 @@ class Decoder {
   const json* object_at(const json& object, const std::string& pointer) const {
     const auto it = object.find(leaf(pointer));
     return it != object.end() && it->is_object() && clean_container(pointer) ? &*it : nullptr;
+  }
+
+  DutReference decode_dut(const json& d) const {
+    DutReference dut;
+    if (const json* v = string_at(d, "/metadata/dut/serial")) dut.serial = v->get<std::string>();
+    if (const json* r = object_at(d, "/metadata/dut/register")) {
+      dut.register_unknown = true;
+      const auto text = [&](const char* key, std::string& out) {
+        if (const json* v = string_at(*r, std::string("/metadata/dut/register/") + key))
+          out = v->get<std::string>();
+      };
+      text("manufacturer", dut.manufacturer);
+      text("model", dut.model);
+      text("owner", dut.owner);
+      text("customer", dut.customer);
+      text("notes", dut.notes);
+    }
+    return dut;
   }
 
   std::optional<int> count_in(const json& object, const std::string& pointer, int low, int high,

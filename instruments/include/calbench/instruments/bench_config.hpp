@@ -80,6 +80,7 @@ struct StageConfig {
   double response_timeout_s = 0.5;  // Modbus response timeout
   calibration::Vector3 axis{1, 0, 0};
   std::optional<std::string> mounted_on;  // nullopt: the sweep stage, mounted on the world
+  std::string asset;  // its asset number in the record store; "" when none is given
 };
 
 struct MeterConfig {
@@ -91,6 +92,7 @@ struct MeterConfig {
   // (same integration), journals it as ref_x.., and no calibration uses it.
   bool reference = false;
   double timeout_s = 5;
+  std::string asset;  // its asset number in the record store; "" when none is given
 };
 
 // Per-stage options of the simulated stage.
@@ -127,6 +129,9 @@ struct BenchConfig {
   std::optional<SimulationConfig> simulation;
   std::optional<DaemonConfig> daemon;
   std::optional<NotifyConfig> notify;  // the `notify` object (notify_config.hpp)
+  // The record store's location (store::open_record_store), as written; nullopt: the daemon's
+  // default (DATA/records.sqlite) unless calbenchd --store gives one.
+  std::optional<std::string> store;
   // The Type B inputs of the uncertainty budget as the `uncertainty_inputs` object declares
   // them, each with its source; what it leaves out keeps the defaults (the 34401A's 1-year
   // tables, the sweep stage's encoder count, standard gravity with no uncertainty). The range,

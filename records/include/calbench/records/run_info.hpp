@@ -46,6 +46,10 @@ struct RunInfo {
   std::string software_version;
   // Automatic resumes since an operator last started or resumed the run.
   std::optional<std::uint32_t> auto_resumes;
+  // The reference equipment as checked when the run was submitted (an object: each instrument's
+  // asset and due date, whether it was past due, and the override that allowed it;
+  // docs/file-formats.md "run.json").
+  std::optional<nlohmann::json> equipment;
   // Keys this version does not know, with their values, written back as they were read.
   nlohmann::json unknown = nlohmann::json::object();
 

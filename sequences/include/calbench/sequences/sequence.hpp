@@ -74,8 +74,18 @@ struct MotionOverrides {
   std::optional<double> speed_deg_per_s, acceleration_deg_per_s2, settle_s, tolerance_deg;
 };
 
+// The device under test as the sequence names it (metadata.dut): its serial in the record
+// store, and with `register`, what to add it with when the store does not know it.
+struct DutReference {
+  std::string serial;
+  bool register_unknown = false;
+  std::string manufacturer, model, owner, customer, notes;
+};
+
 struct Metadata {
   std::string operator_name, sensor_serial, notes;
+  std::optional<DutReference> dut;  // nullopt: the sequence names no DUT (sensor_serial is text)
+  bool equipment_override = false;  // run with equipment past its due date
 };
 
 struct HomeStep {
