@@ -82,7 +82,7 @@ struct ManagerOptions {
   // Where the run records go (store::open_record_store's location): calbenchd's --store, else
   // the bench config's `store`; empty: DATA/records.sqlite. A relative SQLite path is under
   // the data directory.
-  std::string store_location;
+  std::string store_location{};
   // The record store's writer waits at most this long between two attempts while the database
   // does not answer (store_sink.hpp).
   double store_retry_max_s = 10;

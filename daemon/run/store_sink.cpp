@@ -207,7 +207,8 @@ void RunStoreWriter::run() {
 std::string store_location_for(std::string_view given, const fs::path& data_dir) {
   if (given.empty()) return (data_dir / "records.sqlite").string();
   const std::string text(given);
-  if (text.rfind("postgres", 0) == 0) return text;
+  // A URI or a PostgreSQL location is the store's to read (and to refuse).
+  if (text.rfind("postgres", 0) == 0 || text.find("://") != std::string::npos) return text;
   const bool prefixed = text.rfind("sqlite:", 0) == 0;
   const fs::path path = prefixed ? fs::path(text.substr(7)) : fs::path(text);
   if (path.is_absolute()) return text;

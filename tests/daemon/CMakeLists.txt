@@ -32,3 +32,10 @@ gtest_discover_tests(test_calibrate_run_cli)
 add_executable(test_webhook_poster test_webhook_poster.cpp)
 target_link_libraries(test_webhook_poster PRIVATE calbench_engine GTest::gtest_main calbench_warnings)
 gtest_discover_tests(test_webhook_poster PROPERTIES TIMEOUT 60)
+
+# The record store's sink: StoredRun from a run directory, the store writer on a real SQLite
+# store (a database away, caught up later), the manager's DUT and equipment checks.
+add_executable(test_store_sink test_store_sink.cpp test_manager_records.cpp)
+target_link_libraries(test_store_sink PRIVATE calbench_engine GTest::gtest_main calbench_warnings)
+target_compile_definitions(test_store_sink PRIVATE CALBENCH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+gtest_discover_tests(test_store_sink PROPERTIES TIMEOUT 120)

@@ -74,6 +74,19 @@ if(TARGET calbench-sim AND TARGET calbenchd)
   add_dependencies(bench_campaign calbench-sim calbenchd)
 endif()
 
+# The record store end to end (issue 22): kill -9 then rebuild, two benches on one private
+# PostgreSQL, the database stopped mid-run, the DUT and equipment checks, bad store locations.
+if(TARGET calbench-sim AND TARGET calbenchd)
+  add_executable(test_store_records test_store_records.cpp bench_processes.cpp)
+  target_link_libraries(test_store_records PRIVATE calbench_client calbench_store
+                        calbench_test_postgres nlohmann_json::nlohmann_json GTest::gtest_main
+                        calbench_warnings)
+  target_compile_definitions(test_store_records PRIVATE CALBENCH_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+                             CALBENCH_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
+  add_dependencies(test_store_records calbench-sim calbenchd calbench)
+  gtest_discover_tests(test_store_records DISCOVERY_TIMEOUT 30 PROPERTIES TIMEOUT 180)
+endif()
+
 # The retry policy against the real executables: every fault kind at every phase, the
 # simulator restarted mid-run, a constant channel. Each case a few seconds at time scale 0.
 if(TARGET calbench-sim AND TARGET calbenchd)

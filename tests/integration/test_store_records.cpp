@@ -1,0 +1,302 @@
+// The record store end to end: the real calbench-sim, calbenchd and calbench on loopback, with
+// SQLite (the default DATA/records.sqlite) and a private PostgreSQL 15 (one cluster for the
+// whole test program, tests/support/postgres_cluster.hpp). kill -9 of calbenchd at random
+// moments of a campaign, then the store equals a rebuild from the run directories; two daemons
+// of two benches on one database; the database stopped mid-run and started again; the unknown
+// DUT, the expired equipment and the malformed store location, each a clear error.
+#include <gtest/gtest.h>
+#include <signal.h>
+#include <sys/wait.h>
+
+#include <future>
+#include <map>
+#include <random>
+#include <set>
+#include <thread>
+
+#include "bench_processes.hpp"
+#include "calbench/store/record_store.hpp"
+#include "postgres_cluster.hpp"
+
+namespace calbench::testing {
+namespace {
+
+using nlohmann::json;
+using namespace std::chrono_literals;
+
+json bench_named(const std::string& name) {
+  json bench = read_json(source_dir / "config" / "sim-bench.json");
+  bench["name"] = name;
+  return bench;
+}
+
+json quick_check() { return read_json(source_dir / "sequences" / "quick-check.json"); }
+
+// One private PostgreSQL for the program; each test takes a database of its own.
+test_support::PostgresCluster& cluster() {
+  static test_support::PostgresCluster c;
+  if (!c.running()) c.start();
+  return c;
+}
+std::string fresh_database(const std::string& name) {
+  return "postgresql:" + cluster().create_database(name);
+}
+
+// Every run of one bench in the store, by id.
+std::map<std::string, store::StoredRun> runs_of_bench(const std::string& location,
+                                                      const std::string& bench) {
+  const auto s = store::open_record_store(location);
+  std::map<std::string, store::StoredRun> out;
+  for (const std::string& id : s->run_ids(bench)) out[id] = *s->run(bench, id);
+  return out;
+}
+
+// Until no run of the daemon is running, queued or waiting; false after `timeout`.
+bool wait_until_settled(const cli::ApiClient& api, std::size_t runs,
+                        std::chrono::seconds timeout) {
+  const auto deadline = std::chrono::steady_clock::now() + timeout;
+  while (std::chrono::steady_clock::now() < deadline) {
+    const auto r = api.get("/api/v1/runs");
+    if (r.status == 200) {
+      const json list = json::parse(r.body)["runs"];
+      std::size_t ended = 0;
+      for (const json& run : list) {
+        const std::string s = run.value("state", "");
+        if (s == "completed" || s == "aborted" || s == "failed" || s == "interrupted") ++ended;
+      }
+      if (list.size() == runs && ended == runs) return true;
+    }
+    std::this_thread::sleep_for(50ms);
+  }
+  return false;
+}
+
+// Until the child exits (at most `timeout`, then it is stopped): its wait status.
+int wait_exit(cli::ChildProcess& p, std::chrono::seconds timeout = 60s) {
+  const auto deadline = std::chrono::steady_clock::now() + timeout;
+  while (p.running() && std::chrono::steady_clock::now() < deadline)
+    std::this_thread::sleep_for(20ms);
+  return p.stop();
+}
+
+// calbench with `args`: its exit code (-1 when it did not exit by itself).
+int run_calbench(const std::vector<std::string>& args, const fs::path& output) {
+  cli::ChildProcess p(bin_dir / "calbench", args, output);
+  const int status = wait_exit(p);
+  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+}
+
+// kill -9 of calbenchd at random moments of a campaign of queued quick-checks; after the last
+// start the store holds every run directory, and a rebuild from them changes nothing.
+// `database`: a PostgreSQL location, or empty for the default SQLite file.
+void kill_nine_then_rebuild(const std::string& name, const std::string& database) {
+  BenchProcesses bench(name, 0, bench_named(name));
+  const std::vector<std::string> store_flag =
+      database.empty() ? std::vector<std::string>{} : std::vector<std::string>{"--store", database};
+  const std::string location =
+      database.empty() ? (bench.data_dir() / "records.sqlite").string() : database;
+  const unsigned seed = std::random_device{}();
+  SCOPED_TRACE("seed " + std::to_string(seed));
+  std::mt19937 random(seed);
+  json body = quick_check();
+  body["queue"] = true;
+  std::size_t submitted = 0;
+  for (int round = 0; round < 4; ++round) {
+    bench.start_daemon(store_flag);
+    for (int i = 0; i < 2; ++i) {
+      const auto r = bench.api().post("/api/v1/runs", body.dump());
+      ASSERT_TRUE(r.status == 201 || r.status == 202) << r.body;
+      ++submitted;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(random() % 400));
+    bench.kill_daemon();
+  }
+  bench.start_daemon(store_flag);
+  ASSERT_TRUE(wait_until_settled(bench.api(), submitted, 60s)) << slurp(bench.dir() / "daemon.log");
+  ASSERT_EQ(bench.stop_daemon(), 0);  // SIGTERM: the store writer records what waits first
+
+  const auto recorded = runs_of_bench(location, name);
+  std::set<std::string> dirs;
+  for (const auto& entry : fs::directory_iterator(bench.data_dir() / "runs"))
+    dirs.insert(entry.path().filename().string());
+  std::set<std::string> ids;
+  for (const auto& [id, run] : recorded) ids.insert(id);
+  EXPECT_EQ(ids, dirs);
+
+  std::vector<std::string> args{"records", "rebuild", bench.data_dir().string(), "--config",
+                                (bench.dir() / "sim-ready.json").string()};
+  args.insert(args.end(), store_flag.begin(), store_flag.end());
+  ASSERT_EQ(run_calbench(args, bench.dir() / "rebuild.log"), 0) << slurp(bench.dir() / "rebuild.log");
+  EXPECT_NE(slurp(bench.dir() / "rebuild.log")
+                .find(std::to_string(dirs.size()) + " of " + std::to_string(dirs.size()) +
+                      " run directories recorded"),
+            std::string::npos)
+      << slurp(bench.dir() / "rebuild.log");
+  const auto rebuilt = runs_of_bench(location, name);
+  EXPECT_EQ(rebuilt.size(), recorded.size());
+  for (const auto& [id, run] : recorded) {
+    ASSERT_TRUE(rebuilt.count(id)) << id;
+    EXPECT_EQ(rebuilt.at(id), run) << id;
+  }
+}
+
+TEST(StoreRecords, KillNineAtRandomMomentsThenTheSqliteStoreEqualsARebuild) {
+  kill_nine_then_rebuild("bench-kill-sqlite", "");
+}
+
+TEST(StoreRecords, KillNineAtRandomMomentsThenThePostgresStoreEqualsARebuild) {
+  kill_nine_then_rebuild("bench-kill-pg", fresh_database("kill_nine"));
+}
+
+// Two benches, two daemons, one PostgreSQL: 20 quick-checks queued on each at once, all naming
+// one DUT that both register. Every run is recorded once, to its own bench; the DUT once.
+TEST(StoreRecords, TwoDaemonsOnOneDatabaseRecordEveryRunOnceEachToItsBench) {
+  const std::string database = fresh_database("two_benches");
+  BenchProcesses a("store-lab-a", 0, bench_named("bench-a"));
+  BenchProcesses b("store-lab-b", 0, bench_named("bench-b"));
+  a.start_daemon({"--store", database});
+  b.start_daemon({"--store", database});
+  json body = quick_check();
+  body["queue"] = true;
+  body["metadata"]["dut"] = {{"serial", "SN-LAB-1"},
+                             {"register", {{"manufacturer", "ACME"}, {"model", "A3"}}}};
+  constexpr std::size_t runs_per_bench = 20;
+  const auto submit_all = [&](const BenchProcesses& bench) {
+    std::vector<std::string> ids;
+    for (std::size_t i = 0; i < runs_per_bench; ++i) {
+      const auto r = bench.api().post("/api/v1/runs", body.dump());
+      if (r.status != 201 && r.status != 202) ADD_FAILURE() << r.status << " " << r.body;
+      else ids.push_back(json::parse(r.body).at("id"));
+    }
+    return ids;
+  };
+  auto ids_a = std::async(std::launch::async, submit_all, std::cref(a));
+  auto ids_b = std::async(std::launch::async, submit_all, std::cref(b));
+  const std::vector<std::string> submitted_a = ids_a.get(), submitted_b = ids_b.get();
+  ASSERT_TRUE(wait_until_settled(a.api(), runs_per_bench, 60s)) << slurp(a.dir() / "daemon.log");
+  ASSERT_TRUE(wait_until_settled(b.api(), runs_per_bench, 60s)) << slurp(b.dir() / "daemon.log");
+  ASSERT_EQ(a.stop_daemon(), 0);
+  ASSERT_EQ(b.stop_daemon(), 0);
+
+  const auto s = store::open_record_store(database);
+  for (const auto& [bench, submitted] :
+       {std::pair{std::string("bench-a"), submitted_a}, {std::string("bench-b"), submitted_b}}) {
+    std::vector<std::string> ids = s->run_ids(bench);
+    std::sort(ids.begin(), ids.end());
+    std::vector<std::string> expected = submitted;
+    std::sort(expected.begin(), expected.end());
+    EXPECT_EQ(ids, expected) << bench;
+    for (const std::string& id : ids) {
+      const auto run = s->run(bench, id);
+      EXPECT_EQ(run->bench_id, bench);
+      EXPECT_EQ(run->state, "completed") << id;
+      EXPECT_EQ(run->dut_serial, "SN-LAB-1");
+      EXPECT_FALSE(run->values.empty());
+    }
+  }
+  EXPECT_EQ(s->runs_of("SN-LAB-1").size(), 2 * runs_per_bench);
+  std::size_t duts = 0;
+  for (const store::Dut& d : s->duts()) duts += d.serial == "SN-LAB-1";
+  EXPECT_EQ(duts, 1u);
+}
+
+// PostgreSQL stopped while a run is under way and started again: the run completes as if
+// nothing happened, and its record catches up.
+TEST(StoreRecords, TheDatabaseStoppedMidRunTheRunCompletesAndTheStoreCatchesUp) {
+  const std::string database = fresh_database("stopped_mid_run");
+  BenchProcesses bench("store-away", 0.02, bench_named("bench-away"));
+  bench.start_daemon({"--store", database, "--store-retry-max-s", "0.2"});
+  const std::string id = bench.submit(source_dir / "sequences" / "quick-check.json");
+  ASSERT_TRUE(wait_for_text(bench.dir() / "daemon.log", "position 1/", 20s) ||
+              wait_for_text(bench.run_dir(id) / "journal.jsonl", "\"reading\"", 20s));
+  cluster().stop();
+  EXPECT_EQ(bench.wait_for_end(id), "completed");
+  EXPECT_TRUE(wait_for_text(bench.dir() / "daemon.log", "cannot be used", 10s))
+      << slurp(bench.dir() / "daemon.log");
+  cluster().start();
+  const auto deadline = std::chrono::steady_clock::now() + 20s;
+  std::optional<store::StoredRun> stored;
+  while (std::chrono::steady_clock::now() < deadline) {
+    try {
+      stored = store::open_record_store(database)->run("bench-away", id);
+    } catch (const store::StoreError&) {
+      stored.reset();
+    }
+    if (stored && stored->state == "completed") break;
+    std::this_thread::sleep_for(100ms);
+  }
+  ASSERT_TRUE(stored) << slurp(bench.dir() / "daemon.log");
+  EXPECT_EQ(stored->state, "completed");
+  EXPECT_FALSE(stored->values.empty());
+  EXPECT_TRUE(wait_for_text(bench.dir() / "daemon.log", "answers again", 5s));
+  EXPECT_EQ(bench.stop_daemon(), 0);
+}
+
+// An unknown DUT and equipment past its due date refused at submission over HTTP, each naming
+// its pointer; the override accepted and recorded.
+TEST(StoreRecords, AnUnknownDutAndExpiredEquipmentAreRefusedWithTheirPointers) {
+  json bench_config = bench_named("bench-checks");
+  bench_config["meters"][1]["asset"] = "DMM-Y-1";
+  BenchProcesses bench("store-checks", 0, bench_config);
+  bench.start_daemon();
+  const std::string location = (bench.data_dir() / "records.sqlite").string();
+  {
+    const auto s = store::open_record_store(location);
+    s->put_asset({"DMM-Y-1", "meter", "HP", "34401A", "MY-1", "C-17", "2019-01-01", "2020-01-01",
+                  nullptr, ""});
+  }
+  json body = quick_check();
+  body["metadata"]["dut"] = {{"serial", "SN-NOBODY"}};
+  auto r = bench.api().post("/api/v1/runs", body.dump());
+  EXPECT_EQ(r.status, 400) << r.body;
+  json answer = json::parse(r.body);
+  // The equipment is checked first: the bench's problem, at its pointer.
+  EXPECT_EQ(answer["errors"][0]["pointer"], "/meters/1/asset") << r.body;
+  EXPECT_NE(answer["errors"][0]["reason"].get<std::string>().find("due for calibration on 2020-01-01"),
+            std::string::npos);
+  body["equipment_override"] = true;
+  r = bench.api().post("/api/v1/runs", body.dump());
+  EXPECT_EQ(r.status, 400) << r.body;
+  answer = json::parse(r.body);
+  EXPECT_EQ(answer["error"], "unknown DUT");
+  EXPECT_EQ(answer["errors"][0]["pointer"], "/metadata/dut/serial");
+  body["metadata"]["dut"]["register"] = json::object();
+  r = bench.api().post("/api/v1/runs", body.dump());
+  ASSERT_EQ(r.status, 201) << r.body;
+  const std::string id = json::parse(r.body).at("id");
+  EXPECT_EQ(bench.wait_for_end(id), "completed");
+  ASSERT_EQ(bench.stop_daemon(), 0);
+  const auto stored = store::open_record_store(location)->run("bench-checks", id);
+  ASSERT_TRUE(stored);
+  EXPECT_TRUE(stored->equipment_override);
+  EXPECT_EQ(stored->dut_serial, "SN-NOBODY");
+  EXPECT_NE(slurp(bench.run_dir(id) / "report.html").find("equipment override"), std::string::npos);
+}
+
+// A store location that can never be used: calbenchd does not start (exit 2) and says which
+// flag or field and why, without the password; `calbench records rebuild` likewise.
+TEST(StoreRecords, AMalformedStoreLocationIsAClearErrorWithoutItsSecret) {
+  BenchProcesses bench("store-bad", 0, bench_named("bench-bad"));
+  cli::ChildProcess daemon(bin_dir / "calbenchd",
+                           {"--config", (bench.dir() / "sim-ready.json").string(), "--data-dir",
+                            bench.data_dir().string(), "--listen", "127.0.0.1:0", "--store",
+                            "mysql://bench:s3cret@db/records"},
+                           bench.dir() / "bad.log");
+  const int status = wait_exit(daemon, 20s);
+  EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 2) << status;
+  const std::string log = slurp(bench.dir() / "bad.log");
+  EXPECT_NE(log.find("--store mysql://bench@db/records"), std::string::npos) << log;
+  EXPECT_NE(log.find("'mysql'"), std::string::npos) << log;
+  EXPECT_EQ(log.find("s3cret"), std::string::npos) << log;
+
+  EXPECT_EQ(run_calbench({"records", "rebuild", bench.data_dir().string(), "--store",
+                          "postgresql://bench:s3cret@[::1/records"},
+                         bench.dir() / "rebuild.log"),
+            2);
+  const std::string rebuild = slurp(bench.dir() / "rebuild.log");
+  EXPECT_NE(rebuild.find("the record store"), std::string::npos) << rebuild;
+  EXPECT_EQ(rebuild.find("s3cret"), std::string::npos) << rebuild;
+}
+
+}  // namespace
+}  // namespace calbench::testing
