@@ -218,7 +218,8 @@ TEST_F(ManagerRecords, AtStartUpEveryRunTheStoreMissesOrHoldsStaleIsRecorded) {
 }
 
 TEST_F(ManagerRecords, AStoreThatCannotBeReachedRefusesARunNamingADutWith503) {
-  bench_json_["store"] = "postgresql:host=" + (dir_ / "no-server").string() + " port=1";
+  bench_json_["store"] = "postgresql:host=/tmp/calbench-no-server-" + std::to_string(::getpid()) +
+                        " port=1";
   const std::string text = bench_json_.dump(2);
   bench_ = instruments::parse_bench_config(text, "bench.json");
   ManagerOptions options;

@@ -161,7 +161,7 @@ class RunDirectory : public ::testing::Test {
   }
   void TearDown() override { fs::remove_all(dir_); }
 
-  fs::path run() const { return dir_ / "runs" / "20261224T100000Z-0001"; }
+  fs::path run_path() const { return dir_ / "runs" / "20261224T100000Z-0001"; }
 
   records::RunInfo info(const std::string& state, const std::string& dut = "") const {
     records::RunInfo i;
@@ -182,8 +182,8 @@ class RunDirectory : public ::testing::Test {
     return i;
   }
   void write(const records::RunInfo& i, bool with_calibration = true) const {
-    records::write_run_info(run() / "run.json", i);
-    if (with_calibration) spit(run() / "calibration.json", small_calibration().dump(2) + "\n");
+    records::write_run_info(run_path() / "run.json", i);
+    if (with_calibration) spit(run_path() / "calibration.json", small_calibration().dump(2) + "\n");
   }
 
   fs::path dir_;
@@ -191,7 +191,7 @@ class RunDirectory : public ::testing::Test {
 
 TEST_F(RunDirectory, AStoredRunHoldsTheRunItsEquipmentAndItsValuesAndIsTheSameReadTwice) {
   write(info("completed", "SN-1"));
-  const store::StoredRun run = stored_run_from_directory(run(), "host");
+  const store::StoredRun run = stored_run_from_directory(run_path(), "host");
   EXPECT_EQ(run.bench_id, "bench-a");
   EXPECT_EQ(run.run_id, "20261224T100000Z-0001");
   EXPECT_EQ(run.dut_serial, "SN-1");
@@ -209,31 +209,31 @@ TEST_F(RunDirectory, AStoredRunHoldsTheRunItsEquipmentAndItsValuesAndIsTheSameRe
   EXPECT_EQ(run.equipment[2], (store::RunEquipment{"dmm-y", "", "", "", false}));
   EXPECT_EQ(run.values, calibrated_values(small_calibration()));
   EXPECT_EQ(run.calibration_sha256,
-            sha256_hex(*base::read_file(run() / "calibration.json")));
-  EXPECT_EQ(stored_run_from_directory(run(), "host"), run);
+            sha256_hex(*base::read_file(run_path() / "calibration.json")));
+  EXPECT_EQ(stored_run_from_directory(run_path(), "host"), run);
 }
 
 TEST_F(RunDirectory, ARunWithoutCalibrationOrBenchNameAndAQueuedRun) {
   records::RunInfo i = info("aborted");
   i.bench = json::parse(R"({"stages": [], "meters": []})");
   write(i, false);
-  const store::StoredRun run = stored_run_from_directory(run(), "lab-host");
+  const store::StoredRun run = stored_run_from_directory(run_path(), "lab-host");
   EXPECT_EQ(run.bench_id, "lab-host");
   EXPECT_TRUE(run.values.empty());
   EXPECT_EQ(run.calibration_sha256, "");
-  EXPECT_TRUE(recordable_run_directory(run()));
+  EXPECT_TRUE(recordable_run_directory(run_path()));
   i.state = "queued";
   i.started = "";
   write(i, false);
-  EXPECT_FALSE(recordable_run_directory(run()));
+  EXPECT_FALSE(recordable_run_directory(run_path()));
   EXPECT_FALSE(recordable_run_directory(dir_ / "runs" / "none"));
 }
 
 TEST_F(RunDirectory, AMalformedCalibrationIsAnErrorNamingTheFile) {
   write(info("completed"), false);
-  spit(run() / "calibration.json", "{\"axes\": ");
+  spit(run_path() / "calibration.json", "{\"axes\": ");
   try {
-    stored_run_from_directory(run(), "host");
+    stored_run_from_directory(run_path(), "host");
     FAIL() << "no error";
   } catch (const StoredRunError& e) {
     EXPECT_NE(std::string(e.what()).find("calibration.json:1:"), std::string::npos) << e.what();
@@ -326,15 +326,15 @@ class Writer : public RunDirectory {
 TEST_F(Writer, ARunIsRecordedOnceAndAChangeIsRecordedAgain) {
   write(info("running"));
   auto writer = make_writer();
-  writer->record(run());
+  writer->record(run_path());
   ASSERT_TRUE(writer->wait_caught_up(10s));
   EXPECT_EQ(real_->run("bench-a", "20261224T100000Z-0001")->state, "running");
-  writer->record(run());  // a replay
+  writer->record(run_path());  // a replay
   ASSERT_TRUE(writer->wait_caught_up(10s));
   EXPECT_EQ(writer->counts().recorded, 1u);
   EXPECT_EQ(writer->counts().unchanged, 1u);
   write(info("completed"));
-  StoreSink sink(std::shared_ptr<RunStoreWriter>(std::move(writer)), run());
+  StoreSink sink(std::shared_ptr<RunStoreWriter>(std::move(writer)), run_path());
   sink.ended(RunEnding{});
   // The sink holds the writer: its destruction waits for what is queued.
   std::this_thread::sleep_for(10ms);
@@ -342,7 +342,7 @@ TEST_F(Writer, ARunIsRecordedOnceAndAChangeIsRecordedAgain) {
        ++i)
     std::this_thread::sleep_for(10ms);
   const auto stored = real_->run("bench-a", "20261224T100000Z-0001");
-  EXPECT_EQ(*stored, stored_run_from_directory(run(), "host"));
+  EXPECT_EQ(*stored, stored_run_from_directory(run_path(), "host"));
   EXPECT_EQ(log(), "");
 }
 
@@ -355,7 +355,7 @@ TEST_F(Writer, ADatabaseAwayNeitherBlocksNorLosesARunAndTheStoreCatchesUp) {
   auto writer = make_writer(options);  // the first open fails: logged, not thrown
   EXPECT_EQ(writer->store(), nullptr);
   const auto before = std::chrono::steady_clock::now();
-  writer->record(run());
+  writer->record(run_path());
   EXPECT_LT(std::chrono::steady_clock::now() - before, 50ms);
   EXPECT_FALSE(writer->wait_caught_up(300ms));
   EXPECT_GT(opens_.load(), 2);  // tried again and again
@@ -366,15 +366,15 @@ TEST_F(Writer, ADatabaseAwayNeitherBlocksNorLosesARunAndTheStoreCatchesUp) {
   ASSERT_TRUE(writer->wait_caught_up(10s));
   EXPECT_NE(writer->store(), nullptr);
   EXPECT_EQ(*real_->run("bench-a", "20261224T100000Z-0001"),
-            stored_run_from_directory(run(), "host"));
+            stored_run_from_directory(run_path(), "host"));
 
   // Away in the middle of a call: the run waits, the connection is opened afresh.
   *away_ = true;
   records::RunInfo changed = info("completed");
-  changed.error = "a note";
+  changed.state = "failed";
   write(changed);
   const int opened = opens_.load();
-  writer->record(run());
+  writer->record(run_path());
   EXPECT_FALSE(writer->wait_caught_up(200ms));
   *away_ = false;
   ASSERT_TRUE(writer->wait_caught_up(10s));
@@ -386,7 +386,7 @@ TEST_F(Writer, ADatabaseAwayNeitherBlocksNorLosesARunAndTheStoreCatchesUp) {
 TEST_F(Writer, ARunTheStoreRefusesIsLoggedAndDroppedAndTheOthersGoOn) {
   write(info("completed", "SN-UNKNOWN"));
   auto writer = make_writer();
-  writer->record(run());
+  writer->record(run_path());
   fs::create_directories(dir_ / "runs" / "20261224T100001Z-0002");
   records::RunInfo other = info("completed");
   other.id = "20261224T100001Z-0002";
