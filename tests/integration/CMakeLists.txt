@@ -77,7 +77,8 @@ endif()
 # The record store end to end (issue 22): kill -9 then rebuild, two benches on one private
 # PostgreSQL, the database stopped mid-run, the DUT and equipment checks, bad store locations.
 if(TARGET calbench-sim AND TARGET calbenchd)
-  add_executable(test_store_records test_store_records.cpp bench_processes.cpp)
+  add_executable(test_store_records test_store_records.cpp bench_processes.cpp
+                 daemon_under_test.cpp)
   target_link_libraries(test_store_records PRIVATE calbench_client calbench_store
                         calbench_test_postgres nlohmann_json::nlohmann_json GTest::gtest_main
                         calbench_warnings)

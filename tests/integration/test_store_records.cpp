@@ -15,6 +15,7 @@
 #include <thread>
 
 #include "bench_processes.hpp"
+#include "daemon_under_test.hpp"
 #include "calbench/store/record_store.hpp"
 #include "postgres_cluster.hpp"
 
@@ -207,8 +208,7 @@ TEST(StoreRecords, TheDatabaseStoppedMidRunTheRunCompletesAndTheStoreCatchesUp) 
   BenchProcesses bench("store-away", 0.02, bench_named("bench-away"));
   bench.start_daemon({"--store", database, "--store-retry-max-s", "0.2"});
   const std::string id = bench.submit(source_dir / "sequences" / "quick-check.json");
-  ASSERT_TRUE(wait_for_text(bench.dir() / "daemon.log", "position 1/", 20s) ||
-              wait_for_text(bench.run_dir(id) / "journal.jsonl", "\"reading\"", 20s));
+  ASSERT_TRUE(wait_for_text(bench.run_dir(id) / "journal.jsonl", "\"type\":\"reading\"", 20s));
   cluster().stop();
   EXPECT_EQ(bench.wait_for_end(id), "completed");
   EXPECT_TRUE(wait_for_text(bench.dir() / "daemon.log", "cannot be used", 10s))
