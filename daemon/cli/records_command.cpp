@@ -98,9 +98,19 @@ int rebuild(const RebuildOptions& o) {
 }  // namespace
 
 void add_records_command(CLI::App& app, int& exit_code) {
+  auto options = std::make_shared<RebuildOptions>();
   CLI::App* records = app.add_subcommand("records", "The record store of the runs");
   records->require_subcommand(1);
-  auto options = std::make_shared<RebuildOptions>();
+  // The store's options belong to every records subcommand: given before or after its name.
+  records->fallthrough();
+  records->add_option("--store", options->store,
+                      "the record store (default: the bench config's store, else "
+                      "DIR/records.sqlite)");
+  records->add_option("--config", options->config,
+                      "the bench config: its store and its name (the bench's identity)");
+  records->add_option("--bench", options->bench,
+                      "the bench's identity for runs whose run.json names none (default: the "
+                      "config's name, else the host name)");
   CLI::App* sub = records->add_subcommand(
       "rebuild",
       "Forgets the store's runs of the bench(es) whose run directories are in DIR and records "
@@ -108,13 +118,6 @@ void add_records_command(CLI::App& app, int& exit_code) {
       "certificates are kept).");
   sub->add_option("DIR", options->data_dir, "calbenchd's data directory (its runs/ inside)")
       ->required();
-  sub->add_option("--store", options->store,
-                  "the record store (default: the bench config's store, else DIR/records.sqlite)");
-  sub->add_option("--config", options->config,
-                  "the bench config: its store and its name (the bench's identity)");
-  sub->add_option("--bench", options->bench,
-                  "the bench's identity for runs whose run.json names none (default: the "
-                  "config's name, else the host name)");
   sub->footer(
       "\nExample:\n  calbench records rebuild /var/lib/calbench --config /etc/calbench/bench.json\n"
       "\nExit codes:\n  0  every run directory was recorded\n"
