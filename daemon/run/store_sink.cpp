@@ -69,6 +69,18 @@ void RunStoreWriter::record(const fs::path& run_dir) noexcept {
 }
 
 void RunStoreWriter::reconcile(const fs::path& runs_dir) {
+  {
+    std::lock_guard lock(mutex_);
+    reconcile_dir_ = runs_dir;
+  }
+  changed_.notify_all();
+}
+
+void RunStoreWriter::scan_locked(std::unique_lock<std::mutex>& lock) {
+  const fs::path runs_dir = std::move(*reconcile_dir_);
+  reconcile_dir_.reset();
+  scanning_ = true;
+  lock.unlock();
   std::vector<fs::path> dirs;
   std::error_code ec;
   for (const auto& entry : fs::directory_iterator(runs_dir, ec))
@@ -77,6 +89,9 @@ void RunStoreWriter::reconcile(const fs::path& runs_dir) {
   // Oldest first: run ids sort as the runs were submitted.
   std::sort(dirs.begin(), dirs.end());
   for (const fs::path& dir : dirs) record(dir);
+  lock.lock();
+  scanning_ = false;
+  changed_.notify_all();
 }
 
 std::shared_ptr<store::RecordStore> RunStoreWriter::store() const {
@@ -91,7 +106,8 @@ StoreWriterCounts RunStoreWriter::counts() const {
 
 bool RunStoreWriter::wait_caught_up(std::chrono::duration<double> timeout) const {
   std::unique_lock lock(mutex_);
-  return changed_.wait_for(lock, timeout, [&] { return queue_.empty(); });
+  return changed_.wait_for(lock, timeout,
+                           [&] { return queue_.empty() && !reconcile_dir_ && !scanning_; });
 }
 
 void RunStoreWriter::note_unreachable_locked(const std::string& why) {
@@ -185,8 +201,12 @@ void RunStoreWriter::run() {
       }
       backoff_s_ = 0;
     }
+    if (reconcile_dir_) {
+      scan_locked(lock);
+      continue;
+    }
     if (queue_.empty()) {
-      changed_.wait(lock, [&] { return stopping_ || !queue_.empty(); });
+      changed_.wait(lock, [&] { return stopping_ || !queue_.empty() || reconcile_dir_; });
       continue;
     }
     const fs::path dir = queue_.front();

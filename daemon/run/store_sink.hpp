@@ -17,6 +17,7 @@
 #include <functional>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <string>
 #include <string_view>
 #include <thread>
@@ -66,7 +67,8 @@ class RunStoreWriter {
   // waiting is not queued twice (it is read when its turn comes).
   void record(const std::filesystem::path& run_dir) noexcept;
   // Queues every run directory under `runs_dir` that the store records (the reconcile at
-  // start-up: a run the store misses, or holds as it was before a kill -9, is recorded).
+  // start-up: a run the store misses, or holds as it was before a kill -9, is recorded). The
+  // directories are read on the writer's thread, once the store is open: returns at once.
   void reconcile(const std::filesystem::path& runs_dir);
 
   // The store while it is open; null while the database cannot be reached.
@@ -82,6 +84,8 @@ class RunStoreWriter {
   // Records one directory; false when the database did not answer (the directory stays first).
   bool record_one(const std::filesystem::path& dir, std::unique_lock<std::mutex>& lock);
   bool open_locked(std::unique_lock<std::mutex>& lock);
+  // Queues the run directories of reconcile_dir_ (read without the lock).
+  void scan_locked(std::unique_lock<std::mutex>& lock);
   void note_unreachable_locked(const std::string& why);
 
   const std::string shown_;
@@ -94,6 +98,8 @@ class RunStoreWriter {
   mutable std::condition_variable changed_;  // the queue, the store, the counts or stopping
   std::shared_ptr<store::RecordStore> store_;
   std::deque<std::filesystem::path> queue_;
+  std::optional<std::filesystem::path> reconcile_dir_;  // a reconcile asked for, not yet read
+  bool scanning_ = false;
   bool in_hand_ = false;  // queue_.front() is being recorded
   double backoff_s_ = 0;
   bool away_logged_ = false;
