@@ -65,9 +65,10 @@ set(CPACK_DEBIAN_PACKAGE_SECTION science)
 set(CPACK_DEBIAN_PACKAGE_PRIORITY optional)
 # Debian 12's packages of the shared libraries the executables link (the packaging test checks
 # every NEEDED library against this list); adduser-free: useradd is in passwd (required).
-# libsqlite3-0 and libpq5: the record store (store/), once the daemon links it.
+# libsqlite3-0 and libpq5: the record store (store/), once the daemon links it; libssl3: the
+# SHA-256 of a run's calibration.json in its record (daemon/run/stored_run.cpp).
 set(CPACK_DEBIAN_PACKAGE_DEPENDS
-    "libc6 (>= 2.36), libstdc++6 (>= 12), libgcc-s1, libmodbus5 (>= 3.1), libsystemd0, libspdlog1.10, libfmt9, libsqlite3-0 (>= 3.40), libpq5, passwd")
+    "libc6 (>= 2.36), libstdc++6 (>= 12), libgcc-s1, libmodbus5 (>= 3.1), libsystemd0, libspdlog1.10, libfmt9, libsqlite3-0 (>= 3.40), libpq5, libssl3, passwd")
 set(CPACK_DEBIAN_PACKAGE_CONTROL_EXTRA
     ${CMAKE_CURRENT_SOURCE_DIR}/debian/postinst ${CMAKE_CURRENT_SOURCE_DIR}/debian/prerm
     ${CMAKE_CURRENT_SOURCE_DIR}/debian/postrm)

@@ -108,6 +108,14 @@ const CommandHelp command_help[] = {
      "calbench replay /var/lib/calbench/runs/20260101T120000Z-1a2b",
      "  0  the rerun is identical\n  1  the rerun differs (the first difference is printed)\n"
      "  2  bad input: RUN_DIR is not a complete run directory\n"},
+    {"records",
+     "Rebuilds the record store's runs from the run directories of calbenchd's data directory "
+     "(records rebuild DIR), with the same content as the daemon recorded.",
+     "calbench records rebuild /var/lib/calbench --config /etc/calbench/bench.json",
+     "  0  every run directory was recorded\n"
+     "  1  the store cannot be reached, or a run directory could not be recorded (each is "
+     "named)\n"
+     "  2  bad input: DIR is not a directory, the bench config or the store location is wrong\n"},
 };
 
 constexpr const char* environment_help =
