@@ -27,5 +27,9 @@ void add_client_commands(CLI::App& app, int& exit_code);
 void add_replay_command(CLI::App& app, int& exit_code);
 // bench [--config BENCH.json [--probe]]: the bench's instruments, serial ports and problems.
 void add_bench_command(CLI::App& app, int& exit_code);
+// dut add|show|list, asset add|show|list, certificate issue|reissue|show, history SERIAL: the
+// lab's records in calbenchd's record store (records_commands.cpp, records_history.cpp).
+void add_records_commands(CLI::App& app, int& exit_code);
+void add_history_command(CLI::App& app, int& exit_code);
 
 }  // namespace calbench::cli

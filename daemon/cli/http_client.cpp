@@ -107,6 +107,9 @@ HttpResponse ApiClient::get(const std::string& target) const { return request("G
 HttpResponse ApiClient::post(const std::string& target, const std::string& body) const {
   return request("POST", target, body);
 }
+HttpResponse ApiClient::put(const std::string& target, const std::string& body) const {
+  return request("PUT", target, body);
+}
 
 void ApiClient::follow_events(
     const std::function<bool(const std::string&, const std::string&)>& on_event, EventsFrom from,

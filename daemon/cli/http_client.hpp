@@ -44,6 +44,7 @@ class ApiClient {
   ApiClient(std::string server_url, std::string token);
   HttpResponse get(const std::string& target) const;
   HttpResponse post(const std::string& target, const std::string& body) const;
+  HttpResponse put(const std::string& target, const std::string& body) const;
   // Reads GET /api/v1/events, calling on_event(type, data) for each event until it returns
   // false. on_open, if given, runs once the daemon has accepted the stream (with
   // EventsFrom::now every event published after that point is delivered).

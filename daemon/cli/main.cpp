@@ -140,6 +140,7 @@ int main(int argc, char** argv) {
   calbench::cli::add_replay_command(app, exit_code);
   calbench::cli::add_bench_command(app, exit_code);
   describe_commands(app);
+  calbench::cli::add_records_commands(app, exit_code);  // each describes itself
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

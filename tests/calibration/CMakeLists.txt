@@ -22,3 +22,8 @@ gtest_discover_tests(test_calbench_cli)
 
 add_executable(bench_calibration bench_calibration.cpp)
 target_link_libraries(bench_calibration PRIVATE calbench_calibration benchmark::benchmark calbench_warnings)
+
+# The drift and E_n of a device's calibration history (calibration/src/math/drift.cpp).
+add_executable(test_drift test_drift.cpp)
+target_link_libraries(test_drift PRIVATE calbench_calibration GTest::gtest_main calbench_warnings)
+gtest_discover_tests(test_drift)

@@ -1,0 +1,226 @@
+#include "records_history.hpp"
+
+#include <CLI/CLI.hpp>
+#include <cmath>
+#include <cstdio>
+#include <iostream>
+#include <memory>
+#include <vector>
+
+#include "calbench/calibration/uncertainty.hpp"
+#include "client_options.hpp"
+#include "commands.hpp"
+#include "records_client.hpp"
+
+namespace calbench::cli {
+
+using nlohmann::json;
+
+namespace {
+
+std::string format(const char* pattern, double value) {
+  char buffer[64];
+  std::snprintf(buffer, sizeof buffer, pattern, value);
+  return buffer;
+}
+
+const json* number_at(const json& j, const char* key) {
+  if (!j.is_object()) return nullptr;
+  const auto it = j.find(key);
+  return it != j.end() && it->is_number() ? &*it : nullptr;
+}
+
+// value +/- u as GUM 7.2.6 rounds it (u to two significant digits, the value to its place).
+std::string rounded(double value, double u) {
+  const calibration::RoundedResult r = calibration::round_gum(value, u);
+  return (r.value.front() == '-' ? "" : "+") + r.value + " +/- " + r.uncertainty;
+}
+
+// A calibrated value {"value", "u", "U", "k"}: +/- U (k) where it has U, else +/- u (k = 1).
+std::string value_cell(const json& v) {
+  const json* value = number_at(v, "value");
+  if (!value) return "-";
+  const double x = value->get<double>();
+  if (const json* U = number_at(v, "U"); U && U->get<double>() > 0) {
+    const json* k = number_at(v, "k");
+    return rounded(x, U->get<double>()) + (k ? format(" (k = %.2f)", k->get<double>()) : "");
+  }
+  if (const json* u = number_at(v, "u"); u && u->get<double>() > 0)
+    return rounded(x, u->get<double>()) + " (u, k = 1)";
+  return format("%+.6g", x);
+}
+
+std::string drift_cell(const json& d) {
+  const json* slope = number_at(d, "drift_per_year");
+  const json* u = number_at(d, "u_per_year");
+  if (!slope || !u) return "not determined: " + text_of(d, "not_determined");
+  std::string cell = rounded(slope->get<double>(), u->get<double>());
+  if (const json* chi2 = number_at(d, "reduced_chi_square"))
+    cell += format(" (chi2/dof %.2g)", chi2->get<double>());
+  return cell;
+}
+
+std::string agreement_cell(const json& a) {
+  const json* en = number_at(a, "en");
+  if (!en) return "not determined: " + text_of(a, "not_determined");
+  const bool agrees = a.value("agrees", false);
+  return format("E_n = %+.2f", en->get<double>()) +
+         (agrees ? ": agrees" : ": DOES NOT AGREE (|E_n| > 1)");
+}
+
+struct Quantity {
+  std::string key, label, unit;
+};
+
+std::vector<Quantity> quantities_of(const json& history) {
+  std::vector<Quantity> out;
+  for (const json& q : history.value("quantities", json::array()))
+    out.push_back({text_of(q, "quantity"), text_of(q, "label"), text_of(q, "unit")});
+  return out;
+}
+
+std::vector<std::string> axes_of(const json& history) {
+  std::vector<std::string> out;
+  for (const json& a : history.value("axes", json::array()))
+    if (a.is_string()) out.push_back(a.get<std::string>());
+  return out;
+}
+
+std::string calibrations_table(const json& history, const std::vector<Quantity>& quantities,
+                               const std::vector<std::string>& axes) {
+  std::vector<std::string> headings = {"date", "run", "bench", "axis"};
+  for (const Quantity& q : quantities) headings.push_back(q.label + " (" + q.unit + ")");
+  std::vector<std::vector<std::string>> rows;
+  for (const json& c : history.value("calibrations", json::array())) {
+    bool first = true;
+    for (const std::string& axis : axes) {
+      const json values = c.contains("values") ? c["values"].value(axis, json::object()) : json();
+      if (!values.is_object() || values.empty()) continue;
+      std::vector<std::string> row = {first ? text_of(c, "ended").substr(0, 10) : "",
+                                      first ? text_of(c, "run") : "",
+                                      first ? text_of(c, "bench") : "", axis};
+      for (const Quantity& q : quantities) row.push_back(value_cell(values.value(q.key, json())));
+      rows.push_back(std::move(row));
+      first = false;
+    }
+  }
+  return text_table(headings, rows);
+}
+
+}  // namespace
+
+std::string history_table(const json& history) {
+  const json dut = history.value("dut", json::object());
+  std::string out = "DUT " + text_of(dut, "serial");
+  std::string about = text_of(dut, "manufacturer");
+  if (const std::string model = text_of(dut, "model"); !model.empty())
+    about += (about.empty() ? "" : " ") + model;
+  for (const char* key : {"owner", "customer"})
+    if (const std::string v = text_of(dut, key); !v.empty())
+      about += (about.empty() ? "" : ", ") + std::string(key) + " " + v;
+  if (!about.empty()) out += " (" + about + ")";
+  const json calibrations = history.value("calibrations", json::array());
+  out += ": " + std::to_string(calibrations.size()) +
+         (calibrations.size() == 1 ? " calibration\n" : " calibrations\n");
+  const std::vector<Quantity> quantities = quantities_of(history);
+  const std::vector<std::string> axes = axes_of(history);
+  if (!calibrations.empty()) {
+    out += "\n" + calibrations_table(history, quantities, axes);
+    out +=
+        "(tumble model; +/- U, the expanded uncertainty (95 %) with its coverage factor k, rounded "
+        "as GUM 7.2.6)\n";
+  }
+
+  const json drift = history.value("drift", json::object());
+  if (!axes.empty()) {
+    out += "\ndrift per year (a straight line weighted by 1/u^2; +/- its standard uncertainty, k "
+           "= 1):\n";
+    std::vector<std::string> headings = {"axis"};
+    for (const Quantity& q : quantities) headings.push_back(q.label + " (" + q.unit + "/year)");
+    std::vector<std::vector<std::string>> rows;
+    for (const std::string& axis : axes) {
+      std::vector<std::string> row = {axis};
+      const json per_axis = drift.value(axis, json::object());
+      for (const Quantity& q : quantities) row.push_back(drift_cell(per_axis.value(q.key, json())));
+      rows.push_back(std::move(row));
+    }
+    out += text_table(headings, rows);
+  }
+
+  const json agreement = history.value("agreement", json());
+  if (agreement.is_object()) {
+    const json latest = agreement.value("latest", json::object());
+    const json previous = agreement.value("previous", json::object());
+    out += "\nlatest (" + text_of(latest, "run") + ", " + text_of(latest, "date") +
+           ") against the previous (" + text_of(previous, "run") + ", " +
+           text_of(previous, "date") +
+           "): E_n = (x_latest - x_previous) / sqrt(U_latest^2 + U_previous^2)\n";
+    std::vector<std::string> headings = {"axis"};
+    for (const Quantity& q : quantities) headings.push_back(q.label);
+    std::vector<std::vector<std::string>> rows;
+    const json per_axis = agreement.value("axes", json::object());
+    for (const std::string& axis : axes) {
+      std::vector<std::string> row = {axis};
+      const json a = per_axis.value(axis, json::object());
+      for (const Quantity& q : quantities) row.push_back(agreement_cell(a.value(q.key, json())));
+      rows.push_back(std::move(row));
+    }
+    out += text_table(headings, rows);
+  } else if (!calibrations.empty()) {
+    out += "\nno E_n: one calibration, nothing to compare it with\n";
+  }
+
+  const json others = history.value("other_runs", json::array());
+  if (!others.empty()) {
+    out += "\nruns that did not complete (no calibration):";
+    for (const json& r : others)
+      out += " " + text_of(r, "run") + " (" + text_of(r, "state") + ")";
+    out += "\n";
+  }
+  return out;
+}
+
+namespace {
+
+struct HistoryOptions {
+  ClientOptions client;
+  std::string serial;
+  bool json_output = false;
+};
+
+int history(const HistoryOptions& o) {
+  const ApiClient client = connect_client(o.client);
+  const HttpResponse r = client.get("/api/v1/duts/" + path_escaped(o.serial) + "/history");
+  require_success("history", r);
+  const json h = records_body(r);
+  if (o.json_output)
+    std::cout << h.dump(2) << "\n";
+  else
+    std::cout << history_table(h);
+  return exit_done;
+}
+
+}  // namespace
+
+void add_history_command(CLI::App& app, int& exit_code) {
+  auto o = std::make_shared<HistoryOptions>();
+  CLI::App* sub = app.add_subcommand(
+      "history",
+      "Every calibration of a device under test with its bias and scale factor per axis +/- U, "
+      "their drift per year +/- u, and the latest calibration's E_n against the previous one.");
+  add_client_options(*sub, o->client);
+  sub->add_option("SERIAL", o->serial, "the device's serial number")->required();
+  sub->add_flag("--json", o->json_output,
+                "print the history as the API gives it (GET /api/v1/duts/SERIAL/history)");
+  sub->footer(
+      "\nExample:\n  calbench history SN-0042\n"
+      "\nExit codes:\n  0  done (whether or not the calibrations agree)\n"
+      "  1  calbenchd cannot be reached (503: it has no record store open)\n"
+      "  2  bad input: an unknown DUT (404), no readable API token\n"
+      "\nEnvironment: CALBENCH_SERVER, CALBENCH_DATA_DIR, CALBENCH_TOKEN as for `calbench run`.\n");
+  sub->callback([o, &exit_code] {
+    exit_code = run_records_command("history", [&] { return history(*o); });
+  });
+}
+
+}  // namespace calbench::cli
