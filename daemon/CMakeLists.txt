@@ -28,12 +28,13 @@ asset|/events.js|text/javascript|${web_dir}/events.js
 asset|/charts.js|text/javascript|${web_dir}/charts.js
 asset|/bench.js|text/javascript|${web_dir}/bench.js
 asset|/form.js|text/javascript|${web_dir}/form.js
+asset|/records.js|text/javascript|${web_dir}/records.js
 asset|/favicon.ico|image/svg+xml|${web_dir}/favicon.svg
 asset|/chart.min.js|text/javascript|${CALBENCH_CHARTJS}
 ")
 set(web_inputs ${web_dir}/index.html ${web_dir}/dashboard.css ${web_dir}/dashboard.js
     ${web_dir}/events.js ${web_dir}/charts.js ${web_dir}/bench.js
-    ${web_dir}/form.js ${web_dir}/favicon.svg
+    ${web_dir}/form.js ${web_dir}/records.js ${web_dir}/favicon.svg
     ${CALBENCH_CHARTJS})
 file(GLOB shipped_sequences CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/sequences/*.json)
 list(FILTER shipped_sequences EXCLUDE REGEX "schema\\.json$")

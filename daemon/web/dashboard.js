@@ -222,13 +222,14 @@ async function signedIn() {
   askForNotifications();
   openEvents();
   try {
-    await Promise.all([loadSequences(), refreshRuns(), refreshBench()]);
+    await Promise.all([loadSequences(), refreshRuns(), refreshBench(), refreshRecords()]);
   } catch (e) {
     if (!(e instanceof Unauthorized)) throw e;
   }
   page.benchTimer = setInterval(() => {
     refreshBench().catch(() => {});
     refreshRuns().catch(() => {});  // started / ended of runs that have ended meanwhile
+    refreshRecords().catch(() => {});  // records.js: a run recorded, a due date passed
   }, BENCH_REFRESH_MS);
 }
 
