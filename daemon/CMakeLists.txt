@@ -59,6 +59,10 @@ target_include_directories(calbenchd PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/server)
 target_link_libraries(calbenchd PRIVATE calbench_engine CLI11::CLI11 spdlog::spdlog PkgConfig::SYSTEMD
                       calbench_asio calbench_warnings)
 target_compile_definitions(calbenchd PRIVATE CALBENCH_VERSION="${CALBENCH_VERSION}")
+# The lab's records under /api/v1 (server/http_records.*, server/dut_history.*): the record store,
+# and the drift math of the calibration room.
+target_sources(calbenchd PRIVATE server/http_records.cpp server/dut_history.cpp)
+target_link_libraries(calbenchd PRIVATE calbench_store calbench_calibration)
 
 # calbench_client: talking to calbenchd and starting the bench's processes (CLI and tests).
 add_library(calbench_client STATIC cli/http_client.cpp cli/child_process.cpp cli/client_options.cpp)

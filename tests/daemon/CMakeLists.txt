@@ -32,3 +32,14 @@ gtest_discover_tests(test_calibrate_run_cli)
 add_executable(test_webhook_poster test_webhook_poster.cpp)
 target_link_libraries(test_webhook_poster PRIVATE calbench_engine GTest::gtest_main calbench_warnings)
 gtest_discover_tests(test_webhook_poster PROPERTIES TIMEOUT 60)
+
+# The lab's records API (daemon/server/http_records.*, dut_history.*) on a real SQLite store:
+# requests in, answers out, no socket.
+add_executable(test_http_records test_http_records.cpp
+               ${PROJECT_SOURCE_DIR}/daemon/server/http_records.cpp
+               ${PROJECT_SOURCE_DIR}/daemon/server/dut_history.cpp
+               ${PROJECT_SOURCE_DIR}/daemon/server/http_messages.cpp)
+target_include_directories(test_http_records PRIVATE ${PROJECT_SOURCE_DIR}/daemon/server)
+target_link_libraries(test_http_records PRIVATE calbench_store calbench_calibration calbench_jsonio
+                      calbench_asio GTest::gtest_main calbench_warnings)
+gtest_discover_tests(test_http_records)

@@ -1,0 +1,341 @@
+// The lab's records API (daemon/server/http_records.cpp) on a real SQLite record store: DUTs,
+// assets, certificates and a DUT's history, their errors, answered as calbenchd answers them.
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <filesystem>
+#include <set>
+#include <nlohmann/json.hpp>
+
+#include "calbench/store/record_store.hpp"
+#include "dut_history.hpp"
+#include "http_records.hpp"
+
+namespace {
+
+namespace fs = std::filesystem;
+namespace http = boost::beast::http;
+using calbench::daemon::HttpRequest;
+using calbench::daemon::HttpResponse;
+using nlohmann::json;
+namespace store = calbench::store;
+
+constexpr const char* this_bench = "bench-a";
+
+class RecordsApi : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = fs::temp_directory_path() /
+           ("calbench-records-api-" + std::to_string(::getpid()) + "-" +
+            ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+    store_ = std::shared_ptr<store::RecordStore>(
+        store::open_record_store((dir_ / "records.sqlite").string()));
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+
+  HttpResponse send(http::verb verb, const std::string& target, const std::string& body = "") {
+    HttpRequest req{verb, target, 11};
+    req.body() = body;
+    req.prepare_payload();
+    const auto segments = calbench::daemon::split_path(calbench::daemon::path_of(target));
+    return calbench::daemon::records_request(store_, this_bench, req, *segments);
+  }
+  static json body_of(const HttpResponse& r) { return json::parse(r.body()); }
+  static int status_of(const HttpResponse& r) { return r.result_int(); }
+
+  void add_dut(const std::string& serial) {
+    ASSERT_EQ(status_of(send(http::verb::post, "/api/v1/duts",
+                             json{{"serial", serial}, {"manufacturer", "Acme"},
+                                  {"model", "ACC-3"}}.dump())),
+              201);
+  }
+
+  // A run of `serial` recorded as the store sink records one: the tumble model's X bias and
+  // scale factor with u, U and k.
+  void record(const std::string& run_id, const std::string& serial, const std::string& state,
+              const std::string& ended, double bias_v, double bias_U, double scale, double scale_U) {
+    store::StoredRun run;
+    run.bench_id = this_bench;
+    run.run_id = run_id;
+    run.dut_serial = serial;
+    run.state = state;
+    run.sequence_name = "quick-check";
+    run.started_utc = ended;
+    run.ended_utc = ended;
+    run.values = {{"tumble", "X", "bias_v", bias_v, bias_U / 2, bias_U, 2.0},
+                  {"tumble", "X", "scale_factor_v_per_g", scale, scale_U / 2, scale_U, 2.0},
+                  {"paper", "X", "additive_v", 1.0, std::nullopt, std::nullopt, std::nullopt}};
+    store_->record_run(run);
+  }
+
+  fs::path dir_;
+  std::shared_ptr<store::RecordStore> store_;
+};
+
+TEST_F(RecordsApi, AddsListsAndShowsDuts) {
+  const HttpResponse added =
+      send(http::verb::post, "/api/v1/duts",
+           json{{"serial", "SN 0042/B"}, {"manufacturer", "Acme"}, {"model", "ACC-3"},
+                {"owner", "Lab A"}, {"customer", "Customer B"}, {"notes", "mounted on plate 2"}}
+               .dump());
+  ASSERT_EQ(status_of(added), 201) << added.body();
+  EXPECT_EQ(body_of(added)["serial"], "SN 0042/B");
+  EXPECT_FALSE(body_of(added)["registered"].get<std::string>().empty());
+  add_dut("SN-0001");
+  const json list = body_of(send(http::verb::get, "/api/v1/duts"));
+  ASSERT_EQ(list["duts"].size(), 2u);
+  EXPECT_EQ(list["duts"][0]["serial"], "SN 0042/B");  // by serial
+  EXPECT_EQ(list["duts"][1]["serial"], "SN-0001");
+  // A serial with a space and a slash, percent-escaped in the path.
+  const HttpResponse one = send(http::verb::get, "/api/v1/duts/SN%200042%2FB");
+  ASSERT_EQ(status_of(one), 200) << one.body();
+  EXPECT_EQ(body_of(one)["customer"], "Customer B");
+  EXPECT_EQ(body_of(one)["runs"], json::array());
+}
+
+TEST_F(RecordsApi, RefusesADuplicateSerialNamingIt) {
+  add_dut("SN-0001");
+  const HttpResponse again =
+      send(http::verb::post, "/api/v1/duts", json{{"serial", "SN-0001"}}.dump());
+  EXPECT_EQ(status_of(again), 409);
+  const std::string error = body_of(again)["error"];
+  EXPECT_NE(error.find("SN-0001"), std::string::npos) << error;
+  EXPECT_NE(error.find("registered already"), std::string::npos) << error;
+  EXPECT_EQ(body_of(send(http::verb::get, "/api/v1/duts"))["duts"].size(), 1u);
+}
+
+TEST_F(RecordsApi, NamesEveryBadFieldOfADut) {
+  const HttpResponse r = send(http::verb::post, "/api/v1/duts",
+                              json{{"manufacturer", 3}, {"colour", "red"}}.dump());
+  ASSERT_EQ(status_of(r), 400);
+  const json errors = body_of(r)["errors"];
+  std::set<std::string> pointers;
+  for (const json& e : errors) pointers.insert(e["pointer"].get<std::string>());
+  EXPECT_EQ(pointers, (std::set<std::string>{"/serial", "/manufacturer", "/colour"})) << r.body();
+  EXPECT_EQ(status_of(send(http::verb::post, "/api/v1/duts", "{not json")), 400);
+  EXPECT_EQ(status_of(send(http::verb::post, "/api/v1/duts", "[]")), 400);
+  EXPECT_EQ(status_of(send(http::verb::post, "/api/v1/duts", json{{"serial", ""}}.dump())), 400);
+  EXPECT_EQ(status_of(send(http::verb::post, "/api/v1/duts", json{{"serial", " x"}}.dump())), 400);
+  EXPECT_TRUE(body_of(send(http::verb::get, "/api/v1/duts"))["duts"].empty());
+}
+
+TEST_F(RecordsApi, AnUnknownDutIsA404SayingHowToRegisterOne) {
+  const HttpResponse r = send(http::verb::get, "/api/v1/duts/SN-9999/history");
+  EXPECT_EQ(status_of(r), 404);
+  EXPECT_NE(body_of(r)["error"].get<std::string>().find("SN-9999"), std::string::npos);
+  EXPECT_EQ(status_of(send(http::verb::get, "/api/v1/duts/SN-9999")), 404);
+  EXPECT_EQ(status_of(send(http::verb::get, "/api/v1/duts/bad%zz")), 404);
+  EXPECT_EQ(status_of(send(http::verb::get, "/api/v1/duts/x/nothing")), 404);
+  EXPECT_EQ(status_of(send(http::verb::delete_, "/api/v1/duts")), 405);
+  EXPECT_EQ(status_of(send(http::verb::post, "/api/v1/duts/SN-9999")), 405);
+}
+
+TEST_F(RecordsApi, AddsReplacesAndListsAssetsWithTheirDueDates) {
+  const json meter = {{"asset_number", "LAB-DMM-07"}, {"kind", "meter"},
+                      {"manufacturer", "Agilent"},   {"model", "34401A"},
+                      {"serial", "MY1234"},          {"certificate_number", "C-2025-311"},
+                      {"issued_date", "2025-03-01"}, {"due_date", "2026-03-01"},
+                      {"stated_uncertainty", {{"source", "C-2025-311"}, {"terms", json::object()}}}};
+  ASSERT_EQ(status_of(send(http::verb::post, "/api/v1/assets", meter.dump())), 201);
+  EXPECT_EQ(status_of(send(http::verb::post, "/api/v1/assets", meter.dump())), 409);
+  json renewed = meter;
+  renewed.erase("asset_number");
+  renewed["certificate_number"] = "C-2026-120";
+  renewed["issued_date"] = "2026-02-20";
+  renewed["due_date"] = "2999-02-20";
+  const HttpResponse replaced = send(http::verb::put, "/api/v1/assets/LAB-DMM-07", renewed.dump());
+  ASSERT_EQ(status_of(replaced), 200) << replaced.body();
+  EXPECT_EQ(body_of(replaced)["past_due"], false);
+  const json stage = {{"kind", "stage"}, {"due_date", "2001-01-01"}};
+  ASSERT_EQ(status_of(send(http::verb::put, "/api/v1/assets/LAB-STAGE-1", stage.dump())), 201);
+  const json list = body_of(send(http::verb::get, "/api/v1/assets"));
+  ASSERT_EQ(list["assets"].size(), 2u);
+  EXPECT_EQ(list["assets"][0]["certificate_number"], "C-2026-120");
+  EXPECT_EQ(list["assets"][0]["stated_uncertainty"]["source"], "C-2025-311");
+  EXPECT_EQ(list["assets"][1]["past_due"], true);
+  EXPECT_LT(list["assets"][1]["days_to_due"].get<long>(), -9000);
+  EXPECT_EQ(body_of(send(http::verb::get, "/api/v1/assets/LAB-STAGE-1"))["kind"], "stage");
+  EXPECT_EQ(status_of(send(http::verb::get, "/api/v1/assets/LAB-NONE")), 404);
+}
+
+TEST_F(RecordsApi, NamesEveryBadFieldOfAnAsset) {
+  const json bad = {{"kind", "oven"},
+                    {"issued_date", "2026-02-30"},
+                    {"due_date", "2026-01-01"},
+                    {"stated_uncertainty", 5},
+                    {"asset_number", "OTHER"}};
+  const HttpResponse r = send(http::verb::put, "/api/v1/assets/LAB-1", bad.dump());
+  ASSERT_EQ(status_of(r), 400);
+  const json errors = body_of(r)["errors"];
+  std::set<std::string> pointers;
+  for (const json& e : errors) pointers.insert(e["pointer"].get<std::string>());
+  EXPECT_EQ(pointers, (std::set<std::string>{"/kind", "/issued_date", "/stated_uncertainty",
+                                             "/asset_number"}))
+      << r.body();
+  const HttpResponse backwards =
+      send(http::verb::put, "/api/v1/assets/LAB-1",
+           json{{"kind", "meter"}, {"issued_date", "2026-05-01"}, {"due_date", "2026-01-01"}}.dump());
+  ASSERT_EQ(status_of(backwards), 400);
+  EXPECT_EQ(body_of(backwards)["errors"][0]["pointer"], "/due_date");
+  EXPECT_EQ(status_of(send(http::verb::put, "/api/v1/assets/LAB-1", json{{"kind", "meter"}}.dump())),
+            400);  // no due date
+  EXPECT_TRUE(body_of(send(http::verb::get, "/api/v1/assets"))["assets"].empty());
+}
+
+TEST_F(RecordsApi, IssuesAndReissuesACertificateKeepingEveryRevision) {
+  add_dut("SN-0001");
+  record("run-1", "SN-0001", "completed", "2026-01-10T10:00:00.000000Z", 2.5, 0.001, 1.0, 0.0004);
+  const HttpResponse issued =
+      send(http::verb::post, "/api/v1/certificates",
+           json{{"run", "run-1"}, {"signatory", "A. Metrologist"}}.dump());
+  ASSERT_EQ(status_of(issued), 201) << issued.body();
+  const json c = body_of(issued);
+  const std::string number = c["number"];
+  EXPECT_FALSE(number.empty());
+  EXPECT_EQ(c["revision"], 1);
+  EXPECT_EQ(c["bench"], this_bench);
+  EXPECT_EQ(c["dut"], "SN-0001");
+  EXPECT_EQ(c["revisions"].size(), 1u);
+
+  const HttpResponse twice = send(http::verb::post, "/api/v1/certificates",
+                                  json{{"run", "run-1"}, {"signatory", "B"}}.dump());
+  EXPECT_EQ(status_of(twice), 409);
+  EXPECT_NE(body_of(twice)["error"].get<std::string>().find(number), std::string::npos);
+
+  const HttpResponse no_reason =
+      send(http::verb::post, "/api/v1/certificates/" + number + "/revisions",
+           json{{"signatory", "A. Metrologist"}}.dump());
+  EXPECT_EQ(status_of(no_reason), 400);
+  const HttpResponse reissued =
+      send(http::verb::post, "/api/v1/certificates/" + number + "/revisions",
+           json{{"signatory", "B. Head"}, {"reason", "customer's address corrected"}}.dump());
+  ASSERT_EQ(status_of(reissued), 201) << reissued.body();
+  EXPECT_EQ(body_of(reissued)["revision"], 2);
+
+  const json shown = body_of(send(http::verb::get, "/api/v1/certificates/" + number));
+  ASSERT_EQ(shown["revisions"].size(), 2u);
+  EXPECT_EQ(shown["revisions"][0]["signatory"], "A. Metrologist");
+  EXPECT_EQ(shown["revisions"][0]["reason"], "");
+  EXPECT_EQ(shown["revisions"][1]["signatory"], "B. Head");
+  EXPECT_EQ(shown["revisions"][1]["reason"], "customer's address corrected");
+  EXPECT_EQ(shown["revision"], 2);
+  EXPECT_EQ(status_of(send(http::verb::get, "/api/v1/certificates/NO-SUCH")), 404);
+  EXPECT_EQ(status_of(send(http::verb::post, "/api/v1/certificates/NO-SUCH/revisions",
+                           json{{"signatory", "x"}, {"reason", "y"}}.dump())),
+            404);
+}
+
+TEST_F(RecordsApi, RefusesACertificateForARunThatDidNotCompleteOrIsUnknown) {
+  add_dut("SN-0001");
+  record("run-failed", "SN-0001", "failed", "2026-01-10T10:00:00.000000Z", 2.5, 0.001, 1.0, 0.0004);
+  record("run-no-dut", "", "completed", "2026-01-10T10:00:00.000000Z", 2.5, 0.001, 1.0, 0.0004);
+  const HttpResponse failed = send(http::verb::post, "/api/v1/certificates",
+                                   json{{"run", "run-failed"}, {"signatory", "A"}}.dump());
+  EXPECT_EQ(status_of(failed), 409);
+  EXPECT_NE(body_of(failed)["error"].get<std::string>().find("ended failed"), std::string::npos)
+      << failed.body();
+  EXPECT_EQ(status_of(send(http::verb::post, "/api/v1/certificates",
+                           json{{"run", "run-no-dut"}, {"signatory", "A"}}.dump())),
+            409);
+  const HttpResponse unknown = send(http::verb::post, "/api/v1/certificates",
+                                    json{{"run", "run-none"}, {"signatory", "A"}}.dump());
+  EXPECT_EQ(status_of(unknown), 404);
+  EXPECT_EQ(status_of(send(http::verb::post, "/api/v1/certificates",
+                           json{{"run", "run-failed"}, {"signatory", "A"}, {"bench", "bench-b"}}
+                               .dump())),
+            404);  // another bench's run of that id does not exist
+  EXPECT_EQ(status_of(send(http::verb::post, "/api/v1/certificates", json{{"run", "x"}}.dump())),
+            400);  // no signatory
+  EXPECT_TRUE(store_->certificates_of(this_bench, "run-failed").empty());
+}
+
+TEST_F(RecordsApi, AHistoryHasEveryCalibrationItsDriftAndTheLatestEn) {
+  add_dut("SN-0001");
+  // A year apart, then half a year: bias 2.500, 2.502, 2.503 V (U 0.002, u 0.001).
+  record("run-1", "SN-0001", "completed", "2025-01-01T00:00:00.000000Z", 2.500, 0.002, 1.0, 0.0004);
+  record("run-2", "SN-0001", "completed", "2026-01-01T06:00:00.000000Z", 2.502, 0.002, 1.0, 0.0004);
+  record("run-x", "SN-0001", "aborted", "2026-03-01T00:00:00.000000Z", 9.0, 0.002, 9.0, 0.0004);
+  record("run-3", "SN-0001", "completed", "2026-07-02T21:00:00.000000Z", 2.503, 0.002, 1.003, 0.0004);
+  const HttpResponse r = send(http::verb::get, "/api/v1/duts/SN-0001/history");
+  ASSERT_EQ(status_of(r), 200) << r.body();
+  const json h = body_of(r);
+  ASSERT_EQ(h["calibrations"].size(), 3u);
+  EXPECT_EQ(h["calibrations"][0]["run"], "run-1");
+  EXPECT_EQ(h["calibrations"][2]["values"]["X"]["bias_v"]["U"], 0.002);
+  EXPECT_EQ(h["calibrations"][2]["values"]["X"]["bias_v"]["k"], 2.0);
+  EXPECT_FALSE(h["calibrations"][2]["values"]["X"].contains("additive_v"));
+  EXPECT_EQ(h["axes"], json::array({"X"}));
+  ASSERT_EQ(h["other_runs"].size(), 1u);
+  EXPECT_EQ(h["other_runs"][0]["state"], "aborted");
+
+  // The drift: 2025-01-01, +365.25 d, +547.875 d (t = 0, 1, 1.5 years), y = 2.500, 2.502, 2.503,
+  // equal weights: slope = Sxy/Sxx about the mean, u = u_i / sqrt(Sxx).
+  const double t[] = {0, 1, 1.5}, y[] = {2.500, 2.502, 2.503};
+  const double mt = (t[0] + t[1] + t[2]) / 3, my = (y[0] + y[1] + y[2]) / 3;
+  double sxx = 0, sxy = 0;
+  for (int i = 0; i < 3; ++i) {
+    sxx += (t[i] - mt) * (t[i] - mt);
+    sxy += (t[i] - mt) * (y[i] - my);
+  }
+  const json& bias_drift = h["drift"]["X"]["bias_v"];
+  EXPECT_NEAR(bias_drift["drift_per_year"].get<double>(), sxy / sxx, 1e-9) << bias_drift;
+  EXPECT_NEAR(bias_drift["u_per_year"].get<double>(), 0.001 / std::sqrt(sxx), 1e-9);
+  EXPECT_EQ(bias_drift["points"], 3);
+  EXPECT_EQ(bias_drift["unit"], "V/year");
+
+  // E_n of the latest against the previous: bias (2.503 - 2.502) / sqrt(2) / 0.002 agrees; the
+  // scale factor (1.003 - 1.0) / (sqrt(2) 0.0004) does not.
+  const json& a = h["agreement"];
+  EXPECT_EQ(a["latest"]["run"], "run-3");
+  EXPECT_EQ(a["previous"]["run"], "run-2");
+  EXPECT_NEAR(a["axes"]["X"]["bias_v"]["en"].get<double>(), 0.001 / (std::sqrt(2.0) * 0.002), 1e-6);
+  EXPECT_EQ(a["axes"]["X"]["bias_v"]["agrees"], true);
+  EXPECT_NEAR(a["axes"]["X"]["scale_factor_v_per_g"]["en"].get<double>(),
+              0.003 / (std::sqrt(2.0) * 0.0004), 1e-6);
+  EXPECT_EQ(a["axes"]["X"]["scale_factor_v_per_g"]["agrees"], false);
+}
+
+TEST_F(RecordsApi, AHistoryOfOneCalibrationHasNoDriftAndNoEn) {
+  add_dut("SN-0001");
+  record("run-1", "SN-0001", "completed", "2025-01-01T00:00:00.000000Z", 2.5, 0.002, 1.0, 0.0004);
+  const json h = body_of(send(http::verb::get, "/api/v1/duts/SN-0001/history"));
+  EXPECT_EQ(h["calibrations"].size(), 1u);
+  EXPECT_TRUE(h["drift"]["X"]["bias_v"]["drift_per_year"].is_null());
+  EXPECT_EQ(h["drift"]["X"]["bias_v"]["not_determined"],
+            "a drift needs at least 2 calibrations, there is 1");
+  EXPECT_TRUE(h["agreement"].is_null());
+}
+
+TEST(RecordsApiWithoutStore, AnswersEveryRecordsRequestWith503) {
+  HttpRequest req{http::verb::get, "/api/v1/duts", 11};
+  const auto segments = calbench::daemon::split_path("/api/v1/duts");
+  const HttpResponse r = calbench::daemon::records_request(nullptr, this_bench, req, *segments);
+  EXPECT_EQ(r.result_int(), 503);
+  EXPECT_NE(r.body().find("no record store"), std::string::npos);
+}
+
+TEST(UnixSecondsOf, ReadsTheStoresTimesAndNothingElse) {
+  using calbench::daemon::unix_seconds_of;
+  EXPECT_EQ(unix_seconds_of("1970-01-01T00:00:00Z"), 0.0);
+  EXPECT_EQ(unix_seconds_of("2026-12-24T12:07:35Z"), 1798114055.0);
+  EXPECT_NEAR(*unix_seconds_of("2026-12-24T12:07:35.250000Z"), 1798114055.25, 1e-6);
+  EXPECT_FALSE(unix_seconds_of("2026-02-30T00:00:00Z"));
+  EXPECT_FALSE(unix_seconds_of("2026-12-24 12:07:35Z"));
+  EXPECT_FALSE(unix_seconds_of("2026-12-24T12:07:35"));
+  EXPECT_FALSE(unix_seconds_of(""));
+}
+
+TEST(PercentDecoded, DecodesEscapesAndRefusesBrokenOnes) {
+  using calbench::daemon::percent_decoded;
+  EXPECT_EQ(percent_decoded("SN%200042%2fB"), "SN 0042/B");
+  EXPECT_EQ(percent_decoded("plain"), "plain");
+  EXPECT_FALSE(percent_decoded("bad%2"));
+  EXPECT_FALSE(percent_decoded("bad%"));
+  EXPECT_FALSE(percent_decoded("bad%zz"));
+  EXPECT_FALSE(percent_decoded("nul%00"));
+}
+
+}  // namespace
