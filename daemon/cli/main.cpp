@@ -139,8 +139,9 @@ int main(int argc, char** argv) {
   calbench::cli::add_client_commands(app, exit_code);
   calbench::cli::add_replay_command(app, exit_code);
   calbench::cli::add_bench_command(app, exit_code);
+  calbench::cli::add_records_command(app, exit_code);
   describe_commands(app);
-  calbench::cli::add_records_commands(app, exit_code);  // each describes itself
+  calbench::cli::add_lab_record_commands(app, exit_code);  // each describes itself
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

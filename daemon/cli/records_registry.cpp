@@ -349,7 +349,7 @@ void add_certificate_commands(CLI::App& app, int& exit_code) {
 
 }  // namespace
 
-void add_records_commands(CLI::App& app, int& exit_code) {
+void add_lab_record_commands(CLI::App& app, int& exit_code) {
   add_dut_commands(app, exit_code);
   add_asset_commands(app, exit_code);
   add_certificate_commands(app, exit_code);
