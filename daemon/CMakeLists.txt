@@ -14,8 +14,7 @@ target_link_libraries(calbench_engine PRIVATE calbench_asio spdlog::spdlog)
 # the store's interface, and OpenSSL's SHA-256 of calibration.json (libssl-dev, a Depends of
 # libpq-dev).
 find_package(OpenSSL REQUIRED)
-target_include_directories(calbench_engine PUBLIC ${PROJECT_SOURCE_DIR}/store/include)
-target_link_libraries(calbench_engine PRIVATE OpenSSL::Crypto)
+target_link_libraries(calbench_engine PUBLIC calbench_store PRIVATE OpenSSL::Crypto)
 
 # The dashboard (daemon/web/), Debian's Chart.js and the shipped sequences, embedded in calbenchd
 # at build time (web/embed.cmake): the page needs no network and no files beside the binary.

@@ -3,7 +3,9 @@
 #include <sstream>
 
 #include "../engine/manager.hpp"
+#include "../run/store_sink.hpp"
 #include "calbench/jsonio/text.hpp"
+#include "http_records.hpp"
 #include "web_assets.hpp"
 
 namespace calbench::daemon {
@@ -28,6 +30,9 @@ HttpResponse api_request(Manager& manager, const HttpRequest& req) {
   if (!segments || segments->size() < 3 || (*segments)[0] != "api" || (*segments)[1] != "v1")
     return not_found();
   const auto& s = *segments;
+  // The lab's records (http_records.hpp): DUTs, assets, certificates, histories.
+  if (is_records_resource(s[2]))
+    return records_request(manager.record_store(), manager.store_writer().bench_id(), req, s);
   if (s.size() == 3) {
     if (s[2] == "bench") {
       if (!get) return error_reply(req, 405, "use GET");

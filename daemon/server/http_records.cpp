@@ -17,7 +17,7 @@ using store::StoreError;
 namespace {
 
 constexpr std::size_t max_text_bytes = 4096;   // notes and the like
-constexpr std::size_t max_name_bytes = 128;    // a serial, an asset number, a signatory
+constexpr std::size_t max_name_bytes = 200;    // a serial (as a sequence names it), an asset number, a signatory
 
 // A problem with the request's body: 400 {"error", "errors": [{"source", "pointer", "reason"}]}.
 struct BodyProblem {

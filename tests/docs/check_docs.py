@@ -125,6 +125,12 @@ class Programs:
                 if sub_text is None:
                     raise SystemExit("check_docs: `%s %s --help` failed" % (path, sub))
                 self.subs[name][sub] = help_flags(sub_text)
+                # A subcommand's own subcommands (calbench dut add): known as "sub nested".
+                for nested in sorted(help_subcommands(sub_text)):
+                    nested_text = run_help([path, sub, nested])
+                    if nested_text is None:
+                        raise SystemExit("check_docs: `%s %s %s --help` failed" % (path, sub, nested))
+                    self.subs[name]["%s %s" % (sub, nested)] = help_flags(nested_text)
         for name, relative in BENCH_PROGRAMS.items():
             try:
                 with open(os.path.join(source_dir, relative), errors="replace") as f:
@@ -254,6 +260,9 @@ def program_context(path, line, program, args, shown, programs, problems):
             problems.add(path, line, "`%s %s`: %s has no subcommand %s (it has: %s)"
                          % (program, first, program, first, ", ".join(sorted(subs))))
             return (program, None)
+        second = args[1].strip("[]()'\",.:") if len(args) > 1 else ""
+        if "%s %s" % (first, second) in subs:
+            first = "%s %s" % (first, second)
         return ("%s %s" % (program, first), subs[first] | programs.top[program])
     return (program, programs.top[program])
 
