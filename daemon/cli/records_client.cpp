@@ -61,9 +61,8 @@ namespace {
 
 // Characters on a terminal, counting each UTF-8 sequence once.
 std::size_t width_of(const std::string& s) {
-  return std::size_t(std::count_if(s.begin(), s.end(), [](char c) {
-    return (static_cast<unsigned char>(c) & 0xC0) != 0x80;
-  }));
+  return std::size_t(std::count_if(
+      s.begin(), s.end(), [](char c) { return (static_cast<unsigned char>(c) & 0xC0) != 0x80; }));
 }
 
 }  // namespace

@@ -133,8 +133,9 @@ std::string history_table(const json& history) {
 
   const json drift = history.value("drift", json::object());
   if (!axes.empty()) {
-    out += "\ndrift per year (a straight line weighted by 1/u^2; +/- its standard uncertainty, k "
-           "= 1):\n";
+    out +=
+        "\ndrift per year (a straight line weighted by 1/u^2; +/- its standard uncertainty, k "
+        "= 1):\n";
     std::vector<std::string> headings = {"axis"};
     for (const Quantity& q : quantities) headings.push_back(q.label + " (" + q.unit + "/year)");
     std::vector<std::vector<std::string>> rows;
@@ -173,8 +174,7 @@ std::string history_table(const json& history) {
   const json others = history.value("other_runs", json::array());
   if (!others.empty()) {
     out += "\nruns that did not complete (no calibration):";
-    for (const json& r : others)
-      out += " " + text_of(r, "run") + " (" + text_of(r, "state") + ")";
+    for (const json& r : others) out += " " + text_of(r, "run") + " (" + text_of(r, "state") + ")";
     out += "\n";
   }
   return out;
@@ -218,9 +218,8 @@ void add_history_command(CLI::App& app, int& exit_code) {
       "  1  calbenchd cannot be reached (503: it has no record store open)\n"
       "  2  bad input: an unknown DUT (404), no readable API token\n"
       "\nEnvironment: CALBENCH_SERVER, CALBENCH_DATA_DIR, CALBENCH_TOKEN as for `calbench run`.\n");
-  sub->callback([o, &exit_code] {
-    exit_code = run_records_command("history", [&] { return history(*o); });
-  });
+  sub->callback(
+      [o, &exit_code] { exit_code = run_records_command("history", [&] { return history(*o); }); });
 }
 
 }  // namespace calbench::cli

@@ -62,8 +62,8 @@ void print_dut(const json& d) {
 
 int dut_add(const DutOptions& o) {
   const ApiClient client = connect_client(o.client);
-  json body = {{"serial", o.serial},     {"manufacturer", o.manufacturer}, {"model", o.model},
-               {"owner", o.owner},       {"customer", o.customer},         {"notes", o.notes}};
+  json body = {{"serial", o.serial}, {"manufacturer", o.manufacturer}, {"model", o.model},
+               {"owner", o.owner},   {"customer", o.customer},         {"notes", o.notes}};
   const HttpResponse r = client.post("/api/v1/duts", body.dump());
   require_success("dut add", r);
   std::cout << "registered ";
@@ -78,12 +78,12 @@ int dut_show(const DutOptions& o) {
   const json d = records_body(r);
   print_dut(d);
   const json runs = d.value("runs", json::array());
-  std::cout << "  runs: " << runs.size() << (runs.empty() ? "\n" : " (calbench history " +
-                                                                        o.serial + ")\n");
+  std::cout << "  runs: " << runs.size()
+            << (runs.empty() ? "\n" : " (calbench history " + o.serial + ")\n");
   std::vector<std::vector<std::string>> rows;
   for (const json& run : runs)
-    rows.push_back({text_of(run, "ended").substr(0, 10), text_of(run, "run"),
-                    text_of(run, "bench"), text_of(run, "state")});
+    rows.push_back({text_of(run, "ended").substr(0, 10), text_of(run, "run"), text_of(run, "bench"),
+                    text_of(run, "state")});
   if (!rows.empty()) std::cout << text_table({"date", "run", "bench", "state"}, rows);
   return exit_done;
 }
@@ -107,8 +107,8 @@ int dut_list(const DutOptions& o) {
 }
 
 void add_dut_commands(CLI::App& app, int& exit_code) {
-  CLI::App* dut = app.add_subcommand(
-      "dut", "Devices under test in the lab's record store: add, show, list.");
+  CLI::App* dut =
+      app.add_subcommand("dut", "Devices under test in the lab's record store: add, show, list.");
   dut->require_subcommand(1);
   {
     auto o = std::make_shared<DutOptions>();
@@ -164,11 +164,10 @@ void print_asset(const json& a) {
 }
 
 int asset_add(const AssetOptions& o) {
-  json body = {{"asset_number", o.number}, {"kind", o.kind},
-               {"manufacturer", o.manufacturer}, {"model", o.model},
-               {"serial", o.serial},       {"certificate_number", o.certificate},
-               {"issued_date", o.issued},  {"due_date", o.due},
-               {"notes", o.notes}};
+  json body = {
+      {"asset_number", o.number}, {"kind", o.kind},     {"manufacturer", o.manufacturer},
+      {"model", o.model},         {"serial", o.serial}, {"certificate_number", o.certificate},
+      {"issued_date", o.issued},  {"due_date", o.due},  {"notes", o.notes}};
   if (o.issued.empty()) body.erase("issued_date");
   if (!o.stated_uncertainty_file.empty()) {
     std::ifstream in(o.stated_uncertainty_file);
@@ -180,9 +179,9 @@ int asset_add(const AssetOptions& o) {
     }
   }
   const ApiClient client = connect_client(o.client);
-  const HttpResponse r =
-      o.replace ? client.put("/api/v1/assets/" + path_escaped(o.number), body.dump())
-                : client.post("/api/v1/assets", body.dump());
+  const HttpResponse r = o.replace
+                             ? client.put("/api/v1/assets/" + path_escaped(o.number), body.dump())
+                             : client.post("/api/v1/assets", body.dump());
   require_success("asset add", r);
   std::cout << (r.status == 201 ? "registered " : "replaced ");
   print_asset(records_body(r));
@@ -211,15 +210,16 @@ int asset_list(const AssetOptions& o) {
     std::cout << "no asset is registered (calbench asset add NUMBER registers one)\n";
     return exit_done;
   }
-  std::cout << text_table({"asset", "kind", "instrument", "serial", "certificate", "issued", "due",
-                           "calibration"},
-                          rows);
+  std::cout << text_table(
+      {"asset", "kind", "instrument", "serial", "certificate", "issued", "due", "calibration"},
+      rows);
   return exit_done;
 }
 
 void add_asset_commands(CLI::App& app, int& exit_code) {
   CLI::App* asset = app.add_subcommand(
-      "asset", "Reference equipment (meters, stages, sensors) and its calibration: add, show, list.");
+      "asset",
+      "Reference equipment (meters, stages, sensors) and its calibration: add, show, list.");
   asset->require_subcommand(1);
   {
     auto o = std::make_shared<AssetOptions>();
@@ -253,10 +253,9 @@ void add_asset_commands(CLI::App& app, int& exit_code) {
         ->add_option("NUMBER", o->number, "the lab's asset number")
         ->required();
   }
-  add_leaf<AssetOptions>(*asset, "list",
-                         "Lists the lab's reference equipment with due dates (past due marked).",
-                         "calbench asset list", exit_code, std::make_shared<AssetOptions>(),
-                         asset_list);
+  add_leaf<AssetOptions>(
+      *asset, "list", "Lists the lab's reference equipment with due dates (past due marked).",
+      "calbench asset list", exit_code, std::make_shared<AssetOptions>(), asset_list);
 }
 
 // --- certificates --------------------------------------------------------------------------
@@ -307,8 +306,8 @@ int certificate_show(const CertificateOptions& o) {
 }
 
 void add_certificate_commands(CLI::App& app, int& exit_code) {
-  CLI::App* certificate = app.add_subcommand(
-      "certificate", "Numbered calibration certificates: issue, reissue, show.");
+  CLI::App* certificate =
+      app.add_subcommand("certificate", "Numbered calibration certificates: issue, reissue, show.");
   certificate->require_subcommand(1);
   {
     auto o = std::make_shared<CertificateOptions>();
@@ -338,10 +337,9 @@ void add_certificate_commands(CLI::App& app, int& exit_code) {
   }
   {
     auto o = std::make_shared<CertificateOptions>();
-    add_leaf<CertificateOptions>(*certificate, "show",
-                                 "Shows a certificate with every revision, oldest first.",
-                                 "calbench certificate show CB-2026-000001", exit_code, o,
-                                 certificate_show)
+    add_leaf<CertificateOptions>(
+        *certificate, "show", "Shows a certificate with every revision, oldest first.",
+        "calbench certificate show CB-2026-000001", exit_code, o, certificate_show)
         ->add_option("NUMBER", o->number, "the certificate's number")
         ->required();
   }

@@ -123,8 +123,8 @@ json agreement_json(const store::StoredRun& latest, const store::StoredRun& prev
 
 std::optional<double> unix_seconds_of(std::string_view s) {
   // YYYY-MM-DDTHH:MM:SS
-  if (s.size() < 20 || s[4] != '-' || s[7] != '-' || s[10] != 'T' || s[13] != ':' ||
-      s[16] != ':' || s.back() != 'Z')
+  if (s.size() < 20 || s[4] != '-' || s[7] != '-' || s[10] != 'T' || s[13] != ':' || s[16] != ':' ||
+      s.back() != 'Z')
     return std::nullopt;
   const auto year = digits_at(s, 0, 4), month = digits_at(s, 5, 2), day = digits_at(s, 8, 2);
   const auto hour = digits_at(s, 11, 2), minute = digits_at(s, 14, 2), second = digits_at(s, 17, 2);
@@ -149,8 +149,12 @@ std::optional<double> unix_seconds_of(std::string_view s) {
 }
 
 json dut_json(const store::Dut& dut) {
-  return {{"serial", dut.serial},   {"manufacturer", dut.manufacturer}, {"model", dut.model},
-          {"owner", dut.owner},     {"customer", dut.customer},         {"notes", dut.notes},
+  return {{"serial", dut.serial},
+          {"manufacturer", dut.manufacturer},
+          {"model", dut.model},
+          {"owner", dut.owner},
+          {"customer", dut.customer},
+          {"notes", dut.notes},
           {"registered", dut.registered_utc}};
 }
 
@@ -187,10 +191,8 @@ json dut_history_json(const store::Dut& dut, const std::vector<store::StoredRun>
 
   json quantities = json::array();
   for (const HeadlineQuantity& q : headline_quantities)
-    quantities.push_back({{"model", q.model},
-                          {"quantity", q.quantity},
-                          {"label", q.label},
-                          {"unit", q.unit}});
+    quantities.push_back(
+        {{"model", q.model}, {"quantity", q.quantity}, {"label", q.label}, {"unit", q.unit}});
 
   json drift = json::object();
   for (const std::string& axis : history_axes)
@@ -204,11 +206,11 @@ json dut_history_json(const store::Dut& dut, const std::vector<store::StoredRun>
     agreement = {{"latest", run_key(latest)}, {"previous", run_key(previous)}};
     for (const std::string& axis : history_axes)
       for (const HeadlineQuantity& q : headline_quantities)
-        agreement["axes"][axis][std::string(q.quantity)] = agreement_json(latest, previous, axis, q);
+        agreement["axes"][axis][std::string(q.quantity)] =
+            agreement_json(latest, previous, axis, q);
   }
-  return {{"dut", dut_json(dut)},       {"quantities", quantities},
-          {"axes", history_axes},       {"calibrations", listed},
-          {"other_runs", other_runs},   {"drift", drift},
+  return {{"dut", dut_json(dut)},   {"quantities", quantities}, {"axes", history_axes},
+          {"calibrations", listed}, {"other_runs", other_runs}, {"drift", drift},
           {"agreement", agreement}};
 }
 

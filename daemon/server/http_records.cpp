@@ -16,8 +16,9 @@ using store::StoreError;
 
 namespace {
 
-constexpr std::size_t max_text_bytes = 4096;   // notes and the like
-constexpr std::size_t max_name_bytes = 200;    // a serial (as a sequence names it), an asset number, a signatory
+constexpr std::size_t max_text_bytes = 4096;  // notes and the like
+constexpr std::size_t max_name_bytes =
+    200;  // a serial (as a sequence names it), an asset number, a signatory
 
 // A problem with the request's body: 400 {"error", "errors": [{"source", "pointer", "reason"}]}.
 struct BodyProblem {
@@ -29,7 +30,8 @@ HttpResponse bad_body(const HttpRequest& req, const std::vector<BodyProblem>& pr
   std::string summary;
   for (const BodyProblem& p : problems) {
     errors.push_back({{"source", "request body"}, {"pointer", p.pointer}, {"reason", p.reason}});
-    summary += (summary.empty() ? "" : "; ") + (p.pointer.empty() ? "" : p.pointer + ": ") + p.reason;
+    summary +=
+        (summary.empty() ? "" : "; ") + (p.pointer.empty() ? "" : p.pointer + ": ") + p.reason;
   }
   return json_reply(req, 400, {{"error", summary}, {"errors", errors}, {"status", 400}});
 }
@@ -126,8 +128,8 @@ HttpResponse store_error(const HttpRequest& req, const StoreError& e) {
 // --- DUTs ----------------------------------------------------------------------------------
 
 constexpr TextField dut_fields[] = {
-    {"serial", true, true}, {"manufacturer", false, false}, {"model", false, false},
-    {"owner", false, false}, {"customer", false, false},    {"notes", false, false},
+    {"serial", true, true},  {"manufacturer", false, false}, {"model", false, false},
+    {"owner", false, false}, {"customer", false, false},     {"notes", false, false},
 };
 
 HttpResponse add_dut(store::RecordStore& records, const HttpRequest& req) {
@@ -136,8 +138,8 @@ HttpResponse add_dut(store::RecordStore& records, const HttpRequest& req) {
   std::map<std::string, std::string> f;
   if (body) read_text_fields(*body, dut_fields, {}, f, problems);
   if (!problems.empty()) return bad_body(req, problems);
-  store::Dut dut{f["serial"], f["manufacturer"], f["model"], f["owner"],
-                 f["customer"], f["notes"], ""};
+  store::Dut dut{f["serial"],   f["manufacturer"], f["model"], f["owner"],
+                 f["customer"], f["notes"],        ""};
   if (const auto existing = records.dut(dut.serial))
     return error_reply(req, 409,
                        "a DUT with serial " + shown(dut.serial) + " is registered already (" +
@@ -184,10 +186,14 @@ HttpResponse duts(store::RecordStore& records, const HttpRequest& req,
 // --- assets --------------------------------------------------------------------------------
 
 constexpr TextField asset_fields[] = {
-    {"kind", true, false},         {"manufacturer", false, false},
-    {"model", false, false},       {"serial", false, false},
-    {"certificate_number", false, false}, {"issued_date", false, false},
-    {"due_date", true, false},     {"notes", false, false},
+    {"kind", true, false},
+    {"manufacturer", false, false},
+    {"model", false, false},
+    {"serial", false, false},
+    {"certificate_number", false, false},
+    {"issued_date", false, false},
+    {"due_date", true, false},
+    {"notes", false, false},
 };
 constexpr const char* asset_other_keys[] = {"asset_number", "stated_uncertainty"};
 
@@ -228,8 +234,8 @@ std::optional<store::Asset> asset_of_body(const HttpRequest& req, const std::str
   read_text_fields(*body, asset_fields, asset_other_keys, f, problems);
   if (const auto it = body->find("asset_number"); it != body->end())
     if (!it->is_string() || it->get<std::string>() != number)
-      problems.push_back({"/asset_number", "must be the path's asset number " + shown(number) +
-                                               " (or left out)"});
+      problems.push_back(
+          {"/asset_number", "must be the path's asset number " + shown(number) + " (or left out)"});
   const std::string& kind = f["kind"];
   if (!kind.empty() && kind != "meter" && kind != "stage" && kind != "environment")
     problems.push_back({"/kind", "must be \"meter\", \"stage\" or \"environment\""});
@@ -252,8 +258,8 @@ std::optional<store::Asset> asset_of_body(const HttpRequest& req, const std::str
       stated = *it;
   }
   if (!problems.empty()) return std::nullopt;
-  return store::Asset{number,          kind,           f["manufacturer"],
-                      f["model"],      f["serial"],    f["certificate_number"],
+  return store::Asset{number,           kind,          f["manufacturer"],
+                      f["model"],       f["serial"],   f["certificate_number"],
                       f["issued_date"], f["due_date"], stated,
                       f["notes"]};
 }
@@ -279,10 +285,12 @@ HttpResponse assets(store::RecordStore& records, const HttpRequest& req,
       if (!asset) return bad_body(req, problems);
       if (const auto existing = records.asset(number))
         return error_reply(req, 409,
-                           "asset " + shown(number) + " is registered already (certificate " +
-                               existing->certificate_number + ", due " + existing->due_date +
-                               "): PUT /api/v1/assets/" + shown(number) +
-                               " replaces it (calbench asset add --replace)");
+                           "asset " + shown(number) + " is registered already (" +
+                               (existing->certificate_number.empty()
+                                    ? std::string("no certificate")
+                                    : "certificate " + existing->certificate_number) +
+                               ", due " + existing->due_date + "): calbench asset add --replace " +
+                               "(PUT /api/v1/assets/NUMBER) replaces it");
       records.put_asset(*asset);
       return json_reply(req, 201, asset_json(*asset));
     }
@@ -311,9 +319,9 @@ HttpResponse assets(store::RecordStore& records, const HttpRequest& req,
 // --- certificates --------------------------------------------------------------------------
 
 json revision_json(const store::Certificate& c) {
-  return {{"number", c.number},       {"revision", c.revision},   {"bench", c.bench_id},
-          {"run", c.run_id},          {"dut", c.dut_serial},      {"signatory", c.signatory},
-          {"issued", c.issued_utc},   {"reason", c.reason}};
+  return {{"number", c.number},     {"revision", c.revision}, {"bench", c.bench_id},
+          {"run", c.run_id},        {"dut", c.dut_serial},    {"signatory", c.signatory},
+          {"issued", c.issued_utc}, {"reason", c.reason}};
 }
 
 json certificate_json(const std::vector<store::Certificate>& revisions) {
@@ -328,8 +336,7 @@ constexpr TextField issue_fields[] = {
     {"run", true, true}, {"signatory", true, true}, {"bench", false, true}};
 constexpr TextField reissue_fields[] = {{"signatory", true, true}, {"reason", true, false}};
 
-HttpResponse issue(store::RecordStore& records, std::string_view bench_id,
-                   const HttpRequest& req) {
+HttpResponse issue(store::RecordStore& records, std::string_view bench_id, const HttpRequest& req) {
   std::vector<BodyProblem> problems;
   const auto body = object_body(req, problems);
   std::map<std::string, std::string> f;
@@ -348,13 +355,15 @@ HttpResponse issue(store::RecordStore& records, std::string_view bench_id,
                            ": only a completed calibration can be issued a certificate");
   if (run->dut_serial.empty())
     return error_reply(req, 409,
-                       "run " + id + " names no DUT: a certificate must identify the item "
-                                     "calibrated (the sequence's dut)");
+                       "run " + id +
+                           " names no DUT: a certificate must identify the item "
+                           "calibrated (the sequence's dut)");
   if (const auto held = records.certificates_of(bench, id); !held.empty())
     return error_reply(req, 409,
-                       "run " + id + " has certificate " + held.back().number + " already (revision " +
-                           std::to_string(held.back().revision) + "): re-issue it (POST " +
-                           "/api/v1/certificates/" + held.back().number + "/revisions)");
+                       "run " + id + " has certificate " + held.back().number +
+                           " already (revision " + std::to_string(held.back().revision) +
+                           "): re-issue it (calbench certificate reissue " + held.back().number +
+                           ", or POST /api/v1/certificates/" + held.back().number + "/revisions)");
   const store::Certificate c = records.issue_certificate(bench, id, f["signatory"]);
   return json_reply(req, 201, certificate_json(records.certificate(c.number)));
 }

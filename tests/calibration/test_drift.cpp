@@ -123,7 +123,8 @@ TEST(Drift, ALargerUncertaintyWeighsLess) {
 TEST(Drift, IsNotDeterminedFromFewerThanTwoPoints) {
   const std::vector<DatedValue> none;
   EXPECT_FALSE(drift_per_year(none).per_year);
-  EXPECT_EQ(drift_per_year(none).not_determined, "a drift needs at least 2 calibrations, there are 0");
+  EXPECT_EQ(drift_per_year(none).not_determined,
+            "a drift needs at least 2 calibrations, there are 0");
   const std::vector<DatedValue> one{{epoch_s, 1.0, 0.1}};
   const auto d = drift_per_year(one);
   EXPECT_FALSE(d.per_year);
@@ -139,8 +140,8 @@ TEST(Drift, IsNotDeterminedWithAZeroOrMissingUncertainty) {
   EXPECT_EQ(d.not_determined,
             "calibration 2 has no positive standard uncertainty u (its weight 1/u^2 does not "
             "exist)");
-  const std::vector<DatedValue> nan_u{
-      {epoch_s, 1.0, std::numeric_limits<double>::quiet_NaN()}, {epoch_s + year_s, 1.2, 0.1}};
+  const std::vector<DatedValue> nan_u{{epoch_s, 1.0, std::numeric_limits<double>::quiet_NaN()},
+                                      {epoch_s + year_s, 1.2, 0.1}};
   EXPECT_EQ(drift_per_year(nan_u).not_determined.rfind("calibration 1 ", 0), 0u);
   const std::vector<DatedValue> negative_u{{epoch_s, 1.0, 0.1}, {epoch_s + year_s, 1.2, -0.1}};
   EXPECT_FALSE(drift_per_year(negative_u).per_year);

@@ -39,6 +39,7 @@ add_executable(test_store_sink test_store_sink.cpp test_manager_records.cpp)
 target_link_libraries(test_store_sink PRIVATE calbench_engine GTest::gtest_main calbench_warnings)
 target_compile_definitions(test_store_sink PRIVATE CALBENCH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 gtest_discover_tests(test_store_sink PROPERTIES TIMEOUT 120)
+
 # The lab's records API (daemon/server/http_records.*, dut_history.*) on a real SQLite store:
 # requests in, answers out, no socket.
 add_executable(test_http_records test_http_records.cpp

@@ -5,8 +5,8 @@
 
 #include <cmath>
 #include <filesystem>
-#include <set>
 #include <nlohmann/json.hpp>
+#include <set>
 
 #include "calbench/store/record_store.hpp"
 #include "dut_history.hpp"
@@ -47,16 +47,17 @@ class RecordsApi : public ::testing::Test {
   static int status_of(const HttpResponse& r) { return r.result_int(); }
 
   void add_dut(const std::string& serial) {
-    ASSERT_EQ(status_of(send(http::verb::post, "/api/v1/duts",
-                             json{{"serial", serial}, {"manufacturer", "Acme"},
-                                  {"model", "ACC-3"}}.dump())),
+    ASSERT_EQ(status_of(send(
+                  http::verb::post, "/api/v1/duts",
+                  json{{"serial", serial}, {"manufacturer", "Acme"}, {"model", "ACC-3"}}.dump())),
               201);
   }
 
   // A run of `serial` recorded as the store sink records one: the tumble model's X bias and
   // scale factor with u, U and k.
   void record(const std::string& run_id, const std::string& serial, const std::string& state,
-              const std::string& ended, double bias_v, double bias_U, double scale, double scale_U) {
+              const std::string& ended, double bias_v, double bias_U, double scale,
+              double scale_U) {
     store::StoredRun run;
     run.bench_id = this_bench;
     run.run_id = run_id;
@@ -76,11 +77,14 @@ class RecordsApi : public ::testing::Test {
 };
 
 TEST_F(RecordsApi, AddsListsAndShowsDuts) {
-  const HttpResponse added =
-      send(http::verb::post, "/api/v1/duts",
-           json{{"serial", "SN 0042/B"}, {"manufacturer", "Acme"}, {"model", "ACC-3"},
-                {"owner", "Lab A"}, {"customer", "Customer B"}, {"notes", "mounted on plate 2"}}
-               .dump());
+  const HttpResponse added = send(http::verb::post, "/api/v1/duts",
+                                  json{{"serial", "SN 0042/B"},
+                                       {"manufacturer", "Acme"},
+                                       {"model", "ACC-3"},
+                                       {"owner", "Lab A"},
+                                       {"customer", "Customer B"},
+                                       {"notes", "mounted on plate 2"}}
+                                      .dump());
   ASSERT_EQ(status_of(added), 201) << added.body();
   EXPECT_EQ(body_of(added)["serial"], "SN 0042/B");
   EXPECT_FALSE(body_of(added)["registered"].get<std::string>().empty());
@@ -108,8 +112,8 @@ TEST_F(RecordsApi, RefusesADuplicateSerialNamingIt) {
 }
 
 TEST_F(RecordsApi, NamesEveryBadFieldOfADut) {
-  const HttpResponse r = send(http::verb::post, "/api/v1/duts",
-                              json{{"manufacturer", 3}, {"colour", "red"}}.dump());
+  const HttpResponse r =
+      send(http::verb::post, "/api/v1/duts", json{{"manufacturer", 3}, {"colour", "red"}}.dump());
   ASSERT_EQ(status_of(r), 400);
   const json errors = body_of(r)["errors"];
   std::set<std::string> pointers;
@@ -134,11 +138,16 @@ TEST_F(RecordsApi, AnUnknownDutIsA404SayingHowToRegisterOne) {
 }
 
 TEST_F(RecordsApi, AddsReplacesAndListsAssetsWithTheirDueDates) {
-  const json meter = {{"asset_number", "LAB-DMM-07"}, {"kind", "meter"},
-                      {"manufacturer", "Agilent"},   {"model", "34401A"},
-                      {"serial", "MY1234"},          {"certificate_number", "C-2025-311"},
-                      {"issued_date", "2025-03-01"}, {"due_date", "2026-03-01"},
-                      {"stated_uncertainty", {{"source", "C-2025-311"}, {"terms", json::object()}}}};
+  const json meter = {
+      {"asset_number", "LAB-DMM-07"},
+      {"kind", "meter"},
+      {"manufacturer", "Agilent"},
+      {"model", "34401A"},
+      {"serial", "MY1234"},
+      {"certificate_number", "C-2025-311"},
+      {"issued_date", "2025-03-01"},
+      {"due_date", "2026-03-01"},
+      {"stated_uncertainty", {{"source", "C-2025-311"}, {"terms", json::object()}}}};
   ASSERT_EQ(status_of(send(http::verb::post, "/api/v1/assets", meter.dump())), 201);
   EXPECT_EQ(status_of(send(http::verb::post, "/api/v1/assets", meter.dump())), 409);
   json renewed = meter;
@@ -175,22 +184,22 @@ TEST_F(RecordsApi, NamesEveryBadFieldOfAnAsset) {
   EXPECT_EQ(pointers, (std::set<std::string>{"/kind", "/issued_date", "/stated_uncertainty",
                                              "/asset_number"}))
       << r.body();
-  const HttpResponse backwards =
-      send(http::verb::put, "/api/v1/assets/LAB-1",
-           json{{"kind", "meter"}, {"issued_date", "2026-05-01"}, {"due_date", "2026-01-01"}}.dump());
+  const HttpResponse backwards = send(
+      http::verb::put, "/api/v1/assets/LAB-1",
+      json{{"kind", "meter"}, {"issued_date", "2026-05-01"}, {"due_date", "2026-01-01"}}.dump());
   ASSERT_EQ(status_of(backwards), 400);
   EXPECT_EQ(body_of(backwards)["errors"][0]["pointer"], "/due_date");
-  EXPECT_EQ(status_of(send(http::verb::put, "/api/v1/assets/LAB-1", json{{"kind", "meter"}}.dump())),
-            400);  // no due date
+  EXPECT_EQ(
+      status_of(send(http::verb::put, "/api/v1/assets/LAB-1", json{{"kind", "meter"}}.dump())),
+      400);  // no due date
   EXPECT_TRUE(body_of(send(http::verb::get, "/api/v1/assets"))["assets"].empty());
 }
 
 TEST_F(RecordsApi, IssuesAndReissuesACertificateKeepingEveryRevision) {
   add_dut("SN-0001");
   record("run-1", "SN-0001", "completed", "2026-01-10T10:00:00.000000Z", 2.5, 0.001, 1.0, 0.0004);
-  const HttpResponse issued =
-      send(http::verb::post, "/api/v1/certificates",
-           json{{"run", "run-1"}, {"signatory", "A. Metrologist"}}.dump());
+  const HttpResponse issued = send(http::verb::post, "/api/v1/certificates",
+                                   json{{"run", "run-1"}, {"signatory", "A. Metrologist"}}.dump());
   ASSERT_EQ(status_of(issued), 201) << issued.body();
   const json c = body_of(issued);
   const std::string number = c["number"];
@@ -243,10 +252,10 @@ TEST_F(RecordsApi, RefusesACertificateForARunThatDidNotCompleteOrIsUnknown) {
   const HttpResponse unknown = send(http::verb::post, "/api/v1/certificates",
                                     json{{"run", "run-none"}, {"signatory", "A"}}.dump());
   EXPECT_EQ(status_of(unknown), 404);
-  EXPECT_EQ(status_of(send(http::verb::post, "/api/v1/certificates",
-                           json{{"run", "run-failed"}, {"signatory", "A"}, {"bench", "bench-b"}}
-                               .dump())),
-            404);  // another bench's run of that id does not exist
+  EXPECT_EQ(
+      status_of(send(http::verb::post, "/api/v1/certificates",
+                     json{{"run", "run-failed"}, {"signatory", "A"}, {"bench", "bench-b"}}.dump())),
+      404);  // another bench's run of that id does not exist
   EXPECT_EQ(status_of(send(http::verb::post, "/api/v1/certificates", json{{"run", "x"}}.dump())),
             400);  // no signatory
   EXPECT_TRUE(store_->certificates_of(this_bench, "run-failed").empty());
@@ -258,7 +267,8 @@ TEST_F(RecordsApi, AHistoryHasEveryCalibrationItsDriftAndTheLatestEn) {
   record("run-1", "SN-0001", "completed", "2025-01-01T00:00:00.000000Z", 2.500, 0.002, 1.0, 0.0004);
   record("run-2", "SN-0001", "completed", "2026-01-01T06:00:00.000000Z", 2.502, 0.002, 1.0, 0.0004);
   record("run-x", "SN-0001", "aborted", "2026-03-01T00:00:00.000000Z", 9.0, 0.002, 9.0, 0.0004);
-  record("run-3", "SN-0001", "completed", "2026-07-02T21:00:00.000000Z", 2.503, 0.002, 1.003, 0.0004);
+  record("run-3", "SN-0001", "completed", "2026-07-02T21:00:00.000000Z", 2.503, 0.002, 1.003,
+         0.0004);
   const HttpResponse r = send(http::verb::get, "/api/v1/duts/SN-0001/history");
   ASSERT_EQ(status_of(r), 200) << r.body();
   const json h = body_of(r);

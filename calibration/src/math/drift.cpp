@@ -79,8 +79,9 @@ Drift drift_per_year(std::span<const DatedValue> history) {
     sum_wty += w * dt * (p.value - mean_y);
   }
   if (!(sum_wtt > 0) || d.span_years == 0) {
-    d.not_determined = "every calibration is at the same time: there is no span to measure a "
-                       "change over";
+    d.not_determined =
+        "every calibration is at the same time: there is no span to measure a "
+        "change over";
     return d;
   }
   const double slope = sum_wty / sum_wtt;

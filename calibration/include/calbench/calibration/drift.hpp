@@ -16,9 +16,9 @@ inline constexpr double seconds_per_year = 365.25 * 86400.0;
 // E_n = (x_latest - x_previous) / sqrt(U_latest^2 + U_previous^2), both U expanded at (about)
 // 95 %. |E_n| <= 1: the two calibrations agree within their uncertainties.
 struct Agreement {
-  std::optional<double> en;     // absent when it cannot be formed (not_determined says why)
-  bool agrees = false;          // |E_n| <= 1; false when en is absent
-  std::string not_determined;   // "" when en is present
+  std::optional<double> en;    // absent when it cannot be formed (not_determined says why)
+  bool agrees = false;         // |E_n| <= 1; false when en is absent
+  std::string not_determined;  // "" when en is present
 };
 
 // Not determined (en absent): a value or U that is not finite, a negative U, or both U zero
