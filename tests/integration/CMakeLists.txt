@@ -98,3 +98,15 @@ if(TARGET calbench-sim AND TARGET calbenchd)
   add_dependencies(test_engine_faults calbench-sim calbenchd)
   gtest_discover_tests(test_engine_faults DISCOVERY_TIMEOUT 30 PROPERTIES TIMEOUT 60)
 endif()
+
+# The lab's records through the calbench client (dut, asset, certificate, history) against the
+# real calbenchd and calbench-sim: the store the daemon records its runs to.
+if(TARGET calbench-sim AND TARGET calbenchd)
+  add_executable(test_records_cli test_records_cli.cpp bench_processes.cpp)
+  target_link_libraries(test_records_cli PRIVATE calbench_client nlohmann_json::nlohmann_json
+                        GTest::gtest_main calbench_warnings)
+  target_compile_definitions(test_records_cli PRIVATE CALBENCH_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+                             CALBENCH_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
+  add_dependencies(test_records_cli calbench-sim calbenchd calbench)
+  gtest_discover_tests(test_records_cli DISCOVERY_TIMEOUT 30 PROPERTIES TIMEOUT 120)
+endif()
