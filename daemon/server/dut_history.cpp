@@ -25,18 +25,35 @@ std::optional<int> digits_at(std::string_view s, std::size_t from, std::size_t c
 
 json optional_number(const std::optional<double>& v) { return v ? json(*v) : json(nullptr); }
 
-const store::CalibratedValue* find_value(const store::StoredRun& run, std::string_view axis,
-                                         const HeadlineQuantity& q) {
-  for (const store::CalibratedValue& v : run.values)
-    if (v.axis == axis && v.model == q.model && v.quantity == q.quantity) return &v;
-  return nullptr;
-}
-
 json value_json(const store::CalibratedValue& v) {
   return {{"value", v.value},
           {"u", optional_number(v.u)},
           {"U", optional_number(v.expanded_u)},
           {"k", optional_number(v.k)}};
+}
+
+constexpr const char* axes[] = {"X", "Y", "Z"};
+constexpr std::size_t axis_count = std::size(axes);
+constexpr std::size_t quantity_count = std::size(headline_quantities);
+
+// A completed run with its headline values found once (a run holds every model's values).
+struct Calibration {
+  const store::StoredRun* run = nullptr;
+  const store::CalibratedValue* value[axis_count][quantity_count] = {};
+};
+
+Calibration headlines_of(const store::StoredRun& run) {
+  Calibration c;
+  c.run = &run;
+  for (const store::CalibratedValue& v : run.values)
+    for (std::size_t a = 0; a < axis_count; ++a) {
+      if (v.axis != axes[a]) continue;
+      for (std::size_t q = 0; q < quantity_count; ++q)
+        if (v.model == headline_quantities[q].model &&
+            v.quantity == headline_quantities[q].quantity)
+          c.value[a][q] = &v;
+    }
+  return c;
 }
 
 // The time a calibration is dated by: its end (the results are of that day), else its start.
@@ -54,32 +71,27 @@ json run_key(const store::StoredRun& run) {
   return {{"bench", run.bench_id}, {"run", run.run_id}, {"date", date_of(run)}};
 }
 
-constexpr const char* axes[] = {"X", "Y", "Z"};
-
 // The axes any calibration has a headline value for, in X, Y, Z order.
-std::vector<std::string> axes_of(const std::vector<const store::StoredRun*>& calibrations) {
-  std::vector<std::string> found;
-  for (const char* axis : axes)
-    for (const store::StoredRun* run : calibrations) {
-      bool has = false;
-      for (const HeadlineQuantity& q : headline_quantities) has = has || find_value(*run, axis, q);
-      if (has) {
-        found.emplace_back(axis);
-        break;
-      }
-    }
+std::vector<std::size_t> axes_of(const std::vector<Calibration>& calibrations) {
+  std::vector<std::size_t> found;
+  for (std::size_t a = 0; a < axis_count; ++a) {
+    bool has = false;
+    for (const Calibration& c : calibrations)
+      for (std::size_t q = 0; q < quantity_count && !has; ++q) has = c.value[a][q] != nullptr;
+    if (has) found.push_back(a);
+  }
   return found;
 }
 
-json drift_json(const std::vector<const store::StoredRun*>& calibrations, const std::string& axis,
-                const HeadlineQuantity& q) {
+json drift_json(const std::vector<Calibration>& calibrations, std::size_t a, std::size_t q) {
   std::vector<calibration::DatedValue> points;
+  points.reserve(calibrations.size());
   std::string missing;
-  for (const store::StoredRun* run : calibrations) {
-    const store::CalibratedValue* v = find_value(*run, axis, q);
+  for (const Calibration& c : calibrations) {
+    const store::CalibratedValue* v = c.value[a][q];
     if (!v) continue;  // a calibration without this value (an axis not measured) is no point
-    const auto t = time_of(*run);
-    if (!t && missing.empty()) missing = "run " + run->run_id + " has no time";
+    const auto t = time_of(*c.run);
+    if (!t && missing.empty()) missing = "run " + c.run->run_id + " has no time";
     points.push_back({t.value_or(0), v->value, v->u.value_or(0)});
   }
   const calibration::Drift d = calibration::drift_per_year(points);
@@ -88,7 +100,7 @@ json drift_json(const std::vector<const store::StoredRun*>& calibrations, const 
             {"reduced_chi_square", optional_number(d.reduced_chi_square)},
             {"points", d.points},
             {"span_years", d.span_years},
-            {"unit", std::string(q.unit) + "/year"}};
+            {"unit", std::string(headline_quantities[q].unit) + "/year"}};
   if (!missing.empty()) {
     j["drift_per_year"] = nullptr;
     j["u_per_year"] = nullptr;
@@ -99,20 +111,20 @@ json drift_json(const std::vector<const store::StoredRun*>& calibrations, const 
   return j;
 }
 
-json agreement_json(const store::StoredRun& latest, const store::StoredRun& previous,
-                    const std::string& axis, const HeadlineQuantity& q) {
-  const store::CalibratedValue* a = find_value(latest, axis, q);
-  const store::CalibratedValue* b = find_value(previous, axis, q);
+json agreement_json(const Calibration& latest, const Calibration& previous, std::size_t axis,
+                    std::size_t quantity) {
+  const store::CalibratedValue* a = latest.value[axis][quantity];
+  const store::CalibratedValue* b = previous.value[axis][quantity];
+  const std::string what =
+      std::string(axes[axis]) + " " + std::string(headline_quantities[quantity].label);
   const auto not_determined = [](const std::string& why) {
     return json{{"en", nullptr}, {"agrees", nullptr}, {"not_determined", why}};
   };
   if (!a || !b)
-    return not_determined("run " + (a ? previous : latest).run_id + " has no " + axis + " " +
-                          std::string(q.label));
+    return not_determined("run " + (a ? previous : latest).run->run_id + " has no " + what);
   if (!a->expanded_u || !b->expanded_u)
-    return not_determined("run " + (a->expanded_u ? previous : latest).run_id +
-                          " states no expanded uncertainty U of its " + axis + " " +
-                          std::string(q.label));
+    return not_determined("run " + (a->expanded_u ? previous : latest).run->run_id +
+                          " states no expanded uncertainty U of its " + what);
   const calibration::Agreement e =
       calibration::agreement(a->value, *a->expanded_u, b->value, *b->expanded_u);
   if (!e.en) return not_determined(e.not_determined);
@@ -159,11 +171,12 @@ json dut_json(const store::Dut& dut) {
 }
 
 json dut_history_json(const store::Dut& dut, const std::vector<store::StoredRun>& runs) {
-  std::vector<const store::StoredRun*> calibrations;
+  std::vector<Calibration> calibrations;
+  calibrations.reserve(runs.size());
   json other_runs = json::array();
   for (const store::StoredRun& run : runs) {
     if (run.state == "completed")
-      calibrations.push_back(&run);
+      calibrations.push_back(headlines_of(run));
     else
       other_runs.push_back({{"bench", run.bench_id},
                             {"run", run.run_id},
@@ -171,22 +184,23 @@ json dut_history_json(const store::Dut& dut, const std::vector<store::StoredRun>
                             {"started", run.started_utc},
                             {"ended", run.ended_utc}});
   }
-  const std::vector<std::string> history_axes = axes_of(calibrations);
+  const std::vector<std::size_t> history_axes = axes_of(calibrations);
 
   json listed = json::array();
-  for (const store::StoredRun* run : calibrations) {
+  for (const Calibration& c : calibrations) {
     json values = json::object();
-    for (const std::string& axis : history_axes)
-      for (const HeadlineQuantity& q : headline_quantities)
-        if (const store::CalibratedValue* v = find_value(*run, axis, q))
-          values[axis][std::string(q.quantity)] = value_json(*v);
-    listed.push_back({{"bench", run->bench_id},
-                      {"run", run->run_id},
-                      {"sequence", run->sequence_name},
-                      {"started", run->started_utc},
-                      {"ended", run->ended_utc},
-                      {"equipment_override", run->equipment_override},
-                      {"values", values}});
+    for (const std::size_t a : history_axes)
+      for (std::size_t q = 0; q < quantity_count; ++q)
+        if (c.value[a][q])
+          values[axes[a]][std::string(headline_quantities[q].quantity)] =
+              value_json(*c.value[a][q]);
+    listed.push_back({{"bench", c.run->bench_id},
+                      {"run", c.run->run_id},
+                      {"sequence", c.run->sequence_name},
+                      {"started", c.run->started_utc},
+                      {"ended", c.run->ended_utc},
+                      {"equipment_override", c.run->equipment_override},
+                      {"values", std::move(values)}});
   }
 
   json quantities = json::array();
@@ -194,22 +208,25 @@ json dut_history_json(const store::Dut& dut, const std::vector<store::StoredRun>
     quantities.push_back(
         {{"model", q.model}, {"quantity", q.quantity}, {"label", q.label}, {"unit", q.unit}});
 
+  json axis_names = json::array();
   json drift = json::object();
-  for (const std::string& axis : history_axes)
-    for (const HeadlineQuantity& q : headline_quantities)
-      drift[axis][std::string(q.quantity)] = drift_json(calibrations, axis, q);
+  for (const std::size_t a : history_axes) {
+    axis_names.push_back(axes[a]);
+    for (std::size_t q = 0; q < quantity_count; ++q)
+      drift[axes[a]][std::string(headline_quantities[q].quantity)] = drift_json(calibrations, a, q);
+  }
 
   json agreement = nullptr;
   if (calibrations.size() >= 2) {
-    const store::StoredRun& latest = *calibrations.back();
-    const store::StoredRun& previous = *calibrations[calibrations.size() - 2];
-    agreement = {{"latest", run_key(latest)}, {"previous", run_key(previous)}};
-    for (const std::string& axis : history_axes)
-      for (const HeadlineQuantity& q : headline_quantities)
-        agreement["axes"][axis][std::string(q.quantity)] =
-            agreement_json(latest, previous, axis, q);
+    const Calibration& latest = calibrations.back();
+    const Calibration& previous = calibrations[calibrations.size() - 2];
+    agreement = {{"latest", run_key(*latest.run)}, {"previous", run_key(*previous.run)}};
+    for (const std::size_t a : history_axes)
+      for (std::size_t q = 0; q < quantity_count; ++q)
+        agreement["axes"][axes[a]][std::string(headline_quantities[q].quantity)] =
+            agreement_json(latest, previous, a, q);
   }
-  return {{"dut", dut_json(dut)},   {"quantities", quantities}, {"axes", history_axes},
+  return {{"dut", dut_json(dut)},   {"quantities", quantities}, {"axes", axis_names},
           {"calibrations", listed}, {"other_runs", other_runs}, {"drift", drift},
           {"agreement", agreement}};
 }

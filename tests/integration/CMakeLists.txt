@@ -110,3 +110,18 @@ if(TARGET calbench-sim AND TARGET calbenchd)
   add_dependencies(test_records_cli calbench-sim calbenchd calbench)
   gtest_discover_tests(test_records_cli DISCOVERY_TIMEOUT 30 PROPERTIES TIMEOUT 120)
 endif()
+
+# `calbench history` of a DUT with 1,000 calibrations end to end, layer by layer: `make bench`
+# prints it (docs/performance.md).
+if(TARGET calbench-sim AND TARGET calbenchd)
+  add_executable(bench_records_history bench_records_history.cpp bench_processes.cpp
+                 ${PROJECT_SOURCE_DIR}/daemon/server/dut_history.cpp)
+  target_include_directories(bench_records_history PRIVATE ${PROJECT_SOURCE_DIR}/daemon/server
+                             ${PROJECT_SOURCE_DIR}/store/src)
+  target_link_libraries(bench_records_history PRIVATE calbench_client calbench_store
+                        calbench_calibration nlohmann_json::nlohmann_json calbench_warnings)
+  target_compile_definitions(bench_records_history PRIVATE
+                             CALBENCH_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+                             CALBENCH_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
+  add_dependencies(bench_records_history calbench-sim calbenchd calbench)
+endif()

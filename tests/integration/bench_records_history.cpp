@@ -1,0 +1,209 @@
+// `calbench history` of a DUT with 1,000 calibrations, end to end: the real calbench against
+// the real calbenchd (and calbench-sim) on loopback, the daemon's SQLite record store loaded
+// with 10,000 recorded calibrations (the DUT's 1,000 and 900 other DUTs' 10 each), each with 77
+// calibrated values (what a quick-check run records) and 5 pieces of equipment. Printed: the
+// load, then median and p90 of 20 calls of each layer: the store's runs_of of the DUT, the
+// history's JSON (dut_history_json) from those runs, GET /api/v1/duts/SERIAL/history over HTTP,
+// and the whole `calbench history SERIAL` process (its table to /dev/null); beside them the
+// machine's load average and the disk's fdatasync latency during the same calls.
+//   bench_records_history            (no arguments; docs/performance.md has the figures)
+#include <sys/resource.h>
+#include <sys/wait.h>
+#include <time.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <fstream>
+#include <functional>
+#include <vector>
+
+#include "bench_processes.hpp"
+#include "connections.hpp"
+#include "dut_history.hpp"
+#include "sql_record_store.hpp"
+
+namespace {
+
+using namespace calbench::testing;
+using calbench::store::CalibratedValue;
+using calbench::store::StoredRun;
+using Clock = std::chrono::steady_clock;
+
+constexpr int dut_calibrations = 1000;
+constexpr int other_duts = 900;
+constexpr int calibrations_per_other_dut = 10;
+constexpr int load_batch = 500;
+constexpr int repeats = 20;
+const std::string heavy_serial = "SN-BENCH-1000";
+
+struct Spread {
+  double median_ms = 0, p90_ms = 0;
+  double cpu_median_ms = 0;  // CPU time per call: this process's, or its children's
+};
+
+double median_of(std::vector<double> ms) {
+  std::sort(ms.begin(), ms.end());
+  return ms[ms.size() / 2];
+}
+
+// CPU time so far of this process (children: of its waited-for children), in ms.
+double cpu_ms(bool children) {
+  if (children) {
+    rusage u{};
+    ::getrusage(RUSAGE_CHILDREN, &u);
+    return (double(u.ru_utime.tv_sec + u.ru_stime.tv_sec) * 1e3 +
+            double(u.ru_utime.tv_usec + u.ru_stime.tv_usec) / 1e3);
+  }
+  timespec now{};
+  ::clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &now);
+  return double(now.tv_sec) * 1e3 + double(now.tv_nsec) / 1e6;
+}
+
+Spread timed(const std::function<void()>& call, bool children = false) {
+  std::vector<double> ms, cpu;
+  for (int i = 0; i < repeats; ++i) {
+    const auto start = Clock::now();
+    const double cpu_start = cpu_ms(children);
+    call();
+    ms.push_back(std::chrono::duration<double, std::milli>(Clock::now() - start).count());
+    cpu.push_back(cpu_ms(children) - cpu_start);
+  }
+  std::vector<double> sorted = ms;
+  std::sort(sorted.begin(), sorted.end());
+  return {median_of(ms), sorted[std::size_t(0.9 * double(sorted.size()))], median_of(cpu)};
+}
+
+// The 77 values of a quick-check run's calibration.json as the store sink records them: per axis
+// the paper's 2 and the tumble model's 12 (headline bias and scale factor with u, U and k), the
+// whole sensor's matrix and norm models' 35.
+std::vector<CalibratedValue> values_of(int number) {
+  std::vector<CalibratedValue> values;
+  const double drift = 1e-6 * number;
+  for (const char* axis : {"X", "Y", "Z"}) {
+    values.push_back(
+        {"paper", axis, "additive_v", 8.5 + drift, std::nullopt, std::nullopt, std::nullopt});
+    values.push_back({"paper", axis, "multiplicative_v_per_g", 1.6 + drift, std::nullopt,
+                      std::nullopt, std::nullopt});
+    values.push_back({"tumble", axis, "bias_v", 8.58 + drift, 2.5e-4, 5.1e-4, 2.04});
+    values.push_back({"tumble", axis, "scale_factor_v_per_g", 1.58 + drift, 1.5e-4, 3.2e-4, 2.1});
+    for (const char* q : {"bias_g", "k2_g_per_g2", "k3_g_per_g3", "misalignment_p_rad",
+                          "misalignment_o_rad", "cross_coupling_ip_g_per_g2", "residual_rms_v",
+                          "scale_factor_v_per_m_s2", "harmonic_a1_v", "harmonic_b1_v"})
+      values.push_back({"tumble", axis, q, 1e-3 + drift, 1e-5, 2e-5, 2.0});
+  }
+  for (int i = 0; i < 35; ++i)
+    values.push_back({i < 24 ? "matrix" : "norm", "XYZ"[i % 3] + std::string(),
+                      "term_" + std::to_string(i), 0.01 * i + drift, 1e-5, std::nullopt,
+                      std::nullopt});
+  return values;
+}
+
+StoredRun calibration(int number, const std::string& serial, int days_before_now) {
+  StoredRun run;
+  run.bench_id = "simulated paper bench";
+  run.run_id = "bench-run-" + std::to_string(number);
+  run.dut_serial = serial;
+  run.state = "completed";
+  run.sequence_name = "quick-check";
+  const auto when = std::chrono::system_clock::now() - std::chrono::hours(24 * days_before_now);
+  const std::time_t t = std::chrono::system_clock::to_time_t(when);
+  char text[40];
+  std::strftime(text, sizeof text, "%Y-%m-%dT%H:%M:%S.000000Z", std::gmtime(&t));
+  run.started_utc = run.ended_utc = text;
+  for (const char* meter : {"dmm-x", "dmm-y", "dmm-z", "sweep", "index"})
+    run.equipment.push_back({meter, "", "HEWLETT-PACKARD,34401A,0,11-5-2", "", false});
+  run.values = values_of(number);
+  return run;
+}
+
+void load(const std::string& location) {
+  calbench::store::SqlRecordStore store(calbench::store::open_sql_connection(location));
+  store.add_dut({heavy_serial, "Acme", "ACC-3", "Lab A", "Customer B", "", ""});
+  for (int d = 0; d < other_duts; ++d)
+    store.add_dut({"SN-OTHER-" + std::to_string(d), "Acme", "ACC-3", "", "", "", ""});
+  std::vector<StoredRun> batch;
+  const auto flush = [&] {
+    store.record_runs(batch);
+    batch.clear();
+  };
+  // The DUT's 1,000 calibrations a few days apart, the others' 10 each among them.
+  for (int i = 0; i < dut_calibrations; ++i) {
+    batch.push_back(calibration(i, heavy_serial, 3 * (dut_calibrations - i)));
+    if (batch.size() == load_batch) flush();
+  }
+  int number = dut_calibrations;
+  for (int d = 0; d < other_duts; ++d)
+    for (int i = 0; i < calibrations_per_other_dut; ++i) {
+      batch.push_back(calibration(number++, "SN-OTHER-" + std::to_string(d), 30 * i + d % 30));
+      if (batch.size() == load_batch) flush();
+    }
+  if (!batch.empty()) flush();
+}
+
+std::string load_average() {
+  std::ifstream in("/proc/loadavg");
+  std::string one, five, fifteen;
+  in >> one >> five >> fifteen;
+  return one + " " + five + " " + fifteen;
+}
+
+}  // namespace
+
+int main() {
+  BenchProcesses bench("bench-records-history", 0.0);
+  const std::string location = (bench.data_dir() / "records.sqlite").string();
+  const auto load_start = Clock::now();
+  load(location);
+  std::printf("load: %d recorded calibrations (%d of %s), 77 values each, into %s in %.1f s\n",
+              dut_calibrations + other_duts * calibrations_per_other_dut, dut_calibrations,
+              heavy_serial.c_str(), location.c_str(),
+              std::chrono::duration<double>(Clock::now() - load_start).count());
+
+  SyncProbe sync(bench.data_dir());
+  const std::string load_before = load_average();
+  const auto store = calbench::store::open_record_store(location);
+  std::vector<StoredRun> runs;
+  const Spread runs_of = timed([&] { runs = store->runs_of(heavy_serial); });
+  const auto dut = store->dut(heavy_serial);
+  std::size_t json_bytes = 0;
+  const Spread history_json =
+      timed([&] { json_bytes = calbench::daemon::dut_history_json(*dut, runs).dump().size(); });
+  const auto client = bench.api();
+  int status = 0;
+  const Spread http =
+      timed([&] { status = client.get("/api/v1/duts/" + heavy_serial + "/history").status; });
+  const std::string command = (bin_dir / "calbench").string() + " history " + heavy_serial +
+                              " --server " + bench.url() + " --data-dir " +
+                              bench.data_dir().string() + " >/dev/null 2>&1";
+  int exit_code = 0;
+  const Spread cli = timed(
+      [&] {
+        const int s = std::system(command.c_str());
+        exit_code = WIFEXITED(s) ? WEXITSTATUS(s) : -1;
+      },
+      true);
+  const SyncLatency disk = sync.stop();
+  if (runs.size() != dut_calibrations || status != 200 || exit_code != 0) {
+    std::fprintf(stderr, "bench_records_history: %zu runs, HTTP %d, calbench exit %d\n",
+                 runs.size(), status, exit_code);
+    return 1;
+  }
+  std::printf(
+      "history of %s (%zu calibrations; the API's JSON %zu bytes), median / p90 of %d"
+      " (wall), median CPU:\n",
+      heavy_serial.c_str(), runs.size(), json_bytes, repeats);
+  const auto line = [](const char* what, const Spread& s, const char* cpu_of) {
+    std::printf("  %-32s %8.2f / %8.2f ms, CPU %8.2f ms (%s)\n", what, s.median_ms, s.p90_ms,
+                s.cpu_median_ms, cpu_of);
+  };
+  line("store runs_of (SQLite)", runs_of, "in process");
+  line("dut_history_json", history_json, "in process");
+  line("GET /api/v1/duts/S/history", http, "the client's; calbenchd's not counted");
+  line("calbench history (the process)", cli, "the calbench process");
+  std::printf(
+      "load average before / after: %s / %s; fdatasync in the data directory: median "
+      "%.2f ms, p90 %.2f ms\n",
+      load_before.c_str(), load_average().c_str(), disk.median_ms, disk.p90_ms);
+  return 0;
+}
