@@ -62,6 +62,10 @@ function showDuts(duts) {
 // The trend chart of one value of one axis: a point per calibration at its date, bars of
 // \u00b1 U (charts.js's errorBars, which draws each point's `u`).
 function trendChart(canvas, title, unit, points) {
+  // The value axis spans every bar, not only the points: a U larger than the changes shows so.
+  const low = Math.min(...points.map((p) => p.y - (p.u || 0)));
+  const high = Math.max(...points.map((p) => p.y + (p.u || 0)));
+  const pad = points.length ? (high - low) * 0.05 || Math.abs(high) * 1e-6 || 1 : 0;
   return new Chart(canvas, {
     type: "scatter",
     data: { datasets: [{ label: title, data: points, showLine: true, borderColor: "#1f5fa8",
@@ -77,7 +81,8 @@ function trendChart(canvas, title, unit, points) {
       scales: {
         x: { type: "linear", ticks: { callback: (v) => isoDate(v), maxTicksLimit: 6 },
              title: { display: true, text: "date of calibration (UTC)" } },
-        y: { title: { display: true, text: unit + ", bars: \u00b1 U (95 %)" } },
+        y: { min: points.length ? low - pad : undefined, max: points.length ? high + pad : undefined,
+             title: { display: true, text: unit + ", bars: \u00b1 U (95 %)" } },
       },
     },
   });

@@ -16,4 +16,12 @@ if(TARGET calbench-sim AND TARGET calbenchd)
     ENVIRONMENT "CALBENCH_SIM=$<TARGET_FILE:calbench-sim>;CALBENCH_DAEMON=$<TARGET_FILE:calbenchd>;CALBENCH_SOURCE_DIR=${PROJECT_SOURCE_DIR};CALBENCH_ARTIFACT_DIR=${CMAKE_CURRENT_BINARY_DIR}/artifacts;PYTHONDONTWRITEBYTECODE=1"
     SKIP_RETURN_CODE 77
     TIMEOUT 180)
+  # The dashboard's lab records (daemon/web/records.js): a DUT's trend charts with U bars, the
+  # equipment's due dates.
+  add_test(NAME browser.dut_page
+           COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/test_dut_page.py)
+  set_tests_properties(browser.dut_page PROPERTIES
+    ENVIRONMENT "CALBENCH_SIM=$<TARGET_FILE:calbench-sim>;CALBENCH_DAEMON=$<TARGET_FILE:calbenchd>;CALBENCH_SOURCE_DIR=${PROJECT_SOURCE_DIR};CALBENCH_ARTIFACT_DIR=${CMAKE_CURRENT_BINARY_DIR}/artifacts;PYTHONDONTWRITEBYTECODE=1"
+    SKIP_RETURN_CODE 77
+    TIMEOUT 180)
 endif()
