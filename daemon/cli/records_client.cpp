@@ -12,8 +12,9 @@ namespace calbench::cli {
 using nlohmann::json;
 
 json records_body(const HttpResponse& r) {
-  const json j = jsonio::parse_or_discarded(r.body);
-  return j.is_discarded() ? json{{"error", r.body}} : j;
+  json j = jsonio::parse_or_discarded(r.body);
+  if (j.is_discarded()) return json{{"error", r.body}};
+  return j;
 }
 
 void require_success(const std::string& what, const HttpResponse& r) {

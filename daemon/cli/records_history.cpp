@@ -24,6 +24,22 @@ std::string format(const char* pattern, double value) {
   return buffer;
 }
 
+// A member of an object by reference (a history holds thousands of values: no copies), null
+// when `j` is no object or has no such member.
+const json& member(const json& j, const std::string& key) {
+  static const json none;
+  if (!j.is_object()) return none;
+  const auto it = j.find(key);
+  return it != j.end() ? *it : none;
+}
+
+// Each element of an array member, nothing when it is not one.
+const json& elements(const json& j, const std::string& key) {
+  static const json empty = json::array();
+  const json& m = member(j, key);
+  return m.is_array() ? m : empty;
+}
+
 const json* number_at(const json& j, const char* key) {
   if (!j.is_object()) return nullptr;
   const auto it = j.find(key);
@@ -74,14 +90,14 @@ struct Quantity {
 
 std::vector<Quantity> quantities_of(const json& history) {
   std::vector<Quantity> out;
-  for (const json& q : history.value("quantities", json::array()))
+  for (const json& q : elements(history, "quantities"))
     out.push_back({text_of(q, "quantity"), text_of(q, "label"), text_of(q, "unit")});
   return out;
 }
 
 std::vector<std::string> axes_of(const json& history) {
   std::vector<std::string> out;
-  for (const json& a : history.value("axes", json::array()))
+  for (const json& a : elements(history, "axes"))
     if (a.is_string()) out.push_back(a.get<std::string>());
   return out;
 }
@@ -91,15 +107,15 @@ std::string calibrations_table(const json& history, const std::vector<Quantity>&
   std::vector<std::string> headings = {"date", "run", "bench", "axis"};
   for (const Quantity& q : quantities) headings.push_back(q.label + " (" + q.unit + ")");
   std::vector<std::vector<std::string>> rows;
-  for (const json& c : history.value("calibrations", json::array())) {
+  for (const json& c : elements(history, "calibrations")) {
     bool first = true;
     for (const std::string& axis : axes) {
-      const json values = c.contains("values") ? c["values"].value(axis, json::object()) : json();
+      const json& values = member(member(c, "values"), axis);
       if (!values.is_object() || values.empty()) continue;
       std::vector<std::string> row = {first ? text_of(c, "ended").substr(0, 10) : "",
                                       first ? text_of(c, "run") : "",
                                       first ? text_of(c, "bench") : "", axis};
-      for (const Quantity& q : quantities) row.push_back(value_cell(values.value(q.key, json())));
+      for (const Quantity& q : quantities) row.push_back(value_cell(member(values, q.key)));
       rows.push_back(std::move(row));
       first = false;
     }
@@ -110,7 +126,7 @@ std::string calibrations_table(const json& history, const std::vector<Quantity>&
 }  // namespace
 
 std::string history_table(const json& history) {
-  const json dut = history.value("dut", json::object());
+  const json& dut = member(history, "dut");
   std::string out = "DUT " + text_of(dut, "serial");
   std::string about = text_of(dut, "manufacturer");
   if (const std::string model = text_of(dut, "model"); !model.empty())
@@ -119,7 +135,7 @@ std::string history_table(const json& history) {
     if (const std::string v = text_of(dut, key); !v.empty())
       about += (about.empty() ? "" : ", ") + std::string(key) + " " + v;
   if (!about.empty()) out += " (" + about + ")";
-  const json calibrations = history.value("calibrations", json::array());
+  const json& calibrations = elements(history, "calibrations");
   out += ": " + std::to_string(calibrations.size()) +
          (calibrations.size() == 1 ? " calibration\n" : " calibrations\n");
   const std::vector<Quantity> quantities = quantities_of(history);
@@ -131,7 +147,7 @@ std::string history_table(const json& history) {
         "as GUM 7.2.6)\n";
   }
 
-  const json drift = history.value("drift", json::object());
+  const json& drift = member(history, "drift");
   if (!axes.empty()) {
     out +=
         "\ndrift per year (a straight line weighted by 1/u^2; +/- its standard uncertainty, k "
@@ -141,17 +157,17 @@ std::string history_table(const json& history) {
     std::vector<std::vector<std::string>> rows;
     for (const std::string& axis : axes) {
       std::vector<std::string> row = {axis};
-      const json per_axis = drift.value(axis, json::object());
-      for (const Quantity& q : quantities) row.push_back(drift_cell(per_axis.value(q.key, json())));
+      const json& per_axis = member(drift, axis);
+      for (const Quantity& q : quantities) row.push_back(drift_cell(member(per_axis, q.key)));
       rows.push_back(std::move(row));
     }
     out += text_table(headings, rows);
   }
 
-  const json agreement = history.value("agreement", json());
+  const json& agreement = member(history, "agreement");
   if (agreement.is_object()) {
-    const json latest = agreement.value("latest", json::object());
-    const json previous = agreement.value("previous", json::object());
+    const json& latest = member(agreement, "latest");
+    const json& previous = member(agreement, "previous");
     out += "\nlatest (" + text_of(latest, "run") + ", " + text_of(latest, "date") +
            ") against the previous (" + text_of(previous, "run") + ", " +
            text_of(previous, "date") +
@@ -159,11 +175,11 @@ std::string history_table(const json& history) {
     std::vector<std::string> headings = {"axis"};
     for (const Quantity& q : quantities) headings.push_back(q.label);
     std::vector<std::vector<std::string>> rows;
-    const json per_axis = agreement.value("axes", json::object());
+    const json& per_axis = member(agreement, "axes");
     for (const std::string& axis : axes) {
       std::vector<std::string> row = {axis};
-      const json a = per_axis.value(axis, json::object());
-      for (const Quantity& q : quantities) row.push_back(agreement_cell(a.value(q.key, json())));
+      const json& a = member(per_axis, axis);
+      for (const Quantity& q : quantities) row.push_back(agreement_cell(member(a, q.key)));
       rows.push_back(std::move(row));
     }
     out += text_table(headings, rows);
@@ -171,7 +187,7 @@ std::string history_table(const json& history) {
     out += "\nno E_n: one calibration, nothing to compare it with\n";
   }
 
-  const json others = history.value("other_runs", json::array());
+  const json& others = elements(history, "other_runs");
   if (!others.empty()) {
     out += "\nruns that did not complete (no calibration):";
     for (const json& r : others) out += " " + text_of(r, "run") + " (" + text_of(r, "state") + ")";
