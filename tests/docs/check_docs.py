@@ -262,7 +262,9 @@ def program_context(path, line, program, args, shown, programs, problems):
             return (program, None)
         second = args[1].strip("[]()'\",.:") if len(args) > 1 else ""
         if "%s %s" % (first, second) in subs:
-            first = "%s %s" % (first, second)
+            # A nested subcommand also takes its parent's flags (CLI11's fallthrough).
+            nested = "%s %s" % (first, second)
+            return ("%s %s" % (program, nested), subs[nested] | subs[first] | programs.top[program])
         return ("%s %s" % (program, first), subs[first] | programs.top[program])
     return (program, programs.top[program])
 
