@@ -33,12 +33,13 @@ asset|/events.js|text/javascript|${web_dir}/events.js
 asset|/charts.js|text/javascript|${web_dir}/charts.js
 asset|/bench.js|text/javascript|${web_dir}/bench.js
 asset|/form.js|text/javascript|${web_dir}/form.js
+asset|/records.js|text/javascript|${web_dir}/records.js
 asset|/favicon.ico|image/svg+xml|${web_dir}/favicon.svg
 asset|/chart.min.js|text/javascript|${CALBENCH_CHARTJS}
 ")
 set(web_inputs ${web_dir}/index.html ${web_dir}/dashboard.css ${web_dir}/dashboard.js
     ${web_dir}/events.js ${web_dir}/charts.js ${web_dir}/bench.js
-    ${web_dir}/form.js ${web_dir}/favicon.svg
+    ${web_dir}/form.js ${web_dir}/records.js ${web_dir}/favicon.svg
     ${CALBENCH_CHARTJS})
 file(GLOB shipped_sequences CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/sequences/*.json)
 list(FILTER shipped_sequences EXCLUDE REGEX "schema\\.json$")
@@ -63,6 +64,10 @@ target_include_directories(calbenchd PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/server)
 target_link_libraries(calbenchd PRIVATE calbench_engine CLI11::CLI11 spdlog::spdlog PkgConfig::SYSTEMD
                       calbench_asio calbench_warnings)
 target_compile_definitions(calbenchd PRIVATE CALBENCH_VERSION="${CALBENCH_VERSION}")
+# The lab's records under /api/v1 (server/http_records.*, server/dut_history.*): the record store,
+# and the drift math of the calibration room.
+target_sources(calbenchd PRIVATE server/http_records.cpp server/dut_history.cpp)
+target_link_libraries(calbenchd PRIVATE calbench_store calbench_calibration)
 
 # calbench_client: talking to calbenchd and starting the bench's processes (CLI and tests).
 add_library(calbench_client STATIC cli/http_client.cpp cli/child_process.cpp cli/client_options.cpp)
@@ -72,7 +77,8 @@ target_link_libraries(calbench_client PUBLIC calbench_base CLI11::CLI11 Threads:
 # calbench: the command-line client.
 add_executable(calbench cli/main.cpp cli/calibrate_command.cpp cli/apply_command.cpp cli/table.cpp
                cli/output_file.cpp cli/run_commands.cpp cli/replay_command.cpp cli/bench_command.cpp
-               cli/records_command.cpp)
+               cli/records_command.cpp cli/records_registry.cpp cli/records_history.cpp
+               cli/records_client.cpp)
 # calbench_engine: the budget inputs of `calibrate`, and `calbench bench --config --probe` (the
 # hardware bench and its checks).
 target_link_libraries(calbench PRIVATE calbench_client calbench_calibration_io calbench_jsonio

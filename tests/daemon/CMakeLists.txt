@@ -39,3 +39,14 @@ add_executable(test_store_sink test_store_sink.cpp test_manager_records.cpp)
 target_link_libraries(test_store_sink PRIVATE calbench_engine GTest::gtest_main calbench_warnings)
 target_compile_definitions(test_store_sink PRIVATE CALBENCH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 gtest_discover_tests(test_store_sink PROPERTIES TIMEOUT 120)
+
+# The lab's records API (daemon/server/http_records.*, dut_history.*) on a real SQLite store:
+# requests in, answers out, no socket.
+add_executable(test_http_records test_http_records.cpp
+               ${PROJECT_SOURCE_DIR}/daemon/server/http_records.cpp
+               ${PROJECT_SOURCE_DIR}/daemon/server/dut_history.cpp
+               ${PROJECT_SOURCE_DIR}/daemon/server/http_messages.cpp)
+target_include_directories(test_http_records PRIVATE ${PROJECT_SOURCE_DIR}/daemon/server)
+target_link_libraries(test_http_records PRIVATE calbench_store calbench_calibration calbench_jsonio
+                      calbench_asio GTest::gtest_main calbench_warnings)
+gtest_discover_tests(test_http_records)

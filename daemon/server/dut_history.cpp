@@ -1,0 +1,234 @@
+#include "dut_history.hpp"
+
+#include <chrono>
+#include <map>
+#include <string>
+
+#include "calbench/calibration/drift.hpp"
+
+namespace calbench::daemon {
+
+using nlohmann::json;
+
+namespace {
+
+// The digits s[from, from + count) as a number; nullopt if any is not a digit.
+std::optional<int> digits_at(std::string_view s, std::size_t from, std::size_t count) {
+  if (from + count > s.size()) return std::nullopt;
+  int n = 0;
+  for (std::size_t i = from; i < from + count; ++i) {
+    if (s[i] < '0' || s[i] > '9') return std::nullopt;
+    n = n * 10 + (s[i] - '0');
+  }
+  return n;
+}
+
+json optional_number(const std::optional<double>& v) { return v ? json(*v) : json(nullptr); }
+
+json value_json(const store::CalibratedValue& v) {
+  return {{"value", v.value},
+          {"u", optional_number(v.u)},
+          {"U", optional_number(v.expanded_u)},
+          {"k", optional_number(v.k)}};
+}
+
+constexpr const char* axes[] = {"X", "Y", "Z"};
+constexpr std::size_t axis_count = std::size(axes);
+constexpr std::size_t quantity_count = std::size(headline_quantities);
+
+// A completed run with its headline values found once (a run holds every model's values).
+struct Calibration {
+  const store::StoredRun* run = nullptr;
+  const store::CalibratedValue* value[axis_count][quantity_count] = {};
+};
+
+Calibration headlines_of(const store::StoredRun& run) {
+  Calibration c;
+  c.run = &run;
+  for (const store::CalibratedValue& v : run.values)
+    for (std::size_t a = 0; a < axis_count; ++a) {
+      if (v.axis != axes[a]) continue;
+      for (std::size_t q = 0; q < quantity_count; ++q)
+        if (v.model == headline_quantities[q].model &&
+            v.quantity == headline_quantities[q].quantity)
+          c.value[a][q] = &v;
+    }
+  return c;
+}
+
+// The time a calibration is dated by: its end (the results are of that day), else its start.
+std::optional<double> time_of(const store::StoredRun& run) {
+  if (const auto t = unix_seconds_of(run.ended_utc)) return t;
+  return unix_seconds_of(run.started_utc);
+}
+
+std::string date_of(const store::StoredRun& run) {
+  const std::string& t = run.ended_utc.empty() ? run.started_utc : run.ended_utc;
+  return t.substr(0, 10);
+}
+
+json run_key(const store::StoredRun& run) {
+  return {{"bench", run.bench_id}, {"run", run.run_id}, {"date", date_of(run)}};
+}
+
+// The axes any calibration has a headline value for, in X, Y, Z order.
+std::vector<std::size_t> axes_of(const std::vector<Calibration>& calibrations) {
+  std::vector<std::size_t> found;
+  for (std::size_t a = 0; a < axis_count; ++a) {
+    bool has = false;
+    for (const Calibration& c : calibrations)
+      for (std::size_t q = 0; q < quantity_count && !has; ++q) has = c.value[a][q] != nullptr;
+    if (has) found.push_back(a);
+  }
+  return found;
+}
+
+json drift_json(const std::vector<Calibration>& calibrations, std::size_t a, std::size_t q) {
+  std::vector<calibration::DatedValue> points;
+  points.reserve(calibrations.size());
+  std::string missing;
+  for (const Calibration& c : calibrations) {
+    const store::CalibratedValue* v = c.value[a][q];
+    if (!v) continue;  // a calibration without this value (an axis not measured) is no point
+    const auto t = time_of(*c.run);
+    if (!t && missing.empty()) missing = "run " + c.run->run_id + " has no time";
+    points.push_back({t.value_or(0), v->value, v->u.value_or(0)});
+  }
+  const calibration::Drift d = calibration::drift_per_year(points);
+  json j = {{"drift_per_year", optional_number(d.per_year)},
+            {"u_per_year", optional_number(d.u_per_year)},
+            {"reduced_chi_square", optional_number(d.reduced_chi_square)},
+            {"points", d.points},
+            {"span_years", d.span_years},
+            {"unit", std::string(headline_quantities[q].unit) + "/year"}};
+  if (!missing.empty()) {
+    j["drift_per_year"] = nullptr;
+    j["u_per_year"] = nullptr;
+    j["not_determined"] = missing;
+  } else if (!d.per_year) {
+    j["not_determined"] = d.not_determined;
+  }
+  return j;
+}
+
+json agreement_json(const Calibration& latest, const Calibration& previous, std::size_t axis,
+                    std::size_t quantity) {
+  const store::CalibratedValue* a = latest.value[axis][quantity];
+  const store::CalibratedValue* b = previous.value[axis][quantity];
+  const std::string what =
+      std::string(axes[axis]) + " " + std::string(headline_quantities[quantity].label);
+  const auto not_determined = [](const std::string& why) {
+    return json{{"en", nullptr}, {"agrees", nullptr}, {"not_determined", why}};
+  };
+  if (!a || !b)
+    return not_determined("run " + (a ? previous : latest).run->run_id + " has no " + what);
+  if (!a->expanded_u || !b->expanded_u)
+    return not_determined("run " + (a->expanded_u ? previous : latest).run->run_id +
+                          " states no expanded uncertainty U of its " + what);
+  const calibration::Agreement e =
+      calibration::agreement(a->value, *a->expanded_u, b->value, *b->expanded_u);
+  if (!e.en) return not_determined(e.not_determined);
+  return {{"en", *e.en}, {"agrees", e.agrees}};
+}
+
+}  // namespace
+
+std::optional<double> unix_seconds_of(std::string_view s) {
+  // YYYY-MM-DDTHH:MM:SS
+  if (s.size() < 20 || s[4] != '-' || s[7] != '-' || s[10] != 'T' || s[13] != ':' || s[16] != ':' ||
+      s.back() != 'Z')
+    return std::nullopt;
+  const auto year = digits_at(s, 0, 4), month = digits_at(s, 5, 2), day = digits_at(s, 8, 2);
+  const auto hour = digits_at(s, 11, 2), minute = digits_at(s, 14, 2), second = digits_at(s, 17, 2);
+  if (!year || !month || !day || !hour || !minute || !second) return std::nullopt;
+  double fraction = 0;
+  const std::string_view rest = s.substr(19, s.size() - 20);
+  if (!rest.empty()) {
+    if (rest.front() != '.' || rest.size() < 2 || rest.size() > 10) return std::nullopt;
+    double scale = 0.1;
+    for (const char c : rest.substr(1)) {
+      if (c < '0' || c > '9') return std::nullopt;
+      fraction += (c - '0') * scale;
+      scale /= 10;
+    }
+  }
+  using namespace std::chrono;
+  const year_month_day date{std::chrono::year(*year), std::chrono::month(unsigned(*month)),
+                            std::chrono::day(unsigned(*day))};
+  if (!date.ok() || *hour > 23 || *minute > 59 || *second > 60) return std::nullopt;
+  const auto days = sys_days(date).time_since_epoch().count();
+  return double(days) * 86400.0 + *hour * 3600.0 + *minute * 60.0 + *second + fraction;
+}
+
+json dut_json(const store::Dut& dut) {
+  return {{"serial", dut.serial},
+          {"manufacturer", dut.manufacturer},
+          {"model", dut.model},
+          {"owner", dut.owner},
+          {"customer", dut.customer},
+          {"notes", dut.notes},
+          {"registered", dut.registered_utc}};
+}
+
+json dut_history_json(const store::Dut& dut, const std::vector<store::StoredRun>& runs) {
+  std::vector<Calibration> calibrations;
+  calibrations.reserve(runs.size());
+  json other_runs = json::array();
+  for (const store::StoredRun& run : runs) {
+    if (run.state == "completed")
+      calibrations.push_back(headlines_of(run));
+    else
+      other_runs.push_back({{"bench", run.bench_id},
+                            {"run", run.run_id},
+                            {"state", run.state},
+                            {"started", run.started_utc},
+                            {"ended", run.ended_utc}});
+  }
+  const std::vector<std::size_t> history_axes = axes_of(calibrations);
+
+  json listed = json::array();
+  for (const Calibration& c : calibrations) {
+    json values = json::object();
+    for (const std::size_t a : history_axes)
+      for (std::size_t q = 0; q < quantity_count; ++q)
+        if (c.value[a][q])
+          values[axes[a]][std::string(headline_quantities[q].quantity)] =
+              value_json(*c.value[a][q]);
+    listed.push_back({{"bench", c.run->bench_id},
+                      {"run", c.run->run_id},
+                      {"sequence", c.run->sequence_name},
+                      {"started", c.run->started_utc},
+                      {"ended", c.run->ended_utc},
+                      {"equipment_override", c.run->equipment_override},
+                      {"values", std::move(values)}});
+  }
+
+  json quantities = json::array();
+  for (const HeadlineQuantity& q : headline_quantities)
+    quantities.push_back(
+        {{"model", q.model}, {"quantity", q.quantity}, {"label", q.label}, {"unit", q.unit}});
+
+  json axis_names = json::array();
+  json drift = json::object();
+  for (const std::size_t a : history_axes) {
+    axis_names.push_back(axes[a]);
+    for (std::size_t q = 0; q < quantity_count; ++q)
+      drift[axes[a]][std::string(headline_quantities[q].quantity)] = drift_json(calibrations, a, q);
+  }
+
+  json agreement = nullptr;
+  if (calibrations.size() >= 2) {
+    const Calibration& latest = calibrations.back();
+    const Calibration& previous = calibrations[calibrations.size() - 2];
+    agreement = {{"latest", run_key(*latest.run)}, {"previous", run_key(*previous.run)}};
+    for (const std::size_t a : history_axes)
+      for (std::size_t q = 0; q < quantity_count; ++q)
+        agreement["axes"][axes[a]][std::string(headline_quantities[q].quantity)] =
+            agreement_json(latest, previous, a, q);
+  }
+  return {{"dut", dut_json(dut)},   {"quantities", quantities}, {"axes", axis_names},
+          {"calibrations", listed}, {"other_runs", other_runs}, {"drift", drift},
+          {"agreement", agreement}};
+}
+
+}  // namespace calbench::daemon
