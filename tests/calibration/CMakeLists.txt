@@ -3,7 +3,7 @@ add_executable(test_calibration
   test_readings_csv.cpp test_result_json.cpp test_paper_example.cpp test_readings_bom.cpp
   test_result_json_roundtrip.cpp test_uncertainty.cpp test_model_check.cpp test_sample_rows.cpp
   test_result_json_text.cpp test_least_squares.cpp test_working_memory.cpp
-  test_concurrent_calibration.cpp test_monte_carlo_methods.cpp)
+  test_concurrent_calibration.cpp test_monte_carlo_methods.cpp test_model_budget.cpp)
 # test_least_squares.cpp tests the library's internal least-squares core, on Eigen matrices.
 target_link_libraries(test_calibration PRIVATE calbench_calibration_io GTest::gtest_main Eigen3::Eigen
                       Threads::Threads
@@ -22,3 +22,7 @@ gtest_discover_tests(test_calbench_cli)
 
 add_executable(bench_calibration bench_calibration.cpp)
 target_link_libraries(bench_calibration PRIVATE calbench_calibration benchmark::benchmark calbench_warnings)
+
+# The budgets' coverage study in full (issue 23): prints per-quantity coverage.
+add_executable(bench_budget_coverage bench_budget_coverage.cpp)
+target_link_libraries(bench_budget_coverage PRIVATE calbench_calibration calbench_warnings)

@@ -3,15 +3,23 @@
 // by hand in the comments.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <set>
 
 #include "calbench/calibration/calibrate.hpp"
 #include "calbench/calibration/statistics.hpp"
 #include "calbench/calibration/uncertainty.hpp"
+#include "simulated_bench.hpp"
 #include "synthetic.hpp"
 
 namespace calbench::calibration {
 namespace {
+
+// The bounded coverage study's size (test time, not a target: the benchmark is the study).
+constexpr int kBoundedCampaigns = 40;
+constexpr std::size_t kBoundedTrials = 1000;
 
 const BudgetContribution& term(const ParameterBudget& b, const std::string& starts_with) {
   for (const BudgetContribution& c : b.contributions)
@@ -173,7 +181,13 @@ TEST(TumbleBudget, WorkedExampleOnThePaperBenchTheMeterDominates) {
   double uc2 = 0;
   for (const BudgetContribution& c : k1.contributions)
     if (c.counted) uc2 += c.contribution * c.contribution;
-  const double uc = std::sqrt(std::pow(1.58 * 35e-6 / std::sqrt(3.0), 2) + type_a * type_a);
+  // The meter's linearity (issue 23): 0.0002 % of the largest reading (8.58 + 1.58 x 1.002 V)
+  // + 0.0001 % of 10 V, each shape's amplitude rectangular of half that; the odd shape P3 over
+  // the span is 3/8 cos + 5/8 cos 3 theta, so K1 = A1 - 3 A3 moves by -1.5 times its amplitude.
+  const double linearity_u = 0.5 * (2e-6 * (8.58 + 1.58 * 1.002) + 1e-6 * 10) / std::sqrt(3.0);
+  EXPECT_NEAR(term(k1, "meter linearity").contribution, 1.5 * linearity_u, 0.02 * linearity_u);
+  const double uc = std::sqrt(std::pow(1.58 * 35e-6 / std::sqrt(3.0), 2) + type_a * type_a +
+                              std::pow(1.5 * linearity_u, 2));
   EXPECT_NEAR(k1.combined_standard_uncertainty, uc, 0.03 * uc);
   EXPECT_NEAR(k1.combined_standard_uncertainty, std::sqrt(uc2), 1e-12);
   const double nu = 29 * std::pow(k1.combined_standard_uncertainty / type_a, 4);
@@ -227,47 +241,36 @@ TEST(TumbleBudget, AdaptiveMonteCarloStopsAtTheTolerance) {
   EXPECT_EQ(m.trials % 2000, 0u);
 }
 
-// Done when: over simulated campaigns with the Type B errors drawn once per campaign (meter
-// gain and offset), per position (encoder) and the tilt, 95 % +/- 3 % of the results lie
-// within U.
+// Done when (issue 23): on the independent simulated bench (simulated_bench.hpp: meter errors
+// from the 34401A's specification, a tilt of up to 0.5 deg, 1 % cross-axis sensitivity, angle
+// jitter, g drawn) every model's every budgeted value is covered 95 % of the time, for the
+// analytic U and the Monte Carlo interval. This bounded form runs few campaigns and accepts
+// what that many allow: the binomial standard deviation sqrt(0.95 x 0.05 / n) times 3.3 (a
+// family-wise 10 % over some 150 intervals), at least 2 %. The full form, 300 campaigns and more,
+// is bench_budget_coverage (docs/calibration.md gives its figures).
 TEST(TumbleBudget, CoverageOverSimulatedCampaignsIs95Percent) {
-  const TypeBInputs in = paper_bench_inputs();
-  std::mt19937_64 engine(424242);
-  std::uniform_real_distribution<double> unit(-1.0, 1.0);
-  NormalSource noise(11);
-  const double k1_true = 1.58, bias_true = 8.58, k2 = 0.002;
-  const int campaigns = 600;
-  int k1_inside = 0, bias_inside = 0;
-  MonteCarloOptions lpu_only;
-  lpu_only.trials = 0;
-  for (int t = 0; t < campaigns; ++t) {
-    const double gain = 35e-6 * unit(engine), offset = 50e-6 * unit(engine);
-    const double tilt = testing::radians(0.05) * unit(engine);
-    std::vector<Reading> readings;
-    for (double a : testing::equal_steps_deg(36)) {
-      const double actual = testing::radians(a + 0.0005 * unit(engine));
-      const double a_i = std::cos(tilt) * std::cos(actual);
-      const double e = k1_true * (bias_true / k1_true + a_i + k2 * a_i * a_i);
-      for (int s = 0; s < 5; ++s) {
-        Reading r;
-        r.axis_under_test = Axis::x;
-        r.angle_deg = a;
-        r.output[0] = (1 + gain) * e + offset + 50e-6 * noise.next();
-        readings.push_back(r);
-      }
-    }
-    const auto positions = group_positions(readings);
-    const TumbleFit fit = fit_tumble(positions, Axis::x);
-    const TumbleBudget b = tumble_budget(fit, positions, in, lpu_only);
-    const ParameterBudget& k1 = parameter(b, "scale_factor_v_per_g");
-    const ParameterBudget& bias = parameter(b, "bias_v");
-    if (std::fabs(k1.value - k1_true) <= k1.expanded_uncertainty) ++k1_inside;
-    if (std::fabs(bias.value - bias_true) <= bias.expanded_uncertainty) ++bias_inside;
+  testing::BenchSettings settings;
+  settings.campaigns = kBoundedCampaigns;
+  settings.monte_carlo_trials = kBoundedTrials;
+  const auto coverage = testing::coverage_study(settings);
+  const double band = std::max(0.02, 3.3 * std::sqrt(0.95 * 0.05 / settings.campaigns));
+  std::set<std::string> models;
+  for (const auto& [key, c] : coverage) {
+    models.insert(key.substr(0, key.find('/')));
+    EXPECT_EQ(c.campaigns, settings.campaigns) << key;
+    EXPECT_EQ(c.mc_campaigns, settings.campaigns) << key;
+    const double lpu = double(c.lpu_inside) / c.campaigns;
+    const double mc = double(c.mc_inside) / std::max(1, c.mc_campaigns);
+    EXPECT_NEAR(lpu, 0.95, band) << key << " (law of propagation)";
+    EXPECT_NEAR(mc, 0.95, band) << key << " (Monte Carlo)";
+    std::printf("%-44s U %.3f  MC %.3f\n", key.c_str(), lpu, mc);
   }
-  EXPECT_NEAR(double(k1_inside) / campaigns, 0.95, 0.03);
-  EXPECT_NEAR(double(bias_inside) / campaigns, 0.95, 0.03);
-  std::printf("coverage over %d campaigns: K1 %.3f, bias %.3f\n", campaigns,
-              double(k1_inside) / campaigns, double(bias_inside) / campaigns);
+  // Every model the report shows has a budget: three tumbles, three paper axes, the matrices,
+  // the norm model.
+  const std::set<std::string> expected{"matrix",   "matrix_extended", "norm",     "paper X",
+                                       "paper Y",  "paper Z",         "tumble X", "tumble Y",
+                                       "tumble Z"};
+  EXPECT_EQ(models, expected);
 }
 
 TEST(TumbleBudget, CalibrateCarriesTheBudgetOfEveryAxisAndTemperatureWhenDeclared) {

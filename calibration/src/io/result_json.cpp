@@ -112,7 +112,8 @@ json budget_json(const ParameterBudget& b) {
            {"sensitivity", c.sensitivity},
            {"contribution", c.contribution},
            {"dof", dof_json(c.dof)},
-           {"counted", c.counted}};
+           {"counted", c.counted},
+           {"in_type_a", c.in_type_a}};
     if (!c.note.empty()) j["note"] = c.note;
     contributions.push_back(j);
   }
@@ -122,6 +123,7 @@ json budget_json(const ParameterBudget& b) {
          {"contributions", contributions},
          {"combined", b.combined_standard_uncertainty},
          {"dof", dof_json(b.effective_dof)},
+         {"dof_infinite", std::isinf(b.effective_dof)},
          {"k", b.coverage_factor},
          {"k_t", b.t_coverage_factor},
          {"k_basis", b.coverage_basis},
@@ -149,6 +151,17 @@ json tumble_budget_json(const TumbleBudget& t) {
   j["local_gravity_u_m_s2"] = t.local_gravity_u_m_s2;
   j["gravity_source"] = t.gravity_source;
   j["monte_carlo_disagrees"] = t.monte_carlo_disagrees;
+  return j;
+}
+
+// Another model's budget: the same members as the tumble's, without the SI scale factor.
+json model_budget_json(const ModelBudget& m) {
+  json j = json::object();
+  for (const ParameterBudget& b : m.parameters) j[b.parameter] = budget_json(b);
+  j["local_gravity_m_s2"] = m.local_gravity_m_s2;
+  j["local_gravity_u_m_s2"] = m.local_gravity_u_m_s2;
+  j["gravity_source"] = m.gravity_source;
+  j["monte_carlo_disagrees"] = m.monte_carlo_disagrees;
   return j;
 }
 
@@ -213,9 +226,12 @@ json calibration_tree(const CalibrationResult& result, const Residuals& residual
   for (const auto& axis : result.axes) {
     if (!axis) continue;
     json a{{"positions", axis->positions}, {"readings", axis->readings}};
-    if (axis->paper)
+    if (axis->paper) {
       a["paper"] = {{"additive_v", axis->paper->additive_v},
                     {"multiplicative_v_per_g", axis->paper->multiplicative_v_per_g}};
+      if (axis->paper_budget)
+        a["paper"]["uncertainty_budget"] = model_budget_json(*axis->paper_budget);
+    }
     if (axis->tumble) {
       a["tumble"] = tumble_json(*axis->tumble, residuals(axis->axis, *axis->tumble));
       if (axis->tumble_check) a["tumble"].update(check_json(*axis->tumble_check));
@@ -224,8 +240,12 @@ json calibration_tree(const CalibrationResult& result, const Residuals& residual
     doc["axes"][std::string(1, name_of(axis->axis))] = std::move(a);
   }
   if (result.matrix) doc["matrix"] = matrix_json(*result.matrix, result.matrix_check);
+  if (result.matrix_budget)
+    doc["matrix"]["uncertainty_budget"] = model_budget_json(*result.matrix_budget);
   if (result.matrix_extended)
     doc["matrix_extended"] = matrix_json(*result.matrix_extended, result.matrix_extended_check);
+  if (result.matrix_extended_budget)
+    doc["matrix_extended"]["uncertainty_budget"] = model_budget_json(*result.matrix_extended_budget);
   if (result.matrix)
     doc["three_axis_model"] = {{"trusted", result.trusted_three_axis_model.empty()
                                                ? json(nullptr)
@@ -242,6 +262,7 @@ json calibration_tree(const CalibrationResult& result, const Residuals& residual
                      {"zx", n.misalignment_rad.zx}}},
                    {"residual_rms_g", n.residual_rms_g},
                    {"iterations", n.iterations}};
+    if (result.norm_budget) doc["norm"]["uncertainty_budget"] = model_budget_json(*result.norm_budget);
   }
   if (!result.not_computed.empty()) {
     json skipped = json::array();

@@ -176,6 +176,7 @@ BudgetContribution contribution_from(const Node& c) {
   b.dof = dof_or(c, "dof");
   b.counted = boolean_or(c, "counted", true);
   b.note = text_or(c, "note");
+  b.in_type_a = boolean_or(c, "in_type_a", false);
   return b;
 }
 
@@ -228,6 +229,17 @@ TumbleBudget tumble_budget_from(Axis axis, const Node& j) {
   t.gravity_source = text_or(j, "gravity_source");
   t.monte_carlo_disagrees = boolean_or(j, "monte_carlo_disagrees", false);
   return t;
+}
+
+ModelBudget model_budget_from(const Node& j) {
+  ModelBudget m;
+  for (const auto& [key, v] : j.members())
+    if (v.value().is_object()) m.parameters.push_back(budget_from(key, v));
+  m.local_gravity_m_s2 = real_or(j, "local_gravity_m_s2", standard_gravity_m_s2);
+  m.local_gravity_u_m_s2 = real_or(j, "local_gravity_u_m_s2", 0.0);
+  m.gravity_source = text_or(j, "gravity_source");
+  m.monte_carlo_disagrees = boolean_or(j, "monte_carlo_disagrees", false);
+  return m;
 }
 
 // The lack of fit and outliers of a model's section ("significance" is the constant).
@@ -312,9 +324,11 @@ AxisCalibration axis_from(Axis axis, const Node& a) {
   c.axis = axis;
   c.positions = count_or(a, "positions");
   c.readings = count_or(a, "readings");
-  if (const auto p = a.find("paper"))
+  if (const auto p = a.find("paper")) {
     c.paper =
         PaperConstants{p->at("additive_v").number(), p->at("multiplicative_v_per_g").number()};
+    if (const auto b = p->find("uncertainty_budget")) c.paper_budget = model_budget_from(*b);
+  }
   if (const auto t = a.find("tumble")) {
     c.tumble = tumble_from(axis, *t);
     c.tumble_check = check_from(*t);
@@ -390,10 +404,13 @@ void read_three_axis(const Node& doc, CalibrationResult& result) {
   if (const auto m = doc.find("matrix")) {
     result.matrix = matrix_from(*m);
     result.matrix_check = check_from(*m);
+    if (const auto b = m->find("uncertainty_budget")) result.matrix_budget = model_budget_from(*b);
   }
   if (const auto m = doc.find("matrix_extended")) {
     result.matrix_extended = matrix_from(*m);
     result.matrix_extended_check = check_from(*m);
+    if (const auto b = m->find("uncertainty_budget"))
+      result.matrix_extended_budget = model_budget_from(*b);
   }
   if (const auto t = doc.find("three_axis_model")) {
     if (const auto trusted = t->find("trusted"); trusted && !trusted->value().is_null())
@@ -424,7 +441,10 @@ CalibrationResult result_from(const Node& doc) {
       result.axes[std::size_t(index_of(*axis))] = axis_from(*axis, a);
     }
   read_three_axis(doc, result);
-  if (const auto n = doc.find("norm")) result.norm = norm_from(*n);
+  if (const auto n = doc.find("norm")) {
+    result.norm = norm_from(*n);
+    if (const auto b = n->find("uncertainty_budget")) result.norm_budget = model_budget_from(*b);
+  }
   read_marks(doc, result);
   return result;
 }

@@ -33,6 +33,9 @@ Refit make_refit(const TumbleFit& fit, std::span<const Position> positions) {
     r.readings.push_back(double(r.design.used[i]->channel[index_of(fit.axis)].count));
   }
   r.design.geometry = {};  // what the refits need of it is in the frame
+  const auto [lo, hi] = std::minmax_element(y.begin(), y.end());
+  r.span_mid_v = 0.5 * (*lo + *hi);
+  r.span_half_v = std::max(1e-12, 0.5 * (*hi - *lo));
   return r;
 }
 

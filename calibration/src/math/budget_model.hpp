@@ -6,6 +6,7 @@
 #include <Eigen/Dense>
 #include <cmath>
 #include <cstdint>
+#include <limits>
 #include <numbers>
 #include <random>
 #include <span>
@@ -93,6 +94,9 @@ struct Perturbation {
   double gain = 0;                // relative
   double offset_v = 0;            // volts
   double tilt_rad = 0;            // of the rotation axis from horizontal
+  double cross_axis_v_per_g = std::numeric_limits<double>::quiet_NaN();  // NaN: the refit's
+  double linearity_even_v = 0;    // the meter's linearity: amplitudes of P2 and P3 over the span
+  double linearity_odd_v = 0;
   std::vector<double> angle_rad;  // per position
   std::vector<double> extra_v;    // per position: resolution, noise adder, Type A noise
 };
@@ -105,12 +109,22 @@ struct Refit {
   Eigen::MatrixXd jacobian;            // d parameters / d coefficients, at the fit
   std::vector<Eigen::Vector3d> frame;  // per position (a_i, a_p, a_o)
   std::vector<double> readings;        // per position
+  // The channel's response to the rotation axis (V/g: K1 times the cross-axis sensitivity) where
+  // the design has no a_o term: how a tilt's sin(beta) reaches the output.
+  double cross_axis_v_per_g = 0;
+  double span_mid_v = 0, span_half_v = 1;  // of the nominal outputs, for the linearity's shape
 
   double model(const Eigen::Vector3d& v) const {
     double e = 0;
     for (std::size_t c = 0; c < design.terms.size(); ++c)
       e += coefficients(Eigen::Index(c)) * detail::regressor_at(design.terms[c], v(0), v(1), v(2));
     return e;
+  }
+  // The meter's deviation from a straight line at reading y: Legendre P2 and P3 over the span.
+  double linearity(double y, const Perturbation& p) const {
+    if (p.linearity_even_v == 0 && p.linearity_odd_v == 0) return 0;
+    const double x = (y - span_mid_v) / span_half_v;
+    return p.linearity_even_v * 0.5 * (3 * x * x - 1) + p.linearity_odd_v * 0.5 * x * (5 * x * x - 3);
   }
   Eigen::VectorXd parameters(const Eigen::VectorXd& y) const {
     return detail::parameters_of(projection * y, design.slots);
@@ -127,7 +141,10 @@ struct Refit {
       // A tilted rotation axis: the in-plane part of gravity shrinks by cos(beta) and a constant
       // sin(beta) appears along the rotation axis (the output axis of the tumble).
       v = Eigen::Vector3d(cb * v(0), cb * v(1), v(2) + sb);
-      double e = (1 + p.gain) * model(v) + p.offset_v;
+      const double cross = std::isnan(p.cross_axis_v_per_g) ? cross_axis_v_per_g
+                                                             : p.cross_axis_v_per_g;
+      const double sensor = model(v) + cross * sb;
+      double e = (1 + p.gain) * sensor + p.offset_v + linearity(sensor, p);
       if (!p.extra_v.empty()) e += p.extra_v[r];
       y(Eigen::Index(r)) = e;
     }
@@ -173,6 +190,11 @@ struct TypeBBounds {
   double u_encoder = 0;
   double u_tolerance = 0;
   double u_repeat = 0;
+  DcAccuracy linearity;
+  double linearity_v = 0;  // the linearity bound at the largest reading (V)
+  double autozero_off_v = 0;  // the autozero-off adder, a bound (0: autozero on)
+  CrossAxisSensitivity cross_axis;  // value and u, relative to K1
+  bool cross_axis_known = false;    // estimated or declared
   double delta_t = 0;      // the sensor's temperature against its reference
   double delta_t_eff = 0;  // with the temperature's uncertainty
 };
@@ -181,5 +203,17 @@ struct TypeBBounds {
 // parameter's MonteCarloSummary, and whether any disagrees with the propagation.
 void add_monte_carlo(TumbleBudget& out, const Refit& refit, const TypeAScatter& a,
                      const TypeBInputs& in, const TypeBBounds& b, const MonteCarloOptions& mc);
+
+// Fills u_c, nu_eff (infinite above dof_bound), k (from the distribution of the sum where a
+// term is not normal) and U; a contribution below 1e-9 of u_c (zero by construction, left by
+// rounding) is exactly 0, its sensitivity too.
+void combine(ParameterBudget& pb);
+
+// The Monte Carlo summary of one parameter's draws against its propagated budget.
+MonteCarloSummary summarise(std::vector<double> draws, const ParameterBudget& pb);
+
+// The meter's linearity bound (V) at the largest reading of a channel: the declared figures or
+// the 34401A's.
+double linearity_bound_v(const TypeBInputs& in, double largest_abs_v);
 
 }  // namespace calbench::calibration::detail

@@ -18,6 +18,8 @@ struct SystematicDraw {
   double offset_v = 0;
   double tilt_rad = 0;
   double sigma_v = 0;  // the Type A noise's standard deviation, drawn from its posterior
+  double linearity_even_v = 0, linearity_odd_v = 0;
+  double cross_axis_v_per_g = 0;  // the channel's response to the rotation axis, this trial
 };
 
 // A centred normal vector of covariance C, drawn as C^(1/2) z: the principal square root
@@ -66,14 +68,18 @@ class EstimatorSums {
       node_f_[j] = p * refit.outputs(tilted);
     }
     ones_ = p * Eigen::VectorXd::Ones(Eigen::Index(n));
-    const double half_encoder = 0.5 * in.encoder_resolution_deg * rad_per_deg;
-    const double tolerance = in.angle_tolerance_deg * rad_per_deg;
+    // Inside the fit's residuals when those are the Type A term: not drawn again.
+    const double outside = fit_noise ? 0.0 : 1.0;
+    const double half_encoder = outside * 0.5 * in.encoder_resolution_deg * rad_per_deg;
+    const double tolerance = outside * in.angle_tolerance_deg * rad_per_deg;
     const double rectangular_angle_var =
         half_encoder * half_encoder / 3 + tolerance * tolerance / 3;
-    angle_var_ = rectangular_angle_var + b.u_repeat * b.u_repeat;
+    angle_var_ = rectangular_angle_var + outside * b.u_repeat * b.u_repeat;
     angle_kurtosis_ = -2.0 / 15 * (std::pow(half_encoder, 4) + std::pow(tolerance, 4));
     d_.resize(Eigen::Index(n));
     d2_.resize(Eigen::Index(n));
+    Eigen::VectorXd even_shape = Eigen::VectorXd::Zero(Eigen::Index(n));
+    Eigen::VectorXd odd_shape = Eigen::VectorXd::Zero(Eigen::Index(n));
     Eigen::VectorXd type_a_weight = Eigen::VectorXd::Zero(Eigen::Index(n));
     Eigen::VectorXd output_var = Eigen::VectorXd::Zero(Eigen::Index(n));
     output_kurtosis_.resize(Eigen::Index(n));
@@ -89,12 +95,19 @@ class EstimatorSums {
       d2_(i) = (turned(h2) - 2 * turned(0) + turned(-h2)) / (h2 * h2);
       const double readings = std::max(1.0, refit.readings[r]);
       type_a_weight(i) = fit_noise ? 1.0 : 1.0 / readings;
-      const double half_resolution = 0.5 * b.resolution_v;
-      output_var(i) = half_resolution * half_resolution / 3 + b.adder_v * b.adder_v / 3 / readings;
-      output_kurtosis_(i) =
-          -2.0 / 15 *
-          (std::pow(half_resolution, 4) + std::pow(b.adder_v, 4) / (readings * readings));
+      // The noise adder is the readings' noise, inside either Type A term.
+      const double half_resolution = outside * 0.5 * b.resolution_v;
+      output_var(i) = half_resolution * half_resolution / 3;
+      output_kurtosis_(i) = -2.0 / 15 * std::pow(half_resolution, 4);
+      const double y = refit.model(v);
+      Perturbation unit_even, unit_odd;
+      unit_even.linearity_even_v = 1;
+      unit_odd.linearity_odd_v = 1;
+      even_shape(i) = refit.linearity(y, unit_even);
+      odd_shape(i) = refit.linearity(y, unit_odd);
     }
+    even_ = p * even_shape;
+    odd_ = p * odd_shape;
     angle_mean_ = 0.5 * angle_var_ * (p * d2_);
     angle_ = NormalVector(angle_var_ * weighted_gram(d_.array().square().matrix()));
     type_a_ = NormalVector(weighted_gram(type_a_weight));
@@ -104,7 +117,10 @@ class EstimatorSums {
   Eigen::VectorXd coefficients(const SystematicDraw& s, Random& random) const {
     Eigen::VectorXd model = tilted(s.tilt_rad) + angle_mean_;
     angle_.add_to(model, random);
-    Eigen::VectorXd c = (1 + s.gain) * model + s.offset_v * ones_;
+    // The cross-axis response of this trial against the one F(tilt) was made with.
+    model += (s.cross_axis_v_per_g - refit_.cross_axis_v_per_g) * std::sin(s.tilt_rad) * ones_;
+    Eigen::VectorXd c = (1 + s.gain) * model + s.offset_v * ones_ + s.linearity_even_v * even_ +
+                        s.linearity_odd_v * odd_;
     type_a_.add_to(c, random, s.sigma_v);
     output_.add_to(c, random);
     return c;
@@ -157,7 +173,7 @@ class EstimatorSums {
   double tilt_bound_ = 0;
   std::array<double, nodes> node_x_{};
   std::array<Eigen::VectorXd, nodes> node_f_;
-  Eigen::VectorXd ones_;
+  Eigen::VectorXd ones_, even_, odd_;
   double angle_var_ = 0, angle_kurtosis_ = 0;
   Eigen::VectorXd d_, d2_, output_kurtosis_;
   Eigen::VectorXd angle_mean_;
@@ -179,6 +195,7 @@ class MonteCarloDraws {
         in_(in),
         b_(b),
         fit_noise_(budget.parameters.front().contributions.front().counted),
+        k1_(refit.parameters(refit.outputs({}))(0)),
         random_(mc.seed),
         samples_(budget.parameters.size() + 1),
         block_u_(budget.parameters.size() + 1) {
@@ -272,6 +289,14 @@ class MonteCarloDraws {
     s.gain = random_.symmetric(b_.accuracy.reading_fraction);
     s.offset_v = random_.symmetric(b_.accuracy.range_fraction * in_.meter_range_v);
     s.tilt_rad = random_.symmetric(b_.tilt_bound_rad);
+    s.offset_v += random_.symmetric(b_.autozero_off_v);
+    s.linearity_even_v = random_.symmetric(0.5 * b_.linearity_v);
+    s.linearity_odd_v = random_.symmetric(0.5 * b_.linearity_v);
+    const CrossAxisSensitivity& x = b_.cross_axis;
+    const double cross = x.distribution == Distribution::rectangular
+                             ? x.value + random_.symmetric(std::sqrt(3.0) * x.u)
+                             : x.value + x.u * random_.normal();
+    s.cross_axis_v_per_g = k1_ * cross;
     s.sigma_v =
         fit_noise_
             ? (a_.dof_fit > 0 ? a_.s_fit * std::sqrt(a_.dof_fit / random_.chi_square(a_.dof_fit))
@@ -286,14 +311,21 @@ class MonteCarloDraws {
     p.gain = s.gain;
     p.offset_v = s.offset_v;
     p.tilt_rad = s.tilt_rad;
+    p.linearity_even_v = s.linearity_even_v;
+    p.linearity_odd_v = s.linearity_odd_v;
+    p.cross_axis_v_per_g = s.cross_axis_v_per_g;
+    // One effect, one draw: the fit's residuals (when they are the Type A term) hold the angle
+    // scatter and the resolution, and either Type A term the readings' noise (the adder).
     for (std::size_t r = 0; r < refit_.frame.size(); ++r) {
+      if (fit_noise_) {
+        p.extra_v[r] = s.sigma_v * random_.normal();
+        continue;
+      }
       p.angle_rad[r] = random_.symmetric(0.5 * in_.encoder_resolution_deg * rad_per_deg) +
                        random_.symmetric(in_.angle_tolerance_deg * rad_per_deg) +
                        b_.u_repeat * random_.normal();
-      const double per_reading = fit_noise_ ? 1.0 : std::sqrt(std::max(1.0, refit_.readings[r]));
-      p.extra_v[r] = s.sigma_v / per_reading * random_.normal() +
-                     random_.symmetric(0.5 * b_.resolution_v) +
-                     random_.symmetric(b_.adder_v) / std::sqrt(std::max(1.0, refit_.readings[r]));
+      p.extra_v[r] = s.sigma_v / std::sqrt(std::max(1.0, refit_.readings[r])) * random_.normal() +
+                     random_.symmetric(0.5 * b_.resolution_v);
     }
   }
 
@@ -302,6 +334,7 @@ class MonteCarloDraws {
   const TypeBInputs& in_;
   const TypeBBounds& b_;
   bool fit_noise_;
+  double k1_;
   Random random_;
   std::vector<std::vector<double>> samples_;
   std::vector<std::vector<double>> block_u_;
@@ -309,8 +342,15 @@ class MonteCarloDraws {
   std::optional<EstimatorSums> sums_;  // set: the trials go through the fixed estimator
 };
 
+}  // namespace
+
 // The summary of one parameter's draws `v` (sorted here), against its propagated budget.
 MonteCarloSummary summarise(std::vector<double> v, const ParameterBudget& pb) {
+  // A trial refits the measured data with the inputs' errors drawn once more: it moves the
+  // estimate by the errors' effect, and the measurand is the estimate less that effect. The
+  // distribution of the measurand is the trials' reflected about the value: the same for a
+  // symmetric effect, and the right side for one that is not (the tilt's cos(beta) only shrinks).
+  for (double& x : v) x = 2 * pb.value - x;
   MonteCarloSummary s;
   s.trials = v.size();
   for (double x : v) s.mean += x / double(v.size());
@@ -345,8 +385,6 @@ MonteCarloSummary summarise(std::vector<double> v, const ParameterBudget& pb) {
                       std::fabs(pb.value + pb.expanded_uncertainty - s.high_95) <= allowed_high;
   return s;
 }
-
-}  // namespace
 
 void add_monte_carlo(TumbleBudget& out, const Refit& refit, const TypeAScatter& a,
                      const TypeBInputs& in, const TypeBBounds& b, const MonteCarloOptions& mc) {

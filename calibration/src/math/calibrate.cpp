@@ -165,6 +165,51 @@ ModelCheck check_matrix(const MatrixFit& fit, std::span<const Position> position
   return check;
 }
 
+// The matrix model the checks trust (or the 12-parameter one where none is trusted).
+const MatrixFit* response_model(const CalibrationResult& result) {
+  if (result.trusted_three_axis_model == "matrix_extended" && result.matrix_extended)
+    return &*result.matrix_extended;
+  return result.matrix ? &*result.matrix : nullptr;
+}
+
+// Every model's budget, after the fits: the tumble's and the paper's use the matrix model's
+// cross-axis sensitivity for the first-order levelling term.
+template <typename Attempt>
+void add_budgets(CalibrationResult& result, std::span<const Position> positions,
+                 const CalibrationOptions& options, Attempt&& attempt) {
+  const MatrixFit* response = response_model(result);
+  for (auto& axis : result.axes) {
+    if (!axis || !axis->tumble) continue;
+    const std::string suffix = std::string(" ") + name_of(axis->axis);
+    std::optional<CrossAxisSensitivity> cross;
+    if (response) cross = cross_axis_from_matrix(*response, *axis->tumble);
+    attempt("uncertainty budget" + suffix, [&] {
+      axis->budget =
+          tumble_budget(*axis->tumble, positions, options.type_b, options.monte_carlo, cross);
+    });
+    if (axis->paper)
+      attempt("uncertainty budget paper" + suffix, [&] {
+        axis->paper_budget = paper_budget(*axis->paper, *axis->tumble, positions, options.type_b,
+                                          options.monte_carlo, cross);
+      });
+  }
+  if (result.matrix)
+    attempt("uncertainty budget matrix", [&] {
+      result.matrix_budget =
+          matrix_budget(*result.matrix, positions, options.type_b, options.monte_carlo);
+    });
+  if (result.matrix_extended)
+    attempt("uncertainty budget matrix_extended", [&] {
+      result.matrix_extended_budget =
+          matrix_budget(*result.matrix_extended, positions, options.type_b, options.monte_carlo);
+    });
+  if (result.norm && response)
+    attempt("uncertainty budget norm", [&] {
+      result.norm_budget =
+          norm_budget(*result.norm, *response, positions, options.type_b, options.monte_carlo);
+    });
+}
+
 }  // namespace
 
 CalibrationResult calibrate(std::span<const Position> positions, Method method,
@@ -220,14 +265,7 @@ CalibrationResult calibrate(std::span<const Position> positions, Method method,
         attempt("paper" + suffix, [&] { axis.paper = fit_paper(positions, a); });
       if (all || method == Method::tumble)
         attempt("tumble" + suffix, [&] { axis.tumble = fit_tumble(positions, a, options.tumble); });
-      if (axis.tumble) {
-        axis.tumble_check = check_tumble(*axis.tumble, positions, noise);
-        if (options.uncertainty_budget)
-          attempt("uncertainty budget" + suffix, [&] {
-            axis.budget =
-                tumble_budget(*axis.tumble, positions, options.type_b, options.monte_carlo);
-          });
-      }
+      if (axis.tumble) axis.tumble_check = check_tumble(*axis.tumble, positions, noise);
       if (axis.paper || axis.tumble) result.axes[std::size_t(index_of(a))] = std::move(axis);
     }
     if (!all) {
@@ -271,6 +309,7 @@ CalibrationResult calibrate(std::span<const Position> positions, Method method,
               : "not checked: no noise reference (one reading per position and no meter noise)";
     }
   }
+  if (options.uncertainty_budget) add_budgets(result, positions, options, attempt);
   if (norm_failure) result.not_computed.push_back(std::move(*norm_failure));
 
   if (all && !result.matrix && !result.norm &&

@@ -108,6 +108,13 @@ double hp34401a_resolution_v(double range_v, double nplc) {
   return factor * range_v;
 }
 
+DcAccuracy hp34401a_dc_linearity() { return from_percent({0.0002, 0.0001}); }
+
+double hp34401a_autozero_off_v(double range_v) {
+  row_for(range_v);  // throws for a range the meter does not have
+  return 0.0002 / 100 * range_v + 5e-6;
+}
+
 double normal_gravity_m_s2(double latitude_deg, double height_m) {
   const double phi = latitude_deg * std::numbers::pi / 180.0;
   const double s = std::sin(phi), s2 = std::sin(2 * phi);
@@ -212,10 +219,19 @@ double distribution_coverage_factor(const std::vector<BudgetContribution>& terms
 }
 
 // Fills combined u, nu_eff, k (from the combined distribution) and U.
-void combine(ParameterBudget& pb) {
+void combine_terms(ParameterBudget& pb) {
   std::vector<double> us, dofs;
   double uc2 = 0;
   bool all_normal = true;
+  double total2 = 0;
+  for (const BudgetContribution& bc : pb.contributions)
+    if (bc.counted) total2 += bc.contribution * bc.contribution;
+  // Zero by construction (the meter's offset on a scale factor): what rounding leaves is 0.
+  for (BudgetContribution& bc : pb.contributions)
+    if (std::fabs(bc.contribution) <= 1e-9 * std::sqrt(total2)) {
+      bc.contribution = 0;
+      bc.sensitivity = 0;
+    }
   for (const BudgetContribution& bc : pb.contributions) {
     if (!bc.counted) continue;
     us.push_back(bc.contribution);
@@ -227,6 +243,7 @@ void combine(ParameterBudget& pb) {
   }
   pb.combined_standard_uncertainty = std::sqrt(uc2);
   pb.effective_dof = welch_satterthwaite(us.data(), dofs.data(), int(us.size()));
+  if (pb.effective_dof > dof_bound) pb.effective_dof = infinite_dof;
   pb.t_coverage_factor = coverage_factor(pb.effective_dof);
   pb.coverage_factor =
       all_normal ? pb.t_coverage_factor : distribution_coverage_factor(pb.contributions);
@@ -234,6 +251,12 @@ void combine(ParameterBudget& pb) {
                                  : "distribution of the sum of the contributions";
   pb.expanded_uncertainty = pb.coverage_factor * pb.combined_standard_uncertainty;
 }
+
+}  // namespace
+
+void detail::combine(ParameterBudget& pb) { combine_terms(pb); }
+
+namespace {
 
 // A contribution's source text: `pattern` filled with `values` (a declared source is up to 500
 // characters).
@@ -276,6 +299,8 @@ TypeBBounds type_b_bounds(const TypeBInputs& in) {
   b.u_repeat = in.angle_repeatability_deg * rad_per_deg;
   b.delta_t = in.temperature_c ? *in.temperature_c - in.reference_temperature_c : 0.0;
   b.delta_t_eff = std::sqrt(b.delta_t * b.delta_t + in.temperature_u_c * in.temperature_u_c);
+  b.autozero_off_v =
+      in.meter_autozero || in.meter_accuracy ? 0.0 : hp34401a_autozero_off_v(in.meter_range_v);
   return b;
 }
 
@@ -355,8 +380,10 @@ class Sensitivities {
 };
 
 // Type A: the fit's and the scatter's; the larger is counted (both see the noise of the
-// position means, the fit's also any lack of fit and the angle scatter).
-void add_type_a(ParameterBudget& pb, const Sensitivities& s, const Refit& refit,
+// position means, the fit's also any lack of fit and the angle scatter). Returns whether the
+// fit's residuals are the counted term: then every effect independent between positions (the
+// stage's angle, the meter's resolution and noise) is inside it.
+bool add_type_a(ParameterBudget& pb, const Sensitivities& s, const Refit& refit,
                 const TypeAScatter& a, int k) {
   double c_rss = 0;
   const double u_a_fit = s.per_output([&](std::size_t) { return a.s_fit; }, k, c_rss);
@@ -369,7 +396,8 @@ void add_type_a(ParameterBudget& pb, const Sensitivities& s, const Refit& refit,
                            u_a_fit,
                            a.dof_fit > 0 ? a.dof_fit : infinite_dof,
                            true,
-                           ""};
+                           "the scatter of the position means about the fit: holds the readings' "
+                           "noise, the meter's resolution and the stage's angle scatter"};
   const double u_a_scatter = s.per_output(
       [&](std::size_t r) { return a.s_pooled / std::sqrt(std::max(1.0, refit.readings[r])); }, k,
       c_rss);
@@ -382,18 +410,26 @@ void add_type_a(ParameterBudget& pb, const Sensitivities& s, const Refit& refit,
                                u_a_scatter,
                                a.pooled_dof > 0 ? a.pooled_dof : infinite_dof,
                                true,
-                               ""};
+                               "the readings' noise at each position; not the angle's scatter"};
   const bool fit_larger = u_a_fit >= u_a_scatter || a.pooled_dof == 0;
   (fit_larger ? a_scatter : a_fit).counted = false;
   (fit_larger ? a_scatter : a_fit).note = "the larger Type A term is counted, not both";
   pb.contributions.push_back(a_fit);
   if (a.pooled_dof > 0) pb.contributions.push_back(a_scatter);
+  return fit_larger;
+}
+
+// A row for an effect inside the counted Type A term: shown with its u and c, not added.
+void mark_in_type_a(BudgetContribution& row) {
+  row.in_type_a = true;
+  row.counted = false;
+  row.note = "in Type A: " + row.note;
 }
 
 // The meter: gain and offset (one error for the campaign), noise adder and resolution (per
-// position).
+// position), linearity (one shape for the campaign), autozero off (one offset for the campaign).
 void add_meter(ParameterBudget& pb, const Sensitivities& s, const Refit& refit,
-               const TypeBInputs& in, const TypeBBounds& b, int k) {
+               const TypeBInputs& in, const TypeBBounds& b, bool fit_type_a, int k) {
   double c = 0;
   const std::string interval(name_of(in.meter_interval));
   const double gain_contribution =
@@ -412,6 +448,33 @@ void add_meter(ParameterBudget& pb, const Sensitivities& s, const Refit& refit,
                 in.meter_range_v, interval.c_str()),
        "B", Distribution::rectangular, b.u_offset, "V", c, offset_contribution, infinite_dof, true,
        "one error for the whole campaign"});
+  if (b.linearity_v > 0) {
+    // Two shapes over the span, each a rectangular amplitude of half the bound.
+    const double u_shape = 0.5 * b.linearity_v / std::sqrt(3.0);
+    double c_even = 0, c_odd = 0;
+    const double even =
+        s.systematic([&](Perturbation& p, double v) { p.linearity_even_v = v; }, u_shape, k, c_even);
+    const double odd =
+        s.systematic([&](Perturbation& p, double v) { p.linearity_odd_v = v; }, u_shape, k, c_odd);
+    pb.contributions.push_back(
+        {describe("meter linearity: %.4g %% of reading + %.4g %% of range (%s)",
+                  b.linearity.reading_fraction * 100, b.linearity.range_fraction * 100,
+                  in.meter_linearity ? "declared" : "34401A data sheet"),
+         "B", Distribution::rectangular, u_shape, "V", std::hypot(c_even, c_odd),
+         std::hypot(even, odd), infinite_dof, true,
+         "one deviation from a straight line for the campaign, as two shapes over the readings' "
+         "span (Legendre P2 and P3), each a rectangular amplitude of half the bound"});
+  }
+  if (b.autozero_off_v > 0) {
+    const double u_az = b.autozero_off_v / std::sqrt(3.0);
+    const double contribution =
+        s.systematic([&](Perturbation& p, double v) { p.offset_v = v; }, u_az, k, c);
+    pb.contributions.push_back(
+        {describe("meter autozero off: 0.0002 %% of range + 5 uV (%g V range)", in.meter_range_v),
+         "B", Distribution::rectangular, u_az, "V", c, contribution, infinite_dof, true,
+         "the specification holds within 10 minutes of the last zero and at Tcal +/- 1 deg C; "
+         "beyond, the autozero-off error cannot be stated from the specifications"});
+  }
   double c_rss = 0;
   if (b.adder_v > 0) {
     const double contribution = s.per_output(
@@ -419,51 +482,81 @@ void add_meter(ParameterBudget& pb, const Sensitivities& s, const Refit& refit,
           return b.adder_v / std::sqrt(3.0) / std::sqrt(std::max(1.0, refit.readings[r]));
         },
         k, c_rss);
-    pb.contributions.push_back(
-        {describe("meter noise adder at NPLC %g (%.3g V)", in.meter_nplc, b.adder_v), "B",
-         Distribution::rectangular, b.adder_v / std::sqrt(3.0), "V per reading", c_rss,
-         contribution, infinite_dof, true,
-         "a specification bound of the reading noise; per position, averaged over its readings"});
+    BudgetContribution row{describe("meter noise adder at NPLC %g (%.3g V)", in.meter_nplc,
+                                    b.adder_v),
+                           "B", Distribution::rectangular, b.adder_v / std::sqrt(3.0),
+                           "V per reading", c_rss, contribution, infinite_dof, true,
+                           "a specification bound of the reading noise; per position, averaged "
+                           "over its readings"};
+    // The readings' noise is what both Type A terms measure.
+    mark_in_type_a(row);
+    pb.contributions.push_back(row);
   }
   if (b.u_resolution > 0) {
     const double contribution = s.per_output([&](std::size_t) { return b.u_resolution; }, k, c_rss);
-    pb.contributions.push_back(
-        {describe("meter resolution %.3g V at NPLC %g", b.resolution_v, in.meter_nplc), "B",
-         Distribution::rectangular, b.u_resolution, "V", c_rss, contribution, infinite_dof, true,
-         "half a digit, per position"});
+    BudgetContribution row{describe("meter resolution %.3g V at NPLC %g", b.resolution_v,
+                                    in.meter_nplc),
+                           "B", Distribution::rectangular, b.u_resolution, "V", c_rss,
+                           contribution, infinite_dof, true, "half a digit, per position"};
+    if (fit_type_a) mark_in_type_a(row);
+    pb.contributions.push_back(row);
   }
 }
 
-// The stage: the angle of each position (encoder, tolerance, repeatability) and the levelling
-// of its rotation axis (one error for the sweep).
+// The stage: the angle of each position (encoder, tolerance, repeatability: inside the fit's
+// residuals when those are counted) and the levelling of its rotation axis (one error for the
+// sweep), to first order through the channel's cross-axis sensitivity to the rotation axis.
 void add_stage(ParameterBudget& pb, const Sensitivities& s, const TypeBInputs& in,
-               const TypeBBounds& b, int k) {
+               const TypeBBounds& b, bool fit_type_a, int k) {
   const auto angle_term = [&](const std::string& name, Distribution d, double u,
                               const std::string& note) {
     if (!(u > 0)) return;
     double c_rss = 0;
     const double contribution = s.per_angle([&](std::size_t) { return u; }, k, c_rss);
-    pb.contributions.push_back(
-        {name, "B", d, u, "rad", c_rss, contribution, infinite_dof, true, note});
+    BudgetContribution row{name, "B", d, u, "rad", c_rss, contribution, infinite_dof, true, note};
+    if (fit_type_a) mark_in_type_a(row);
+    pb.contributions.push_back(row);
   };
-  angle_term(describe("stage encoder resolution %g deg (%s)", in.encoder_resolution_deg,
-                      in.stage_source.c_str()),
-             Distribution::rectangular, b.u_encoder, "half a count, per position");
+  angle_term(describe("stage encoder resolution %g deg (half a count)", in.encoder_resolution_deg),
+             Distribution::rectangular, b.u_encoder,
+             "per position, independent between positions");
   angle_term(describe("stage in-position tolerance %g deg", in.angle_tolerance_deg),
              Distribution::rectangular, b.u_tolerance, "per position");
-  angle_term(describe("stage repeatability %g deg", in.angle_repeatability_deg),
+  angle_term(describe("stage repeatability %g deg (%s)", in.angle_repeatability_deg,
+                      in.stage_source.c_str()),
              Distribution::normal, b.u_repeat, "per position");
-  if (b.tilt_bound_rad > 0) {
-    const double u_tilt = b.tilt_bound_rad / std::sqrt(3.0);
-    double c = 0;
-    const double contribution =
-        s.systematic([&](Perturbation& p, double v) { p.tilt_rad = v; }, u_tilt, k, c);
-    pb.contributions.push_back({describe("levelling of the rotation axis, +/- %g deg (%s)",
-                                         in.levelling_bound_deg, in.levelling_source.c_str()),
-                                "B", Distribution::rectangular, u_tilt, "rad", c, contribution,
-                                infinite_dof, true,
-                                "second order in the tilt: its first-order coefficient vanishes"});
-  }
+  if (!(b.tilt_bound_rad > 0)) return;
+  const double u_tilt = b.tilt_bound_rad / std::sqrt(3.0);
+  double c = 0;
+  const double contribution =
+      s.systematic([&](Perturbation& p, double v) { p.tilt_rad = v; }, u_tilt, k, c);
+  const std::string first_order =
+      b.cross_axis_known
+          ? describe("first order through the cross-axis sensitivity %.3g (u %.2g, %s), second "
+                     "order through cos(beta)",
+                     b.cross_axis.value, b.cross_axis.u, b.cross_axis.source.c_str())
+          : std::string("second order through cos(beta) only: the cross-axis sensitivity is "
+                        "neither estimated nor declared, so the first-order term sin(beta) x "
+                        "cross-axis cannot be stated");
+  pb.contributions.push_back({describe("levelling of the rotation axis, +/- %g deg (%s)",
+                                       in.levelling_bound_deg, in.levelling_source.c_str()),
+                              "B", Distribution::rectangular, u_tilt, "rad", c, contribution,
+                              infinite_dof, true, first_order});
+  if (!(b.cross_axis.u > 0)) return;
+  // The tilt times the cross-axis sensitivity's own uncertainty (GUM 5.1.2, a product of
+  // independent inputs): sin(beta) K1 delta reaches the parameter as a constant output does.
+  double c_constant = 0;
+  s.systematic([&](Perturbation& p, double v) { p.offset_v = v; }, 1e-6, k, c_constant);
+  const double k1 = std::fabs(s.nominal()(0));
+  const double product_u = k1 * b.cross_axis.u * u_tilt;
+  pb.contributions.push_back(
+      {describe("levelling x cross-axis sensitivity's uncertainty (%s)",
+                b.cross_axis.source.c_str()),
+       "B", b.cross_axis.distribution == Distribution::rectangular ? Distribution::rectangular
+                                                                    : Distribution::normal,
+       product_u, "V", c_constant, std::fabs(c_constant) * product_u, infinite_dof, true,
+       "the product K1 u(cross-axis) u(beta): the tilt's first-order term as far as the "
+       "cross-axis sensitivity is uncertain"});
 }
 
 // The sensor's temperature coefficient, for the scale factor and the biases, when the
@@ -502,7 +595,7 @@ ParameterBudget scale_factor_si(const ParameterBudget& k1b, const TypeBInputs& i
        Distribution::normal, in.local_gravity_u_m_s2, "m/s^2", -k1b.value / (g * g),
        k1b.value / (g * g) * in.local_gravity_u_m_s2, infinite_dof, true,
        "the unit g of V/g is this local value"});
-  combine(si);
+  combine_terms(si);
   return si;
 }
 
@@ -522,11 +615,11 @@ TumbleBudget propagated_budget(const Refit& refit, const TypeAScatter& a, const 
     pb.parameter = budgeted_parameter.key;
     pb.unit = budgeted_parameter.unit;
     pb.value = p0(k);
-    add_type_a(pb, s, refit, a, k);
-    add_meter(pb, s, refit, in, b, k);
-    add_stage(pb, s, in, b, k);
+    const bool fit_type_a = add_type_a(pb, s, refit, a, k);
+    add_meter(pb, s, refit, in, b, fit_type_a, k);
+    add_stage(pb, s, in, b, fit_type_a, k);
     add_temperature(pb, in, b, p0(0), k);
-    combine(pb);
+    combine_terms(pb);
     out.parameters.push_back(std::move(pb));
   }
   out.scale_factor_v_per_m_s2 = scale_factor_si(out.parameters.front(), in);
@@ -537,13 +630,46 @@ TumbleBudget propagated_budget(const Refit& refit, const TypeAScatter& a, const 
 
 TumbleBudget tumble_budget(const TumbleFit& fit, std::span<const Position> positions,
                            const TypeBInputs& in, const MonteCarloOptions& mc) {
-  const Refit refit = make_refit(fit, positions);
+  return tumble_budget(fit, positions, in, mc, std::nullopt);
+}
+
+TumbleBudget tumble_budget(const TumbleFit& fit, std::span<const Position> positions,
+                           const TypeBInputs& in, const MonteCarloOptions& mc,
+                           const std::optional<CrossAxisSensitivity>& cross_axis) {
+  Refit refit = make_refit(fit, positions);
   const TypeAScatter a = type_a_scatter(fit, refit);
-  const TypeBBounds b = type_b_bounds(in);
+  TypeBBounds b = type_b_bounds(in);
+  double largest_v = 0;
+  for (const Position* p : refit.design.used)
+    largest_v = std::max(largest_v, std::fabs(p->channel[index_of(fit.axis)].mean));
+  b.linearity = in.meter_linearity.value_or(hp34401a_dc_linearity());
+  b.linearity_v = detail::linearity_bound_v(in, largest_v);
+  // The design's own a_o term holds the cross-axis response where the data determine it.
+  if (refit.design.slots.c_o < 0) {
+    if (cross_axis) {
+      b.cross_axis = *cross_axis;
+      b.cross_axis_known = true;
+    } else if (in.cross_axis_bound > 0) {
+      b.cross_axis = {0, in.cross_axis_bound / std::sqrt(3.0), Distribution::rectangular,
+                      describe("declared +/- %g, %s", in.cross_axis_bound,
+                               in.cross_axis_source.c_str())};
+      b.cross_axis_known = true;
+    }
+    refit.cross_axis_v_per_g = fit.scale_factor_v_per_g * b.cross_axis.value;
+  } else {
+    b.cross_axis = {fit.misalignment_o_rad.value_or(0), 0, Distribution::normal,
+                    "the tumble's own d_o"};
+    b.cross_axis_known = true;
+  }
   TumbleBudget out = propagated_budget(refit, a, in, b);
   out.axis = fit.axis;
   if (mc.trials > 0) add_monte_carlo(out, refit, a, in, b, mc);
   return out;
+}
+
+double detail::linearity_bound_v(const TypeBInputs& in, double largest_abs_v) {
+  const DcAccuracy l = in.meter_linearity.value_or(hp34401a_dc_linearity());
+  return l.reading_fraction * largest_abs_v + l.range_fraction * in.meter_range_v;
 }
 
 }  // namespace calbench::calibration

@@ -5,6 +5,7 @@
 #include <vector>
 
 #include "calbench/calibration/matrix.hpp"
+#include "calbench/calibration/model_budget.hpp"
 #include "calbench/calibration/model_check.hpp"
 #include "calbench/calibration/norm.hpp"
 #include "calbench/calibration/paper.hpp"
@@ -43,6 +44,7 @@ struct AxisCalibration {
   std::optional<TumbleFit> tumble;
   std::optional<ModelCheck> tumble_check;
   std::optional<TumbleBudget> budget;
+  std::optional<ModelBudget> paper_budget;  // of the paper's constants
 };
 
 struct NotComputed {
@@ -68,6 +70,10 @@ struct CalibrationResult {
   std::string trusted_three_axis_model;
   std::string trust_reason;
   std::optional<NormFit> norm;
+  // Every model's budget (issue 23), where its fit ran and the budget could be made.
+  std::optional<ModelBudget> matrix_budget;
+  std::optional<ModelBudget> matrix_extended_budget;
+  std::optional<ModelBudget> norm_budget;
   std::vector<NotComputed> not_computed;  // with Method::all: what could not run, and why
   std::optional<PartialRun> partial;      // absent: the data are the whole plan (or no plan)
 };

@@ -48,6 +48,14 @@ double hp34401a_noise_adder_v(double range_v, double nplc);
 // Resolution by integration time (chapter 3, "Integration time"): 1e-4, 1e-5, 3e-6, 1e-6,
 // 3e-7 x full scale for NPLC 0.02, 0.2, 1, 10, 100.
 double hp34401a_resolution_v(double range_v, double nplc);
+// DC voltage linearity of the data sheet's "Measurement characteristics" (0.0002 % of reading +
+// 0.0001 % of range; not verified here against a copy): the deviation from a straight line that
+// the % of reading, taken as one gain error, does not hold. The same for every range.
+DcAccuracy hp34401a_dc_linearity();
+// "Additional error with autozero OFF" (the 34401A's footnote, as the E1412A data sheet, which
+// shares the converter, prints it): 0.0002 % of range + 5 uV, stated only within 10 minutes of
+// the last zero and at Tcal +/- 1 deg C.
+double hp34401a_autozero_off_v(double range_v);
 
 // Normal gravity on the ellipsoid (WGS 84 / GRS 80 closed form) at geodetic latitude, less the
 // free-air gradient 3.086e-6 m/s^2 per metre of height.
@@ -74,6 +82,11 @@ struct TypeBInputs {
   double meter_nplc = 10;
   bool meter_autozero = true;
   std::optional<DcAccuracy> meter_accuracy;  // overrides the 34401A table (another meter)
+  std::optional<DcAccuracy> meter_linearity;  // overrides hp34401a_dc_linearity (another meter)
+  // Autorange: the range of each reading is the one the 34401A autoranges to (the smallest of
+  // 0.1 .. 1000 V that holds it with 20 % overrange), and each range has its own gain and
+  // offset errors (its own calibration constants); meter_range_v is then the largest.
+  bool meter_autorange = false;
   std::string meter_source = "HP 34401A User's Guide, ch. 8 Specifications (DC characteristics)";
 
   // The sweep stage's angle: per position, independent between positions.
@@ -86,6 +99,11 @@ struct TypeBInputs {
   // value for the whole campaign.
   double levelling_bound_deg = 0;
   std::string levelling_source = "not declared";
+  // The sensor's cross-axis sensitivity (relative, a bound, rectangular): how a tilt's sin(beta)
+  // of gravity along the rotation axis reaches the output. Used where the data do not give it
+  // (a tumble without the three-axis matrix model); 0: not declared.
+  double cross_axis_bound = 0;
+  std::string cross_axis_source = "not declared";
 
   // Local gravity: the unit "g" of every result in V/g is this local value.
   double local_gravity_m_s2 = standard_gravity_m_s2;
@@ -119,7 +137,12 @@ struct BudgetContribution {
   double dof = infinite_dof;
   bool counted = true;      // false: shown for information, already inside another term
   std::string note;
+  bool in_type_a = false;   // the effect is inside the counted Type A term (counted is false)
 };
+
+// Above this many effective degrees of freedom a budget says infinite (the t quantile is 1.960
+// to four digits).
+inline constexpr double dof_bound = 1e4;
 
 struct MonteCarloSummary {
   std::size_t trials = 0;
@@ -193,6 +216,21 @@ struct TumbleBudget {
 // drawn from its distribution (systematic inputs once per trial for the whole sweep).
 TumbleBudget tumble_budget(const TumbleFit& fit, std::span<const Position> positions,
                            const TypeBInputs& inputs, const MonteCarloOptions& mc = {});
+
+// The sensitivity of one channel to the direction of a tumble's rotation axis, relative to its
+// scale factor, as the budget uses it for the first-order levelling term: estimated (the
+// three-axis matrix's row, u its standard uncertainty, normal) or declared (a bound, value 0).
+struct CrossAxisSensitivity {
+  double value = 0;
+  double u = 0;
+  Distribution distribution = Distribution::normal;
+  std::string source;
+};
+// The same budget with the cross-axis sensitivity the data give (calibrate() passes the
+// matrix model's); without it, TypeBInputs::cross_axis_bound where declared.
+TumbleBudget tumble_budget(const TumbleFit& fit, std::span<const Position> positions,
+                           const TypeBInputs& inputs, const MonteCarloOptions& mc,
+                           const std::optional<CrossAxisSensitivity>& cross_axis);
 
 // ---- Rounding (GUM 7.2.6) -----------------------------------------------------------------
 

@@ -1,0 +1,382 @@
+#include "model_budget_engine.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+
+#include "budget_model.hpp"
+
+namespace calbench::calibration::detail {
+namespace {
+
+constexpr const char* channel_names[] = {"u_x", "u_y", "u_z"};
+
+// The range a 34401A autoranges to for |reading| up to v: the smallest holding it with the
+// 20 % overrange.
+double autorange_for(double v) {
+  for (double r : {0.1, 1.0, 10.0, 100.0})
+    if (std::fabs(v) <= 1.2 * r) return r;
+  return 1000.0;
+}
+
+// The positions of one channel read on one range: one meter calibration, one gain and offset
+// error, one linearity shape.
+struct MeterGroup {
+  int channel = 0;
+  double range_v = 10;
+  std::vector<int> points;
+  double u_gain = 0, u_offset = 0, linearity_v = 0, autozero_v = 0;
+  double resolution_v = 0, adder_v = 0;
+  double mid_v = 0, half_v = 1;
+  std::string label;
+};
+
+// One draw (or one perturbation) of the inputs.
+struct Draw {
+  std::vector<double> gain, offset, even, odd;  // per group
+  double tilt_rad = 0;
+  std::vector<double> angle_rad;  // per point; empty: none
+  Eigen::MatrixXd extra_v;        // points x 3; empty: none
+};
+
+std::string text(const char* pattern, double a, double b = 0, const char* s = "") {
+  char buffer[512];
+  std::snprintf(buffer, sizeof buffer, pattern, a, b, s);
+  return buffer;
+}
+
+class Engine {
+ public:
+  Engine(const ModelProblem& p, const TypeBInputs& in) : p_(p), in_(in) {
+    const DcAccuracy lin = in.meter_linearity.value_or(hp34401a_dc_linearity());
+    for (int c = 0; c < 3; ++c) {
+      if (!p.channels[std::size_t(c)]) continue;
+      for (int r = 0; r < int(p.points.size()); ++r) {
+        const double y = p.outputs(r, c);
+        const double range = in.meter_autorange ? autorange_for(y) : in.meter_range_v;
+        auto g = std::find_if(groups_.begin(), groups_.end(), [&](const MeterGroup& m) {
+          return m.channel == c && m.range_v == range;
+        });
+        if (g == groups_.end()) {
+          groups_.push_back({});
+          g = groups_.end() - 1;
+          g->channel = c;
+          g->range_v = range;
+        }
+        g->points.push_back(r);
+      }
+    }
+    for (MeterGroup& g : groups_) {
+      TypeBInputs on_range = in;
+      on_range.meter_range_v = g.range_v;
+      const DcAccuracy a = on_range.accuracy();
+      g.u_gain = a.reading_fraction / std::sqrt(3.0);
+      g.u_offset = a.range_fraction * g.range_v / std::sqrt(3.0);
+      double lo = 1e300, hi = -1e300, largest = 0;
+      for (int r : g.points) {
+        const double y = p.outputs(r, g.channel);
+        lo = std::min(lo, y);
+        hi = std::max(hi, y);
+        largest = std::max(largest, std::fabs(y));
+      }
+      g.mid_v = 0.5 * (lo + hi);
+      g.half_v = std::max(1e-12, 0.5 * (hi - lo));
+      g.linearity_v = lin.reading_fraction * largest + lin.range_fraction * g.range_v;
+      if (!in.meter_accuracy) {
+        g.resolution_v = hp34401a_resolution_v(g.range_v, in.meter_nplc);
+        g.adder_v = hp34401a_noise_adder_v(g.range_v, in.meter_nplc);
+        if (!in.meter_autozero) g.autozero_v = hp34401a_autozero_off_v(g.range_v);
+      }
+      g.label = std::string(channel_names[g.channel]) + ", " + text("%g V range", g.range_v);
+    }
+    p0_ = p.estimate(p.outputs);
+  }
+
+  const std::vector<MeterGroup>& groups() const { return groups_; }
+  const Eigen::VectorXd& nominal() const { return p0_; }
+
+  Draw empty() const {
+    Draw d;
+    d.gain.assign(groups_.size(), 0.0);
+    d.offset = d.even = d.odd = d.gain;
+    return d;
+  }
+
+  Eigen::MatrixXd outputs(const Draw& d) const {
+    Eigen::MatrixXd y = p_.outputs;
+    if (d.tilt_rad != 0 || !d.angle_rad.empty()) {
+      const double cb = std::cos(d.tilt_rad), sb = std::sin(d.tilt_rad);
+      for (std::size_t r = 0; r < p_.points.size(); ++r) {
+        const CampaignPoint& pt = p_.points[r];
+        if (pt.force.squaredNorm() == 0) continue;  // no force known: no response to model
+        Eigen::Vector3d f = pt.force;
+        if (!d.angle_rad.empty() && d.angle_rad[r] != 0)
+          f = Eigen::AngleAxisd(d.angle_rad[r], pt.axis) * f;
+        f = cb * f + sb * pt.axis;
+        const Eigen::Vector3d change = p_.response(f) - p_.response(pt.force);
+        for (int c = 0; c < 3; ++c)
+          if (p_.channels[std::size_t(c)]) y(Eigen::Index(r), c) += change(c);
+      }
+    }
+    for (std::size_t gi = 0; gi < groups_.size(); ++gi) {
+      const MeterGroup& g = groups_[gi];
+      for (int r : g.points) {
+        double& v = y(r, g.channel);
+        const double x = (v - g.mid_v) / g.half_v;
+        v = (1 + d.gain[gi]) * v + d.offset[gi] + d.even[gi] * 0.5 * (3 * x * x - 1) +
+            d.odd[gi] * 0.5 * x * (5 * x * x - 3);
+      }
+    }
+    if (d.extra_v.size() > 0) y += d.extra_v;
+    return y;
+  }
+
+  Eigen::VectorXd estimate(const Draw& d) const { return p_.estimate(outputs(d)); }
+
+  // d quantities / d output of (point r, channel c), column r * 3 + c.
+  Eigen::MatrixXd output_jacobian() const {
+    const auto n = Eigen::Index(p_.points.size());
+    Eigen::MatrixXd j = Eigen::MatrixXd::Zero(p0_.size(), 3 * n);
+    for (Eigen::Index r = 0; r < n; ++r)
+      for (int c = 0; c < 3; ++c) {
+        if (!p_.channels[std::size_t(c)]) continue;
+        const double h = 1e-6 * std::max(1.0, std::fabs(p_.outputs(r, c)));
+        Eigen::MatrixXd up = p_.outputs, down = p_.outputs;
+        up(r, c) += h;
+        down(r, c) -= h;
+        j.col(3 * r + c) = (p_.estimate(up) - p_.estimate(down)) / (2 * h);
+      }
+    return j;
+  }
+
+  // d output of point r / d its angle (3 channels).
+  Eigen::Vector3d angle_slope(std::size_t r) const {
+    const CampaignPoint& pt = p_.points[r];
+    const double h = 1e-6;
+    return (p_.response(Eigen::AngleAxisd(h, pt.axis) * pt.force) -
+            p_.response(Eigen::AngleAxisd(-h, pt.axis) * pt.force)) /
+           (2 * h);
+  }
+
+ private:
+  const ModelProblem& p_;
+  const TypeBInputs& in_;
+  std::vector<MeterGroup> groups_;
+  Eigen::VectorXd p0_;
+};
+
+// The rows every quantity gets for one input.
+class Rows {
+ public:
+  Rows(const Engine& e, std::vector<ParameterBudget>& budgets) : e_(e), b_(budgets) {}
+
+  // A systematic input of standard uncertainty u set by `apply` on a draw: central differences
+  // give c and the curvature's second-order term (GUM 5.1.2).
+  template <typename Apply>
+  void systematic(const std::string& source, Distribution d, double u, const std::string& unit,
+                  const std::string& note, Apply&& apply) {
+    if (!(u > 0)) return;
+    Draw up = e_.empty(), down = e_.empty();
+    apply(up, u);
+    apply(down, -u);
+    const Eigen::VectorXd pu = e_.estimate(up), pd = e_.estimate(down);
+    for (std::size_t k = 0; k < b_.size(); ++k) {
+      const auto i = Eigen::Index(k);
+      const double c = (pu(i) - pd(i)) / (2 * u);
+      const double c2 = (pu(i) - 2 * e_.nominal()(i) + pd(i)) / (u * u);
+      b_[k].contributions.push_back({source, "B", d, u, unit, c,
+                                     std::sqrt(c * c * u * u + 0.5 * c2 * c2 * u * u * u * u),
+                                     infinite_dof, true, note});
+    }
+  }
+
+  // An input independent between points: `weight(k, r)` is d quantity k / d input at r per
+  // unit u, `u_at(r)` the input's u there.
+  template <typename Weight, typename UAt>
+  void per_point(const std::string& source, const std::string& kind, Distribution d, double u,
+                 const std::string& unit, double dof, const std::string& note, bool in_type_a,
+                 std::size_t points, Weight&& weight, UAt&& u_at) {
+    if (!(u > 0)) return;
+    for (std::size_t k = 0; k < b_.size(); ++k) {
+      double sum = 0, c2 = 0;
+      for (std::size_t r = 0; r < points; ++r) {
+        const double c = weight(k, r);
+        sum += c * c * u_at(r) * u_at(r);
+        c2 += c * c;
+      }
+      BudgetContribution row{source, kind,     d,  u,   unit, std::sqrt(c2), std::sqrt(sum),
+                             dof,    !in_type_a, note};
+      if (in_type_a) {
+        row.in_type_a = true;
+        row.note = "in Type A: " + note;
+      }
+      b_[k].contributions.push_back(row);
+    }
+  }
+
+ private:
+  const Engine& e_;
+  std::vector<ParameterBudget>& b_;
+};
+
+void add_meter_rows(Rows& rows, const Engine& e, const ModelProblem& p, const TypeBInputs& in,
+                    const Eigen::MatrixXd& jac) {
+  const std::string interval(name_of(in.meter_interval));
+  const std::string meter = in.meter_accuracy ? "declared: " + in.meter_source : "34401A";
+  for (std::size_t gi = 0; gi < e.groups().size(); ++gi) {
+    const MeterGroup& g = e.groups()[gi];
+    rows.systematic(
+        "meter gain, " + g.label + " (" + meter + ", " + interval + ")", Distribution::rectangular,
+        g.u_gain, "1 (relative)", "one error for the campaign per meter and range",
+        [&](Draw& d, double v) { d.gain[gi] = v; });
+    rows.systematic("meter offset, " + g.label + " (" + interval + ")", Distribution::rectangular,
+                    g.u_offset, "V", "one error for the campaign per meter and range",
+                    [&](Draw& d, double v) { d.offset[gi] = v; });
+    const double u_shape = 0.5 * g.linearity_v / std::sqrt(3.0);
+    rows.systematic("meter linearity, even shape, " + g.label, Distribution::rectangular, u_shape,
+                    "V", "Legendre P2 over the readings' span, half the linearity bound",
+                    [&](Draw& d, double v) { d.even[gi] = v; });
+    rows.systematic("meter linearity, odd shape, " + g.label, Distribution::rectangular, u_shape,
+                    "V", "Legendre P3 over the readings' span, half the linearity bound",
+                    [&](Draw& d, double v) { d.odd[gi] = v; });
+    rows.systematic("meter autozero off, " + g.label, Distribution::rectangular,
+                    g.autozero_v / std::sqrt(3.0), "V",
+                    "0.0002 % of range + 5 uV: stated within 10 minutes of the last zero and at "
+                    "Tcal +/- 1 deg C only; beyond, it cannot be stated from the specifications",
+                    [&](Draw& d, double v) { d.offset[gi] = v; });
+    const auto in_group = [&](std::size_t k, std::size_t i) {
+      return jac(Eigen::Index(k), 3 * g.points[i] + g.channel);
+    };
+    rows.per_point(
+        "meter resolution, " + g.label, "B", Distribution::rectangular,
+        0.5 * g.resolution_v / std::sqrt(3.0), "V", infinite_dof, "half a digit, per position",
+        p.type_a_holds_angles, g.points.size(), in_group,
+        [&](std::size_t) { return 0.5 * g.resolution_v / std::sqrt(3.0); });
+    rows.per_point(
+        "meter noise adder, " + g.label, "B", Distribution::rectangular,
+        g.adder_v / std::sqrt(3.0), "V per reading", infinite_dof,
+        "the readings' noise, which the Type A term measures", true, g.points.size(), in_group,
+        [&](std::size_t i) {
+          return g.adder_v / std::sqrt(3.0) /
+                 std::sqrt(std::max(1.0, p.points[std::size_t(g.points[i])].readings[std::size_t(g.channel)]));
+        });
+  }
+}
+
+}  // namespace
+
+ModelBudget model_budget(const ModelProblem& p, const TypeBInputs& in,
+                         const MonteCarloOptions& mc) {
+  const Engine e(p, in);
+  ModelBudget out;
+  out.local_gravity_m_s2 = in.local_gravity_m_s2;
+  out.local_gravity_u_m_s2 = in.local_gravity_u_m_s2;
+  out.gravity_source = in.gravity_source;
+  std::vector<ParameterBudget>& budgets = out.parameters;
+  for (std::size_t k = 0; k < p.keys.size(); ++k) {
+    ParameterBudget pb;
+    pb.parameter = p.keys[k].first;
+    pb.unit = p.keys[k].second;
+    pb.value = p.reported.size() == Eigen::Index(p.keys.size()) ? p.reported(Eigen::Index(k))
+                                                                 : e.nominal()(Eigen::Index(k));
+    budgets.push_back(std::move(pb));
+  }
+  const Eigen::MatrixXd jac = e.output_jacobian();
+  const std::size_t n = p.points.size();
+  Rows rows(e, budgets);
+  for (int c = 0; c < 3; ++c) {
+    if (!p.channels[std::size_t(c)] || !(p.type_a_sigma_v[std::size_t(c)] > 0)) continue;
+    const double sigma = p.type_a_sigma_v[std::size_t(c)];
+    const double dof = p.type_a_dof[std::size_t(c)] > 0 ? p.type_a_dof[std::size_t(c)] : infinite_dof;
+    rows.per_point(
+        p.type_a_source + ", " + channel_names[c], "A", Distribution::normal, sigma,
+        p.type_a_per_reading ? "V per reading" : "V", dof,
+        p.type_a_holds_angles ? "holds the readings' noise, the resolution and the angle scatter"
+                              : "the readings' noise",
+        false, n, [&](std::size_t k, std::size_t r) { return jac(Eigen::Index(k), Eigen::Index(3 * r) + c); },
+        [&](std::size_t r) {
+          return p.type_a_per_reading ? sigma / std::sqrt(std::max(1.0, p.points[r].readings[std::size_t(c)]))
+                                      : sigma;
+        });
+  }
+  add_meter_rows(rows, e, p, in, jac);
+  std::vector<Eigen::Vector3d> slope(n);
+  for (std::size_t r = 0; r < n; ++r) slope[r] = e.angle_slope(r);
+  const auto angle_weight = [&](std::size_t k, std::size_t r) {
+    double w = 0;
+    for (int c = 0; c < 3; ++c) w += jac(Eigen::Index(k), Eigen::Index(3 * r) + c) * slope[r](c);
+    return w;
+  };
+  constexpr double rad = 3.14159265358979323846 / 180.0;
+  const double u_encoder = 0.5 * in.encoder_resolution_deg * rad / std::sqrt(3.0);
+  const double u_tolerance = in.angle_tolerance_deg * rad / std::sqrt(3.0);
+  const double u_repeat = in.angle_repeatability_deg * rad;
+  const bool angles_in_a = p.type_a_holds_angles;
+  rows.per_point(text("stage encoder resolution %g deg (half a count)", in.encoder_resolution_deg),
+                 "B", Distribution::rectangular, u_encoder, "rad", infinite_dof, "per position",
+                 angles_in_a, n, angle_weight, [&](std::size_t) { return u_encoder; });
+  rows.per_point(text("stage in-position tolerance %g deg", in.angle_tolerance_deg), "B",
+                 Distribution::rectangular, u_tolerance, "rad", infinite_dof, "per position",
+                 angles_in_a, n, angle_weight, [&](std::size_t) { return u_tolerance; });
+  rows.per_point(text("stage repeatability %g deg (%s)", in.angle_repeatability_deg, 0,
+                      in.stage_source.c_str()),
+                 "B", Distribution::normal, u_repeat, "rad", infinite_dof, "per position",
+                 angles_in_a, n, angle_weight, [&](std::size_t) { return u_repeat; });
+  rows.systematic(text("levelling of the rotation axis, +/- %g deg (%s)", in.levelling_bound_deg,
+                       0, in.levelling_source.c_str()),
+                  Distribution::rectangular, in.levelling_bound_deg * rad / std::sqrt(3.0), "rad",
+                  "one tilt for the campaign: sin(beta) of gravity along each plane's rotation "
+                  "axis through the model's cross-axis terms, cos(beta) in the plane",
+                  [&](Draw& d, double v) { d.tilt_rad = v; });
+  for (ParameterBudget& pb : budgets) combine(pb);
+  if (mc.trials > 0) {
+    // Monte Carlo: every input drawn, the model refitted on the drawn outputs.
+    Random random(mc.seed);
+    std::vector<std::vector<double>> draws(budgets.size());
+    const std::size_t trials = std::max<std::size_t>(mc.trials, 100);
+    for (auto& v : draws) v.reserve(trials);
+    std::array<double, 3> sigma{};
+    for (std::size_t t = 0; t < trials; ++t) {
+      Draw d = e.empty();
+      for (std::size_t gi = 0; gi < e.groups().size(); ++gi) {
+        const MeterGroup& g = e.groups()[gi];
+        d.gain[gi] = random.symmetric(std::sqrt(3.0) * g.u_gain);
+        d.offset[gi] = random.symmetric(std::sqrt(3.0) * g.u_offset) + random.symmetric(g.autozero_v);
+        d.even[gi] = random.symmetric(0.5 * g.linearity_v);
+        d.odd[gi] = random.symmetric(0.5 * g.linearity_v);
+      }
+      d.tilt_rad = random.symmetric(in.levelling_bound_deg * rad);
+      if (!angles_in_a) {
+        d.angle_rad.resize(n);
+        for (double& a : d.angle_rad)
+          a = random.symmetric(0.5 * in.encoder_resolution_deg * rad) +
+              random.symmetric(in.angle_tolerance_deg * rad) + u_repeat * random.normal();
+      }
+      for (int c = 0; c < 3; ++c) {
+        const double s = p.type_a_sigma_v[std::size_t(c)], dof = p.type_a_dof[std::size_t(c)];
+        sigma[std::size_t(c)] = dof > 0 ? s * std::sqrt(dof / random.chi_square(dof)) : s;
+      }
+      d.extra_v = Eigen::MatrixXd::Zero(Eigen::Index(n), 3);
+      for (std::size_t r = 0; r < n; ++r)
+        for (int c = 0; c < 3; ++c) {
+          if (!p.channels[std::size_t(c)]) continue;
+          const double per = p.type_a_per_reading
+                                 ? std::sqrt(std::max(1.0, p.points[r].readings[std::size_t(c)]))
+                                 : 1.0;
+          d.extra_v(Eigen::Index(r), c) = sigma[std::size_t(c)] / per * random.normal();
+        }
+      if (!angles_in_a)
+        for (const MeterGroup& g : e.groups())
+          for (int r : g.points) d.extra_v(r, g.channel) += random.symmetric(0.5 * g.resolution_v);
+      const Eigen::VectorXd q = e.estimate(d);
+      for (std::size_t k = 0; k < budgets.size(); ++k) draws[k].push_back(q(Eigen::Index(k)));
+    }
+    for (std::size_t k = 0; k < budgets.size(); ++k) {
+      budgets[k].monte_carlo = summarise(std::move(draws[k]), budgets[k]);
+      if (!budgets[k].monte_carlo->agrees_with_lpu) out.monte_carlo_disagrees = true;
+    }
+  }
+  return out;
+}
+
+}  // namespace calbench::calibration::detail

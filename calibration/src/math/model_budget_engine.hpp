@@ -1,0 +1,48 @@
+// Internal: the budget of a model that is a function of the positions' outputs, made by refits
+// under each input (law of propagation) and with every input drawn (Monte Carlo). The models of
+// model_budget.cpp describe themselves as a ModelProblem.
+#pragma once
+
+#include <Eigen/Dense>
+#include <array>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "calbench/calibration/model_budget.hpp"
+
+namespace calbench::calibration::detail {
+
+// One position the model uses, in the frame of the model's forward response.
+struct CampaignPoint {
+  Eigen::Vector3d force = Eigen::Vector3d::Zero();  // the nominal specific force, g
+  Eigen::Vector3d axis = Eigen::Vector3d::UnitZ();  // the stage's rotation axis there (unit)
+  std::array<double, 3> readings{1, 1, 1};          // per channel
+};
+
+struct ModelProblem {
+  std::vector<CampaignPoint> points;
+  Eigen::MatrixXd outputs;                // points x 3, the position means (unused channels 0)
+  std::array<bool, 3> channels{};         // which channels the model reads
+  // The fitted sensor's outputs at a specific force (how a turned or tilted position reads).
+  std::function<Eigen::Vector3d(const Eigen::Vector3d& force)> response;
+  // The model's quantities from the outputs (points x 3).
+  std::function<Eigen::VectorXd(const Eigen::MatrixXd& outputs)> estimate;
+  std::vector<std::pair<std::string, std::string>> keys;  // per quantity: JSON key, unit
+  // The values the model's fit reports (the budget's values, to the last digit); empty: the
+  // estimate of the outputs.
+  Eigen::VectorXd reported;
+  // Type A per channel: the standard deviation of a position mean (or of a reading, with
+  // type_a_per_reading), its dof, what it is; whether the angle scatter and the resolution are
+  // inside it (the scatter about a fit over the positions).
+  std::array<double, 3> type_a_sigma_v{};
+  std::array<double, 3> type_a_dof{};
+  std::string type_a_source;
+  bool type_a_per_reading = false;
+  bool type_a_holds_angles = true;
+};
+
+ModelBudget model_budget(const ModelProblem& problem, const TypeBInputs& inputs,
+                         const MonteCarloOptions& mc);
+
+}  // namespace calbench::calibration::detail

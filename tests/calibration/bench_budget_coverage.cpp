@@ -1,0 +1,107 @@
+// The budgets' coverage study in full (issue 23, Done when): every model's every budgeted value
+// over at least 300 simulated campaigns (simulated_bench.hpp), for the analytic U and the Monte
+// Carlo interval. Prints one line per value and a summary; the figures go to
+// docs/calibration.md with the conditions. Usage:
+//   bench_budget_coverage [--campaigns N] [--trials M] [--seed S] [--tilt-deg B] [--cross-axis X]
+//                         [--explain MODEL/QUANTITY]
+// --explain prints that value's budget rows and its error in the first campaign, and stops.
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <string>
+#include <random>
+
+#include "simulated_bench.hpp"
+
+namespace {
+
+int explain_first_campaign(const calbench::calibration::testing::BenchSettings& settings,
+                           const std::string& key) {
+  using namespace calbench::calibration;
+  const TypeBInputs in = testing::bench_inputs(settings);
+  std::mt19937_64 engine(settings.seed);
+  const testing::Campaign c = testing::draw_campaign(settings, in, engine);
+  const auto noisy = testing::campaign_readings(c, settings, true, engine);
+  const auto clean = testing::campaign_readings(c, settings, false, engine);
+  CalibrationOptions options;
+  options.type_b = in;
+  options.monte_carlo.trials = settings.monte_carlo_trials;
+  const CalibrationResult measured = calibrate(group_positions(noisy), Method::all, options);
+  options.monte_carlo.trials = 0;
+  const CalibrationResult truth = calibrate(group_positions(clean), Method::all, options);
+  const auto m = testing::budgets_of(measured);
+  const auto t = testing::budgets_of(truth);
+  if (!m.contains(key) || !t.contains(key)) {
+    std::fprintf(stderr, "bench_budget_coverage: no budgeted value %s\n", key.c_str());
+    return 2;
+  }
+  const ParameterBudget& b = *m.at(key);
+  std::printf("%s = %.9g %s, truth %.9g, error %.3g, u_c %.3g, k %.3f, U %.3g\n", key.c_str(),
+              b.value, b.unit.c_str(), t.at(key)->value, b.value - t.at(key)->value,
+              b.combined_standard_uncertainty, b.coverage_factor, b.expanded_uncertainty);
+  for (const BudgetContribution& r : b.contributions)
+    std::printf("  %-90.90s u %.3g c %.3g -> %.3g%s\n", r.source.c_str(), r.standard_uncertainty,
+                r.sensitivity, r.contribution, r.counted ? "" : (r.in_type_a ? " (in Type A)" : " (not counted)"));
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  using namespace calbench::calibration;
+  testing::BenchSettings settings;
+  std::string explain;
+  for (int i = 1; i + 1 < argc; i += 2) {
+    const std::string flag = argv[i];
+    const char* value = argv[i + 1];
+    if (flag == "--campaigns")
+      settings.campaigns = std::atoi(value);
+    else if (flag == "--trials")
+      settings.monte_carlo_trials = std::size_t(std::atol(value));
+    else if (flag == "--tilt-deg")
+      settings.tilt_bound_deg = std::atof(value);
+    else if (flag == "--cross-axis")
+      settings.cross_axis = std::atof(value);
+    else if (flag == "--explain")
+      explain = value;
+    else if (flag == "--seed")
+      settings.seed = std::uint64_t(std::atoll(value));
+    else {
+      std::fprintf(stderr, "bench_budget_coverage: unknown option %s\n", flag.c_str());
+      return 2;
+    }
+  }
+  if (settings.campaigns < 1) {
+    std::fprintf(stderr, "bench_budget_coverage: --campaigns must be at least 1\n");
+    return 2;
+  }
+  if (!explain.empty()) return explain_first_campaign(settings, explain);
+  const auto start = std::chrono::steady_clock::now();
+  const auto coverage = testing::coverage_study(settings);
+  const double seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  std::printf("campaigns %d, Monte Carlo trials %zu, seed %llu: tilt +/- %g deg, cross-axis %g, "
+              "repeatability %g deg, encoder %g deg, g %g +/- %g m/s^2\n",
+              settings.campaigns, settings.monte_carlo_trials,
+              static_cast<unsigned long long>(settings.seed), settings.tilt_bound_deg,
+              settings.cross_axis, settings.repeatability_deg, settings.encoder_deg,
+              settings.local_gravity_m_s2, settings.local_gravity_u_m_s2);
+  std::printf("%-46s %8s %8s  %s\n", "model/quantity", "U", "MC", "within 95 +/- 2 %");
+  int outside = 0, values = 0;
+  for (const auto& [key, c] : coverage) {
+    const double lpu = double(c.lpu_inside) / c.campaigns;
+    const double mc = c.mc_campaigns ? double(c.mc_inside) / c.mc_campaigns : 0.0;
+    const bool lpu_ok = std::fabs(lpu - 0.95) <= 0.02;
+    const bool mc_ok = c.mc_campaigns && std::fabs(mc - 0.95) <= 0.02;
+    outside += (lpu_ok ? 0 : 1) + (mc_ok ? 0 : 1);
+    values += 2;
+    std::printf("%-46s %8.3f %8.3f  %s%s\n", key.c_str(), lpu, mc, lpu_ok ? "U" : "-",
+                mc_ok ? " MC" : " -");
+  }
+  std::printf("%d of %d intervals outside 95 +/- 2 %% (binomial sd at 95 %%: %.3f); %.1f s, "
+              "%.2f s per campaign\n",
+              outside, values, std::sqrt(0.95 * 0.05 / settings.campaigns), seconds,
+              seconds / settings.campaigns);
+  return 0;
+}
