@@ -9,8 +9,8 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
-#include <string>
 #include <random>
+#include <string>
 
 #include "simulated_bench.hpp"
 
@@ -42,7 +42,8 @@ int explain_first_campaign(const calbench::calibration::testing::BenchSettings& 
               b.combined_standard_uncertainty, b.coverage_factor, b.expanded_uncertainty);
   for (const BudgetContribution& r : b.contributions)
     std::printf("  %-90.90s u %.3g c %.3g -> %.3g%s\n", r.source.c_str(), r.standard_uncertainty,
-                r.sensitivity, r.contribution, r.counted ? "" : (r.in_type_a ? " (in Type A)" : " (not counted)"));
+                r.sensitivity, r.contribution,
+                r.counted ? "" : (r.in_type_a ? " (in Type A)" : " (not counted)"));
   return 0;
 }
 
@@ -81,12 +82,13 @@ int main(int argc, char** argv) {
   const auto coverage = testing::coverage_study(settings);
   const double seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-  std::printf("campaigns %d, Monte Carlo trials %zu, seed %llu: tilt +/- %g deg, cross-axis %g, "
-              "repeatability %g deg, encoder %g deg, g %g +/- %g m/s^2\n",
-              settings.campaigns, settings.monte_carlo_trials,
-              static_cast<unsigned long long>(settings.seed), settings.tilt_bound_deg,
-              settings.cross_axis, settings.repeatability_deg, settings.encoder_deg,
-              settings.local_gravity_m_s2, settings.local_gravity_u_m_s2);
+  std::printf(
+      "campaigns %d, Monte Carlo trials %zu, seed %llu: tilt +/- %g deg, cross-axis %g, "
+      "repeatability %g deg, encoder %g deg, g %g +/- %g m/s^2\n",
+      settings.campaigns, settings.monte_carlo_trials,
+      static_cast<unsigned long long>(settings.seed), settings.tilt_bound_deg, settings.cross_axis,
+      settings.repeatability_deg, settings.encoder_deg, settings.local_gravity_m_s2,
+      settings.local_gravity_u_m_s2);
   std::printf("%-46s %8s %8s  %s\n", "model/quantity", "U", "MC", "within 95 +/- 2 %");
   int outside = 0, values = 0;
   for (const auto& [key, c] : coverage) {
@@ -99,9 +101,10 @@ int main(int argc, char** argv) {
     std::printf("%-46s %8.3f %8.3f  %s%s\n", key.c_str(), lpu, mc, lpu_ok ? "U" : "-",
                 mc_ok ? " MC" : " -");
   }
-  std::printf("%d of %d intervals outside 95 +/- 2 %% (binomial sd at 95 %%: %.3f); %.1f s, "
-              "%.2f s per campaign\n",
-              outside, values, std::sqrt(0.95 * 0.05 / settings.campaigns), seconds,
-              seconds / settings.campaigns);
+  std::printf(
+      "%d of %d intervals outside 95 +/- 2 %% (binomial sd at 95 %%: %.3f); %.1f s, "
+      "%.2f s per campaign\n",
+      outside, values, std::sqrt(0.95 * 0.05 / settings.campaigns), seconds,
+      seconds / settings.campaigns);
   return 0;
 }

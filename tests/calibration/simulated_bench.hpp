@@ -23,7 +23,7 @@ struct BenchSettings {
   std::size_t monte_carlo_trials = 10000;
   std::uint64_t seed = 23;
   double tilt_bound_deg = 0.5;
-  double cross_axis = 0.01;         // every off-diagonal of the sensor's axis directions, +/-
+  double cross_axis = 0.01;          // every off-diagonal of the sensor's axis directions, +/-
   double repeatability_deg = 0.002;  // the stage's angle scatter (normal), as declared
   double encoder_deg = 0.001;        // one count; the angle is off by up to half of it
   double local_gravity_m_s2 = 9.8105;
@@ -102,7 +102,8 @@ inline std::vector<Reading> campaign_readings(const Campaign& c, const BenchSett
       Vector3 f = paper_example_force_g(axis, actual);
       const double cb = with_errors ? std::cos(c.tilt_rad) : 1.0;
       const double sb = with_errors ? std::sin(c.tilt_rad) : 0.0;
-      for (int j = 0; j < 3; ++j) f[std::size_t(j)] = cb * f[std::size_t(j)] + sb * w[std::size_t(j)];
+      for (int j = 0; j < 3; ++j)
+        f[std::size_t(j)] = cb * f[std::size_t(j)] + sb * w[std::size_t(j)];
       const int count = with_errors ? s.readings_per_position : 1;
       for (int r = 0; r < count; ++r) {
         Reading row;
@@ -135,7 +136,9 @@ inline Campaign draw_campaign(const BenchSettings& s, const TypeBInputs& in,
   c.sensor = paper_example_sensor();
   for (int r = 0; r < 3; ++r)
     for (int k = 0; k < 3; ++k)
-      if (r != k) c.sensor.axis_direction[std::size_t(r)][std::size_t(k)] = s.cross_axis * (unit(engine) < 0 ? -1 : 1);
+      if (r != k)
+        c.sensor.axis_direction[std::size_t(r)][std::size_t(k)] =
+            s.cross_axis * (unit(engine) < 0 ? -1 : 1);
   c.gravity_m_s2 = s.local_gravity_m_s2 + s.local_gravity_u_m_s2 * normal(engine);
   // The sensor's sensitivity is fixed in V/(m/s^2): in V per local g it follows g.
   for (auto& ch : c.sensor.channel) ch.sensitivity_v_per_g *= c.gravity_m_s2 / s.local_gravity_m_s2;

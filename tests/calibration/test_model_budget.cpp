@@ -128,8 +128,9 @@ TEST(MeterAsSpecified, AutozeroOffAddsWhatTheSpecificationStatesAndSaysWhenItHol
   EXPECT_NEAR(az->contribution, 25e-6 / std::sqrt(3.0), 1e-9);
   EXPECT_NE(az->note.find("10 minutes"), std::string::npos);
   in.meter_autozero = true;
-  EXPECT_FALSE(find_term(quantity(tumble_budget(fit, positions, in, lpu_only()).parameters, "bias_v"),
-                         "meter autozero off"));
+  EXPECT_FALSE(
+      find_term(quantity(tumble_budget(fit, positions, in, lpu_only()).parameters, "bias_v"),
+                "meter autozero off"));
 }
 
 TEST(MeterAsSpecified, ARangeChangeGivesEachRangeItsOwnGainAndOffset) {
@@ -171,8 +172,8 @@ TEST(EveryModelHasABudget, InTheTumblesShapeUnderItsOwnObjectAndReadBack) {
                                "k", "k_t", "k_basis", "U", "rounded", "monte_carlo"})
       EXPECT_TRUE(q.contains(member)) << key << " lacks " << member;
     for (const nlohmann::json& row : q.at("contributions"))
-      for (const char* member : {"source", "type", "value", "sensitivity", "contribution",
-                                 "counted", "in_type_a"})
+      for (const char* member :
+           {"source", "type", "value", "sensitivity", "contribution", "counted", "in_type_a"})
         EXPECT_TRUE(row.contains(member)) << key << " row lacks " << member;
     for (const char* member : {"local_gravity_m_s2", "gravity_source", "monte_carlo_disagrees"})
       EXPECT_TRUE(budget.contains(member)) << member;

@@ -267,9 +267,9 @@ TEST(TumbleBudget, CoverageOverSimulatedCampaignsIs95Percent) {
   }
   // Every model the report shows has a budget: three tumbles, three paper axes, the matrices,
   // the norm model.
-  const std::set<std::string> expected{"matrix",   "matrix_extended", "norm",     "paper X",
-                                       "paper Y",  "paper Z",         "tumble X", "tumble Y",
-                                       "tumble Z"};
+  const std::set<std::string> expected{"matrix",   "matrix_extended", "norm",
+                                       "paper X",  "paper Y",         "paper Z",
+                                       "tumble X", "tumble Y",        "tumble Z"};
   EXPECT_EQ(models, expected);
 }
 

@@ -245,7 +245,8 @@ json calibration_tree(const CalibrationResult& result, const Residuals& residual
   if (result.matrix_extended)
     doc["matrix_extended"] = matrix_json(*result.matrix_extended, result.matrix_extended_check);
   if (result.matrix_extended_budget)
-    doc["matrix_extended"]["uncertainty_budget"] = model_budget_json(*result.matrix_extended_budget);
+    doc["matrix_extended"]["uncertainty_budget"] =
+        model_budget_json(*result.matrix_extended_budget);
   if (result.matrix)
     doc["three_axis_model"] = {{"trusted", result.trusted_three_axis_model.empty()
                                                ? json(nullptr)
@@ -262,7 +263,8 @@ json calibration_tree(const CalibrationResult& result, const Residuals& residual
                      {"zx", n.misalignment_rad.zx}}},
                    {"residual_rms_g", n.residual_rms_g},
                    {"iterations", n.iterations}};
-    if (result.norm_budget) doc["norm"]["uncertainty_budget"] = model_budget_json(*result.norm_budget);
+    if (result.norm_budget)
+      doc["norm"]["uncertainty_budget"] = model_budget_json(*result.norm_budget);
   }
   if (!result.not_computed.empty()) {
     json skipped = json::array();

@@ -91,11 +91,11 @@ class Random {
 
 // One draw of every input acting on the outputs of a sweep.
 struct Perturbation {
-  double gain = 0;                // relative
-  double offset_v = 0;            // volts
-  double tilt_rad = 0;            // of the rotation axis from horizontal
+  double gain = 0;      // relative
+  double offset_v = 0;  // volts
+  double tilt_rad = 0;  // of the rotation axis from horizontal
   double cross_axis_v_per_g = std::numeric_limits<double>::quiet_NaN();  // NaN: the refit's
-  double linearity_even_v = 0;    // the meter's linearity: amplitudes of P2 and P3 over the span
+  double linearity_even_v = 0;  // the meter's linearity: amplitudes of P2 and P3 over the span
   double linearity_odd_v = 0;
   std::vector<double> angle_rad;  // per position
   std::vector<double> extra_v;    // per position: resolution, noise adder, Type A noise
@@ -124,7 +124,8 @@ struct Refit {
   double linearity(double y, const Perturbation& p) const {
     if (p.linearity_even_v == 0 && p.linearity_odd_v == 0) return 0;
     const double x = (y - span_mid_v) / span_half_v;
-    return p.linearity_even_v * 0.5 * (3 * x * x - 1) + p.linearity_odd_v * 0.5 * x * (5 * x * x - 3);
+    return p.linearity_even_v * 0.5 * (3 * x * x - 1) +
+           p.linearity_odd_v * 0.5 * x * (5 * x * x - 3);
   }
   Eigen::VectorXd parameters(const Eigen::VectorXd& y) const {
     return detail::parameters_of(projection * y, design.slots);
@@ -141,8 +142,8 @@ struct Refit {
       // A tilted rotation axis: the in-plane part of gravity shrinks by cos(beta) and a constant
       // sin(beta) appears along the rotation axis (the output axis of the tumble).
       v = Eigen::Vector3d(cb * v(0), cb * v(1), v(2) + sb);
-      const double cross = std::isnan(p.cross_axis_v_per_g) ? cross_axis_v_per_g
-                                                             : p.cross_axis_v_per_g;
+      const double cross =
+          std::isnan(p.cross_axis_v_per_g) ? cross_axis_v_per_g : p.cross_axis_v_per_g;
       const double sensor = model(v) + cross * sb;
       double e = (1 + p.gain) * sensor + p.offset_v + linearity(sensor, p);
       if (!p.extra_v.empty()) e += p.extra_v[r];
@@ -191,12 +192,12 @@ struct TypeBBounds {
   double u_tolerance = 0;
   double u_repeat = 0;
   DcAccuracy linearity;
-  double linearity_v = 0;  // the linearity bound at the largest reading (V)
-  double autozero_off_v = 0;  // the autozero-off adder, a bound (0: autozero on)
+  double linearity_v = 0;           // the linearity bound at the largest reading (V)
+  double autozero_off_v = 0;        // the autozero-off adder, a bound (0: autozero on)
   CrossAxisSensitivity cross_axis;  // value and u, relative to K1
   bool cross_axis_known = false;    // estimated or declared
-  double delta_t = 0;      // the sensor's temperature against its reference
-  double delta_t_eff = 0;  // with the temperature's uncertainty
+  double delta_t = 0;               // the sensor's temperature against its reference
+  double delta_t_eff = 0;           // with the temperature's uncertainty
 };
 
 // Monte Carlo (JCGM 101) of the budget `out` holds (its propagated terms made): each

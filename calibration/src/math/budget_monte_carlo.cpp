@@ -338,7 +338,7 @@ class MonteCarloDraws {
   Random random_;
   std::vector<std::vector<double>> samples_;
   std::vector<std::vector<double>> block_u_;
-  std::vector<int> slot_;  // index into the parameter vector of each budgeted parameter
+  std::vector<int> slot_;              // index into the parameter vector of each budgeted parameter
   std::optional<EstimatorSums> sums_;  // set: the trials go through the fixed estimator
 };
 

@@ -57,7 +57,8 @@ ModelProblem points_of(const std::vector<const Position*>& used) {
     }
     pt.axis = axes[r];
     for (int c = 0; c < 3; ++c) {
-      pt.readings[std::size_t(c)] = double(std::max<std::size_t>(1, used[r]->channel[std::size_t(c)].count));
+      pt.readings[std::size_t(c)] =
+          double(std::max<std::size_t>(1, used[r]->channel[std::size_t(c)].count));
       if (used[r]->has_output(static_cast<Axis>(c)))
         p.outputs(Eigen::Index(r), c) = used[r]->channel[std::size_t(c)].mean;
     }
@@ -124,8 +125,7 @@ ModelBudget paper_budget(const PaperConstants& paper, const TumbleFit& tumble,
   p.channels[std::size_t(a)] = true;
   double cross = 0;
   if (refit.design.slots.c_o < 0) {
-    if (cross_axis)
-      cross = cross_axis->value;
+    if (cross_axis) cross = cross_axis->value;
   }
   const double cross_v_per_g = cross * tumble.scale_factor_v_per_g;
   p.response = [refit, a, cross_v_per_g](const Eigen::Vector3d& v) {
@@ -162,17 +162,20 @@ ModelBudget matrix_budget(const MatrixFit& fit, std::span<const Position> positi
     const Eigen::MatrixXd x = matrix_design(fit, used, c);
     projection[std::size_t(c)] = (x.transpose() * x).ldlt().solve(x.transpose());
     const double n = double(used.size()), terms = double(x.cols());
-    p.type_a_sigma_v[std::size_t(c)] = fit.residual_rms_v[std::size_t(c)] * std::sqrt(n / (n - terms));
+    p.type_a_sigma_v[std::size_t(c)] =
+        fit.residual_rms_v[std::size_t(c)] * std::sqrt(n / (n - terms));
     p.type_a_dof[std::size_t(c)] = n - terms;
   }
   p.type_a_source = std::string("fit residuals of the ") +
-                    (fit.extended ? "extended" : "12-parameter") + " matrix model (Type A, nu = N - p)";
+                    (fit.extended ? "extended" : "12-parameter") +
+                    " matrix model (Type A, nu = N - p)";
   p.type_a_holds_angles = true;
   p.response = [fit](const Eigen::Vector3d& f) {
     Eigen::Vector3d y;
     for (int c = 0; c < 3; ++c) {
       y(c) = fit.offset_v[std::size_t(c)];
-      for (int k = 0; k < 3; ++k) y(c) += fit.sensitivity_v_per_g[std::size_t(c)][std::size_t(k)] * f(k);
+      for (int k = 0; k < 3; ++k)
+        y(c) += fit.sensitivity_v_per_g[std::size_t(c)][std::size_t(k)] * f(k);
       for (const SecondOrderTerm& t : fit.second_order[std::size_t(c)])
         y(c) += t.coefficient_v * f(t.first) * f(t.second);
     }
@@ -195,14 +198,40 @@ ModelBudget matrix_budget(const MatrixFit& fit, std::span<const Position> positi
     std::vector<double> reported;
     for (int c = 0; c < 3; ++c) reported.push_back(fit.offset_v[std::size_t(c)]);
     for (int c = 0; c < 3; ++c)
-      for (int k = 0; k < 3; ++k) reported.push_back(fit.sensitivity_v_per_g[std::size_t(c)][std::size_t(k)]);
+      for (int k = 0; k < 3; ++k)
+        reported.push_back(fit.sensitivity_v_per_g[std::size_t(c)][std::size_t(k)]);
     for (int c = 0; c < 3; ++c)
-      if (k2_slot[std::size_t(c)] >= 0) reported.push_back(fit.k2_g_per_g2[std::size_t(c)].value_or(0));
+      if (k2_slot[std::size_t(c)] >= 0)
+        reported.push_back(fit.k2_g_per_g2[std::size_t(c)].value_or(0));
     p.reported = Eigen::Map<const Eigen::VectorXd>(reported.data(), Eigen::Index(reported.size()));
   }
+  // Linear in the outputs but for K2 = q_cc / S_cc: its row by the quotient rule.
+  p.output_jacobian = [projection, k2_slot, &p]() {
+    const Eigen::Index n = p.outputs.rows();
+    std::array<Eigen::VectorXd, 3> coefficients;
+    for (int c = 0; c < 3; ++c)
+      coefficients[std::size_t(c)] = projection[std::size_t(c)] * p.outputs.col(c);
+    Eigen::MatrixXd j = Eigen::MatrixXd::Zero(Eigen::Index(p.keys.size()), 3 * n);
+    int next = 12;
+    for (int c = 0; c < 3; ++c) {
+      const Eigen::MatrixXd& pc = projection[std::size_t(c)];
+      for (Eigen::Index r = 0; r < n; ++r) {
+        j(c, 3 * r + c) = pc(0, r);
+        for (int k = 0; k < 3; ++k) j(3 + 3 * c + k, 3 * r + c) = pc(1 + k, r);
+      }
+      const int slot = k2_slot[std::size_t(c)];
+      if (slot < 0) continue;
+      const double s = coefficients[std::size_t(c)](1 + c), q = coefficients[std::size_t(c)](slot);
+      for (Eigen::Index r = 0; r < n; ++r)
+        j(next, 3 * r + c) = pc(slot, r) / s - q * pc(1 + c, r) / (s * s);
+      ++next;
+    }
+    return j;
+  };
   p.estimate = [projection, k2_slot](const Eigen::MatrixXd& y) {
     std::array<Eigen::VectorXd, 3> coefficients;
-    for (int c = 0; c < 3; ++c) coefficients[std::size_t(c)] = projection[std::size_t(c)] * y.col(c);
+    for (int c = 0; c < 3; ++c)
+      coefficients[std::size_t(c)] = projection[std::size_t(c)] * y.col(c);
     int count = 12;
     for (int s : k2_slot) count += s >= 0 ? 1 : 0;
     Eigen::VectorXd q(count);
@@ -222,35 +251,66 @@ ModelBudget matrix_budget(const MatrixFit& fit, std::span<const Position> positi
 namespace {
 
 // The norm model's parameters x = (a_yz, a_zy, a_zx, s_x, s_y, s_z, b_x, b_y, b_z) refitted on
-// the outputs u by Gauss-Newton from x0 (the fit's: a trial's outputs differ from the fitted
-// ones by their errors only).
-Eigen::VectorXd refit_norm(const Eigen::VectorXd& x0, const Eigen::MatrixXd& u) {
-  const auto residuals = [&](const Eigen::VectorXd& x, Eigen::VectorXd& r) {
+// outputs u by the chord method from x0, the fit's: Gauss-Newton steps with the Jacobian of the
+// fit's solution, factorised once (a trial's outputs differ from the fitted ones by their
+// errors only, which move the Jacobian by as little: the steps contract by that ratio).
+class NormRefit {
+ public:
+  NormRefit(const Eigen::VectorXd& x0, const Eigen::MatrixXd& u0) : x0_(x0) {
+    Eigen::VectorXd r(u0.rows()), rh(u0.rows());
+    Eigen::MatrixXd j(u0.rows(), 9);
+    residuals(x0, u0, r);
+    for (int c = 0; c < 9; ++c) {
+      Eigen::VectorXd xh = x0;
+      const double h = 1e-7 * std::max(1.0, std::fabs(x0(c)));
+      xh(c) += h;
+      residuals(xh, u0, rh);
+      j.col(c) = (rh - r) / h;
+    }
+    step_ = (j.transpose() * j).ldlt().solve(j.transpose());
+  }
+
+  // d x / d u at the fit (implicit function theorem, x0 a least-squares solution): 9 x 3n,
+  // column 3 i + c.
+  Eigen::MatrixXd jacobian(const Eigen::MatrixXd& u) const {
+    const Eigen::VectorXd& x = x0_;
     Eigen::Matrix3d t;
     t << 1, -x(0), x(1), 0, 1, -x(2), 0, 0, 1;
+    Eigen::MatrixXd j(9, 3 * u.rows());
     for (Eigen::Index i = 0; i < u.rows(); ++i) {
       const Eigen::Vector3d k((u(i, 0) - x(6)) / x(3), (u(i, 1) - x(7)) / x(4),
                               (u(i, 2) - x(8)) / x(5));
-      r(i) = 1 - (t * k).norm();
+      const Eigen::Vector3d f = t * k;
+      const Eigen::RowVector3d df_dk = f.transpose() * t / f.norm();
+      for (int c = 0; c < 3; ++c) j.col(3 * i + c) = step_.col(i) * (df_dk(c) / x(3 + c));
     }
-  };
-  Eigen::VectorXd x = x0, r(u.rows()), rh(u.rows());
-  Eigen::MatrixXd j(u.rows(), 9);
-  for (int iteration = 0; iteration < 20; ++iteration) {
-    residuals(x, r);
-    for (int c = 0; c < 9; ++c) {
-      Eigen::VectorXd xh = x;
-      const double h = 1e-7 * std::max(1.0, std::fabs(x(c)));
-      xh(c) += h;
-      residuals(xh, rh);
-      j.col(c) = (rh - r) / h;
-    }
-    const Eigen::VectorXd step = (j.transpose() * j).ldlt().solve(-j.transpose() * r);
-    x += step;
-    if (step.norm() < 1e-13 * std::max(1.0, x.norm())) break;
+    return j;
   }
-  return x;
-}
+
+  Eigen::VectorXd operator()(const Eigen::MatrixXd& u) const {
+    Eigen::VectorXd x = x0_, r(u.rows());
+    for (int iteration = 0; iteration < 30; ++iteration) {
+      residuals(x, u, r);
+      const Eigen::VectorXd step = step_ * r;
+      x -= step;
+      if (step.norm() < 1e-13 * std::max(1.0, x.norm())) break;
+    }
+    return x;
+  }
+
+ private:
+  static void residuals(const Eigen::VectorXd& x, const Eigen::MatrixXd& u, Eigen::VectorXd& r) {
+    for (Eigen::Index i = 0; i < u.rows(); ++i) {
+      const double kx = (u(i, 0) - x(6)) / x(3), ky = (u(i, 1) - x(7)) / x(4),
+                   kz = (u(i, 2) - x(8)) / x(5);
+      const Eigen::Vector3d f(kx - x(0) * ky + x(1) * kz, ky - x(2) * kz, kz);
+      r(i) = 1 - f.norm();
+    }
+  }
+
+  Eigen::VectorXd x0_;
+  Eigen::MatrixXd step_;  // (J^T J)^-1 J^T at x0
+};
 
 }  // namespace
 
@@ -266,8 +326,16 @@ ModelBudget norm_budget(const NormFit& fit, const MatrixFit& response,
   x0 << fit.misalignment_rad.yz, fit.misalignment_rad.zy, fit.misalignment_rad.zx,
       fit.scale_per_g[0], fit.scale_per_g[1], fit.scale_per_g[2], fit.bias[0], fit.bias[1],
       fit.bias[2];
-  p.estimate = [x0](const Eigen::MatrixXd& u) {
-    const Eigen::VectorXd x = refit_norm(x0, u);
+  const NormRefit refit(x0, p.outputs);
+  p.output_jacobian = [refit, &p]() {
+    const Eigen::MatrixXd jx = refit.jacobian(p.outputs);
+    Eigen::MatrixXd j(9, jx.cols());
+    const int order[] = {6, 7, 8, 3, 4, 5, 0, 1, 2};
+    for (int k = 0; k < 9; ++k) j.row(k) = jx.row(order[k]);
+    return j;
+  };
+  p.estimate = [refit](const Eigen::MatrixXd& u) {
+    const Eigen::VectorXd x = refit(u);
     Eigen::VectorXd q(9);
     q << x(6), x(7), x(8), x(3), x(4), x(5), x(0), x(1), x(2);
     return q;

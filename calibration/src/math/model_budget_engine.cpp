@@ -1,5 +1,6 @@
 #include "model_budget_engine.hpp"
 
+#include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -135,6 +136,7 @@ class Engine {
 
   // d quantities / d output of (point r, channel c), column r * 3 + c.
   Eigen::MatrixXd output_jacobian() const {
+    if (p_.output_jacobian) return p_.output_jacobian();
     const auto n = Eigen::Index(p_.points.size());
     Eigen::MatrixXd j = Eigen::MatrixXd::Zero(p0_.size(), 3 * n);
     for (Eigen::Index r = 0; r < n; ++r)
@@ -204,8 +206,8 @@ class Rows {
         sum += c * c * u_at(r) * u_at(r);
         c2 += c * c;
       }
-      BudgetContribution row{source, kind,     d,  u,   unit, std::sqrt(c2), std::sqrt(sum),
-                             dof,    !in_type_a, note};
+      BudgetContribution row{source,        kind,           d,   u,          unit,
+                             std::sqrt(c2), std::sqrt(sum), dof, !in_type_a, note};
       if (in_type_a) {
         row.in_type_a = true;
         row.note = "in Type A: " + note;
@@ -225,10 +227,10 @@ void add_meter_rows(Rows& rows, const Engine& e, const ModelProblem& p, const Ty
   const std::string meter = in.meter_accuracy ? "declared: " + in.meter_source : "34401A";
   for (std::size_t gi = 0; gi < e.groups().size(); ++gi) {
     const MeterGroup& g = e.groups()[gi];
-    rows.systematic(
-        "meter gain, " + g.label + " (" + meter + ", " + interval + ")", Distribution::rectangular,
-        g.u_gain, "1 (relative)", "one error for the campaign per meter and range",
-        [&](Draw& d, double v) { d.gain[gi] = v; });
+    rows.systematic("meter gain, " + g.label + " (" + meter + ", " + interval + ")",
+                    Distribution::rectangular, g.u_gain, "1 (relative)",
+                    "one error for the campaign per meter and range",
+                    [&](Draw& d, double v) { d.gain[gi] = v; });
     rows.systematic("meter offset, " + g.label + " (" + interval + ")", Distribution::rectangular,
                     g.u_offset, "V", "one error for the campaign per meter and range",
                     [&](Draw& d, double v) { d.offset[gi] = v; });
@@ -247,19 +249,104 @@ void add_meter_rows(Rows& rows, const Engine& e, const ModelProblem& p, const Ty
     const auto in_group = [&](std::size_t k, std::size_t i) {
       return jac(Eigen::Index(k), 3 * g.points[i] + g.channel);
     };
+    rows.per_point("meter resolution, " + g.label, "B", Distribution::rectangular,
+                   0.5 * g.resolution_v / std::sqrt(3.0), "V", infinite_dof,
+                   "half a digit, per position", p.type_a_holds_angles, g.points.size(), in_group,
+                   [&](std::size_t) { return 0.5 * g.resolution_v / std::sqrt(3.0); });
     rows.per_point(
-        "meter resolution, " + g.label, "B", Distribution::rectangular,
-        0.5 * g.resolution_v / std::sqrt(3.0), "V", infinite_dof, "half a digit, per position",
-        p.type_a_holds_angles, g.points.size(), in_group,
-        [&](std::size_t) { return 0.5 * g.resolution_v / std::sqrt(3.0); });
-    rows.per_point(
-        "meter noise adder, " + g.label, "B", Distribution::rectangular,
-        g.adder_v / std::sqrt(3.0), "V per reading", infinite_dof,
-        "the readings' noise, which the Type A term measures", true, g.points.size(), in_group,
-        [&](std::size_t i) {
+        "meter noise adder, " + g.label, "B", Distribution::rectangular, g.adder_v / std::sqrt(3.0),
+        "V per reading", infinite_dof, "the readings' noise, which the Type A term measures", true,
+        g.points.size(), in_group, [&](std::size_t i) {
           return g.adder_v / std::sqrt(3.0) /
-                 std::sqrt(std::max(1.0, p.points[std::size_t(g.points[i])].readings[std::size_t(g.channel)]));
+                 std::sqrt(std::max(
+                     1.0, p.points[std::size_t(g.points[i])].readings[std::size_t(g.channel)]));
         });
+  }
+}
+
+// A centred normal vector of covariance C, drawn as C^(1/2) z (the principal root).
+Eigen::MatrixXd normal_factor(const Eigen::MatrixXd& covariance) {
+  const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eigen(covariance);
+  const Eigen::VectorXd root = eigen.eigenvalues().cwiseMax(0.0).cwiseSqrt();
+  return eigen.eigenvectors() * root.asDiagonal() * eigen.eigenvectors().transpose();
+}
+
+// Monte Carlo (JCGM 101): the systematic inputs (the meters' gain, offset, linearity and
+// autozero errors per channel and range, the tilt) drawn once per trial and the model refitted
+// on the outputs they give; the inputs independent between positions (the Type A noise with
+// its standard deviation drawn from the chi-square posterior, and where the Type A term does
+// not hold them the resolution and the angles) enter as their sums through the model's Jacobian
+// to the outputs, normal vectors of their exact covariance: exact for the paper's constants and
+// the matrix models, which are linear in the outputs there, and to first order for the norm
+// model. Each trial costs one refit and a few normal vectors of the quantities' size.
+void add_model_monte_carlo(ModelBudget& out, const Engine& e, const ModelProblem& p,
+                           const TypeBInputs& in, const MonteCarloOptions& mc,
+                           const Eigen::MatrixXd& jac, const std::vector<Eigen::Vector3d>& slope) {
+  constexpr double rad = 3.14159265358979323846 / 180.0;
+  const std::size_t n = p.points.size();
+  const Eigen::Index q = jac.rows();
+  std::array<Eigen::MatrixXd, 3> type_a;
+  for (int c = 0; c < 3; ++c) {
+    Eigen::MatrixXd cov = Eigen::MatrixXd::Zero(q, q);
+    const double sigma = p.type_a_sigma_v[std::size_t(c)];
+    if (p.channels[std::size_t(c)] && sigma > 0)
+      for (std::size_t r = 0; r < n; ++r) {
+        const double per = p.type_a_per_reading ? p.points[r].readings[std::size_t(c)] : 1.0;
+        const Eigen::VectorXd col = jac.col(Eigen::Index(3 * r) + c);
+        cov += col * col.transpose() * (sigma * sigma / std::max(1.0, per));
+      }
+    type_a[std::size_t(c)] = normal_factor(cov);
+  }
+  Eigen::MatrixXd outside = Eigen::MatrixXd::Zero(q, q);
+  if (!p.type_a_holds_angles) {
+    const double u_angle2 = std::pow(0.5 * in.encoder_resolution_deg * rad, 2) / 3 +
+                            std::pow(in.angle_tolerance_deg * rad, 2) / 3 +
+                            std::pow(in.angle_repeatability_deg * rad, 2);
+    for (std::size_t r = 0; r < n; ++r) {
+      Eigen::VectorXd w = Eigen::VectorXd::Zero(q);
+      for (int c = 0; c < 3; ++c) w += jac.col(Eigen::Index(3 * r) + c) * slope[r](c);
+      outside += w * w.transpose() * u_angle2;
+    }
+    for (const MeterGroup& g : e.groups())
+      for (int r : g.points) {
+        const Eigen::VectorXd col = jac.col(3 * r + g.channel);
+        outside += col * col.transpose() * (g.resolution_v * g.resolution_v / 12);
+      }
+  }
+  const Eigen::MatrixXd outside_factor = normal_factor(outside);
+  Random random(mc.seed);
+  std::vector<ParameterBudget>& budgets = out.parameters;
+  std::vector<std::vector<double>> draws(budgets.size());
+  const std::size_t trials = std::max<std::size_t>(mc.trials, 100);
+  for (auto& v : draws) v.reserve(trials);
+  Draw d = e.empty();
+  Eigen::VectorXd z(q);
+  for (std::size_t t = 0; t < trials; ++t) {
+    for (std::size_t gi = 0; gi < e.groups().size(); ++gi) {
+      const MeterGroup& g = e.groups()[gi];
+      d.gain[gi] = random.symmetric(std::sqrt(3.0) * g.u_gain);
+      d.offset[gi] = random.symmetric(std::sqrt(3.0) * g.u_offset) + random.symmetric(g.autozero_v);
+      d.even[gi] = random.symmetric(0.5 * g.linearity_v);
+      d.odd[gi] = random.symmetric(0.5 * g.linearity_v);
+    }
+    d.tilt_rad = random.symmetric(in.levelling_bound_deg * rad);
+    Eigen::VectorXd value = e.estimate(d);
+    for (int c = 0; c < 3; ++c) {
+      const double s = p.type_a_sigma_v[std::size_t(c)], dof = p.type_a_dof[std::size_t(c)];
+      if (!(s > 0)) continue;
+      const double scale = dof > 0 ? std::sqrt(dof / random.chi_square(dof)) : 1.0;
+      for (Eigen::Index i = 0; i < q; ++i) z(i) = random.normal();
+      value += scale * (type_a[std::size_t(c)] * z);
+    }
+    if (!p.type_a_holds_angles) {
+      for (Eigen::Index i = 0; i < q; ++i) z(i) = random.normal();
+      value += outside_factor * z;
+    }
+    for (std::size_t k = 0; k < budgets.size(); ++k) draws[k].push_back(value(Eigen::Index(k)));
+  }
+  for (std::size_t k = 0; k < budgets.size(); ++k) {
+    budgets[k].monte_carlo = summarise(std::move(draws[k]), budgets[k]);
+    if (!budgets[k].monte_carlo->agrees_with_lpu) out.monte_carlo_disagrees = true;
   }
 }
 
@@ -278,7 +365,7 @@ ModelBudget model_budget(const ModelProblem& p, const TypeBInputs& in,
     pb.parameter = p.keys[k].first;
     pb.unit = p.keys[k].second;
     pb.value = p.reported.size() == Eigen::Index(p.keys.size()) ? p.reported(Eigen::Index(k))
-                                                                 : e.nominal()(Eigen::Index(k));
+                                                                : e.nominal()(Eigen::Index(k));
     budgets.push_back(std::move(pb));
   }
   const Eigen::MatrixXd jac = e.output_jacobian();
@@ -287,16 +374,19 @@ ModelBudget model_budget(const ModelProblem& p, const TypeBInputs& in,
   for (int c = 0; c < 3; ++c) {
     if (!p.channels[std::size_t(c)] || !(p.type_a_sigma_v[std::size_t(c)] > 0)) continue;
     const double sigma = p.type_a_sigma_v[std::size_t(c)];
-    const double dof = p.type_a_dof[std::size_t(c)] > 0 ? p.type_a_dof[std::size_t(c)] : infinite_dof;
+    const double dof =
+        p.type_a_dof[std::size_t(c)] > 0 ? p.type_a_dof[std::size_t(c)] : infinite_dof;
     rows.per_point(
         p.type_a_source + ", " + channel_names[c], "A", Distribution::normal, sigma,
         p.type_a_per_reading ? "V per reading" : "V", dof,
         p.type_a_holds_angles ? "holds the readings' noise, the resolution and the angle scatter"
                               : "the readings' noise",
-        false, n, [&](std::size_t k, std::size_t r) { return jac(Eigen::Index(k), Eigen::Index(3 * r) + c); },
+        false, n,
+        [&](std::size_t k, std::size_t r) { return jac(Eigen::Index(k), Eigen::Index(3 * r) + c); },
         [&](std::size_t r) {
-          return p.type_a_per_reading ? sigma / std::sqrt(std::max(1.0, p.points[r].readings[std::size_t(c)]))
-                                      : sigma;
+          return p.type_a_per_reading
+                     ? sigma / std::sqrt(std::max(1.0, p.points[r].readings[std::size_t(c)]))
+                     : sigma;
         });
   }
   add_meter_rows(rows, e, p, in, jac);
@@ -322,60 +412,14 @@ ModelBudget model_budget(const ModelProblem& p, const TypeBInputs& in,
                       in.stage_source.c_str()),
                  "B", Distribution::normal, u_repeat, "rad", infinite_dof, "per position",
                  angles_in_a, n, angle_weight, [&](std::size_t) { return u_repeat; });
-  rows.systematic(text("levelling of the rotation axis, +/- %g deg (%s)", in.levelling_bound_deg,
-                       0, in.levelling_source.c_str()),
+  rows.systematic(text("levelling of the rotation axis, +/- %g deg (%s)", in.levelling_bound_deg, 0,
+                       in.levelling_source.c_str()),
                   Distribution::rectangular, in.levelling_bound_deg * rad / std::sqrt(3.0), "rad",
                   "one tilt for the campaign: sin(beta) of gravity along each plane's rotation "
                   "axis through the model's cross-axis terms, cos(beta) in the plane",
                   [&](Draw& d, double v) { d.tilt_rad = v; });
   for (ParameterBudget& pb : budgets) combine(pb);
-  if (mc.trials > 0) {
-    // Monte Carlo: every input drawn, the model refitted on the drawn outputs.
-    Random random(mc.seed);
-    std::vector<std::vector<double>> draws(budgets.size());
-    const std::size_t trials = std::max<std::size_t>(mc.trials, 100);
-    for (auto& v : draws) v.reserve(trials);
-    std::array<double, 3> sigma{};
-    for (std::size_t t = 0; t < trials; ++t) {
-      Draw d = e.empty();
-      for (std::size_t gi = 0; gi < e.groups().size(); ++gi) {
-        const MeterGroup& g = e.groups()[gi];
-        d.gain[gi] = random.symmetric(std::sqrt(3.0) * g.u_gain);
-        d.offset[gi] = random.symmetric(std::sqrt(3.0) * g.u_offset) + random.symmetric(g.autozero_v);
-        d.even[gi] = random.symmetric(0.5 * g.linearity_v);
-        d.odd[gi] = random.symmetric(0.5 * g.linearity_v);
-      }
-      d.tilt_rad = random.symmetric(in.levelling_bound_deg * rad);
-      if (!angles_in_a) {
-        d.angle_rad.resize(n);
-        for (double& a : d.angle_rad)
-          a = random.symmetric(0.5 * in.encoder_resolution_deg * rad) +
-              random.symmetric(in.angle_tolerance_deg * rad) + u_repeat * random.normal();
-      }
-      for (int c = 0; c < 3; ++c) {
-        const double s = p.type_a_sigma_v[std::size_t(c)], dof = p.type_a_dof[std::size_t(c)];
-        sigma[std::size_t(c)] = dof > 0 ? s * std::sqrt(dof / random.chi_square(dof)) : s;
-      }
-      d.extra_v = Eigen::MatrixXd::Zero(Eigen::Index(n), 3);
-      for (std::size_t r = 0; r < n; ++r)
-        for (int c = 0; c < 3; ++c) {
-          if (!p.channels[std::size_t(c)]) continue;
-          const double per = p.type_a_per_reading
-                                 ? std::sqrt(std::max(1.0, p.points[r].readings[std::size_t(c)]))
-                                 : 1.0;
-          d.extra_v(Eigen::Index(r), c) = sigma[std::size_t(c)] / per * random.normal();
-        }
-      if (!angles_in_a)
-        for (const MeterGroup& g : e.groups())
-          for (int r : g.points) d.extra_v(r, g.channel) += random.symmetric(0.5 * g.resolution_v);
-      const Eigen::VectorXd q = e.estimate(d);
-      for (std::size_t k = 0; k < budgets.size(); ++k) draws[k].push_back(q(Eigen::Index(k)));
-    }
-    for (std::size_t k = 0; k < budgets.size(); ++k) {
-      budgets[k].monte_carlo = summarise(std::move(draws[k]), budgets[k]);
-      if (!budgets[k].monte_carlo->agrees_with_lpu) out.monte_carlo_disagrees = true;
-    }
-  }
+  if (mc.trials > 0) add_model_monte_carlo(out, e, p, in, mc, jac, slope);
   return out;
 }
 

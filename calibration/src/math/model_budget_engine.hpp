@@ -22,12 +22,15 @@ struct CampaignPoint {
 
 struct ModelProblem {
   std::vector<CampaignPoint> points;
-  Eigen::MatrixXd outputs;                // points x 3, the position means (unused channels 0)
-  std::array<bool, 3> channels{};         // which channels the model reads
+  Eigen::MatrixXd outputs;         // points x 3, the position means (unused channels 0)
+  std::array<bool, 3> channels{};  // which channels the model reads
   // The fitted sensor's outputs at a specific force (how a turned or tilted position reads).
   std::function<Eigen::Vector3d(const Eigen::Vector3d& force)> response;
   // The model's quantities from the outputs (points x 3).
   std::function<Eigen::VectorXd(const Eigen::MatrixXd& outputs)> estimate;
+  // Optional: d quantities / d outputs at the fit (quantities x 3 points, column 3 r + c), where
+  // the model has it in closed form; otherwise central differences of `estimate`.
+  std::function<Eigen::MatrixXd()> output_jacobian;
   std::vector<std::pair<std::string, std::string>> keys;  // per quantity: JSON key, unit
   // The values the model's fit reports (the budget's values, to the last digit); empty: the
   // estimate of the outputs.

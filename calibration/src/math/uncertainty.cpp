@@ -452,8 +452,8 @@ void add_meter(ParameterBudget& pb, const Sensitivities& s, const Refit& refit,
     // Two shapes over the span, each a rectangular amplitude of half the bound.
     const double u_shape = 0.5 * b.linearity_v / std::sqrt(3.0);
     double c_even = 0, c_odd = 0;
-    const double even =
-        s.systematic([&](Perturbation& p, double v) { p.linearity_even_v = v; }, u_shape, k, c_even);
+    const double even = s.systematic([&](Perturbation& p, double v) { p.linearity_even_v = v; },
+                                     u_shape, k, c_even);
     const double odd =
         s.systematic([&](Perturbation& p, double v) { p.linearity_odd_v = v; }, u_shape, k, c_odd);
     pb.contributions.push_back(
@@ -482,22 +482,35 @@ void add_meter(ParameterBudget& pb, const Sensitivities& s, const Refit& refit,
           return b.adder_v / std::sqrt(3.0) / std::sqrt(std::max(1.0, refit.readings[r]));
         },
         k, c_rss);
-    BudgetContribution row{describe("meter noise adder at NPLC %g (%.3g V)", in.meter_nplc,
-                                    b.adder_v),
-                           "B", Distribution::rectangular, b.adder_v / std::sqrt(3.0),
-                           "V per reading", c_rss, contribution, infinite_dof, true,
-                           "a specification bound of the reading noise; per position, averaged "
-                           "over its readings"};
+    BudgetContribution row{
+        describe("meter noise adder at NPLC %g (%.3g V)", in.meter_nplc, b.adder_v),
+        "B",
+        Distribution::rectangular,
+        b.adder_v / std::sqrt(3.0),
+        "V per reading",
+        c_rss,
+        contribution,
+        infinite_dof,
+        true,
+        "a specification bound of the reading noise; per position, averaged "
+        "over its readings"};
     // The readings' noise is what both Type A terms measure.
     mark_in_type_a(row);
     pb.contributions.push_back(row);
   }
   if (b.u_resolution > 0) {
     const double contribution = s.per_output([&](std::size_t) { return b.u_resolution; }, k, c_rss);
-    BudgetContribution row{describe("meter resolution %.3g V at NPLC %g", b.resolution_v,
-                                    in.meter_nplc),
-                           "B", Distribution::rectangular, b.u_resolution, "V", c_rss,
-                           contribution, infinite_dof, true, "half a digit, per position"};
+    BudgetContribution row{
+        describe("meter resolution %.3g V at NPLC %g", b.resolution_v, in.meter_nplc),
+        "B",
+        Distribution::rectangular,
+        b.u_resolution,
+        "V",
+        c_rss,
+        contribution,
+        infinite_dof,
+        true,
+        "half a digit, per position"};
     if (fit_type_a) mark_in_type_a(row);
     pb.contributions.push_back(row);
   }
@@ -518,8 +531,7 @@ void add_stage(ParameterBudget& pb, const Sensitivities& s, const TypeBInputs& i
     pb.contributions.push_back(row);
   };
   angle_term(describe("stage encoder resolution %g deg (half a count)", in.encoder_resolution_deg),
-             Distribution::rectangular, b.u_encoder,
-             "per position, independent between positions");
+             Distribution::rectangular, b.u_encoder, "per position, independent between positions");
   angle_term(describe("stage in-position tolerance %g deg", in.angle_tolerance_deg),
              Distribution::rectangular, b.u_tolerance, "per position");
   angle_term(describe("stage repeatability %g deg (%s)", in.angle_repeatability_deg,
@@ -532,12 +544,14 @@ void add_stage(ParameterBudget& pb, const Sensitivities& s, const TypeBInputs& i
       s.systematic([&](Perturbation& p, double v) { p.tilt_rad = v; }, u_tilt, k, c);
   const std::string first_order =
       b.cross_axis_known
-          ? describe("first order through the cross-axis sensitivity %.3g (u %.2g, %s), second "
-                     "order through cos(beta)",
-                     b.cross_axis.value, b.cross_axis.u, b.cross_axis.source.c_str())
-          : std::string("second order through cos(beta) only: the cross-axis sensitivity is "
-                        "neither estimated nor declared, so the first-order term sin(beta) x "
-                        "cross-axis cannot be stated");
+          ? describe(
+                "first order through the cross-axis sensitivity %.3g (u %.2g, %s), second "
+                "order through cos(beta)",
+                b.cross_axis.value, b.cross_axis.u, b.cross_axis.source.c_str())
+          : std::string(
+                "second order through cos(beta) only: the cross-axis sensitivity is "
+                "neither estimated nor declared, so the first-order term sin(beta) x "
+                "cross-axis cannot be stated");
   pb.contributions.push_back({describe("levelling of the rotation axis, +/- %g deg (%s)",
                                        in.levelling_bound_deg, in.levelling_source.c_str()),
                               "B", Distribution::rectangular, u_tilt, "rad", c, contribution,
@@ -552,8 +566,9 @@ void add_stage(ParameterBudget& pb, const Sensitivities& s, const TypeBInputs& i
   pb.contributions.push_back(
       {describe("levelling x cross-axis sensitivity's uncertainty (%s)",
                 b.cross_axis.source.c_str()),
-       "B", b.cross_axis.distribution == Distribution::rectangular ? Distribution::rectangular
-                                                                    : Distribution::normal,
+       "B",
+       b.cross_axis.distribution == Distribution::rectangular ? Distribution::rectangular
+                                                              : Distribution::normal,
        product_u, "V", c_constant, std::fabs(c_constant) * product_u, infinite_dof, true,
        "the product K1 u(cross-axis) u(beta): the tilt's first-order term as far as the "
        "cross-axis sensitivity is uncertain"});
@@ -650,9 +665,9 @@ TumbleBudget tumble_budget(const TumbleFit& fit, std::span<const Position> posit
       b.cross_axis = *cross_axis;
       b.cross_axis_known = true;
     } else if (in.cross_axis_bound > 0) {
-      b.cross_axis = {0, in.cross_axis_bound / std::sqrt(3.0), Distribution::rectangular,
-                      describe("declared +/- %g, %s", in.cross_axis_bound,
-                               in.cross_axis_source.c_str())};
+      b.cross_axis = {
+          0, in.cross_axis_bound / std::sqrt(3.0), Distribution::rectangular,
+          describe("declared +/- %g, %s", in.cross_axis_bound, in.cross_axis_source.c_str())};
       b.cross_axis_known = true;
     }
     refit.cross_axis_v_per_g = fit.scale_factor_v_per_g * b.cross_axis.value;

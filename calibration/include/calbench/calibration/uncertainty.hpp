@@ -81,7 +81,7 @@ struct TypeBInputs {
   SpecInterval meter_interval = SpecInterval::year_1;
   double meter_nplc = 10;
   bool meter_autozero = true;
-  std::optional<DcAccuracy> meter_accuracy;  // overrides the 34401A table (another meter)
+  std::optional<DcAccuracy> meter_accuracy;   // overrides the 34401A table (another meter)
   std::optional<DcAccuracy> meter_linearity;  // overrides hp34401a_dc_linearity (another meter)
   // Autorange: the range of each reading is the one the 34401A autoranges to (the smallest of
   // 0.1 .. 1000 V that holds it with 20 % overrange), and each range has its own gain and
@@ -113,10 +113,10 @@ struct TypeBInputs {
   // Temperature during the campaign, with the sensor's temperature coefficients: the results
   // hold at the reference temperature, the recorded deviation is a correction's uncertainty.
   std::optional<double> temperature_c;
-  double temperature_u_c = 0;            // standard uncertainty of the campaign's temperature
-  double reference_temperature_c = 25;   // of the sensor's specification
-  double scale_tempco_per_k = 0;         // relative change of K1 per kelvin (bound)
-  double bias_tempco_g_per_k = 0;        // change of the 0-g output per kelvin, in g (bound)
+  double temperature_u_c = 0;           // standard uncertainty of the campaign's temperature
+  double reference_temperature_c = 25;  // of the sensor's specification
+  double scale_tempco_per_k = 0;        // relative change of K1 per kelvin (bound)
+  double bias_tempco_g_per_k = 0;       // change of the 0-g output per kelvin, in g (bound)
   std::string temperature_source = "not declared";
 
   // Type B bounds derived from the above, in volts (+/-, rectangular).
@@ -135,9 +135,9 @@ struct BudgetContribution {
                             // positions of the coefficients (so contribution = |c| u)
   double contribution = 0;  // |c| u (plus the second-order term where c vanishes), parameter unit
   double dof = infinite_dof;
-  bool counted = true;      // false: shown for information, already inside another term
+  bool counted = true;  // false: shown for information, already inside another term
   std::string note;
-  bool in_type_a = false;   // the effect is inside the counted Type A term (counted is false)
+  bool in_type_a = false;  // the effect is inside the counted Type A term (counted is false)
 };
 
 // Above this many effective degrees of freedom a budget says infinite (the t quantile is 1.960
@@ -148,9 +148,9 @@ struct MonteCarloSummary {
   std::size_t trials = 0;
   double mean = 0;
   double standard_uncertainty = 0;
-  double low_95 = 0;   // probabilistically symmetric 95 % coverage interval
+  double low_95 = 0;  // probabilistically symmetric 95 % coverage interval
   double high_95 = 0;
-  double tolerance = 0;      // numerical tolerance delta of JCGM 101 7.9 for u to 2 digits
+  double tolerance = 0;  // numerical tolerance delta of JCGM 101 7.9 for u to 2 digits
   // JCGM 101 8.2: both ends of y +/- U within the tolerance (plus three times the sampling
   // error of the Monte Carlo interval ends) of the Monte Carlo interval.
   bool agrees_with_lpu = false;
@@ -235,8 +235,8 @@ TumbleBudget tumble_budget(const TumbleFit& fit, std::span<const Position> posit
 // ---- Rounding (GUM 7.2.6) -----------------------------------------------------------------
 
 struct RoundedResult {
-  std::string value;        // "8.58000"
-  std::string uncertainty;  // "0.00034"
+  std::string value;         // "8.58000"
+  std::string uncertainty;   // "0.00034"
   int decimal_exponent = 0;  // the place both are rounded to: -5 for 0.00001
 };
 
