@@ -12,6 +12,8 @@ namespace {
 void apply_meter(calibration::TypeBInputs& t, std::optional<double> range_v, double nplc,
                  bool autozero) {
   t.meter_range_v = range_v.value_or(0.0);
+  // Autorange: each reading on the range the meter chose for it, each range its own errors.
+  t.meter_autorange = !range_v.has_value();
   t.meter_nplc = nplc;
   t.meter_autozero = autozero;
 }

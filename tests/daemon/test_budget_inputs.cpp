@@ -43,6 +43,7 @@ TEST(BudgetInputs, TheSequencesRangeAndNplcAndTheBenchsInputsReachTheBudget) {
   auto options = calibration_options_for(bench, meter);
   EXPECT_DOUBLE_EQ(options.type_b.meter_range_v, 10);
   EXPECT_DOUBLE_EQ(options.type_b.meter_nplc, 1);
+  EXPECT_FALSE(options.type_b.meter_autorange);  // a fixed range: one gain and offset
   EXPECT_EQ(options.type_b.meter_interval, calibration::SpecInterval::hours_24);
   options.monte_carlo.trials = 0;  // the law of propagation is what is checked here
 
@@ -96,6 +97,9 @@ TEST(BudgetInputs, RunJsonGivesTheSameInputsAndAutorangeFollowsTheData) {
   const auto from_run = calibration_options_for_run(run);
   EXPECT_DOUBLE_EQ(from_bench.type_b.meter_range_v, 0);  // resolved on the data
   EXPECT_DOUBLE_EQ(from_run.type_b.meter_range_v, 0);
+  // Issue 23: an autoranged run's budgets give each range its own gain and offset.
+  EXPECT_TRUE(from_bench.type_b.meter_autorange);
+  EXPECT_TRUE(from_run.type_b.meter_autorange);
   EXPECT_DOUBLE_EQ(from_run.type_b.meter_nplc, 0.2);
   EXPECT_FALSE(from_run.type_b.meter_autozero);
   EXPECT_EQ(from_run.type_b.meter_interval, calibration::SpecInterval::hours_24);
