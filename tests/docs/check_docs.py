@@ -30,7 +30,8 @@ import sys
 OUR_PROGRAMS = ("calbench", "calbenchd", "calbench-sim")
 # Programs whose flags are the "--flag" literals of their source, under tests/integration/.
 BENCH_PROGRAMS = {"bench_engine": "tests/integration/bench_engine.cpp",
-                  "bench_campaign": "tests/integration/bench_campaign.cpp"}
+                  "bench_campaign": "tests/integration/bench_campaign.cpp",
+                  "bench_budget_coverage": "tests/calibration/bench_budget_coverage.cpp"}
 # Other tools that the documentation shows with their own flags: their flags are not checked.
 FOREIGN_PROGRAMS = {
     "apt", "apt-get", "bash", "cat", "cd", "chmod", "chromium", "clang-format", "cmake", "cp",
