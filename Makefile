@@ -14,7 +14,7 @@ PACKAGES := cmake g++ make pkg-config ccache \
   libgtest-dev libgmock-dev libbenchmark-dev \
   python3 python3-pymodbus python3-serial python3-serial-asyncio python3-pyvisa \
   python3-pyvisa-py socat \
-  chromium chromium-driver python3-selenium libjs-chart.js
+  chromium chromium-driver python3-selenium libjs-chart.js poppler-utils
 # Only `make format` needs it (it pulls in LLVM): installed by that target, not by `make deps`.
 FORMAT_PACKAGES := clang-format
 

@@ -7,6 +7,7 @@
 
 #include "calbench/calibration/calibrate.hpp"
 #include "calbench/calibration/readings_csv.hpp"
+#include "calbench/calibration/reproducibility.hpp"
 #include "calbench/calibration/result_json.hpp"
 #include "calbench/jsonio/parse.hpp"
 #include "commands.hpp"
@@ -65,6 +66,7 @@ int run_calibrate(const CalibrateOptions& options) {
     }
     calibration_options.tumble.harmonics = options.harmonics;
     result = calibrate(positions, *method, calibration_options);
+    add_reproducibility(result, readings, calibration_options);  // where the rows remount
   } catch (const InputError& e) {
     std::cerr << "calbench calibrate: " << e.what() << "\n";
     return exit_bad_input;

@@ -180,8 +180,9 @@ MeterConditions meter_conditions(const ReportData& data, const ReportRun& run) {
   return c;
 }
 
-void write_head(std::ostream& h, const ReportRun& run) {
-  h << "<!DOCTYPE html><html><head><meta charset='utf-8'><title>calbench run " << escape(run.id)
+void write_head(std::ostream& h, const ReportRun& run, const CertificateBlock* cert) {
+  h << "<!DOCTYPE html><html><head><meta charset='utf-8'><title>"
+    << (cert ? "Calibration certificate " + escape(cert->number) : "calbench run " + escape(run.id))
     << "</title><style>body{font-family:sans-serif;margin:1.5em;max-width:1100px;color:#111}"
        "table{border-collapse:collapse;margin:0.6em 0}td,th{border:1px solid #bbb;padding:2px "
        "6px;text-align:right;font-size:12px}th{background:#eee}td.l{text-align:left}"
@@ -189,13 +190,14 @@ void write_head(std::ostream& h, const ReportRun& run) {
        ".trusted{color:#060}.uncounted{color:#777}.sum td{background:#f6f6f6}"
        ".figs{display:flex;flex-wrap:wrap;gap:6px}.partial{background:#fee;padding:6px}"
        "@media print{body{margin:0;max-width:none}.figs svg{width:48%;height:auto}"
-       "h2{page-break-after:avoid}table,svg{page-break-inside:avoid}details{display:none}}"
-       "@page{size:A4;margin:12mm}</style></head><body>";
-  h << "<h1>Calibration report: run " << escape(run.id) << "</h1>";
+       "h2{page-break-after:avoid}table,svg{page-break-inside:avoid}"
+       "table.annex-table,table.budget{page-break-inside:auto}}</style>";
+  write_print_style(h, run, cert);
+  h << "</head><body>";
 }
 
 void write_identification(std::ostream& h, const ReportRun& run) {
-  h << "<h2>Identification</h2><table>"
+  h << "<h2>The run</h2><table>"
     << "<tr><th>run</th><td class='l'>" << escape(run.id) << "</td></tr>"
     << "<tr><th>sequence</th><td class='l'>" << escape(run.sequence_name) << "</td></tr>"
     << "<tr><th>sensor serial</th><td class='l'>" << escape(run.sensor_serial)
@@ -211,7 +213,8 @@ void write_identification(std::ostream& h, const ReportRun& run) {
   h << "</table>";
 }
 
-void write_conditions(std::ostream& h, const ReportRun& run, const ReportData& data) {
+void write_conditions(std::ostream& h, const ReportRun& run, const nlohmann::json& run_json,
+                      const ReportData& data) {
   const MeterConditions c = meter_conditions(data, run);
   h << "<h2>Measurement conditions</h2><table>"
     << "<tr><th>meter range</th><td class='l'>" << escape(c.range_v)
@@ -221,16 +224,9 @@ void write_conditions(std::ostream& h, const ReportRun& run, const ReportData& d
     << "</td></tr>"
     << "<tr><th>autozero</th><td class='l'>" << escape(c.autozero)
     << "</td></tr><tr><th>trigger delay</th><td class='l'>" << escape(c.trigger_delay_s)
-    << "</td></tr>"
-    << "<tr><th>temperature</th><td class='l'>"
-    << (run.temperature_c ? escape(*run.temperature_c) + " &deg;C" : std::string("not recorded"))
     << "</td></tr>";
-  h << "<tr><th>uncertainty inputs</th><td class='l'>"
-    << (run.uncertainty_inputs ? "declared in the bench config (uncertainty_inputs): " +
-                                     escape(*run.uncertainty_inputs)
-                               : std::string("not declared in the bench config: the 34401A's "
-                                             "1-year specifications, standard gravity"))
-    << "</td></tr>";
+  write_temperature_rows(h, run, run_json);
+  write_uncertainty_inputs(h, run_json);
   if (!c.time_scale.empty())
     h << "<tr><th>bench</th><td class='l'>simulated (time scale " << escape(c.time_scale)
       << ")</td></tr>";
@@ -251,10 +247,12 @@ void write_method(std::ostream& h) {
 }
 
 // The calibration's sections: marks, results, tables, budgets, models, figures.
-void write_calibration(std::ostream& h, const calibration::CalibrationResult& cal) {
+void write_calibration(std::ostream& h, const calibration::CalibrationResult& cal,
+                       const nlohmann::json& cal_json) {
   write_marks(h, cal);
-  write_results(h, cal);
-  write_three_axis_and_norm(h, cal);
+  write_results(h, cal, cal_json);
+  write_budgets(h, cal_json);
+  write_three_axis_and_norm(h, cal, cal_json);
   for (const auto& axis : cal.axes)
     if (axis && axis->tumble) write_axis_figures(h, *axis);
 }
@@ -263,66 +261,81 @@ void write_calibration(std::ostream& h, const calibration::CalibrationResult& ca
 }  // namespace report
 
 void write_report_html(std::ostream& h, const nlohmann::json& run_json, const TextSource& csv,
-                       const calibration::CalibrationResult* calibration, const ReportData& data) {
+                       const calibration::CalibrationResult* calibration, const ReportData& data,
+                       const CertificateBlock* certificate) {
   using namespace report;
   const ReportRun run = report_run(run_json);
-  write_head(h, run);
+  write_head(h, run, certificate);
+  write_certificate_head(h, run, certificate);
   write_identification(h, run);
-  write_conditions(h, run, data);
+  write_equipment(h, run, certificate);
+  write_conditions(h, run, run_json, data);
   write_method(h);
-  if (calibration)
-    write_calibration(h, *calibration);
-  else if (run.state == "completed" && !data.any_sweep)
-    h << "<p>This run has no sweep: it measured dwell positions only (see Noise).</p>";
-  else
-    h << "<p>No calibration yet: no sweep has completed.</p>";
-  h << noise_section(run, data);
+  std::optional<nlohmann::json> cal_json;
   if (calibration) {
-    h << "<h2>Annex: every figure of calibration.json</h2><details class='annex'><summary>by "
-         "JSON pointer, 10 significant digits</summary><table><tr><th>pointer</th><th>value</th>"
-         "</tr>";
-    write_annex_rows(h, *calibration);
-    h << "</table></details>";
+    cal_json = calibration::to_json(*calibration);
+    write_calibration(h, *calibration, *cal_json);
+  } else if (run.state == "completed" && !data.any_sweep) {
+    h << "<p>This run has no sweep: it measured dwell positions only (see Noise).</p>";
+  } else {
+    h << "<p>No calibration yet: no sweep has completed.</p>";
   }
-  h << "<h2>Readings</h2><details><summary>readings.csv</summary><pre>";
+  h << noise_section(run, data);
+  write_certificate_end(h, run, certificate);
+  // The annexes print: the certificate is the whole page, "reproduced in full".
+  if (calibration) {
+    h << "<section class='annex'><h2>Annex A: every figure of calibration.json</h2><p>by JSON "
+         "pointer, 10 significant digits</p><table class='annex-table'><tr><th>pointer</th>"
+         "<th>value</th></tr>";
+    write_annex_rows(h, *calibration);
+    h << "</table></section>";
+  }
+  h << "<section class='annex'><h2>Annex " << (calibration ? "B" : "A")
+    << ": the readings (readings.csv)</h2><pre class='readings'>";
   csv([&](std::string_view piece) { write_escaped(h, piece); });
-  h << "</pre></details></body></html>\n";
+  h << "</pre></section></body></html>\n";
 }
 
 void write_report_html(std::ostream& h, const nlohmann::json& run, const TextSource& csv,
-                       const nlohmann::json* calibration, const ReportData& data) {
+                       const nlohmann::json* calibration, const ReportData& data,
+                       const CertificateBlock* certificate) {
   if (!calibration)
     return write_report_html(h, run, csv,
-                             static_cast<const calibration::CalibrationResult*>(nullptr), data);
+                             static_cast<const calibration::CalibrationResult*>(nullptr), data,
+                             certificate);
   const calibration::CalibrationResult typed = calibration::calibration_from_json(*calibration);
-  write_report_html(h, run, csv, &typed, data);
+  write_report_html(h, run, csv, &typed, data, certificate);
 }
 
 void write_report_html(std::ostream& h, const nlohmann::json& run, const TextSource& csv,
-                       const std::string* calibration_text, const ReportData& data) {
+                       const std::string* calibration_text, const ReportData& data,
+                       const CertificateBlock* certificate) {
   if (!calibration_text)
     return write_report_html(h, run, csv,
-                             static_cast<const calibration::CalibrationResult*>(nullptr), data);
+                             static_cast<const calibration::CalibrationResult*>(nullptr), data,
+                             certificate);
   const calibration::CalibrationResult typed =
       calibration::calibration_from_json_text(*calibration_text);
-  write_report_html(h, run, csv, &typed, data);
+  write_report_html(h, run, csv, &typed, data, certificate);
 }
 
 std::string report_html(const nlohmann::json& run, const std::string& csv_text,
-                        const calibration::CalibrationResult* calibration, const ReportData& data) {
+                        const calibration::CalibrationResult* calibration, const ReportData& data,
+                        const CertificateBlock* certificate) {
   std::ostringstream h;
   write_report_html(
-      h, run, [&](const TextSink& sink) { sink(csv_text); }, calibration, data);
+      h, run, [&](const TextSink& sink) { sink(csv_text); }, calibration, data, certificate);
   return std::move(h).str();
 }
 
 std::string report_html(const nlohmann::json& run, const std::string& csv_text,
-                        const std::optional<nlohmann::json>& calibration, const ReportData& data) {
+                        const std::optional<nlohmann::json>& calibration, const ReportData& data,
+                        const CertificateBlock* certificate) {
   if (!calibration)
     return report_html(run, csv_text, static_cast<const calibration::CalibrationResult*>(nullptr),
-                       data);
+                       data, certificate);
   const calibration::CalibrationResult typed = calibration::calibration_from_json(*calibration);
-  return report_html(run, csv_text, &typed, data);
+  return report_html(run, csv_text, &typed, data, certificate);
 }
 
 }  // namespace calbench::daemon

@@ -1,9 +1,11 @@
 // The parts report.html is made of, shared by the files that write them (report*.cpp): HTML
 // escaping and number formats, the SVG plot, what the page reads of run.json, and one function
-// per section. Not an interface: only report.hpp is.
+// per section. Not an interface (only report.hpp is), but for CertificateBlock: what turns the
+// report into a certificate, filled by whoever holds the lab's records.
 #pragma once
 
 #include <cmath>
+#include <nlohmann/json.hpp>
 #include <optional>
 #include <ostream>
 #include <string>
@@ -13,6 +15,47 @@
 
 #include "calbench/calibration/calibrate.hpp"
 #include "report.hpp"
+
+namespace calbench::daemon {
+
+// ---- The certificate (ISO/IEC 17025:2017 7.8.2.1, 7.8.4.1) --------------------------------
+
+// One piece of reference equipment of the run as the certificate cites it.
+struct CertificateEquipment {
+  std::string instrument;          // the bench config's name ("dmm-x", "sweep")
+  std::string description;         // manufacturer, model, serial ("HP 34401A s/n 3146A12345")
+  std::string asset_number;        // the lab's number; "" when the bench ties it to no asset
+  std::string certificate_number;  // its own calibration certificate; "" when none
+  std::string due_date;            // YYYY-MM-DD, "" when none
+  // true: the budget used the certificate's stated U and k; false: the data sheet's
+  // specification (the data-sheet fallback, labelled so on the certificate).
+  bool budget_uses_certificate = false;
+  bool past_due = false;  // due before the calibration (the run's override allowed it)
+};
+
+// What makes a report a certificate: without it the page is a draft and says so on every page.
+// Every text is printed as given (escaped); an empty one prints "not stated".
+struct CertificateBlock {
+  std::string number;  // unique across the lab (the record store allocates it)
+  int revision = 1;
+  std::string reissue_reason;  // "" for revision 1
+  std::string issued_date;     // date of issue, YYYY-MM-DD
+  std::string signatory, signatory_role;
+  std::string lab_name, lab_address;
+  std::string place;  // where the calibration was made ("" : at the laboratory's address)
+  std::string customer, customer_address;
+  std::string dut_manufacturer, dut_model, dut_serial, dut_description;
+  std::string received_date;  // "" : not stated (where it does not matter)
+  std::vector<CertificateEquipment> equipment;
+  std::string traceability;  // the lab's statement; "" : the default statement (report)
+};
+
+// A CertificateBlock from its JSON form (docs/file-formats.md "Certificate block"); throws
+// std::invalid_argument naming `source`, the member's pointer and why for a member of another
+// type, an unknown member, or a missing number, issued_date, signatory or lab_name.
+CertificateBlock certificate_block_from_json(const nlohmann::json& j, std::string_view source);
+
+}  // namespace calbench::daemon
 
 namespace calbench::daemon::report {
 
@@ -88,14 +131,49 @@ void write_axis_figures(std::ostream& h, const calibration::AxisCalibration& axi
 
 // The partial mark and the methods not computed.
 void write_marks(std::ostream& h, const calibration::CalibrationResult& cal);
-// The results per axis (values with U and k), the pendulous directions, the paper's Tables 1
-// and 2 beside the models, and the uncertainty budgets.
-void write_results(std::ostream& h, const calibration::CalibrationResult& cal);
+// The results per axis (values with U and k, and the reason for each k), the pendulous
+// directions, the paper's Tables 1 and 2 beside the models.
+// Values with a budget are shown with U and k; values without one with no uncertainty beside
+// them, and their fit-only u (k = 1) in a table of their own.
+void write_results(std::ostream& h, const calibration::CalibrationResult& cal,
+                   const nlohmann::json& cal_json);
 // The three-axis models with the verdict of which to trust, and the gravity-norm model.
-void write_three_axis_and_norm(std::ostream& h, const calibration::CalibrationResult& cal);
+void write_three_axis_and_norm(std::ostream& h, const calibration::CalibrationResult& cal,
+                               const nlohmann::json& cal_json);
 // Every number of the calibration JSON by its JSON pointer, %.10g, as table rows: the annex
 // that makes the page a complete record of the calibration.
 void write_annex_rows(std::ostream& h, const calibration::CalibrationResult& cal);
+
+// ---- Certificate and budgets (report_certificate.cpp, report_budgets.cpp) -----------------
+
+// The print style: A4, and on every printed page the page's identification (the certificate's
+// number and revision, or "draft" with the run id) and "page n of m" in the margin boxes.
+void write_print_style(std::ostream& h, const ReportRun& run, const CertificateBlock* cert);
+// The title, the banner of a draft, and the certificate's identification table: number,
+// revision, date of issue, laboratory, customer, item, dates of calibration.
+void write_certificate_head(std::ostream& h, const ReportRun& run, const CertificateBlock* cert);
+// The reference equipment with their certificates, due dates and which the budget used.
+void write_equipment(std::ostream& h, const ReportRun& run, const CertificateBlock* cert);
+// Traceability, the statements every certificate carries, and the signatory block.
+void write_certificate_end(std::ostream& h, const ReportRun& run, const CertificateBlock* cert);
+// The bench's declared uncertainty inputs (run.json bench.uncertainty_inputs) as a table.
+void write_uncertainty_inputs(std::ostream& h, const nlohmann::json& run);
+// The temperature: as measured when the run records it, else "not recorded"; the value the
+// budget uses and the reference temperature at which the results hold.
+void write_temperature_rows(std::ostream& h, const ReportRun& run, const nlohmann::json& run_json);
+
+// The budget of one quantity in calibration.json's shape (docs/file-formats.md
+// "uncertainty_budget"): nullptr when `j` is not one.
+const nlohmann::json* budget_in(const nlohmann::json& uncertainty_budget, std::string_view key);
+// "value &plusmn; U" rounded as GUM 7.2.6 with "(k = ...)", from a budget's JSON.
+std::string budget_value_cell(const nlohmann::json& budget);
+// "k = 1.69: t for nu_eff = 12 at 95 %" and the like: the coverage factor and its reason.
+std::string coverage_reason(const nlohmann::json& budget);
+// Every budgeted quantity of calibration.json in one table: the result with U, k and the
+// reason for k.
+void write_coverage_factors(std::ostream& h, const nlohmann::json& calibration);
+// Every uncertainty_budget of calibration.json, each quantity's table, in the file's order.
+void write_budgets(std::ostream& h, const nlohmann::json& calibration);
 
 // ---- Noise (report_noise.cpp) ------------------------------------------------------------
 

@@ -14,6 +14,7 @@
 #include "calbench/base/files.hpp"
 #include "calbench/calibration/calibrate.hpp"
 #include "calbench/calibration/readings_csv.hpp"
+#include "calbench/calibration/reproducibility.hpp"
 #include "calbench/calibration/result_json.hpp"
 #include "calbench/jsonio/text.hpp"
 #include "calbench/records/journal.hpp"
@@ -182,8 +183,10 @@ std::optional<nlohmann::json> calibrate_rows(std::span<const calibration::Readin
   try {
     const auto positions = calibration::group_positions(rows);
     resolve_autorange(options.type_b, positions);
-    return calibration::to_json(
-        calibration::calibrate(positions, calibration::Method::all, options));
+    calibration::CalibrationResult result =
+        calibration::calibrate(positions, calibration::Method::all, options);
+    calibration::add_reproducibility(result, rows, options);  // where the rows remount the sensor
+    return calibration::to_json(result);
   } catch (const std::exception& e) {
     if (why) *why = e.what();
     return std::nullopt;

@@ -9,6 +9,7 @@
 #include <algorithm>
 #include <span>
 
+#include "calbench/calibration/reproducibility.hpp"
 #include "calbench/calibration/result_json.hpp"
 #include "engine/budget_inputs.hpp"
 #include "run_recorder.hpp"
@@ -24,7 +25,10 @@ RunCalibration calibrate_rows(std::span<const calibration::PackedReading> rows,
     auto result = std::make_shared<calibration::CalibrationResult>([&] {
       const auto positions = calibration::group_positions(rows);
       resolve_autorange(options.type_b, positions);
-      return calibration::calibrate(positions, calibration::Method::all, options);
+      calibration::CalibrationResult r =
+          calibration::calibrate(positions, calibration::Method::all, options);
+      calibration::add_reproducibility(r, rows, options);  // where the rows remount the sensor
+      return r;
     }());
     if (measured < planned) result->partial = calibration::PartialRun{measured, planned};
     auto text = std::make_shared<const std::string>(calibration::to_json_text(*result));

@@ -16,4 +16,14 @@ if(TARGET calbench-sim AND TARGET calbenchd)
     ENVIRONMENT "CALBENCH_SIM=$<TARGET_FILE:calbench-sim>;CALBENCH_DAEMON=$<TARGET_FILE:calbenchd>;CALBENCH_SOURCE_DIR=${PROJECT_SOURCE_DIR};CALBENCH_ARTIFACT_DIR=${CMAKE_CURRENT_BINARY_DIR}/artifacts;PYTHONDONTWRITEBYTECODE=1"
     SKIP_RETURN_CODE 77
     TIMEOUT 180)
+  # The report printed to PDF as a draft and as a certificate (issue 23 item 6): page n of m and
+  # the identification on every page, the annexes printed, a PNG to look at.
+  add_executable(write_certificate write_certificate.cpp)
+  target_link_libraries(write_certificate PRIVATE calbench_engine calbench_warnings)
+  add_test(NAME browser.certificate_render
+           COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/test_certificate_render.py)
+  set_tests_properties(browser.certificate_render PROPERTIES
+    ENVIRONMENT "CALBENCH_SIM=$<TARGET_FILE:calbench-sim>;CALBENCH_DAEMON=$<TARGET_FILE:calbenchd>;CALBENCH_WRITE_CERTIFICATE=$<TARGET_FILE:write_certificate>;CALBENCH_SOURCE_DIR=${PROJECT_SOURCE_DIR};CALBENCH_ARTIFACT_DIR=${CMAKE_CURRENT_BINARY_DIR}/artifacts;PYTHONDONTWRITEBYTECODE=1"
+    SKIP_RETURN_CODE 77
+    TIMEOUT 240)
 endif()

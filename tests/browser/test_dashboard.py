@@ -574,7 +574,7 @@ def main():
         d.switch_to.window([h for h in d.window_handles if h != main_window][0])
         wait(lambda: d.find_elements(By.TAG_NAME, "h1"), "the report's heading")
         heading = d.find_element(By.TAG_NAME, "h1").text
-        check(heading == "Calibration report: run " + run_id, "report heading %r" % heading)
+        check(heading == "Calibration report (draft): run " + run_id, "report heading %r" % heading)
         check(len(d.find_elements(By.TAG_NAME, "svg")) >= 9, "the report's figures")
         shot_report = headless_chromium.screenshot(d, "report.png", full_page=False)
         d.execute_script("document.querySelectorAll('h2').forEach(h => {"

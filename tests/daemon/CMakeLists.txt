@@ -19,6 +19,8 @@ target_sources(test_manager PRIVATE test_bench_check.cpp)
 
 # The report's pages against the kept ones (tests/daemon/data/report-golden/).
 target_sources(test_engine PRIVATE test_report_golden.cpp)
+# The report as a certificate, and as a draft (issue 23 item 6).
+target_sources(test_engine PRIVATE test_report_certificate.cpp)
 
 # `calbench calibrate --run` with malformed run.json files, the real executable.
 add_executable(test_calibrate_run_cli test_calibrate_run_cli.cpp)

@@ -87,7 +87,7 @@ TEST(ReportMarks, RoundedResultsBudgetsVerdictsAndFigures) {
 TEST(ReportMarks, ARunJsonMemberOfAnotherTypeIsRefusedWithItsPointer) {
   const std::string html = report_html(
       json{{"id", "r1"}, {"sequence", nullptr}, {"bench", nullptr}}, "", std::nullopt, {});
-  EXPECT_NE(html.find("<h1>Calibration report: run r1</h1>"), std::string::npos);
+  EXPECT_NE(html.find("<h1>Calibration report (draft): run r1</h1>"), std::string::npos);
   const auto refused = [](const json& run) -> std::string {
     try {
       report_html(run, "", std::nullopt, {});

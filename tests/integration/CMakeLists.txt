@@ -8,6 +8,16 @@ if(TARGET calbench-sim AND TARGET calbenchd)
   add_dependencies(test_campaign calbench-sim calbenchd calbench)
   gtest_discover_tests(test_campaign DISCOVERY_TIMEOUT 30 PROPERTIES TIMEOUT 240)
 
+  # sequences/remount-3axis.json: prompts acknowledged through the API, the reproducibility
+  # across mounts in every tumble budget (issue 23 item 7).
+  add_executable(test_remount test_remount.cpp bench_processes.cpp)
+  target_link_libraries(test_remount PRIVATE calbench_client calbench_engine nlohmann_json::nlohmann_json
+                        GTest::gtest_main calbench_warnings)
+  target_compile_definitions(test_remount PRIVATE CALBENCH_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+                             CALBENCH_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
+  add_dependencies(test_remount calbench-sim calbenchd)
+  gtest_discover_tests(test_remount DISCOVERY_TIMEOUT 30 PROPERTIES TIMEOUT 240)
+
   # The bench config's webhook against receivers on loopback (one silent), and bad webhook URLs.
   add_executable(test_webhook test_webhook.cpp bench_processes.cpp)
   target_link_libraries(test_webhook PRIVATE calbench_client nlohmann_json::nlohmann_json

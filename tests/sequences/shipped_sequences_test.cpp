@@ -32,7 +32,8 @@ TEST_P(ShippedSequence, ValidatesAgainstBothBenches) {
 
 INSTANTIATE_TEST_SUITE_P(All, ShippedSequence,
                          ::testing::Values("paper-3axis.json", "quick-check.json",
-                                           "noise-dwell.json", "multisensor-noise.json"));
+                                           "noise-dwell.json", "multisensor-noise.json",
+                                           "remount-3axis.json"));
 
 TEST(ShippedSequences, Paper3AxisSaysWhatTheFileSays) {
   const Sequence s = load_sequence(source_dir() / "sequences/paper-3axis.json", sim_bench());
