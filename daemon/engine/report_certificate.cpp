@@ -170,7 +170,8 @@ void write_print_style(std::ostream& h, const ReportRun& run, const CertificateB
        "font:9px sans-serif;color:#333}}"
        ".draft{border:3px solid #b00;color:#b00;padding:6px;font-weight:bold}"
        ".annex{page-break-before:always}table.inputs td,table.inputs th{font-size:11px}"
-       ".signature td{height:3em;min-width:14em}</style>";
+       ".signature td{height:3em;min-width:14em}"
+       "table.equipment td:nth-child(n+3):nth-child(-n+5){white-space:nowrap}</style>";
 }
 
 void write_certificate_head(std::ostream& h, const ReportRun& run, const CertificateBlock* cert) {

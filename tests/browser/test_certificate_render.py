@@ -46,14 +46,20 @@ CERTIFICATE = {
 
 
 def pdf_pages(pdf):
-    r = subprocess.run([PDFTOTEXT, "-layout", pdf, "-"], stdout=subprocess.PIPE,
+    """Each page's text in reading order (pdftotext's raw mode keeps a table cell's words
+    together), with all white space removed: a cell that wraps is still found whole."""
+    r = subprocess.run([PDFTOTEXT, pdf, "-"], stdout=subprocess.PIPE,
                        stderr=subprocess.PIPE, timeout=60)
     if r.returncode != 0:
         fail("pdftotext %s exited %d: %s" % (pdf, r.returncode, r.stderr[-1000:]))
     pages = r.stdout.decode("utf-8", "replace").split("\f")
     if pages and not pages[-1].strip():
         pages.pop()
-    return [" ".join(p.split()) for p in pages]
+    return ["".join(p.split()) for p in pages]
+
+
+def has(text, needle):
+    return "".join(needle.split()) in text
 
 
 def check_pages(name, pages, identification, footer, problems):
@@ -61,26 +67,27 @@ def check_pages(name, pages, identification, footer, problems):
     if len(pages) < 3:
         problems.append("%s: %d pages" % (name, len(pages)))
     for i, text in enumerate(pages, 1):
-        if "page %d of %d" % (i, len(pages)) not in text:
+        if not has(text, "page %d of %d" % (i, len(pages))):
             problems.append("%s page %d: no 'page %d of %d' in %r" % (name, i, i, len(pages), text[-200:]))
-        if identification not in text:
+        if not has(text, identification):
             problems.append("%s page %d: no %r" % (name, i, identification))
-        if footer not in text:
+        if not has(text, footer):
             problems.append("%s page %d: no %r" % (name, i, footer))
 
 
 def check_annex(name, pages, cal, problems):
     """The annexes are in the printed text: their headings and calibration.json's pointers."""
-    text = " ".join(pages)
+    text = "".join(pages)
     for heading in ("Annex A: every figure of calibration.json", "Annex B: the readings (readings.csv)"):
-        if heading not in text:
+        if not has(text, heading):
             problems.append("%s: %r not printed" % (name, heading))
     b = cal["axes"]["X"]["tumble"]["uncertainty_budget"]["bias_v"]
+    # A row's pointer and its value on one page (the text gives a table's columns in turn).
     for pointer, value in (("/axes/X/tumble/uncertainty_budget/bias_v/U", b["U"]),
                            ("/axes/Z/tumble/residual_rms_v", cal["axes"]["Z"]["tumble"]["residual_rms_v"])):
-        if "%s %s" % (pointer, "%.10g" % value) not in text:
+        if not any(has(p, pointer) and has(p, "%.10g" % value) for p in pages):
             problems.append("%s: annex row %s %.10g not printed" % (name, pointer, value))
-    if "step,position,axis,angle_deg" not in text:
+    if not has(text, "step,position,axis,angle_deg"):
         problems.append("%s: readings.csv's header not printed" % name)
 
 
@@ -149,14 +156,14 @@ def main():
         first = cert_pages[0] if cert_pages else ""
         for item in ("Calibration certificate CAL-TEST-0007", "Example Metrology Lab", "Acme Sensors Ltd",
                      "manufacturer Analog Devices, model ADXL335 multisensor, serial SN-778",
-                     "2026-12-24", "Reference equipment", "DKD-K-12345-2026", "data-sheet fallback"):
-            if item not in first:
+                     "2026-12-24", "Reference equipment", "DKD-K-12345-2026", "data-sheet fallback",
+                     "not recorded (no environment sensor on the bench)", "the results hold at"):
+            if not has(first, item):
                 problems.append("the certificate's first page has no %r" % item)
-        whole = " ".join(cert_pages)
+        whole = "".join(cert_pages)
         for item in ("Traceability", "The results relate only to the item calibrated",
-                     "shall not be reproduced except in full", "Dr. A. Quality, head of the laboratory",
-                     "reference temperature"):
-            if item not in whole:
+                     "shall not be reproduced except in full", "Dr. A. Quality, head of the laboratory"):
+            if not has(whole, item):
                 problems.append("the certificate has no %r" % item)
         # Every budgeted value with its U and k as calibration.json rounds it, in the page.
         page = Cells()
