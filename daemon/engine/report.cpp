@@ -291,7 +291,7 @@ void write_report_html(std::ostream& h, const nlohmann::json& run_json, const Te
     h << "</table></section>";
   }
   h << "<section class='annex'><h2>Annex " << (calibration ? "B" : "A")
-    << ": the readings (readings.csv)</h2><pre class='readings'>";
+    << ": the readings (readings.csv)</h2><pre>";
   csv([&](std::string_view piece) { write_escaped(h, piece); });
   h << "</pre></section></body></html>\n";
 }

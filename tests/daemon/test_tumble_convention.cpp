@@ -5,6 +5,7 @@
 // residuals must carry the readings' own angles.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <numbers>
@@ -116,10 +117,13 @@ TEST(TumbleConvention, EverySweepOfEveryShippedSequenceGrowsTowardsTheReportedPe
               << "position " << k << " at " << *p.angle_deg() << " deg";
         }
 
-        // The residuals carry the readings' angles, in the readings' order.
+        // The residuals carry the readings' angles, in the readings' order (an angle measured
+        // again, as a remounting sequence does, is one position: its first reading's place).
         std::vector<double> reading_angles;
         for (const auto& r : readings)
-          if (r.axis_under_test == axis) reading_angles.push_back(*r.angle_deg);
+          if (r.axis_under_test == axis && std::find(reading_angles.begin(), reading_angles.end(),
+                                                     *r.angle_deg) == reading_angles.end())
+            reading_angles.push_back(*r.angle_deg);
         const json& residuals = t.at("residuals");
         ASSERT_EQ(residuals.size(), reading_angles.size());
         for (std::size_t k = 0; k < residuals.size(); ++k)
