@@ -363,7 +363,8 @@ calibration::Multisensor parse_multisensor(const Reader& in, const json& j, cons
 SimulationConfig parse_simulation(const Reader& in, const json& j, const std::string& p,
                                   const std::vector<StageConfig>& stages) {
   in.require_object(j, p);
-  in.only_keys(j, p, {"seed", "sensor", "stages", "meter", "control", "multisensor"});
+  in.only_keys(j, p,
+               {"seed", "sensor", "stages", "meter", "control", "multisensor", "environment"});
   SimulationConfig sim;
   sim.sensor = calibration::paper_multisensor();
   if (const auto it = j.find("seed"); it != j.end()) {
@@ -410,6 +411,13 @@ SimulationConfig parse_simulation(const Reader& in, const json& j, const std::st
     in.require_object(*it, mp);
     in.only_keys(*it, mp, {"idn"});
     if (it->contains("idn")) sim.meter.idn = in.string(it->at("idn"), mp + "/idn");
+  }
+  if (const auto it = j.find("environment"); it != j.end()) {
+    try {
+      sim.environment = parse_sim_environment(*it, p + "/environment");
+    } catch (const EnvironmentConfigProblem& e) {
+      in.fail(e.pointer, e.reason);
+    }
   }
   if (const auto it = j.find("control"); it != j.end() && !it->is_null()) {
     sim.control = in.string(*it, p + "/control");
@@ -687,6 +695,17 @@ BenchConfig parse_bench_config(std::string_view json_text, std::string_view sour
     collect(problems, [&] { cfg.daemon = parse_daemon(in, *it, "/daemon"); });
   if (const auto it = doc.find("notify"); it != doc.end())
     collect(problems, [&] { cfg.notify = parse_notify(in, *it, "/notify"); });
+  if (const auto it = doc.find("environment"); it != doc.end() && !it->is_null())
+    collect(problems, [&] {
+      try {
+        cfg.environment = parse_environment_config(*it, "/environment");
+      } catch (const EnvironmentConfigProblem& e) {
+        in.fail(e.pointer, e.reason);
+      }
+      if (names.contains(cfg.environment->name))
+        in.fail("/environment/name", "\"" + cfg.environment->name +
+                                         "\" is used twice (instrument names are unique)");
+    });
   if (!problems.empty()) throw BenchConfigError(std::string(source), std::move(problems));
 
   // The sweep stage is mounted on the world; the index stage, if any, on the sweep stage.

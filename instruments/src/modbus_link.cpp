@@ -4,6 +4,7 @@
 
 #include <cerrno>
 #include <cstdio>
+#include <stdexcept>
 #include <thread>
 
 #include "calbench/instruments/errors.hpp"
@@ -185,15 +186,20 @@ int ModbusLink::reconnects() const {
   return impl_->reconnects;
 }
 
-std::vector<std::uint16_t> ModbusLink::read_registers(int unit, std::uint16_t address,
-                                                      std::uint16_t count, std::string_view what) {
+namespace {
+
+// FC03 or FC04: `count` registers from `address`; a reply of another length is garbled.
+template <class Perform>
+std::vector<std::uint16_t> read_words(Perform&& perform, bool input, std::uint16_t address,
+                                      std::uint16_t count, std::string_view what) {
   if (count == 0 || count > MODBUS_MAX_READ_REGISTERS) {
     throw std::invalid_argument(std::string(what) + ": cannot read " + std::to_string(count) +
                                 " registers in one request (1..125)");
   }
   std::vector<std::uint16_t> words(count);
-  impl_->perform(unit, address, what, [&](modbus_t* ctx) {
-    const int rc = modbus_read_registers(ctx, address, count, words.data());
+  perform([&](modbus_t* ctx) {
+    const int rc = input ? modbus_read_input_registers(ctx, address, count, words.data())
+                         : modbus_read_registers(ctx, address, count, words.data());
     if (rc != -1 && rc != count) {
       errno = EMBBADDATA;
       return -1;
@@ -201,6 +207,21 @@ std::vector<std::uint16_t> ModbusLink::read_registers(int unit, std::uint16_t ad
     return rc;
   });
   return words;
+}
+
+}  // namespace
+
+std::vector<std::uint16_t> ModbusLink::read_registers(int unit, std::uint16_t address,
+                                                      std::uint16_t count, std::string_view what) {
+  return read_words([&](auto&& request) { impl_->perform(unit, address, what, request); }, false,
+                    address, count, what);
+}
+
+std::vector<std::uint16_t> ModbusLink::read_input_registers(int unit, std::uint16_t address,
+                                                            std::uint16_t count,
+                                                            std::string_view what) {
+  return read_words([&](auto&& request) { impl_->perform(unit, address, what, request); }, true,
+                    address, count, what);
 }
 
 void ModbusLink::write_registers(int unit, std::uint16_t address,

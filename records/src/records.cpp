@@ -188,7 +188,8 @@ MeterSetup meter_setup_from_json(const json& j, const std::string& p) {
 // The journal's "type" of each record, in Body's order; an Unknown keeps its own.
 constexpr std::string_view record_types[] = {
     "start",  "reading", "fault", "stage_fault",    "rehome",  "alarm_reset", "overload", "pause",
-    "resume", "prompt",  "ack",   "sweep_complete", "resumed", "shutdown",    "end"};
+    "resume", "prompt",  "ack",   "sweep_complete", "resumed", "shutdown",    "end",
+    "conditions"};
 static_assert(std::size(record_types) + 1 == std::variant_size_v<Body>);
 
 template <class T>
@@ -322,6 +323,16 @@ json body_json(const Body& body) {
     }
     json operator()(const Shutdown& s) const { return run_stop_json(type_of<Shutdown>, s); }
     json operator()(const End& e) const { return run_stop_json(type_of<End>, e); }
+    json operator()(const Conditions& c) const {
+      return {{"type", type_of<Conditions>},
+              {"instrument", c.instrument},
+              {"temperature_degc", c.temperature_degc},
+              {"relative_humidity_pct", opt_json(c.relative_humidity_pct)},
+              {"when", c.when},
+              {"step", opt_json(c.step)},
+              {"position", opt_json(c.position)},
+              {"time_s", c.time_s}};
+    }
     json operator()(const Unknown& u) const { return u.json; }
   };
   return std::visit(Visitor{}, body);
@@ -433,6 +444,20 @@ Body body_from_json(const json& j, const std::string& type) {
   if (type == type_of<Shutdown>)
     return Shutdown{opt_string(j, "state", "", "interrupted"), opt_string(j, "error", "")};
   if (type == type_of<End>) return End{need_string(j, "state", ""), opt_string(j, "error", "")};
+  if (type == type_of<Conditions>) {
+    Conditions c;
+    c.instrument = need_string(j, "instrument", "");
+    const json* t = member(j, "temperature_degc");
+    if (!t) throw RecordError("/temperature_degc", "missing");
+    c.temperature_degc = as_double(*t, "/temperature_degc");
+    if (const json* h = member(j, "relative_humidity_pct"); h && !h->is_null())
+      c.relative_humidity_pct = as_double(*h, "/relative_humidity_pct");
+    c.when = opt_string(j, "when", "");
+    c.step = opt_size(j, "step", "");
+    c.position = opt_size(j, "position", "");
+    c.time_s = opt_double(j, "time_s", "").value_or(0);
+    return c;
+  }
   return Unknown{type, j};
 }
 
@@ -607,6 +632,9 @@ void JournalSummary::add(const Record& record) {
         } else if constexpr (std::is_same_v<T, Resumed>) {
           end_state.reset();  // what ended before it is history
           if (b.bench) bench = b.bench;
+        } else if constexpr (std::is_same_v<T, Conditions>) {
+          if (!conditions) conditions.emplace();
+          conditions->add(b);
         } else if constexpr (std::is_same_v<T, End>) {
           if (!b.error.empty()) last_error = b.error;
           if (b.state == "completed" || b.state == "aborted" || b.state == "failed")

@@ -17,6 +17,7 @@
 #include "calbench/calibration/sensor_model.hpp"
 #include "calbench/calibration/types.hpp"
 #include "calbench/calibration/uncertainty.hpp"
+#include "calbench/instruments/environment_config.hpp"
 #include "calbench/instruments/notify_config.hpp"
 #include "calbench/instruments/register_map.hpp"
 
@@ -112,6 +113,7 @@ struct SimulationConfig {
   std::vector<std::pair<std::string, SimStageOptions>> stages;  // by stage name
   SimMeterOptions meter;
   std::optional<std::string> control;  // tcp://HOST:PORT of the fault control endpoint
+  SimEnvironmentOptions environment;   // the simulated room (simulation.environment)
 
   const SimStageOptions& stage_options(std::string_view stage_name) const;
 };
@@ -127,6 +129,9 @@ struct BenchConfig {
   std::optional<SimulationConfig> simulation;
   std::optional<DaemonConfig> daemon;
   std::optional<NotifyConfig> notify;  // the `notify` object (notify_config.hpp)
+  // The `environment` object: a T/RH transmitter (environment_config.hpp); nullopt: none, and
+  // the run's conditions are the sequence's declared ones.
+  std::optional<EnvironmentConfig> environment;
   // The Type B inputs of the uncertainty budget as the `uncertainty_inputs` object declares
   // them, each with its source; what it leaves out keeps the defaults (the 34401A's 1-year
   // tables, the sweep stage's encoder count, standard gravity with no uncertainty). The range,

@@ -40,6 +40,9 @@ class ModbusLink {
   // what is the caller's context for errors, e.g. "stage 'sweep' (unit 1): reading status".
   std::vector<std::uint16_t> read_registers(int unit, std::uint16_t address, std::uint16_t count,
                                             std::string_view what);
+  // FC04: input registers (read-only measurements, as T/RH transmitters have them).
+  std::vector<std::uint16_t> read_input_registers(int unit, std::uint16_t address,
+                                                  std::uint16_t count, std::string_view what);
   void write_registers(int unit, std::uint16_t address, std::span<const std::uint16_t> words,
                        std::string_view what);
   // FC05: one coil on or off.

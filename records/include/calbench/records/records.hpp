@@ -203,6 +203,21 @@ struct Shutdown : RunStop {};
 // The run ended: completed, aborted or failed.
 struct End : RunStop {};
 
+// The room's conditions as the bench's environment sensor read them (a T/RH transmitter,
+// instruments/environment_sensor.hpp): at the start and the end of every sweep, and every N
+// positions when the bench config asks. Journals without an environment sensor have none.
+struct Conditions {
+  std::string instrument;  // the sensor's configured name
+  double temperature_degc = 0;
+  std::optional<double> relative_humidity_pct;  // nullopt: a temperature-only transmitter
+  // Where in the run: "sweep_start" (before the sweep's first position), "sweep_end" (after its
+  // last), "positions" (before every N-th position, the bench's read_every_positions).
+  std::string when;
+  std::optional<std::size_t> step, position;  // the position it was read before or after
+  double time_s = 0;                          // since the run's start, as a reading's
+  bool operator==(const Conditions&) const = default;
+};
+
 // A record type this version does not know: kept whole.
 struct Unknown {
   std::string type;
@@ -211,7 +226,8 @@ struct Unknown {
 };
 
 using Body = std::variant<Start, Reading, Fault, StageFault, Rehome, AlarmReset, Overload, Pause,
-                          Resume, Prompt, Ack, SweepComplete, Resumed, Shutdown, End, Unknown>;
+                          Resume, Prompt, Ack, SweepComplete, Resumed, Shutdown, End, Conditions,
+                          Unknown>;
 
 struct Record {
   Body body;
@@ -261,6 +277,25 @@ calibration::Reading calibration_row(const Reading& reading, std::size_t line);
 
 namespace calbench::records {
 
+// A run's conditions records in a few numbers (bounded, like the rest of the summary): the
+// extremes, the mean and where in the run the first and the last were read. conditions.hpp
+// has its JSON form.
+struct ConditionsSummary {
+  std::string instrument;  // the sensor's (the latest record's)
+  std::size_t count = 0;
+  double temperature_min_degc = 0, temperature_max_degc = 0, temperature_sum_degc = 0;
+  std::size_t humidity_count = 0;
+  double humidity_min_pct = 0, humidity_max_pct = 0, humidity_sum_pct = 0;
+  double first_time_s = 0, last_time_s = 0;
+
+  void add(const Conditions& c);
+  double temperature_mean_degc() const { return count ? temperature_sum_degc / double(count) : 0; }
+  std::optional<double> humidity_mean_pct() const {
+    return humidity_count ? std::optional(humidity_sum_pct / double(humidity_count)) : std::nullopt;
+  }
+  bool operator==(const ConditionsSummary&) const = default;
+};
+
 // What a run's journal says, accumulated record by record (bounded: a set of position numbers,
 // the latest calibration): the resume point, the state, the status.
 struct JournalSummary {
@@ -275,6 +310,8 @@ struct JournalSummary {
   // running again); nullopt: none, the run is interrupted.
   std::optional<std::string> end_state;
   std::size_t records = 0;
+  // The conditions records' extremes and means; nullopt: the journal has none (no sensor).
+  std::optional<ConditionsSummary> conditions;
 
   void add(const Record& record);
   bool is_measured(std::size_t position) const {
