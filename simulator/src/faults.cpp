@@ -19,7 +19,7 @@ const std::vector<std::pair<const char*, FaultKind>>& kind_names() {
       {"garbage", FaultKind::garbage},     {"truncate", FaultKind::truncate},
       {"silence", FaultKind::silence},     {"overload", FaultKind::overload},
       {"exception", FaultKind::exception}, {"stall", FaultKind::stall},
-      {"alarm", FaultKind::alarm}};
+      {"alarm", FaultKind::alarm},         {"sensor_failure", FaultKind::sensor_failure}};
   return names;
 }
 
@@ -61,7 +61,7 @@ FaultSpec fault_from_json(const json& j) {
       if (!found)
         bad(key, "\"" + k +
                      "\" is not drop, delay, garbage, truncate, silence, overload, exception, "
-                     "stall or alarm");
+                     "stall, alarm or sensor_failure");
     } else if (key == "delay_s") {
       f.delay_s = number(value, key);
       if (f.delay_s < 0) bad(key, "must be >= 0");
@@ -127,7 +127,14 @@ std::vector<FaultSpec> faults_from_file(const std::string& path) {
 std::string FaultEngine::add(FaultSpec spec, double now_s) {
   SimBench::SimStage* stage = bench_.find_stage(spec.target);
   SimBench::SimMeter* meter = bench_.find_meter(spec.target);
-  if (!stage && !meter) bad("target", "\"" + spec.target + "\" is no stage or meter of the bench");
+  SimBench::SimEnvironment* environment = bench_.find_environment(spec.target);
+  if (!stage && !meter && !environment)
+    bad("target", "\"" + spec.target + "\" is no stage, meter or environment sensor of the bench");
+  if (environment && (spec.kind == FaultKind::overload || spec.kind == FaultKind::stall ||
+                      spec.kind == FaultKind::alarm))
+    bad("kind", kind_name(spec.kind) + " does not apply to the environment sensor " + spec.target);
+  if (!environment && spec.kind == FaultKind::sensor_failure)
+    bad("kind", "sensor_failure applies to the environment sensor, not to " + spec.target);
   if (meter && (spec.kind == FaultKind::exception || spec.kind == FaultKind::stall ||
                 spec.kind == FaultKind::alarm))
     bad("kind", kind_name(spec.kind) + " applies to stages, not to meter " + spec.target);
@@ -154,6 +161,10 @@ std::string FaultEngine::add(FaultSpec spec, double now_s) {
       a.armed_on_stage = true;
     }
   }
+  if (environment && spec.kind == FaultKind::sensor_failure) {
+    environment->model.set_failed(true);  // from now until cleared
+    a.armed_on_stage = true;              // not a request fault
+  }
   spdlog::info("fault {} armed: {} on {}", spec.id, kind_name(spec.kind), spec.target);
   (void)now_s;
   faults_.push_back(std::move(a));
@@ -163,6 +174,7 @@ std::string FaultEngine::add(FaultSpec spec, double now_s) {
 void FaultEngine::clear() {
   faults_.clear();
   for (auto& s : bench_.stages()) s.model.disarm_freeze();
+  if (SimBench::SimEnvironment* e = bench_.environment()) e->model.set_failed(false);
 }
 
 std::uint64_t FaultEngine::requests(const std::string& target) const {
@@ -231,6 +243,8 @@ FaultAction FaultEngine::on_request(const std::string& target, double now_s) {
       case FaultKind::exception:
         action.exception_code = a.spec.code ? a.spec.code : 4;
         break;
+      case FaultKind::sensor_failure:
+        break;  // armed at add(): the sensor's state, not a request's
       case FaultKind::stall:
       case FaultKind::alarm: {
         SimBench::SimStage* s = bench_.find_stage(target);
@@ -267,7 +281,11 @@ json FaultEngine::to_json() const {
            {"fired", a.fired}};
     if (a.spec.kind == FaultKind::delay) f["delay_s"] = a.spec.delay_s;
     if (a.spec.code) f["code"] = a.spec.code;
-    if (a.armed_on_stage) {
+    if (a.spec.kind == FaultKind::sensor_failure) {
+      f["armed_on_stage"] = true;
+      f["pending"] = false;
+      f["fired"] = 1;
+    } else if (a.armed_on_stage) {
       const SimBench::SimStage* s = bench_.find_stage(a.spec.target);
       f["armed_on_stage"] = true;
       f["pending"] = s->model.freeze_armed();

@@ -17,6 +17,7 @@
 #include "calbench/instruments/uri.hpp"
 #include "calbench/simulator/endpoints.hpp"
 #include "calbench/simulator/net.hpp"
+#include "modbus_unit.hpp"
 #include "tcp_clients.hpp"
 
 namespace calbench::simulator {
@@ -36,9 +37,9 @@ struct MappingDeleter {
 std::uint16_t be16(const std::uint8_t* p) { return static_cast<std::uint16_t>(p[0] << 8 | p[1]); }
 
 // One stage's registers, laid out by its profile.
-class StageRegisters {
+class StageRegisters final : public UnitRegisters {
  public:
-  StageRegisters(SimBench::SimStage& stage) : stage_(stage), profile_(stage.config->profile) {
+  explicit StageRegisters(SimBench::SimStage& stage) : stage_(stage), profile_(stage.config->profile) {
     if (!profile_.command_coils.empty())
       throw std::runtime_error("stage " + name() + ": profile '" + profile_.name +
                                "' commands through coils (FC05), which the simulator does not "
@@ -53,11 +54,11 @@ class StageRegisters {
     put(StageField::deceleration, stage_.model.acceleration_counts_per_s2());
   }
 
-  const std::string& name() const { return stage_.config->name; }
-  modbus_mapping_t* mapping() { return mapping_.get(); }
+  const std::string& name() const override { return stage_.config->name; }
+  modbus_mapping_t* mapping() override { return mapping_.get(); }
 
   // Exception code for a request that touches bad registers, 0 when it is fine.
-  int check(const std::uint8_t* pdu, int pdu_length) const {
+  int check(const std::uint8_t* pdu, int pdu_length) const override {
     const int fc = pdu[0];
     auto in_map = [&](unsigned addr, unsigned nb) {
       return nb > 0 && addr >= first_ && addr + nb <= end_;
@@ -90,7 +91,7 @@ class StageRegisters {
   }
 
   // The registers the drive reports, as of now.
-  void refresh(double now_s) {
+  void refresh(double now_s) override {
     const StageModel& m = stage_.model;
     put(StageField::position, m.position_counts(now_s));
     instruments::StageStatus st;
@@ -105,7 +106,7 @@ class StageRegisters {
   }
 
   // Acts on what a write put into the registers (addresses [addr, addr + nb)).
-  void written(unsigned addr, unsigned nb, double now_s) {
+  void written(unsigned addr, unsigned nb, double now_s) override {
     std::map<StageField, bool> touched;
     for (unsigned a = addr; a < addr + nb; ++a)
       if (const auto f = profile_.field_at(static_cast<std::uint16_t>(a))) touched[*f] = true;
@@ -222,8 +223,11 @@ class ModbusEndpoint final : public Endpoint {
                  std::vector<ModbusUnit> units)
       : loop_(loop), bench_(bench), faults_(faults), uri_(instruments::parse_modbus_uri(link_uri)) {
     for (const ModbusUnit& u : units) {
-      units_.emplace(u.unit, std::make_unique<StageRegisters>(*u.stage));
-      unit_of_[u.stage->config->name] = u.unit;
+      if (u.stage)
+        units_.emplace(u.unit, std::make_unique<StageRegisters>(*u.stage));
+      else
+        units_.emplace(u.unit, make_environment_registers(*u.environment));
+      unit_of_[u.name()] = u.unit;
     }
     int pair[2];
     if (socketpair(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC | SOCK_NONBLOCK, 0, pair) != 0)
@@ -367,7 +371,7 @@ class ModbusEndpoint final : public Endpoint {
       reply(fd, query, MODBUS_EXCEPTION_GATEWAY_TARGET, {});
       return;
     }
-    StageRegisters& regs = *it->second;
+    UnitRegisters& regs = *it->second;
     const double now = bench_.now_s();
     const FaultAction a = faults_.on_request(regs.name(), now);
     if (a.drop) {
@@ -390,7 +394,7 @@ class ModbusEndpoint final : public Endpoint {
   void process(int fd, const std::vector<std::uint8_t>& query, const FaultAction& a) {
     const int header = modbus_get_header_length(ctx_.get());
     const int unit = query[header - 1];
-    StageRegisters& regs = *units_.at(unit);
+    UnitRegisters& regs = *units_.at(unit);
     if (pty_) modbus_set_slave(ctx_.get(), unit);  // a delayed reply may follow another unit's
     const double now = bench_.now_s();
     const std::uint8_t* pdu = query.data() + header;
@@ -398,7 +402,7 @@ class ModbusEndpoint final : public Endpoint {
     int exception = a.exception_code.value_or(0);
     if (!exception) exception = regs.check(pdu, pdu_length);
     if (exception) {
-      spdlog::info("stage {}: exception {} for function {}", regs.name(), exception, pdu[0]);
+      spdlog::info("unit {}: exception {} for function {}", regs.name(), exception, pdu[0]);
       reply(fd, query, exception, a);
       return;
     }
@@ -432,7 +436,7 @@ class ModbusEndpoint final : public Endpoint {
   FaultEngine& faults_;
   instruments::ModbusUri uri_;
   std::unique_ptr<modbus_t, ModbusDeleter> ctx_;
-  std::map<int, std::unique_ptr<StageRegisters>> units_;
+  std::map<int, std::unique_ptr<UnitRegisters>> units_;
   std::map<std::string, int> unit_of_;
   std::optional<TcpClients> tcp_;  // a TCP link's clients
   std::optional<Pty> pty_;

@@ -32,6 +32,11 @@ SimBench::SimBench(const instruments::BenchConfig& config, std::optional<double>
     p.homed_at_start = o.homed_at_start;
     stages_.push_back({&s, StageModel(p, time_)});
   }
+  if (config.environment)
+    environment_.emplace(SimEnvironment{
+        &*config.environment,
+        EnvironmentModel(sim.environment, time_,
+                         seed.value_or(config.simulation ? config.simulation->seed : 1))});
   for (std::size_t i = 0; i < config.meters.size(); ++i) {
     const instruments::MeterConfig& m = config.meters[i];
     Meter34401A::Options o;
@@ -59,6 +64,10 @@ SimBench::SimMeter* SimBench::find_meter(std::string_view name) {
   for (SimMeter& m : meters_)
     if (m.config->name == name) return &m;
   return nullptr;
+}
+
+SimBench::SimEnvironment* SimBench::find_environment(std::string_view name) {
+  return environment_ && environment_->config->name == name ? &*environment_ : nullptr;
 }
 
 double SimBench::sweep_deg(double now_s) const { return stages_.front().model.position_deg(now_s); }

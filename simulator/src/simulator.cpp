@@ -88,15 +88,26 @@ struct Simulator::Impl {
       link.first = s.config->endpoint;
       for (const ModbusUnit& other : link.second)
         if (other.unit == u.unit)
-          throw std::runtime_error("stages " + other.stage->config->name + " and " +
-                                   s.config->name + " share unit " + std::to_string(u.unit) +
+          throw std::runtime_error("stages " + other.name() + " and " + s.config->name +
+                                   " share unit " + std::to_string(u.unit) + " on " +
+                                   instruments::link_key(u));
+      link.second.push_back({u.unit, &s, nullptr});
+    }
+    // The environment sensor may share a line (or a gateway) with the stages, at its own unit.
+    if (SimBench::SimEnvironment* env = bench.environment()) {
+      const instruments::ModbusUri u = instruments::parse_modbus_uri(env->config->endpoint);
+      auto& link = links[instruments::link_key(u)];
+      if (link.first.empty()) link.first = env->config->endpoint;
+      for (const ModbusUnit& other : link.second)
+        if (other.unit == u.unit)
+          throw std::runtime_error("stage " + other.name() + " and environment sensor " +
+                                   env->config->name + " share unit " + std::to_string(u.unit) +
                                    " on " + instruments::link_key(u));
-      link.second.push_back({u.unit, &s});
+      link.second.push_back({u.unit, nullptr, env});
     }
     for (auto& [key, link] : links) {
       endpoints.push_back(make_modbus_endpoint(loop, bench, faults, link.first, link.second));
-      for (const ModbusUnit& u : link.second)
-        endpoint_of[u.stage->config->name] = endpoints.back().get();
+      for (const ModbusUnit& u : link.second) endpoint_of[u.name()] = endpoints.back().get();
     }
     for (auto& m : bench.meters()) {
       endpoints.push_back(make_scpi_endpoint(loop, bench, faults, m));
@@ -114,6 +125,10 @@ struct Simulator::Impl {
       s["endpoint"] = endpoint_of.at(s["name"].get<std::string>())->bound_uri(s["name"]);
     for (auto& m : doc["meters"])
       m["endpoint"] = endpoint_of.at(m["name"].get<std::string>())->bound_uri(m["name"]);
+    if (doc.contains("environment") && doc["environment"].is_object()) {
+      const std::string name = doc["environment"].value("name", std::string("environment"));
+      doc["environment"]["endpoint"] = endpoint_of.at(name)->bound_uri(name);
+    }
     if (control) doc["simulation"]["control"] = control->bound_uri("control");
     // The daemon scales its waits by the time scale the simulator really runs at.
     doc["time_scale"] = bench.time().scale;

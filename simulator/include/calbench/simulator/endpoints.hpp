@@ -1,6 +1,6 @@
 // The simulator's endpoints on the wire: a 34401A on SCPI TCP or a pseudo-terminal, a Modbus
-// link (TCP server for many clients, or RTU on a pseudo-terminal) serving one or more stages by
-// unit id, and the control endpoint. All run on the one EventLoop.
+// link (TCP server for many clients, or RTU on a pseudo-terminal) serving one or more stages and
+// the environment sensor by unit id, and the control endpoint. All run on the one EventLoop.
 #pragma once
 
 #include <memory>
@@ -23,9 +23,14 @@ class Endpoint {
 std::unique_ptr<Endpoint> make_scpi_endpoint(EventLoop& loop, SimBench& bench, FaultEngine& faults,
                                              SimBench::SimMeter& meter);
 
+// A stage or (with stage null) the environment sensor, at its unit id.
 struct ModbusUnit {
   int unit;
-  SimBench::SimStage* stage;
+  SimBench::SimStage* stage = nullptr;
+  SimBench::SimEnvironment* environment = nullptr;
+  const std::string& name() const {
+    return stage ? stage->config->name : environment->config->name;
+  }
 };
 // Every unit must share the link of `link_uri` (instruments::link_key equal).
 std::unique_ptr<Endpoint> make_modbus_endpoint(EventLoop& loop, SimBench& bench,

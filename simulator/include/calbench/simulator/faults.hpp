@@ -8,7 +8,10 @@
 // Kinds: drop (close the connection), delay (delay_s), garbage, truncate, silence (no reply),
 // overload (meters: readings read 9.9E37), exception (stages: Modbus exception `code`,
 // default 4), stall (stages: the motion freezes, never in position), alarm (stages: the drive
-// stops with alarm `code`, default 2). For stall and alarm the stage condition is the stage
+// stops with alarm `code`, default 2), sensor_failure (the environment sensor: its element
+// fails, and its registers report the profile's failure count, or a temperature out of every
+// range, until the fault is cleared; `count` does not apply). The environment sensor takes the
+// link's kinds too (drop, delay, garbage, truncate, silence, exception). For stall and alarm the stage condition is the stage
 // itself and the freeze happens where the motion passes at_deg, or at at_time_s, or at the
 // request that meets after_requests.
 #pragma once
@@ -23,7 +26,18 @@
 
 namespace calbench::simulator {
 
-enum class FaultKind { drop, delay, garbage, truncate, silence, overload, exception, stall, alarm };
+enum class FaultKind {
+  drop,
+  delay,
+  garbage,
+  truncate,
+  silence,
+  overload,
+  exception,
+  stall,
+  alarm,
+  sensor_failure
+};
 
 struct FaultCondition {
   std::optional<std::uint64_t> after_requests;

@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "calbench/instruments/bench_config.hpp"
+#include "calbench/simulator/environment_model.hpp"
 #include "calbench/simulator/meter_34401a.hpp"
 #include "calbench/simulator/physics.hpp"
 #include "calbench/simulator/stage_model.hpp"
@@ -34,6 +35,12 @@ class SimBench {
     std::unique_ptr<Meter34401A> meter;
   };
 
+  // The bench's environment sensor (bench config `environment`) and the room it measures.
+  struct SimEnvironment {
+    const instruments::EnvironmentConfig* config;
+    EnvironmentModel model;
+  };
+
   // `config` must outlive the bench. time_scale and seed override the config's.
   SimBench(const instruments::BenchConfig& config, std::optional<double> time_scale,
            std::optional<std::uint64_t> seed);
@@ -48,6 +55,8 @@ class SimBench {
   std::vector<SimMeter>& meters() { return meters_; }
   SimStage* find_stage(std::string_view name);
   SimMeter* find_meter(std::string_view name);
+  SimEnvironment* environment() { return environment_ ? &*environment_ : nullptr; }
+  SimEnvironment* find_environment(std::string_view name);
 
   double sweep_deg(double now_s) const;
   double index_deg(double now_s) const;
@@ -64,6 +73,7 @@ class SimBench {
   Physics physics_;
   std::vector<SimStage> stages_;
   std::vector<SimMeter> meters_;
+  std::optional<SimEnvironment> environment_;
   RecordedSamples recorded_;
 };
 
