@@ -1,4 +1,5 @@
 #include <CLI/CLI.hpp>
+#include <filesystem>
 #include <fstream>
 #include <iostream>
 #include <memory>
@@ -9,6 +10,8 @@
 #include "calbench/calibration/readings_csv.hpp"
 #include "calbench/calibration/result_json.hpp"
 #include "calbench/jsonio/parse.hpp"
+#include "calbench/records/conditions.hpp"
+#include "calbench/records/journal.hpp"
 #include "commands.hpp"
 #include "engine/budget_inputs.hpp"
 #include "output_file.hpp"
@@ -60,7 +63,14 @@ int run_calibrate(const CalibrateOptions& options) {
     position_count = positions.size();
     CalibrationOptions calibration_options;
     if (run_json) {
-      calibration_options = daemon::calibration_options_for_run(*run_json, options.run_json);
+      // The run's measured conditions, from the journal beside its run.json (as the daemon
+      // computed its calibration with them).
+      const std::filesystem::path journal =
+          std::filesystem::path(options.run_json).parent_path() / "journal.jsonl";
+      const std::optional<records::ConditionsSummary> measured =
+          std::filesystem::exists(journal) ? records::run_conditions(journal) : std::nullopt;
+      calibration_options =
+          daemon::calibration_options_for_run(*run_json, measured, options.run_json);
       daemon::resolve_autorange(calibration_options.type_b, positions);
     }
     calibration_options.tumble.harmonics = options.harmonics;
@@ -72,6 +82,9 @@ int run_calibrate(const CalibrateOptions& options) {
     std::cerr << "calbench calibrate: " << options.file << ": " << e.what() << "\n";
     return exit_bad_input;
   } catch (const daemon::RunJsonError& e) {  // names the --run file and the pointer
+    std::cerr << "calbench calibrate: " << e.what() << "\n";
+    return exit_bad_input;
+  } catch (const records::JournalError& e) {  // the journal beside --run, naming its line
     std::cerr << "calbench calibrate: " << e.what() << "\n";
     return exit_bad_input;
   }

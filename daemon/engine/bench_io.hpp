@@ -31,9 +31,15 @@ struct ChannelReading {
   bool reference = false;  // the single-sensor reference of `channel` (journaled as ref_x..)
 };
 
+// What the bench's environment sensor read.
+struct RoomConditions {
+  double temperature_degc = 0;
+  std::optional<double> relative_humidity_pct;  // nullopt: a temperature-only transmitter
+};
+
 struct InstrumentStatus {
   std::string name;
-  std::string kind;  // "stage" or "meter"
+  std::string kind;  // "stage", "meter" or "environment"
   std::string endpoint;
   std::string identity;
   bool connected = false;
@@ -152,6 +158,13 @@ class BenchIo {
   virtual void stop_all() noexcept = 0;
   virtual void request_abort() = 0;  // any thread: a running move stops at once
   virtual void clear_abort() = 0;
+  // The environment sensor (the bench config's `environment`): reads the temperature and the
+  // humidity now. A BenchFault names the sensor and its registers: a timeout or a lost link is
+  // retryable (recover(name) reconnects), a failed sensor element or a value out of the
+  // transmitter's range is not. This default: a bench without one (BenchFault, not retryable).
+  virtual RoomConditions read_environment() {
+    throw BenchFault("the bench has no environment sensor", "environment", "read", false);
+  }
   virtual std::vector<InstrumentStatus> status() const = 0;  // any thread
   // Only while no campaign runs (it does nothing while another call is under way): connects
   // every instrument, reads *IDN? of each meter and the position and alarm of each stage,

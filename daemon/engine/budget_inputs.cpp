@@ -1,6 +1,7 @@
 #include "budget_inputs.hpp"
 
 #include <cmath>
+#include <cstdio>
 #include <optional>
 #include <string>
 #include <utility>
@@ -95,6 +96,56 @@ calibration::CalibrationOptions calibration_options_for_run(const nlohmann::json
     throw RunJsonError(file, e.pointer(), reason);
   }
   return calibration_options_for_run(info, file);
+}
+
+void apply_measured_conditions(calibration::TypeBInputs& t, const MeasuredConditions& measured) {
+  if (!measured.so_far || measured.so_far->count == 0) return;
+  const records::ConditionsSummary& c = *measured.so_far;
+  const double accuracy_degc =
+      measured.sensor ? measured.sensor->profile.temperature_accuracy_degc : 0.0;
+  const double resolution_degc = measured.sensor ? measured.sensor->profile.temperature.scale : 0.0;
+  const double spread_degc = c.temperature_max_degc - c.temperature_min_degc;
+  t.temperature_c = c.temperature_mean_degc();
+  t.temperature_u_c = std::sqrt(accuracy_degc * accuracy_degc / 3.0 +
+                                resolution_degc * resolution_degc / 12.0 +
+                                spread_degc * spread_degc / 12.0);
+  char text[160];
+  std::snprintf(text, sizeof text, "%zu readings, %.2f..%.2f deg C", c.count,
+                c.temperature_min_degc, c.temperature_max_degc);
+  std::string source = "measured by " + c.instrument + " (" + text + "); u from ";
+  if (measured.sensor && accuracy_degc > 0) {
+    std::snprintf(text, sizeof text, "its accuracy +/-%.3g deg C", accuracy_degc);
+    source += text + (" (" + measured.sensor->profile.accuracy_source + "), ");
+  } else {
+    source += "no stated accuracy, ";
+  }
+  t.temperature_source = source + "its resolution and the spread over the run";
+}
+
+calibration::CalibrationOptions calibration_options_for_run(
+    const records::RunInfo& run, const std::optional<records::ConditionsSummary>& measured,
+    std::string_view file) {
+  calibration::CalibrationOptions options = calibration_options_for_run(run, file);
+  if (!measured) return options;
+  MeasuredConditions m{std::nullopt, measured};
+  if (run.bench && run.bench->is_object()) {
+    try {
+      m.sensor = instruments::parse_bench_config(run.bench->dump(), "run.json#/bench").environment;
+    } catch (const std::exception&) {
+      // As above: the budget goes on without the sensor's stated accuracy.
+    }
+  }
+  apply_measured_conditions(options.type_b, m);
+  return options;
+}
+
+calibration::CalibrationOptions calibration_options_for_run(
+    const nlohmann::json& run, const std::optional<records::ConditionsSummary>& measured,
+    std::string_view file) {
+  calibration::CalibrationOptions options = calibration_options_for_run(run, file);
+  if (!measured) return options;
+  // The json overload has checked the document; its RunInfo gives the bench.
+  return calibration_options_for_run(records::run_info_from_json(run), measured, file);
 }
 
 double autorange_v(double max_abs_v) {

@@ -12,6 +12,7 @@
 
 #include "calbench/calibration/calibrate.hpp"
 #include "calbench/instruments/bench_config.hpp"
+#include "calbench/records/records.hpp"
 #include "calbench/records/run_info.hpp"
 #include "calbench/sequences/sequence.hpp"
 
@@ -45,6 +46,27 @@ calibration::CalibrationOptions calibration_options_for_run(const records::RunIn
 // object, any known key of another type) throws RunJsonError naming `file` and the pointer.
 calibration::CalibrationOptions calibration_options_for_run(const nlohmann::json& run,
                                                             std::string_view file = "run.json");
+
+// The run's measured conditions (the environment sensor's conditions records) and the sensor
+// that read them: where a temperature enters the budget, the measured one replaces the declared
+// `uncertainty_inputs.temperature.value_c` (the sensor's coefficients stay the declared ones).
+struct MeasuredConditions {
+  std::optional<instruments::EnvironmentConfig> sensor;  // the bench config's `environment`
+  std::optional<records::ConditionsSummary> so_far;      // nullopt: nothing measured (yet)
+};
+// The temperature: the mean of the readings; its standard uncertainty combines the
+// transmitter's accuracy (+/- a, rectangular: a / sqrt 3), its resolution (one count,
+// rectangular) and the spread over the run (max - min, rectangular: / sqrt 12). Nothing
+// changes without a reading.
+void apply_measured_conditions(calibration::TypeBInputs& inputs, const MeasuredConditions& measured);
+// calibration_options_for_run with the run's measured conditions applied (the sensor from the
+// run's bench config).
+calibration::CalibrationOptions calibration_options_for_run(
+    const records::RunInfo& run, const std::optional<records::ConditionsSummary>& measured,
+    std::string_view file = "run.json");
+calibration::CalibrationOptions calibration_options_for_run(
+    const nlohmann::json& run, const std::optional<records::ConditionsSummary>& measured,
+    std::string_view file = "run.json");
 
 // The range a 34401A autoranges to for |reading| up to max_abs_v: the smallest of 0.1, 1, 10,
 // 100, 1000 V that holds it with the 20 % overrange.

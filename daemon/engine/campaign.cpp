@@ -223,6 +223,7 @@ records::Reading Campaign::reading_of(const PlannedPosition& p,
 
 void Campaign::measure_position(const PlannedPosition& p) {
   beat();
+  record_conditions(p, true);
   move_stages(p.stage_deg, &p);
   set_state(RunState::measuring);
   recorder_->bench_busy();  // a position without a move: the meters integrate next
@@ -245,6 +246,14 @@ void Campaign::measure_position(const PlannedPosition& p) {
   record.time_s = unix_now_s() - run_start_unix_s_;
   // On disk before the next reading is journaled and before anything reports it; its fdatasync
   // runs while the next move is commanded (RunRecorder).
+  // A sweep's last conditions go first, so that its calibration (queued by the reading) has
+  // them; a reading the meters made is journaled whatever the sensor does.
+  try {
+    record_conditions(p, false);
+  } catch (...) {
+    journal(std::move(record));
+    throw;
+  }
   journal(std::move(record));
   ++measured_this_session_;
   const std::size_t done = recorder_->measured_count();

@@ -80,6 +80,11 @@ class Campaign {
   records::Reading reading_of(const PlannedPosition& position,
                               std::vector<ChannelReading> readings);
   void await_operator(const PlannedAction& action);
+  // The environment sensor's conditions record (campaign_environment.cpp): read at the start
+  // and the end of every sweep and every read_every_positions positions, journaled; a bench
+  // without a sensor reads nothing. `before`: the position is about to be measured (else the
+  // meters have measured it and its reading is journaled next).
+  void record_conditions(const PlannedPosition& position, bool before);
   void move_stages(const StageTargets& targets, const PlannedPosition* position);
   // The stages of `targets` that must move (not already at the very target commanded).
   StageTargets moves_needed(const StageTargets& targets) const;

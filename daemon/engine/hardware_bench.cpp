@@ -7,6 +7,7 @@
 #include "bench_io.hpp"
 #include "calbench/instruments/bench_config.hpp"
 #include "calbench/instruments/durations.hpp"
+#include "calbench/instruments/environment_sensor.hpp"
 #include "calbench/instruments/errors.hpp"
 #include "calbench/instruments/meter_34401a.hpp"
 #include "calbench/instruments/modbus_stage.hpp"
@@ -93,9 +94,20 @@ class HardwareBench final : public BenchIo {
         status_.back().last_error = slot.broken;
       }
     }
+    if (bench.environment) add_environment(*bench.environment);
   }
 
   ~HardwareBench() override { close(); }
+
+  RoomConditions read_environment() override {
+    std::lock_guard io(io_mutex_);
+    EnvironmentSensor& sensor = environment_of();
+    const EnvironmentReading r = guarded(sensor.name(), sensor.read_command(), [&] {
+      return sensor.read();
+    });
+    set_status(sensor.name(), [&](InstrumentStatus& s) { s.identity = sensor.describe(); });
+    return {r.temperature_degc, r.relative_humidity_pct};
+  }
 
   void open() override {
     std::lock_guard io(io_mutex_);
@@ -116,6 +128,10 @@ class HardwareBench final : public BenchIo {
       ids.emplace_back(slot.config.name, slot.meter ? slot.meter->identity() : slot.broken);
     for (const auto& [name, slot] : stages_)
       ids.emplace_back(name, slot.stage ? slot.stage->describe() : slot.broken);
+    if (environment_)
+      ids.emplace_back(environment_->config.name,
+                       environment_->sensor ? environment_->sensor->describe()
+                                            : environment_->broken);
     return ids;
   }
 
@@ -272,6 +288,12 @@ class HardwareBench final : public BenchIo {
       if (slot.wanted) ready_meter(slot);
       return;
     }
+    if (environment_ && environment_->config.name == instrument) {
+      EnvironmentSensor& sensor = environment_of();
+      sensor.close();  // the next request connects again
+      guarded(instrument, sensor.read_command(), [&] { (void)sensor.read(); });
+      return;
+    }
     const auto it = stages_.find(instrument);
     if (it == stages_.end())
       throw BenchFault("no instrument \"" + instrument + "\" on the bench", instrument, "connect",
@@ -350,8 +372,10 @@ class HardwareBench final : public BenchIo {
         });
       }
     }
+    probe_environment();
     for (auto& [name, slot] : stages_)
       if (slot.stage) slot.stage->link()->close();
+    if (environment_ && environment_->sensor) environment_->sensor->close();
   }
 
   void close() noexcept override {
@@ -359,6 +383,7 @@ class HardwareBench final : public BenchIo {
       if (slot.meter) slot.meter->close();
     for (auto& [name, slot] : stages_)
       if (slot.stage) slot.stage->link()->close();
+    if (environment_ && environment_->sensor) environment_->sensor->close();
   }
 
  private:
@@ -430,6 +455,56 @@ class HardwareBench final : public BenchIo {
         }
       }
       throw;
+    }
+  }
+
+  struct EnvironmentSlot {
+    EnvironmentConfig config;
+    std::unique_ptr<EnvironmentSensor> sensor;
+    std::string broken;  // why there is no driver
+  };
+
+  void add_environment(const EnvironmentConfig& e) {
+    environment_.emplace();
+    environment_->config = e;
+    status_.push_back({e.name, "environment", e.endpoint, "", false, std::nullopt, "", ""});
+    try {
+      ModbusLinkOptions o;
+      o.response_timeout =
+          timeout_from_seconds(e.response_timeout_s, "environment response_timeout_s");
+      const ModbusUri uri = parse_modbus_uri(e.endpoint);
+      environment_->sensor =
+          std::make_unique<EnvironmentSensor>(e.name, uri, e.profile, links_.get(uri, o));
+      if (log_) environment_->sensor->link()->set_wire_log(log_);
+    } catch (const std::exception& ex) {
+      environment_->broken = "environment sensor " + e.name + " cannot be driven: " + ex.what();
+      status_.back().last_error = environment_->broken;
+    }
+  }
+
+  EnvironmentSensor& environment_of() {
+    if (!environment_)
+      throw BenchFault("the bench has no environment sensor", "environment", "read", false);
+    if (!environment_->sensor)
+      throw BenchFault(environment_->broken, environment_->config.name, "connect", false);
+    return *environment_->sensor;
+  }
+
+  void probe_environment() {
+    if (!environment_ || !environment_->sensor) return;
+    EnvironmentSensor& sensor = *environment_->sensor;
+    try {
+      (void)sensor.read();
+      set_status(sensor.name(), [&](InstrumentStatus& s) {
+        s.identity = sensor.describe();
+        s.connected = true;
+        s.last_error.clear();
+      });
+    } catch (const std::exception& e) {
+      set_status(sensor.name(), [&](InstrumentStatus& s) {
+        s.connected = false;
+        s.last_error = e.what();
+      });
     }
   }
 
@@ -540,6 +615,7 @@ class HardwareBench final : public BenchIo {
   ModbusLinkPool links_;
   std::map<std::string, StageSlot> stages_;
   std::map<std::pair<calibration::Axis, bool>, MeterSlot> meters_;  // (channel, reference)
+  std::optional<EnvironmentSlot> environment_;
   std::mutex io_mutex_;  // the engine's calls against probe()
   mutable std::mutex status_mutex_;
   std::vector<InstrumentStatus> status_;

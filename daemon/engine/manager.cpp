@@ -344,11 +344,12 @@ std::optional<std::string> Manager::run_file(const std::string& id, const std::s
     // damaged run has none.
     if (!running(id) && summaries_.summary(id).contains("damaged")) return std::nullopt;
     try {
-      const json run = records::to_json(records::read_run_info(dir / "run.json"));
+      const records::RunInfo info = records::read_run_info(dir / "run.json");
+      const json run = records::to_json(info);
       JournalDerived derived = derive_from_journal(
           dir / "journal.jsonl", DeriveOptions{.readings_csv = false, .calibration = false});
-      const auto calibration =
-          calibrate_rows(derived.calibration_rows, calibration_options_for_run(run));
+      const auto calibration = calibrate_rows(
+          derived.calibration_rows, calibration_options_for_run(info, derived.summary.conditions));
       derived.calibration_rows = {};
       const TextSource csv = readings_csv_source(dir / "journal.jsonl", derived);
       std::ostringstream page;

@@ -221,10 +221,8 @@ void write_conditions(std::ostream& h, const ReportRun& run, const ReportData& d
     << "</td></tr>"
     << "<tr><th>autozero</th><td class='l'>" << escape(c.autozero)
     << "</td></tr><tr><th>trigger delay</th><td class='l'>" << escape(c.trigger_delay_s)
-    << "</td></tr>"
-    << "<tr><th>temperature</th><td class='l'>"
-    << (run.temperature_c ? escape(*run.temperature_c) + " &deg;C" : std::string("not recorded"))
     << "</td></tr>";
+  write_environment_rows(h, run, data);
   h << "<tr><th>uncertainty inputs</th><td class='l'>"
     << (run.uncertainty_inputs ? "declared in the bench config (uncertainty_inputs): " +
                                      escape(*run.uncertainty_inputs)

@@ -24,6 +24,8 @@ struct ReportData {
   std::vector<records::Reading> dwell_readings;
   std::map<std::string, SweptSums> swept;  // by channel key: u_x.., ref_x..
   bool any_sweep = false;
+  // The environment sensor's readings (report_conditions.cpp); nullopt: none were journaled.
+  std::optional<records::ConditionsSummary> conditions;
 };
 ReportData report_data(JournalDerived&& derived);
 

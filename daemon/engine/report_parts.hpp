@@ -60,6 +60,13 @@ struct ReportRun {
 // Throws RunJsonError naming the pointer of a member of another type than run.json holds.
 ReportRun report_run(const nlohmann::json& run);
 
+// ---- Conditions (report_conditions.cpp) --------------------------------------------------
+
+// The temperature and humidity rows of the measurement conditions: as the environment sensor
+// measured them (mean, min and max, how many readings), else the temperature the sequence
+// declares, else "not recorded".
+void write_environment_rows(std::ostream& h, const ReportRun& run, const ReportData& data);
+
 // ---- Figures (report_figures.cpp) --------------------------------------------------------
 
 struct Series {

@@ -231,7 +231,7 @@ std::optional<double> SweptSums::slope() const {
 
 ReportData report_data(JournalDerived&& derived) {
   return {std::move(derived.bench), std::move(derived.dwell_readings), std::move(derived.swept),
-          derived.any_sweep};
+          derived.any_sweep, std::move(derived.summary.conditions)};
 }
 
 }  // namespace calbench::daemon

@@ -47,7 +47,9 @@ RunRecording record_run(const std::string& id, const std::filesystem::path& dir,
   recorder.add(std::make_unique<SweepCalibrator>(recorder, std::move(sweeps), plan.positions.size(),
                                                  calibration_options_for(bench, sequence.meter),
                                                  derived.calibration_rows,
-                                                 derived.summary.measured));
+                                                 derived.summary.measured,
+                                                 MeasuredConditions{bench.environment,
+                                                                    derived.summary.conditions}));
   derived.calibration_rows = {};
   // The live status, which the recorder shares with the status answers: before the event
   // stream, so that a client told of a state (or of the run's end) finds it in the status.

@@ -38,14 +38,17 @@ RunCalibration calibrate_rows(std::span<const calibration::PackedReading> rows,
 SweepCalibrator::SweepCalibrator(RunRecorder& recorder, std::vector<PlannedSweep> sweeps,
                                  std::size_t planned, calibration::CalibrationOptions options,
                                  const std::vector<calibration::Reading>& rows,
-                                 std::vector<bool> measured)
+                                 std::vector<bool> measured, MeasuredConditions conditions)
     : recorder_(recorder),
       sweeps_(std::move(sweeps)),
       planned_(planned),
       options_(std::move(options)),
+      conditions_(std::move(conditions)),
+      options_now_(options_),
       rows_(std::make_shared<std::vector<calibration::PackedReading>>()),
       measured_(std::move(measured)) {
   measured_count_ = std::size_t(std::count(measured_.begin(), measured_.end(), true));
+  apply_measured_conditions(options_now_.type_b, conditions_);
   rows_->reserve(std::max(planned_, rows.size()));
   for (const calibration::Reading& row : rows) rows_->emplace_back(row);
   thread_ = start_sink_thread("calbench-calib", [this] { calibrate_sweeps(); });
@@ -76,6 +79,13 @@ void SweepCalibrator::add_row(const records::Reading& reading) {
 }
 
 void SweepCalibrator::record(const JournaledRecord& journaled) {
+  if (const auto* c = journaled.get<records::Conditions>()) {
+    if (!conditions_.so_far) conditions_.so_far.emplace();
+    conditions_.so_far->add(*c);
+    options_now_ = options_;
+    apply_measured_conditions(options_now_.type_b, conditions_);
+    return;
+  }
   const auto* reading = journaled.get<records::Reading>();
   if (!reading) return;
   add_row(*reading);
@@ -83,7 +93,7 @@ void SweepCalibrator::record(const JournaledRecord& journaled) {
   for (const PlannedSweep& sweep : sweeps_) {
     if (sweep.last_position != reading->position) continue;
     std::lock_guard lock(mutex_);
-    jobs_.push_back(Job{sweep, rows_, rows_->size(), measured_count_});
+    jobs_.push_back(Job{sweep, rows_, rows_->size(), measured_count_, options_now_});
     asked = true;
   }
   if (asked) queued_.notify_one();
@@ -100,7 +110,7 @@ void SweepCalibrator::end(RunEnding& ending) {
       return;
     }
   }
-  ending.calibration = calibrate_rows(std::span(rows_->data(), rows_->size()), options_,
+  ending.calibration = calibrate_rows(std::span(rows_->data(), rows_->size()), options_now_,
                                       measured_count_, planned_, nullptr);
   ending.computed_at_end = bool(ending.calibration);
 }
@@ -128,7 +138,7 @@ void SweepCalibrator::calibrate_sweeps() {
     if (run_waits_for_it) in_background(false);
     std::string why;
     RunCalibration calibration = calibrate_rows(std::span(job.rows->data(), job.row_count),
-                                                options_, job.measured, planned_, &why);
+                                                job.options, job.measured, planned_, &why);
     job.rows.reset();  // the result is what is kept, not its input
     // Journaled at the usual priority: the recorder's lock must not wait for an idle core.
     in_background(false);

@@ -17,6 +17,7 @@
 
 #include "calbench/calibration/calibrate.hpp"
 #include "calbench/calibration/types.hpp"
+#include "engine/budget_inputs.hpp"
 #include "run_sink.hpp"
 
 namespace calbench::daemon {
@@ -41,7 +42,8 @@ class SweepCalibrator : public RunSink {
   // positions measured); `planned`: the positions of the plan.
   SweepCalibrator(RunRecorder& recorder, std::vector<PlannedSweep> sweeps, std::size_t planned,
                   calibration::CalibrationOptions options,
-                  const std::vector<calibration::Reading>& rows, std::vector<bool> measured);
+                  const std::vector<calibration::Reading>& rows, std::vector<bool> measured,
+                  MeasuredConditions conditions = {});
   ~SweepCalibrator() override;  // finishes the calibration under way, drops the rest
   SweepCalibrator(const SweepCalibrator&) = delete;
   SweepCalibrator& operator=(const SweepCalibrator&) = delete;
@@ -58,6 +60,7 @@ class SweepCalibrator : public RunSink {
     // only appended to, so a calibration under way reads its rows while new ones come.
     std::shared_ptr<const std::vector<calibration::PackedReading>> rows;
     std::size_t row_count = 0, measured = 0;
+    calibration::CalibrationOptions options;  // with the conditions measured until then
   };
   void add_row(const records::Reading& reading);
   void calibrate_sweeps();
@@ -66,6 +69,10 @@ class SweepCalibrator : public RunSink {
   const std::vector<PlannedSweep> sweeps_;
   const std::size_t planned_;
   const calibration::CalibrationOptions options_;
+  // The environment sensor's readings so far: every calibration from now on uses them
+  // (budget_inputs.hpp, apply_measured_conditions).
+  MeasuredConditions conditions_;
+  calibration::CalibrationOptions options_now_;
   // Read and appended by the recording thread only; the jobs share it.
   std::shared_ptr<std::vector<calibration::PackedReading>> rows_;
   std::vector<bool> measured_;

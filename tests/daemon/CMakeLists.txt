@@ -3,7 +3,7 @@ add_executable(test_engine test_plan.cpp test_plan_motion.cpp test_campaign_toge
                test_campaign_io_errors.cpp test_tumble_convention.cpp test_report_marks.cpp
                test_records.cpp test_campaign_heartbeat.cpp
                test_budget_inputs.cpp test_report_noise.cpp test_run_files_stream.cpp
-               test_readings_csv_sink.cpp test_run_recorder.cpp)
+               test_readings_csv_sink.cpp test_run_recorder.cpp test_conditions.cpp)
 target_link_libraries(test_engine PRIVATE calbench_engine GTest::gtest_main calbench_warnings)
 target_compile_definitions(test_engine PRIVATE CALBENCH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 gtest_discover_tests(test_engine)

@@ -17,6 +17,15 @@ if(TARGET calbench-sim AND TARGET calbenchd)
   add_dependencies(test_webhook calbench-sim calbenchd)
   gtest_discover_tests(test_webhook DISCOVERY_TIMEOUT 30 PROPERTIES TIMEOUT 120)
 
+  # The environment sensor end to end: conditions journaled, in the report and the budget.
+  add_executable(test_environment test_environment.cpp bench_processes.cpp)
+  target_link_libraries(test_environment PRIVATE calbench_client calbench_records
+                        nlohmann_json::nlohmann_json GTest::gtest_main calbench_warnings)
+  target_compile_definitions(test_environment PRIVATE CALBENCH_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+                             CALBENCH_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
+  add_dependencies(test_environment calbench-sim calbenchd)
+  gtest_discover_tests(test_environment DISCOVERY_TIMEOUT 30 PROPERTIES TIMEOUT 120)
+
   # What calbenchd leaves on the disk (wire.log, run files' modes and secrets) and the probe.
   add_executable(test_daemon_files test_daemon_files.cpp bench_processes.cpp)
   target_link_libraries(test_daemon_files PRIVATE calbench_client nlohmann_json::nlohmann_json

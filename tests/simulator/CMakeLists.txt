@@ -3,7 +3,8 @@
 add_executable(test_simulator_unit
   test_kinematics.cpp test_bench_config.cpp test_stage_model.cpp test_meter_34401a.cpp
   test_meter_34401a_table.cpp
-  test_physics_calibration.cpp test_multisensor_noise.cpp test_event_loop.cpp)
+  test_physics_calibration.cpp test_multisensor_noise.cpp test_event_loop.cpp
+  test_environment_model.cpp)
 target_link_libraries(test_simulator_unit PRIVATE calbench_sim calbench_calibration_io
                       GTest::gtest_main calbench_warnings)
 target_compile_definitions(test_simulator_unit PRIVATE

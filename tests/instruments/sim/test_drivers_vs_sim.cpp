@@ -15,6 +15,7 @@
 
 #include "../child_process.hpp"
 #include "calbench/instruments/bench_config.hpp"
+#include "calbench/instruments/environment_sensor.hpp"
 #include "calbench/instruments/errors.hpp"
 #include "calbench/instruments/meter_34401a.hpp"
 #include "calbench/instruments/modbus_stage.hpp"
@@ -220,4 +221,39 @@ TEST_F(DriversVsSimLeadshine, TheSimulatorServesTheLeadshineMap) {
   EXPECT_EQ(rpm[0], std::llround(speed_counts * 60.0 / 10000.0));
   index->reset_alarm();  // 0x1111 into 0x1801: served, not an exception
   EXPECT_EQ(index->read_state().alarm_code, 0);
+}
+
+namespace {
+
+// An XY-MD02 on an RTU line of its own (a pseudo-terminal at its factory 9600 8N1), as the
+// simulator serves it from its profile.
+class DriversVsSimEnvironment : public DriversVsSim {
+ protected:
+  void customize(nlohmann::json& config) override {
+    config["environment"] = {
+        {"name", "room"},
+        {"endpoint", "modbus-rtu:///dev/ptmx?baud=9600&data=8&parity=none&stop=1&unit=1"},
+        {"profile", "xy-md02"}};
+  }
+};
+
+}  // namespace
+
+TEST_F(DriversVsSimEnvironment, TheTransmitterReadsTheSimulatedRoomOverRtu) {
+  ASSERT_TRUE(bench_.environment);
+  const ci::ModbusUri uri = ci::parse_modbus_uri(bench_.environment->endpoint);
+  ASSERT_TRUE(uri.is_rtu());
+  ci::EnvironmentSensor sensor("room", uri, bench_.environment->profile, pool_.get(uri));
+  const ci::EnvironmentReading first = sensor.read();
+  // The room's defaults (config/README.md): 22.8 degC and 45 %RH, a slow drift and wander.
+  EXPECT_NEAR(first.temperature_degc, 22.8, 0.5);
+  ASSERT_TRUE(first.relative_humidity_pct);
+  EXPECT_NEAR(*first.relative_humidity_pct, 45.0, 2.0);
+  // Tenths, as the register holds them.
+  EXPECT_NEAR(first.temperature_degc * 10, std::round(first.temperature_degc * 10), 1e-6);
+  const ci::EnvironmentReading second = sensor.read();
+  EXPECT_NEAR(second.temperature_degc, first.temperature_degc, 0.3);
+  // A holding-register map on an input-register transmitter: exception 2, not a value.
+  ci::EnvironmentSensor wrong("room", uri, ci::novus_rht485_profile(), pool_.get(uri));
+  EXPECT_THROW((void)wrong.read(), ci::ModbusExceptionError);
 }
