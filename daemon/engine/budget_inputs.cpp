@@ -106,9 +106,9 @@ void apply_measured_conditions(calibration::TypeBInputs& t, const MeasuredCondit
   const double resolution_degc = measured.sensor ? measured.sensor->profile.temperature.scale : 0.0;
   const double spread_degc = c.temperature_max_degc - c.temperature_min_degc;
   t.temperature_c = c.temperature_mean_degc();
-  t.temperature_u_c = std::sqrt(accuracy_degc * accuracy_degc / 3.0 +
-                                resolution_degc * resolution_degc / 12.0 +
-                                spread_degc * spread_degc / 12.0);
+  t.temperature_u_c =
+      std::sqrt(accuracy_degc * accuracy_degc / 3.0 + resolution_degc * resolution_degc / 12.0 +
+                spread_degc * spread_degc / 12.0);
   char text[160];
   std::snprintf(text, sizeof text, "%zu readings, %.2f..%.2f deg C", c.count,
                 c.temperature_min_degc, c.temperature_max_degc);

@@ -58,7 +58,8 @@ struct MeasuredConditions {
 // transmitter's accuracy (+/- a, rectangular: a / sqrt 3), its resolution (one count,
 // rectangular) and the spread over the run (max - min, rectangular: / sqrt 12). Nothing
 // changes without a reading.
-void apply_measured_conditions(calibration::TypeBInputs& inputs, const MeasuredConditions& measured);
+void apply_measured_conditions(calibration::TypeBInputs& inputs,
+                               const MeasuredConditions& measured);
 // calibration_options_for_run with the run's measured conditions applied (the sensor from the
 // run's bench config).
 calibration::CalibrationOptions calibration_options_for_run(

@@ -36,9 +36,9 @@ void Campaign::record_conditions(const PlannedPosition& p, bool before) {
   c.when = when;
   c.step = p.step;
   c.position = p.index;
-  c.time_s = std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch())
-                 .count() -
-             run_start_unix_s_;
+  c.time_s =
+      std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count() -
+      run_start_unix_s_;
   journal(std::move(c));
 }
 

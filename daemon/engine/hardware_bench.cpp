@@ -102,9 +102,8 @@ class HardwareBench final : public BenchIo {
   RoomConditions read_environment() override {
     std::lock_guard io(io_mutex_);
     EnvironmentSensor& sensor = environment_of();
-    const EnvironmentReading r = guarded(sensor.name(), sensor.read_command(), [&] {
-      return sensor.read();
-    });
+    const EnvironmentReading r =
+        guarded(sensor.name(), sensor.read_command(), [&] { return sensor.read(); });
     set_status(sensor.name(), [&](InstrumentStatus& s) { s.identity = sensor.describe(); });
     return {r.temperature_degc, r.relative_humidity_pct};
   }
@@ -129,9 +128,9 @@ class HardwareBench final : public BenchIo {
     for (const auto& [name, slot] : stages_)
       ids.emplace_back(name, slot.stage ? slot.stage->describe() : slot.broken);
     if (environment_)
-      ids.emplace_back(environment_->config.name,
-                       environment_->sensor ? environment_->sensor->describe()
-                                            : environment_->broken);
+      ids.emplace_back(environment_->config.name, environment_->sensor
+                                                      ? environment_->sensor->describe()
+                                                      : environment_->broken);
     return ids;
   }
 

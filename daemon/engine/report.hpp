@@ -25,7 +25,7 @@ struct ReportData {
   std::map<std::string, SweptSums> swept;  // by channel key: u_x.., ref_x..
   bool any_sweep = false;
   // The environment sensor's readings (report_conditions.cpp); nullopt: none were journaled.
-  std::optional<records::ConditionsSummary> conditions;
+  std::optional<records::ConditionsSummary> conditions = std::nullopt;
 };
 ReportData report_data(JournalDerived&& derived);
 

@@ -44,12 +44,10 @@ RunRecording record_run(const std::string& id, const std::filesystem::path& dir,
   recording.recorder = std::make_unique<RunRecorder>(journal, derived.summary);
   RunRecorder& recorder = *recording.recorder;
   // First: its end() journals the last sweeps, which every sink after it sees.
-  recorder.add(std::make_unique<SweepCalibrator>(recorder, std::move(sweeps), plan.positions.size(),
-                                                 calibration_options_for(bench, sequence.meter),
-                                                 derived.calibration_rows,
-                                                 derived.summary.measured,
-                                                 MeasuredConditions{bench.environment,
-                                                                    derived.summary.conditions}));
+  recorder.add(std::make_unique<SweepCalibrator>(
+      recorder, std::move(sweeps), plan.positions.size(),
+      calibration_options_for(bench, sequence.meter), derived.calibration_rows,
+      derived.summary.measured, MeasuredConditions{bench.environment, derived.summary.conditions}));
   derived.calibration_rows = {};
   // The live status, which the recorder shares with the status answers: before the event
   // stream, so that a client told of a state (or of the run's end) finds it in the status.

@@ -703,8 +703,8 @@ BenchConfig parse_bench_config(std::string_view json_text, std::string_view sour
         in.fail(e.pointer, e.reason);
       }
       if (names.contains(cfg.environment->name))
-        in.fail("/environment/name", "\"" + cfg.environment->name +
-                                         "\" is used twice (instrument names are unique)");
+        in.fail("/environment/name",
+                "\"" + cfg.environment->name + "\" is used twice (instrument names are unique)");
     });
   if (!problems.empty()) throw BenchConfigError(std::string(source), std::move(problems));
 

@@ -195,7 +195,9 @@ const EnvironmentProfile& novus_rht485_profile() {
   return p;
 }
 
-std::vector<std::string> builtin_environment_profile_names() { return {"xy-md02", "novus-rht-485"}; }
+std::vector<std::string> builtin_environment_profile_names() {
+  return {"xy-md02", "novus-rht-485"};
+}
 
 EnvironmentProfile builtin_environment_profile(std::string_view name) {
   if (name == "xy-md02") return xy_md02_profile();
@@ -286,8 +288,8 @@ EnvironmentSensor::EnvironmentSensor(std::string name, const ModbusUri& uri,
 std::string EnvironmentSensor::read_command() const {
   std::string command;
   for (const EnvironmentRead& r : environment_reads(profile_)) {
-    command += std::string(command.empty() ? "" : ", ") + "read " +
-               std::string(name_of(r.table)) + " " + hex(r.address);
+    command += std::string(command.empty() ? "" : ", ") + "read " + std::string(name_of(r.table)) +
+               " " + hex(r.address);
     if (r.count > 1) command += "-" + hex(r.address + r.count - 1u);
   }
   return command + (profile_.humidity ? " (temperature, humidity)" : " (temperature)");
@@ -299,8 +301,8 @@ std::string EnvironmentSensor::describe() const {
 }
 
 EnvironmentReading EnvironmentSensor::read() {
-  const std::string what = "environment sensor '" + name_ + "' (unit " +
-                           std::to_string(uri_.unit) + "): " + read_command();
+  const std::string what = "environment sensor '" + name_ + "' (unit " + std::to_string(uri_.unit) +
+                           "): " + read_command();
   // Every register read, by table and address.
   std::map<std::pair<RegisterTable, std::uint16_t>, std::uint16_t> words;
   for (const EnvironmentRead& r : environment_reads(profile_)) {
@@ -315,8 +317,8 @@ EnvironmentReading EnvironmentSensor::read() {
     const std::uint16_t word = words.at({reg.table, reg.address});
     const std::int32_t count = reg.is_signed ? static_cast<std::int16_t>(word) : word;
     if (profile_.failure_count && count == *profile_.failure_count)
-      throw EnvironmentSensorError(what + ": the transmitter reports a failed sensor (" +
-                                       quantity + " register " + hex(reg.address) + " holds " +
+      throw EnvironmentSensorError(what + ": the transmitter reports a failed sensor (" + quantity +
+                                       " register " + hex(reg.address) + " holds " +
                                        std::to_string(count) + ", the profile's failure count)",
                                    read_command());
     return decode_scaled(reg, word);
@@ -325,13 +327,12 @@ EnvironmentReading EnvironmentSensor::read() {
   reading.temperature_degc = value(profile_.temperature, "temperature");
   if (!(reading.temperature_degc >= profile_.min_temperature_degc &&
         reading.temperature_degc <= profile_.max_temperature_degc))
-    throw EnvironmentSensorError(
-        what + ": temperature " + number_text(reading.temperature_degc) +
-            " degC is outside the transmitter's range " +
-            number_text(profile_.min_temperature_degc) + ".." +
-            number_text(profile_.max_temperature_degc) + " degC (register " +
-            hex(profile_.temperature.address) + ")",
-        read_command());
+    throw EnvironmentSensorError(what + ": temperature " + number_text(reading.temperature_degc) +
+                                     " degC is outside the transmitter's range " +
+                                     number_text(profile_.min_temperature_degc) + ".." +
+                                     number_text(profile_.max_temperature_degc) +
+                                     " degC (register " + hex(profile_.temperature.address) + ")",
+                                 read_command());
   if (profile_.humidity) {
     const double rh = value(*profile_.humidity, "humidity");
     if (!(rh >= 0 && rh <= 100))

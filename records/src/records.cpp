@@ -186,10 +186,10 @@ MeterSetup meter_setup_from_json(const json& j, const std::string& p) {
 // --- the records -----------------------------------------------------------------------------
 
 // The journal's "type" of each record, in Body's order; an Unknown keeps its own.
-constexpr std::string_view record_types[] = {
-    "start",  "reading", "fault", "stage_fault",    "rehome",  "alarm_reset", "overload", "pause",
-    "resume", "prompt",  "ack",   "sweep_complete", "resumed", "shutdown",    "end",
-    "conditions"};
+constexpr std::string_view record_types[] = {"start",   "reading",     "fault",    "stage_fault",
+                                             "rehome",  "alarm_reset", "overload", "pause",
+                                             "resume",  "prompt",      "ack",      "sweep_complete",
+                                             "resumed", "shutdown",    "end",      "conditions"};
 static_assert(std::size(record_types) + 1 == std::variant_size_v<Body>);
 
 template <class T>

@@ -49,7 +49,8 @@ double EnvironmentModel::temperature_degc(double real_s) const {
 double EnvironmentModel::relative_humidity_pct(double real_s) const {
   const double t = physical_s(real_s);
   const double hours = t / 3600.0;
-  const double rh = options_.start_relative_humidity_pct + options_.humidity_drift_pct_per_h * hours +
+  const double rh = options_.start_relative_humidity_pct +
+                    options_.humidity_drift_pct_per_h * hours +
                     options_.humidity_wander_pct *
                         std::cos(2.0 * std::numbers::pi * t / options_.wander_period_s) +
                     options_.humidity_noise_pct * noise(t, 1);

@@ -41,9 +41,9 @@ class EnvironmentRegisters final : public UnitRegisters {
   explicit EnvironmentRegisters(SimBench::SimEnvironment& sensor)
       : sensor_(sensor), profile_(sensor.config->profile) {
     for (const ScaledRegister* r : registers()) span(r->table).cover(r->address);
-    mapping_.reset(modbus_mapping_new_start_address(
-        0, 0, 0, 0, holding_.first, holding_.end - holding_.first, input_.first,
-        input_.end - input_.first));
+    mapping_.reset(modbus_mapping_new_start_address(0, 0, 0, 0, holding_.first,
+                                                    holding_.end - holding_.first, input_.first,
+                                                    input_.end - input_.first));
     if (!mapping_)
       throw std::runtime_error("environment sensor " + name() + ": modbus_mapping_new failed");
   }
@@ -55,7 +55,8 @@ class EnvironmentRegisters final : public UnitRegisters {
     if (pdu_length < 5) return MODBUS_EXCEPTION_ILLEGAL_DATA_VALUE;
     switch (pdu[0]) {
       case MODBUS_FC_READ_INPUT_REGISTERS:
-        return input_.holds(be16(pdu + 1), be16(pdu + 3)) ? 0 : MODBUS_EXCEPTION_ILLEGAL_DATA_ADDRESS;
+        return input_.holds(be16(pdu + 1), be16(pdu + 3)) ? 0
+                                                          : MODBUS_EXCEPTION_ILLEGAL_DATA_ADDRESS;
       case MODBUS_FC_READ_HOLDING_REGISTERS:
         return holding_.holds(be16(pdu + 1), be16(pdu + 3)) ? 0
                                                             : MODBUS_EXCEPTION_ILLEGAL_DATA_ADDRESS;

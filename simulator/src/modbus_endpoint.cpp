@@ -39,7 +39,8 @@ std::uint16_t be16(const std::uint8_t* p) { return static_cast<std::uint16_t>(p[
 // One stage's registers, laid out by its profile.
 class StageRegisters final : public UnitRegisters {
  public:
-  explicit StageRegisters(SimBench::SimStage& stage) : stage_(stage), profile_(stage.config->profile) {
+  explicit StageRegisters(SimBench::SimStage& stage)
+      : stage_(stage), profile_(stage.config->profile) {
     if (!profile_.command_coils.empty())
       throw std::runtime_error("stage " + name() + ": profile '" + profile_.name +
                                "' commands through coils (FC05), which the simulator does not "

@@ -88,7 +88,8 @@ std::optional<SampleBatch> SimBench::samples(std::size_t meter_index, const Samp
     const double t = r.first_sample_s + r.period_s * static_cast<double>(k);
     batch.values_v.push_back(
         m.reference
-            ? physics_.reference_sample_v(m.channel, sweep_deg(t), index_deg(t), r.integration_time_s)
+            ? physics_.reference_sample_v(m.channel, sweep_deg(t), index_deg(t),
+                                          r.integration_time_s)
             : physics_.sample_v(m.channel, sweep_deg(t), index_deg(t), r.integration_time_s));
   }
   return batch;

@@ -129,18 +129,18 @@ TEST(ReportConditions, MeasuredConditionsWithMinAndMax) {
             std::string::npos)
       << declared;
   EXPECT_EQ(conditions_rows(json{{"id", "r2"}, {"state", "completed"}}, data)
-                .find("<tr><th>temperature</th><td class='l'>not recorded</td></tr>") !=
+                    .find("<tr><th>temperature</th><td class='l'>not recorded</td></tr>") !=
                 std::string::npos,
             true);
   data.conditions.emplace();
   data.conditions->add(conditions(22.84, 45.2, "sweep_start", 0));
-  data.conditions->add(conditions(23.26, 44.1, "sweep_end", 5));
+  data.conditions->add(conditions(23.36, 44.0, "sweep_end", 5));
   const std::string measured = conditions_rows(run, data);
   EXPECT_NE(measured.find("<tr><th>temperature</th><td class='l'>23.1 &deg;C mean (min 22.8 "
-                          "&deg;C, max 23.3 &deg;C; 2 readings of room"),
+                          "&deg;C, max 23.4 &deg;C; 2 readings of room"),
             std::string::npos)
       << measured;
-  EXPECT_NE(measured.find("<tr><th>relative humidity</th><td class='l'>44.6 % mean (min 44.1 %, "
+  EXPECT_NE(measured.find("<tr><th>relative humidity</th><td class='l'>44.6 % mean (min 44.0 %, "
                           "max 45.2 %)</td></tr>"),
             std::string::npos)
       << measured;

@@ -59,8 +59,12 @@ TEST(EnvironmentProfiles, EveryBuiltInRegisterCitesItsSource) {
     EXPECT_EQ(p.name, name);
     EXPECT_NO_THROW(p.validate());
     EXPECT_FALSE(p.sources.at("temperature").empty()) << name;
-    if (p.humidity) EXPECT_FALSE(p.sources.at("humidity").empty()) << name;
-    if (p.failure_count) EXPECT_FALSE(p.sources.at("failure_count").empty()) << name;
+    if (p.humidity) {
+      EXPECT_FALSE(p.sources.at("humidity").empty()) << name;
+    }
+    if (p.failure_count) {
+      EXPECT_FALSE(p.sources.at("failure_count").empty()) << name;
+    }
     EXPECT_FALSE(p.accuracy_source.empty()) << name;
   }
   EXPECT_THROW(ci::builtin_environment_profile("sht31"), ci::ProfileError);
@@ -139,9 +143,10 @@ TEST(EnvironmentConfig, BadEnvironmentObjectsNameTheField) {
   EXPECT_NE(problem({{"endpoint", "modbus-tcp://127.0.0.1:502"}, {"profile", "sht31"}})
                 .find("/environment/profile"),
             std::string::npos);
-  EXPECT_NE(problem({{"endpoint", "modbus-tcp://127.0.0.1:502"}, {"temperature_accuracy_degc", 0.2}})
-                .find("/environment/accuracy_source"),
-            std::string::npos);
+  EXPECT_NE(
+      problem({{"endpoint", "modbus-tcp://127.0.0.1:502"}, {"temperature_accuracy_degc", 0.2}})
+          .find("/environment/accuracy_source"),
+      std::string::npos);
   EXPECT_NE(problem({{"profile", "xy-md02"}}).find("/environment"), std::string::npos);
 }
 

@@ -41,13 +41,27 @@ std::string one_decimal(double v) {
   return b;
 }
 
+// Three sweeps of 12 positions of 30 degrees: enough for the tumble model and its budget.
+fs::path tumble_sequence(const BenchProcesses& bench) {
+  const fs::path sequence = bench.dir() / "tumble-12.json";
+  std::ofstream(sequence) << R"({"schema": "calbench.sequence/1", "name": "tumble-12",
+    "meter": {"range_v": 10, "nplc": 1, "samples_per_position": 3},
+    "steps": [{"type": "home"}, {"type": "move", "stage": "index", "position_deg": 90},
+      {"type": "sweep", "stage": "sweep", "axis": "X", "start_deg": 0, "step_deg": 30, "count": 12},
+      {"type": "move", "stage": "index", "position_deg": 0},
+      {"type": "sweep", "stage": "sweep", "axis": "Y", "start_deg": 0, "step_deg": 30, "count": 12},
+      {"type": "sweep", "stage": "sweep", "axis": "Z", "start_deg": 0, "step_deg": 30, "count": 12},
+      {"type": "park"}]})";
+  return sequence;
+}
+
 TEST(Environment, ARunJournalsTheConditionsAndTheReportAndTheBudgetUseThem) {
   BenchProcesses bench("environment", 0.01, environment_bench(4, true));
-  const std::string id = bench.submit(quick_sequence);
+  const std::string id = bench.submit(tumble_sequence(bench));
   ASSERT_EQ(bench.wait_for_end(id), "completed") << slurp(bench.dir() / "daemon.log");
   const std::vector<json> records = journal_records(bench.run_dir(id));
 
-  // quick-check: three sweeps of 6 positions (0-5, 6-11, 12-17); every 4th position too.
+  // Three sweeps of 12 positions (0-11, 12-23, 24-35); every 4th position too.
   std::vector<std::pair<std::string, std::size_t>> reads;
   double t_min = 1e9, t_max = -1e9, t_sum = 0;
   std::map<std::size_t, std::size_t> reading_index;  // position -> record index
@@ -66,10 +80,12 @@ TEST(Environment, ARunJournalsTheConditionsAndTheReportAndTheBudgetUseThem) {
     t_sum += t;
     reads.emplace_back(r["when"], r["position"].get<std::size_t>());
   }
-  const std::vector<std::pair<std::string, std::size_t>> expected{
-      {"sweep_start", 0}, {"positions", 4},   {"sweep_end", 5},  {"sweep_start", 6},
-      {"positions", 8},   {"sweep_end", 11},  {"sweep_start", 12}, {"positions", 16},
-      {"sweep_end", 17}};
+  std::vector<std::pair<std::string, std::size_t>> expected;
+  for (std::size_t first : {0u, 12u, 24u})
+    expected.insert(expected.end(), {{"sweep_start", first},
+                                     {"positions", first + 4},
+                                     {"positions", first + 8},
+                                     {"sweep_end", first + 11}});
   ASSERT_EQ(reads, expected);
   // Where in the run: before the first reading of a sweep, before its last reading.
   for (std::size_t i = 0; i < records.size(); ++i) {
@@ -84,14 +100,14 @@ TEST(Environment, ARunJournalsTheConditionsAndTheReportAndTheBudgetUseThem) {
 
   // The conditions as the record store gets them.
   const json conditions = records::run_conditions_json(bench.run_dir(id) / "journal.jsonl");
-  EXPECT_EQ(conditions["readings"], 9);
+  EXPECT_EQ(conditions["readings"], 12);
   EXPECT_DOUBLE_EQ(conditions["temperature_degc"]["min"].get<double>(), t_min);
   EXPECT_DOUBLE_EQ(conditions["temperature_degc"]["max"].get<double>(), t_max);
-  EXPECT_NEAR(conditions["temperature_degc"]["mean"].get<double>(), t_sum / 9, 1e-9);
+  EXPECT_NEAR(conditions["temperature_degc"]["mean"].get<double>(), t_sum / 12, 1e-9);
 
   // The report: mean, min and max instead of "not recorded".
   const std::string report = slurp(bench.run_dir(id) / "report.html");
-  const std::string mean = one_decimal(t_sum / 9);
+  const std::string mean = one_decimal(conditions["temperature_degc"]["mean"].get<double>());
   EXPECT_NE(report.find("<tr><th>temperature</th><td class='l'>" + mean + " &deg;C mean (min " +
                         one_decimal(t_min) + " &deg;C, max " + one_decimal(t_max) + " &deg;C"),
             std::string::npos)
@@ -101,8 +117,9 @@ TEST(Environment, ARunJournalsTheConditionsAndTheReportAndTheBudgetUseThem) {
 
   // The budget: the measured temperature, not the declared 23.5 deg C.
   const std::string calibration = slurp(bench.run_dir(id) / "calibration.json");
-  EXPECT_NE(calibration.find("sensor temperature coefficient, " + mean + " deg C against 25.0 deg C"
-                             " (measured by room (9 readings"),
+  EXPECT_NE(calibration.find("sensor temperature coefficient, " + mean +
+                             " deg C against 25.0 deg C"
+                             " (measured by room (12 readings"),
             std::string::npos);
   EXPECT_EQ(calibration.find("23.5 deg C against"), std::string::npos);
   // run.json names the sensor among the instruments.

@@ -97,6 +97,7 @@ TEST(EnvironmentFaults, TheSensorTakesTheLinksKindsAndItsOwnFailure) {
   EXPECT_FALSE(bench.environment()->model.failed());
   failure.target = "dmm-x";
   EXPECT_THROW(faults.add(failure, 0), std::invalid_argument);
-  EXPECT_EQ(cs::fault_from_json(nlohmann::json{{"target", "room"}, {"kind", "sensor_failure"}}).kind,
-            cs::FaultKind::sensor_failure);
+  EXPECT_EQ(
+      cs::fault_from_json(nlohmann::json{{"target", "room"}, {"kind", "sensor_failure"}}).kind,
+      cs::FaultKind::sensor_failure);
 }

@@ -74,7 +74,7 @@ struct StageConfig {
   double speed_deg_per_s = 30;
   double acceleration_deg_per_s2 = 60;
   double tolerance_deg = 0.05;
-  double settle_s = 0.5;            // the daemon's wait after in-position (scaled by time_scale)
+  double settle_s = 0.5;  // the daemon's wait after in-position (scaled by time_scale)
   // How far short of a target the stage turns to reach it from the side the plan wants (more
   // than the gear's backlash); 0: no approach moves.
   double approach_deg = 1.0;

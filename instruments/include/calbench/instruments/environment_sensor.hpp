@@ -31,7 +31,7 @@ class EnvironmentSensorError : public InstrumentError {
   using InstrumentError::InstrumentError;
 };
 
-enum class RegisterTable { input, holding };  // FC04, FC03
+enum class RegisterTable { input, holding };    // FC04, FC03
 std::string_view name_of(RegisterTable table);  // "input" "holding"
 
 // One register holding a quantity: value = count x scale (count signed or unsigned 16 bits).
@@ -50,8 +50,8 @@ std::uint16_t encode_scaled(const ScaledRegister& reg, double value);
 
 struct EnvironmentProfile {
   std::string name;
-  ScaledRegister temperature;               // degC
-  std::optional<ScaledRegister> humidity;   // %RH; nullopt: a temperature-only transmitter
+  ScaledRegister temperature;              // degC
+  std::optional<ScaledRegister> humidity;  // %RH; nullopt: a temperature-only transmitter
   // A count the transmitter reports in a measurement register while its sensor element has
   // failed (Novus RHT: -9999, its "error value" register's factory setting); nullopt: none.
   std::optional<std::int32_t> failure_count;

@@ -225,9 +225,9 @@ struct Unknown {
   bool operator==(const Unknown&) const = default;
 };
 
-using Body = std::variant<Start, Reading, Fault, StageFault, Rehome, AlarmReset, Overload, Pause,
-                          Resume, Prompt, Ack, SweepComplete, Resumed, Shutdown, End, Conditions,
-                          Unknown>;
+using Body =
+    std::variant<Start, Reading, Fault, StageFault, Rehome, AlarmReset, Overload, Pause, Resume,
+                 Prompt, Ack, SweepComplete, Resumed, Shutdown, End, Conditions, Unknown>;
 
 struct Record {
   Body body;

@@ -11,9 +11,9 @@
 // stops with alarm `code`, default 2), sensor_failure (the environment sensor: its element
 // fails, and its registers report the profile's failure count, or a temperature out of every
 // range, until the fault is cleared; `count` does not apply). The environment sensor takes the
-// link's kinds too (drop, delay, garbage, truncate, silence, exception). For stall and alarm the stage condition is the stage
-// itself and the freeze happens where the motion passes at_deg, or at at_time_s, or at the
-// request that meets after_requests.
+// link's kinds too (drop, delay, garbage, truncate, silence, exception). For stall and alarm the
+// stage condition is the stage itself and the freeze happens where the motion passes at_deg, or at
+// at_time_s, or at the request that meets after_requests.
 #pragma once
 
 #include <cstdint>
