@@ -87,13 +87,19 @@ TEST(Environment, ARunJournalsTheConditionsAndTheReportAndTheBudgetUseThem) {
                                      {"positions", first + 8},
                                      {"sweep_end", first + 11}});
   ASSERT_EQ(reads, expected);
-  // Where in the run: before the first reading of a sweep, before its last reading.
+  // Where in the run: before the first reading of a sweep, before its last reading (the next
+  // reading journaled is that position's).
   for (std::size_t i = 0; i < records.size(); ++i) {
     const json& r = records[i];
     if (r["type"] != "conditions") continue;
     const std::size_t position = r["position"];
-    if (r["when"] == "sweep_start") EXPECT_LT(i, reading_index.at(position));
-    if (r["when"] == "sweep_end") EXPECT_EQ(i + 1, reading_index.at(position)) << position;
+    std::size_t next = i + 1;
+    while (next < records.size() && records[next]["type"] != "reading") ++next;
+    ASSERT_LT(next, records.size());
+    EXPECT_EQ(records[next]["position"], position) << r.dump();
+    if (r["when"] == "sweep_end") {
+      EXPECT_LT(i, reading_index.at(position));
+    }
   }
   // The simulated room drifts: the extremes differ (by 0.1 degC counts).
   EXPECT_GT(t_max, t_min);
