@@ -129,7 +129,8 @@ std::string FaultEngine::add(FaultSpec spec, double now_s) {
   SimBench::SimMeter* meter = bench_.find_meter(spec.target);
   SimBench::SimEnvironment* environment = bench_.find_environment(spec.target);
   if (!stage && !meter && !environment)
-    bad("target", "\"" + spec.target + "\" is no stage, meter or environment sensor of the bench");
+    bad("target",
+        "\"" + spec.target + "\" is no stage or meter of the bench (nor its environment sensor)");
   if (environment && (spec.kind == FaultKind::overload || spec.kind == FaultKind::stall ||
                       spec.kind == FaultKind::alarm))
     bad("kind", kind_name(spec.kind) + " does not apply to the environment sensor " + spec.target);
