@@ -230,7 +230,9 @@ void write_conditions(std::ostream& h, const ReportRun& run, const nlohmann::jso
     << "<tr><th>autozero</th><td class='l'>" << escape(c.autozero)
     << "</td></tr><tr><th>trigger delay</th><td class='l'>" << escape(c.trigger_delay_s)
     << "</td></tr>";
-  write_temperature_rows(h, run, run_json);
+  const bool measured = data.conditions && data.conditions->count > 0;
+  if (measured) write_environment_rows(h, run, data);
+  write_temperature_rows(h, run, run_json, measured);
   write_uncertainty_inputs(h, run_json);
   if (!c.time_scale.empty())
     h << "<tr><th>bench</th><td class='l'>simulated (time scale " << escape(c.time_scale)

@@ -245,20 +245,32 @@ void write_equipment(std::ostream& h, const ReportRun& run, const CertificateBlo
   h << "</table>";
 }
 
-void write_temperature_rows(std::ostream& h, const ReportRun& run, const json& run_json) {
+void write_temperature_rows(std::ostream& h, const ReportRun& run, const json& run_json,
+                            bool measured) {
   const json* declared = nullptr;
   if (const auto bench = run_json.find("bench"); bench != run_json.end() && bench->is_object())
     if (const auto ui = bench->find("uncertainty_inputs"); ui != bench->end() && ui->is_object())
       if (const auto t = ui->find("temperature"); t != ui->end() && t->is_object()) declared = &*t;
-  h << "<tr><th>temperature</th><td class='l'>"
-    << (run.temperature_c ? escape(*run.temperature_c) + " &deg;C (as recorded with the run)"
-                          : std::string("not recorded (no environment sensor on the bench)"))
-    << "</td></tr>";
+  if (!measured)
+    h << "<tr><th>temperature</th><td class='l'>"
+      << (run.temperature_c ? escape(*run.temperature_c) + " &deg;C (as recorded with the run)"
+                            : std::string("not recorded (no environment sensor on the bench)"))
+      << "</td></tr>";
   const auto number = [](const json& j, const char* key) -> std::optional<double> {
     const auto it = j.find(key);
     return it != j.end() && it->is_number() ? std::optional(it->get<double>()) : std::nullopt;
   };
-  if (declared) {
+  if (measured) {
+    h << "<tr><th>temperature in the budget</th><td class='l'>the measured mean above, with "
+         "the transmitter's accuracy, its resolution and the spread over the run</td></tr>"
+      << "<tr><th>reference temperature</th><td class='l'>"
+      << (declared ? "the results hold at " + fmt(number(*declared, "reference_c").value_or(25.0)) +
+                         " &deg;C: the deviation of the measured temperature from it is counted "
+                         "in the budget through the sensor's temperature coefficients"
+                   : std::string("none declared: the results hold at the measured temperature "
+                                 "above"))
+      << "</td></tr>";
+  } else if (declared) {
     const std::optional<double> value = number(*declared, "value_c"), u = number(*declared, "u_c");
     const double reference = number(*declared, "reference_c").value_or(25.0);
     h << "<tr><th>temperature in the budget</th><td class='l'>"

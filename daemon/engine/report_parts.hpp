@@ -103,6 +103,13 @@ struct ReportRun {
 // Throws RunJsonError naming the pointer of a member of another type than run.json holds.
 ReportRun report_run(const nlohmann::json& run);
 
+// ---- Conditions (report_conditions.cpp) --------------------------------------------------
+
+// The temperature and humidity rows of the measurement conditions: as the environment sensor
+// measured them (mean, min and max, how many readings), else the temperature the sequence
+// declares, else "not recorded".
+void write_environment_rows(std::ostream& h, const ReportRun& run, const ReportData& data);
+
 // ---- Figures (report_figures.cpp) --------------------------------------------------------
 
 struct Series {
@@ -160,7 +167,10 @@ void write_certificate_end(std::ostream& h, const ReportRun& run, const Certific
 void write_uncertainty_inputs(std::ostream& h, const nlohmann::json& run);
 // The temperature: as measured when the run records it, else "not recorded"; the value the
 // budget uses and the reference temperature at which the results hold.
-void write_temperature_rows(std::ostream& h, const ReportRun& run, const nlohmann::json& run_json);
+// The temperature rows of the conditions; with `measured`, the environment sensor's rows are
+// written before these and the temperature itself is not repeated.
+void write_temperature_rows(std::ostream& h, const ReportRun& run, const nlohmann::json& run_json,
+                            bool measured);
 
 // The budget of one quantity in calibration.json's shape (docs/file-formats.md
 // "uncertainty_budget"): nullptr when `j` is not one.

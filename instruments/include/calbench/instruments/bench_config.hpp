@@ -17,6 +17,7 @@
 #include "calbench/calibration/sensor_model.hpp"
 #include "calbench/calibration/types.hpp"
 #include "calbench/calibration/uncertainty.hpp"
+#include "calbench/instruments/environment_config.hpp"
 #include "calbench/instruments/notify_config.hpp"
 #include "calbench/instruments/register_map.hpp"
 
@@ -73,7 +74,7 @@ struct StageConfig {
   double speed_deg_per_s = 30;
   double acceleration_deg_per_s2 = 60;
   double tolerance_deg = 0.05;
-  double settle_s = 0.5;            // the daemon's wait after in-position (scaled by time_scale)
+  double settle_s = 0.5;  // the daemon's wait after in-position (scaled by time_scale)
   // How far short of a target the stage turns to reach it from the side the plan wants (more
   // than the gear's backlash); 0: no approach moves.
   double approach_deg = 1.0;
@@ -114,6 +115,7 @@ struct SimulationConfig {
   std::vector<std::pair<std::string, SimStageOptions>> stages;  // by stage name
   SimMeterOptions meter;
   std::optional<std::string> control;  // tcp://HOST:PORT of the fault control endpoint
+  SimEnvironmentOptions environment;   // the simulated room (simulation.environment)
 
   const SimStageOptions& stage_options(std::string_view stage_name) const;
 };
@@ -132,6 +134,9 @@ struct BenchConfig {
   // The record store's location (store::open_record_store), as written; nullopt: the daemon's
   // default (DATA/records.sqlite) unless calbenchd --store gives one.
   std::optional<std::string> store;
+  // The `environment` object: a T/RH transmitter (environment_config.hpp); nullopt: none, and
+  // the run's conditions are the sequence's declared ones.
+  std::optional<EnvironmentConfig> environment;
   // The Type B inputs of the uncertainty budget as the `uncertainty_inputs` object declares
   // them, each with its source; what it leaves out keeps the defaults (the 34401A's 1-year
   // tables, the sweep stage's encoder count, standard gravity with no uncertainty). The range,
