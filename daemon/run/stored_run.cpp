@@ -9,6 +9,7 @@
 #include "calbench/base/files.hpp"
 #include "calbench/instruments/bench_config.hpp"
 #include "calbench/jsonio/parse.hpp"
+#include "calbench/records/conditions.hpp"
 #include "calbench/records/run_info.hpp"
 
 namespace calbench::daemon {
@@ -23,12 +24,25 @@ constexpr std::array<const char*, 3> axis_names{"X", "Y", "Z"};
 // Keys of a model's object that hold no calibrated value: counts, fit diagnostics, the
 // residuals, and the uncertainties (read beside each value).
 const std::set<std::string>& not_values() {
-  static const std::set<std::string> keys{
-      "positions",        "readings",          "degrees_of_freedom", "iterations",
-      "harmonics_v",      "harmonics_requested", "harmonics_resolved", "lack_of_fit",
-      "outliers",         "residuals",         "pendulous_axis",     "pendulous_direction",
-      "uncertainty",      "uncertainty_budget", "monte_carlo",       "second_order",
-      "partial",          "reason",            "trusted"};
+  static const std::set<std::string> keys{"positions",
+                                          "readings",
+                                          "degrees_of_freedom",
+                                          "iterations",
+                                          "harmonics_v",
+                                          "harmonics_requested",
+                                          "harmonics_resolved",
+                                          "lack_of_fit",
+                                          "outliers",
+                                          "residuals",
+                                          "pendulous_axis",
+                                          "pendulous_direction",
+                                          "uncertainty",
+                                          "uncertainty_budget",
+                                          "monte_carlo",
+                                          "second_order",
+                                          "partial",
+                                          "reason",
+                                          "trusted"};
   return keys;
 }
 
@@ -126,8 +140,13 @@ struct ValueWalk {
       std::string axis = channel.get<std::string>();
       if (axis.rfind("u_", 0) == 0) axis = axis.substr(2);
       for (char& c : axis) c = char(std::toupper(static_cast<unsigned char>(c)));
-      out.push_back({model, axis, "coefficient_v_per_g2/" + name.get<std::string>(), *value,
-                     number_of(member_of(term, "uncertainty_v_per_g2")), {}, {}});
+      out.push_back({model,
+                     axis,
+                     "coefficient_v_per_g2/" + name.get<std::string>(),
+                     *value,
+                     number_of(member_of(term, "uncertainty_v_per_g2")),
+                     {},
+                     {}});
     }
   }
 };
@@ -143,8 +162,7 @@ std::string string_member(const json& object, const char* key) {
 std::vector<store::RunEquipment> equipment_of(const records::RunInfo& info) {
   std::vector<store::RunEquipment> out;
   const json bench = info.bench.value_or(json(nullptr));
-  const json checked =
-      info.equipment ? member_of(*info.equipment, "instruments") : json(nullptr);
+  const json checked = info.equipment ? member_of(*info.equipment, "instruments") : json(nullptr);
   std::set<std::string> seen;
   const auto add = [&](const json& instrument) {
     const std::string name = string_member(instrument, "name");
@@ -254,6 +272,10 @@ store::StoredRun stored_run_from_directory(const fs::path& dir,
     if (run.conditions.is_null() && calibration.contains("conditions"))
       run.conditions = calibration.at("conditions");
   }
+  // The measured conditions (the environment sensor's records), from the journal itself.
+  if (const fs::path journal = dir / "journal.jsonl";
+      run.conditions.is_null() && fs::exists(journal))
+    run.conditions = records::run_conditions_json(journal);
   return run;
 }
 

@@ -4,8 +4,6 @@ add_executable(test_calibration
   test_result_json_roundtrip.cpp test_uncertainty.cpp test_model_check.cpp test_sample_rows.cpp
   test_result_json_text.cpp test_least_squares.cpp test_working_memory.cpp
   test_concurrent_calibration.cpp test_monte_carlo_methods.cpp test_model_budget.cpp)
-
-  test_concurrent_calibration.cpp test_monte_carlo_methods.cpp)
 # The reproducibility across mounts (issue 23 item 7).
 target_sources(test_calibration PRIVATE test_reproducibility.cpp)
 # test_least_squares.cpp tests the library's internal least-squares core, on Eigen matrices.
