@@ -116,6 +116,34 @@ const CommandHelp command_help[] = {
      "  1  the store cannot be reached, or a run directory could not be recorded (each is "
      "named)\n"
      "  2  bad input: DIR is not a directory, the bench config or the store location is wrong\n"},
+    {"dut", "Devices under test in the lab's record store: add, show, list.",
+     "calbench dut add SN-1234 --manufacturer Acme --model ACC-3",
+     "  0  done\n"
+     "  1  calbenchd cannot be reached, the store is away (503), or the thing exists already or "
+     "cannot be done now (409: the message says why)\n"
+     "  2  bad input: a malformed argument, or an unknown serial, asset, run or certificate "
+     "(400, 404)\n"},
+    {"asset", "Reference equipment with its own calibration certificate: add, show, list.",
+     "calbench asset add A-101 --kind meter --due 2027-06-30",
+     "  0  done\n"
+     "  1  calbenchd cannot be reached, the store is away (503), or the thing exists already or "
+     "cannot be done now (409: the message says why)\n"
+     "  2  bad input: a malformed argument, or an unknown serial, asset, run or certificate "
+     "(400, 404)\n"},
+    {"certificate", "Numbered calibration certificates of completed runs: issue, reissue, show.",
+     "calbench certificate issue 20260101T120000Z-1a2b --signatory \"J. Smith\"",
+     "  0  done\n"
+     "  1  calbenchd cannot be reached, the store is away (503), or the thing exists already or "
+     "cannot be done now (409: the message says why)\n"
+     "  2  bad input: a malformed argument, or an unknown serial, asset, run or certificate "
+     "(400, 404)\n"},
+    {"history", "Every calibration of one device under test with its drift per year and E_n.",
+     "calbench history SN-1234",
+     "  0  done\n"
+     "  1  calbenchd cannot be reached, the store is away (503), or the thing exists already or "
+     "cannot be done now (409: the message says why)\n"
+     "  2  bad input: a malformed argument, or an unknown serial, asset, run or certificate "
+     "(400, 404)\n"},
 };
 
 constexpr const char* environment_help =
@@ -148,8 +176,8 @@ int main(int argc, char** argv) {
   calbench::cli::add_replay_command(app, exit_code);
   calbench::cli::add_bench_command(app, exit_code);
   calbench::cli::add_records_command(app, exit_code);
+  calbench::cli::add_lab_record_commands(app, exit_code);
   describe_commands(app);
-  calbench::cli::add_lab_record_commands(app, exit_code);  // each describes itself
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -272,6 +272,8 @@ void Campaign::finish(RunState state, std::string error) {
   RunEnding asked;
   asked.state = state;
   asked.error = std::move(error);
+  asked.beat = options_.heartbeat;
+  asked.beat_interval_s = options_.heartbeat_interval_s;
   const RunEnding ending = recorder_->end(std::move(asked));
   {
     std::lock_guard lock(mutex_);

@@ -4,6 +4,7 @@
 #pragma once
 
 #include <exception>
+#include <functional>
 #include <memory>
 #include <optional>
 #include <string>
@@ -53,6 +54,11 @@ struct RunEnding {
   // For ended(): what the journal holds once the end record is (or could not be) journaled,
   // as the recorder summarises it; null before.
   const records::JournalSummary* journal = nullptr;
+  // The engine's heartbeat: an end() that waits (for a calibration under way, say) calls it at
+  // least every beat_interval_s, so that a watchdog that wants the engine's beat does not take
+  // a long final calibration for a hang. Empty: nobody listens.
+  std::function<void()> beat{};
+  double beat_interval_s = 1.0;
   void fail(const std::string& what) {
     if (state == RunState::completed) state = RunState::failed;
     error += (error.empty() ? "" : "; ") + what;

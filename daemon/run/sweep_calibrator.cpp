@@ -7,6 +7,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <chrono>
 #include <span>
 
 #include "calbench/calibration/reproducibility.hpp"
@@ -106,7 +107,14 @@ void SweepCalibrator::record(const JournaledRecord& journaled) {
 void SweepCalibrator::end(RunEnding& ending) {
   {
     std::unique_lock lock(mutex_);
-    done_.wait(lock, [&] { return jobs_.empty() && !calibrating_; });
+    const auto finished = [&] { return jobs_.empty() && !calibrating_; };
+    if (ending.beat) {
+      const auto interval =
+          std::chrono::duration<double>(std::clamp(ending.beat_interval_s, 0.001, 3600.0));
+      while (!done_.wait_for(lock, interval, finished)) ending.beat();
+    } else {
+      done_.wait(lock, finished);
+    }
     // The same rows give the same numbers (the Monte Carlo is seeded): the last sweep's
     // calibration is the run's when nothing was measured after it.
     if (last_of_ == std::pair(rows_->size(), measured_count_)) {

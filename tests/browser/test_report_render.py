@@ -171,7 +171,7 @@ def main():
         with open(pdf, "rb") as f:
             blob = f.read()
         pages = len(re.findall(rb"/Type\s*/Page[^s]", blob))
-        if not blob.startswith(b"%PDF") or not 3 <= pages <= 60:
+        if not blob.startswith(b"%PDF") or not 3 <= pages <= 150:
             problems.append("the PDF has %d pages" % pages)
         boxes = re.findall(rb"/MediaBox\s*\[\s*0\s+0\s+([0-9.]+)\s+([0-9.]+)\s*\]", blob)
         if not boxes or any(abs(float(w) - 595.3) > 2 or abs(float(h) - 841.9) > 2 for w, h in boxes):

@@ -125,12 +125,14 @@ TEST(ReportConditions, MeasuredConditionsWithMinAndMax) {
                  {"sequence", {{"name", "s"}, {"metadata", {{"temperature_c", 23.5}}}}}};
   ReportData data;
   const std::string declared = conditions_rows(run, data);
-  EXPECT_NE(declared.find("<tr><th>temperature</th><td class='l'>23.5 &deg;C</td></tr>"),
-            std::string::npos)
+  EXPECT_NE(
+      declared.find(
+          "<tr><th>temperature</th><td class='l'>23.5 &deg;C (as recorded with the run)</td></tr>"),
+      std::string::npos)
       << declared;
   EXPECT_EQ(conditions_rows(json{{"id", "r2"}, {"state", "completed"}}, data)
-                    .find("<tr><th>temperature</th><td class='l'>not recorded</td></tr>") !=
-                std::string::npos,
+                    .find("<tr><th>temperature</th><td class='l'>not recorded (no environment "
+                          "sensor on the bench)</td></tr>") != std::string::npos,
             true);
   data.conditions.emplace();
   data.conditions->add(conditions(22.84, 45.2, "sweep_start", 0));

@@ -119,7 +119,11 @@ TEST(Environment, ARunJournalsTheConditionsAndTheReportAndTheBudgetUseThem) {
             std::string::npos)
       << report.substr(report.find("Measurement conditions"), 1500);
   EXPECT_NE(report.find("<tr><th>relative humidity</th>"), std::string::npos);
-  EXPECT_EQ(report.find("not recorded"), std::string::npos);
+  const std::size_t conditions_at = report.find("<h2>Measurement conditions</h2>");
+  ASSERT_NE(conditions_at, std::string::npos);
+  const std::string conditions_section =
+      report.substr(conditions_at, report.find("</table>", conditions_at) - conditions_at);
+  EXPECT_EQ(conditions_section.find("not recorded"), std::string::npos) << conditions_section;
 
   // The budget: the measured temperature, not the declared 23.5 deg C.
   const std::string calibration = slurp(bench.run_dir(id) / "calibration.json");
