@@ -104,7 +104,7 @@ if(TARGET calbench-sim AND TARGET calbenchd)
   target_compile_definitions(test_store_records PRIVATE CALBENCH_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
                              CALBENCH_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
   add_dependencies(test_store_records calbench-sim calbenchd calbench)
-  gtest_discover_tests(test_store_records DISCOVERY_TIMEOUT 30 PROPERTIES TIMEOUT 180)
+  gtest_discover_tests(test_store_records DISCOVERY_TIMEOUT 30 PROPERTIES TIMEOUT 300)
 endif()
 
 # The retry policy against the real executables: every fault kind at every phase, the

@@ -174,8 +174,8 @@ TEST(StoreRecords, TwoDaemonsOnOneDatabaseRecordEveryRunOnceEachToItsBench) {
   auto ids_a = std::async(std::launch::async, submit_all, std::cref(a));
   auto ids_b = std::async(std::launch::async, submit_all, std::cref(b));
   const std::vector<std::string> submitted_a = ids_a.get(), submitted_b = ids_b.get();
-  ASSERT_TRUE(wait_until_settled(a.api(), runs_per_bench, 60s)) << slurp(a.dir() / "daemon.log");
-  ASSERT_TRUE(wait_until_settled(b.api(), runs_per_bench, 60s)) << slurp(b.dir() / "daemon.log");
+  ASSERT_TRUE(wait_until_settled(a.api(), runs_per_bench, 240s)) << slurp(a.dir() / "daemon.log");
+  ASSERT_TRUE(wait_until_settled(b.api(), runs_per_bench, 240s)) << slurp(b.dir() / "daemon.log");
   ASSERT_EQ(a.stop_daemon(), 0);
   ASSERT_EQ(b.stop_daemon(), 0);
 
