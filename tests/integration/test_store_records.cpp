@@ -15,8 +15,8 @@
 #include <thread>
 
 #include "bench_processes.hpp"
-#include "daemon_under_test.hpp"
 #include "calbench/store/record_store.hpp"
+#include "daemon_under_test.hpp"
 #include "postgres_cluster.hpp"
 
 namespace calbench::testing {
@@ -53,8 +53,7 @@ std::map<std::string, store::StoredRun> runs_of_bench(const std::string& locatio
 }
 
 // Until no run of the daemon is running, queued or waiting; false after `timeout`.
-bool wait_until_settled(const cli::ApiClient& api, std::size_t runs,
-                        std::chrono::seconds timeout) {
+bool wait_until_settled(const cli::ApiClient& api, std::size_t runs, std::chrono::seconds timeout) {
   const auto deadline = std::chrono::steady_clock::now() + timeout;
   while (std::chrono::steady_clock::now() < deadline) {
     const auto r = api.get("/api/v1/runs");
@@ -118,8 +117,14 @@ void kill_nine_then_rebuild(const std::string& name, const std::string& database
 
   const auto recorded = runs_of_bench(location, name);
   std::set<std::string> dirs;
-  for (const auto& entry : fs::directory_iterator(bench.data_dir() / "runs"))
-    dirs.insert(entry.path().filename().string());
+  // The store holds the runs whose campaign started; a queued run that the kill ended before it
+  // started has nothing to record.
+  for (const auto& entry : fs::directory_iterator(bench.data_dir() / "runs")) {
+    const json info = json::parse(slurp(entry.path() / "run.json"));
+    const std::string state = info.value("state", "");
+    if (!info.value("started", "").empty() && state != "queued" && state != "created")
+      dirs.insert(entry.path().filename().string());
+  }
   std::set<std::string> ids;
   for (const auto& [id, run] : recorded) ids.insert(id);
   EXPECT_EQ(ids, dirs);
@@ -127,7 +132,8 @@ void kill_nine_then_rebuild(const std::string& name, const std::string& database
   std::vector<std::string> args{"records", "rebuild", bench.data_dir().string(), "--config",
                                 (bench.dir() / "sim-ready.json").string()};
   args.insert(args.end(), store_flag.begin(), store_flag.end());
-  ASSERT_EQ(run_calbench(args, bench.dir() / "rebuild.log"), 0) << slurp(bench.dir() / "rebuild.log");
+  ASSERT_EQ(run_calbench(args, bench.dir() / "rebuild.log"), 0)
+      << slurp(bench.dir() / "rebuild.log");
   EXPECT_NE(slurp(bench.dir() / "rebuild.log")
                 .find(std::to_string(dirs.size()) + " of " + std::to_string(dirs.size()) +
                       " run directories recorded"),
@@ -166,8 +172,10 @@ TEST(StoreRecords, TwoDaemonsOnOneDatabaseRecordEveryRunOnceEachToItsBench) {
     std::vector<std::string> ids;
     for (std::size_t i = 0; i < runs_per_bench; ++i) {
       const auto r = bench.api().post("/api/v1/runs", body.dump());
-      if (r.status != 201 && r.status != 202) ADD_FAILURE() << r.status << " " << r.body;
-      else ids.push_back(json::parse(r.body).at("id"));
+      if (r.status != 201 && r.status != 202)
+        ADD_FAILURE() << r.status << " " << r.body;
+      else
+        ids.push_back(json::parse(r.body).at("id"));
     }
     return ids;
   };
@@ -252,8 +260,9 @@ TEST(StoreRecords, AnUnknownDutAndExpiredEquipmentAreRefusedWithTheirPointers) {
   json answer = json::parse(r.body);
   // The equipment is checked first: the bench's problem, at its pointer.
   EXPECT_EQ(answer["errors"][0]["pointer"], "/meters/1/asset") << r.body;
-  EXPECT_NE(answer["errors"][0]["reason"].get<std::string>().find("due for calibration on 2020-01-01"),
-            std::string::npos);
+  EXPECT_NE(
+      answer["errors"][0]["reason"].get<std::string>().find("due for calibration on 2020-01-01"),
+      std::string::npos);
   body["equipment_override"] = true;
   r = bench.api().post("/api/v1/runs", body.dump());
   EXPECT_EQ(r.status, 400) << r.body;
