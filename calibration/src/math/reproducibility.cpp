@@ -4,74 +4,14 @@
 #include <cmath>
 #include <cstdio>
 #include <map>
-#include <utility>
 #include <string>
+#include <utility>
 
 #include "budget_model.hpp"
 #include "calbench/calibration/statistics.hpp"
 
 namespace calbench::calibration {
 namespace {
-
-// The 95 % coverage factor of the sum of the counted contributions, each drawn from its own
-// distribution (Type A as a scaled t with its dof): the budget's rule for a budget with a
-// rectangular term (JCGM 101 5.11, GUM G.6.5), with the same fixed seed.
-double sum_coverage_factor(const std::vector<BudgetContribution>& terms, double uc) {
-  if (!(uc > 0)) return 2.0;
-  constexpr int draws = 10000;
-  detail::Random random(95);
-  std::vector<double> sums(draws, 0.0);
-  for (const BudgetContribution& t : terms) {
-    if (!t.counted || !(t.contribution > 0)) continue;
-    for (double& s : sums) {
-      switch (t.distribution) {
-        case Distribution::rectangular:
-          s += random.symmetric(t.contribution * std::sqrt(3.0));
-          break;
-        case Distribution::triangular:
-          s += t.contribution * std::sqrt(6.0) * (random.uniform() - random.uniform());
-          break;
-        case Distribution::normal:
-        case Distribution::student_t:
-          if (std::isinf(t.dof) || t.dof > 1000) {
-            s += t.contribution * random.normal();
-          } else {
-            const double nu = std::max(1.0, std::round(t.dof));
-            s += t.contribution * random.normal() / std::sqrt(random.chi_square(nu) / nu);
-          }
-          break;
-      }
-    }
-  }
-  for (double& s : sums) s = std::fabs(s);
-  std::nth_element(sums.begin(), sums.begin() + std::ptrdiff_t(0.95 * draws), sums.end());
-  return sums[std::size_t(0.95 * draws)] / uc;
-}
-
-// u_c, nu_eff, k and U of a budget from its counted contributions.
-void combine_again(ParameterBudget& b) {
-  std::vector<double> us, dofs;
-  double uc2 = 0;
-  bool all_normal = true;
-  for (const BudgetContribution& c : b.contributions) {
-    if (!c.counted) continue;
-    us.push_back(c.contribution);
-    dofs.push_back(c.dof);
-    uc2 += c.contribution * c.contribution;
-    if (c.contribution > 0 && c.distribution != Distribution::normal &&
-        c.distribution != Distribution::student_t)
-      all_normal = false;
-  }
-  b.combined_standard_uncertainty = std::sqrt(uc2);
-  b.effective_dof = welch_satterthwaite(us.data(), dofs.data(), int(us.size()));
-  b.t_coverage_factor = coverage_factor(b.effective_dof);
-  b.coverage_factor = all_normal
-                          ? b.t_coverage_factor
-                          : sum_coverage_factor(b.contributions, b.combined_standard_uncertainty);
-  b.coverage_basis = all_normal ? "t distribution with the Welch-Satterthwaite dof"
-                                : "distribution of the sum of the contributions";
-  b.expanded_uncertainty = b.coverage_factor * b.combined_standard_uncertainty;
-}
 
 // Every budgeted quantity of a tumble budget, the SI scale factor included.
 std::vector<ParameterBudget*> quantities(TumbleBudget& budget) {
@@ -173,7 +113,7 @@ std::size_t add_reproducibility(CalibrationResult& result, std::span<const Readi
           "the sensor taken off and put back between the mounts; not in the Monte Carlo "
           "interval, which propagates one sweep's inputs";
       b->contributions.push_back(std::move(c));
-      combine_again(*b);
+      detail::combine(*b);  // the budget's own rule: nu_eff, k, U
     }
     ++axes;
   }
