@@ -38,11 +38,11 @@ constexpr std::size_t quantity_count = std::size(headline_quantities);
 
 // A completed run with its headline values found once (a run holds every model's values).
 struct Calibration {
-  const store::StoredRun* run = nullptr;
+  const store::RunHeadlines* run = nullptr;
   const store::CalibratedValue* value[axis_count][quantity_count] = {};
 };
 
-Calibration headlines_of(const store::StoredRun& run) {
+Calibration headlines_of(const store::RunHeadlines& run) {
   Calibration c;
   c.run = &run;
   for (const store::CalibratedValue& v : run.values)
@@ -57,17 +57,17 @@ Calibration headlines_of(const store::StoredRun& run) {
 }
 
 // The time a calibration is dated by: its end (the results are of that day), else its start.
-std::optional<double> time_of(const store::StoredRun& run) {
+std::optional<double> time_of(const store::RunHeadlines& run) {
   if (const auto t = unix_seconds_of(run.ended_utc)) return t;
   return unix_seconds_of(run.started_utc);
 }
 
-std::string date_of(const store::StoredRun& run) {
+std::string date_of(const store::RunHeadlines& run) {
   const std::string& t = run.ended_utc.empty() ? run.started_utc : run.ended_utc;
   return t.substr(0, 10);
 }
 
-json run_key(const store::StoredRun& run) {
+json run_key(const store::RunHeadlines& run) {
   return {{"bench", run.bench_id}, {"run", run.run_id}, {"date", date_of(run)}};
 }
 
@@ -160,6 +160,13 @@ std::optional<double> unix_seconds_of(std::string_view s) {
   return double(days) * 86400.0 + *hour * 3600.0 + *minute * 60.0 + *second + fraction;
 }
 
+std::vector<store::ValueName> headline_value_names() {
+  std::vector<store::ValueName> names;
+  for (const HeadlineQuantity& q : headline_quantities)
+    names.push_back({std::string(q.model), std::string(q.quantity)});
+  return names;
+}
+
 json dut_json(const store::Dut& dut) {
   return {{"serial", dut.serial},
           {"manufacturer", dut.manufacturer},
@@ -170,11 +177,11 @@ json dut_json(const store::Dut& dut) {
           {"registered", dut.registered_utc}};
 }
 
-json dut_history_json(const store::Dut& dut, const std::vector<store::StoredRun>& runs) {
+json dut_history_json(const store::Dut& dut, const std::vector<store::RunHeadlines>& runs) {
   std::vector<Calibration> calibrations;
   calibrations.reserve(runs.size());
   json other_runs = json::array();
-  for (const store::StoredRun& run : runs) {
+  for (const store::RunHeadlines& run : runs) {
     if (run.state == "completed")
       calibrations.push_back(headlines_of(run));
     else

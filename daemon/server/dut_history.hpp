@@ -27,9 +27,14 @@ inline constexpr HeadlineQuantity headline_quantities[] = {
 // the API's form); nullopt for anything else.
 std::optional<double> unix_seconds_of(std::string_view iso_utc);
 
-// runs: store::RecordStore::runs_of(dut.serial), oldest first. A run that did not complete is
+// The names of the headline quantities: what a history asks the store for (headlines_of).
+std::vector<store::ValueName> headline_value_names();
+
+// runs: store::RecordStore::headlines_of(dut.serial, headline_value_names()), oldest first (runs
+// with more values do as well: the others are not looked at). A run that did not complete is
 // listed under "other_runs" and is no calibration.
-nlohmann::json dut_history_json(const store::Dut& dut, const std::vector<store::StoredRun>& runs);
+nlohmann::json dut_history_json(const store::Dut& dut,
+                                const std::vector<store::RunHeadlines>& runs);
 
 // The JSON of a DUT as the API gives it (the store's registered_utc as "registered").
 nlohmann::json dut_json(const store::Dut& dut);

@@ -170,11 +170,12 @@ HttpResponse duts(store::RecordStore& records, const HttpRequest& req,
                        "no DUT with serial " + shown(*serial) +
                            " is registered (POST /api/v1/duts, or calbench dut add, registers "
                            "one)");
-  const std::vector<store::StoredRun> runs = records.runs_of(*serial);
-  if (s.size() == 5) return json_reply(req, 200, dut_history_json(*dut, runs));
+  if (s.size() == 5)
+    return json_reply(
+        req, 200, dut_history_json(*dut, records.headlines_of(*serial, headline_value_names())));
   json j = dut_json(*dut);
   j["runs"] = json::array();
-  for (const store::StoredRun& r : runs)
+  for (const store::RunHeadlines& r : records.headlines_of(*serial, {}))
     j["runs"].push_back({{"bench", r.bench_id},
                          {"run", r.run_id},
                          {"state", r.state},

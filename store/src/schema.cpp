@@ -69,6 +69,8 @@ const std::vector<Migration>& migrations() {
   name TEXT NOT NULL PRIMARY KEY,
   value BIGINT NOT NULL))sql",
        }},
+      // A history reads a few named values of each run (headlines_of) through this index.
+      {2, {"CREATE INDEX run_values_by_name ON run_values (bench_id, run_id, model, quantity)"}},
   };
   return all;
 }

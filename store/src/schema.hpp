@@ -7,7 +7,7 @@
 namespace calbench::store {
 
 // The schema version this program writes and reads (schema_version.version).
-inline constexpr int kSchemaVersion = 1;
+inline constexpr int kSchemaVersion = 2;
 
 // Creates or migrates the schema in one transaction (a migration is done whole or not at all;
 // several processes migrating at once take turns). Throws StoreError schema when the database

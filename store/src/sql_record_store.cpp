@@ -146,6 +146,55 @@ void insert_certificate(sql::Connection& connection, const Certificate& certific
                    certificate.issued_utc, certificate.reason});
 }
 
+// The runs of one DUT with the values named in `wanted`: the runs' own columns, then the wanted
+// values from run_values through its index by name (run_values_by_name), never the packed
+// value_lines of every model.
+std::vector<RunHeadlines> headlines_where_dut(sql::Connection& db, const std::string& serial,
+                                              const std::vector<ValueName>& wanted) {
+  std::vector<RunHeadlines> runs;
+  std::unordered_map<std::string, std::size_t> index_of;
+  db.each_row(
+      "SELECT bench_id, run_id, state, sequence_name, started_utc, ended_utc, equipment_override "
+      "FROM runs WHERE dut_serial = $1",
+      {serial}, [&](const Row& row) {
+        runs.push_back(RunHeadlines{row.text(0),
+                                    row.text(1),
+                                    row.text(2),
+                                    row.text(3),
+                                    row.text(4),
+                                    row.text(5),
+                                    row.integer(6) != 0,
+                                    {}});
+        index_of.emplace(runs.back().bench_id + '\n' + runs.back().run_id, runs.size() - 1);
+      });
+  if (runs.empty() || wanted.empty()) return runs;
+  std::string names;
+  Params params = {serial};
+  for (const ValueName& name : wanted) {
+    params.push_back(name.model);
+    params.push_back(name.quantity);
+    names += (names.empty() ? "(v.model = $" : " OR (v.model = $") +
+             std::to_string(params.size() - 1) + " AND v.quantity = $" +
+             std::to_string(params.size()) + ")";
+  }
+  RunHeadlines* current = nullptr;
+  db.each_row(
+      "SELECT v.bench_id, v.run_id, v.model, v.axis, v.quantity, v.value, v.u, v.expanded_u, "
+      "v.k FROM runs r JOIN run_values v ON v.bench_id = r.bench_id AND v.run_id = r.run_id "
+      "WHERE r.dut_serial = $1 AND (" +
+          names + ") ORDER BY v.bench_id, v.run_id, v.position",
+      params, [&](const Row& row) {
+        if (current == nullptr || current->bench_id != row.text_view(0) ||
+            current->run_id != row.text_view(1)) {
+          current = &runs[index_of.at(row.text(0) + '\n' + row.text(1))];
+        }
+        current->values.push_back(CalibratedValue{row.text(2), row.text(3), row.text(4),
+                                                  row.real(5), row.optional_real(6),
+                                                  row.optional_real(7), row.optional_real(8)});
+      });
+  return runs;
+}
+
 }  // namespace
 
 SqlRecordStore::SqlRecordStore(std::unique_ptr<sql::Connection> connection)
@@ -289,6 +338,22 @@ std::vector<StoredRun> SqlRecordStore::runs_of(std::string_view dut_serial) cons
                                [&] { return runs_where("r.dut_serial = $1", {text(dut_serial)}); });
   }
   std::sort(runs.begin(), runs.end(), [](const StoredRun& a, const StoredRun& b) {
+    return std::tie(a.ended_utc, a.started_utc, a.bench_id, a.run_id) <
+           std::tie(b.ended_utc, b.started_utc, b.bench_id, b.run_id);
+  });
+  return runs;
+}
+
+std::vector<RunHeadlines> SqlRecordStore::headlines_of(std::string_view dut_serial,
+                                                       const std::vector<ValueName>& wanted) const {
+  std::vector<RunHeadlines> runs;
+  {
+    const std::scoped_lock lock(mutex_);
+    runs = sql::in_transaction(*connection_, Access::read, [&] {
+      return headlines_where_dut(*connection_, text(dut_serial), wanted);
+    });
+  }
+  std::sort(runs.begin(), runs.end(), [](const RunHeadlines& a, const RunHeadlines& b) {
     return std::tie(a.ended_utc, a.started_utc, a.bench_id, a.run_id) <
            std::tie(b.ended_utc, b.started_utc, b.bench_id, b.run_id);
   });

@@ -24,6 +24,8 @@ class SqlRecordStore final : public RecordStore {
   std::optional<StoredRun> run(std::string_view bench_id, std::string_view run_id) const override;
   std::vector<std::string> run_ids(std::string_view bench_id) const override;
   std::vector<StoredRun> runs_of(std::string_view dut_serial) const override;
+  std::vector<RunHeadlines> headlines_of(std::string_view dut_serial,
+                                         const std::vector<ValueName>& wanted) const override;
   void forget_runs(std::string_view bench_id) override;
 
   Dut add_dut(const Dut& dut) override;

@@ -2,10 +2,12 @@
 // the real calbenchd (and calbench-sim) on loopback, the daemon's SQLite record store loaded
 // with 10,000 recorded calibrations (the DUT's 1,000 and 900 other DUTs' 10 each), each with 77
 // calibrated values (what a quick-check run records) and 5 pieces of equipment. Printed: the
-// load, then median and p90 of 20 calls of each layer: the store's runs_of of the DUT, the
-// history's JSON (dut_history_json) from those runs, GET /api/v1/duts/SERIAL/history over HTTP,
-// and the whole `calbench history SERIAL` process (its table to /dev/null); beside them the
-// machine's load average and the disk's fdatasync latency during the same calls.
+// load, then median and p90 of 20 calls of each layer: the store's runs_of of the DUT (every
+// value of every run, for comparison), its headlines_of (the values a history shows, what the
+// daemon asks for), the history's JSON (dut_history_json) from those headlines, GET
+// /api/v1/duts/SERIAL/history over HTTP, and the whole `calbench history SERIAL` process (its table
+// to /dev/null); beside them the machine's load average and the disk's fdatasync latency during the
+// same calls.
 //   bench_records_history            (no arguments; docs/performance.md has the figures)
 #include <sys/resource.h>
 #include <sys/wait.h>
@@ -165,10 +167,13 @@ int main() {
   const auto store = calbench::store::open_record_store(location);
   std::vector<StoredRun> runs;
   const Spread runs_of = timed([&] { runs = store->runs_of(heavy_serial); });
+  std::vector<calbench::store::RunHeadlines> headlines;
+  const auto wanted = calbench::daemon::headline_value_names();
+  const Spread headlines_of = timed([&] { headlines = store->headlines_of(heavy_serial, wanted); });
   const auto dut = store->dut(heavy_serial);
   std::size_t json_bytes = 0;
-  const Spread history_json =
-      timed([&] { json_bytes = calbench::daemon::dut_history_json(*dut, runs).dump().size(); });
+  const Spread history_json = timed(
+      [&] { json_bytes = calbench::daemon::dut_history_json(*dut, headlines).dump().size(); });
   const auto client = bench.api();
   int status = 0;
   const Spread http =
@@ -184,7 +189,8 @@ int main() {
       },
       true);
   const SyncLatency disk = sync.stop();
-  if (runs.size() != dut_calibrations || status != 200 || exit_code != 0) {
+  if (runs.size() != dut_calibrations || headlines.size() != dut_calibrations || status != 200 ||
+      exit_code != 0) {
     std::fprintf(stderr, "bench_records_history: %zu runs, HTTP %d, calbench exit %d\n",
                  runs.size(), status, exit_code);
     return 1;
@@ -198,7 +204,8 @@ int main() {
                 s.cpu_median_ms, cpu_of);
   };
   line("store runs_of (SQLite)", runs_of, "in process");
-  line("dut_history_json", history_json, "in process");
+  line("store headlines_of (SQLite)", headlines_of, "in process");
+  line("dut_history_json (headlines)", history_json, "in process");
   line("GET /api/v1/duts/S/history", http, "the client's; calbenchd's not counted");
   line("calbench history (the process)", cli, "the calbench process");
   std::printf(

@@ -2,7 +2,8 @@
 // private PostgreSQL 15 with fsync on): 10,000 recorded calibrations (one DUT with 1,000 of
 // them, 900 DUTs with 10 each), each with 36 calibrated values and 3 pieces of equipment.
 // Printed per backend: the load (in transactions of 500 runs), runs_of of the DUT with 1,000
-// calibrations and duts() of the 901 DUTs (median and p90 of 20 calls each), record_run of a
+// calibrations, its headlines_of (the tumble model's bias and scale factor, what a history reads)
+// and duts() of the 901 DUTs (median and p90 of 20 calls each), record_run of a
 // new run (one transaction, committed to the disk: median and p90 of 200) and of a replay
 // (unchanged, nothing written), issue_certificate; beside them the disk's fdatasync latency
 // (median, p90) sampled every 20 ms in the store's directory during the same calls.
@@ -168,6 +169,14 @@ void measure(const std::string& name, const std::string& location, const fs::pat
   std::size_t history_size = 0;
   const Spread history =
       timed(kRepeats, [&](int) { history_size = store.runs_of("SN-HEAVY").size(); });
+  std::size_t headline_count = 0;
+  const std::vector<calbench::store::ValueName> wanted = {{"tumble", "bias_v"},
+                                                          {"tumble", "scale_factor_v_per_g"}};
+  const Spread headlines = timed(kRepeats, [&](int) {
+    headline_count = 0;
+    for (const auto& run : store.headlines_of("SN-HEAVY", wanted))
+      headline_count += run.values.size();
+  });
   std::size_t dut_count = 0;
   const Spread listing = timed(kRepeats, [&](int) { dut_count = store.duts().size(); });
   const Spread recording = timed(kRecordRepeats, [&](int i) {
@@ -186,6 +195,10 @@ void measure(const std::string& name, const std::string& location, const fs::pat
               calibration("b", 0, "").values.size(), load_s, kLoadBatch);
   std::printf("  runs_of(DUT with %zu runs): median %.2f ms, p90 %.2f ms (CPU %.2f ms)\n",
               history_size, history.median_ms, history.p90_ms, history.cpu_median_ms);
+  std::printf(
+      "  headlines_of(DUT, tumble bias and scale factor: %zu values): median %.2f ms, p90 %.2f ms "
+      "(CPU %.2f ms)\n",
+      headline_count, headlines.median_ms, headlines.p90_ms, headlines.cpu_median_ms);
   std::printf("  duts() of %zu: median %.2f ms, p90 %.2f ms (CPU %.2f ms)\n", dut_count,
               listing.median_ms, listing.p90_ms, listing.cpu_median_ms);
   std::printf("  record_run (new): median %.2f ms, p90 %.2f ms\n", recording.median_ms,

@@ -205,6 +205,42 @@ TYPED_TEST(RecordStoreTest, runs_of_a_dut_are_oldest_first_across_benches) {
   EXPECT_TRUE(store->runs_of("SN-3").empty());
 }
 
+TYPED_TEST(RecordStoreTest, headlines_of_a_dut_hold_only_the_wanted_values_in_runs_of_order) {
+  const auto store = this->open();
+  store->add_dut(sample_dut("SN-1"));
+  store->add_dut(sample_dut("SN-2"));
+  StoredRun late = sample_run("bench-a", "run-9", "SN-1", "2026-12-24T15:00:00Z");
+  late.state = "failed";
+  late.equipment_override = true;
+  StoredRun early = sample_run("bench-b", "run-1", "SN-1", "2025-03-01T09:00:00Z");
+  early.values.push_back({"tumble", "Y", "bias_v", -3.25, 1e-5, std::nullopt, std::nullopt});
+  const StoredRun middle = sample_run("bench-a", "run-2", "SN-1", "2026-01-01T00:00:00Z");
+  const StoredRun other = sample_run("bench-a", "run-3", "SN-2", "2026-02-01T00:00:00Z");
+  for (const StoredRun& run : {late, early, middle, other}) store->record_run(run);
+  const std::vector<ValueName> wanted = {{"tumble", "bias_v"}, {"paper", "norm_rms_g"}};
+  std::vector<RunHeadlines> expected;
+  for (const StoredRun& run : store->runs_of("SN-1"))
+    expected.push_back(headlines_of_run(run, wanted));
+  const std::vector<RunHeadlines> found = store->headlines_of("SN-1", wanted);
+  EXPECT_EQ(found, expected);
+  ASSERT_EQ(found.size(), 3u);
+  EXPECT_EQ(found[0].run_id, "run-1");
+  EXPECT_EQ(found[0].values,
+            (std::vector<CalibratedValue>{early.values[0], early.values[2], early.values[3]}));
+  EXPECT_EQ(found[2].state, "failed");
+  EXPECT_TRUE(found[2].equipment_override);
+  EXPECT_EQ(found[2].started_utc, late.started_utc);
+  EXPECT_EQ(found[2].sequence_name, "quick-check");
+  // A quantity of another model is not the one asked for.
+  EXPECT_TRUE(store->headlines_of("SN-1", {{"paper", "bias_v"}}).at(1).values.empty());
+  // No name wanted: the runs alone.
+  const std::vector<RunHeadlines> keys = store->headlines_of("SN-1", {});
+  ASSERT_EQ(keys.size(), 3u);
+  EXPECT_TRUE(keys[1].values.empty());
+  EXPECT_EQ(keys[1].run_id, "run-2");
+  EXPECT_TRUE(store->headlines_of("SN-3", wanted).empty());
+}
+
 TYPED_TEST(RecordStoreTest, forget_runs_touches_one_bench_only) {
   const auto store = this->open();
   store->add_dut(sample_dut("SN-1"));
@@ -357,7 +393,7 @@ TYPED_TEST(RecordStoreTest, the_same_run_recorded_by_two_connections_at_once_is_
 
 TYPED_TEST(RecordStoreTest, an_empty_database_is_migrated_and_a_newer_schema_refused) {
   open_record_store(this->location_)->add_dut(sample_dut("SN-1"));
-  EXPECT_EQ(testing::query_text(this->location_, "SELECT version FROM schema_version"), "1");
+  EXPECT_EQ(testing::query_text(this->location_, "SELECT version FROM schema_version"), "2");
   EXPECT_EQ(testing::query_text(this->location_, "SELECT COUNT(*) FROM schema_version"), "1");
   for (const char* table :
        {"runs", "run_equipment", "run_values", "assets", "certificates", "counters"}) {
@@ -369,13 +405,33 @@ TYPED_TEST(RecordStoreTest, an_empty_database_is_migrated_and_a_newer_schema_ref
   EXPECT_TRUE(open_record_store(this->location_)->dut("SN-1").has_value());
   EXPECT_EQ(testing::query_text(this->location_, "SELECT COUNT(*) FROM schema_version"), "1");
 
-  testing::execute(this->location_, "UPDATE schema_version SET version = 2");
+  testing::execute(this->location_, "UPDATE schema_version SET version = 3");
   std::string message;
   EXPECT_EQ(kind_of_failure([&] { open_record_store(this->location_); }, &message),
             StoreError::Kind::schema);
-  EXPECT_NE(message.find("schema version 2"), std::string::npos) << message;
+  EXPECT_NE(message.find("schema version 3"), std::string::npos) << message;
   EXPECT_NE(message.find("newer"), std::string::npos) << message;
+  EXPECT_EQ(testing::query_text(this->location_, "SELECT version FROM schema_version"), "3");
+}
+
+TYPED_TEST(RecordStoreTest, a_version_1_store_is_migrated_to_2_keeping_its_runs) {
+  {
+    const auto store = this->open();
+    store->add_dut(sample_dut("SN-1"));
+    store->record_run(sample_run("bench-a", "run-1", "SN-1", "2026-12-24T11:00:00Z"));
+  }
+  // What a calbench of schema 1 left: no index by name, version 1.
+  testing::execute(this->location_, "DROP INDEX run_values_by_name");
+  testing::execute(this->location_, "UPDATE schema_version SET version = 1");
+  const auto store = this->open();
   EXPECT_EQ(testing::query_text(this->location_, "SELECT version FROM schema_version"), "2");
+  EXPECT_EQ(store->run("bench-a", "run-1"),
+            sample_run("bench-a", "run-1", "SN-1", "2026-12-24T11:00:00Z"));
+  EXPECT_EQ(store->headlines_of("SN-1", {{"tumble", "bias_v"}}).at(0).values.size(), 1u);
+  // The index is there again: creating it a second time fails.
+  EXPECT_ANY_THROW(testing::execute(
+      this->location_,
+      "CREATE INDEX run_values_by_name ON run_values (bench_id, run_id, model, quantity)"));
 }
 
 TYPED_TEST(RecordStoreTest, the_location_is_named_without_secrets) {

@@ -98,9 +98,23 @@ struct StoredRun {
   std::vector<RunEquipment> equipment;
   bool equipment_override = false;  // the run was allowed with equipment past its due date
   std::vector<CalibratedValue> values;
-  nlohmann::json conditions;           // the measured conditions (environment sensor), or null
-  std::string calibration_sha256;      // of calibration.json as written, "" without one
+  nlohmann::json conditions;       // the measured conditions (environment sensor), or null
+  std::string calibration_sha256;  // of calibration.json as written, "" without one
   bool operator==(const StoredRun&) const = default;
+};
+
+// A model's quantity, as CalibratedValue names it ({"tumble", "bias_v"}).
+struct ValueName {
+  std::string model, quantity;
+  bool operator==(const ValueName&) const = default;
+};
+
+// A run of one DUT with only the values asked for: what a history shows of each calibration.
+struct RunHeadlines {
+  std::string bench_id, run_id, state, sequence_name, started_utc, ended_utc;
+  bool equipment_override = false;
+  std::vector<CalibratedValue> values;  // the asked-for values of every axis, in the run's order
+  bool operator==(const RunHeadlines&) const = default;
 };
 
 // A certificate issued for a completed calibration. The number is unique across the lab and
@@ -131,6 +145,12 @@ class RecordStore {
   virtual std::vector<std::string> run_ids(std::string_view bench_id) const = 0;
   // Every run of one DUT, oldest first by ended_utc.
   virtual std::vector<StoredRun> runs_of(std::string_view dut_serial) const = 0;
+  // Every run of one DUT, in runs_of's order, with only the values whose model and quantity are
+  // in `wanted` (none when it is empty): a history of a thousand calibrations reads the few
+  // values it shows, not every model's. This default filters runs_of; a backend that can ask
+  // its database for the values alone overrides it.
+  virtual std::vector<RunHeadlines> headlines_of(std::string_view dut_serial,
+                                                 const std::vector<ValueName>& wanted) const;
   // Removes every run of one bench (and nothing else): the first step of a rebuild.
   virtual void forget_runs(std::string_view bench_id) = 0;
 
@@ -154,6 +174,9 @@ class RecordStore {
   virtual std::vector<Certificate> certificates_of(std::string_view bench_id,
                                                    std::string_view run_id) const = 0;
 };
+
+// One run as headlines_of gives it: its values whose model and quantity are in `wanted`.
+RunHeadlines headlines_of_run(const StoredRun& run, const std::vector<ValueName>& wanted);
 
 // Opens (and creates or migrates) the store at a location:
 // - a path, or "sqlite:PATH": SQLite in WAL mode (the default: DIR/records.sqlite);
