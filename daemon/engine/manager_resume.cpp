@@ -38,6 +38,24 @@ bool session_left_open(const fs::path& journal) {
   return open;
 }
 
+// run.json's `equipment` after the check at a resume: an instrument whose asset fell due since
+// the last check is marked past due with its due date (the override that allowed it is the
+// run's), an instrument the earlier check did not have is added; every other key stays.
+void record_resume_check(const fs::path& run_json, const json& rechecked) {
+  if (!rechecked.is_object() || !rechecked.contains("instruments")) return;
+  records::RunInfo info = records::read_run_info(run_json);
+  json merged = info.equipment && info.equipment->is_object() ? *info.equipment : rechecked;
+  for (const auto& [name, now] : rechecked["instruments"].items()) {
+    json& held = merged["instruments"][name];
+    if (!held.is_object() || (now.value("past_due", false) && !held.value("past_due", false)))
+      held.update(now);
+  }
+  if (rechecked.value("override", false)) merged["override"] = true;
+  if (info.equipment == merged) return;
+  info.equipment = std::move(merged);
+  records::write_run_info(run_json, info);
+}
+
 }  // namespace
 
 fs::path Manager::current_run_path() const { return options_.data_dir / "current-run"; }
@@ -81,6 +99,26 @@ std::optional<Manager::Prepared> Manager::prepare_resume(const std::string& id,
   } catch (const std::exception& e) {
     error = {409,
              {{"error", std::string("the run's sequence no longer fits this bench: ") + e.what()}}};
+    return std::nullopt;
+  }
+  // The reference equipment again, as at submission: an asset may have fallen due since the run
+  // began. The override that counts is the run's own (run.json's, or its sequence's).
+  const fs::path run_json = run_dir(id) / "run.json";
+  try {
+    const std::optional<json> equipment = records::read_run_info(run_json).equipment;
+    const bool run_override =
+        equipment && equipment->is_object() && equipment->value("override", false);
+    records::RunInfo rechecked;
+    if (std::optional<ApiResult> refused =
+            check_records(prepared.sequence, run_override, rechecked)) {
+      error = std::move(*refused);
+      error.status = error.status == 400 ? 409 : error.status;
+      error.body["error"] = "run " + id + " cannot be resumed: " + error.body.value("error", "");
+      return std::nullopt;
+    }
+    if (rechecked.equipment) record_resume_check(run_json, *rechecked.equipment);
+  } catch (const std::exception& e) {
+    error = {409, {{"error", "run " + id + " cannot be resumed: " + e.what()}}};
     return std::nullopt;
   }
   return prepared;
