@@ -69,8 +69,17 @@ const std::vector<Migration>& migrations() {
   name TEXT NOT NULL PRIMARY KEY,
   value BIGINT NOT NULL))sql",
        }},
-      // A history reads a few named values of each run (headlines_of) through this index.
-      {2, {"CREATE INDEX run_values_by_name ON run_values (bench_id, run_id, model, quantity)"}},
+      // A history reads a few named values of every run of one DUT (headlines_of): the values
+      // carry their run's DUT, and one index holds every column that read needs, in the order
+      // it reads them, so that the read is one range of the index per value name.
+      {2,
+       {
+           "ALTER TABLE run_values ADD COLUMN dut_serial TEXT",
+           "UPDATE run_values SET dut_serial = (SELECT r.dut_serial FROM runs r WHERE r.bench_id "
+           "= run_values.bench_id AND r.run_id = run_values.run_id)",
+           "CREATE INDEX run_values_by_dut ON run_values (dut_serial, model, quantity, bench_id, "
+           "run_id, position, axis, value, u, expanded_u, k)",
+       }},
   };
   return all;
 }

@@ -147,8 +147,8 @@ void insert_certificate(sql::Connection& connection, const Certificate& certific
 }
 
 // The runs of one DUT with the values named in `wanted`: the runs' own columns, then the wanted
-// values from run_values through its index by name (run_values_by_name), never the packed
-// value_lines of every model.
+// values from run_values_by_dut alone (one range of the index per model and quantity), never
+// the packed value_lines of every model.
 std::vector<RunHeadlines> headlines_where_dut(sql::Connection& db, const std::string& serial,
                                               const std::vector<ValueName>& wanted) {
   std::vector<RunHeadlines> runs;
@@ -168,30 +168,54 @@ std::vector<RunHeadlines> headlines_where_dut(sql::Connection& db, const std::st
         index_of.emplace(runs.back().bench_id + '\n' + runs.back().run_id, runs.size() - 1);
       });
   if (runs.empty() || wanted.empty()) return runs;
-  std::string names;
-  Params params = {serial};
+  std::vector<std::string> models, quantities;
   for (const ValueName& name : wanted) {
-    params.push_back(name.model);
-    params.push_back(name.quantity);
-    names += (names.empty() ? "(v.model = $" : " OR (v.model = $") +
-             std::to_string(params.size() - 1) + " AND v.quantity = $" +
-             std::to_string(params.size()) + ")";
+    if (std::find(models.begin(), models.end(), name.model) == models.end())
+      models.push_back(name.model);
+    if (std::find(quantities.begin(), quantities.end(), name.quantity) == quantities.end())
+      quantities.push_back(name.quantity);
   }
-  RunHeadlines* current = nullptr;
+  Params params = {serial};
+  const auto placeholders = [&](const std::vector<std::string>& texts) {
+    std::string list;
+    for (const std::string& t : texts) {
+      params.push_back(t);
+      list += (list.empty() ? "$" : ", $") + std::to_string(params.size());
+    }
+    return list;
+  };
+  const std::string model_list = placeholders(models);
+  const std::string quantity_list = placeholders(quantities);
+  // Each run's values with their position in the run, put in the run's order below.
+  std::vector<std::vector<std::pair<std::int64_t, CalibratedValue>>> found(runs.size());
+  std::string key;
   db.each_row(
-      "SELECT v.bench_id, v.run_id, v.model, v.axis, v.quantity, v.value, v.u, v.expanded_u, "
-      "v.k FROM runs r JOIN run_values v ON v.bench_id = r.bench_id AND v.run_id = r.run_id "
-      "WHERE r.dut_serial = $1 AND (" +
-          names + ") ORDER BY v.bench_id, v.run_id, v.position",
+      "SELECT bench_id, run_id, position, model, axis, quantity, value, u, expanded_u, k FROM "
+      "run_values WHERE dut_serial = $1 AND model IN (" +
+          model_list + ") AND quantity IN (" + quantity_list + ")",
       params, [&](const Row& row) {
-        if (current == nullptr || current->bench_id != row.text_view(0) ||
-            current->run_id != row.text_view(1)) {
-          current = &runs[index_of.at(row.text(0) + '\n' + row.text(1))];
-        }
-        current->values.push_back(CalibratedValue{row.text(2), row.text(3), row.text(4),
-                                                  row.real(5), row.optional_real(6),
-                                                  row.optional_real(7), row.optional_real(8)});
+        const std::string_view model = row.text_view(3), quantity = row.text_view(5);
+        const bool asked = std::any_of(wanted.begin(), wanted.end(), [&](const ValueName& name) {
+          return name.model == model && name.quantity == quantity;
+        });
+        if (!asked) return;  // a model and a quantity each asked for, but not together
+        key.assign(row.text_view(0));
+        key += '\n';
+        key += row.text_view(1);
+        const auto at = index_of.find(key);
+        if (at == index_of.end())
+          return;  // not possible in one transaction: the run's rows go together
+        found[at->second].emplace_back(
+            row.integer(2),
+            CalibratedValue{std::string(model), row.text(4), std::string(quantity), row.real(6),
+                            row.optional_real(7), row.optional_real(8), row.optional_real(9)});
       });
+  for (std::size_t i = 0; i < runs.size(); ++i) {
+    std::sort(found[i].begin(), found[i].end(),
+              [](const auto& a, const auto& b) { return a.first < b.first; });
+    runs[i].values.reserve(found[i].size());
+    for (auto& [position, value] : found[i]) runs[i].values.push_back(std::move(value));
+  }
   return runs;
 }
 
@@ -267,11 +291,12 @@ bool SqlRecordStore::record_run_in_transaction(const StoredRun& run, const std::
     const CalibratedValue& value = run.values[i];
     values.push_back({run.bench_id, run.run_id, static_cast<std::int64_t>(i), value.model,
                       value.axis, value.quantity, value.value, sql::optional_real(value.u),
-                      sql::optional_real(value.expanded_u), sql::optional_real(value.k)});
+                      sql::optional_real(value.expanded_u), sql::optional_real(value.k),
+                      sql::text_or_null(run.dut_serial)});
   }
   insert_rows(db,
               "INSERT INTO run_values (bench_id, run_id, position, model, axis, quantity, value, "
-              "u, expanded_u, k) VALUES",
+              "u, expanded_u, k, dut_serial) VALUES",
               values);
   return true;
 }

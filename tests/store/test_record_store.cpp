@@ -420,18 +420,24 @@ TYPED_TEST(RecordStoreTest, a_version_1_store_is_migrated_to_2_keeping_its_runs)
     store->add_dut(sample_dut("SN-1"));
     store->record_run(sample_run("bench-a", "run-1", "SN-1", "2026-12-24T11:00:00Z"));
   }
-  // What a calbench of schema 1 left: no index by name, version 1.
-  testing::execute(this->location_, "DROP INDEX run_values_by_name");
+  // What a calbench of schema 1 left: run_values without their DUT and its index, version 1.
+  testing::execute(this->location_, "DROP INDEX run_values_by_dut");
+  testing::execute(this->location_, "ALTER TABLE run_values DROP COLUMN dut_serial");
   testing::execute(this->location_, "UPDATE schema_version SET version = 1");
   const auto store = this->open();
   EXPECT_EQ(testing::query_text(this->location_, "SELECT version FROM schema_version"), "2");
   EXPECT_EQ(store->run("bench-a", "run-1"),
             sample_run("bench-a", "run-1", "SN-1", "2026-12-24T11:00:00Z"));
-  EXPECT_EQ(store->headlines_of("SN-1", {{"tumble", "bias_v"}}).at(0).values.size(), 1u);
-  // The index is there again: creating it a second time fails.
-  EXPECT_ANY_THROW(testing::execute(
-      this->location_,
-      "CREATE INDEX run_values_by_name ON run_values (bench_id, run_id, model, quantity)"));
+  // The values of the run recorded by schema 1 have their DUT now.
+  EXPECT_EQ(store->headlines_of("SN-1", {{"tumble", "bias_v"}}).at(0).values,
+            (std::vector<CalibratedValue>{
+                sample_run("bench-a", "run-1", "SN-1", "2026-12-24T11:00:00Z").values[0]}));
+  EXPECT_EQ(testing::query_text(this->location_,
+                                "SELECT COUNT(*) FROM run_values WHERE dut_serial = 'SN-1'"),
+            "3");
+  // The index is there: creating it a second time fails.
+  EXPECT_ANY_THROW(testing::execute(this->location_,
+                                    "CREATE INDEX run_values_by_dut ON run_values (dut_serial)"));
 }
 
 TYPED_TEST(RecordStoreTest, the_location_is_named_without_secrets) {
