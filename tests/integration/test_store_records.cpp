@@ -1,7 +1,8 @@
 // The record store end to end: the real calbench-sim, calbenchd and calbench on loopback, with
 // SQLite (the default DATA/records.sqlite) and a private PostgreSQL 15 (one cluster for the
 // whole test program, tests/support/postgres_cluster.hpp). kill -9 of calbenchd at random
-// moments of a campaign, then the store equals a rebuild from the run directories; two daemons
+// moments of a campaign, then the store equals a rebuild from the run directories; kill -9 while
+// certificates are issued, then each is whole or absent, its number used once; two daemons
 // of two benches on one database; the database stopped mid-run and started again; the unknown
 // DUT, the expired equipment and the malformed store location, each a clear error.
 #include <gtest/gtest.h>
@@ -10,6 +11,7 @@
 
 #include <future>
 #include <map>
+#include <mutex>
 #include <random>
 #include <set>
 #include <thread>
@@ -153,6 +155,147 @@ TEST(StoreRecords, KillNineAtRandomMomentsThenTheSqliteStoreEqualsARebuild) {
 
 TEST(StoreRecords, KillNineAtRandomMomentsThenThePostgresStoreEqualsARebuild) {
   kill_nine_then_rebuild("bench-kill-pg", fresh_database("kill_nine"));
+}
+
+// Every certificate of the bench's runs, by run (every revision, oldest first).
+std::map<std::string, std::vector<store::Certificate>> certificates_of_bench(
+    const std::string& location, const std::string& bench) {
+  const auto s = store::open_record_store(location);
+  std::map<std::string, std::vector<store::Certificate>> out;
+  for (const std::string& id : s->run_ids(bench))
+    if (auto c = s->certificates_of(bench, id); !c.empty()) out[id] = std::move(c);
+  return out;
+}
+
+// The counter of a certificate number "CB-YYYY-NNNNNN".
+long counter_of(const std::string& number) {
+  return std::stol(number.substr(number.rfind('-') + 1));
+}
+
+// kill -9 of calbenchd at random moments while clients issue and re-issue certificates of its
+// completed runs. Afterwards every certificate is in the store whole (its number, every
+// revision from 1 with its signatory and date) or not at all; every one a client was answered
+// with is there; the numbers are one per run and, the counter being part of each issuing
+// transaction, exactly 1..N (none lost to a kill, none reused by the next issue); and a rebuild
+// from the run directories gives the same runs and keeps the certificates as they are.
+void kill_nine_while_issuing_then_rebuild(const std::string& name, const std::string& database) {
+  BenchProcesses bench(name, 0, bench_named(name));
+  const std::vector<std::string> store_flag =
+      database.empty() ? std::vector<std::string>{} : std::vector<std::string>{"--store", database};
+  const std::string location =
+      database.empty() ? (bench.data_dir() / "records.sqlite").string() : database;
+  const unsigned seed = std::random_device{}();
+  SCOPED_TRACE("seed " + std::to_string(seed));
+  std::mt19937 random(seed);
+  bench.start_daemon(store_flag);
+  json body = quick_check();
+  body["queue"] = true;
+  body["metadata"]["dut"] = {{"serial", "SN-CERT-1"}, {"register", json::object()}};
+  constexpr std::size_t run_count = 4;  // the last one is issued only after the kills
+  std::vector<std::string> ids;
+  for (std::size_t i = 0; i < run_count; ++i) {
+    const auto r = bench.api().post("/api/v1/runs", body.dump());
+    ASSERT_TRUE(r.status == 201 || r.status == 202) << r.body;
+    ids.push_back(json::parse(r.body).at("id"));
+  }
+  ASSERT_TRUE(wait_until_settled(bench.api(), run_count, 120s))
+      << slurp(bench.dir() / "daemon.log");
+  const auto recorded_deadline = std::chrono::steady_clock::now() + 30s;
+  while (runs_of_bench(location, name).size() < run_count &&
+         std::chrono::steady_clock::now() < recorded_deadline)
+    std::this_thread::sleep_for(50ms);
+  ASSERT_EQ(runs_of_bench(location, name).size(), run_count);
+
+  std::mutex answered_mutex;
+  std::set<std::pair<std::string, int>> answered;  // (number, revision) answered with 201
+  const auto client = [&](const std::string& id, int requests) {
+    const auto s = store::open_record_store(location);
+    try {
+      for (int i = 0; i < requests; ++i) {
+        const auto held = s->certificates_of(name, id);
+        const auto r =
+            held.empty()
+                ? bench.api().post("/api/v1/certificates",
+                                   json{{"run", id}, {"signatory", "A. Signer"}}.dump())
+                : bench.api().post(
+                      "/api/v1/certificates/" + held.back().number + "/revisions",
+                      json{{"signatory", "B. Signer"}, {"reason", "round " + std::to_string(i)}}
+                          .dump());
+        if (r.status == 201) {
+          const json c = json::parse(r.body);
+          const std::scoped_lock lock(answered_mutex);
+          answered.insert({c.at("number"), c.at("revision")});
+        }
+      }
+    } catch (const std::exception&) {
+      // The daemon was killed under the request: what the store holds is checked below.
+    }
+  };
+  for (int round = 0; round < 5; ++round) {
+    if (round > 0) bench.start_daemon(store_flag);
+    std::vector<std::thread> clients;
+    for (std::size_t i = 0; i + 1 < run_count; ++i) clients.emplace_back(client, ids[i], 6);
+    std::this_thread::sleep_for(std::chrono::milliseconds(random() % 60));
+    bench.kill_daemon();
+    for (std::thread& t : clients) t.join();
+  }
+  bench.start_daemon(store_flag);
+  const auto spare = bench.api().post("/api/v1/certificates",
+                                      json{{"run", ids.back()}, {"signatory", "A. Signer"}}.dump());
+  ASSERT_EQ(spare.status, 201) << spare.body;
+  const std::string spare_number = json::parse(spare.body).at("number");
+  ASSERT_EQ(bench.stop_daemon(), 0);
+
+  const auto certificates = certificates_of_bench(location, name);
+  std::set<long> counters;
+  std::set<std::pair<std::string, int>> held;
+  for (const auto& [id, revisions] : certificates) {
+    ASSERT_FALSE(revisions.empty()) << id;
+    const std::string& number = revisions.front().number;
+    EXPECT_TRUE(counters.insert(counter_of(number)).second) << number << " of two runs";
+    std::set<int> numbers_of_revisions;
+    for (const store::Certificate& c : revisions) {
+      EXPECT_EQ(c.number, number) << id;
+      EXPECT_EQ(c.bench_id, name);
+      EXPECT_EQ(c.run_id, id);
+      EXPECT_EQ(c.dut_serial, "SN-CERT-1");
+      EXPECT_FALSE(c.issued_utc.empty()) << number;
+      EXPECT_EQ(c.signatory, c.revision == 1 ? "A. Signer" : "B. Signer") << number;
+      EXPECT_EQ(c.reason.empty(), c.revision == 1) << number;
+      numbers_of_revisions.insert(c.revision);
+      held.insert({c.number, c.revision});
+    }
+    EXPECT_EQ(numbers_of_revisions.size(), revisions.size()) << number;
+    EXPECT_EQ(*numbers_of_revisions.begin(), 1) << number;
+    EXPECT_EQ(*numbers_of_revisions.rbegin(), int(revisions.size())) << number;
+  }
+  for (const auto& a : answered)
+    EXPECT_TRUE(held.count(a)) << a.first << " revision " << a.second << " was answered, not kept";
+  ASSERT_TRUE(certificates.count(ids.back()));
+  EXPECT_EQ(certificates.at(ids.back()).front().number, spare_number);
+  // Every number from 1 to the last one issued, each once: no number was used by a killed issue,
+  // and the one issued after the kills is the next.
+  ASSERT_FALSE(counters.empty());
+  EXPECT_EQ(*counters.begin(), 1);
+  EXPECT_EQ(*counters.rbegin(), long(counters.size()));
+  EXPECT_EQ(counter_of(spare_number), long(counters.size()));
+
+  const auto recorded = runs_of_bench(location, name);
+  std::vector<std::string> args{"records", "rebuild", bench.data_dir().string(), "--config",
+                                (bench.dir() / "sim-ready.json").string()};
+  args.insert(args.end(), store_flag.begin(), store_flag.end());
+  ASSERT_EQ(run_calbench(args, bench.dir() / "rebuild.log"), 0)
+      << slurp(bench.dir() / "rebuild.log");
+  EXPECT_EQ(runs_of_bench(location, name), recorded);
+  EXPECT_EQ(certificates_of_bench(location, name), certificates);
+}
+
+TEST(StoreRecords, KillNineWhileIssuingCertificatesThenTheSqliteStoreIsWholeAndEqualsARebuild) {
+  kill_nine_while_issuing_then_rebuild("bench-cert-sqlite", "");
+}
+
+TEST(StoreRecords, KillNineWhileIssuingCertificatesThenThePostgresStoreIsWholeAndEqualsARebuild) {
+  kill_nine_while_issuing_then_rebuild("bench-cert-pg", fresh_database("kill_nine_certificates"));
 }
 
 // Two benches, two daemons, one PostgreSQL: 20 quick-checks queued on each at once, all naming
