@@ -37,7 +37,8 @@ gtest_discover_tests(test_webhook_poster PROPERTIES TIMEOUT 60)
 
 # The record store's sink: StoredRun from a run directory, the store writer on a real SQLite
 # store (a database away, caught up later), the manager's DUT and equipment checks.
-add_executable(test_store_sink test_store_sink.cpp test_manager_records.cpp)
+add_executable(test_store_sink test_store_sink.cpp test_manager_records.cpp
+               test_manager_resume_records.cpp)
 target_link_libraries(test_store_sink PRIVATE calbench_engine GTest::gtest_main calbench_warnings)
 target_compile_definitions(test_store_sink PRIVATE CALBENCH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 gtest_discover_tests(test_store_sink PROPERTIES TIMEOUT 120)
@@ -52,3 +53,10 @@ target_include_directories(test_http_records PRIVATE ${PROJECT_SOURCE_DIR}/daemo
 target_link_libraries(test_http_records PRIVATE calbench_store calbench_calibration calbench_jsonio
                       calbench_asio GTest::gtest_main calbench_warnings)
 gtest_discover_tests(test_http_records)
+
+# What recording a run into the record store costs the engine: the engine with and without the
+# store sink, alternated in one sitting (a benchmark printing figures; `make bench` runs it).
+add_executable(bench_store_sink bench_store_sink.cpp)
+target_link_libraries(bench_store_sink PRIVATE calbench_engine calbench_test_postgres
+                      calbench_warnings)
+target_compile_definitions(bench_store_sink PRIVATE CALBENCH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
