@@ -146,6 +146,79 @@ void insert_certificate(sql::Connection& connection, const Certificate& certific
                    certificate.issued_utc, certificate.reason});
 }
 
+// The runs of one DUT with the values named in `wanted`: the runs' own columns, then the wanted
+// values from run_values_by_dut alone (one range of the index per model and quantity), never
+// the packed value_lines of every model.
+std::vector<RunHeadlines> headlines_where_dut(sql::Connection& db, const std::string& serial,
+                                              const std::vector<ValueName>& wanted) {
+  std::vector<RunHeadlines> runs;
+  std::unordered_map<std::string, std::size_t> index_of;
+  db.each_row(
+      "SELECT bench_id, run_id, state, sequence_name, started_utc, ended_utc, equipment_override "
+      "FROM runs WHERE dut_serial = $1",
+      {serial}, [&](const Row& row) {
+        runs.push_back(RunHeadlines{row.text(0),
+                                    row.text(1),
+                                    row.text(2),
+                                    row.text(3),
+                                    row.text(4),
+                                    row.text(5),
+                                    row.integer(6) != 0,
+                                    {}});
+        index_of.emplace(runs.back().bench_id + '\n' + runs.back().run_id, runs.size() - 1);
+      });
+  if (runs.empty() || wanted.empty()) return runs;
+  std::vector<std::string> models, quantities;
+  for (const ValueName& name : wanted) {
+    if (std::find(models.begin(), models.end(), name.model) == models.end())
+      models.push_back(name.model);
+    if (std::find(quantities.begin(), quantities.end(), name.quantity) == quantities.end())
+      quantities.push_back(name.quantity);
+  }
+  Params params = {serial};
+  const auto placeholders = [&](const std::vector<std::string>& texts) {
+    std::string list;
+    for (const std::string& t : texts) {
+      params.push_back(t);
+      list += (list.empty() ? "$" : ", $") + std::to_string(params.size());
+    }
+    return list;
+  };
+  const std::string model_list = placeholders(models);
+  const std::string quantity_list = placeholders(quantities);
+  // Each run's values with their position in the run, put in the run's order below.
+  std::vector<std::vector<std::pair<std::int64_t, CalibratedValue>>> found(runs.size());
+  std::string key;
+  db.each_row(
+      "SELECT bench_id, run_id, position, model, axis, quantity, value, u, expanded_u, k FROM "
+      "run_values WHERE dut_serial = $1 AND model IN (" +
+          model_list + ") AND quantity IN (" + quantity_list + ")",
+      params, [&](const Row& row) {
+        const std::string_view model = row.text_view(3), quantity = row.text_view(5);
+        const bool asked = std::any_of(wanted.begin(), wanted.end(), [&](const ValueName& name) {
+          return name.model == model && name.quantity == quantity;
+        });
+        if (!asked) return;  // a model and a quantity each asked for, but not together
+        key.assign(row.text_view(0));
+        key += '\n';
+        key += row.text_view(1);
+        const auto at = index_of.find(key);
+        if (at == index_of.end())
+          return;  // not possible in one transaction: the run's rows go together
+        found[at->second].emplace_back(
+            row.integer(2),
+            CalibratedValue{std::string(model), row.text(4), std::string(quantity), row.real(6),
+                            row.optional_real(7), row.optional_real(8), row.optional_real(9)});
+      });
+  for (std::size_t i = 0; i < runs.size(); ++i) {
+    std::sort(found[i].begin(), found[i].end(),
+              [](const auto& a, const auto& b) { return a.first < b.first; });
+    runs[i].values.reserve(found[i].size());
+    for (auto& [position, value] : found[i]) runs[i].values.push_back(std::move(value));
+  }
+  return runs;
+}
+
 }  // namespace
 
 SqlRecordStore::SqlRecordStore(std::unique_ptr<sql::Connection> connection)
@@ -218,11 +291,12 @@ bool SqlRecordStore::record_run_in_transaction(const StoredRun& run, const std::
     const CalibratedValue& value = run.values[i];
     values.push_back({run.bench_id, run.run_id, static_cast<std::int64_t>(i), value.model,
                       value.axis, value.quantity, value.value, sql::optional_real(value.u),
-                      sql::optional_real(value.expanded_u), sql::optional_real(value.k)});
+                      sql::optional_real(value.expanded_u), sql::optional_real(value.k),
+                      sql::text_or_null(run.dut_serial)});
   }
   insert_rows(db,
               "INSERT INTO run_values (bench_id, run_id, position, model, axis, quantity, value, "
-              "u, expanded_u, k) VALUES",
+              "u, expanded_u, k, dut_serial) VALUES",
               values);
   return true;
 }
@@ -289,6 +363,22 @@ std::vector<StoredRun> SqlRecordStore::runs_of(std::string_view dut_serial) cons
                                [&] { return runs_where("r.dut_serial = $1", {text(dut_serial)}); });
   }
   std::sort(runs.begin(), runs.end(), [](const StoredRun& a, const StoredRun& b) {
+    return std::tie(a.ended_utc, a.started_utc, a.bench_id, a.run_id) <
+           std::tie(b.ended_utc, b.started_utc, b.bench_id, b.run_id);
+  });
+  return runs;
+}
+
+std::vector<RunHeadlines> SqlRecordStore::headlines_of(std::string_view dut_serial,
+                                                       const std::vector<ValueName>& wanted) const {
+  std::vector<RunHeadlines> runs;
+  {
+    const std::scoped_lock lock(mutex_);
+    runs = sql::in_transaction(*connection_, Access::read, [&] {
+      return headlines_where_dut(*connection_, text(dut_serial), wanted);
+    });
+  }
+  std::sort(runs.begin(), runs.end(), [](const RunHeadlines& a, const RunHeadlines& b) {
     return std::tie(a.ended_utc, a.started_utc, a.bench_id, a.run_id) <
            std::tie(b.ended_utc, b.started_utc, b.bench_id, b.run_id);
   });
