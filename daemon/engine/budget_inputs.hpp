@@ -9,6 +9,7 @@
 #include <stdexcept>
 #include <string>
 #include <string_view>
+#include <vector>
 
 #include "calbench/calibration/calibrate.hpp"
 #include "calbench/instruments/bench_config.hpp"
@@ -68,6 +69,33 @@ calibration::CalibrationOptions calibration_options_for_run(
 calibration::CalibrationOptions calibration_options_for_run(
     const nlohmann::json& run, const std::optional<records::ConditionsSummary>& measured,
     std::string_view file = "run.json");
+
+// ---- The meters' own calibration certificates (docs/calibration.md "Equipment certificates") --
+
+// The DC voltage figures of an asset's `stated_uncertainty` ({"source", "terms": {"dc_voltage":
+// [{"range_v", "reading_fraction", "range_fraction", "k"}, ...]}}, docs/file-formats.md): per
+// range, U = reading_fraction |reading| + range_fraction range at coverage factor k. An empty
+// list for null or for terms without "dc_voltage". Throws std::invalid_argument naming `where`,
+// the member's pointer inside stated_uncertainty and why (not an object, a range the 34401A does
+// not have, a negative fraction, k not above 0, a range given twice).
+std::vector<calibration::MeterCertificate::OnRange> stated_dc_voltage(
+    const nlohmann::json& stated_uncertainty, std::string_view where);
+
+// The meters' certificates as run.json's `equipment` recorded them at submit (`instruments`:
+// per bench instrument its `certificate_number` and `stated_uncertainty`, copied from the record
+// store): used where every one of `meter_names` has a certificate, not past due, that states a
+// range; on each range every meter's certificate covers, the largest U of them (at full scale)
+// is used as its certificate states it. nullopt otherwise (the data sheet for every meter).
+std::optional<calibration::MeterCertificate> meter_certificate_of(
+    const nlohmann::json& equipment, const std::vector<std::string>& meter_names);
+// The instruments of `equipment` whose certificate fed the budget (meter_certificate_of's).
+std::vector<std::string> instruments_using_certificate(const nlohmann::json& equipment,
+                                                       const std::vector<std::string>& meter_names);
+
+// calibration_options_for with the run's equipment (run.json `equipment`, null: none) applied.
+calibration::CalibrationOptions calibration_options_for(const instruments::BenchConfig& bench,
+                                                        const sequences::MeterSettings& meter,
+                                                        const nlohmann::json& equipment);
 
 // The range a 34401A autoranges to for |reading| up to max_abs_v: the smallest of 0.1, 1, 10,
 // 100, 1000 V that holds it with the 20 % overrange.

@@ -15,6 +15,7 @@
 #include "event_bus.hpp"
 #include "manager_detail.hpp"
 #include "readings_json.hpp"
+#include "report_from_store.hpp"
 #include "run/store_sink.hpp"
 #include "run/stored_run.hpp"
 #include "run_files.hpp"
@@ -349,6 +350,10 @@ ApiResult Manager::calibration(const std::string& id) const {
 
 std::optional<std::string> Manager::run_file(const std::string& id, const std::string& name) const {
   const fs::path dir = run_dir(id);
+  // A run with an issued certificate in the record store: the page is that certificate.
+  if (name == "report.html" && !running(id) && fs::exists(dir / "calibration.json"))
+    if (auto page = certificate_report_html(record_store().get(), bench_id_of(bench_), dir))
+      return page;
   if (name == "report.html" && !fs::exists(dir / name)) {
     // A running campaign writes its report at the end: make one now from what there is. A
     // damaged run has none.

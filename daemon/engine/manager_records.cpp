@@ -1,9 +1,11 @@
 // Manager::check_records: before a run is created, its reference equipment and its DUT against
 // the record store (docs/operations.md "The record store"). A refusal names what is wrong and
 // where: the bench config's asset by its pointer, the sequence's DUT by /metadata/dut/serial.
+#include <algorithm>
 #include <chrono>
 #include <ctime>
 
+#include "budget_inputs.hpp"
 #include "calbench/jsonio/parse.hpp"
 #include "calbench/store/record_store.hpp"
 #include "manager_detail.hpp"
@@ -47,6 +49,36 @@ std::vector<BenchAsset> bench_assets(const instruments::BenchConfig& bench,
   return out;
 }
 
+// The asset's own certificate into run.json's equipment entry (new keys: its number, issue date
+// and stated uncertainty), so that the run's budget needs no store; a stated uncertainty the
+// budget cannot read is a reason to refuse the run.
+std::optional<std::string> record_certificate(const store::Asset& asset, json& entry) {
+  if (asset.certificate_number.empty()) return std::nullopt;
+  entry["certificate_number"] = asset.certificate_number;
+  entry["certificate_issued_date"] = asset.issued_date;
+  if (asset.stated_uncertainty.is_null()) return std::nullopt;
+  try {
+    stated_dc_voltage(asset.stated_uncertainty, "asset \"" + asset.asset_number + "\"");
+  } catch (const std::invalid_argument& e) {
+    return std::string(e.what()) + " (correct it: calbench asset add " + asset.asset_number +
+           " --replace)";
+  }
+  entry["stated_uncertainty"] = asset.stated_uncertainty;
+  return std::nullopt;
+}
+
+// Each meter's `budget_uses_certificate`: whether its certificate's U and k replace the data
+// sheet in the run's budget (meter_certificate_of).
+void mark_budget_certificates(json& equipment, const instruments::BenchConfig& bench) {
+  std::vector<std::string> meters;
+  for (const auto& m : bench.meters) meters.push_back(m.name);
+  const std::vector<std::string> used = instruments_using_certificate(equipment, meters);
+  for (const std::string& name : meters)
+    if (equipment["instruments"].contains(name))
+      equipment["instruments"][name]["budget_uses_certificate"] =
+          std::find(used.begin(), used.end(), name) != used.end();
+}
+
 ApiResult unreachable(const RunStoreWriter& writer, const std::string& what) {
   return {503,
           {{"error", "the record store " + writer.shown() + " cannot be reached to check " + what +
@@ -86,6 +118,10 @@ std::optional<ApiResult> Manager::check_records(const sequences::Sequence& seque
       const bool past_due = !asset->due_date.empty() && asset->due_date < today;
       checked[a.instrument] = {
           {"asset", a.asset_number}, {"due_date", asset->due_date}, {"past_due", past_due}};
+      if (const auto bad = record_certificate(*asset, checked[a.instrument])) {
+        problems.push_back({{"source", source}, {"pointer", a.pointer}, {"reason", *bad}});
+        continue;
+      }
       if (!past_due) continue;
       if (override_given) {
         used_override = true;
@@ -132,10 +168,12 @@ std::optional<ApiResult> Manager::check_records(const sequences::Sequence& seque
         if (e.kind() != store::StoreError::Kind::duplicate) throw;
       }
     }
-    if (!assets.empty())
+    if (!assets.empty()) {
       info.equipment = json{{"checked_on", today},
                             {"override", used_override},
                             {"instruments", std::move(checked)}};
+      mark_budget_certificates(*info.equipment, bench_);
+    }
   } catch (const store::StoreError& e) {
     if (e.kind() == store::StoreError::Kind::unreachable) return unreachable(*store_writer_, what);
     return ApiResult{500, {{"error", "the record store " + s->location() + ": " + e.what()}}};

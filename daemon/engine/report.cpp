@@ -123,10 +123,17 @@ ReportRun report_run(const json& document) {
       r.instruments.emplace_back(name, idn.is_string() ? idn.get<std::string>() : idn.dump());
   }
   // The record store's equipment check (issue 22): a run allowed with equipment past due says so.
-  if (const RunMember o = run.at("equipment").at("override"); o.value && *o.value == true)
+  r.equipment = equipment_of_run_json(document);
+  if (const RunMember o = run.at("equipment").at("override"); o.value && *o.value == true) {
+    std::string past_due;
+    for (const CertificateEquipment& e : r.equipment)
+      if (e.past_due)
+        past_due += (past_due.empty() ? "" : "; ") + e.instrument + " (asset " + e.asset_number +
+                    ", due " + e.due_date + ")";
     r.instruments.emplace_back("equipment override",
                                "run with reference equipment past its calibration due date: " +
-                                   run.at("equipment").at("instruments").text());
+                                   (past_due.empty() ? std::string("none found") : past_due));
+  }
   if (const RunMember inputs = bench.at("uncertainty_inputs");
       inputs.present() && inputs.value->is_object())
     r.uncertainty_inputs = inputs.value->dump();

@@ -3,10 +3,13 @@
 // customer and the item, the reference equipment with their certificates, the temperature and
 // the reference temperature, traceability, the statements and the signatory block; without a
 // CertificateBlock, a draft that says so on every page.
+#include <algorithm>
+#include <cstdio>
 #include <ostream>
 #include <stdexcept>
 #include <string>
 
+#include "budget_inputs.hpp"
 #include "report_parts.hpp"
 
 namespace calbench::daemon {
@@ -42,10 +45,11 @@ CertificateEquipment equipment_from_json(const json& e, std::string_view source,
     throw std::invalid_argument(std::string(source) + ": " + pointer + ": is not an object");
   refuse_unknown(e,
                  {"instrument", "description", "asset_number", "certificate_number", "due_date",
-                  "budget_uses_certificate", "past_due"},
+                  "budget_uses_certificate", "past_due", "stated_uncertainty"},
                  source, pointer);
   CertificateEquipment q;
   q.instrument = string_member(e, "instrument", source, pointer);
+  q.stated_uncertainty = string_member(e, "stated_uncertainty", source, pointer);
   q.description = string_member(e, "description", source, pointer);
   q.asset_number = string_member(e, "asset_number", source, pointer);
   q.certificate_number = string_member(e, "certificate_number", source, pointer);
@@ -62,7 +66,71 @@ CertificateEquipment equipment_from_json(const json& e, std::string_view source,
   return q;
 }
 
+// The U and k of a certificate's DC voltage ranges as one line of text.
+std::string stated_text(const json& stated) {
+  std::string out;
+  try {
+    for (const auto& r : stated_dc_voltage(stated, "run.json")) {
+      char text[200];
+      std::snprintf(text, sizeof text,
+                    "U = %.4g %% of reading + %.4g %% of range, k = %g (%g V range)",
+                    r.expanded.reading_fraction * 100, r.expanded.range_fraction * 100,
+                    r.coverage_factor, r.range_v);
+      out += (out.empty() ? "" : "; ") + std::string(text);
+    }
+  } catch (const std::invalid_argument&) {
+    return "";
+  }
+  if (const auto s = stated.find("source");
+      !out.empty() && s != stated.end() && s->is_string() && !s->get<std::string>().empty())
+    out += " (" + s->get<std::string>() + ")";
+  return out;
+}
+
 }  // namespace
+
+std::vector<CertificateEquipment> equipment_of_run_json(const json& run) {
+  std::vector<CertificateEquipment> out;
+  if (!run.is_object()) return out;
+  const auto equipment = run.find("equipment");
+  if (equipment == run.end() || !equipment->is_object()) return out;
+  const auto instruments = equipment->find("instruments");
+  if (instruments == equipment->end() || !instruments->is_object()) return out;
+  // The bench config's order (stages, then meters), then any other instrument checked.
+  std::vector<std::string> order, meters;
+  if (const auto bench = run.find("bench"); bench != run.end() && bench->is_object())
+    for (const char* list : {"stages", "meters"})
+      if (const auto l = bench->find(list); l != bench->end() && l->is_array())
+        for (const json& i : *l) {
+          if (!i.is_object() || !i.contains("name") || !i["name"].is_string()) continue;
+          const std::string name = i["name"];
+          if (std::string_view(list) == "meters") meters.push_back(name);
+          if (instruments->contains(name)) order.push_back(name);
+        }
+  // Whether the budget used a certificate is decided as the budget decides it, from run.json.
+  const std::vector<std::string> used = instruments_using_certificate(*equipment, meters);
+  for (const auto& [name, entry] : instruments->items())
+    if (std::find(order.begin(), order.end(), name) == order.end()) order.push_back(name);
+  for (const std::string& name : order) {
+    const json& e = instruments->at(name);
+    if (!e.is_object()) continue;
+    const auto text = [&](const char* key) {
+      const auto it = e.find(key);
+      return it != e.end() && it->is_string() ? it->get<std::string>() : std::string();
+    };
+    CertificateEquipment q;
+    q.instrument = name;
+    q.asset_number = text("asset");
+    q.certificate_number = text("certificate_number");
+    q.due_date = text("due_date");
+    q.past_due = e.value("past_due", false) == true;
+    q.budget_uses_certificate = std::find(used.begin(), used.end(), name) != used.end();
+    if (q.budget_uses_certificate && e.contains("stated_uncertainty"))
+      q.stated_uncertainty = stated_text(e["stated_uncertainty"]);
+    out.push_back(std::move(q));
+  }
+  return out;
+}
 
 CertificateBlock certificate_block_from_json(const json& j, std::string_view source) {
   if (!j.is_object()) throw std::invalid_argument(std::string(source) + ": /: is not an object");
@@ -217,8 +285,10 @@ void write_equipment(std::ostream& h, const ReportRun& run, const CertificateBlo
   h << "<h2>Reference equipment</h2><table class='equipment'><tr><th>instrument</th>"
        "<th>identification</th><th>asset</th><th>certificate</th><th>due</th>"
        "<th>uncertainty used by the budget</th></tr>";
-  if (cert && !cert->equipment.empty()) {
-    for (const CertificateEquipment& e : cert->equipment) {
+  const std::vector<CertificateEquipment>& listed =
+      cert && !cert->equipment.empty() ? cert->equipment : run.equipment;
+  if (!listed.empty()) {
+    for (const CertificateEquipment& e : listed) {
       std::string idn = e.description;
       for (const auto& [name, identity] : run.instruments)
         if (idn.empty() && name == e.instrument) idn = identity;
@@ -230,10 +300,24 @@ void write_equipment(std::ostream& h, const ReportRun& run, const CertificateBlo
         << (e.past_due ? " <span class='rejected'>(past due: used by override)</span>" : "")
         << "</td><td class='l'>"
         << (e.budget_uses_certificate
-                ? std::string("the certificate's stated U and k")
+                ? "the certificate's stated U and k" + (e.stated_uncertainty.empty()
+                                                            ? std::string()
+                                                            : ": " + escape(e.stated_uncertainty))
                 : std::string("<b>data-sheet fallback</b>: the manufacturer's specification, "
                               "not a calibration certificate"))
         << "</td></tr>";
+    }
+    // A bench instrument tied to no asset has no entry: it is a data-sheet fallback too.
+    for (const auto& [name, identity] : run.instruments) {
+      const bool listed_already =
+          name == "equipment override" ||
+          std::any_of(listed.begin(), listed.end(),
+                      [&](const CertificateEquipment& e) { return e.instrument == name; });
+      if (!listed_already)
+        h << "<tr><td class='l'>" << escape(name) << "</td><td class='l'>" << escape(identity)
+          << "</td><td class='l'>none</td><td class='l'>none on record</td><td "
+             "class='l'>&ndash;</td><td class='l'><b>data-sheet fallback</b>: the manufacturer's "
+             "specification, not a calibration certificate</td></tr>";
     }
   } else {
     for (const auto& [name, identity] : run.instruments)

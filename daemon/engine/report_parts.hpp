@@ -31,7 +31,15 @@ struct CertificateEquipment {
   // specification (the data-sheet fallback, labelled so on the certificate).
   bool budget_uses_certificate = false;
   bool past_due = false;  // due before the calibration (the run's override allowed it)
+  // The certificate's stated U and k as the budget used them ("U = 0.0012 % of reading +
+  // 0.0002 % of range, k = 2 (10 V range)"); "" when the budget did not use them.
+  std::string stated_uncertainty;
 };
+
+// The reference equipment as run.json's `equipment` records it (the submit's check against the
+// record store: asset, due date, past due, the certificate and whether the budget used it), in
+// the bench config's order of instruments; empty for a run with no asset.
+std::vector<CertificateEquipment> equipment_of_run_json(const nlohmann::json& run);
 
 // What makes a report a certificate: without it the page is a draft and says so on every page.
 // Every text is printed as given (escaped); an empty one prints "not stated".
@@ -88,6 +96,7 @@ struct ReportRun {
   std::optional<std::string> temperature_c;  // as recorded, when recorded
   std::string bench_name;
   std::vector<std::pair<std::string, std::string>> instruments;  // name, identification
+  std::vector<CertificateEquipment> equipment;                   // equipment_of_run_json
   std::optional<std::string> uncertainty_inputs;  // the bench config's, as compact JSON
   // The sequence's meter settings and the bench's mains, for a journal without its bench setup
   // and for the noise analysis.

@@ -1,5 +1,6 @@
 #include "run_recording.hpp"
 
+#include "calbench/records/run_info.hpp"
 #include "engine/budget_inputs.hpp"
 #include "engine/run_files.hpp"
 #include "event_stream_sink.hpp"
@@ -12,6 +13,20 @@
 #include "webhook_sink.hpp"
 
 namespace calbench::daemon {
+
+namespace {
+
+// run.json's `equipment` (what the submit checked, with the certificates that feed the budget),
+// null where there is none or no run.json can be read: the data sheet then stands in.
+nlohmann::json equipment_of_run(const std::filesystem::path& dir) {
+  try {
+    return records::read_run_info(dir / "run.json").equipment.value_or(nullptr);
+  } catch (const std::exception&) {
+    return nullptr;
+  }
+}
+
+}  // namespace
 
 RunRecording record_run(const std::string& id, const std::filesystem::path& dir,
                         const sequences::Sequence& sequence, const Plan& plan,
@@ -47,8 +62,9 @@ RunRecording record_run(const std::string& id, const std::filesystem::path& dir,
   // First: its end() journals the last sweeps, which every sink after it sees.
   recorder.add(std::make_unique<SweepCalibrator>(
       recorder, std::move(sweeps), plan.positions.size(),
-      calibration_options_for(bench, sequence.meter), derived.calibration_rows,
-      derived.summary.measured, MeasuredConditions{bench.environment, derived.summary.conditions}));
+      calibration_options_for(bench, sequence.meter, equipment_of_run(dir)),
+      derived.calibration_rows, derived.summary.measured,
+      MeasuredConditions{bench.environment, derived.summary.conditions}));
   derived.calibration_rows = {};
   // The live status, which the recorder shares with the status answers: before the event
   // stream, so that a client told of a state (or of the run's end) finds it in the status.

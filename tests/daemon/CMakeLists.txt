@@ -21,6 +21,8 @@ target_sources(test_manager PRIVATE test_bench_check.cpp)
 target_sources(test_engine PRIVATE test_report_golden.cpp)
 # The report as a certificate, and as a draft (issue 23 item 6).
 target_sources(test_engine PRIVATE test_report_certificate.cpp)
+# The meters' calibration certificates over their data sheets, the block from the store (item 5).
+target_sources(test_engine PRIVATE test_report_equipment.cpp)
 
 # `calbench calibrate --run` with malformed run.json files, the real executable.
 add_executable(test_calibrate_run_cli test_calibrate_run_cli.cpp)

@@ -107,6 +107,19 @@ if(TARGET calbench-sim AND TARGET calbenchd)
   gtest_discover_tests(test_store_records DISCOVERY_TIMEOUT 30 PROPERTIES TIMEOUT 300)
 endif()
 
+# The meters' calibration certificates in the budget and the certificate from the store (issue 23
+# item 5): the stated U and k in every model's budget, run.json's record of them, the report.
+if(TARGET calbench-sim AND TARGET calbenchd)
+  add_executable(test_equipment_certificates test_equipment_certificates.cpp bench_processes.cpp)
+  target_link_libraries(test_equipment_certificates PRIVATE calbench_client calbench_store
+                        nlohmann_json::nlohmann_json GTest::gtest_main calbench_warnings)
+  target_compile_definitions(test_equipment_certificates PRIVATE
+                             CALBENCH_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+                             CALBENCH_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
+  add_dependencies(test_equipment_certificates calbench-sim calbenchd calbench)
+  gtest_discover_tests(test_equipment_certificates DISCOVERY_TIMEOUT 30 PROPERTIES TIMEOUT 240)
+endif()
+
 # The retry policy against the real executables: every fault kind at every phase, the
 # simulator restarted mid-run, a constant channel. Each case a few seconds at time scale 0.
 if(TARGET calbench-sim AND TARGET calbenchd)

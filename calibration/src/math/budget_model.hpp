@@ -182,6 +182,7 @@ struct TypeAScatter {
 // The Type B inputs in the units the budget draws them in.
 struct TypeBBounds {
   DcAccuracy accuracy;
+  MeterErrorTerms meter;  // u_gain and u_offset below are its
   double u_gain = 0;
   double u_offset = 0;
   double adder_v = 0;       // the meter's noise adder (half-width)

@@ -286,8 +286,13 @@ class MonteCarloDraws {
   // of the rotation axis, the Type A noise's standard deviation from its chi-square posterior.
   SystematicDraw draw_systematic() {
     SystematicDraw s;
-    s.gain = random_.symmetric(b_.accuracy.reading_fraction);
-    s.offset_v = random_.symmetric(b_.accuracy.range_fraction * in_.meter_range_v);
+    if (b_.meter.from_certificate) {
+      s.gain = b_.u_gain * random_.normal();
+      s.offset_v = b_.u_offset * random_.normal();
+    } else {
+      s.gain = random_.symmetric(b_.accuracy.reading_fraction);
+      s.offset_v = random_.symmetric(b_.accuracy.range_fraction * in_.meter_range_v);
+    }
     s.tilt_rad = random_.symmetric(b_.tilt_bound_rad);
     s.offset_v += random_.symmetric(b_.autozero_off_v);
     s.linearity_even_v = random_.symmetric(0.5 * b_.linearity_v);

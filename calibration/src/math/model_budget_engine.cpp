@@ -27,6 +27,8 @@ struct MeterGroup {
   double range_v = 10;
   std::vector<int> points;
   double u_gain = 0, u_offset = 0, linearity_v = 0, autozero_v = 0;
+  Distribution gain_offset_distribution = Distribution::rectangular;
+  std::string meter_source;  // of the gain and offset (meter_error_terms)
   double resolution_v = 0, adder_v = 0;
   double mid_v = 0, half_v = 1;
   std::string label;
@@ -68,11 +70,11 @@ class Engine {
       }
     }
     for (MeterGroup& g : groups_) {
-      TypeBInputs on_range = in;
-      on_range.meter_range_v = g.range_v;
-      const DcAccuracy a = on_range.accuracy();
-      g.u_gain = a.reading_fraction / std::sqrt(3.0);
-      g.u_offset = a.range_fraction * g.range_v / std::sqrt(3.0);
+      const MeterErrorTerms terms = meter_error_terms(in, g.range_v);
+      g.u_gain = terms.u_gain;
+      g.u_offset = terms.u_offset;
+      g.gain_offset_distribution = terms.distribution;
+      g.meter_source = terms.source;
       double lo = 1e300, hi = -1e300, largest = 0;
       for (int r : g.points) {
         const double y = p.outputs(r, g.channel);
@@ -224,16 +226,19 @@ class Rows {
 void add_meter_rows(Rows& rows, const Engine& e, const ModelProblem& p, const TypeBInputs& in,
                     const Eigen::MatrixXd& jac) {
   const std::string interval(name_of(in.meter_interval));
-  const std::string meter = in.meter_accuracy ? "declared: " + in.meter_source : "34401A";
   for (std::size_t gi = 0; gi < e.groups().size(); ++gi) {
     const MeterGroup& g = e.groups()[gi];
-    rows.systematic("meter gain, " + g.label + " (" + meter + ", " + interval + ")",
-                    Distribution::rectangular, g.u_gain, "1 (relative)",
+    const bool certificate = g.gain_offset_distribution == Distribution::normal;
+    rows.systematic("meter gain, " + g.label + " (" + g.meter_source +
+                        (certificate ? std::string(")") : ", " + interval + ")"),
+                    g.gain_offset_distribution, g.u_gain, "1 (relative)",
                     "one error for the campaign per meter and range",
                     [&](Draw& d, double v) { d.gain[gi] = v; });
-    rows.systematic("meter offset, " + g.label + " (" + interval + ")", Distribution::rectangular,
-                    g.u_offset, "V", "one error for the campaign per meter and range",
-                    [&](Draw& d, double v) { d.offset[gi] = v; });
+    rows.systematic(
+        "meter offset, " + g.label + " (" + (certificate ? g.meter_source : interval) + ")",
+        g.gain_offset_distribution, g.u_offset, "V",
+        "one error for the campaign per meter and range",
+        [&](Draw& d, double v) { d.offset[gi] = v; });
     const double u_shape = 0.5 * g.linearity_v / std::sqrt(3.0);
     rows.systematic("meter linearity, even shape, " + g.label, Distribution::rectangular, u_shape,
                     "V", "Legendre P2 over the readings' span, half the linearity bound",
@@ -324,8 +329,14 @@ void add_model_monte_carlo(ModelBudget& out, const Engine& e, const ModelProblem
   for (std::size_t t = 0; t < trials; ++t) {
     for (std::size_t gi = 0; gi < e.groups().size(); ++gi) {
       const MeterGroup& g = e.groups()[gi];
-      d.gain[gi] = random.symmetric(std::sqrt(3.0) * g.u_gain);
-      d.offset[gi] = random.symmetric(std::sqrt(3.0) * g.u_offset) + random.symmetric(g.autozero_v);
+      if (g.gain_offset_distribution == Distribution::normal) {
+        d.gain[gi] = g.u_gain * random.normal();
+        d.offset[gi] = g.u_offset * random.normal() + random.symmetric(g.autozero_v);
+      } else {
+        d.gain[gi] = random.symmetric(std::sqrt(3.0) * g.u_gain);
+        d.offset[gi] =
+            random.symmetric(std::sqrt(3.0) * g.u_offset) + random.symmetric(g.autozero_v);
+      }
       d.even[gi] = random.symmetric(0.5 * g.linearity_v);
       d.odd[gi] = random.symmetric(0.5 * g.linearity_v);
     }

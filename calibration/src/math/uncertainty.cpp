@@ -147,6 +147,44 @@ DcAccuracy TypeBInputs::accuracy() const {
   return a;
 }
 
+const MeterCertificate::OnRange* MeterCertificate::on(double range_v) const {
+  for (const OnRange& r : ranges)
+    if (r.range_v == range_v) return &r;
+  return nullptr;
+}
+
+MeterErrorTerms meter_error_terms(const TypeBInputs& in, double range_v) {
+  TypeBInputs on_range = in;
+  on_range.meter_range_v = range_v;
+  MeterErrorTerms t;
+  const MeterCertificate::OnRange* cert =
+      in.meter_certificate ? in.meter_certificate->on(range_v) : nullptr;
+  if (!cert || !(cert->coverage_factor > 0)) {
+    const DcAccuracy a = on_range.accuracy();
+    t.u_gain = a.reading_fraction / std::sqrt(3.0);
+    t.u_offset = a.range_fraction * range_v / std::sqrt(3.0);
+    t.source = in.meter_accuracy ? "declared: " + in.meter_source : "34401A";
+    return t;
+  }
+  t.from_certificate = true;
+  t.distribution = Distribution::normal;
+  t.u_gain = cert->expanded.reading_fraction / cert->coverage_factor;
+  t.u_offset = cert->expanded.range_fraction * range_v / cert->coverage_factor;
+  if (in.temperature_c && !in.meter_accuracy) {
+    const double beyond =
+        std::max(0.0, std::max(18.0 - *in.temperature_c, *in.temperature_c - 28.0));
+    const DcAccuracy tc = hp34401a_dc_temperature_coefficient(range_v);
+    t.u_gain = std::hypot(t.u_gain, beyond * tc.reading_fraction / std::sqrt(3.0));
+    t.u_offset = std::hypot(t.u_offset, beyond * tc.range_fraction * range_v / std::sqrt(3.0));
+  }
+  char text[160];
+  std::snprintf(text, sizeof text, ": U = %.4g %% of reading + %.4g %% of range, k = %g",
+                cert->expanded.reading_fraction * 100, cert->expanded.range_fraction * 100,
+                cert->coverage_factor);
+  t.source = in.meter_certificate->source + text;
+  return t;
+}
+
 // ---- Rounding ------------------------------------------------------------------------------
 
 RoundedResult round_gum(double value, double u, int digits) {
@@ -288,8 +326,9 @@ TypeAScatter type_a_scatter(const TumbleFit& fit, const Refit& refit) {
 TypeBBounds type_b_bounds(const TypeBInputs& in) {
   TypeBBounds b;
   b.accuracy = in.accuracy();
-  b.u_gain = b.accuracy.reading_fraction / std::sqrt(3.0);
-  b.u_offset = b.accuracy.range_fraction * in.meter_range_v / std::sqrt(3.0);
+  b.meter = meter_error_terms(in, in.meter_range_v);
+  b.u_gain = b.meter.u_gain;
+  b.u_offset = b.meter.u_offset;
   b.adder_v = in.meter_accuracy ? 0.0 : hp34401a_noise_adder_v(in.meter_range_v, in.meter_nplc);
   b.resolution_v = in.meter_accuracy ? 0.0 : hp34401a_resolution_v(in.meter_range_v, in.meter_nplc);
   b.u_resolution = 0.5 * b.resolution_v / std::sqrt(3.0);
@@ -435,18 +474,21 @@ void add_meter(ParameterBudget& pb, const Sensitivities& s, const Refit& refit,
   const double gain_contribution =
       s.systematic([&](Perturbation& p, double v) { p.gain = v; }, b.u_gain, k, c);
   pb.contributions.push_back(
-      {describe("meter gain: %.4g %% of reading (%s, %g V range, %s)",
-                b.accuracy.reading_fraction * 100,
-                in.meter_accuracy ? ("declared: " + in.meter_source).c_str() : "34401A",
-                in.meter_range_v, interval.c_str()),
-       "B", Distribution::rectangular, b.u_gain, "1 (relative)", c, gain_contribution, infinite_dof,
+      {b.meter.from_certificate
+           ? describe("meter gain (%s, %g V range)", b.meter.source.c_str(), in.meter_range_v)
+           : describe("meter gain: %.4g %% of reading (%s, %g V range, %s)",
+                      b.accuracy.reading_fraction * 100, b.meter.source.c_str(), in.meter_range_v,
+                      interval.c_str()),
+       "B", b.meter.distribution, b.u_gain, "1 (relative)", c, gain_contribution, infinite_dof,
        true, "one error for the whole campaign: scales bias and sensitivity together"});
   const double offset_contribution =
       s.systematic([&](Perturbation& p, double v) { p.offset_v = v; }, b.u_offset, k, c);
   pb.contributions.push_back(
-      {describe("meter offset: %.4g %% of range (%g V range, %s)", b.accuracy.range_fraction * 100,
-                in.meter_range_v, interval.c_str()),
-       "B", Distribution::rectangular, b.u_offset, "V", c, offset_contribution, infinite_dof, true,
+      {b.meter.from_certificate
+           ? describe("meter offset (%s, %g V range)", b.meter.source.c_str(), in.meter_range_v)
+           : describe("meter offset: %.4g %% of range (%g V range, %s)",
+                      b.accuracy.range_fraction * 100, in.meter_range_v, interval.c_str()),
+       "B", b.meter.distribution, b.u_offset, "V", c, offset_contribution, infinite_dof, true,
        "one error for the whole campaign"});
   if (b.linearity_v > 0) {
     // Two shapes over the span, each a rectangular amplitude of half the bound.

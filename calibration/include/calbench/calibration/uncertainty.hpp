@@ -72,6 +72,21 @@ struct TypeBQuantity {
   double standard_uncertainty() const;
 };
 
+// The meters' gain and offset errors as their calibration certificates state them, per range:
+// an expanded uncertainty U = reading_fraction |reading| + range_fraction range with its coverage
+// factor k, taken as normal (u = U / k). On a range it covers it replaces the data sheet's
+// accuracy (the gain and offset rows); every other row of the meter stays the data sheet's.
+struct MeterCertificate {
+  struct OnRange {
+    double range_v = 10;
+    DcAccuracy expanded;
+    double coverage_factor = 2;
+  };
+  std::vector<OnRange> ranges;
+  std::string source;                       // which certificates, of which assets
+  const OnRange* on(double range_v) const;  // nullptr: the range is not covered
+};
+
 // Everything a bench knows about its errors besides the data (docs/calibration.md "Uncertainty
 // budget").
 struct TypeBInputs {
@@ -88,6 +103,8 @@ struct TypeBInputs {
   // offset errors (its own calibration constants); meter_range_v is then the largest.
   bool meter_autorange = false;
   std::string meter_source = "HP 34401A User's Guide, ch. 8 Specifications (DC characteristics)";
+  // The meters' certificates (run.json `equipment`); nullopt: the data sheet's accuracy.
+  std::optional<MeterCertificate> meter_certificate;
 
   // The sweep stage's angle: per position, independent between positions.
   double encoder_resolution_deg = 0.001;  // one count; rectangular +/- half a count
@@ -122,6 +139,19 @@ struct TypeBInputs {
   // Type B bounds derived from the above, in volts (+/-, rectangular).
   DcAccuracy accuracy() const;
 };
+
+// The meter's gain and offset errors on one range as every budget counts them: the
+// certificate's U / k (normal) where meter_certificate covers the range, else the accuracy
+// (declared or the data sheet's, rectangular). A temperature outside 18..28 deg C adds the data
+// sheet's coefficient (rectangular) to a certificate's u in quadrature.
+struct MeterErrorTerms {
+  double u_gain = 0;    // relative, standard
+  double u_offset = 0;  // V, standard
+  Distribution distribution = Distribution::rectangular;
+  std::string source;  // what the gain row names: "34401A", "declared: ...", "certificate ..."
+  bool from_certificate = false;
+};
+MeterErrorTerms meter_error_terms(const TypeBInputs& in, double range_v);
 
 // ---- The budget ---------------------------------------------------------------------------
 
