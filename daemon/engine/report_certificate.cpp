@@ -229,7 +229,8 @@ void write_print_style(std::ostream& h, const ReportRun& run, const CertificateB
     << id
     << "\";font:9px sans-serif;color:#333}"
        "@top-right{content:\""
-    << (cert ? css_string(cert->lab_name) : std::string("not issued"))
+    << (cert ? css_string(cert->lab_name.empty() ? "laboratory not stated" : cert->lab_name)
+             : std::string("not issued"))
     << "\";font:9px sans-serif;color:#333}"
        "@bottom-left{content:\""
     << (cert ? "Not to be reproduced except in full." : "Draft: not a certificate.")

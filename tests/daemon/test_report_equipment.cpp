@@ -174,7 +174,7 @@ TEST(EquipmentCertificates, TheCertificatesUAndKReplaceTheDataSheetsGainAndOffse
   EXPECT_TRUE(contribution(bias, "meter linearity: "));
   const json& sheet_bias = (*sheet)["axes"]["X"]["tumble"]["uncertainty_budget"]["bias_v"];
   EXPECT_EQ((*contribution(sheet_bias, "meter gain"))["distribution"], "rectangular");
-  EXPECT_NE(bias["combined_standard_uncertainty"], sheet_bias["combined_standard_uncertainty"]);
+  EXPECT_NE(bias.at("combined"), sheet_bias.at("combined"));
 
   // Every other model's budget: each meter and range's gain and offset rows from the certificate.
   std::size_t model_rows = 0;
@@ -206,11 +206,11 @@ TEST(EquipmentCertificates, TheMonteCarloDrawsTheCertificatesTermsAsNormal) {
   ASSERT_TRUE(cal);
   const json& bias = (*cal)["axes"]["X"]["tumble"]["uncertainty_budget"]["bias_v"];
   ASSERT_TRUE(bias.contains("monte_carlo")) << bias.dump(1);
-  const double u = bias["combined_standard_uncertainty"];
+  const double u = bias.at("combined");
   const json& mc = bias["monte_carlo"];
-  EXPECT_NEAR(mc["standard_uncertainty"].get<double>(), u, 0.03 * u);
+  EXPECT_NEAR(mc.at("u").get<double>(), u, 0.03 * u);
   // Normal: the 95 % half-width is 1.96 u (a rectangular draw of the same u gives 1.65 u).
-  const double half_width = 0.5 * (mc["high_95"].get<double>() - mc["low_95"].get<double>());
+  const double half_width = 0.5 * (mc.at("high_95").get<double>() - mc.at("low_95").get<double>());
   EXPECT_NEAR(half_width / u, 1.96, 0.06) << mc.dump();
 }
 
