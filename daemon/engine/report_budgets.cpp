@@ -192,6 +192,14 @@ void write_budgets(std::ostream& h, const json& calibration) {
 }
 
 void write_uncertainty_inputs(std::ostream& h, const json& run) {
+  // The meters' certificates, where they replace the data sheet's accuracy (run.json equipment).
+  for (const CertificateEquipment& e : equipment_of_run_json(run))
+    if (e.budget_uses_certificate) {
+      h << "<tr><th>meter accuracy in the budget</th><td class='l'>the meters' calibration "
+           "certificates' stated U and k for the gain and offset (see Reference equipment); the "
+           "data sheet for the linearity, noise adder, resolution and autozero</td></tr>";
+      break;
+    }
   const json* inputs = nullptr;
   if (const auto bench = run.find("bench"); bench != run.end() && bench->is_object())
     if (const auto it = bench->find("uncertainty_inputs");

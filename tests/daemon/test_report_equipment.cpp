@@ -223,6 +223,9 @@ TEST(EquipmentCertificates, TheReportCitesEachCertificateAndLabelsTheDataSheetFa
                            "% of range, k = 2 (10 V range) (Volt Lab)"})
     EXPECT_NE(page.find(text), std::string::npos) << text;
   EXPECT_EQ(page.find("data-sheet fallback</b>: the manufacturer"), std::string::npos);
+  EXPECT_NE(page.find("meter accuracy in the budget</th><td class='l'>the meters' calibration "
+                      "certificates' stated U and k"),
+            std::string::npos);
 
   // A meter without a stated uncertainty: no meter's certificate feeds the budget.
   json unstated = equipment_of_three();
@@ -231,6 +234,7 @@ TEST(EquipmentCertificates, TheReportCitesEachCertificateAndLabelsTheDataSheetFa
   EXPECT_NE(fallback.find("VL-2"), std::string::npos);
   EXPECT_NE(fallback.find("<b>data-sheet fallback</b>"), std::string::npos);
   EXPECT_EQ(fallback.find("the certificate's stated U and k"), std::string::npos);
+  EXPECT_EQ(fallback.find("meter accuracy in the budget"), std::string::npos);
 }
 
 TEST(EquipmentCertificates, TheCertificateBlockIsFilledFromTheStore) {
