@@ -18,9 +18,12 @@ endif()
 
 set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 
+# ccache unless a launcher is given (-DCMAKE_CXX_COMPILER_LAUNCHER=...). It caches a file that
+# includes a precompiled header (cmake/BuildTime.cmake) only with these two sloppinesses.
 find_program(CCACHE_PROGRAM ccache)
-if(CCACHE_PROGRAM)
-  set(CMAKE_CXX_COMPILER_LAUNCHER ${CCACHE_PROGRAM})
+if(CCACHE_PROGRAM AND NOT CMAKE_CXX_COMPILER_LAUNCHER)
+  set(CMAKE_CXX_COMPILER_LAUNCHER ${CMAKE_COMMAND} -E env CCACHE_SLOPPINESS=pch_defines,time_macros
+      ${CCACHE_PROGRAM})
 endif()
 
 # Warnings are errors on our code only; third-party headers come in as SYSTEM.
@@ -35,8 +38,10 @@ include(${CMAKE_CURRENT_SOURCE_DIR}/cmake/Sanitizers.cmake)
 # --- end of sanitizer and fuzzing builds ---
 
 # Boost 1.74's Asio uses std::exchange without including <utility> (GCC 12, C++20).
+# A target with a precompiled header has <utility> at its top instead (cmake/BuildTime.cmake).
 add_library(calbench_asio INTERFACE)
-target_compile_options(calbench_asio INTERFACE -include utility)
+target_compile_options(calbench_asio INTERFACE
+  "$<$<NOT:$<BOOL:$<TARGET_PROPERTY:CALBENCH_PCH_HAS_UTILITY>>>:SHELL:-include utility>")
 target_compile_definitions(calbench_asio INTERFACE BOOST_ASIO_NO_DEPRECATED)
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
@@ -75,3 +80,7 @@ add_subdirectory(packaging)
 if(BUILD_TESTING)
   add_subdirectory(tests)
 endif()
+
+# Precompiled headers and the tests' own code at -O1, once every target exists.
+include(${CMAKE_CURRENT_SOURCE_DIR}/cmake/BuildTime.cmake)
+calbench_speed_up_build()
