@@ -1,20 +1,24 @@
 # What a fresh 2-core machine spends building the project (`make test` in CI starts from an
-# empty ccache). Two things, applied to every target once all of them exist
+# empty ccache). Three things, applied to every target once all of them exist
 # (calbench_speed_up_build() at the end of the top CMakeLists.txt), so that no folder's
 # CMakeLists.txt has to know:
 #
-# - Precompiled headers for the third-party headers nearly every file includes: nlohmann-json
-#   and the standard library everywhere, GoogleTest in the tests, Eigen in the calibration
-#   library. Each product target of three files or more has its own; the tests share one
-#   (REUSE_FROM), as their flags are the same. CALBENCH_PCH=OFF builds without them (the fuzzing build with clang does:
-#   clang's precompiled headers refuse a macro defined differently on the command line).
+# - One precompiled header for the tests (GoogleTest, nlohmann-json, the standard library), which
+#   every test executable reuses (REUSE_FROM: their flags are the same). CALBENCH_PCH=OFF builds
+#   without it (the fuzzing build with clang does). The product's own targets have none: GCC 12
+#   loses the system-header mark of what a precompiled header brings when it warns from the
+#   middle end, so libstdc++'s own std::string concatenation trips -Warray-bounds and
+#   -Wstringop-overflow at -O2 (canonical/mir issue 2987 met the same), which the same file
+#   without the header does not; the product keeps every warning instead.
 # - The tests' own code at -O1: it is parsed and instantiated once and run once, its speed is not
 #   what is measured. The libraries the tests link, and every bench_* benchmark, stay at the
 #   build type's level (-O2).
+# - The tests' files compiled together, eight to a unity file: most of a test file's time is the
+#   same headers' templates, instantiated once per file.
 #
 # A precompiled header must be the first thing a file includes, so Boost.Asio's `-include
-# utility` (calbench_asio) is left out of a target that has one: <utility> opens every
-# precompiled header instead (CALBENCH_PCH_HAS_UTILITY).
+# utility` (calbench_asio) is left out of a test that has one: <utility> opens the precompiled
+# header instead (CALBENCH_PCH_HAS_UTILITY).
 include_guard(GLOBAL)
 
 if(CALBENCH_FUZZ OR NOT CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
@@ -23,6 +27,20 @@ else()
   set(calbench_pch_default ON)
 endif()
 option(CALBENCH_PCH "Precompiled headers for the third-party headers (GCC)" ${calbench_pch_default})
+option(CALBENCH_UNITY_TESTS "Compile each test executable's files together, some eight a time (GCC)"
+       ${calbench_pch_default})
+
+# Test files that define a helper under the same name as another file of their executable (in
+# an anonymous namespace, which a unity file shares), or that check what a header pulls in:
+# each is compiled on its own.
+set(calbench_unity_skip
+    daemon/test_store_sink.cpp daemon/test_watchdog_check.cpp daemon/test_conditions.cpp
+    daemon/test_plan_motion.cpp daemon/test_tumble_convention.cpp
+    simulator/test_meter_34401a_table.cpp simulator/test_physics_calibration.cpp
+    integration/test_daemon_lifecycle.cpp integration/test_dashboard_session.cpp
+    instruments/test_headers.cpp instruments/test_modbus_stage.cpp
+    calibration/test_cli.cpp calibration/test_model_check.cpp calibration/test_readings_csv.cpp
+    calibration/test_result_json_text.cpp calibration/test_sample_rows.cpp)
 
 set(calbench_pch_std_headers <utility> <string> <string_view> <vector> <map> <optional> <memory>
     <functional> <algorithm> <chrono> <filesystem> <fstream> <sstream> <stdexcept> <cmath>
@@ -57,11 +75,6 @@ function(calbench_speed_up_build)
   endif()
 
   if(CALBENCH_PCH)
-    # GCC 12 loses the system-header mark of what comes from a precompiled header when it warns
-    # from the middle end: libstdc++'s own std::string operator+ then trips -Warray-bounds
-    # (as canonical/mir issue 2987 also met), which the same file without the header does not.
-    # Off with the header; the sanitizer builds still check bounds at run time.
-    target_compile_options(calbench_warnings INTERFACE -Wno-array-bounds)
     # The tests' shared precompiled header, built once with the tests' flags.
     file(WRITE ${CMAKE_BINARY_DIR}/calbench_test_pch.cpp "// the tests' precompiled header\n")
     add_library(calbench_test_pch OBJECT ${CMAKE_BINARY_DIR}/calbench_test_pch.cpp)
@@ -94,27 +107,23 @@ function(calbench_speed_up_build)
     if(is_test_code AND optimised_build)
       target_compile_options(${target} PRIVATE -O1)
     endif()
+    if(is_test_code AND CALBENCH_UNITY_TESTS)
+      # A fixture in an anonymous namespace is no longer in "the main file" once included by
+      # the unity file, which is all -Wsubobject-linkage looks at.
+      set_target_properties(${target} PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE 8)
+      target_compile_options(${target} PRIVATE -Wno-subobject-linkage)
+      foreach(skipped ${calbench_unity_skip})
+        set_source_files_properties(${PROJECT_SOURCE_DIR}/tests/${skipped} TARGET_DIRECTORY
+                                    ${target} PROPERTIES SKIP_UNITY_BUILD_INCLUSION ON)
+      endforeach()
+    endif()
     if(NOT CALBENCH_PCH OR target MATCHES "^fuzz_")
       continue()
     endif()
-    if(is_test_code AND (with_gtest_main OR with_gtest))
-      target_precompile_headers(${target} REUSE_FROM calbench_test_pch)
-    else()
-      # A header of its own pays for itself from some three files on.
-      get_target_property(sources ${target} SOURCES)
-      list(FILTER sources INCLUDE REGEX "\\.(cpp|cc|cxx)$")
-      list(LENGTH sources source_count)
-      if(source_count LESS 3)
-        continue()
-      endif()
-      set(headers ${calbench_pch_std_headers})
-      list(APPEND headers <nlohmann/json.hpp>)
-      calbench_links(${target} Eigen3::Eigen with_eigen)
-      if(with_eigen)
-        list(APPEND headers <Eigen/Dense>)
-      endif()
-      target_precompile_headers(${target} PRIVATE ${headers})
+    if(NOT is_test_code OR NOT (with_gtest_main OR with_gtest))
+      continue()
     endif()
+    target_precompile_headers(${target} REUSE_FROM calbench_test_pch)
     set_target_properties(${target} PROPERTIES CALBENCH_PCH_HAS_UTILITY ON)
   endforeach()
 endfunction()
