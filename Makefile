@@ -61,8 +61,12 @@ build: configure
 demo: build
 	@./daemon/demo.sh $(BUILD_DIR)
 
+# One test more than cores: the end-to-end tests spend much of their time waiting on their
+# processes' replies and the simulator's clock.
+TEST_JOBS ?= $(shell echo $$(( $$(nproc) + 1 )))
+
 test: build
-	cd $(BUILD_DIR) && ctest --output-on-failure -j $(JOBS) --timeout 300
+	cd $(BUILD_DIR) && ctest --output-on-failure -j $(TEST_JOBS) --timeout 300
 
 # bench_campaign is left out of `build` (CI does not run it): built here, it runs the paper
 # campaign at time scale 0.1 (some 40 s) beside the others.

@@ -9,7 +9,8 @@
 #   loses the system-header mark of what a precompiled header brings when it warns from the
 #   middle end, so libstdc++'s own std::string concatenation trips -Warray-bounds and
 #   -Wstringop-overflow at -O2 (canonical/mir issue 2987 met the same), which the same file
-#   without the header does not; the product keeps every warning instead.
+#   without the header does not; the product keeps every warning, the tests build without those
+#   two.
 # - The tests' own code at -O1: it is parsed and instantiated once and run once, its speed is not
 #   what is measured. The libraries the tests link, and every bench_* benchmark, stay at the
 #   build type's level (-O2).
@@ -125,5 +126,7 @@ function(calbench_speed_up_build)
     endif()
     target_precompile_headers(${target} REUSE_FROM calbench_test_pch)
     set_target_properties(${target} PROPERTIES CALBENCH_PCH_HAS_UTILITY ON)
+    # The same false positive in the tests' std::string concatenations, at -O1 too.
+    target_compile_options(${target} PRIVATE -Wno-array-bounds -Wno-stringop-overflow)
   endforeach()
 endfunction()
