@@ -120,7 +120,7 @@ endif()
 # The meters' calibration certificates in the budget and the certificate from the store (issue 23
 # item 5): the stated U and k in every model's budget, run.json's record of them, the report.
 if(TARGET calbench-sim AND TARGET calbenchd)
-  add_executable(test_equipment_certificates test_equipment_certificates.cpp bench_processes.cpp)
+  add_executable(test_equipment_certificates test_equipment_certificates.cpp $<TARGET_OBJECTS:calbench_bench_processes>)
   target_link_libraries(test_equipment_certificates PRIVATE calbench_client calbench_store
                         nlohmann_json::nlohmann_json GTest::gtest_main calbench_warnings)
   target_compile_definitions(test_equipment_certificates PRIVATE
