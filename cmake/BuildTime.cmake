@@ -36,7 +36,8 @@ option(CALBENCH_UNITY_TESTS "Compile each test executable's files together, some
 # each is compiled on its own.
 set(calbench_unity_skip
     daemon/test_store_sink.cpp daemon/test_watchdog_check.cpp daemon/test_conditions.cpp
-    daemon/test_plan_motion.cpp daemon/test_tumble_convention.cpp
+    daemon/test_plan_motion.cpp daemon/test_tumble_convention.cpp daemon/test_manager_resume_records.cpp
+    daemon/test_report_equipment.cpp
     simulator/test_meter_34401a_table.cpp simulator/test_physics_calibration.cpp
     integration/test_daemon_lifecycle.cpp integration/test_dashboard_session.cpp
     instruments/test_headers.cpp instruments/test_modbus_stage.cpp
