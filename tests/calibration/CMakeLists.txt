@@ -6,6 +6,8 @@ add_executable(test_calibration
   test_concurrent_calibration.cpp test_monte_carlo_methods.cpp test_model_budget.cpp)
 # The reproducibility across mounts (issue 23 item 7).
 target_sources(test_calibration PRIVATE test_reproducibility.cpp)
+# The coverage study's misses fixed in the budgets (issue 23, Done when).
+target_sources(test_calibration PRIVATE test_model_budget_tilt.cpp)
 # test_least_squares.cpp tests the library's internal least-squares core, on Eigen matrices.
 target_link_libraries(test_calibration PRIVATE calbench_calibration_io GTest::gtest_main Eigen3::Eigen
                       Threads::Threads

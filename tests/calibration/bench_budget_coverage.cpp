@@ -40,6 +40,20 @@ int explain_first_campaign(const calbench::calibration::testing::BenchSettings& 
   std::printf("%s = %.9g %s, truth %.9g, error %.3g, u_c %.3g, k %.3f, U %.3g\n", key.c_str(),
               b.value, b.unit.c_str(), t.at(key)->value, b.value - t.at(key)->value,
               b.combined_standard_uncertainty, b.coverage_factor, b.expanded_uncertainty);
+  // What each of the campaign's errors does alone (the others off, one reading per position
+  // but for the noise): to set against the rows.
+  const std::pair<const char*, testing::ErrorSources> alone[] = {
+      {"meter", {true, false, false, false}},
+      {"angles", {false, true, false, false}},
+      {"tilt", {false, false, true, false}},
+      {"noise", {false, false, false, true}}};
+  for (const auto& [name, sources] : alone) {
+    const auto readings = testing::campaign_readings(c, settings, sources, engine);
+    const CalibrationResult one = calibrate(group_positions(readings), Method::all, options);
+    const auto o = testing::budgets_of(one);
+    if (o.contains(key))
+      std::printf("  error from the %-6s alone: %.3g\n", name, o.at(key)->value - t.at(key)->value);
+  }
   for (const BudgetContribution& r : b.contributions)
     std::printf("  %-90.90s u %.3g c %.3g -> %.3g%s\n", r.source.c_str(), r.standard_uncertainty,
                 r.sensitivity, r.contribution,

@@ -86,8 +86,26 @@ struct Campaign {
   double tilt_rad = 0;
 };
 
+// Which of a campaign's errors its readings hold (all of them, or none: the truth's data); one
+// alone shows what that error does to a value (bench_budget_coverage --explain).
+struct ErrorSources {
+  bool meter = true;   // gain, offset, linearity
+  bool angles = true;  // encoder and repeatability
+  bool tilt = true;
+  bool noise = true;  // the readings' noise, and several readings per position
+  static ErrorSources none() { return {false, false, false, false}; }
+};
+
+inline std::vector<Reading> campaign_readings(const Campaign& c, const BenchSettings& s,
+                                              const ErrorSources& e, std::mt19937_64& engine);
+
 inline std::vector<Reading> campaign_readings(const Campaign& c, const BenchSettings& s,
                                               bool with_errors, std::mt19937_64& engine) {
+  return campaign_readings(c, s, with_errors ? ErrorSources{} : ErrorSources::none(), engine);
+}
+
+inline std::vector<Reading> campaign_readings(const Campaign& c, const BenchSettings& s,
+                                              const ErrorSources& e, std::mt19937_64& engine) {
   std::uniform_real_distribution<double> unit(-1.0, 1.0);
   std::normal_distribution<double> normal(0.0, 1.0);
   std::vector<Reading> readings;
@@ -97,14 +115,14 @@ inline std::vector<Reading> campaign_readings(const Campaign& c, const BenchSett
     for (int k = 0; k < 36; ++k) {
       const double angle = 10.0 * k;
       double actual = angle;
-      if (with_errors)
+      if (e.angles)
         actual += 0.5 * s.encoder_deg * unit(engine) + s.repeatability_deg * normal(engine);
       Vector3 f = paper_example_force_g(axis, actual);
-      const double cb = with_errors ? std::cos(c.tilt_rad) : 1.0;
-      const double sb = with_errors ? std::sin(c.tilt_rad) : 0.0;
+      const double cb = e.tilt ? std::cos(c.tilt_rad) : 1.0;
+      const double sb = e.tilt ? std::sin(c.tilt_rad) : 0.0;
       for (int j = 0; j < 3; ++j)
         f[std::size_t(j)] = cb * f[std::size_t(j)] + sb * w[std::size_t(j)];
-      const int count = with_errors ? s.readings_per_position : 1;
+      const int count = e.noise ? s.readings_per_position : 1;
       for (int r = 0; r < count; ++r) {
         Reading row;
         row.axis_under_test = axis;
@@ -113,12 +131,12 @@ inline std::vector<Reading> campaign_readings(const Campaign& c, const BenchSett
         for (Axis ch : all_axes) {
           const auto i = std::size_t(index_of(ch));
           double v = c.sensor.noiseless_output_v(ch, f);
-          if (with_errors) {
+          if (e.meter) {
             const double x = (v - 0.5 * (c.lo_v[i] + c.hi_v[i])) / (0.5 * (c.hi_v[i] - c.lo_v[i]));
             v = (1 + c.gain[i]) * v + c.offset_v[i] + c.even_v[i] * 0.5 * (3 * x * x - 1) +
-                c.odd_v[i] * 0.5 * x * (5 * x * x - 3) +
-                c.sensor.reading_noise_v(ch, s.integration_time_s) * normal(engine);
+                c.odd_v[i] * 0.5 * x * (5 * x * x - 3);
           }
+          if (e.noise) v += c.sensor.reading_noise_v(ch, s.integration_time_s) * normal(engine);
           row.output[i] = v;
         }
         readings.push_back(row);

@@ -203,10 +203,27 @@ void add_budgets(CalibrationResult& result, std::span<const Position> positions,
       result.matrix_extended_budget =
           matrix_budget(*result.matrix_extended, positions, options.type_b, options.monte_carlo);
     });
-  if (result.norm && response)
+  // The norm model's response to a tilt or an angle: the 12-parameter model's linear part (a
+  // plane's tilt constant is orthogonal to it over full turns) with each axis's K2 from its
+  // tumble (one plane each, where the tilt's constant is that plane's own A0). The norm model's
+  // misfit to a K2 is what moves it when a tilt shifts each plane's ring of forces; the
+  // extended model's second-order terms would take up the campaign's own tilt constants.
+  std::optional<MatrixFit> norm_response;
+  if (result.matrix) {
+    norm_response = *result.matrix;
+    for (const auto& axis : result.axes) {
+      if (!axis || !axis->tumble || !axis->tumble->k2_g_per_g2) continue;
+      const int c = index_of(axis->axis);
+      norm_response->second_order[std::size_t(c)].push_back(
+          {c, c, axis->tumble->scale_factor_v_per_g * *axis->tumble->k2_g_per_g2, 0});
+    }
+  } else if (response) {
+    norm_response = *response;
+  }
+  if (result.norm && norm_response)
     attempt("uncertainty budget norm", [&] {
       result.norm_budget =
-          norm_budget(*result.norm, *response, positions, options.type_b, options.monte_carlo);
+          norm_budget(*result.norm, *norm_response, positions, options.type_b, options.monte_carlo);
     });
 }
 

@@ -84,6 +84,50 @@ Eigen::MatrixXd matrix_design(const MatrixFit& fit, const std::vector<const Posi
   return x;
 }
 
+// The readings' scatter within positions of channel c, pooled: the standard deviation of one
+// reading and its degrees of freedom, sum (n - 1); dof 0 where no position has two readings.
+struct WithinPositions {
+  double sigma_v = 0;
+  double dof = 0;
+};
+
+WithinPositions scatter_within_positions(const std::vector<const Position*>& used, int c) {
+  double ss = 0, dof = 0;
+  for (const Position* q : used) {
+    const ChannelStats& s = q->channel[std::size_t(c)];
+    if (s.count >= 2 && std::isfinite(s.std_dev)) {
+      ss += double(s.count - 1) * s.std_dev * s.std_dev;
+      dof += double(s.count - 1);
+    }
+  }
+  return {dof > 0 ? std::sqrt(ss / dof) : 0.0, dof};
+}
+
+// One physical effect, one term: the scatter about a model's fit holds, besides the readings'
+// noise and the angle scatter, everything the model does not hold: a tilt's sin(beta) along
+// each plane's rotation axis (a constant per plane, counted as the levelling row), the meter's
+// linearity (its rows) and the model's own lack of fit (the same on error-free data: part of
+// the measurand the model defines, which its lack-of-fit check reports). Where positions have
+// several readings, the Type A term is therefore the scatter within them (the readings' noise)
+// and the angle and resolution rows count as Type B; with one reading per position, the fit's
+// residuals are all there is, and the angle rows are in them.
+bool use_within_positions(ModelProblem& p, const std::vector<const Position*>& used) {
+  std::array<WithinPositions, 3> within{};
+  for (int c = 0; c < 3; ++c) {
+    if (!p.channels[std::size_t(c)]) continue;
+    within[std::size_t(c)] = scatter_within_positions(used, c);
+    if (!(within[std::size_t(c)].dof > 0)) return false;
+  }
+  for (int c = 0; c < 3; ++c) {
+    p.type_a_sigma_v[std::size_t(c)] = within[std::size_t(c)].sigma_v;
+    p.type_a_dof[std::size_t(c)] = within[std::size_t(c)].dof;
+  }
+  p.type_a_per_reading = true;
+  p.type_a_holds_angles = false;
+  p.type_a_source = "scatter within positions (Type A, pooled)";
+  return true;
+}
+
 }  // namespace
 
 std::optional<CrossAxisSensitivity> cross_axis_from_matrix(const MatrixFit& matrix,
@@ -148,6 +192,9 @@ ModelBudget paper_budget(const PaperConstants& paper, const TumbleFit& tumble,
   p.type_a_dof[std::size_t(a)] = dof;
   p.type_a_source = "tumble fit residuals of the same positions (Type A, nu = N - p)";
   p.type_a_holds_angles = true;
+  // eq. 6 reads two positions, the peaks, where an angle error moves the output by second order
+  // only: the residuals' angle scatter (from every position) does not reach it.
+  use_within_positions(p, refit.design.used);
   return detail::model_budget(p, in, mc);
 }
 
@@ -170,6 +217,7 @@ ModelBudget matrix_budget(const MatrixFit& fit, std::span<const Position> positi
                     (fit.extended ? "extended" : "12-parameter") +
                     " matrix model (Type A, nu = N - p)";
   p.type_a_holds_angles = true;
+  use_within_positions(p, used);
   p.response = [fit](const Eigen::Vector3d& f) {
     Eigen::Vector3d y;
     for (int c = 0; c < 3; ++c) {
@@ -360,27 +408,14 @@ ModelBudget norm_budget(const NormFit& fit, const MatrixFit& response,
   };
   // Type A: the readings' scatter within positions, which is all the noise the norm model sees
   // (it reads no angle); with one reading per position, the matrix model's residuals.
-  bool pooled = true;
-  for (int c = 0; c < 3; ++c) {
-    double ss = 0, dof = 0;
-    for (const Position* q : used) {
-      const ChannelStats& s = q->channel[std::size_t(c)];
-      if (s.count >= 2 && std::isfinite(s.std_dev)) {
-        ss += double(s.count - 1) * s.std_dev * s.std_dev;
-        dof += double(s.count - 1);
-      }
-    }
-    if (dof == 0) pooled = false;
-    p.type_a_sigma_v[std::size_t(c)] = dof > 0 ? std::sqrt(ss / dof) : 0.0;
-    p.type_a_dof[std::size_t(c)] = dof;
-  }
-  p.type_a_per_reading = pooled;
-  p.type_a_holds_angles = !pooled;
-  p.type_a_source = "scatter within positions (Type A, pooled)";
+  const bool pooled = use_within_positions(p, used);
   if (!pooled) {
     const double n = double(response.positions);
     for (int c = 0; c < 3; ++c) {
-      const double terms = double(4 + response.second_order[std::size_t(c)].size());
+      // The residuals are the matrix fit's: its own terms (the 12-parameter fit's four, the
+      // response's K2 from the tumbles aside).
+      const double terms =
+          double(4 + (response.extended ? response.second_order[std::size_t(c)].size() : 0));
       p.type_a_sigma_v[std::size_t(c)] =
           response.residual_rms_v[std::size_t(c)] * std::sqrt(n / (n - terms));
       p.type_a_dof[std::size_t(c)] = n - terms;

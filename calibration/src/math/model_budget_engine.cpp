@@ -91,6 +91,35 @@ class Engine {
       g.label = std::string(channel_names[g.channel]) + ", " + text("%g V range", g.range_v);
     }
     p0_ = p.estimate(p.outputs);
+    model_at_level_ = p.estimate(model_outputs(0.0));
+    const double bound = in.levelling_bound_deg * 3.14159265358979323846 / 180.0;
+    if (bound > 0)
+      for (std::size_t j = 0; j < tilt_nodes_.size(); ++j) {
+        tilt_nodes_[j] = bound * std::cos((2.0 * double(j) + 1) * 3.14159265358979323846 /
+                                          (2.0 * double(tilt_nodes_.size())));
+        tilt_values_[j] = tilt_effect(tilt_nodes_[j]);
+      }
+  }
+
+  // What a tilt beta of the rotation axis does to the quantities: the model refitted on the
+  // fitted sensor's outputs at the nominal forces tilted by beta, less the same untilted. The
+  // measured outputs already hold the campaign's own tilt beta_0, unknown: a tilt added to
+  // them would give the slope at beta_0 (the cross term beta_0 beta, first order in beta, of
+  // gravity's norm), where the error is the model's change from a level stage.
+  Eigen::VectorXd tilt_effect(double beta) const {
+    return p_.estimate(model_outputs(beta)) - model_at_level_;
+  }
+
+  // tilt_effect interpolated on Chebyshev nodes of the levelling bound (the Monte Carlo's draws).
+  Eigen::VectorXd tilt_effect_interpolated(double beta) const {
+    Eigen::VectorXd sum = Eigen::VectorXd::Zero(p0_.size());
+    for (std::size_t j = 0; j < tilt_nodes_.size(); ++j) {
+      double weight = 1;
+      for (std::size_t m = 0; m < tilt_nodes_.size(); ++m)
+        if (m != j) weight *= (beta - tilt_nodes_[m]) / (tilt_nodes_[j] - tilt_nodes_[m]);
+      sum += weight * tilt_values_[j];
+    }
+    return sum;
   }
 
   const std::vector<MeterGroup>& groups() const { return groups_; }
@@ -103,17 +132,30 @@ class Engine {
     return d;
   }
 
+  // The fitted sensor's outputs at the nominal forces with the rotation axis tilted by beta
+  // (the measured ones where a position has no force known).
+  Eigen::MatrixXd model_outputs(double beta) const {
+    Eigen::MatrixXd y = p_.outputs;
+    const double cb = std::cos(beta), sb = std::sin(beta);
+    for (std::size_t r = 0; r < p_.points.size(); ++r) {
+      const CampaignPoint& pt = p_.points[r];
+      if (pt.force.squaredNorm() == 0) continue;
+      const Eigen::Vector3d v = p_.response(cb * pt.force + sb * pt.axis);
+      for (int c = 0; c < 3; ++c)
+        if (p_.channels[std::size_t(c)]) y(Eigen::Index(r), c) = v(c);
+    }
+    return y;
+  }
+
+  // The measured outputs with the draw's meter, angle and extra errors (its tilt: tilt_effect).
   Eigen::MatrixXd outputs(const Draw& d) const {
     Eigen::MatrixXd y = p_.outputs;
-    if (d.tilt_rad != 0 || !d.angle_rad.empty()) {
-      const double cb = std::cos(d.tilt_rad), sb = std::sin(d.tilt_rad);
+    if (!d.angle_rad.empty()) {
       for (std::size_t r = 0; r < p_.points.size(); ++r) {
         const CampaignPoint& pt = p_.points[r];
         if (pt.force.squaredNorm() == 0) continue;  // no force known: no response to model
-        Eigen::Vector3d f = pt.force;
-        if (!d.angle_rad.empty() && d.angle_rad[r] != 0)
-          f = Eigen::AngleAxisd(d.angle_rad[r], pt.axis) * f;
-        f = cb * f + sb * pt.axis;
+        if (d.angle_rad[r] == 0) continue;
+        const Eigen::Vector3d f = Eigen::AngleAxisd(d.angle_rad[r], pt.axis) * pt.force;
         const Eigen::Vector3d change = p_.response(f) - p_.response(pt.force);
         for (int c = 0; c < 3; ++c)
           if (p_.channels[std::size_t(c)]) y(Eigen::Index(r), c) += change(c);
@@ -132,7 +174,17 @@ class Engine {
     return y;
   }
 
-  Eigen::VectorXd estimate(const Draw& d) const { return p_.estimate(outputs(d)); }
+  Eigen::VectorXd estimate(const Draw& d) const {
+    Eigen::VectorXd q = p_.estimate(outputs(d));
+    if (d.tilt_rad != 0) q += tilt_effect(d.tilt_rad);
+    return q;
+  }
+  // The same with the tilt's effect interpolated (the Monte Carlo's trials).
+  Eigen::VectorXd estimate_interpolated(const Draw& d) const {
+    Eigen::VectorXd q = p_.estimate(outputs(d));
+    if (d.tilt_rad != 0) q += tilt_effect_interpolated(d.tilt_rad);
+    return q;
+  }
 
   // d quantities / d output of (point r, channel c), column r * 3 + c.
   Eigen::MatrixXd output_jacobian() const {
@@ -165,6 +217,9 @@ class Engine {
   const TypeBInputs& in_;
   std::vector<MeterGroup> groups_;
   Eigen::VectorXd p0_;
+  Eigen::VectorXd model_at_level_;
+  std::array<double, 5> tilt_nodes_{};
+  std::array<Eigen::VectorXd, 5> tilt_values_;
 };
 
 // The rows every quantity gets for one input.
@@ -330,7 +385,7 @@ void add_model_monte_carlo(ModelBudget& out, const Engine& e, const ModelProblem
       d.odd[gi] = random.symmetric(0.5 * g.linearity_v);
     }
     d.tilt_rad = random.symmetric(in.levelling_bound_deg * rad);
-    Eigen::VectorXd value = e.estimate(d);
+    Eigen::VectorXd value = e.estimate_interpolated(d);
     for (int c = 0; c < 3; ++c) {
       const double s = p.type_a_sigma_v[std::size_t(c)], dof = p.type_a_dof[std::size_t(c)];
       if (!(s > 0)) continue;

@@ -41,8 +41,8 @@ ModelBudget matrix_budget(const MatrixFit& fit, std::span<const Position> positi
                           const TypeBInputs& inputs, const MonteCarloOptions& mc);
 
 // The norm model: the angles do not enter it; Type A is the scatter within positions (the
-// matrix model's residuals where positions have one reading), `response` (the trusted matrix
-// model) the sensor's response to an angle or a tilt.
+// matrix model's residuals where positions have one reading), `response` the sensor's response
+// to an angle or a tilt (calibrate gives the 12-parameter model with each tumble's K2).
 ModelBudget norm_budget(const NormFit& fit, const MatrixFit& response,
                         std::span<const Position> positions, const TypeBInputs& inputs,
                         const MonteCarloOptions& mc);

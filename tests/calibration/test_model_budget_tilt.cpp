@@ -1,0 +1,116 @@
+// Issue 23, the coverage study's misses explained and fixed in the budgets (not in the study):
+// the matrix models and the paper's eq. 6 counted a tilt's per-plane constants, and the angle
+// scatter, inside their fit residuals; the norm model's levelling row took the slope of its
+// fit at the campaign's own tilt instead of its change from a level stage.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+#include <string>
+
+#include "simulated_bench.hpp"
+
+namespace calbench::calibration {
+namespace {
+
+constexpr double kRad = 3.14159265358979323846 / 180.0;
+
+const BudgetContribution* row_of(const ParameterBudget& b, const std::string& contains) {
+  for (const BudgetContribution& c : b.contributions)
+    if (c.source.find(contains) != std::string::npos) return &c;
+  return nullptr;
+}
+
+// One campaign of the simulated bench with only the tilt (fixed at tilt_deg) and the readings'
+// noise, calibrated with every model's analytic budget.
+CalibrationResult tilted_campaign(double tilt_deg, bool noise = true) {
+  testing::BenchSettings s;
+  const TypeBInputs in = testing::bench_inputs(s);
+  std::mt19937_64 engine(s.seed);
+  testing::Campaign c = testing::draw_campaign(s, in, engine);
+  c.tilt_rad = tilt_deg * kRad;
+  testing::ErrorSources sources = testing::ErrorSources::none();
+  sources.tilt = true;
+  sources.noise = noise;
+  CalibrationOptions options;
+  options.type_b = in;
+  options.monte_carlo.trials = 0;
+  return calibrate(group_positions(testing::campaign_readings(c, s, sources, engine)), Method::all,
+                   options);
+}
+
+// With several readings per position, a matrix model's Type A term is the scatter within them:
+// its residuals hold each plane's sin(beta) constant (14 mV at 0.5 deg on the channel along the
+// rotation axis), which the levelling row counts, so the angle rows count as Type B and the
+// offset's U is the levelling row's 95 % point, not that inflated by the residuals.
+TEST(OneEffectOneTerm, MatrixModelsCountATiltOnceNotAgainInTheirResiduals) {
+  const CalibrationResult r = tilted_campaign(0.3);
+  for (const auto* budget : {&r.matrix_budget, &r.matrix_extended_budget}) {
+    ASSERT_TRUE(budget->has_value());
+    const auto all = testing::budgets_of(r);
+    for (const ParameterBudget& b : (*budget)->parameters) {
+      const BudgetContribution* a = row_of(b, "(Type A");
+      ASSERT_NE(a, nullptr) << b.parameter;
+      EXPECT_EQ(a->source.rfind("scatter within positions", 0), 0u) << b.parameter;
+      const BudgetContribution* repeat = row_of(b, "stage repeatability");
+      ASSERT_NE(repeat, nullptr) << b.parameter;
+      EXPECT_TRUE(repeat->counted) << b.parameter;
+      EXPECT_FALSE(repeat->in_type_a) << b.parameter;
+    }
+    const ParameterBudget& offset = (*budget)->parameters[0];
+    ASSERT_EQ(offset.parameter, "offset_x_v");
+    const BudgetContribution* tilt = row_of(offset, "levelling");
+    ASSERT_NE(tilt, nullptr);
+    // A rectangular term of half-width |c| a dominating: its 95 % point is 0.95 |c| a.
+    const double half_width = std::fabs(tilt->sensitivity) * 0.5 * kRad;
+    EXPECT_GT(half_width, 1e-3);
+    EXPECT_LT(offset.expanded_uncertainty, 0.97 * half_width);
+  }
+}
+
+// eq. 6 reads the two peaks, where an angle error moves the output by second order only: its
+// budget's angle rows have c near 0 there, and its Type A is the readings' scatter, not the
+// tumble residuals that hold every position's angle scatter.
+TEST(OneEffectOneTerm, ThePapersEquationSixDoesNotCarryTheAngleScatterOfEveryPosition) {
+  const CalibrationResult r = tilted_campaign(0.0);
+  ASSERT_TRUE(r.axes[0] && r.axes[0]->paper_budget);
+  const ParameterBudget& c = r.axes[0]->paper_budget->parameters[1];
+  ASSERT_EQ(c.parameter, "multiplicative_v_per_g");
+  const BudgetContribution* a = row_of(c, "(Type A");
+  ASSERT_NE(a, nullptr);
+  EXPECT_EQ(a->source.rfind("scatter within positions", 0), 0u);
+  const BudgetContribution* repeat = row_of(c, "stage repeatability");
+  ASSERT_NE(repeat, nullptr);
+  EXPECT_TRUE(repeat->counted);
+  // d output / d angle at the peaks is K1 d_p (1 % of K1), over two positions at c = 1/2.
+  EXPECT_LT(repeat->sensitivity, 0.05);
+}
+
+// The norm model reads |f| = 1 whatever the tilt: the levelling row is the model's change from a
+// level stage. Taken at the campaign's own tilt, it was the slope there, K1 beta_0 larger
+// (0.014 V/g per rad at 0.5 deg, against a true 3e-4), which inflated the scales' U.
+TEST(TiltToFirstOrder, TheNormModelsLevellingRowIsItsChangeFromALevelStage) {
+  const CalibrationResult level = tilted_campaign(0.0);
+  ASSERT_TRUE(level.norm);
+  for (double tilt_deg : {-0.5, 0.5}) {
+    const CalibrationResult r = tilted_campaign(tilt_deg);
+    ASSERT_TRUE(r.norm && r.norm_budget);
+    for (int axis = 0; axis < 3; ++axis) {
+      const ParameterBudget& scale = r.norm_budget->parameters[std::size_t(3 + axis)];
+      const double actual_slope =
+          (r.norm->scale_per_g[std::size_t(axis)] - level.norm->scale_per_g[std::size_t(axis)]) /
+          (tilt_deg * kRad);
+      const BudgetContribution* tilt = row_of(scale, "levelling");
+      ASSERT_NE(tilt, nullptr) << scale.parameter;
+      // The row's first-order part against the actual slope: within a tenth of u_c over the
+      // levelling's u.
+      EXPECT_LE(std::fabs(tilt->sensitivity - actual_slope) * tilt->standard_uncertainty,
+                0.1 * scale.combined_standard_uncertainty)
+          << scale.parameter << " at " << tilt_deg << " deg: c " << tilt->sensitivity
+          << ", actual slope " << actual_slope;
+    }
+  }
+}
+
+}  // namespace
+}  // namespace calbench::calibration
