@@ -4,8 +4,10 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdio>
+#include <map>
 #include <set>
 
 #include "calbench/calibration/calibrate.hpp"
@@ -255,6 +257,23 @@ TEST(TumbleBudget, CoverageOverSimulatedCampaignsIs95Percent) {
   const auto coverage = testing::coverage_study(settings);
   const double band = std::max(0.02, 3.3 * std::sqrt(0.95 * 0.05 / settings.campaigns));
   std::set<std::string> models;
+  // Per model, its values pooled: more intervals, a narrower band (3.3 binomial standard
+  // deviations of the pooled count as if its values were independent). A term counted twice
+  // shows here first (the matrix models at 0.99-1.00 when their residuals held the tilt).
+  std::map<std::string, std::array<int, 3>> pooled;  // intervals, inside U, inside MC
+  for (const auto& [key, c] : coverage) {
+    auto& p = pooled[key.substr(0, key.find('/'))];
+    p[0] += c.campaigns;
+    p[1] += c.lpu_inside;
+    p[2] += c.mc_inside;
+  }
+  for (const auto& [model, p] : pooled) {
+    const double pooled_band = std::max(0.02, 3.3 * std::sqrt(0.95 * 0.05 / p[0]));
+    EXPECT_NEAR(double(p[1]) / p[0], 0.95, pooled_band) << model << " pooled (law of propagation)";
+    EXPECT_NEAR(double(p[2]) / p[0], 0.95, pooled_band) << model << " pooled (Monte Carlo)";
+    std::printf("%-44s pooled U %.3f  MC %.3f  (+/- %.3f)\n", model.c_str(), double(p[1]) / p[0],
+                double(p[2]) / p[0], pooled_band);
+  }
   for (const auto& [key, c] : coverage) {
     models.insert(key.substr(0, key.find('/')));
     EXPECT_EQ(c.campaigns, settings.campaigns) << key;
