@@ -48,8 +48,9 @@ double hp34401a_noise_adder_v(double range_v, double nplc);
 // Resolution by integration time (chapter 3, "Integration time"): 1e-4, 1e-5, 3e-6, 1e-6,
 // 3e-7 x full scale for NPLC 0.02, 0.2, 1, 10, 100.
 double hp34401a_resolution_v(double range_v, double nplc);
-// DC voltage linearity of the data sheet's "Measurement characteristics" (0.0002 % of reading +
-// 0.0001 % of range; not verified here against a copy): the deviation from a straight line that
+// DC voltage linearity of the User's Guide's specifications, "Measuring characteristics", DC
+// voltage, "A/D Linearity: 0.0002 % of reading + 0.0001 % of range" (docs/calibration.md cites
+// the copy it was checked against): the deviation from a straight line that
 // the % of reading, taken as one gain error, does not hold. The same for every range.
 DcAccuracy hp34401a_dc_linearity();
 // "Additional error with autozero OFF" (the 34401A's footnote, as the E1412A data sheet, which
