@@ -14,8 +14,10 @@
 # - The tests' own code at -O1: it is parsed and instantiated once and run once, its speed is not
 #   what is measured. The libraries the tests link, and every bench_* benchmark, stay at the
 #   build type's level (-O2).
-# - The tests' files compiled together, eight to a unity file: most of a test file's time is the
-#   same headers' templates, instantiated once per file.
+# - Every target's files compiled together, eight to a unity file: most of a file's time is the
+#   same headers' templates (nlohmann-json, GoogleTest, the engine's own), instantiated once per
+#   file. The product's files compile with the same flags; only what a file sees of the other
+#   files' anonymous namespaces changes, and the skip list below keeps that apart.
 #
 # A precompiled header must be the first thing a file includes, so Boost.Asio's `-include
 # utility` (calbench_asio) is left out of a test that has one: <utility> opens the precompiled
@@ -28,21 +30,25 @@ else()
   set(calbench_pch_default ON)
 endif()
 option(CALBENCH_PCH "Precompiled headers for the third-party headers (GCC)" ${calbench_pch_default})
-option(CALBENCH_UNITY_TESTS "Compile each test executable's files together, some eight a time (GCC)"
+option(CALBENCH_UNITY "Compile each target's files together, eight to a unity file (GCC)"
        ${calbench_pch_default})
 
-# Test files that define a helper under the same name as another file of their executable (in
-# an anonymous namespace, which a unity file shares), or that check what a header pulls in:
-# each is compiled on its own.
+# Files that define a helper under the same name as another file of their target (in an
+# anonymous namespace, which a unity file shares), or that check what a header pulls in: each is
+# compiled on its own. Paths from the top of the source tree.
 set(calbench_unity_skip
-    daemon/test_store_sink.cpp daemon/test_watchdog_check.cpp daemon/test_conditions.cpp
-    daemon/test_plan_motion.cpp daemon/test_tumble_convention.cpp daemon/test_manager_resume_records.cpp
-    daemon/test_report_equipment.cpp
-    simulator/test_meter_34401a_table.cpp simulator/test_physics_calibration.cpp
-    integration/test_daemon_lifecycle.cpp integration/test_dashboard_session.cpp
-    instruments/test_headers.cpp instruments/test_modbus_stage.cpp
-    calibration/test_cli.cpp calibration/test_model_check.cpp calibration/test_readings_csv.cpp
-    calibration/test_result_json_text.cpp calibration/test_sample_rows.cpp)
+    daemon/cli/records_history.cpp daemon/cli/table.cpp simulator/src/modbus_endpoint.cpp
+    instruments/src/environment_sensor.cpp instruments/src/modbus_stage.cpp
+    instruments/src/register_map_json.cpp calibration/src/math/matrix.cpp
+    calibration/src/math/tumble.cpp
+    tests/daemon/test_store_sink.cpp tests/daemon/test_watchdog_check.cpp tests/daemon/test_conditions.cpp
+    tests/daemon/test_plan_motion.cpp tests/daemon/test_tumble_convention.cpp tests/daemon/test_manager_resume_records.cpp
+    tests/daemon/test_report_equipment.cpp
+    tests/simulator/test_meter_34401a_table.cpp tests/simulator/test_physics_calibration.cpp
+    tests/integration/test_daemon_lifecycle.cpp tests/integration/test_dashboard_session.cpp
+    tests/instruments/test_headers.cpp tests/instruments/test_modbus_stage.cpp
+    tests/calibration/test_cli.cpp tests/calibration/test_model_check.cpp tests/calibration/test_readings_csv.cpp
+    tests/calibration/test_result_json_text.cpp tests/calibration/test_sample_rows.cpp)
 
 set(calbench_pch_std_headers <utility> <string> <string_view> <vector> <map> <optional> <memory>
     <functional> <algorithm> <chrono> <filesystem> <fstream> <sstream> <stdexcept> <cmath>
@@ -109,13 +115,13 @@ function(calbench_speed_up_build)
     if(is_test_code AND optimised_build)
       target_compile_options(${target} PRIVATE -O1)
     endif()
-    if(is_test_code AND CALBENCH_UNITY_TESTS)
+    if(CALBENCH_UNITY AND NOT target MATCHES "^(bench_|fuzz_)")
       # A fixture in an anonymous namespace is no longer in "the main file" once included by
       # the unity file, which is all -Wsubobject-linkage looks at.
       set_target_properties(${target} PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE 8)
       target_compile_options(${target} PRIVATE -Wno-subobject-linkage)
       foreach(skipped ${calbench_unity_skip})
-        set_source_files_properties(${PROJECT_SOURCE_DIR}/tests/${skipped} TARGET_DIRECTORY
+        set_source_files_properties(${PROJECT_SOURCE_DIR}/${skipped} TARGET_DIRECTORY
                                     ${target} PROPERTIES SKIP_UNITY_BUILD_INCLUSION ON)
       endforeach()
     endif()
