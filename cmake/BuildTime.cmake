@@ -40,7 +40,7 @@ set(calbench_unity_skip
     daemon/cli/records_history.cpp daemon/cli/table.cpp simulator/src/modbus_endpoint.cpp
     instruments/src/environment_sensor.cpp instruments/src/modbus_stage.cpp
     instruments/src/register_map_json.cpp calibration/src/math/matrix.cpp
-    calibration/src/math/tumble.cpp
+    calibration/src/math/tumble.cpp daemon/server/http_records.cpp
     tests/daemon/test_store_sink.cpp tests/daemon/test_watchdog_check.cpp tests/daemon/test_conditions.cpp
     tests/daemon/test_plan_motion.cpp tests/daemon/test_tumble_convention.cpp tests/daemon/test_manager_resume_records.cpp
     tests/daemon/test_report_equipment.cpp
