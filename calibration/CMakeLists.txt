@@ -2,7 +2,8 @@
 file(GLOB calibration_sources CONFIGURE_DEPENDS src/math/*.cpp)
 add_library(calbench_calibration STATIC ${calibration_sources})
 target_include_directories(calbench_calibration PUBLIC include)
-target_link_libraries(calbench_calibration PUBLIC calbench_base PRIVATE Eigen3::Eigen calbench_warnings)
+target_link_libraries(calbench_calibration PUBLIC calbench_base PRIVATE Eigen3::Eigen Threads::Threads
+                      calbench_warnings)
 
 # calbench_calibration_io: the readings CSV and the calibration JSON.
 file(GLOB calibration_io_sources CONFIGURE_DEPENDS src/io/*.cpp)

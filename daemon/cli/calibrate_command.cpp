@@ -5,6 +5,7 @@
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <sstream>
+#include <thread>
 
 #include "calbench/calibration/calibrate.hpp"
 #include "calbench/calibration/readings_csv.hpp"
@@ -75,6 +76,7 @@ int run_calibrate(const CalibrateOptions& options) {
       daemon::resolve_autorange(calibration_options.type_b, positions);
     }
     calibration_options.tumble.harmonics = options.harmonics;
+    calibration_options.threads = std::max(1u, std::thread::hardware_concurrency());
     result = calibrate(positions, *method, calibration_options);
     add_reproducibility(result, readings, calibration_options);  // where the rows remount
   } catch (const InputError& e) {

@@ -9,6 +9,7 @@
 #include <algorithm>
 #include <chrono>
 #include <span>
+#include <thread>
 
 #include "calbench/calibration/reproducibility.hpp"
 #include "calbench/calibration/result_json.hpp"
@@ -39,6 +40,13 @@ RunCalibration calibrate_rows(std::span<const calibration::PackedReading> rows,
     return {};
   }
 }
+
+namespace {
+// What the run's end waits for has every core: nothing else of the run is left to do.
+std::size_t calibration_threads_at_end() {
+  return std::max(1u, std::thread::hardware_concurrency());
+}
+}  // namespace
 
 SweepCalibrator::SweepCalibrator(RunRecorder& recorder, std::vector<PlannedSweep> sweeps,
                                  std::size_t planned, calibration::CalibrationOptions options,
@@ -122,7 +130,9 @@ void SweepCalibrator::end(RunEnding& ending) {
       return;
     }
   }
-  ending.calibration = calibrate_rows(std::span(rows_->data(), rows_->size()), options_now_,
+  calibration::CalibrationOptions options = options_now_;
+  options.threads = calibration_threads_at_end();
+  ending.calibration = calibrate_rows(std::span(rows_->data(), rows_->size()), options,
                                       measured_count_, planned_, nullptr);
   ending.computed_at_end = bool(ending.calibration);
 }
@@ -147,7 +157,10 @@ void SweepCalibrator::calibrate_sweeps() {
     calibrating_ = true;
     lock.unlock();
     const bool run_waits_for_it = job.measured >= planned_;
-    if (run_waits_for_it) in_background(false);
+    if (run_waits_for_it) {
+      in_background(false);
+      job.options.threads = calibration_threads_at_end();
+    }
     std::string why;
     RunCalibration calibration = calibrate_rows(std::span(job.rows->data(), job.row_count),
                                                 job.options, job.measured, planned_, &why);

@@ -42,5 +42,20 @@ TEST(ConcurrentCalibration, TwoThreadsCalibratingAtOnceEachGetTheSingleThreadedR
   }
 }
 
+// The budgets of one calibration computed at once (the run's last calibration does this, during
+// the park): the same text, to the byte, as one after the other.
+TEST(ConcurrentCalibration, BudgetsOnSeveralThreadsGiveTheSerialResult) {
+  const std::vector<Position> positions = group_positions(read_readings_csv(paper_example));
+  CalibrationOptions options;
+  options.monte_carlo.trials = 2000;
+  options.threads = 1;
+  const std::string serial = calibrated(positions, options);
+  ASSERT_NE(serial.find("\"uncertainty_budget\""), std::string::npos);
+  for (const std::size_t threads : {2u, 3u, 16u}) {
+    options.threads = threads;
+    EXPECT_EQ(calibrated(positions, options), serial) << threads << " threads";
+  }
+}
+
 }  // namespace
 }  // namespace calbench::calibration

@@ -1,8 +1,15 @@
 #include "calbench/calibration/calibrate.hpp"
 
 #include <algorithm>
+#include <array>
+#include <atomic>
 #include <cmath>
+#include <exception>
+#include <functional>
 #include <optional>
+#include <system_error>
+#include <thread>
+#include <vector>
 
 #include "calbench/base/enum_names.hpp"
 
@@ -172,37 +179,52 @@ const MatrixFit* response_model(const CalibrationResult& result) {
   return result.matrix ? &*result.matrix : nullptr;
 }
 
-// Every model's budget, after the fits: the tumble's and the paper's use the matrix model's
-// cross-axis sensitivity for the first-order levelling term.
-template <typename Attempt>
-void add_budgets(CalibrationResult& result, std::span<const Position> positions,
-                 const CalibrationOptions& options, Attempt&& attempt) {
-  const MatrixFit* response = response_model(result);
-  for (auto& axis : result.axes) {
-    if (!axis || !axis->tumble) continue;
-    const std::string suffix = std::string(" ") + name_of(axis->axis);
-    std::optional<CrossAxisSensitivity> cross;
-    if (response) cross = cross_axis_from_matrix(*response, *axis->tumble);
-    attempt("uncertainty budget" + suffix, [&] {
-      axis->budget =
-          tumble_budget(*axis->tumble, positions, options.type_b, options.monte_carlo, cross);
-    });
-    if (axis->paper)
-      attempt("uncertainty budget paper" + suffix, [&] {
-        axis->paper_budget = paper_budget(*axis->paper, *axis->tumble, positions, options.type_b,
-                                          options.monte_carlo, cross);
-      });
+// One model's budget: computed into its own slot of the result, so that budgets can run at once.
+struct BudgetJob {
+  int listed = 0;              // where its failure goes in not_computed (the older, serial order)
+  std::string what;            // "uncertainty budget ...", as not_computed names it
+  std::function<void()> run;   // writes its own slot; may throw CalibrationError
+  std::exception_ptr failure;  // what run() threw
+};
+
+// Runs the jobs on up to `threads` threads (the calling thread among them), in their order. The
+// numbers do not depend on the count: each budget's Monte Carlo draws from its own generator,
+// seeded from the options, and nothing else is shared but what the jobs only read.
+void run_budget_jobs(std::vector<BudgetJob>& jobs, std::size_t threads) {
+  std::atomic<std::size_t> next{0};
+  const auto work = [&] {
+    for (std::size_t i; (i = next.fetch_add(1)) < jobs.size();) {
+      try {
+        jobs[i].run();
+      } catch (...) {
+        jobs[i].failure = std::current_exception();
+      }
+    }
+  };
+  std::vector<std::jthread> helpers;
+  for (std::size_t t = 1; t < std::min(threads, jobs.size()); ++t) {
+    try {
+      helpers.emplace_back(work);
+    } catch (const std::system_error&) {
+      break;  // no thread to be had: the ones there are do the rest
+    }
   }
-  if (result.matrix)
-    attempt("uncertainty budget matrix", [&] {
-      result.matrix_budget =
-          matrix_budget(*result.matrix, positions, options.type_b, options.monte_carlo);
-    });
-  if (result.matrix_extended)
-    attempt("uncertainty budget matrix_extended", [&] {
-      result.matrix_extended_budget =
-          matrix_budget(*result.matrix_extended, positions, options.type_b, options.monte_carlo);
-    });
+  work();
+}
+
+// Every model's budget, after the fits: the tumble's and the paper's use the matrix model's
+// cross-axis sensitivity for the first-order levelling term. A failure is recorded in
+// not_computed in the order the budgets are listed here, whatever order they ran in; under a
+// named method the first one is thrown.
+void add_budgets(CalibrationResult& result, std::span<const Position> positions,
+                 const CalibrationOptions& options, bool all) {
+  const MatrixFit* response = response_model(result);
+  // Longest first (the norm's and the matrix models' Monte Carlo, then the tumbles'): two
+  // threads then end at about the same time.
+  std::vector<BudgetJob> jobs;
+  const auto add = [&](int listed, std::string what, std::function<void()> run) {
+    jobs.push_back({listed, std::move(what), std::move(run), nullptr});
+  };
   // The norm model's response to a tilt or an angle: the 12-parameter model's linear part (a
   // plane's tilt constant is orthogonal to it over full turns) with each axis's K2 from its
   // tumble (one plane each, where the tilt's constant is that plane's own A0). The norm model's
@@ -221,10 +243,52 @@ void add_budgets(CalibrationResult& result, std::span<const Position> positions,
     norm_response = *response;
   }
   if (result.norm && norm_response)
-    attempt("uncertainty budget norm", [&] {
+    add(3, "uncertainty budget norm", [&] {
       result.norm_budget =
           norm_budget(*result.norm, *norm_response, positions, options.type_b, options.monte_carlo);
     });
+  if (result.matrix)
+    add(1, "uncertainty budget matrix", [&] {
+      result.matrix_budget =
+          matrix_budget(*result.matrix, positions, options.type_b, options.monte_carlo);
+    });
+  if (result.matrix_extended)
+    add(2, "uncertainty budget matrix_extended", [&] {
+      result.matrix_extended_budget =
+          matrix_budget(*result.matrix_extended, positions, options.type_b, options.monte_carlo);
+    });
+  std::array<std::optional<CrossAxisSensitivity>, 3> cross;
+  for (auto& slot : result.axes) {
+    if (!slot || !slot->tumble) continue;
+    AxisCalibration* const axis = &*slot;
+    const std::optional<CrossAxisSensitivity>* const axis_cross =
+        &(cross[std::size_t(index_of(axis->axis))] =
+              response ? std::optional(cross_axis_from_matrix(*response, *axis->tumble))
+                       : std::nullopt);
+    const std::string suffix = std::string(" ") + name_of(axis->axis);
+    add(0, "uncertainty budget" + suffix, [&, axis, axis_cross] {
+      axis->budget =
+          tumble_budget(*axis->tumble, positions, options.type_b, options.monte_carlo, *axis_cross);
+    });
+    if (axis->paper)
+      add(0, "uncertainty budget paper" + suffix, [&, axis, axis_cross] {
+        axis->paper_budget = paper_budget(*axis->paper, *axis->tumble, positions, options.type_b,
+                                          options.monte_carlo, *axis_cross);
+      });
+  }
+  run_budget_jobs(jobs, std::max<std::size_t>(options.threads, 1));
+
+  std::stable_sort(jobs.begin(), jobs.end(),
+                   [](const BudgetJob& a, const BudgetJob& b) { return a.listed < b.listed; });
+  for (BudgetJob& job : jobs) {
+    if (!job.failure) continue;
+    if (!all) std::rethrow_exception(job.failure);
+    try {
+      std::rethrow_exception(job.failure);
+    } catch (const CalibrationError& e) {
+      result.not_computed.push_back({job.what, e.what()});
+    }
+  }
 }
 
 }  // namespace
@@ -326,7 +390,7 @@ CalibrationResult calibrate(std::span<const Position> positions, Method method,
               : "not checked: no noise reference (one reading per position and no meter noise)";
     }
   }
-  if (options.uncertainty_budget) add_budgets(result, positions, options, attempt);
+  if (options.uncertainty_budget) add_budgets(result, positions, options, all);
   if (norm_failure) result.not_computed.push_back(std::move(*norm_failure));
 
   if (all && !result.matrix && !result.norm &&

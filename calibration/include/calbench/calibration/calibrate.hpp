@@ -27,6 +27,9 @@ struct CalibrationOptions {
   TypeBInputs type_b;
   MonteCarloOptions monte_carlo;
   bool uncertainty_budget = true;
+  // The models' budgets computed at once on up to this many threads (the caller's among them).
+  // The numbers do not depend on it: each budget's Monte Carlo has its own seeded generator.
+  std::size_t threads = 1;
 };
 
 // Lack of fit and outliers of one model (docs/file-formats.md "Calibration JSON": lack_of_fit,
