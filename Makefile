@@ -77,7 +77,7 @@ bench: build
 # --- sanitizer builds and fuzzing (cmake/Sanitizers.cmake, tests/fuzz/) ---
 # `make sanitize`: the suite under ASan+UBSan (every UBSan check fatal, float-cast-overflow too)
 # in $(ASAN_DIR), then what has threads (the engine's, the manager's and the integration tests,
-# the calibration's, whose functions run on several threads at once, the store writer's and the
+# the calibration's on several threads at once, the store writer's and the
 # sinks' threads, the webhook poster's calbench-hook) under TSan in $(TSAN_DIR). Every process the tests start (calbenchd, calbench-sim, calbench)
 # inherits the *SAN_OPTIONS below and writes its reports to DIR/sanitizer-reports/; a run fails
 # when a test fails or when any report was written, and prints every report. Not part of `make
@@ -92,7 +92,7 @@ TSAN_DIR ?= build-tsan
 FUZZ_DIR ?= build-fuzz
 FUZZ_SECONDS ?= 60
 FUZZ_TARGETS := readings_csv calibration_json bench_config sequence_plan http_request
-TSAN_TARGETS := calbenchd calbench calbench-sim test_calibration test_engine test_manager test_campaign \
+TSAN_TARGETS := calbenchd calbench calbench-sim test_calibration_threads test_engine test_manager test_campaign \
   test_daemon_files test_daemon_http test_cli_client test_engine_faults \
   test_store_sink test_webhook_poster test_webhook test_store_records test_records_cli
 # The TSan build registers every test but builds only TSAN_TARGETS: the others are left out.
