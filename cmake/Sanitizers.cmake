@@ -35,8 +35,9 @@ elseif(CALBENCH_SANITIZE STREQUAL "address")
   add_link_options(-fsanitize=address,${calbench_ubsan_checks})
 elseif(CALBENCH_SANITIZE STREQUAL "thread")
   set(CALBENCH_SANITIZED ON)
-  # -g1: a report's stacks need functions and lines, not the variables' types; the full -g of
-  # RelWithDebInfo is most of the compile time of this build's Asio and Beast heavy files.
+  # -g1 whatever the build type (the top CMakeLists.txt gives RelWithDebInfo the same): a
+  # report's stacks need functions and lines, not the variables' types, which cost this
+  # build's Asio and Beast heavy files most of their compile time.
   add_compile_options(-fsanitize=thread -fno-omit-frame-pointer -g1)
   add_link_options(-fsanitize=thread)
   # g++ 12 warns (-Wtsan, on by default) at every std::atomic_thread_fence, which TSan does not
