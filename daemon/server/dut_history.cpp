@@ -1,6 +1,9 @@
 #include "dut_history.hpp"
 
+#include <algorithm>
+#include <charconv>
 #include <chrono>
+#include <cmath>
 #include <map>
 #include <string>
 
@@ -177,26 +180,168 @@ json dut_json(const store::Dut& dut) {
           {"registered", dut.registered_utc}};
 }
 
-json dut_history_json(const store::Dut& dut, const std::vector<store::RunHeadlines>& runs) {
+namespace {
+
+// Everything of a history but its calibrations' rows, which the tree and the text each lay out.
+struct HistoryParts {
   std::vector<Calibration> calibrations;
-  calibrations.reserve(runs.size());
-  json other_runs = json::array();
+  std::vector<std::size_t> axes;  // history_axes: those any calibration has a value of
+  json dut, quantities, axis_names, other_runs, drift, agreement;
+};
+
+HistoryParts history_parts(const store::Dut& dut, const std::vector<store::RunHeadlines>& runs) {
+  HistoryParts parts;
+  parts.dut = dut_json(dut);
+  parts.calibrations.reserve(runs.size());
+  parts.other_runs = json::array();
   for (const store::RunHeadlines& run : runs) {
     if (run.state == "completed")
-      calibrations.push_back(headlines_of(run));
+      parts.calibrations.push_back(headlines_of(run));
     else
-      other_runs.push_back({{"bench", run.bench_id},
-                            {"run", run.run_id},
-                            {"state", run.state},
-                            {"started", run.started_utc},
-                            {"ended", run.ended_utc}});
+      parts.other_runs.push_back({{"bench", run.bench_id},
+                                  {"run", run.run_id},
+                                  {"state", run.state},
+                                  {"started", run.started_utc},
+                                  {"ended", run.ended_utc}});
   }
-  const std::vector<std::size_t> history_axes = axes_of(calibrations);
+  const std::vector<Calibration>& calibrations = parts.calibrations;
+  parts.axes = axes_of(calibrations);
 
+  parts.quantities = json::array();
+  for (const HeadlineQuantity& q : headline_quantities)
+    parts.quantities.push_back(
+        {{"model", q.model}, {"quantity", q.quantity}, {"label", q.label}, {"unit", q.unit}});
+
+  parts.axis_names = json::array();
+  parts.drift = json::object();
+  for (const std::size_t a : parts.axes) {
+    parts.axis_names.push_back(axes[a]);
+    for (std::size_t q = 0; q < quantity_count; ++q)
+      parts.drift[axes[a]][std::string(headline_quantities[q].quantity)] =
+          drift_json(calibrations, a, q);
+  }
+
+  parts.agreement = nullptr;
+  if (calibrations.size() >= 2) {
+    const Calibration& latest = calibrations.back();
+    const Calibration& previous = calibrations[calibrations.size() - 2];
+    parts.agreement = {{"latest", run_key(*latest.run)}, {"previous", run_key(*previous.run)}};
+    for (const std::size_t a : parts.axes)
+      for (std::size_t q = 0; q < quantity_count; ++q)
+        parts.agreement["axes"][axes[a]][std::string(headline_quantities[q].quantity)] =
+            agreement_json(latest, previous, a, q);
+  }
+  return parts;
+}
+
+// The text below writes an object's members in the order nlohmann's objects keep them (by key),
+// so that it reads back as the tree dut_history_json builds: the axes and the quantities must be
+// listed in that order.
+constexpr bool in_key_order() {
+  for (std::size_t a = 1; a < axis_count; ++a)
+    if (!(std::string_view(axes[a - 1]) < std::string_view(axes[a]))) return false;
+  for (std::size_t q = 1; q < quantity_count; ++q)
+    if (!(headline_quantities[q - 1].quantity < headline_quantities[q].quantity)) return false;
+  return true;
+}
+static_assert(in_key_order(), "axes and headline_quantities must be sorted by their JSON keys");
+
+void append_json_tree(std::string& out, const json& j) {
+  out += j.dump(-1, ' ', false, json::error_handler_t::replace);
+}
+
+// A string as JSON: printable ASCII as it is, anything else as nlohmann writes it (its escapes,
+// invalid UTF-8 replaced, as the API's other answers).
+void append_json_string(std::string& out, const std::string& s) {
+  const bool plain = std::all_of(s.begin(), s.end(), [](const char c) {
+    const auto u = static_cast<unsigned char>(c);
+    return u >= 0x20 && u < 0x80 && c != '"' && c != '\\';
+  });
+  if (!plain) return append_json_tree(out, json(s));
+  out += '"';
+  out += s;
+  out += '"';
+}
+
+// A number as JSON: the shortest digits that read back as the same double, with ".0" after an
+// integral one (it stays a floating-point number, as nlohmann writes it); null for NaN and
+// infinities, as nlohmann writes those.
+void append_json_number(std::string& out, double v) {
+  if (!std::isfinite(v)) {
+    out += "null";
+    return;
+  }
+  char buffer[32];
+  const std::to_chars_result written = std::to_chars(buffer, buffer + sizeof buffer, v);
+  const std::string_view digits(buffer, std::size_t(written.ptr - buffer));
+  out += digits;
+  if (digits.find_first_of(".e") == std::string_view::npos) out += ".0";
+}
+
+void append_json_number(std::string& out, const std::optional<double>& v) {
+  if (v)
+    append_json_number(out, *v);
+  else
+    out += "null";
+}
+
+// One calibration as its member of "calibrations", the same members as dut_history_json's.
+void append_calibration_text(std::string& out, const Calibration& c,
+                             const std::vector<std::size_t>& history_axes) {
+  const store::RunHeadlines& run = *c.run;
+  out += "{\"bench\":";
+  append_json_string(out, run.bench_id);
+  out += ",\"ended\":";
+  append_json_string(out, run.ended_utc);
+  out += run.equipment_override ? ",\"equipment_override\":true,\"run\":"
+                                : ",\"equipment_override\":false,\"run\":";
+  append_json_string(out, run.run_id);
+  out += ",\"sequence\":";
+  append_json_string(out, run.sequence_name);
+  out += ",\"started\":";
+  append_json_string(out, run.started_utc);
+  out += ",\"values\":{";
+  bool first_axis = true;
+  for (const std::size_t a : history_axes) {
+    bool first_quantity = true;
+    for (std::size_t q = 0; q < quantity_count; ++q) {
+      const store::CalibratedValue* v = c.value[a][q];
+      if (!v) continue;
+      if (first_quantity) {
+        if (!first_axis) out += ',';
+        first_axis = false;
+        out += '"';
+        out += axes[a];
+        out += "\":{";
+      } else {
+        out += ',';
+      }
+      first_quantity = false;
+      out += '"';
+      out += headline_quantities[q].quantity;
+      out += "\":{\"U\":";
+      append_json_number(out, v->expanded_u);
+      out += ",\"k\":";
+      append_json_number(out, v->k);
+      out += ",\"u\":";
+      append_json_number(out, v->u);
+      out += ",\"value\":";
+      append_json_number(out, v->value);
+      out += '}';
+    }
+    if (!first_quantity) out += '}';
+  }
+  out += "}}";
+}
+
+}  // namespace
+
+json dut_history_json(const store::Dut& dut, const std::vector<store::RunHeadlines>& runs) {
+  HistoryParts parts = history_parts(dut, runs);
   json listed = json::array();
-  for (const Calibration& c : calibrations) {
+  for (const Calibration& c : parts.calibrations) {
     json values = json::object();
-    for (const std::size_t a : history_axes)
+    for (const std::size_t a : parts.axes)
       for (std::size_t q = 0; q < quantity_count; ++q)
         if (c.value[a][q])
           values[axes[a]][std::string(headline_quantities[q].quantity)] =
@@ -209,33 +354,39 @@ json dut_history_json(const store::Dut& dut, const std::vector<store::RunHeadlin
                       {"equipment_override", c.run->equipment_override},
                       {"values", std::move(values)}});
   }
+  return {{"dut", std::move(parts.dut)},
+          {"quantities", std::move(parts.quantities)},
+          {"axes", std::move(parts.axis_names)},
+          {"calibrations", std::move(listed)},
+          {"other_runs", std::move(parts.other_runs)},
+          {"drift", std::move(parts.drift)},
+          {"agreement", std::move(parts.agreement)}};
+}
 
-  json quantities = json::array();
-  for (const HeadlineQuantity& q : headline_quantities)
-    quantities.push_back(
-        {{"model", q.model}, {"quantity", q.quantity}, {"label", q.label}, {"unit", q.unit}});
-
-  json axis_names = json::array();
-  json drift = json::object();
-  for (const std::size_t a : history_axes) {
-    axis_names.push_back(axes[a]);
-    for (std::size_t q = 0; q < quantity_count; ++q)
-      drift[axes[a]][std::string(headline_quantities[q].quantity)] = drift_json(calibrations, a, q);
+std::string dut_history_text(const store::Dut& dut, const std::vector<store::RunHeadlines>& runs) {
+  const HistoryParts parts = history_parts(dut, runs);
+  std::string out;
+  // Some 250 bytes a calibration: one growth of the buffer for most histories.
+  out.reserve(1024 + 256 * parts.calibrations.size());
+  out += "{\"agreement\":";
+  append_json_tree(out, parts.agreement);
+  out += ",\"axes\":";
+  append_json_tree(out, parts.axis_names);
+  out += ",\"calibrations\":[";
+  for (std::size_t i = 0; i < parts.calibrations.size(); ++i) {
+    if (i > 0) out += ',';
+    append_calibration_text(out, parts.calibrations[i], parts.axes);
   }
-
-  json agreement = nullptr;
-  if (calibrations.size() >= 2) {
-    const Calibration& latest = calibrations.back();
-    const Calibration& previous = calibrations[calibrations.size() - 2];
-    agreement = {{"latest", run_key(*latest.run)}, {"previous", run_key(*previous.run)}};
-    for (const std::size_t a : history_axes)
-      for (std::size_t q = 0; q < quantity_count; ++q)
-        agreement["axes"][axes[a]][std::string(headline_quantities[q].quantity)] =
-            agreement_json(latest, previous, a, q);
-  }
-  return {{"dut", dut_json(dut)},   {"quantities", quantities}, {"axes", axis_names},
-          {"calibrations", listed}, {"other_runs", other_runs}, {"drift", drift},
-          {"agreement", agreement}};
+  out += "],\"drift\":";
+  append_json_tree(out, parts.drift);
+  out += ",\"dut\":";
+  append_json_tree(out, parts.dut);
+  out += ",\"other_runs\":";
+  append_json_tree(out, parts.other_runs);
+  out += ",\"quantities\":";
+  append_json_tree(out, parts.quantities);
+  out += '}';
+  return out;
 }
 
 }  // namespace calbench::daemon

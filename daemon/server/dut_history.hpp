@@ -7,6 +7,7 @@
 
 #include <nlohmann/json.hpp>
 #include <optional>
+#include <string>
 #include <string_view>
 #include <vector>
 
@@ -35,6 +36,10 @@ std::vector<store::ValueName> headline_value_names();
 // listed under "other_runs" and is no calibration.
 nlohmann::json dut_history_json(const store::Dut& dut,
                                 const std::vector<store::RunHeadlines>& runs);
+// The same history as compact JSON text, what the API answers: written directly, without a tree
+// of its calibrations. Parsed, it equals dut_history_json(dut, runs), every number the same
+// double (the shortest digits that read back as it).
+std::string dut_history_text(const store::Dut& dut, const std::vector<store::RunHeadlines>& runs);
 
 // The JSON of a DUT as the API gives it (the store's registered_utc as "registered").
 nlohmann::json dut_json(const store::Dut& dut);

@@ -171,8 +171,10 @@ HttpResponse duts(store::RecordStore& records, const HttpRequest& req,
                            " is registered (POST /api/v1/duts, or calbench dut add, registers "
                            "one)");
   if (s.size() == 5)
-    return json_reply(
-        req, 200, dut_history_json(*dut, records.headlines_of(*serial, headline_value_names())));
+    return reply(
+        req, 200,
+        dut_history_text(*dut, records.headlines_of(*serial, headline_value_names())) + "\n",
+        "application/json");
   json j = dut_json(*dut);
   j["runs"] = json::array();
   for (const store::RunHeadlines& r : records.headlines_of(*serial, {}))

@@ -4,8 +4,11 @@
 #include <unistd.h>
 
 #include <cmath>
+#include <cstring>
 #include <filesystem>
+#include <limits>
 #include <nlohmann/json.hpp>
+#include <random>
 #include <set>
 
 #include "calbench/store/record_store.hpp"
@@ -317,6 +320,145 @@ TEST_F(RecordsApi, AHistoryOfOneCalibrationHasNoDriftAndNoEn) {
   EXPECT_EQ(h["drift"]["X"]["bias_v"]["not_determined"],
             "a drift needs at least 2 calibrations, there is 1");
   EXPECT_TRUE(h["agreement"].is_null());
+}
+
+// Doubles that a text form can get wrong: integral ones (they stay doubles), the smallest and
+// largest, a sign on zero, those whose shortest digits are long, and bit patterns at random.
+std::vector<double> awkward_doubles() {
+  std::vector<double> v = {2.0,
+                           -0.0,
+                           0.0,
+                           0.1 + 0.2,
+                           1.0 / 3.0,
+                           8.580001,
+                           5e-324,
+                           1e-300,
+                           1e300,
+                           1.7976931348623157e308,
+                           2.2250738585072014e-308,
+                           1e15,
+                           1e16,
+                           123456789012345678.0,
+                           9007199254740993.0,
+                           -1.5e-7,
+                           1e-5,
+                           0.0001,
+                           0.00001234,
+                           1e21,
+                           1e22,
+                           -2.5};
+  std::mt19937_64 bits(22);
+  while (v.size() < 400) {
+    const std::uint64_t b = bits();
+    double d = 0;
+    std::memcpy(&d, &b, sizeof d);
+    if (std::isfinite(d)) v.push_back(d);
+  }
+  return v;
+}
+
+bool same_double(double a, double b) { return std::memcmp(&a, &b, sizeof a) == 0; }
+
+TEST_F(RecordsApi, AHistorysValuesReadBackAsTheExactDoublesTheStoreHolds) {
+  add_dut("SN-0001");
+  const std::vector<double> doubles = awkward_doubles();
+  for (std::size_t i = 0; i + 4 <= doubles.size(); i += 4) {
+    store::StoredRun run;
+    run.bench_id = this_bench;
+    run.run_id = "run-" + std::to_string(i / 4);
+    run.dut_serial = "SN-0001";
+    run.state = "completed";
+    run.sequence_name = "quick-check";
+    char ended[64];
+    std::snprintf(ended, sizeof ended, "2026-01-01T00:%02zu:%02zu.000000Z", i / 4 / 60, i / 4 % 60);
+    run.started_utc = run.ended_utc = ended;
+    run.values = {
+        {"tumble", "Y", "bias_v", doubles[i], doubles[i + 1], doubles[i + 2], doubles[i + 3]},
+        {"tumble", "Z", "scale_factor_v_per_g", doubles[i + 3], std::nullopt, doubles[i],
+         std::nullopt}};
+    store_->record_run(run);
+  }
+  // What the store holds (SQLite keeps every bit of a double but the sign of a zero).
+  const auto dut = store_->dut("SN-0001");
+  const std::vector<store::RunHeadlines> recorded =
+      store_->headlines_of("SN-0001", calbench::daemon::headline_value_names());
+  ASSERT_EQ(recorded.size(), doubles.size() / 4);
+  const HttpResponse r = send(http::verb::get, "/api/v1/duts/SN-0001/history");
+  ASSERT_EQ(status_of(r), 200) << r.body();
+  const json h = body_of(r);
+  ASSERT_EQ(h["calibrations"].size(), recorded.size());
+  EXPECT_EQ(h["axes"], json::array({"Y", "Z"}));
+  const auto expect_number = [](const json& j, double expected, const std::string& where) {
+    ASSERT_TRUE(j.is_number_float()) << where << ": " << j;
+    EXPECT_TRUE(same_double(j.get<double>(), expected))
+        << where << ": " << j << " read back, the store holds " << expected;
+  };
+  for (std::size_t c = 0; c < recorded.size(); ++c) {
+    const std::string where = recorded[c].run_id;
+    const json& row = h["calibrations"][c];
+    ASSERT_EQ(row["run"], recorded[c].run_id);
+    const json& bias = row["values"]["Y"]["bias_v"];
+    expect_number(bias["value"], recorded[c].values[0].value, where + " Y bias value");
+    expect_number(bias["u"], *recorded[c].values[0].u, where + " Y bias u");
+    expect_number(bias["U"], *recorded[c].values[0].expanded_u, where + " Y bias U");
+    expect_number(bias["k"], *recorded[c].values[0].k, where + " Y bias k");
+    const json& scale = row["values"]["Z"]["scale_factor_v_per_g"];
+    expect_number(scale["value"], recorded[c].values[1].value, where + " Z scale value");
+    expect_number(scale["U"], *recorded[c].values[1].expanded_u, where + " Z scale U");
+    EXPECT_TRUE(scale["u"].is_null() && scale["k"].is_null()) << scale;
+    EXPECT_FALSE(row["values"].contains("X"));
+    EXPECT_FALSE(row["values"]["Y"].contains("scale_factor_v_per_g"));
+  }
+  // The answer is the history's text, and that reads back as the history's tree.
+  EXPECT_EQ(r.body(), calbench::daemon::dut_history_text(*dut, recorded) + "\n");
+  EXPECT_EQ(h.dump(), calbench::daemon::dut_history_json(*dut, recorded).dump());
+}
+
+// Runs as headlines_of gives them, with what a text form must escape or leave out.
+std::vector<store::RunHeadlines> awkward_runs() {
+  const std::vector<double> doubles = awkward_doubles();
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  const double inf = std::numeric_limits<double>::infinity();
+  std::vector<store::RunHeadlines> runs;
+  const auto run = [&](std::string id, std::string state, std::string ended,
+                       std::vector<store::CalibratedValue> values) {
+    runs.push_back({"bench \"a\"\\b", std::move(id), std::move(state), "quick\tcheck\n",
+                    "2025-01-01T00:00:00.000000Z", std::move(ended), runs.size() % 2 == 1,
+                    std::move(values)});
+  };
+  run("run-1", "completed", "2025-01-01T00:00:00.000000Z",
+      {{"tumble", "X", "bias_v", doubles[30], doubles[31], doubles[32], doubles[33]},
+       {"tumble", "X", "scale_factor_v_per_g", 1.0, 0.5, 1.0, 2.0},
+       {"tumble", "Z", "bias_v", nan, std::nullopt, inf, std::nullopt},
+       {"paper", "X", "bias_v", 9.0, std::nullopt, std::nullopt, std::nullopt}});
+  run("run-2 Prüfstand \xC3\xA9", "aborted", "2025-02-01T00:00:00.000000Z", {});
+  run("run-3 \x01\x1F\x7F", "completed", "", {{"tumble", "Z", "bias_v", -0.0, 0.0, 0.0, 2.0}});
+  run("run-4 \xFF\xFE invalid", "completed", "2025-06-01T12:00:00.000000Z",
+      {{"tumble", "X", "bias_v", doubles[40], doubles[41], doubles[42], doubles[43]},
+       {"tumble", "Z", "scale_factor_v_per_g", doubles[44], doubles[45], doubles[46],
+        doubles[47]}});
+  run("run-5", "completed", "2025-09-01T12:00:00.000000Z", {});
+  return runs;
+}
+
+TEST(DutHistoryText, ReadsBackAsTheHistorysTreeWhateverItHolds) {
+  using calbench::daemon::dut_history_json;
+  using calbench::daemon::dut_history_text;
+  const store::Dut dut{"SN \"1\"\\ ü", "Acme\n", "ACC-3", "", "Lab \x05", "\xC0 bad", ""};
+  const std::vector<store::RunHeadlines> runs = awkward_runs();
+  const auto tree_text = [](const json& j) {
+    return j.dump(-1, ' ', false, json::error_handler_t::replace);
+  };
+  for (std::size_t n = 0; n <= runs.size(); ++n) {
+    const std::vector<store::RunHeadlines> some(runs.begin(), runs.begin() + long(n));
+    const std::string text = dut_history_text(dut, some);
+    const json tree = dut_history_json(dut, some);
+    json parsed;
+    ASSERT_NO_THROW(parsed = json::parse(text)) << n << " runs: " << text;
+    // Equal trees whose numbers are the same doubles of the same type: dumped, the same text.
+    EXPECT_EQ(tree_text(parsed), tree_text(tree)) << n << " runs";
+    EXPECT_EQ(text.find('\n'), std::string::npos);
+  }
 }
 
 TEST(RecordsApiWithoutStore, AnswersEveryRecordsRequestWith503) {

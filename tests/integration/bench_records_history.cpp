@@ -4,10 +4,12 @@
 // calibrated values (what a quick-check run records) and 5 pieces of equipment. Printed: the
 // load, then median and p90 of 20 calls of each layer: the store's runs_of of the DUT (every
 // value of every run, for comparison), its headlines_of (the values a history shows, what the
-// daemon asks for), the history's JSON (dut_history_json) from those headlines, GET
-// /api/v1/duts/SERIAL/history over HTTP, and the whole `calbench history SERIAL` process (its table
-// to /dev/null); beside them the machine's load average and the disk's fdatasync latency during the
-// same calls.
+// daemon asks for), the history's JSON from those headlines as a tree (dut_history_json, dumped)
+// and as the text the API answers (dut_history_text), GET /api/v1/duts/SERIAL/history over HTTP,
+// the whole `calbench history SERIAL` process (its table to /dev/null) and, for what of it is
+// starting a process, the whole `calbench --help`; beside them the machine's load average and the
+// disk's fdatasync latency during the same calls. It fails when the text does not read back as
+// the tree.
 //   bench_records_history            (no arguments; docs/performance.md has the figures)
 #include <sys/resource.h>
 #include <sys/wait.h>
@@ -18,6 +20,7 @@
 #include <cstdio>
 #include <fstream>
 #include <functional>
+#include <nlohmann/json.hpp>
 #include <vector>
 
 #include "bench_processes.hpp"
@@ -174,10 +177,19 @@ int main() {
   std::size_t json_bytes = 0;
   const Spread history_json = timed(
       [&] { json_bytes = calbench::daemon::dut_history_json(*dut, headlines).dump().size(); });
+  std::string history_text;
+  const Spread history_text_spread =
+      timed([&] { history_text = calbench::daemon::dut_history_text(*dut, headlines); });
+  const bool text_is_tree = nlohmann::json::parse(history_text).dump() ==
+                            calbench::daemon::dut_history_json(*dut, headlines).dump();
   const auto client = bench.api();
   int status = 0;
-  const Spread http =
-      timed([&] { status = client.get("/api/v1/duts/" + heavy_serial + "/history").status; });
+  std::size_t http_bytes = 0;
+  const Spread http = timed([&] {
+    const auto r = client.get("/api/v1/duts/" + heavy_serial + "/history");
+    status = r.status;
+    http_bytes = r.body.size();
+  });
   const std::string command = (bin_dir / "calbench").string() + " history " + heavy_serial +
                               " --server " + bench.url() + " --data-dir " +
                               bench.data_dir().string() + " >/dev/null 2>&1";
@@ -188,26 +200,39 @@ int main() {
         exit_code = WIFEXITED(s) ? WEXITSTATUS(s) : -1;
       },
       true);
+  const std::string help_command = (bin_dir / "calbench").string() + " --help >/dev/null 2>&1";
+  int help_exit_code = 0;
+  const Spread help = timed(
+      [&] {
+        const int s = std::system(help_command.c_str());
+        help_exit_code = WIFEXITED(s) ? WEXITSTATUS(s) : -1;
+      },
+      true);
   const SyncLatency disk = sync.stop();
   if (runs.size() != dut_calibrations || headlines.size() != dut_calibrations || status != 200 ||
-      exit_code != 0) {
-    std::fprintf(stderr, "bench_records_history: %zu runs, HTTP %d, calbench exit %d\n",
-                 runs.size(), status, exit_code);
+      exit_code != 0 || help_exit_code != 0 || !text_is_tree) {
+    std::fprintf(stderr,
+                 "bench_records_history: %zu runs, HTTP %d, calbench exit %d, --help exit %d, "
+                 "the history's text %s its tree\n",
+                 runs.size(), status, exit_code, help_exit_code,
+                 text_is_tree ? "reads back as" : "DIFFERS FROM");
     return 1;
   }
   std::printf(
-      "history of %s (%zu calibrations; the API's JSON %zu bytes), median / p90 of %d"
-      " (wall), median CPU:\n",
-      heavy_serial.c_str(), runs.size(), json_bytes, repeats);
+      "history of %s (%zu calibrations; its tree dumped %zu bytes, its text %zu, the API's answer"
+      " %zu), median / p90 of %d (wall), median CPU:\n",
+      heavy_serial.c_str(), runs.size(), json_bytes, history_text.size(), http_bytes, repeats);
   const auto line = [](const char* what, const Spread& s, const char* cpu_of) {
     std::printf("  %-32s %8.2f / %8.2f ms, CPU %8.2f ms (%s)\n", what, s.median_ms, s.p90_ms,
                 s.cpu_median_ms, cpu_of);
   };
   line("store runs_of (SQLite)", runs_of, "in process");
   line("store headlines_of (SQLite)", headlines_of, "in process");
-  line("dut_history_json (headlines)", history_json, "in process");
+  line("dut_history_json (tree, dump)", history_json, "in process");
+  line("dut_history_text (the API's)", history_text_spread, "in process");
   line("GET /api/v1/duts/S/history", http, "the client's; calbenchd's not counted");
-  line("calbench history (the process)", cli, "the calbench process");
+  line("calbench history (the process)", cli, "the calbench process and its shell");
+  line("calbench --help (start-up)", help, "the calbench process and its shell");
   std::printf(
       "load average before / after: %s / %s; fdatasync in the data directory: median "
       "%.2f ms, p90 %.2f ms\n",
