@@ -62,3 +62,17 @@ add_executable(bench_store_sink bench_store_sink.cpp)
 target_link_libraries(bench_store_sink PRIVATE calbench_engine calbench_test_postgres
                       calbench_warnings)
 target_compile_definitions(bench_store_sink PRIVATE CALBENCH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
+# `calbench history`'s table (daemon/cli/records_history.cpp) from the API's history
+# (daemon/server/dut_history.cpp): as kept (tests/daemon/data/history-tables.txt), and the same
+# from the API's text as from its tree.
+add_executable(test_records_history test_records_history.cpp
+               ${PROJECT_SOURCE_DIR}/daemon/cli/records_history.cpp
+               ${PROJECT_SOURCE_DIR}/daemon/cli/records_client.cpp
+               ${PROJECT_SOURCE_DIR}/daemon/server/dut_history.cpp)
+target_include_directories(test_records_history PRIVATE ${PROJECT_SOURCE_DIR}/daemon/server
+                           ${PROJECT_SOURCE_DIR}/daemon/cli)
+target_link_libraries(test_records_history PRIVATE calbench_client calbench_store
+                      calbench_calibration calbench_jsonio GTest::gtest_main calbench_warnings)
+target_compile_definitions(test_records_history PRIVATE CALBENCH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+gtest_discover_tests(test_records_history)

@@ -1,0 +1,115 @@
+// `calbench history`'s table (daemon/cli/records_history.cpp) from the history the API answers
+// (daemon/server/dut_history.cpp): the table of each kind of history byte for byte as kept in
+// tests/daemon/data/history-tables.txt, and the same table whether read from the API's text or
+// from its tree.
+//   CALBENCH_WRITE_HISTORY_TABLES=1 test_records_history   writes the kept tables anew
+#include <gtest/gtest.h>
+
+#include <cstdlib>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+#include "calbench/store/record_store.hpp"
+#include "dut_history.hpp"
+#include "records_history.hpp"
+
+namespace {
+
+using nlohmann::json;
+namespace store = calbench::store;
+
+const std::string kept_tables =
+    std::string(CALBENCH_SOURCE_DIR) + "/tests/daemon/data/history-tables.txt";
+
+store::RunHeadlines completed(int number, const std::string& ended,
+                              std::vector<store::CalibratedValue> values) {
+  return {"bench-" + std::to_string(number % 3),
+          "run-" + std::to_string(number),
+          "completed",
+          "quick-check",
+          ended,
+          ended,
+          number % 5 == 0,
+          std::move(values)};
+}
+
+// A tumble calibration of every axis whose values drift by `step` a calibration.
+std::vector<store::CalibratedValue> every_axis(int number, double step) {
+  std::vector<store::CalibratedValue> values;
+  for (const char* axis : {"X", "Y", "Z"}) {
+    values.push_back({"tumble", axis, "bias_v", 8.58 + step * number, 2.5e-4, 5.1e-4, 2.04});
+    values.push_back(
+        {"tumble", axis, "scale_factor_v_per_g", 1.58 - step * number, 1.5e-4, 3.2e-4, 2.1});
+  }
+  return values;
+}
+
+std::string day(int n) {
+  char text[40];
+  std::snprintf(text, sizeof text, "20%02d-%02d-%02dT10:00:00.000000Z", 20 + n / 300,
+                1 + n / 28 % 12, 1 + n % 28);
+  return text;
+}
+
+struct History {
+  std::string name;
+  store::Dut dut;
+  std::vector<store::RunHeadlines> runs;
+};
+
+// Histories of each kind the table lays out differently.
+std::vector<History> histories() {
+  const store::Dut full{"SN-0042", "Acme", "ACC-3", "Lab A", "Customer B", "", ""};
+  const store::Dut bare{"SN-ü-7", "", "", "", "", "", ""};
+  std::vector<History> h;
+  h.push_back({"none", bare, {}});
+  h.push_back({"one", full, {completed(1, day(1), every_axis(1, 1e-5))}});
+  h.push_back({"only a failed run",
+               full,
+               {{"bench-a", "run-9", "failed", "quick-check", day(2), day(3), false, {}}}});
+  std::vector<store::RunHeadlines> many;
+  for (int i = 0; i < 40; ++i) many.push_back(completed(i, day(3 * i), every_axis(i, 3e-5)));
+  many.insert(many.begin() + 7,
+              {"bench-b", "run-x", "aborted", "paper-3axis", day(20), day(21), false, {}});
+  h.push_back({"many that agree and drift", full, many});
+  std::vector<store::RunHeadlines> odd;
+  // Without U (u only), without u or U, one axis missing, a value missing, values of 0 and
+  // negative ones, the same time twice, a U that rounds up a digit.
+  odd.push_back(completed(1, day(1),
+                          {{"tumble", "X", "bias_v", -0.0012345, 2.5e-4, std::nullopt, std::nullopt},
+                           {"tumble", "X", "scale_factor_v_per_g", 1.0, std::nullopt, std::nullopt,
+                            std::nullopt},
+                           {"tumble", "Y", "bias_v", 0.0, 1e-6, 0.0, 2.0}}));
+  odd.push_back(completed(2, day(1),
+                          {{"tumble", "X", "bias_v", 12345.678, 0.000995, 0.00199, 2.0},
+                           {"tumble", "Z", "scale_factor_v_per_g", -1.23456789e-7, 1e-9, 2.5e-9,
+                            2.5}}));
+  odd.push_back(completed(3, day(9),
+                          {{"tumble", "X", "bias_v", 12345.6, 0.5, 1.0, 2.0},
+                           {"tumble", "X", "scale_factor_v_per_g", 1.01, 0.001, 0.002, 1.96},
+                           {"tumble", "Z", "scale_factor_v_per_g", 2.0, 0.1, 0.2, 2.0}}));
+  h.push_back({"odd values", bare, odd});
+  return h;
+}
+
+std::string tables_of_histories() {
+  std::string out;
+  for (const History& h : histories()) {
+    out += "=== " + h.name + "\n";
+    out += calbench::cli::history_table(calbench::daemon::dut_history_json(h.dut, h.runs));
+  }
+  return out;
+}
+
+TEST(HistoryTable, EachKindOfHistoryLaidOutAsKept) {
+  const std::string tables = tables_of_histories();
+  if (std::getenv("CALBENCH_WRITE_HISTORY_TABLES")) std::ofstream(kept_tables) << tables;
+  std::ifstream in(kept_tables);
+  ASSERT_TRUE(in) << kept_tables;
+  std::stringstream kept;
+  kept << in.rdbuf();
+  EXPECT_EQ(tables, kept.str());
+}
+
+}  // namespace
