@@ -78,7 +78,7 @@ target_link_libraries(calbench_client PUBLIC calbench_base CLI11::CLI11 Threads:
 add_executable(calbench cli/main.cpp cli/calibrate_command.cpp cli/apply_command.cpp cli/table.cpp
                cli/output_file.cpp cli/run_commands.cpp cli/replay_command.cpp cli/bench_command.cpp
                cli/records_command.cpp cli/records_registry.cpp cli/records_history.cpp
-               cli/records_client.cpp)
+               cli/records_client.cpp cli/history_view.cpp)
 # calbench_engine: the budget inputs of `calibrate`, and `calbench bench --config --probe` (the
 # hardware bench and its checks).
 target_link_libraries(calbench PRIVATE calbench_client calbench_calibration_io calbench_jsonio

@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <iostream>
 #include <memory>
+#include <optional>
 #include <vector>
 
 #include "calbench/calibration/uncertainty.hpp"
@@ -53,16 +54,12 @@ std::string rounded(double value, double u) {
 }
 
 // A calibrated value {"value", "u", "U", "k"}: +/- U (k) where it has U, else +/- u (k = 1).
-std::string value_cell(const json& v) {
-  const json* value = number_at(v, "value");
-  if (!value) return "-";
-  const double x = value->get<double>();
-  if (const json* U = number_at(v, "U"); U && U->get<double>() > 0) {
-    const json* k = number_at(v, "k");
-    return rounded(x, U->get<double>()) + (k ? format(" (k = %.2f)", k->get<double>()) : "");
-  }
-  if (const json* u = number_at(v, "u"); u && u->get<double>() > 0)
-    return rounded(x, u->get<double>()) + " (u, k = 1)";
+std::string value_cell(const ValueNumbers& v) {
+  if (!v.value) return "-";
+  const double x = *v.value;
+  if (v.expanded_u && *v.expanded_u > 0)
+    return rounded(x, *v.expanded_u) + (v.k ? format(" (k = %.2f)", *v.k) : "");
+  if (v.u && *v.u > 0) return rounded(x, *v.u) + " (u, k = 1)";
   return format("%+.6g", x);
 }
 
@@ -102,20 +99,25 @@ std::vector<std::string> axes_of(const json& history) {
   return out;
 }
 
-std::string calibrations_table(const json& history, const std::vector<Quantity>& quantities,
+std::string calibrations_table(const std::vector<ListedCalibration>& calibrations,
+                               const std::vector<Quantity>& quantities,
                                const std::vector<std::string>& axes) {
   std::vector<std::string> headings = {"date", "run", "bench", "axis"};
   for (const Quantity& q : quantities) headings.push_back(q.label + " (" + q.unit + ")");
   std::vector<std::vector<std::string>> rows;
-  for (const json& c : elements(history, "calibrations")) {
+  rows.reserve(calibrations.size() * axes.size());
+  static const ValueNumbers none;
+  for (const ListedCalibration& c : calibrations) {
     bool first = true;
     for (const std::string& axis : axes) {
-      const json& values = member(member(c, "values"), axis);
-      if (!values.is_object() || values.empty()) continue;
-      std::vector<std::string> row = {first ? text_of(c, "ended").substr(0, 10) : "",
-                                      first ? text_of(c, "run") : "",
-                                      first ? text_of(c, "bench") : "", axis};
-      for (const Quantity& q : quantities) row.push_back(value_cell(member(values, q.key)));
+      const ListedAxis* values = c.axis(axis);
+      if (!values || !values->has_members) continue;
+      std::vector<std::string> row = {first ? c.ended.substr(0, 10) : "", first ? c.run : "",
+                                      first ? c.bench : "", axis};
+      for (const Quantity& q : quantities) {
+        const ValueNumbers* v = values->value(q.key);
+        row.push_back(value_cell(v ? *v : none));
+      }
       rows.push_back(std::move(row));
       first = false;
     }
@@ -125,7 +127,8 @@ std::string calibrations_table(const json& history, const std::vector<Quantity>&
 
 }  // namespace
 
-std::string history_table(const json& history) {
+std::string history_table(const HistoryView& view) {
+  const json& history = view.rest;
   const json& dut = member(history, "dut");
   std::string out = "DUT " + text_of(dut, "serial");
   std::string about = text_of(dut, "manufacturer");
@@ -135,13 +138,13 @@ std::string history_table(const json& history) {
     if (const std::string v = text_of(dut, key); !v.empty())
       about += (about.empty() ? "" : ", ") + std::string(key) + " " + v;
   if (!about.empty()) out += " (" + about + ")";
-  const json& calibrations = elements(history, "calibrations");
+  const std::vector<ListedCalibration>& calibrations = view.calibrations;
   out += ": " + std::to_string(calibrations.size()) +
          (calibrations.size() == 1 ? " calibration\n" : " calibrations\n");
   const std::vector<Quantity> quantities = quantities_of(history);
   const std::vector<std::string> axes = axes_of(history);
   if (!calibrations.empty()) {
-    out += "\n" + calibrations_table(history, quantities, axes);
+    out += "\n" + calibrations_table(calibrations, quantities, axes);
     out +=
         "(tumble model; +/- U, the expanded uncertainty (95 %) with its coverage factor k, rounded "
         "as GUM 7.2.6)\n";
@@ -196,6 +199,8 @@ std::string history_table(const json& history) {
   return out;
 }
 
+std::string history_table(const json& history) { return history_table(history_view(history)); }
+
 namespace {
 
 struct HistoryOptions {
@@ -208,11 +213,12 @@ int history(const HistoryOptions& o) {
   const ApiClient client = connect_client(o.client);
   const HttpResponse r = client.get("/api/v1/duts/" + path_escaped(o.serial) + "/history");
   require_success("history", r);
-  const json h = records_body(r);
   if (o.json_output)
-    std::cout << h.dump(2) << "\n";
+    std::cout << records_body(r).dump(2) << "\n";
+  else if (const std::optional<HistoryView> view = read_history_view(r.body))
+    std::cout << history_table(*view);
   else
-    std::cout << history_table(h);
+    std::cout << history_table(records_body(r));
   return exit_done;
 }
 

@@ -69,6 +69,7 @@ target_compile_definitions(bench_store_sink PRIVATE CALBENCH_SOURCE_DIR="${PROJE
 add_executable(test_records_history test_records_history.cpp
                ${PROJECT_SOURCE_DIR}/daemon/cli/records_history.cpp
                ${PROJECT_SOURCE_DIR}/daemon/cli/records_client.cpp
+               ${PROJECT_SOURCE_DIR}/daemon/cli/history_view.cpp
                ${PROJECT_SOURCE_DIR}/daemon/server/dut_history.cpp)
 target_include_directories(test_records_history PRIVATE ${PROJECT_SOURCE_DIR}/daemon/server
                            ${PROJECT_SOURCE_DIR}/daemon/cli)

@@ -1,17 +1,20 @@
 // `calbench history`'s table (daemon/cli/records_history.cpp) from the history the API answers
 // (daemon/server/dut_history.cpp): the table of each kind of history byte for byte as kept in
-// tests/daemon/data/history-tables.txt, and the same table whether read from the API's text or
-// from its tree.
+// tests/daemon/data/history-tables.txt, and the same table whether read from the API's text
+// (read_history_view, daemon/cli/history_view.cpp) or from its tree, for any document.
 //   CALBENCH_WRITE_HISTORY_TABLES=1 test_records_history   writes the kept tables anew
 #include <gtest/gtest.h>
 
 #include <cstdlib>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <sstream>
 
+#include "calbench/jsonio/parse.hpp"
 #include "calbench/store/record_store.hpp"
 #include "dut_history.hpp"
+#include "history_view.hpp"
 #include "records_history.hpp"
 
 namespace {
@@ -76,15 +79,15 @@ std::vector<History> histories() {
   std::vector<store::RunHeadlines> odd;
   // Without U (u only), without u or U, one axis missing, a value missing, values of 0 and
   // negative ones, the same time twice, a U that rounds up a digit.
-  odd.push_back(completed(1, day(1),
-                          {{"tumble", "X", "bias_v", -0.0012345, 2.5e-4, std::nullopt, std::nullopt},
-                           {"tumble", "X", "scale_factor_v_per_g", 1.0, std::nullopt, std::nullopt,
-                            std::nullopt},
-                           {"tumble", "Y", "bias_v", 0.0, 1e-6, 0.0, 2.0}}));
-  odd.push_back(completed(2, day(1),
-                          {{"tumble", "X", "bias_v", 12345.678, 0.000995, 0.00199, 2.0},
-                           {"tumble", "Z", "scale_factor_v_per_g", -1.23456789e-7, 1e-9, 2.5e-9,
-                            2.5}}));
+  odd.push_back(completed(
+      1, day(1),
+      {{"tumble", "X", "bias_v", -0.0012345, 2.5e-4, std::nullopt, std::nullopt},
+       {"tumble", "X", "scale_factor_v_per_g", 1.0, std::nullopt, std::nullopt, std::nullopt},
+       {"tumble", "Y", "bias_v", 0.0, 1e-6, 0.0, 2.0}}));
+  odd.push_back(
+      completed(2, day(1),
+                {{"tumble", "X", "bias_v", 12345.678, 0.000995, 0.00199, 2.0},
+                 {"tumble", "Z", "scale_factor_v_per_g", -1.23456789e-7, 1e-9, 2.5e-9, 2.5}}));
   odd.push_back(completed(3, day(9),
                           {{"tumble", "X", "bias_v", 12345.6, 0.5, 1.0, 2.0},
                            {"tumble", "X", "scale_factor_v_per_g", 1.01, 0.001, 0.002, 1.96},
@@ -110,6 +113,82 @@ TEST(HistoryTable, EachKindOfHistoryLaidOutAsKept) {
   std::stringstream kept;
   kept << in.rdbuf();
   EXPECT_EQ(tables, kept.str());
+}
+
+std::string table_of_text(const std::string& text) {
+  const std::optional<calbench::cli::HistoryView> view = calbench::cli::read_history_view(text);
+  return view ? calbench::cli::history_table(*view) : "(not read)";
+}
+
+TEST(HistoryTable, TheSameFromTheAPIsTextAsFromItsTree) {
+  for (const History& h : histories()) {
+    const std::string text = calbench::daemon::dut_history_text(h.dut, h.runs);
+    EXPECT_EQ(table_of_text(text), calbench::cli::history_table(json::parse(text))) << h.name;
+  }
+  // A DUT's 1,000 calibrations.
+  std::vector<store::RunHeadlines> runs;
+  for (int i = 0; i < 1000; ++i) runs.push_back(completed(i, day(i), every_axis(i, 1e-6)));
+  const store::Dut dut{"SN-1000", "Acme", "ACC-3", "", "", "", ""};
+  const std::string text = calbench::daemon::dut_history_text(dut, runs);
+  const std::string table = table_of_text(text);
+  EXPECT_EQ(table, calbench::cli::history_table(json::parse(text)));
+  EXPECT_NE(table.find(": 1000 calibrations\n"), std::string::npos);
+}
+
+// Documents that are no history the server writes, read as nlohmann reads them into a tree:
+// members named twice (the last counts), members of the wrong kind, other shapes altogether.
+TEST(HistoryTable, TheSameFromTextAsFromTreeForAnyDocument) {
+  const std::string axes_and_quantities =
+      R"("axes": ["X", "Y"], "quantities": [{"quantity": "bias_v", "label": "bias", "unit": "V"},
+         {"quantity": "scale", "label": "scale", "unit": "1"}])";
+  const std::vector<std::string> documents = {
+      "{}",
+      "[]",
+      "[1, {\"calibrations\": []}]",
+      "\"text\"",
+      "null",
+      R"({"dut": {"serial": "S"}, "calibrations": 3})",
+      R"({"calibrations": {"a": 1}, "dut": 5})",
+      R"({"calibrations": [1, [2], null, {"run": 7}], )" + axes_and_quantities + "}",
+      R"({"calibrations": [{"run": "a", "ended": "2026-01-01T00:00:00Z", "bench": "b",
+          "values": {"X": {"bias_v": {"value": 1, "u": 0.5, "U": 1, "k": 2}, "scale": 3},
+                     "Y": {}}}], )" +
+          axes_and_quantities + "}",
+      R"({"calibrations": [{"run": "a", "run": 5, "bench": "b", "bench": "c",
+          "values": {"X": {"bias_v": {"value": 1}}},
+          "values": {"Y": {"bias_v": {"value": 2.5, "value": "no", "u": 0.1, "u": 0.2}},
+                     "X": {"bias_v": {"value": 1}}, "X": 4, "Y": {"scale": {"value": -1e-9}}}}],
+         "calibrations": [{"run": "last", "values": {"X": {"bias_v": {"value": true, "u": 1}}}}],
+         )" +
+          axes_and_quantities + "}",
+      R"({"calibrations": [{"values": [1, 2]}, {"values": {"X": []}},
+          {"values": {"X": {"bias_v": [1], "scale": {"value": 1e300, "U": 1e-300, "k": 18446744073709551615}}}}],
+          "drift": {"X": {"bias_v": {"drift_per_year": 1, "u_per_year": 0.1}}},
+          "agreement": {"latest": {"run": "a"}, "axes": {"X": {"bias_v": {"en": 0.5, "agrees": true}}}},
+          "other_runs": [{"run": "r", "state": "failed"}], )" +
+          axes_and_quantities + "}",
+  };
+  for (const std::string& d : documents)
+    EXPECT_EQ(table_of_text(d), calbench::cli::history_table(json::parse(d))) << d;
+}
+
+TEST(HistoryTable, TextIsReadWhereJsonioReadsIt) {
+  const std::vector<std::string> texts = {
+      "",
+      "{\"calibrations\": [}",
+      "{} {}",
+      "{\"calibrations\": [{\"values\": 1e400}]}",
+      "{\"calibrations\": [{\"values\": -1e400}]}",
+      std::string(64, '[') + std::string(64, ']'),
+      std::string(65, '[') + std::string(65, ']'),
+      "{\"calibrations\": [" + std::string(62, '[') + std::string(62, ']') + "]}",
+      "{\"calibrations\": [" + std::string(63, '[') + std::string(63, ']') + "]}",
+      " {\"dut\": {}}\n",
+  };
+  for (const std::string& t : texts)
+    EXPECT_EQ(calbench::cli::read_history_view(t).has_value(),
+              !calbench::jsonio::parse_or_discarded(t).is_discarded())
+        << t;
 }
 
 }  // namespace
