@@ -77,15 +77,18 @@ std::string text_table(const std::vector<std::string>& headings,
   };
   measure(headings);
   for (const auto& row : rows) measure(row);
+  std::size_t line_width = 0;
+  for (const std::size_t w : widths) line_width += w + 2;
   std::string out;
+  out.reserve((rows.size() + 1) * (line_width + 1));
   const auto line = [&](const std::vector<std::string>& row) {
-    std::string text;
+    const std::size_t start = out.size();
     for (std::size_t c = 0; c < row.size() && c < widths.size(); ++c) {
-      text += row[c];
-      if (c + 1 < row.size()) text += std::string(widths[c] - width_of(row[c]) + 2, ' ');
+      out += row[c];
+      if (c + 1 < row.size()) out.append(widths[c] - width_of(row[c]) + 2, ' ');
     }
-    while (!text.empty() && text.back() == ' ') text.pop_back();
-    out += text + "\n";
+    while (out.size() > start && out.back() == ' ') out.pop_back();
+    out += '\n';
   };
   line(headings);
   for (const auto& row : rows) line(row);

@@ -189,6 +189,9 @@ std::vector<RunHeadlines> headlines_where_dut(sql::Connection& db, const std::st
   // Each run's values with their position in the run, put in the run's order below.
   std::vector<std::vector<std::pair<std::int64_t, CalibratedValue>>> found(runs.size());
   std::string key;
+  // The index gives a run's rows of one name together (its axes): the run of the row before is
+  // looked at first.
+  std::size_t last_run = runs.size();
   db.each_row(
       "SELECT bench_id, run_id, position, model, axis, quantity, value, u, expanded_u, k FROM "
       "run_values WHERE dut_serial = $1 AND model IN (" +
@@ -199,13 +202,20 @@ std::vector<RunHeadlines> headlines_where_dut(sql::Connection& db, const std::st
           return name.model == model && name.quantity == quantity;
         });
         if (!asked) return;  // a model and a quantity each asked for, but not together
-        key.assign(row.text_view(0));
-        key += '\n';
-        key += row.text_view(1);
-        const auto at = index_of.find(key);
-        if (at == index_of.end())
-          return;  // not possible in one transaction: the run's rows go together
-        found[at->second].emplace_back(
+        const std::string_view bench_id = row.text_view(0), run_id = row.text_view(1);
+        if (last_run == runs.size() || runs[last_run].bench_id != bench_id ||
+            runs[last_run].run_id != run_id) {
+          key.assign(bench_id);
+          key += '\n';
+          key += run_id;
+          const auto at = index_of.find(key);
+          if (at == index_of.end())
+            return;  // not possible in one transaction: the run's rows go together
+          last_run = at->second;
+        }
+        auto& values = found[last_run];
+        if (values.empty()) values.reserve(3 * wanted.size());  // each name on every axis
+        values.emplace_back(
             row.integer(2),
             CalibratedValue{std::string(model), row.text(4), std::string(quantity), row.real(6),
                             row.optional_real(7), row.optional_real(8), row.optional_real(9)});

@@ -168,8 +168,22 @@ TEST(HistoryTable, TheSameFromTextAsFromTreeForAnyDocument) {
           "other_runs": [{"run": "r", "state": "failed"}], )" +
           axes_and_quantities + "}",
   };
-  for (const std::string& d : documents)
-    EXPECT_EQ(table_of_text(d), calbench::cli::history_table(json::parse(d))) << d;
+  // Escapes and bytes beyond ASCII (read by nlohmann's parser rather than the plain scanner),
+  // numbers beyond a 64-bit integer, white space of every kind.
+  const std::vector<std::string> more = {
+      R"({"dut": {"serial": "S\u00fc\ud83d\ude00 \"q\" \\ \/ \b\f\n\r\t"}, "calibrations": [
+          {"run": "r\u0041", "bench": "Prüfstand", "values": {"X": {"bias_v": {"value": -0}}}}], )" +
+          axes_and_quantities + "}",
+      R"({"calibrations": [{"run": "big", "values": {"X": {"bias_v": {"value":
+          18446744073709551616, "u": -9223372036854775809, "U": 1E+2, "k": -0.0e-0}}}}], )" +
+          axes_and_quantities + "}",
+      "\t\r\n {\"calibrations\" :\n[ {\"run\"\t: \"w\" , \"values\" : { \"Y\" : { \"scale\" : "
+      "{ \"value\" : 5e-324 } } } } ] , " +
+          axes_and_quantities + " }\r\n",
+  };
+  for (const std::vector<std::string>* set : {&documents, &more})
+    for (const std::string& d : *set)
+      EXPECT_EQ(table_of_text(d), calbench::cli::history_table(json::parse(d))) << d;
 }
 
 TEST(HistoryTable, TextIsReadWhereJsonioReadsIt) {
@@ -184,6 +198,20 @@ TEST(HistoryTable, TextIsReadWhereJsonioReadsIt) {
       "{\"calibrations\": [" + std::string(62, '[') + std::string(62, ']') + "]}",
       "{\"calibrations\": [" + std::string(63, '[') + std::string(63, ']') + "]}",
       " {\"dut\": {}}\n",
+      "{\"a\": \"\x01\"}",
+      "{\"a\": \"\xff\"}",
+      "{\"a\": \"\\x\"}",
+      "{\"a\": 01}",
+      "{\"a\": 1.}",
+      "{\"a\": .5}",
+      "{\"a\": 1e}",
+      "{\"a\": +1}",
+      "{\"a\": tru}",
+      "{\"a\": true,}",
+      "{\"a\" 1}",
+      "[1 2]",
+      "\xEF\xBB\xBF{}",
+      "{\"a\": 1e-400}",
   };
   for (const std::string& t : texts)
     EXPECT_EQ(calbench::cli::read_history_view(t).has_value(),
