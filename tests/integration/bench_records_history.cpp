@@ -5,22 +5,25 @@
 // load, then median and p90 of 20 calls of each layer: the store's runs_of of the DUT (every
 // value of every run, for comparison), its headlines_of (the values a history shows, what the
 // daemon asks for), the history's JSON from those headlines as a tree (dut_history_json, dumped)
-// and as the text the API answers (dut_history_text), GET /api/v1/duts/SERIAL/history over HTTP,
-// the whole `calbench history SERIAL` process (its table to /dev/null) and, for what of it is
-// starting a process, the whole `calbench --help`; beside them the machine's load average and the
-// disk's fdatasync latency during the same calls. It fails when the text does not read back as
-// the tree.
+// and as the text the API answers (dut_history_text), GET /api/v1/duts/SERIAL/history over HTTP
+// (with calbenchd's CPU time per request), the whole `calbench history SERIAL` process (its
+// table to /dev/null) and, for what of it is starting a process, the whole `calbench --help`;
+// beside them the machine's load average and the disk's fdatasync latency during the same
+// calls. It fails when the text does not read back as the tree.
 //   bench_records_history            (no arguments; docs/performance.md has the figures)
 #include <sys/resource.h>
 #include <sys/wait.h>
 #include <time.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <fstream>
 #include <functional>
+#include <iterator>
 #include <nlohmann/json.hpp>
+#include <sstream>
 #include <vector>
 
 #include "bench_processes.hpp"
@@ -146,6 +149,20 @@ void load(const std::string& location) {
   if (!batch.empty()) flush();
 }
 
+// CPU time so far of process `pid` (user and system, /proc/PID/stat), in ms.
+double process_cpu_ms(pid_t pid) {
+  std::ifstream in("/proc/" + std::to_string(pid) + "/stat");
+  std::string stat((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  // The fields after the command's name in parentheses (which may hold spaces): state is 3rd,
+  // utime the 14th, stime the 15th.
+  std::istringstream fields(stat.substr(stat.rfind(')') + 2));
+  std::string field;
+  double ticks = 0;
+  for (int i = 3; i <= 15 && fields >> field; ++i)
+    if (i >= 14) ticks += std::stod(field);
+  return ticks * 1e3 / double(::sysconf(_SC_CLK_TCK));
+}
+
 std::string load_average() {
   std::ifstream in("/proc/loadavg");
   std::string one, five, fifteen;
@@ -185,11 +202,14 @@ int main() {
   const auto client = bench.api();
   int status = 0;
   std::size_t http_bytes = 0;
+  const double daemon_cpu_before_ms = process_cpu_ms(bench.daemon_pid());
   const Spread http = timed([&] {
     const auto r = client.get("/api/v1/duts/" + heavy_serial + "/history");
     status = r.status;
     http_bytes = r.body.size();
   });
+  const double daemon_cpu_per_request_ms =
+      (process_cpu_ms(bench.daemon_pid()) - daemon_cpu_before_ms) / repeats;
   const std::string command = (bin_dir / "calbench").string() + " history " + heavy_serial +
                               " --server " + bench.url() + " --data-dir " +
                               bench.data_dir().string() + " >/dev/null 2>&1";
@@ -230,7 +250,9 @@ int main() {
   line("store headlines_of (SQLite)", headlines_of, "in process");
   line("dut_history_json (tree, dump)", history_json, "in process");
   line("dut_history_text (the API's)", history_text_spread, "in process");
-  line("GET /api/v1/duts/S/history", http, "the client's; calbenchd's not counted");
+  line("GET /api/v1/duts/S/history", http, "the client's");
+  std::printf("  %-32s %8s   %8s     CPU %8.2f ms (calbenchd's, the mean of the %d requests)\n", "",
+              "", "", daemon_cpu_per_request_ms, repeats);
   line("calbench history (the process)", cli, "the calbench process and its shell");
   line("calbench --help (start-up)", help, "the calbench process and its shell");
   std::printf(
