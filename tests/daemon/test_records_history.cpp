@@ -181,7 +181,24 @@ TEST(HistoryTable, TheSameFromTextAsFromTreeForAnyDocument) {
       "{ \"value\" : 5e-324 } } } } ] , " +
           axes_and_quantities + " }\r\n",
   };
-  for (const std::vector<std::string>* set : {&documents, &more})
+  // A member named twice, each on its own.
+  const std::vector<std::string> twice = {
+      R"({"calibrations": [{"values": {"X": {"bias_v": {"value": 1}}},
+          "values": {"Y": {"bias_v": {"value": 2}}}}], )",
+      R"({"calibrations": [{"values": {"X": {"bias_v": {"value": 1}}, "X": 4}}], )",
+      R"({"calibrations": [{"values": {"X": {"bias_v": {"value": 1}}, "X": {}}}], )",
+      R"({"calibrations": [{"values": {"X": {"bias_v": {"value": 1}, "bias_v": 5}}}], )",
+      R"({"calibrations": [{"values": {"X": {"bias_v": {"value": 1, "U": 2, "value": "s"}}}}], )",
+      R"({"calibrations": [{"values": {"X": {"bias_v": {"value": 1, "U": 2, "U": null}}}}], )",
+      R"({"calibrations": [{"run": "a", "ended": "2026-01-01", "run": 5, "ended": "2025-01-01",
+          "bench": "b", "bench": {}, "values": {"X": {"scale": 1}}}], )",
+      R"({"calibrations": [{"run": "first"}], "calibrations": 5, )",
+      R"({"calibrations": 5, "calibrations": [{"run": "second", "values": {"X": {"a": 1}}}], )",
+  };
+  std::vector<std::string> named_twice_v;
+  for (const std::string& d : twice) named_twice_v.push_back(d + axes_and_quantities + "}");
+  const std::vector<std::string>& named_twice = named_twice_v;
+  for (const std::vector<std::string>* set : {&documents, &more, &named_twice})
     for (const std::string& d : *set)
       EXPECT_EQ(table_of_text(d), calbench::cli::history_table(json::parse(d))) << d;
 }
