@@ -366,8 +366,9 @@ json dut_history_json(const store::Dut& dut, const std::vector<store::RunHeadlin
 std::string dut_history_text(const store::Dut& dut, const std::vector<store::RunHeadlines>& runs) {
   const HistoryParts parts = history_parts(dut, runs);
   std::string out;
-  // Some 250 bytes a calibration: one growth of the buffer for most histories.
-  out.reserve(1024 + 256 * parts.calibrations.size());
+  // Room for each calibration's names and its six values of four numbers, so that the text is
+  // seldom copied as it grows.
+  out.reserve(1024 + 768 * parts.calibrations.size());
   out += "{\"agreement\":";
   append_json_tree(out, parts.agreement);
   out += ",\"axes\":";

@@ -48,8 +48,8 @@ fs::path sequence_naming(const BenchProcesses& bench, const std::string& serial)
   return path;
 }
 
-// The store sink records a run off the engine's thread after its end: wait (bounded) until the
-// DUT's runs include `run_id`.
+// The store sink records a run off the engine's thread when it starts and after its end: wait
+// (bounded) until the DUT's runs include `run_id` in the state it ended in.
 bool wait_until_recorded(const BenchProcesses& bench, const std::string& serial,
                          const std::string& run_id) {
   const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(30);
@@ -58,7 +58,7 @@ bool wait_until_recorded(const BenchProcesses& bench, const std::string& serial,
     if (r.status == 200) {
       const json dut = json::parse(r.body);
       for (const json& run : dut["runs"])
-        if (run["run"] == run_id) return true;
+        if (run["run"] == run_id && run["state"] != "running") return true;
     }
     std::this_thread::sleep_for(std::chrono::milliseconds(50));
   }
