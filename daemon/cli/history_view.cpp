@@ -1,8 +1,6 @@
 #include "history_view.hpp"
 
 #include <algorithm>
-#include <charconv>
-#include <cstdint>
 
 #include "calbench/jsonio/parse.hpp"
 
@@ -290,146 +288,6 @@ bool HistoryReader::close() {
   return true;
 }
 
-// JSON text read into a HistoryReader's events as nlohmann's parser would send them, for the
-// text the API writes: strings of printable ASCII with the short escapes, numbers a double or a
-// 64-bit integer holds. Anything else, valid or not (another escape, a byte beyond ASCII, a
-// number out of range, a syntax error), makes it give up: false, and the caller reads the text
-// with nlohmann's parser instead.
-class PlainJsonScanner {
- public:
-  PlainJsonScanner(std::string_view text, HistoryReader& reader) : text_(text), reader_(reader) {}
-
-  bool read() {
-    if (!value()) return false;
-    skip_space();
-    return at_ == text_.size();
-  }
-
- private:
-  void skip_space() {
-    while (at_ < text_.size() &&
-           (text_[at_] == ' ' || text_[at_] == '\n' || text_[at_] == '\r' || text_[at_] == '\t'))
-      ++at_;
-  }
-  bool take(char c) {
-    skip_space();
-    if (at_ >= text_.size() || text_[at_] != c) return false;
-    ++at_;
-    return true;
-  }
-  bool literal(std::string_view word) {
-    if (text_.substr(at_, word.size()) != word) return false;
-    at_ += word.size();
-    return true;
-  }
-
-  // A string after its opening quote, into string_.
-  bool string_token() {
-    string_.clear();
-    while (at_ < text_.size()) {
-      const char c = text_[at_++];
-      const auto u = static_cast<unsigned char>(c);
-      if (c == '"') return true;
-      if (u < 0x20 || u >= 0x80) return false;
-      if (c != '\\') {
-        string_.push_back(c);
-        continue;
-      }
-      if (at_ >= text_.size()) return false;
-      // The short escapes; a code point (backslash u) or anything else: nlohmann's parser decides.
-      static constexpr std::string_view escaped = "\"\\/bfnrt", meant = "\"\\/\b\f\n\r\t";
-      const std::size_t which = escaped.find(text_[at_++]);
-      if (which == std::string_view::npos) return false;
-      string_.push_back(meant[which]);
-    }
-    return false;
-  }
-
-  bool number() {
-    const std::size_t start = at_;
-    const auto digits = [&] {
-      const std::size_t from = at_;
-      while (at_ < text_.size() && text_[at_] >= '0' && text_[at_] <= '9') ++at_;
-      return at_ - from;
-    };
-    if (at_ < text_.size() && text_[at_] == '-') ++at_;
-    if (at_ < text_.size() && text_[at_] == '0')
-      ++at_;
-    else if (digits() == 0)
-      return false;
-    bool integral = true;
-    if (at_ < text_.size() && text_[at_] == '.') {
-      ++at_;
-      if (digits() == 0) return false;
-      integral = false;
-    }
-    if (at_ < text_.size() && (text_[at_] == 'e' || text_[at_] == 'E')) {
-      ++at_;
-      if (at_ < text_.size() && (text_[at_] == '+' || text_[at_] == '-')) ++at_;
-      if (digits() == 0) return false;
-      integral = false;
-    }
-    const char* first = text_.data() + start;
-    const char* last = text_.data() + at_;
-    if (integral && *first == '-') {
-      std::int64_t v = 0;
-      const auto [end, ec] = std::from_chars(first, last, v);
-      return ec == std::errc() && end == last && reader_.number_integer(v);
-    }
-    if (integral) {
-      std::uint64_t v = 0;
-      const auto [end, ec] = std::from_chars(first, last, v);
-      return ec == std::errc() && end == last && reader_.number_unsigned(v);
-    }
-    double v = 0;
-    const auto [end, ec] = std::from_chars(first, last, v);
-    string_.assign(first, last);
-    return ec == std::errc() && end == last && reader_.number_float(v, string_);
-  }
-
-  bool value() {
-    skip_space();
-    if (at_ >= text_.size()) return false;
-    switch (text_[at_]) {
-      case '{': {
-        ++at_;
-        if (!reader_.start_object(std::size_t(-1))) return false;
-        if (take('}')) return reader_.end_object();
-        do {
-          if (!take('"') || !string_token() || !reader_.key(string_) || !take(':') || !value())
-            return false;
-        } while (take(','));
-        return take('}') && reader_.end_object();
-      }
-      case '[': {
-        ++at_;
-        if (!reader_.start_array(std::size_t(-1))) return false;
-        if (take(']')) return reader_.end_array();
-        do {
-          if (!value()) return false;
-        } while (take(','));
-        return take(']') && reader_.end_array();
-      }
-      case '"':
-        ++at_;
-        return string_token() && reader_.string(string_);
-      case 't':
-        return literal("true") && reader_.boolean(true);
-      case 'f':
-        return literal("false") && reader_.boolean(false);
-      case 'n':
-        return literal("null") && reader_.null();
-      default:
-        return number();
-    }
-  }
-
-  std::string_view text_;
-  HistoryReader& reader_;
-  std::size_t at_ = 0;
-  std::string string_;
-};
-
 }  // namespace
 
 HistoryView history_view(const json& history) {
@@ -445,7 +303,6 @@ HistoryView history_view(const json& history) {
 }
 
 std::optional<HistoryView> read_history_view(std::string_view text) {
-  if (HistoryReader plain; PlainJsonScanner(text, plain).read()) return std::move(plain.view);
   HistoryReader reader;
   if (!json::sax_parse(text, &reader)) return std::nullopt;
   return std::move(reader.view);

@@ -168,7 +168,7 @@ TEST(HistoryTable, TheSameFromTextAsFromTreeForAnyDocument) {
           "other_runs": [{"run": "r", "state": "failed"}], )" +
           axes_and_quantities + "}",
   };
-  // Escapes and bytes beyond ASCII (read by nlohmann's parser rather than the plain scanner),
+  // Escapes and bytes beyond ASCII,
   // numbers beyond a 64-bit integer, white space of every kind.
   const std::vector<std::string> more = {
       R"({"dut": {"serial": "S\u00fc\ud83d\ude00 \"q\" \\ \/ \b\f\n\r\t"}, "calibrations": [
