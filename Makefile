@@ -95,8 +95,9 @@ FUZZ_TARGETS := readings_csv calibration_json bench_config sequence_plan http_re
 TSAN_TARGETS := calbenchd calbench calbench-sim test_calibration_threads test_engine test_manager test_campaign \
   test_daemon_files test_daemon_http test_cli_client test_engine_faults \
   test_store_sink test_webhook_poster test_webhook test_store_records test_records_cli
-# The TSan build registers every test but builds only TSAN_TARGETS: the others are left out.
-TSAN_EXCLUDE := _NOT_BUILT$$|^(browser|environment|packaging|simulator|fuzz)\.
+# The TSan build registers every test but builds only TSAN_TARGETS: the others are left out
+# (store.*: the store's own suite, one thread; its writer thread is test_store_sink's).
+TSAN_EXCLUDE := _NOT_BUILT$$|^(browser|environment|packaging|simulator|fuzz|store)\.
 SANITIZER_EXITCODE := 86
 
 # $(call sanitized_ctest,BUILD_DIR,CTEST_ARGS): ctest with every sanitizer report of every
