@@ -54,6 +54,9 @@ struct Coverage {
   int lpu_inside = 0;  // |value - truth| <= U
   int mc_inside = 0;   // low_95 <= truth <= high_95
   int mc_campaigns = 0;
+  // Sum over campaigns of ((value - truth) / u_c)^2: its mean is 1 where u_c is the error's
+  // standard deviation (a finer test of the rows than the count inside U).
+  double z2_sum = 0;
 };
 
 // Every model's budgets of a result, by "model/quantity".
@@ -96,8 +99,18 @@ struct ErrorSources {
   static ErrorSources none() { return {false, false, false, false}; }
 };
 
+// The readings with the errors `drawn` drawn from the engine (in one order: a copy of the
+// engine gives the same draws) and those of them `applied` in the readings: with fewer applied
+// than drawn, each source's own share of the same realisation. Noise drawn but not applied
+// keeps the readings per position, all equal.
 inline std::vector<Reading> campaign_readings(const Campaign& c, const BenchSettings& s,
-                                              const ErrorSources& e, std::mt19937_64& engine);
+                                              const ErrorSources& drawn,
+                                              const ErrorSources& applied, std::mt19937_64& engine);
+
+inline std::vector<Reading> campaign_readings(const Campaign& c, const BenchSettings& s,
+                                              const ErrorSources& e, std::mt19937_64& engine) {
+  return campaign_readings(c, s, e, e, engine);
+}
 
 inline std::vector<Reading> campaign_readings(const Campaign& c, const BenchSettings& s,
                                               bool with_errors, std::mt19937_64& engine) {
@@ -105,7 +118,9 @@ inline std::vector<Reading> campaign_readings(const Campaign& c, const BenchSett
 }
 
 inline std::vector<Reading> campaign_readings(const Campaign& c, const BenchSettings& s,
-                                              const ErrorSources& e, std::mt19937_64& engine) {
+                                              const ErrorSources& drawn,
+                                              const ErrorSources& applied,
+                                              std::mt19937_64& engine) {
   std::uniform_real_distribution<double> unit(-1.0, 1.0);
   std::normal_distribution<double> normal(0.0, 1.0);
   std::vector<Reading> readings;
@@ -115,14 +130,17 @@ inline std::vector<Reading> campaign_readings(const Campaign& c, const BenchSett
     for (int k = 0; k < 36; ++k) {
       const double angle = 10.0 * k;
       double actual = angle;
-      if (e.angles)
-        actual += 0.5 * s.encoder_deg * unit(engine) + s.repeatability_deg * normal(engine);
+      if (drawn.angles) {
+        const double error_deg =
+            0.5 * s.encoder_deg * unit(engine) + s.repeatability_deg * normal(engine);
+        if (applied.angles) actual += error_deg;
+      }
       Vector3 f = paper_example_force_g(axis, actual);
-      const double cb = e.tilt ? std::cos(c.tilt_rad) : 1.0;
-      const double sb = e.tilt ? std::sin(c.tilt_rad) : 0.0;
+      const double cb = applied.tilt ? std::cos(c.tilt_rad) : 1.0;
+      const double sb = applied.tilt ? std::sin(c.tilt_rad) : 0.0;
       for (int j = 0; j < 3; ++j)
         f[std::size_t(j)] = cb * f[std::size_t(j)] + sb * w[std::size_t(j)];
-      const int count = e.noise ? s.readings_per_position : 1;
+      const int count = drawn.noise ? s.readings_per_position : 1;
       for (int r = 0; r < count; ++r) {
         Reading row;
         row.axis_under_test = axis;
@@ -131,12 +149,16 @@ inline std::vector<Reading> campaign_readings(const Campaign& c, const BenchSett
         for (Axis ch : all_axes) {
           const auto i = std::size_t(index_of(ch));
           double v = c.sensor.noiseless_output_v(ch, f);
-          if (e.meter) {
+          if (applied.meter) {
             const double x = (v - 0.5 * (c.lo_v[i] + c.hi_v[i])) / (0.5 * (c.hi_v[i] - c.lo_v[i]));
             v = (1 + c.gain[i]) * v + c.offset_v[i] + c.even_v[i] * 0.5 * (3 * x * x - 1) +
                 c.odd_v[i] * 0.5 * x * (5 * x * x - 3);
           }
-          if (e.noise) v += c.sensor.reading_noise_v(ch, s.integration_time_s) * normal(engine);
+          if (drawn.noise) {
+            const double noise_v =
+                c.sensor.reading_noise_v(ch, s.integration_time_s) * normal(engine);
+            if (applied.noise) v += noise_v;
+          }
           row.output[i] = v;
         }
         readings.push_back(row);
@@ -206,6 +228,8 @@ inline std::map<std::string, Coverage> coverage_study(const BenchSettings& s) {
       Coverage& cov = out[key];
       ++cov.campaigns;
       if (std::fabs(b->value - true_value) <= b->expanded_uncertainty) ++cov.lpu_inside;
+      if (b->combined_standard_uncertainty > 0)
+        cov.z2_sum += std::pow((b->value - true_value) / b->combined_standard_uncertainty, 2);
       if (b->monte_carlo) {
         ++cov.mc_campaigns;
         if (b->monte_carlo->low_95 <= true_value && true_value <= b->monte_carlo->high_95)

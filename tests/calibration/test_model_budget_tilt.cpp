@@ -112,5 +112,57 @@ TEST(TiltToFirstOrder, TheNormModelsLevellingRowIsItsChangeFromALevelStage) {
   }
 }
 
+// bench_budget_coverage --sources sets each error source's effect alone against its budget
+// rows: the sources applied one at a time to the same draws as the campaign's (a copy of the
+// engine), their effects on a model linear in the outputs sum to the campaign's whole error.
+TEST(SimulatedBench, EachErrorSourceAloneIsItsShareOfTheCampaignsOwnDraws) {
+  testing::BenchSettings s;
+  const TypeBInputs in = testing::bench_inputs(s);
+  std::mt19937_64 engine(s.seed);
+  const testing::Campaign c = testing::draw_campaign(s, in, engine);
+  const std::mt19937_64 realisation = engine;
+  const auto noisy = testing::campaign_readings(c, s, true, engine);
+  {
+    std::mt19937_64 same = realisation;
+    const auto again = testing::campaign_readings(c, s, {}, {}, same);
+    ASSERT_EQ(again.size(), noisy.size());
+    for (std::size_t i = 0; i < noisy.size(); ++i)
+      for (std::size_t ch = 0; ch < 3; ++ch)
+        ASSERT_EQ(again[i].output[ch], noisy[i].output[ch]) << i;
+  }
+  CalibrationOptions options;
+  options.type_b = in;
+  options.uncertainty_budget = false;
+  const auto sensitivities = [&](const std::vector<Reading>& readings) {
+    const CalibrationResult r = calibrate(group_positions(readings), Method::matrix, options);
+    EXPECT_TRUE(r.matrix);
+    return r.matrix ? r.matrix->sensitivity_v_per_g : std::array<std::array<double, 3>, 3>{};
+  };
+  const auto truth = sensitivities(testing::campaign_readings(c, s, false, engine));
+  const auto all = sensitivities(noisy);
+  std::array<std::array<double, 3>, 3> sum{};
+  for (int source = 0; source < 4; ++source) {
+    testing::ErrorSources alone = testing::ErrorSources::none();
+    (source == 0   ? alone.meter
+     : source == 1 ? alone.angles
+     : source == 2 ? alone.tilt
+                   : alone.noise) = true;
+    std::mt19937_64 same = realisation;
+    const auto readings = testing::campaign_readings(c, s, {}, alone, same);
+    // The noise drawn and not applied keeps the readings of a position, all equal.
+    ASSERT_EQ(readings.size(), noisy.size());
+    const auto one = sensitivities(readings);
+    for (std::size_t i = 0; i < 3; ++i)
+      for (std::size_t k = 0; k < 3; ++k) sum[i][k] += one[i][k] - truth[i][k];
+  }
+  for (std::size_t i = 0; i < 3; ++i)
+    for (std::size_t k = 0; k < 3; ++k) {
+      const double error = all[i][k] - truth[i][k];
+      EXPECT_GT(std::fabs(error), 1e-7) << i << k;
+      // Exact but for the tilt's cos(beta) (second order, 4e-5 at 0.5 deg) and rounding.
+      EXPECT_NEAR(sum[i][k], error, 1e-3 * std::fabs(error) + 1e-9) << i << k;
+    }
+}
+
 }  // namespace
 }  // namespace calbench::calibration
