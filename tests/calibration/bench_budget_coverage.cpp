@@ -65,80 +65,12 @@ int explain_first_campaign(const calbench::calibration::testing::BenchSettings& 
   return 0;
 }
 
-// Which error source of the bench a budget row stands for ("" for none the bench draws: the
-// resolution, which the bench does not quantise, and rows of other inputs).
-std::string source_of_row(const calbench::calibration::BudgetContribution& r) {
-  const std::string& s = r.source;
-  if (r.kind == "A" || s.starts_with("meter noise adder")) return "noise";
-  if (s.starts_with("meter gain") || s.starts_with("meter offset") ||
-      s.starts_with("meter linearity") || s.starts_with("meter autozero"))
-    return "meter";
-  if (s.starts_with("stage ")) return "angles";
-  if (s.starts_with("levelling")) return "tilt";
-  return "";
-}
-
-// Per value and source: the root mean square over campaigns of the error that source gives
-// alone (its share of the campaign's own draws), and of the budget's standard uncertainty from
-// its counted rows for that source; "rest": the error less the sources' sum, against the rows
-// of no source the bench draws.
+// Per value and source, the spread of the error that source gives alone against the budget's
+// rows for it (testing::source_spreads).
 int sources_over_campaigns(const calbench::calibration::testing::BenchSettings& settings,
                            const std::string& prefix) {
   using namespace calbench::calibration;
-  const TypeBInputs in = testing::bench_inputs(settings);
-  std::mt19937_64 engine(settings.seed);
-  CalibrationOptions options;
-  options.type_b = in;
-  options.monte_carlo.trials = 0;
-  const std::pair<const char*, testing::ErrorSources> alone[] = {
-      {"meter", {true, false, false, false}},
-      {"angles", {false, true, false, false}},
-      {"tilt", {false, false, true, false}},
-      {"noise", {false, false, false, true}}};
-  struct Sums {
-    double error2 = 0, u2 = 0;
-  };
-  std::map<std::string, std::map<std::string, Sums>> sums;  // key -> source ("all") -> sums
-  for (int t = 0; t < settings.campaigns; ++t) {
-    const testing::Campaign c = testing::draw_campaign(settings, in, engine);
-    const std::mt19937_64 realisation = engine;  // each source alone: its share of these draws
-    const auto noisy = testing::campaign_readings(c, settings, true, engine);
-    const auto clean = testing::campaign_readings(c, settings, false, engine);
-    const CalibrationResult measured = calibrate(group_positions(noisy), Method::all, options);
-    const CalibrationResult truth = calibrate(group_positions(clean), Method::all, options);
-    const auto m = testing::budgets_of(measured);
-    const auto truths = testing::budgets_of(truth);
-    std::map<std::string, CalibrationResult> results;  // the budgets_of pointers' owners
-    std::map<std::string, std::map<std::string, const ParameterBudget*>> one;
-    for (const auto& [name, sources] : alone) {
-      std::mt19937_64 same = realisation;
-      const auto readings = testing::campaign_readings(c, settings, {}, sources, same);
-      results[name] = calibrate(group_positions(readings), Method::all, options);
-      one[name] = testing::budgets_of(results.at(name));
-    }
-    for (const auto& [key, b] : m) {
-      if (!key.starts_with(prefix) || !truths.contains(key)) continue;
-      const double truth_value = truths.at(key)->value;
-      Sums& all = sums[key]["all"];
-      all.error2 += std::pow(b->value - truth_value, 2);
-      all.u2 += std::pow(b->combined_standard_uncertainty, 2);
-      std::map<std::string, double> u2;
-      for (const BudgetContribution& r : b->contributions)
-        if (r.counted) u2[source_of_row(r)] += r.contribution * r.contribution;
-      double sum_alone = 0;
-      for (const auto& [name, sources] : alone) {
-        Sums& s = sums[key][name];
-        if (one[name].contains(key)) {
-          s.error2 += std::pow(one[name].at(key)->value - truth_value, 2);
-          sum_alone += one[name].at(key)->value - truth_value;
-        }
-        s.u2 += u2[name];
-      }
-      // What the sources do together beyond their sum (zero for a model linear in them).
-      sums[key]["rest"].error2 += std::pow(b->value - truth_value - sum_alone, 2);
-      sums[key]["rest"].u2 += u2[""];
-    }
-  }
+  const auto sums = testing::source_spreads(settings, prefix, Method::all);
   std::printf(
       "campaigns %d, seed %llu: rms over campaigns of the error (each source alone) and "
       "of the budget's u (its rows for that source)\n",
@@ -147,8 +79,8 @@ int sources_over_campaigns(const calbench::calibration::testing::BenchSettings& 
               "ratio");
   for (const auto& [key, by_source] : sums)
     for (const auto& [name, s] : by_source) {
-      const double e = std::sqrt(s.error2 / settings.campaigns);
-      const double u = std::sqrt(s.u2 / settings.campaigns);
+      const double e = std::sqrt(s.error2 / s.campaigns);
+      const double u = std::sqrt(s.u2 / s.campaigns);
       std::printf("%-40s %-7s %11.3g %11.3g %7.3f\n", key.c_str(), name.c_str(), e, u,
                   u > 0 ? e / u : 0.0);
     }

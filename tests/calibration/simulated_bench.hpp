@@ -200,6 +200,88 @@ inline Campaign draw_campaign(const BenchSettings& s, const TypeBInputs& in,
   return c;
 }
 
+// Which error source of the bench a budget row stands for ("" for none the bench draws: the
+// resolution, which the bench does not quantise, and rows of other inputs).
+inline std::string source_of_row(const BudgetContribution& r) {
+  const std::string& s = r.source;
+  if (r.kind == "A" || s.starts_with("meter noise adder")) return "noise";
+  if (s.starts_with("meter gain") || s.starts_with("meter offset") ||
+      s.starts_with("meter linearity") || s.starts_with("meter autozero"))
+    return "meter";
+  if (s.starts_with("stage ")) return "angles";
+  if (s.starts_with("levelling")) return "tilt";
+  return "";
+}
+
+// Over campaigns, sums of one value's squared error and of its budget's squared standard
+// uncertainty (its counted rows for one source, or u_c).
+struct SourceSpread {
+  int campaigns = 0;
+  double error2 = 0;
+  double u2 = 0;
+};
+
+// Per value whose key starts with `prefix` and per error source ("meter", "angles", "tilt",
+// "noise"): the error that source gives alone (its share of the campaign's own draws) and the
+// budget's rows for that source; "all": the campaign's error and u_c; "rest": the error less
+// the sources' sum (zero for a model linear in them) against the rows of no source the bench
+// draws. The budgets are the law of propagation's.
+inline std::map<std::string, std::map<std::string, SourceSpread>> source_spreads(
+    const BenchSettings& settings, const std::string& prefix, Method method) {
+  const TypeBInputs in = bench_inputs(settings);
+  std::mt19937_64 engine(settings.seed);
+  CalibrationOptions options;
+  options.type_b = in;
+  options.monte_carlo.trials = 0;
+  // The budgeted values of a calibration, by budgets_of's keys.
+  const auto values_of = [&](const std::vector<Reading>& readings) {
+    const CalibrationResult r = calibrate(group_positions(readings), method, options);
+    std::map<std::string, double> out;
+    for (const auto& [key, b] : budgets_of(r)) out[key] = b->value;
+    return out;
+  };
+  const std::pair<const char*, ErrorSources> alone[] = {{"meter", {true, false, false, false}},
+                                                        {"angles", {false, true, false, false}},
+                                                        {"tilt", {false, false, true, false}},
+                                                        {"noise", {false, false, false, true}}};
+  std::map<std::string, std::map<std::string, SourceSpread>> sums;
+  for (int t = 0; t < settings.campaigns; ++t) {
+    const Campaign c = draw_campaign(settings, in, engine);
+    const std::mt19937_64 realisation = engine;  // each source alone: its share of these draws
+    const auto noisy = campaign_readings(c, settings, true, engine);
+    const auto clean = campaign_readings(c, settings, false, engine);
+    const CalibrationResult measured = calibrate(group_positions(noisy), method, options);
+    const auto truths = values_of(clean);
+    std::map<std::string, std::map<std::string, double>> one;  // source -> key -> value
+    for (const auto& [name, sources] : alone) {
+      std::mt19937_64 same = realisation;
+      one[name] = values_of(campaign_readings(c, settings, {}, sources, same));
+    }
+    for (const auto& [key, b] : budgets_of(measured)) {
+      if (!key.starts_with(prefix) || !truths.contains(key)) continue;
+      const double truth = truths.at(key);
+      const auto add = [&](const std::string& name, double error, double u2) {
+        SourceSpread& s = sums[key][name];
+        ++s.campaigns;
+        s.error2 += error * error;
+        s.u2 += u2;
+      };
+      add("all", b->value - truth, std::pow(b->combined_standard_uncertainty, 2));
+      std::map<std::string, double> u2;
+      for (const BudgetContribution& r : b->contributions)
+        if (r.counted) u2[source_of_row(r)] += r.contribution * r.contribution;
+      double sum_alone = 0;
+      for (const auto& [name, sources] : alone) {
+        const double error = one[name].contains(key) ? one[name].at(key) - truth : 0.0;
+        sum_alone += error;
+        add(name, error, u2[name]);
+      }
+      add("rest", b->value - truth - sum_alone, u2[""]);
+    }
+  }
+  return sums;
+}
+
 // The study: per "model/quantity", how often its intervals held the truth.
 inline std::map<std::string, Coverage> coverage_study(const BenchSettings& s) {
   const TypeBInputs in = bench_inputs(s);

@@ -164,5 +164,33 @@ TEST(SimulatedBench, EachErrorSourceAloneIsItsShareOfTheCampaignsOwnDraws) {
     }
 }
 
+// The matrix models' rows, source by source, against the spread of that source's effect alone
+// over campaigns (issue 23: sensitivity_yx covered 0.980 over the first 300 campaigns of seed 23,
+// 0.971 over 900; a row of the wrong channel, counted twice or of the wrong size shows here as a
+// ratio away from 1). The bound is 3.5 times the ratio's sampling spread 1 / sqrt(2 N) and
+// checks only the sources that make a tenth of u_c or more.
+TEST(MatrixBudget, EachSourcesRowsHoldTheSpreadOfItsEffectAlone) {
+  testing::BenchSettings s;
+  s.campaigns = 60;
+  const auto spreads = testing::source_spreads(s, "matrix", Method::matrix);
+  const double bound = 3.5 / std::sqrt(2.0 * s.campaigns);
+  int checked = 0;
+  for (const auto& [key, by_source] : spreads) {
+    const double u2_all = by_source.at("all").u2;
+    for (const auto& [source, spread] : by_source) {
+      if (source == "rest") {
+        // The matrix models are linear in the outputs: the sources' effects add up.
+        EXPECT_LE(std::sqrt(spread.error2), 1e-3 * std::sqrt(u2_all)) << key;
+        continue;
+      }
+      if (spread.u2 < 0.01 * u2_all) continue;
+      EXPECT_EQ(spread.campaigns, s.campaigns) << key << " " << source;
+      EXPECT_NEAR(std::sqrt(spread.error2 / spread.u2), 1.0, bound) << key << " " << source;
+      ++checked;
+    }
+  }
+  EXPECT_GE(checked, 2 * 24);  // both models' 12 values, every one at least "all" and the noise
+}
+
 }  // namespace
 }  // namespace calbench::calibration
