@@ -139,8 +139,9 @@ int main(int argc, char** argv) {
     const double mc = c.mc_campaigns ? double(c.mc_inside) / c.mc_campaigns : 0.0;
     const bool lpu_ok = std::fabs(lpu - 0.95) <= 0.02;
     const bool mc_ok = c.mc_campaigns && std::fabs(mc - 0.95) <= 0.02;
-    outside += (lpu_ok ? 0 : 1) + (mc_ok ? 0 : 1);
-    values += 2;
+    // Without trials there is no Monte Carlo interval to count.
+    outside += (lpu_ok ? 0 : 1) + (c.mc_campaigns && !mc_ok ? 1 : 0);
+    values += c.mc_campaigns ? 2 : 1;
     std::printf("%-46s %8.3f %8.3f %8.3f  %s%s\n", key.c_str(), lpu, mc,
                 std::sqrt(c.z2_sum / c.campaigns), lpu_ok ? "U" : "-", mc_ok ? " MC" : " -");
   }
