@@ -3,8 +3,12 @@
 // Carlo interval. Prints one line per value and a summary; the figures go to
 // docs/calibration.md with the conditions. Usage:
 //   bench_budget_coverage [--campaigns N] [--trials M] [--seed S] [--tilt-deg B] [--cross-axis X]
-//                         [--explain MODEL/QUANTITY]
+//                         [--explain MODEL/QUANTITY] [--sources PREFIX]
 // --explain prints that value's budget rows and its error in the first campaign, and stops.
+// "rms z" is the root mean square over campaigns of (value - truth) / u_c: 1 for a budget whose
+// u_c is the error's standard deviation, with a relative sampling spread of 1 / sqrt(2 N).
+// --sources sets, over the campaigns and for every value whose key starts with PREFIX, the
+// spread of the error each error source gives alone against the budget's rows for it.
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
@@ -61,12 +65,34 @@ int explain_first_campaign(const calbench::calibration::testing::BenchSettings& 
   return 0;
 }
 
+// Per value and source, the spread of the error that source gives alone against the budget's
+// rows for it (testing::source_spreads).
+int sources_over_campaigns(const calbench::calibration::testing::BenchSettings& settings,
+                           const std::string& prefix) {
+  using namespace calbench::calibration;
+  const auto sums = testing::source_spreads(settings, prefix, Method::all);
+  std::printf(
+      "campaigns %d, seed %llu: rms over campaigns of the error (each source alone) and "
+      "of the budget's u (its rows for that source)\n",
+      settings.campaigns, static_cast<unsigned long long>(settings.seed));
+  std::printf("%-40s %-7s %11s %11s %7s\n", "model/quantity", "source", "rms error", "rms u",
+              "ratio");
+  for (const auto& [key, by_source] : sums)
+    for (const auto& [name, s] : by_source) {
+      const double e = std::sqrt(s.error2 / s.campaigns);
+      const double u = std::sqrt(s.u2 / s.campaigns);
+      std::printf("%-40s %-7s %11.3g %11.3g %7.3f\n", key.c_str(), name.c_str(), e, u,
+                  u > 0 ? e / u : 0.0);
+    }
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
   using namespace calbench::calibration;
   testing::BenchSettings settings;
-  std::string explain;
+  std::string explain, sources;
   for (int i = 1; i + 1 < argc; i += 2) {
     const std::string flag = argv[i];
     const char* value = argv[i + 1];
@@ -80,6 +106,8 @@ int main(int argc, char** argv) {
       settings.cross_axis = std::atof(value);
     else if (flag == "--explain")
       explain = value;
+    else if (flag == "--sources")
+      sources = value;
     else if (flag == "--seed")
       settings.seed = std::uint64_t(std::atoll(value));
     else {
@@ -92,6 +120,7 @@ int main(int argc, char** argv) {
     return 2;
   }
   if (!explain.empty()) return explain_first_campaign(settings, explain);
+  if (!sources.empty()) return sources_over_campaigns(settings, sources);
   const auto start = std::chrono::steady_clock::now();
   const auto coverage = testing::coverage_study(settings);
   const double seconds =
@@ -103,17 +132,18 @@ int main(int argc, char** argv) {
       static_cast<unsigned long long>(settings.seed), settings.tilt_bound_deg, settings.cross_axis,
       settings.repeatability_deg, settings.encoder_deg, settings.local_gravity_m_s2,
       settings.local_gravity_u_m_s2);
-  std::printf("%-46s %8s %8s  %s\n", "model/quantity", "U", "MC", "within 95 +/- 2 %");
+  std::printf("%-46s %8s %8s %8s  %s\n", "model/quantity", "U", "MC", "rms z", "within 95 +/- 2 %");
   int outside = 0, values = 0;
   for (const auto& [key, c] : coverage) {
     const double lpu = double(c.lpu_inside) / c.campaigns;
     const double mc = c.mc_campaigns ? double(c.mc_inside) / c.mc_campaigns : 0.0;
     const bool lpu_ok = std::fabs(lpu - 0.95) <= 0.02;
     const bool mc_ok = c.mc_campaigns && std::fabs(mc - 0.95) <= 0.02;
-    outside += (lpu_ok ? 0 : 1) + (mc_ok ? 0 : 1);
-    values += 2;
-    std::printf("%-46s %8.3f %8.3f  %s%s\n", key.c_str(), lpu, mc, lpu_ok ? "U" : "-",
-                mc_ok ? " MC" : " -");
+    // Without trials there is no Monte Carlo interval to count.
+    outside += (lpu_ok ? 0 : 1) + (c.mc_campaigns && !mc_ok ? 1 : 0);
+    values += c.mc_campaigns ? 2 : 1;
+    std::printf("%-46s %8.3f %8.3f %8.3f  %s%s\n", key.c_str(), lpu, mc,
+                std::sqrt(c.z2_sum / c.campaigns), lpu_ok ? "U" : "-", mc_ok ? " MC" : " -");
   }
   std::printf(
       "%d of %d intervals outside 95 +/- 2 %% (binomial sd at 95 %%: %.3f); %.1f s, "

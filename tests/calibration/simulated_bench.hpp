@@ -54,6 +54,9 @@ struct Coverage {
   int lpu_inside = 0;  // |value - truth| <= U
   int mc_inside = 0;   // low_95 <= truth <= high_95
   int mc_campaigns = 0;
+  // Sum over campaigns of ((value - truth) / u_c)^2: its mean is 1 where u_c is the error's
+  // standard deviation (a finer test of the rows than the count inside U).
+  double z2_sum = 0;
 };
 
 // Every model's budgets of a result, by "model/quantity".
@@ -96,8 +99,18 @@ struct ErrorSources {
   static ErrorSources none() { return {false, false, false, false}; }
 };
 
+// The readings with the errors `drawn` drawn from the engine (in one order: a copy of the
+// engine gives the same draws) and those of them `applied` in the readings: with fewer applied
+// than drawn, each source's own share of the same realisation. Noise drawn but not applied
+// keeps the readings per position, all equal.
 inline std::vector<Reading> campaign_readings(const Campaign& c, const BenchSettings& s,
-                                              const ErrorSources& e, std::mt19937_64& engine);
+                                              const ErrorSources& drawn,
+                                              const ErrorSources& applied, std::mt19937_64& engine);
+
+inline std::vector<Reading> campaign_readings(const Campaign& c, const BenchSettings& s,
+                                              const ErrorSources& e, std::mt19937_64& engine) {
+  return campaign_readings(c, s, e, e, engine);
+}
 
 inline std::vector<Reading> campaign_readings(const Campaign& c, const BenchSettings& s,
                                               bool with_errors, std::mt19937_64& engine) {
@@ -105,7 +118,9 @@ inline std::vector<Reading> campaign_readings(const Campaign& c, const BenchSett
 }
 
 inline std::vector<Reading> campaign_readings(const Campaign& c, const BenchSettings& s,
-                                              const ErrorSources& e, std::mt19937_64& engine) {
+                                              const ErrorSources& drawn,
+                                              const ErrorSources& applied,
+                                              std::mt19937_64& engine) {
   std::uniform_real_distribution<double> unit(-1.0, 1.0);
   std::normal_distribution<double> normal(0.0, 1.0);
   std::vector<Reading> readings;
@@ -115,14 +130,17 @@ inline std::vector<Reading> campaign_readings(const Campaign& c, const BenchSett
     for (int k = 0; k < 36; ++k) {
       const double angle = 10.0 * k;
       double actual = angle;
-      if (e.angles)
-        actual += 0.5 * s.encoder_deg * unit(engine) + s.repeatability_deg * normal(engine);
+      if (drawn.angles) {
+        const double error_deg =
+            0.5 * s.encoder_deg * unit(engine) + s.repeatability_deg * normal(engine);
+        if (applied.angles) actual += error_deg;
+      }
       Vector3 f = paper_example_force_g(axis, actual);
-      const double cb = e.tilt ? std::cos(c.tilt_rad) : 1.0;
-      const double sb = e.tilt ? std::sin(c.tilt_rad) : 0.0;
+      const double cb = applied.tilt ? std::cos(c.tilt_rad) : 1.0;
+      const double sb = applied.tilt ? std::sin(c.tilt_rad) : 0.0;
       for (int j = 0; j < 3; ++j)
         f[std::size_t(j)] = cb * f[std::size_t(j)] + sb * w[std::size_t(j)];
-      const int count = e.noise ? s.readings_per_position : 1;
+      const int count = drawn.noise ? s.readings_per_position : 1;
       for (int r = 0; r < count; ++r) {
         Reading row;
         row.axis_under_test = axis;
@@ -131,12 +149,16 @@ inline std::vector<Reading> campaign_readings(const Campaign& c, const BenchSett
         for (Axis ch : all_axes) {
           const auto i = std::size_t(index_of(ch));
           double v = c.sensor.noiseless_output_v(ch, f);
-          if (e.meter) {
+          if (applied.meter) {
             const double x = (v - 0.5 * (c.lo_v[i] + c.hi_v[i])) / (0.5 * (c.hi_v[i] - c.lo_v[i]));
             v = (1 + c.gain[i]) * v + c.offset_v[i] + c.even_v[i] * 0.5 * (3 * x * x - 1) +
                 c.odd_v[i] * 0.5 * x * (5 * x * x - 3);
           }
-          if (e.noise) v += c.sensor.reading_noise_v(ch, s.integration_time_s) * normal(engine);
+          if (drawn.noise) {
+            const double noise_v =
+                c.sensor.reading_noise_v(ch, s.integration_time_s) * normal(engine);
+            if (applied.noise) v += noise_v;
+          }
           row.output[i] = v;
         }
         readings.push_back(row);
@@ -178,6 +200,88 @@ inline Campaign draw_campaign(const BenchSettings& s, const TypeBInputs& in,
   return c;
 }
 
+// Which error source of the bench a budget row stands for ("" for none the bench draws: the
+// resolution, which the bench does not quantise, and rows of other inputs).
+inline std::string source_of_row(const BudgetContribution& r) {
+  const std::string& s = r.source;
+  if (r.kind == "A" || s.starts_with("meter noise adder")) return "noise";
+  if (s.starts_with("meter gain") || s.starts_with("meter offset") ||
+      s.starts_with("meter linearity") || s.starts_with("meter autozero"))
+    return "meter";
+  if (s.starts_with("stage ")) return "angles";
+  if (s.starts_with("levelling")) return "tilt";
+  return "";
+}
+
+// Over campaigns, sums of one value's squared error and of its budget's squared standard
+// uncertainty (its counted rows for one source, or u_c).
+struct SourceSpread {
+  int campaigns = 0;
+  double error2 = 0;
+  double u2 = 0;
+};
+
+// Per value whose key starts with `prefix` and per error source ("meter", "angles", "tilt",
+// "noise"): the error that source gives alone (its share of the campaign's own draws) and the
+// budget's rows for that source; "all": the campaign's error and u_c; "rest": the error less
+// the sources' sum (zero for a model linear in them) against the rows of no source the bench
+// draws. The budgets are the law of propagation's.
+inline std::map<std::string, std::map<std::string, SourceSpread>> source_spreads(
+    const BenchSettings& settings, const std::string& prefix, Method method) {
+  const TypeBInputs in = bench_inputs(settings);
+  std::mt19937_64 engine(settings.seed);
+  CalibrationOptions options;
+  options.type_b = in;
+  options.monte_carlo.trials = 0;
+  // The budgeted values of a calibration, by budgets_of's keys.
+  const auto values_of = [&](const std::vector<Reading>& readings) {
+    const CalibrationResult r = calibrate(group_positions(readings), method, options);
+    std::map<std::string, double> out;
+    for (const auto& [key, b] : budgets_of(r)) out[key] = b->value;
+    return out;
+  };
+  const std::pair<const char*, ErrorSources> alone[] = {{"meter", {true, false, false, false}},
+                                                        {"angles", {false, true, false, false}},
+                                                        {"tilt", {false, false, true, false}},
+                                                        {"noise", {false, false, false, true}}};
+  std::map<std::string, std::map<std::string, SourceSpread>> sums;
+  for (int t = 0; t < settings.campaigns; ++t) {
+    const Campaign c = draw_campaign(settings, in, engine);
+    const std::mt19937_64 realisation = engine;  // each source alone: its share of these draws
+    const auto noisy = campaign_readings(c, settings, true, engine);
+    const auto clean = campaign_readings(c, settings, false, engine);
+    const CalibrationResult measured = calibrate(group_positions(noisy), method, options);
+    const auto truths = values_of(clean);
+    std::map<std::string, std::map<std::string, double>> one;  // source -> key -> value
+    for (const auto& [name, sources] : alone) {
+      std::mt19937_64 same = realisation;
+      one[name] = values_of(campaign_readings(c, settings, {}, sources, same));
+    }
+    for (const auto& [key, b] : budgets_of(measured)) {
+      if (!key.starts_with(prefix) || !truths.contains(key)) continue;
+      const double truth = truths.at(key);
+      const auto add = [&](const std::string& name, double error, double u2) {
+        SourceSpread& s = sums[key][name];
+        ++s.campaigns;
+        s.error2 += error * error;
+        s.u2 += u2;
+      };
+      add("all", b->value - truth, std::pow(b->combined_standard_uncertainty, 2));
+      std::map<std::string, double> u2;
+      for (const BudgetContribution& r : b->contributions)
+        if (r.counted) u2[source_of_row(r)] += r.contribution * r.contribution;
+      double sum_alone = 0;
+      for (const auto& [name, sources] : alone) {
+        const double error = one[name].contains(key) ? one[name].at(key) - truth : 0.0;
+        sum_alone += error;
+        add(name, error, u2[name]);
+      }
+      add("rest", b->value - truth - sum_alone, u2[""]);
+    }
+  }
+  return sums;
+}
+
 // The study: per "model/quantity", how often its intervals held the truth.
 inline std::map<std::string, Coverage> coverage_study(const BenchSettings& s) {
   const TypeBInputs in = bench_inputs(s);
@@ -206,6 +310,8 @@ inline std::map<std::string, Coverage> coverage_study(const BenchSettings& s) {
       Coverage& cov = out[key];
       ++cov.campaigns;
       if (std::fabs(b->value - true_value) <= b->expanded_uncertainty) ++cov.lpu_inside;
+      if (b->combined_standard_uncertainty > 0)
+        cov.z2_sum += std::pow((b->value - true_value) / b->combined_standard_uncertainty, 2);
       if (b->monte_carlo) {
         ++cov.mc_campaigns;
         if (b->monte_carlo->low_95 <= true_value && true_value <= b->monte_carlo->high_95)
