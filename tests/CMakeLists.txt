@@ -1,5 +1,24 @@
 include(GoogleTest)
 
+# Under a sanitizer the processes a test starts run several times slower (TSan 5-15 times):
+# every TIMEOUT a folder gives gtest_discover_tests is scaled, so that a bound stays a bound on
+# a hang and not on the sanitizer's speed. CALBENCH_SANITIZED comes from cmake/Sanitizers.cmake.
+if(CALBENCH_SANITIZED)
+  set(CALBENCH_TEST_TIMEOUT_SCALE 6 CACHE STRING "Factor on the tests' TIMEOUT in a sanitizer build")
+  function(gtest_discover_tests target)
+    set(args ${ARGN})
+    list(FIND args TIMEOUT at)
+    if(at GREATER -1)
+      math(EXPR value_at "${at} + 1")
+      list(GET args ${value_at} timeout_s)
+      math(EXPR timeout_s "${timeout_s} * ${CALBENCH_TEST_TIMEOUT_SCALE}")
+      list(REMOVE_AT args ${value_at})
+      list(INSERT args ${value_at} ${timeout_s})
+    endif()
+    _gtest_discover_tests(${target} ${args})
+  endfunction()
+endif()
+
 # Each folder below holds the tests of one target; a folder's owner edits only its own file.
 foreach(dir support base jsonio store calibration instruments sequences simulator daemon integration benchmarks
     environment browser packaging docs fuzz)
