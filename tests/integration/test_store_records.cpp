@@ -200,11 +200,17 @@ void kill_nine_while_issuing_then_rebuild(const std::string& name, const std::st
   }
   ASSERT_TRUE(wait_until_settled(bench.api(), run_count, 120s))
       << slurp(bench.dir() / "daemon.log");
+  // The store writer records a run when it starts and again after its end: wait (bounded) for
+  // every run's record at its end, since only a completed run can be issued a certificate.
+  const auto ended_records = [&] {
+    std::size_t ended = 0;
+    for (const auto& [id, run] : runs_of_bench(location, name)) ended += run.state != "running";
+    return ended;
+  };
   const auto recorded_deadline = std::chrono::steady_clock::now() + 30s;
-  while (runs_of_bench(location, name).size() < run_count &&
-         std::chrono::steady_clock::now() < recorded_deadline)
+  while (ended_records() < run_count && std::chrono::steady_clock::now() < recorded_deadline)
     std::this_thread::sleep_for(50ms);
-  ASSERT_EQ(runs_of_bench(location, name).size(), run_count);
+  ASSERT_EQ(ended_records(), run_count);
 
   std::mutex answered_mutex;
   std::set<std::pair<std::string, int>> answered;  // (number, revision) answered with 201
