@@ -352,6 +352,12 @@ HttpResponse issue(store::RecordStore& records, std::string_view bench_id, const
     return error_reply(req, 404,
                        "run " + shown(id) + " of bench " + shown(bench) +
                            " is not in the record store (a run is recorded there when it ends)");
+  // The store records a run when it starts and again after its end, off the engine's thread.
+  if (run->state == "running")
+    return error_reply(req, 409,
+                       "run " + id +
+                           " is recorded as running: the record store has not yet recorded its "
+                           "end; a certificate can be issued once it has ended completed");
   if (run->state != "completed")
     return error_reply(req, 409,
                        "run " + id + " ended " + run->state +

@@ -264,6 +264,24 @@ TEST_F(RecordsApi, RefusesACertificateForARunThatDidNotCompleteOrIsUnknown) {
   EXPECT_TRUE(store_->certificates_of(this_bench, "run-failed").empty());
 }
 
+// The store records a run at its start too: until its end is recorded the refusal says so,
+// rather than that the run "ended running".
+TEST_F(RecordsApi, ACertificateForARunRecordedOnlyAtItsStartSaysItsEndIsNotYetRecorded) {
+  add_dut("SN-0001");
+  record("run-started", "SN-0001", "running", "", 2.5, 0.001, 1.0, 0.0004);
+  const HttpResponse early = send(http::verb::post, "/api/v1/certificates",
+                                  json{{"run", "run-started"}, {"signatory", "A"}}.dump());
+  EXPECT_EQ(status_of(early), 409);
+  const std::string error = body_of(early)["error"];
+  EXPECT_NE(error.find("has not yet recorded its end"), std::string::npos) << error;
+  EXPECT_EQ(error.find("ended running"), std::string::npos) << error;
+  record("run-started", "SN-0001", "completed", "2026-01-10T10:00:00.000000Z", 2.5, 0.001, 1.0,
+         0.0004);
+  EXPECT_EQ(status_of(send(http::verb::post, "/api/v1/certificates",
+                           json{{"run", "run-started"}, {"signatory", "A"}}.dump())),
+            201);
+}
+
 TEST_F(RecordsApi, AHistoryHasEveryCalibrationItsDriftAndTheLatestEn) {
   add_dut("SN-0001");
   // A year apart, then half a year: bias 2.500, 2.502, 2.503 V (U 0.002, u 0.001).
