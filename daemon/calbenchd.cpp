@@ -608,7 +608,7 @@ int main(int argc, char** argv) {
   } catch (const calbench::store::StoreError& e) {
     // A store location that can never be used (malformed, a newer schema): the daemon does
     // not start without its records. One that is only away is retried instead.
-    const std::string where = !cli.store.empty()      ? std::string("--store")
+    const std::string where = !cli.store.empty()   ? std::string("--store")
                               : config.bench.store ? config.bench.source + ": /store"
                                                    : std::string("the record store");
     spdlog::error("{} {}: {}", where,
@@ -617,6 +617,9 @@ int main(int argc, char** argv) {
   }
   calbench::daemon::Manager& manager = *managed;
   log_auto_resume(manager.auto_resume_report());
+  for (const std::string& id : manager.requeued_at_start())
+    spdlog::warn("run {} had not begun measuring when calbenchd ended: it waits in the queue again",
+                 id);
   std::unique_ptr<Watchdog> watchdog_thread = heartbeat.start(manager);
   calbench::daemon::HttpServer server(manager, events, http);
   try {

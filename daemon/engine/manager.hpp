@@ -146,6 +146,10 @@ class Manager {
   ApiResult move_queued(const std::string& id, const std::string& body);
   // Set once by the constructor.
   const AutoResumeReport& auto_resume_report() const { return auto_resume_; }
+  // Set once by the constructor: the runs the previous daemon had taken from the queue (or
+  // accepted on a free bench) but died under before their journal held a record. Nothing was
+  // measured; each waits in the queue again, at its first place.
+  const std::vector<std::string>& requeued_at_start() const { return requeued_at_start_; }
   // The lab's record store this bench records its runs to (DUTs, assets, certificates, the
   // runs' records), opened at construction; shared with whoever reads or adds to it (the
   // records' API). Null while the database cannot be reached (a server that is away): the
@@ -199,8 +203,8 @@ class Manager {
   // past due without an override: 400) and the sequence's DUT (unknown without `register`:
   // 400; registered here otherwise); 503 when the store cannot be reached. Sets
   // info.equipment to what was checked.
-  std::optional<ApiResult> check_records(const sequences::Sequence& sequence,
-                                         bool request_override, records::RunInfo& info) const;
+  std::optional<ApiResult> check_records(const sequences::Sequence& sequence, bool request_override,
+                                         records::RunInfo& info) const;
   ApiResult enqueue_locked(const std::string& id, records::RunInfo info, Prepared prepared,
                            nlohmann::json submitted);
   ApiResult start_submitted_locked(std::unique_lock<std::mutex>& lock, const std::string& id,
@@ -247,6 +251,7 @@ class Manager {
   std::string campaign_id_;
   int campaign_auto_resumes_ = 0;  // run.json's auto_resumes of the campaign
   AutoResumeReport auto_resume_;
+  std::vector<std::string> requeued_at_start_;
   bool probing_ = false;
   std::optional<std::chrono::steady_clock::time_point> last_probe_start_;
   std::string last_probe_end_;  // ISO time, empty before the first probe ended

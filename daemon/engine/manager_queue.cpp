@@ -44,6 +44,19 @@ std::vector<std::string> read_queue_order(const fs::path& data_dir) {
   return ids;
 }
 
+// Whether the run's campaign never journaled a record: the daemon died after taking the run
+// from the queue (or accepting it on a free bench), run.json saying "created", and before its
+// journal held the run's start. Nothing was measured, and the run waits in the queue again.
+bool never_began(const fs::path& dir, const records::RunInfo& info) {
+  if (info.state != "queued" && info.state != "created") return false;
+  try {
+    records::JournalReader reader(dir / "journal.jsonl");
+    return !reader.next();
+  } catch (const std::exception&) {
+    return false;  // a journal that cannot be read is listed as damaged, never rewritten
+  }
+}
+
 }  // namespace
 
 std::vector<std::string> Manager::queued() const {
@@ -182,14 +195,28 @@ void Manager::reload_queue() {
   std::error_code ec;
   for (const auto& entry : fs::directory_iterator(options_.data_dir / "runs", ec)) {
     const fs::path dir = entry.path();
-    if (!entry.is_directory(ec) || fs::exists(dir / "journal.jsonl")) continue;
+    if (!entry.is_directory(ec)) continue;
     records::RunInfo info;
     try {
       info = records::read_run_info(dir / "run.json");
     } catch (const std::exception&) {
       continue;  // listed as damaged, never started
     }
-    if (info.state != "queued") continue;
+    if (!never_began(dir, info)) continue;
+    if (info.state == "created") {
+      // Back in the queue at the time it was first queued (or accepted): run.json first, then
+      // the journal without a record, so that a kill in between finds a queued run again.
+      try {
+        if (!info.queued) info.queued = info.started;
+        info.state = "queued";
+        info.started.clear();
+        records::write_run_info(dir / "run.json", info);
+        requeued_at_start_.push_back(dir.filename().string());
+      } catch (const std::exception&) {
+        continue;  // listed as damaged
+      }
+    }
+    fs::remove(dir / "journal.jsonl", ec);
     found.push_back(
         {info.queued.value_or(""), dir.filename().string(), info.sequence_text.value_or("")});
   }

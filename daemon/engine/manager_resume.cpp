@@ -1,6 +1,8 @@
 // Resuming a run: by an operator's request (POST .../resume of a run that is not running), and
 // at start-up the run that held the bench when the previous daemon died (DATA/current-run),
 // at most max_auto_resumes times in a row.
+#include <algorithm>
+
 #include "calbench/base/files.hpp"
 #include "calbench/jsonio/parse.hpp"
 #include "calbench/records/journal.hpp"
@@ -160,6 +162,10 @@ void Manager::auto_resume_at_start() {
   if (!mark.is_object() || !mark.contains("run") || !mark["run"].is_string())
     return not_resumed(marker.string() + ": not a run mark ({\"run\", \"state\"})");
   const std::string id = mark["run"];
+  // Its campaign had not begun: reload_queue has put it back in the queue.
+  if (std::find(requeued_at_start_.begin(), requeued_at_start_.end(), id) !=
+      requeued_at_start_.end())
+    return not_resumed("");
   report.run = id;
   if (!valid_run_id(id)) {
     report.run.clear();

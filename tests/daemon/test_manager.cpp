@@ -4,6 +4,7 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <future>
@@ -812,6 +813,59 @@ TEST_F(ManagerTest, TheQueueSurvivesARestartOfTheDaemon) {
   EXPECT_EQ(next.run_status(a).body["state"], "completed");
   EXPECT_EQ(next.run_status(b).body["state"], "completed");
   EXPECT_EQ(next.run_status(first).body["state"], "interrupted");
+}
+
+// kill -9 after the dispatcher took a run from the queue (run.json "created", the current-run
+// mark naming it) and before its journal held a record, or while the journal of a run accepted
+// on a free bench was still empty: neither has measured anything, and both wait in the queue
+// again, in the order they were first queued or accepted, instead of being listed as damaged.
+TEST_F(ManagerTest, ARunKilledBeforeItsJournalBeganWaitsInTheQueueAgain) {
+  Manager& m = start();
+  io_->measure_gate.hold();
+  const std::string first = m.submit(quick_check).body["id"];
+  ASSERT_TRUE(io_->measure_gate.wait_arrived(1));
+  const std::string a = m.submit(queued_body(quick_check)).body["id"];
+  const std::string b = m.submit(queued_body(quick_check)).body["id"];
+  m.shut_down();
+  io_->measure_gate.release();
+  m.wait_idle();
+  manager_.reset();
+
+  // a: taken from the queue by the dispatcher, as start_queued_locked leaves it.
+  records::RunInfo taken = records::read_run_info(run_dir(a) / "run.json");
+  taken.state = "created";
+  taken.started = "2026-12-25T03:33:40.000000Z";
+  records::write_run_info(run_dir(a) / "run.json", taken);
+  spit(dir_ / "data" / "current-run", json{{"run", a}, {"state", "running"}}.dump() + "\n");
+  // b: accepted on a free bench (never queued), its journal created and still empty.
+  records::RunInfo accepted = records::read_run_info(run_dir(b) / "run.json");
+  accepted.state = "created";
+  accepted.started = *accepted.queued;  // accepted after a was queued
+  accepted.queued.reset();
+  records::write_run_info(run_dir(b) / "run.json", accepted);
+  spit(run_dir(b) / "journal.jsonl", "");
+
+  Manager& next = start();
+  std::vector<std::string> requeued = next.requeued_at_start();
+  std::sort(requeued.begin(), requeued.end());
+  EXPECT_EQ(requeued, (std::vector<std::string>{a, b}));
+  EXPECT_TRUE(next.auto_resume_report().run.empty());
+  EXPECT_TRUE(next.auto_resume_report().reason.empty()) << next.auto_resume_report().reason;
+  next.wait_idle();
+  EXPECT_EQ(next.run_status(a).body["state"], "completed") << next.run_status(a).body.dump();
+  EXPECT_EQ(next.run_status(b).body["state"], "completed") << next.run_status(b).body.dump();
+  EXPECT_EQ(next.run_status(first).body["state"], "interrupted");
+  const records::RunInfo ran_a = records::read_run_info(run_dir(a) / "run.json");
+  const records::RunInfo ran_b = records::read_run_info(run_dir(b) / "run.json");
+  EXPECT_EQ(ran_a.queued, taken.queued);
+  EXPECT_EQ(ran_b.queued, accepted.started);  // its place: when it was accepted
+  EXPECT_LT(ran_a.started, ran_b.started);
+  for (const std::string& id : {a, b}) {
+    const auto [readings, types] = journal_counts(id);
+    EXPECT_EQ(readings.size(), 18u) << id;
+    for (const auto& [position, count] : readings) EXPECT_EQ(count, 1) << id << " " << position;
+    EXPECT_EQ(types.at("start"), 1) << id;
+  }
 }
 
 TEST_F(ManagerTest, QueueOnAFreeBenchStartsAtOnceAndABadQueueValueIsNamed) {
