@@ -19,6 +19,12 @@ if(CALBENCH_SANITIZED)
   endfunction()
 endif()
 
+# In-test waits scale the same way (tests/support/test_time.hpp, test_support::within).
+include_directories(${CMAKE_CURRENT_SOURCE_DIR}/support)
+if(CALBENCH_SANITIZED)
+  add_compile_definitions(CALBENCH_TEST_TIME_SCALE=${CALBENCH_TEST_TIMEOUT_SCALE})
+endif()
+
 # Each folder below holds the tests of one target; a folder's owner edits only its own file.
 foreach(dir support base jsonio store calibration instruments sequences simulator daemon integration benchmarks
     environment browser packaging docs fuzz)

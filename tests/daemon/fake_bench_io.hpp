@@ -11,6 +11,7 @@
 
 #include "calbench/instruments/bench_config.hpp"
 #include "engine/bench_io.hpp"
+#include "test_time.hpp"
 
 namespace calbench::test {
 
@@ -42,7 +43,7 @@ class Gate {
   // Until `n` calls in all have reached the gate; false after the timeout.
   bool wait_arrived(int n, std::chrono::seconds timeout = std::chrono::seconds(20)) {
     std::unique_lock lock(mutex_);
-    return changed_.wait_for(lock, timeout, [&] { return arrived_ >= n; });
+    return changed_.wait_for(lock, test_support::within(timeout), [&] { return arrived_ >= n; });
   }
   int arrived() const {
     std::lock_guard lock(mutex_);

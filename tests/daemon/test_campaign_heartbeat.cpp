@@ -6,6 +6,7 @@
 #include <thread>
 
 #include "fake_bench.hpp"
+#include "test_time.hpp"
 
 namespace calbench::daemon::testing {
 namespace {
@@ -31,7 +32,8 @@ TEST(EngineHeartbeat, BeatsWhileAPausedRunWaits) {
   r.campaign = r.make_campaign(options);
   r.campaign->pause();
   r.campaign->start();
-  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(10);
+  const auto deadline =
+      std::chrono::steady_clock::now() + test_support::within(std::chrono::seconds(10));
   while (r.campaign->snapshot().state != RunState::paused &&
          std::chrono::steady_clock::now() < deadline)
     std::this_thread::sleep_for(std::chrono::milliseconds(2));

@@ -6,6 +6,7 @@
 #include "calbench/records/journal.hpp"
 #include "engine/run_files.hpp"
 #include "fake_bench.hpp"
+#include "test_time.hpp"
 
 namespace calbench::daemon::testing {
 namespace {
@@ -142,7 +143,8 @@ TEST(EngineResume, AJournalWrittenBeforeTheRecordsLibraryResumesWhereItStopped) 
 
   r.run(true, {}, false);
   // The operator answers the prompt that was waiting when the daemon stopped.
-  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(20);
+  const auto deadline =
+      std::chrono::steady_clock::now() + test_support::within(std::chrono::seconds(20));
   while (r.campaign->snapshot().state != RunState::waiting_for_operator &&
          !r.campaign->finished() && std::chrono::steady_clock::now() < deadline)
     std::this_thread::sleep_for(std::chrono::milliseconds(5));

@@ -17,6 +17,7 @@
 #include "calbench/instruments/modem_lines.hpp"
 #include "fake_meter.hpp"
 #include "raw_pty.hpp"
+#include "test_time.hpp"
 
 namespace ci = calbench::instruments;
 using namespace std::chrono_literals;
@@ -204,7 +205,7 @@ TEST(ModemLines, TheMeterOpensThroughTheHandshakeAndFailsNamingTheLineWithoutIt)
   }
   EXPECT_FALSE(meter.is_open());
   // The device clear went out regardless of DSR; no command did.
-  const auto until = std::chrono::steady_clock::now() + 2s;
+  const auto until = std::chrono::steady_clock::now() + calbench::test_support::within(2s);
   while (fake.ctrl_c_count() == ctrl_c_before && std::chrono::steady_clock::now() < until)
     std::this_thread::sleep_for(10ms);
   EXPECT_GT(fake.ctrl_c_count(), ctrl_c_before);

@@ -15,6 +15,8 @@
 #include <string_view>
 #include <vector>
 
+#include "test_time.hpp"
+
 namespace calbench::testing {
 
 using nlohmann::json;
@@ -87,7 +89,8 @@ BenchProcesses::BenchProcesses(const std::string& name, double time_scale, json 
       std::vector<std::string>{"--config", (dir_ / "bench.json").string(), "--time-scale", scale,
                                "--ready-file", (dir_ / "sim-ready.json").string()},
       dir_ / "sim.log");
-  if (!cli::wait_for_file(dir_ / "sim-ready.json", *sim_, std::chrono::seconds(20)))
+  if (!cli::wait_for_file(dir_ / "sim-ready.json", *sim_,
+                          test_support::within(std::chrono::seconds(20))))
     throw std::runtime_error("calbench-sim did not get ready: " + slurp(dir_ / "sim.log"));
   const json ready = read_json(dir_ / "sim-ready.json");
   if (ready.contains("simulation") && ready["simulation"].contains("control")) {
@@ -114,7 +117,8 @@ void BenchProcesses::start_daemon(const std::vector<std::string>& extra) {
                                 "--log-level",  "debug"};
   args.insert(args.end(), extra.begin(), extra.end());
   daemon_ = std::make_unique<cli::ChildProcess>(bin_dir / "calbenchd", args, dir_ / "daemon.log");
-  if (!cli::wait_for_file(dir_ / "daemon-ready.json", *daemon_, std::chrono::seconds(20)))
+  if (!cli::wait_for_file(dir_ / "daemon-ready.json", *daemon_,
+                          test_support::within(std::chrono::seconds(20))))
     throw std::runtime_error("calbenchd did not get ready: " + slurp(dir_ / "daemon.log"));
   url_ = read_json(dir_ / "daemon-ready.json").at("url");
 }
@@ -145,7 +149,7 @@ void BenchProcesses::restart_simulator() {
       std::vector<std::string>{"--config", (dir_ / "sim-ready.json").string(), "--time-scale",
                                time_scale_, "--ready-file", ready.string()},
       dir_ / "sim-restarted.log");
-  if (!cli::wait_for_file(ready, *sim_, std::chrono::seconds(20)))
+  if (!cli::wait_for_file(ready, *sim_, test_support::within(std::chrono::seconds(20))))
     throw std::runtime_error("calbench-sim did not restart: " + slurp(dir_ / "sim-restarted.log"));
 }
 

@@ -15,6 +15,7 @@
 #include <thread>
 
 #include "bench_processes.hpp"
+#include "test_time.hpp"
 
 namespace calbench::testing {
 
@@ -101,7 +102,7 @@ std::string DaemonUnderTest::wait_for_end(const std::string& id) const {
 
 bool wait_for_text(const fs::path& file, const std::string& text,
                    std::chrono::milliseconds timeout) {
-  const auto deadline = std::chrono::steady_clock::now() + timeout;
+  const auto deadline = std::chrono::steady_clock::now() + test_support::within(timeout);
   for (;;) {
     std::ifstream in(file, std::ios::binary);
     const std::string content((std::istreambuf_iterator<char>(in)),
@@ -141,7 +142,7 @@ void RawClient::send(const std::string& bytes) {
 
 std::string RawClient::receive(std::chrono::milliseconds timeout, const std::string& until) {
   std::string out;
-  const auto deadline = std::chrono::steady_clock::now() + timeout;
+  const auto deadline = std::chrono::steady_clock::now() + test_support::within(timeout);
   while (!peer_closed_ && (until.empty() || out.find(until) == std::string::npos)) {
     const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(
         deadline - std::chrono::steady_clock::now());
@@ -172,7 +173,7 @@ std::string RawClient::receive_some(std::chrono::milliseconds timeout) {
 }
 
 bool RawClient::closed_within(std::chrono::milliseconds timeout) {
-  const auto deadline = std::chrono::steady_clock::now() + timeout;
+  const auto deadline = std::chrono::steady_clock::now() + test_support::within(timeout);
   while (!peer_closed_ && std::chrono::steady_clock::now() < deadline) receive(timeout);
   return peer_closed_;
 }

@@ -17,6 +17,7 @@
 #include "calbench/instruments/bench_config.hpp"
 #include "calbench/sequences/sequence.hpp"
 #include "engine/plan.hpp"
+#include "test_time.hpp"
 
 namespace calbench::testing {
 
@@ -63,7 +64,7 @@ inline std::map<std::size_t, int> times_measured(const std::vector<json>& record
 inline json wait_for_run_end(const BenchProcesses& bench, const std::string& id,
                              std::chrono::seconds limit = std::chrono::seconds(60)) {
   const auto api = bench.api();
-  const auto deadline = std::chrono::steady_clock::now() + limit;
+  const auto deadline = std::chrono::steady_clock::now() + test_support::within(limit);
   json status;
   for (;;) {
     status = json::parse(api.get("/api/v1/runs/" + id).body, nullptr, false);
@@ -78,7 +79,8 @@ inline json wait_for_run_end(const BenchProcesses& bench, const std::string& id,
 // the probe, not the run. Waits (bounded) until every meter has been identified.
 inline void wait_for_probe(const BenchProcesses& bench) {
   const auto api = bench.api();
-  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(5);
+  const auto deadline =
+      std::chrono::steady_clock::now() + test_support::within(std::chrono::seconds(5));
   while (std::chrono::steady_clock::now() < deadline) {
     const json b = json::parse(api.get("/api/v1/bench").body, nullptr, false);
     bool all = b.is_object() && b.contains("instruments");

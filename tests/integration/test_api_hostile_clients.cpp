@@ -6,6 +6,7 @@
 
 #include "bench_processes.hpp"
 #include "daemon_under_test.hpp"
+#include "test_time.hpp"
 
 namespace calbench::testing {
 namespace {
@@ -127,7 +128,7 @@ TEST(HostileClients, EventStreamsAreCappedPerClientAndAClosedOneFreesItsSlot) {
   streams.front()->close();
   streams.erase(streams.begin());
   int status = 0;
-  const auto deadline = std::chrono::steady_clock::now() + 3s;
+  const auto deadline = std::chrono::steady_clock::now() + test_support::within(3s);
   while (status != 200 && std::chrono::steady_clock::now() < deadline) {
     RawClient again(bench.port());
     again.send(request);
@@ -255,7 +256,7 @@ struct RawResponse {
 
 // One HTTP response off a kept-alive connection, framed by its Content-Length.
 RawResponse read_response(RawClient& c, std::string& pending) {
-  const auto deadline = std::chrono::steady_clock::now() + 5s;
+  const auto deadline = std::chrono::steady_clock::now() + test_support::within(5s);
   const auto more = [&] {
     pending += c.receive_some(std::chrono::duration_cast<std::chrono::milliseconds>(std::max(
         deadline - std::chrono::steady_clock::now(), std::chrono::steady_clock::duration(1ms))));

@@ -24,6 +24,7 @@
 
 #include "bench_processes.hpp"
 #include "daemon_under_test.hpp"
+#include "test_time.hpp"
 
 namespace calbench::testing {
 namespace {
@@ -532,7 +533,7 @@ TEST(DaemonOperations, ARunTheDaemonDiedUnderResumesByItselfAndMeasuresEachPosit
                 "without stopping it");
   // The run leaves the bench (and DATA/current-run goes) once its thread has parked and closed
   // the instruments, which may come after the end's log line.
-  const auto deadline = std::chrono::steady_clock::now() + 10s;
+  const auto deadline = std::chrono::steady_clock::now() + test_support::within(10s);
   while (fs::exists(bench.data_dir() / "current-run") &&
          std::chrono::steady_clock::now() < deadline)
     std::this_thread::sleep_for(20ms);

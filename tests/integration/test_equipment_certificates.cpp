@@ -14,6 +14,7 @@
 
 #include "bench_processes.hpp"
 #include "calbench/store/record_store.hpp"
+#include "test_time.hpp"
 
 namespace calbench::testing {
 namespace {
@@ -139,7 +140,8 @@ TEST(EquipmentCertificates,
   // The lab issues the certificate: the report is now that certificate, from the store.
   // The store writer records the run on its own thread after the run's end: until it has, the
   // store does not know the run (404).
-  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(30);
+  const auto deadline =
+      std::chrono::steady_clock::now() + test_support::within(std::chrono::seconds(30));
   auto issued = bench.api().post("/api/v1/certificates",
                                  json{{"run", id}, {"signatory", "Dr. A. Quality"}}.dump());
   while (issued.status == 404 && std::chrono::steady_clock::now() < deadline) {

@@ -15,6 +15,7 @@
 #include <thread>
 
 #include "bench_processes.hpp"
+#include "test_time.hpp"
 
 namespace calbench::testing {
 namespace {
@@ -52,7 +53,8 @@ fs::path sequence_naming(const BenchProcesses& bench, const std::string& serial)
 // (bounded) until the DUT's runs include `run_id` in the state it ended in.
 bool wait_until_recorded(const BenchProcesses& bench, const std::string& serial,
                          const std::string& run_id) {
-  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(30);
+  const auto deadline =
+      std::chrono::steady_clock::now() + test_support::within(std::chrono::seconds(30));
   while (std::chrono::steady_clock::now() < deadline) {
     const auto r = bench.api().get("/api/v1/duts/" + serial);
     if (r.status == 200) {

@@ -15,6 +15,7 @@
 #include "calbench/calibration/reproducibility.hpp"
 #include "calbench/calibration/result_json.hpp"
 #include "engine/budget_inputs.hpp"
+#include "test_time.hpp"
 
 namespace calbench::testing {
 namespace {
@@ -24,7 +25,8 @@ using nlohmann::json;
 // Polls the run until it waits for the operator with a prompt holding `text` (the run goes on
 // between the prompts: the event stream would have to be followed from before the first one).
 json wait_for_prompt(const BenchProcesses& bench, const std::string& id, const std::string& text) {
-  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(120);
+  const auto deadline =
+      std::chrono::steady_clock::now() + test_support::within(std::chrono::seconds(120));
   for (;;) {
     const json run = json::parse(bench.api().get("/api/v1/runs/" + id).body);
     if (run.value("state", "") == "waiting-for-operator" &&

@@ -20,6 +20,7 @@
 #include "calbench/store/record_store.hpp"
 #include "daemon_under_test.hpp"
 #include "postgres_cluster.hpp"
+#include "test_time.hpp"
 
 namespace calbench::testing {
 namespace {
@@ -56,7 +57,7 @@ std::map<std::string, store::StoredRun> runs_of_bench(const std::string& locatio
 
 // Until no run of the daemon is running, queued or waiting; false after `timeout`.
 bool wait_until_settled(const cli::ApiClient& api, std::size_t runs, std::chrono::seconds timeout) {
-  const auto deadline = std::chrono::steady_clock::now() + timeout;
+  const auto deadline = std::chrono::steady_clock::now() + test_support::within(timeout);
   while (std::chrono::steady_clock::now() < deadline) {
     const auto r = api.get("/api/v1/runs");
     if (r.status == 200) {
@@ -75,7 +76,7 @@ bool wait_until_settled(const cli::ApiClient& api, std::size_t runs, std::chrono
 
 // Until the child exits (at most `timeout`, then it is stopped): its wait status.
 int wait_exit(cli::ChildProcess& p, std::chrono::seconds timeout = 60s) {
-  const auto deadline = std::chrono::steady_clock::now() + timeout;
+  const auto deadline = std::chrono::steady_clock::now() + test_support::within(timeout);
   while (p.running() && std::chrono::steady_clock::now() < deadline)
     std::this_thread::sleep_for(20ms);
   return p.stop();
@@ -207,7 +208,7 @@ void kill_nine_while_issuing_then_rebuild(const std::string& name, const std::st
     for (const auto& [id, run] : runs_of_bench(location, name)) ended += run.state != "running";
     return ended;
   };
-  const auto recorded_deadline = std::chrono::steady_clock::now() + 30s;
+  const auto recorded_deadline = std::chrono::steady_clock::now() + test_support::within(30s);
   while (ended_records() < run_count && std::chrono::steady_clock::now() < recorded_deadline)
     std::this_thread::sleep_for(50ms);
   ASSERT_EQ(ended_records(), run_count);
@@ -371,7 +372,7 @@ TEST(StoreRecords, TheDatabaseStoppedMidRunTheRunCompletesAndTheStoreCatchesUp) 
   EXPECT_TRUE(wait_for_text(bench.dir() / "daemon.log", "cannot be used", 10s))
       << slurp(bench.dir() / "daemon.log");
   cluster().start();
-  const auto deadline = std::chrono::steady_clock::now() + 20s;
+  const auto deadline = std::chrono::steady_clock::now() + test_support::within(20s);
   std::optional<store::StoredRun> stored;
   while (std::chrono::steady_clock::now() < deadline) {
     try {

@@ -16,6 +16,7 @@
 #include <thread>
 
 #include "bench_processes.hpp"
+#include "test_time.hpp"
 
 namespace calbench::testing {
 namespace {
@@ -142,7 +143,7 @@ void wait_for_state(const BenchProcesses& bench, const std::string& id, const st
 // deadline.
 std::string log_holding(const BenchProcesses& bench, const std::string& text,
                         std::chrono::seconds timeout = 30s) {
-  const auto deadline = std::chrono::steady_clock::now() + timeout;
+  const auto deadline = std::chrono::steady_clock::now() + test_support::within(timeout);
   std::string log = slurp(bench.dir() / "daemon.log");
   while (log.find(text) == std::string::npos && std::chrono::steady_clock::now() < deadline) {
     std::this_thread::sleep_for(50ms);

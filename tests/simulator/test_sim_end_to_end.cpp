@@ -23,6 +23,7 @@
 #include "calbench/calibration/matrix.hpp"
 #include "calbench/calibration/tumble.hpp"
 #include "calbench/instruments/bench_config.hpp"
+#include "test_time.hpp"
 
 extern char** environ;
 
@@ -52,7 +53,8 @@ struct SimProcess {
     argv.push_back(nullptr);
     if (posix_spawn(&pid, sim.c_str(), nullptr, nullptr, argv.data(), environ) != 0)
       throw std::runtime_error("cannot start " + sim);
-    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(10);
+    const auto deadline =
+        std::chrono::steady_clock::now() + calbench::test_support::within(std::chrono::seconds(10));
     while (!std::filesystem::exists(ready_path)) {
       if (std::chrono::steady_clock::now() > deadline) throw std::runtime_error("sim not ready");
       std::this_thread::sleep_for(std::chrono::milliseconds(10));

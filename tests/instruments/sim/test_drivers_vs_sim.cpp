@@ -19,6 +19,7 @@
 #include "calbench/instruments/errors.hpp"
 #include "calbench/instruments/meter_34401a.hpp"
 #include "calbench/instruments/modbus_stage.hpp"
+#include "test_time.hpp"
 
 namespace ci = calbench::instruments;
 namespace fs = std::filesystem;
@@ -32,7 +33,7 @@ bool wait_for_file(const fs::path& dir, const std::string& name,
   const int fd = inotify_init1(IN_CLOEXEC);
   if (fd < 0) return false;
   inotify_add_watch(fd, dir.c_str(), IN_MOVED_TO | IN_CLOSE_WRITE | IN_CREATE);
-  const auto deadline = std::chrono::steady_clock::now() + timeout;
+  const auto deadline = std::chrono::steady_clock::now() + calbench::test_support::within(timeout);
   bool found = fs::exists(dir / name);
   while (!found) {
     const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(

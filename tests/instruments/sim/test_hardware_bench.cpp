@@ -23,6 +23,7 @@
 #include "calbench/instruments/wire_log.hpp"
 #include "calbench/sequences/sequence.hpp"
 #include "engine/bench_io.hpp"
+#include "test_time.hpp"
 
 namespace ci = calbench::instruments;
 namespace fs = std::filesystem;
@@ -38,7 +39,7 @@ bool wait_for_file(const fs::path& dir, const std::string& name,
   const int fd = inotify_init1(IN_CLOEXEC);
   if (fd < 0) return false;
   inotify_add_watch(fd, dir.c_str(), IN_MOVED_TO | IN_CLOSE_WRITE | IN_CREATE);
-  const auto deadline = std::chrono::steady_clock::now() + timeout;
+  const auto deadline = std::chrono::steady_clock::now() + calbench::test_support::within(timeout);
   bool found = fs::exists(dir / name);
   while (!found) {
     const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(
