@@ -1,9 +1,7 @@
 #include "sweep_calibrator.hpp"
 
 #include <malloc.h>
-#include <pthread.h>
 #include <sched.h>
-#include <sys/resource.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -45,6 +43,32 @@ namespace {
 // What the run's end waits for has every core: nothing else of the run is left to do.
 std::size_t calibration_threads_at_end() {
   return std::max(1u, std::thread::hardware_concurrency());
+}
+
+bool set_policy(pid_t thread_id, int policy) {
+  const sched_param no_priority{};
+  return ::sched_setscheduler(thread_id, policy, &no_priority) == 0;
+}
+
+// The policy of a sweep's calibration while the run does not wait for it: one it can always
+// leave again for SCHED_OTHER, since the run's end must not wait for a starved thread.
+// SCHED_IDLE (a core nothing else wants; a nice value would still take its share) where this
+// process may leave it (sched(7): CAP_SYS_NICE, or RLIMIT_NICE); else SCHED_BATCH, which an
+// unprivileged thread may always leave; else SCHED_OTHER (a seccomp filter refusing both, as
+// the packaged unit's @resources does). Tried once, on a thread of its own.
+int background_policy() {
+  static const int policy = [] {
+    const auto reversible = [](int tried) {
+      bool left_again = false;
+      std::thread probe([&] { left_again = set_policy(0, tried) && set_policy(0, SCHED_OTHER); });
+      probe.join();
+      return left_again;
+    };
+    if (reversible(SCHED_IDLE)) return SCHED_IDLE;
+    if (reversible(SCHED_BATCH)) return SCHED_BATCH;
+    return SCHED_OTHER;
+  }();
+  return policy;
 }
 }  // namespace
 
@@ -107,14 +131,22 @@ void SweepCalibrator::record(const JournaledRecord& journaled) {
     if (sweep.last_position != reading->position) continue;
     std::lock_guard lock(mutex_);
     jobs_.push_back(Job{sweep, rows_, rows_->size(), measured_count_, options_now_});
+    if (measured_count_ >= planned_) run_waits_locked();
     asked = true;
   }
   if (asked) queued_.notify_one();
 }
 
+void SweepCalibrator::run_waits_locked() {
+  if (run_waits_) return;
+  run_waits_ = true;
+  if (thread_id_ != 0 && background_policy_ != SCHED_OTHER) set_policy(thread_id_, SCHED_OTHER);
+}
+
 void SweepCalibrator::end(RunEnding& ending) {
   {
     std::unique_lock lock(mutex_);
+    run_waits_locked();
     const auto finished = [&] { return jobs_.empty() && !calibrating_; };
     if (ending.beat) {
       const auto interval =
@@ -139,34 +171,25 @@ void SweepCalibrator::end(RunEnding& ending) {
 
 void SweepCalibrator::calibrate_sweeps() {
   // Background work: a sweep's Monte Carlo must not take a core from the engine and the
-  // instruments' replies. SCHED_IDLE runs it only on a core nothing else wants (a nice value
-  // still takes its share). The run's last calibration (every planned position measured) is
-  // what the run's end waits for: it runs at the usual priority, during the park.
-  sched_param no_priority{};
-  const bool idle = ::sched_setscheduler(0, SCHED_IDLE, &no_priority) == 0;
-  if (!idle) ::setpriority(PRIO_PROCESS, static_cast<id_t>(::gettid()), 19);
-  const auto in_background = [&](bool background) {
-    if (idle) ::sched_setscheduler(0, background ? SCHED_IDLE : SCHED_OTHER, &no_priority);
-  };
+  // instruments' replies, until the run waits for it (run_waits_locked).
   std::unique_lock lock(mutex_);
+  thread_id_ = ::gettid();
+  background_policy_ = background_policy();
+  if (!run_waits_) set_policy(0, background_policy_);
   for (;;) {
     queued_.wait(lock, [&] { return stopping_ || !jobs_.empty(); });
     if (jobs_.empty()) return;
     Job job = std::move(jobs_.front());
     jobs_.pop_front();
     calibrating_ = true;
+    if (run_waits_) job.options.threads = calibration_threads_at_end();
     lock.unlock();
-    const bool run_waits_for_it = job.measured >= planned_;
-    if (run_waits_for_it) {
-      in_background(false);
-      job.options.threads = calibration_threads_at_end();
-    }
     std::string why;
     RunCalibration calibration = calibrate_rows(std::span(job.rows->data(), job.row_count),
                                                 job.options, job.measured, planned_, &why);
     job.rows.reset();  // the result is what is kept, not its input
     // Journaled at the usual priority: the recorder's lock must not wait for an idle core.
-    in_background(false);
+    set_policy(0, SCHED_OTHER);
     try {
       recorder_.record_sweep(
           records::SweepComplete{job.sweep.step, job.sweep.first_position, job.sweep.last_position,
@@ -175,7 +198,6 @@ void SweepCalibrator::calibrate_sweeps() {
     } catch (const JournalBroken&) {
       // The engine meets the broken journal at its next record and ends the run.
     }
-    in_background(true);
     const RunCalibration kept{nullptr, calibration.text};  // the text is what the end reuses
     calibration = {};
     // A calibration's working memory (and now its typed result) is freed in this thread's own
@@ -183,6 +205,7 @@ void SweepCalibrator::calibrate_sweeps() {
     // arenas' high-water marks.
     ::malloc_trim(0);
     lock.lock();
+    if (!run_waits_) set_policy(0, background_policy_);
     if (kept) {
       last_ = kept;
       last_of_ = std::pair(job.row_count, job.measured);

@@ -4,6 +4,8 @@
 // handed to every sink with its calibration.
 #pragma once
 
+#include <sys/types.h>
+
 #include <condition_variable>
 #include <cstddef>
 #include <deque>
@@ -64,6 +66,10 @@ class SweepCalibrator : public RunSink {
   };
   void add_row(const records::Reading& reading);
   void calibrate_sweeps();
+  // From the moment the run waits for the calibration thread (its last sweep is asked for, or
+  // the run ends), the thread runs at the usual priority, raised at once even inside a sweep's
+  // calibration, and every job after that on every core. Before, it runs in the background.
+  void run_waits_locked();
 
   RunRecorder& recorder_;
   const std::vector<PlannedSweep> sweeps_;
@@ -82,6 +88,11 @@ class SweepCalibrator : public RunSink {
   std::condition_variable queued_, done_;
   std::deque<Job> jobs_;
   bool calibrating_ = false, stopping_ = false;
+  bool run_waits_ = false;
+  // The calibration thread, as sched_setscheduler names it, and the policy of its background
+  // work (sweep_calibrator.cpp, background_policy); both set by the thread as it starts.
+  pid_t thread_id_ = 0;
+  int background_policy_ = 0;
   // The latest sweep's calibration and the rows and positions it had.
   RunCalibration last_;
   std::optional<std::pair<std::size_t, std::size_t>> last_of_;

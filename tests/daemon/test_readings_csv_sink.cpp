@@ -1,14 +1,16 @@
 // The readings.csv sink (daemon/run/readings_csv_sink.*): rows appended off the engine's thread
 // in batches, a failed append kept and the rows after it not written, a bounded queue; and the
 // sweep calibrator's thread, which runs under SCHED_IDLE so that its Monte Carlo only takes a
-// core the engine and the instruments' replies leave free.
+// core the engine and the instruments' replies leave free, until the run waits for it.
 #include <fcntl.h>
 #include <gtest/gtest.h>
 #include <sched.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include <atomic>
 #include <chrono>
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <future>
@@ -53,6 +55,22 @@ int policy_of_thread(const std::string& name, int wanted) {
   return policy;
 }
 
+// SCHED_IDLE where this process may leave it again (root, CAP_SYS_NICE or RLIMIT_NICE), else
+// SCHED_BATCH, which any thread may leave: what the calibration thread's background work uses.
+int background_policy_here() {
+  const auto reversible = [](int policy) {
+    bool left_again = false;
+    std::thread probe([&] {
+      const sched_param none{};
+      left_again = ::sched_setscheduler(0, policy, &none) == 0 &&
+                   ::sched_setscheduler(0, SCHED_OTHER, &none) == 0;
+    });
+    probe.join();
+    return left_again;
+  };
+  return reversible(SCHED_IDLE) ? SCHED_IDLE : reversible(SCHED_BATCH) ? SCHED_BATCH : SCHED_OTHER;
+}
+
 TEST(RunSinkThreads, TheCalibrationThreadRunsOnlyOnAnIdleCoreAndTheRowsThreadAsUsual) {
   const fs::path dir =
       fs::temp_directory_path() / ("calbench-sink-threads-" + std::to_string(::getpid()));
@@ -62,7 +80,8 @@ TEST(RunSinkThreads, TheCalibrationThreadRunsOnlyOnAnIdleCoreAndTheRowsThreadAsU
     SweepCalibrator calibrator(recorder, {}, 0, calibration::CalibrationOptions{}, {}, {});
     ReadingsCsvSink rows(std::make_unique<ReadingsCsv>(dir / "readings.csv", ""),
                          dir / "journal.jsonl");
-    EXPECT_EQ(policy_of_thread("calbench-calib", SCHED_IDLE), SCHED_IDLE);
+    const int background = background_policy_here();
+    EXPECT_EQ(policy_of_thread("calbench-calib", background), background);
     EXPECT_EQ(policy_of_thread("calbench-csv", SCHED_OTHER), SCHED_OTHER);
     rows.drain();
   }
@@ -88,6 +107,73 @@ records::Reading reading_at(std::size_t position) {
 // What the recorder hands the sink for a reading.
 JournaledRecord journaled(const records::Reading& reading) {
   return JournaledRecord{records::Record{reading, "2026-01-01T00:00:00Z"}, {}};
+}
+
+// A reading of a tumble of the x axis: 36 positions 10 deg apart per sweep, the output
+// 0.02 V + 0.8 V/g cos(angle) + 1e-4 V/g^2 cos^2, two samples a few uV apart.
+records::Reading tumble_reading(std::size_t position) {
+  records::Reading r;
+  r.step = 1 + position / 36;
+  r.position = position;
+  r.axis = calibration::Axis::x;
+  r.angle_deg = double(position % 36) * 10.0;
+  r.commanded_deg.sweep_deg = *r.angle_deg;
+  r.measured_deg.sweep_deg = *r.angle_deg + 0.001;
+  const double c = std::cos(*r.angle_deg * 3.14159265358979 / 180.0);
+  const double v = 0.02 + 0.8 * c + 1e-4 * c * c + 3e-6 * double(position % 7);
+  r.channels[0] = records::ChannelSamples{"dmm-x", {v, v + 4e-6}, 0};
+  r.time_s = 0.5 * double(position);
+  return r;
+}
+
+// A CPU-bound neighbour on this thread's core: the core is never idle while it spins.
+class CoreHog {
+ public:
+  CoreHog()
+      : spinner_([this] {
+          while (!stop_.load(std::memory_order_relaxed)) {
+          }
+        }) {}
+  ~CoreHog() {
+    stop_ = true;
+    spinner_.join();
+  }
+
+ private:
+  std::atomic<bool> stop_{false};
+  std::thread spinner_;
+};
+
+// The run's last sweep is asked for while an earlier sweep's calibration is still under way in
+// the background, on a core a CPU-bound neighbour keeps busy: the calibration thread runs at
+// the usual priority from that moment, inside the earlier sweep's calibration, so that the run's
+// end does not wait for a core nothing else wants (on a loaded machine, minutes).
+TEST(RunSinkThreads, TheCalibrationThreadIsRaisedTheMomentTheRunWaitsForIt) {
+  const fs::path dir =
+      fs::temp_directory_path() / ("calbench-sink-raise-" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  cpu_set_t all{}, one{};
+  ASSERT_EQ(::sched_getaffinity(0, sizeof all, &all), 0);
+  CPU_SET(::sched_getcpu(), &one);
+  ASSERT_EQ(::sched_setaffinity(0, sizeof one, &one), 0);  // the threads below inherit it
+  {
+    RunRecorder recorder(dir / "journal.jsonl", {});
+    SweepCalibrator calibrator(recorder, {PlannedSweep{1, 0, 35}, PlannedSweep{2, 36, 71}}, 72,
+                               calibration::CalibrationOptions{}, {}, {});
+    const int background = background_policy_here();
+    ASSERT_EQ(policy_of_thread("calbench-calib", background), background);
+    {
+      const CoreHog neighbour;
+      for (std::size_t p = 0; p < 36; ++p) calibrator.record(journaled(tumble_reading(p)));
+      for (std::size_t p = 36; p < 72; ++p) calibrator.record(journaled(tumble_reading(p)));
+      EXPECT_EQ(policy_of_thread("calbench-calib", SCHED_OTHER), SCHED_OTHER);
+    }
+    RunEnding ending;
+    calibrator.end(ending);
+    EXPECT_TRUE(ending.calibration) << "the run's calibration of its 72 readings";
+  }
+  ASSERT_EQ(::sched_setaffinity(0, sizeof all, &all), 0);
+  fs::remove_all(dir);
 }
 
 class ReadingsCsvRows : public ::testing::Test {
