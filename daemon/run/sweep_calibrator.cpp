@@ -140,7 +140,7 @@ void SweepCalibrator::record(const JournaledRecord& journaled) {
 void SweepCalibrator::run_waits_locked() {
   if (run_waits_) return;
   run_waits_ = true;
-  if (thread_id_ != 0 && background_policy_ != SCHED_OTHER) set_policy(thread_id_, SCHED_OTHER);
+  if (thread_id_ != 0 && background_policy() != SCHED_OTHER) set_policy(thread_id_, SCHED_OTHER);
 }
 
 void SweepCalibrator::end(RunEnding& ending) {
@@ -174,8 +174,7 @@ void SweepCalibrator::calibrate_sweeps() {
   // instruments' replies, until the run waits for it (run_waits_locked).
   std::unique_lock lock(mutex_);
   thread_id_ = ::gettid();
-  background_policy_ = background_policy();
-  if (!run_waits_) set_policy(0, background_policy_);
+  if (!run_waits_) set_policy(0, background_policy());
   for (;;) {
     queued_.wait(lock, [&] { return stopping_ || !jobs_.empty(); });
     if (jobs_.empty()) return;
@@ -205,7 +204,7 @@ void SweepCalibrator::calibrate_sweeps() {
     // arenas' high-water marks.
     ::malloc_trim(0);
     lock.lock();
-    if (!run_waits_) set_policy(0, background_policy_);
+    if (!run_waits_) set_policy(0, background_policy());
     if (kept) {
       last_ = kept;
       last_of_ = std::pair(job.row_count, job.measured);

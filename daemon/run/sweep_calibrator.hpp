@@ -89,10 +89,8 @@ class SweepCalibrator : public RunSink {
   std::deque<Job> jobs_;
   bool calibrating_ = false, stopping_ = false;
   bool run_waits_ = false;
-  // The calibration thread, as sched_setscheduler names it, and the policy of its background
-  // work (sweep_calibrator.cpp, background_policy); both set by the thread as it starts.
+  // The calibration thread, as sched_setscheduler names it; set by the thread as it starts.
   pid_t thread_id_ = 0;
-  int background_policy_ = 0;
   // The latest sweep's calibration and the rows and positions it had.
   RunCalibration last_;
   std::optional<std::pair<std::size_t, std::size_t>> last_of_;

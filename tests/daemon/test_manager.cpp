@@ -797,9 +797,7 @@ TEST_F(ManagerTest, AbortingAQueuedRunRemovesIt) {
 
 TEST_F(ManagerTest, TheQueueSurvivesARestartOfTheDaemon) {
   Manager& m = start();
-  io_->measure_gate.hold();
-  const std::string first = m.submit(quick_check).body["id"];
-  ASSERT_TRUE(io_->measure_gate.wait_arrived(1));
+  const std::string first = held_run();
   const std::string a = m.submit(queued_body(quick_check)).body["id"];
   const std::string b = m.submit(queued_body(quick_check)).body["id"];
   m.shut_down();  // SIGTERM: the campaign stays resumable, the queue stays on the disk
@@ -821,9 +819,7 @@ TEST_F(ManagerTest, TheQueueSurvivesARestartOfTheDaemon) {
 // again, in the order they were first queued or accepted, instead of being listed as damaged.
 TEST_F(ManagerTest, ARunKilledBeforeItsJournalBeganWaitsInTheQueueAgain) {
   Manager& m = start();
-  io_->measure_gate.hold();
-  const std::string first = m.submit(quick_check).body["id"];
-  ASSERT_TRUE(io_->measure_gate.wait_arrived(1));
+  const std::string first = held_run();
   const std::string a = m.submit(queued_body(quick_check)).body["id"];
   const std::string b = m.submit(queued_body(quick_check)).body["id"];
   m.shut_down();
