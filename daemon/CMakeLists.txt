@@ -57,6 +57,13 @@ add_custom_command(
   COMMENT "Embedding the dashboard, Chart.js and the shipped sequences"
   VERBATIM)
 
+# calbench_tables: the text tables calbench prints and calbenchd answers as text/plain (a DUT's
+# history), made from values without any I/O.
+add_library(calbench_tables STATIC tables/text_table.cpp tables/history_table.cpp)
+target_include_directories(calbench_tables PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/tables)
+target_link_libraries(calbench_tables PUBLIC nlohmann_json::nlohmann_json PRIVATE calbench_calibration
+                      calbench_warnings)
+
 # calbenchd: the daemon.
 add_executable(calbenchd calbenchd.cpp server/http_server.cpp server/http_api.cpp server/http_messages.cpp server/web_session.cpp
                ${CMAKE_CURRENT_BINARY_DIR}/web_assets.cpp)
@@ -67,7 +74,7 @@ target_compile_definitions(calbenchd PRIVATE CALBENCH_VERSION="${CALBENCH_VERSIO
 # The lab's records under /api/v1 (server/http_records.*, server/dut_history.*): the record store,
 # and the drift math of the calibration room.
 target_sources(calbenchd PRIVATE server/http_records.cpp server/dut_history.cpp)
-target_link_libraries(calbenchd PRIVATE calbench_store calbench_calibration)
+target_link_libraries(calbenchd PRIVATE calbench_store calbench_calibration calbench_tables)
 
 # calbench_client: talking to calbenchd and starting the bench's processes (CLI and tests).
 add_library(calbench_client STATIC cli/http_client.cpp cli/child_process.cpp cli/client_options.cpp)
@@ -78,9 +85,9 @@ target_link_libraries(calbench_client PUBLIC calbench_base CLI11::CLI11 Threads:
 add_executable(calbench cli/main.cpp cli/calibrate_command.cpp cli/apply_command.cpp cli/table.cpp
                cli/output_file.cpp cli/run_commands.cpp cli/replay_command.cpp cli/bench_command.cpp
                cli/records_command.cpp cli/records_registry.cpp cli/records_history.cpp
-               cli/records_client.cpp cli/history_view.cpp)
+               cli/records_client.cpp)
 # calbench_engine: the budget inputs of `calibrate`, and `calbench bench --config --probe` (the
 # hardware bench and its checks).
 target_link_libraries(calbench PRIVATE calbench_client calbench_calibration_io calbench_jsonio
-                      calbench_engine calbench_warnings)
+                      calbench_engine calbench_tables calbench_warnings)
 target_compile_definitions(calbench PRIVATE CALBENCH_VERSION="${CALBENCH_VERSION}")

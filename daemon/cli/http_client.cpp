@@ -73,7 +73,7 @@ void connect(asio::io_context& io, beast::tcp_stream& stream, const std::string&
 }  // namespace
 
 HttpResponse ApiClient::request(const std::string& method, const std::string& target,
-                                const std::string& body) const {
+                                const std::string& body, const std::string& accept) const {
   asio::io_context io;
   beast::tcp_stream stream(io);
   connect(io, stream, host_, port_, url_);
@@ -81,6 +81,7 @@ HttpResponse ApiClient::request(const std::string& method, const std::string& ta
   req.set(http::field::host, host_);
   req.set(http::field::authorization, "Bearer " + token_);
   req.set(http::field::user_agent, "calbench");
+  if (!accept.empty()) req.set(http::field::accept, accept);
   if (!body.empty()) req.set(http::field::content_type, "application/json");
   req.body() = body;
   req.keep_alive(false);
@@ -100,10 +101,14 @@ HttpResponse ApiClient::request(const std::string& method, const std::string& ta
   auto res = parser.release();
   beast::error_code ignored;
   stream.socket().shutdown(tcp::socket::shutdown_both, ignored);
-  return {int(res.result_int()), res.body(), std::string(res[http::field::content_type])};
+  std::string content_type(res[http::field::content_type]);
+  return {int(res.result_int()), std::move(res.body()), std::move(content_type)};
 }
 
 HttpResponse ApiClient::get(const std::string& target) const { return request("GET", target, ""); }
+HttpResponse ApiClient::get(const std::string& target, const std::string& accept) const {
+  return request("GET", target, "", accept);
+}
 HttpResponse ApiClient::post(const std::string& target, const std::string& body) const {
   return request("POST", target, body);
 }

@@ -43,6 +43,8 @@ class ApiClient {
 
   ApiClient(std::string server_url, std::string token);
   HttpResponse get(const std::string& target) const;
+  // With an Accept header naming the media type wanted (the daemon may answer another).
+  HttpResponse get(const std::string& target, const std::string& accept) const;
   HttpResponse post(const std::string& target, const std::string& body) const;
   HttpResponse put(const std::string& target, const std::string& body) const;
   // Reads GET /api/v1/events, calling on_event(type, data) for each event until it returns
@@ -55,7 +57,7 @@ class ApiClient {
 
  private:
   HttpResponse request(const std::string& method, const std::string& target,
-                       const std::string& body) const;
+                       const std::string& body, const std::string& accept = "") const;
   std::string url_;
   std::string host_;
   std::string port_;

@@ -1,6 +1,6 @@
 // What the lab's records commands (dut, asset, certificate, history) share: running a request
 // to calbenchd with its errors as messages and exit codes (docs/cli.md "Exit codes"), a path
-// segment escaped, and a text table with aligned columns.
+// segment escaped; the text tables they print (text_table.hpp).
 #pragma once
 
 #include <functional>
@@ -10,8 +10,12 @@
 
 #include "client_options.hpp"
 #include "http_client.hpp"
+#include "text_table.hpp"
 
 namespace calbench::cli {
+
+using tables::text_of;
+using tables::text_table;
 
 // A request the daemon refused: its message printed, the command ends with exit_code.
 struct RecordsRefused {
@@ -29,12 +33,5 @@ int run_records_command(const std::string& what, const std::function<int()>& com
 
 // A path segment with every byte but A-Z a-z 0-9 - . _ ~ percent-escaped.
 std::string path_escaped(const std::string& segment);
-
-// Columns padded to their widest cell, two spaces apart, the last one unpadded.
-std::string text_table(const std::vector<std::string>& headings,
-                       const std::vector<std::vector<std::string>>& rows);
-
-// A JSON string member, "" when absent or not a string.
-std::string text_of(const nlohmann::json& j, const char* key);
 
 }  // namespace calbench::cli

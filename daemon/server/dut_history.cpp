@@ -8,6 +8,7 @@
 #include <string>
 
 #include "calbench/calibration/drift.hpp"
+#include "history_table.hpp"
 
 namespace calbench::daemon {
 
@@ -388,6 +389,41 @@ std::string dut_history_text(const store::Dut& dut, const std::vector<store::Run
   append_json_tree(out, parts.quantities);
   out += '}';
   return out;
+}
+
+std::string dut_history_table(const store::Dut& dut, const std::vector<store::RunHeadlines>& runs) {
+  HistoryParts parts = history_parts(dut, runs);
+  tables::HistoryView view;
+  view.rest = {{"dut", std::move(parts.dut)},         {"quantities", std::move(parts.quantities)},
+               {"axes", std::move(parts.axis_names)}, {"other_runs", std::move(parts.other_runs)},
+               {"drift", std::move(parts.drift)},     {"agreement", std::move(parts.agreement)}};
+  // As the API's text gives them: a number that is not finite is written null, so absent.
+  const auto number = [](double v) -> std::optional<double> {
+    if (std::isfinite(v)) return v;
+    return std::nullopt;
+  };
+  const auto optional = [&](const std::optional<double>& v) -> std::optional<double> {
+    if (v) return number(*v);
+    return std::nullopt;
+  };
+  view.calibrations.reserve(parts.calibrations.size());
+  for (const Calibration& c : parts.calibrations) {
+    tables::ListedCalibration& listed = view.calibrations.emplace_back();
+    listed.ended = c.run->ended_utc;
+    listed.run = c.run->run_id;
+    listed.bench = c.run->bench_id;
+    for (const std::size_t a : parts.axes) {
+      tables::ListedAxis axis{axes[a], true, {}};
+      for (std::size_t q = 0; q < quantity_count; ++q)
+        if (const store::CalibratedValue* v = c.value[a][q])
+          axis.values.emplace_back(std::string(headline_quantities[q].quantity),
+                                   tables::ValueNumbers{number(v->value), optional(v->u),
+                                                        optional(v->expanded_u), optional(v->k)});
+      // An axis without any of the values is no member of the calibration's "values".
+      if (!axis.values.empty()) listed.axes.push_back(std::move(axis));
+    }
+  }
+  return tables::history_table(view);
 }
 
 }  // namespace calbench::daemon

@@ -2,7 +2,8 @@
 // (docs/http-api.md "Devices under test"): every completed calibration with its headline values
 // (the tumble model's bias and scale factor per axis, each with u, U and k), the change per year
 // of each (a line weighted by 1/u^2, calibration/drift.hpp) and whether the latest calibration
-// agrees with the previous one (E_n). Derived from the store's runs alone, no I/O.
+// agrees with the previous one (E_n); as JSON, or as its table. Derived from the store's runs
+// alone, no I/O.
 #pragma once
 
 #include <nlohmann/json.hpp>
@@ -40,6 +41,11 @@ nlohmann::json dut_history_json(const store::Dut& dut,
 // of its calibrations. Parsed, it equals dut_history_json(dut, runs), every number the same
 // double (the shortest digits that read back as it).
 std::string dut_history_text(const store::Dut& dut, const std::vector<store::RunHeadlines>& runs);
+
+// The same history as the table `calbench history` prints (tables/history_table.hpp), made
+// from the runs' values without JSON between: the text history_table gives for
+// dut_history_text(dut, runs) read back (a number that is no finite double is absent, as there).
+std::string dut_history_table(const store::Dut& dut, const std::vector<store::RunHeadlines>& runs);
 
 // The JSON of a DUT as the API gives it (the store's registered_utc as "registered").
 nlohmann::json dut_json(const store::Dut& dut);

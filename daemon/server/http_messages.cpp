@@ -1,5 +1,9 @@
 #include "http_messages.hpp"
 
+#include <algorithm>
+#include <cctype>
+#include <charconv>
+#include <optional>
 #include <sstream>
 
 #include "web_session.hpp"
@@ -17,14 +21,13 @@ constexpr std::size_t max_run_id_bytes = 64;
 
 }  // namespace
 
-HttpResponse reply(const HttpRequest& req, int status, const std::string& body,
-                   const std::string& type) {
+HttpResponse reply(const HttpRequest& req, int status, std::string body, const std::string& type) {
   HttpResponse res{static_cast<http::status>(status), req.version()};
   res.set(http::field::server, "calbenchd");
   res.set(http::field::content_type, type);
   res.set(http::field::cache_control, "no-store");
   res.keep_alive(req.keep_alive());
-  res.body() = body;
+  res.body() = std::move(body);
   res.prepare_payload();
   return res;
 }
@@ -71,6 +74,65 @@ bool mutating(const HttpRequest& req) {
 std::string_view path_of(std::string_view target) {
   if (const auto q = target.find('?'); q != std::string_view::npos) target = target.substr(0, q);
   return target;
+}
+
+namespace {
+
+std::string_view trimmed(std::string_view s) {
+  while (!s.empty() && (s.front() == ' ' || s.front() == '\t')) s.remove_prefix(1);
+  while (!s.empty() && (s.back() == ' ' || s.back() == '\t')) s.remove_suffix(1);
+  return s;
+}
+
+bool same_text_ignoring_case(std::string_view a, std::string_view b) {
+  return a.size() == b.size() && std::equal(a.begin(), a.end(), b.begin(), [](char x, char y) {
+           return std::tolower(static_cast<unsigned char>(x)) ==
+                  std::tolower(static_cast<unsigned char>(y));
+         });
+}
+
+// The quality an Accept header gives the media type `type` by its name ("text/plain;q=0.5"):
+// 1 without a q, 0 for a q that is no number from 0 to 1; nullopt when it does not name it.
+std::optional<double> accept_quality(std::string_view accept, std::string_view type) {
+  std::optional<double> found;
+  while (!accept.empty()) {
+    const auto comma = accept.find(',');
+    std::string_view range = accept.substr(0, comma);
+    accept = comma == std::string_view::npos ? std::string_view() : accept.substr(comma + 1);
+    const auto semicolon = range.find(';');
+    if (!same_text_ignoring_case(trimmed(range.substr(0, semicolon)), type)) continue;
+    double quality = 1;
+    std::string_view parameters =
+        semicolon == std::string_view::npos ? std::string_view() : range.substr(semicolon + 1);
+    while (!parameters.empty()) {
+      const auto next = parameters.find(';');
+      const std::string_view parameter = trimmed(parameters.substr(0, next));
+      parameters =
+          next == std::string_view::npos ? std::string_view() : parameters.substr(next + 1);
+      if (parameter.size() < 2 || (parameter[0] != 'q' && parameter[0] != 'Q') ||
+          parameter[1] != '=')
+        continue;
+      const std::string_view number = parameter.substr(2);
+      double q = 0;
+      const auto [end, ec] = std::from_chars(number.data(), number.data() + number.size(), q);
+      quality =
+          ec == std::errc() && end == number.data() + number.size() && q >= 0 && q <= 1 ? q : 0;
+    }
+    found = std::max(found.value_or(0), quality);
+  }
+  return found;
+}
+
+}  // namespace
+
+bool accepts_plain_text(const HttpRequest& req) {
+  const auto it = req.find(http::field::accept);
+  if (it == req.end()) return false;
+  const std::string_view accept = view(it->value());
+  const std::optional<double> text = accept_quality(accept, "text/plain");
+  if (!text || *text <= 0) return false;
+  const std::optional<double> json_quality = accept_quality(accept, "application/json");
+  return !json_quality || *text > *json_quality;
 }
 
 bool query_flag(std::string_view target, std::string_view name) {

@@ -17,8 +17,7 @@ using HttpRequest = boost::beast::http::request<boost::beast::http::string_body>
 using HttpResponse = boost::beast::http::response<boost::beast::http::string_body>;
 
 // `body` as the answer to `req` (its HTTP version and keep-alive), of Content-Type `type`.
-HttpResponse reply(const HttpRequest& req, int status, const std::string& body,
-                   const std::string& type);
+HttpResponse reply(const HttpRequest& req, int status, std::string body, const std::string& type);
 // A JSON body as dump(2) and a newline (invalid UTF-8 replaced).
 HttpResponse json_reply(const HttpRequest& req, int status, const nlohmann::json& body);
 // {"error": message, "status": status}.
@@ -38,6 +37,10 @@ std::string_view view(boost::beast::string_view s);
 bool mutating(const HttpRequest& req);
 // The target without its query.
 std::string_view path_of(std::string_view target);
+// Whether the request's Accept header asks for text/plain before application/json: it names
+// text/plain with a quality above 0 and names no application/json of the same or a higher
+// quality (media types without regard to case; wildcards are no choice: JSON stays the answer).
+bool accepts_plain_text(const HttpRequest& req);
 // Whether the target's query holds `name` as a key ("?optional", "?a=1&optional=1").
 bool query_flag(std::string_view target, std::string_view name);
 // A client's text echoed in an error message, cut short: a long path is not sent back whole.

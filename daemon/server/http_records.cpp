@@ -170,11 +170,15 @@ HttpResponse duts(store::RecordStore& records, const HttpRequest& req,
                        "no DUT with serial " + shown(*serial) +
                            " is registered (POST /api/v1/duts, or calbench dut add, registers "
                            "one)");
-  if (s.size() == 5)
-    return reply(
-        req, 200,
-        dut_history_text(*dut, records.headlines_of(*serial, headline_value_names())) + "\n",
-        "application/json");
+  if (s.size() == 5) {
+    const std::vector<store::RunHeadlines> runs =
+        records.headlines_of(*serial, headline_value_names());
+    if (accepts_plain_text(req))
+      return reply(req, 200, dut_history_table(*dut, runs), "text/plain; charset=utf-8");
+    std::string text = dut_history_text(*dut, runs);
+    text += '\n';
+    return reply(req, 200, std::move(text), "application/json");
+  }
   json j = dut_json(*dut);
   j["runs"] = json::array();
   for (const store::RunHeadlines& r : records.headlines_of(*serial, {}))

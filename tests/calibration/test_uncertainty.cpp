@@ -6,9 +6,12 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
+#include <limits>
 #include <map>
 #include <set>
+#include <vector>
 
 #include "calbench/calibration/calibrate.hpp"
 #include "calbench/calibration/statistics.hpp"
@@ -77,6 +80,96 @@ TEST(Rounding, GumRoundsUncertaintyToTwoDigitsAndTheValueToTheSamePlace) {
   r = round_gum(-0.0021234, 0.000046);
   EXPECT_EQ(r.value, "-0.002123");
   EXPECT_EQ(r.uncertainty, "0.000046");
+}
+
+// round_gum writes its digits with std::to_chars; what it wrote before with snprintf, and what
+// printf's "%.*f" and "%.6g" write (the "C" locale) are the oracle: values and uncertainties of
+// every magnitude, signs, zeros, ties at the rounding place, subnormals and non-finite ones.
+TEST(Rounding, TheDigitsArePrintfsForAnyValueAndUncertainty) {
+  const auto by_printf = [](double value, double u) {
+    RoundedResult r;
+    char buffer[64];
+    if (!(u > 0) || !std::isfinite(u)) {
+      std::snprintf(buffer, sizeof buffer, "%.6g", value);
+      r.value = buffer;
+      r.uncertainty = "0";
+      return r;
+    }
+    int exponent = int(std::floor(std::log10(u))) - 1;
+    if (std::round(u / std::pow(10.0, exponent)) >= 100) ++exponent;
+    r.decimal_exponent = exponent;
+    const double quantum = std::pow(10.0, exponent);
+    const double u_rounded = std::round(u / quantum) * quantum;
+    const double v_rounded = std::round(value / quantum) * quantum;
+    const int decimals = std::max(0, -exponent);
+    std::snprintf(buffer, sizeof buffer, "%.*f", decimals, v_rounded == 0 ? 0.0 : v_rounded);
+    r.value = buffer;
+    std::snprintf(buffer, sizeof buffer, "%.*f", decimals, u_rounded);
+    r.uncertainty = buffer;
+    return r;
+  };
+  std::vector<double> values = {0.0,
+                                -0.0,
+                                1.0,
+                                -1.0,
+                                0.5,
+                                2.5,
+                                8.58,
+                                1.58,
+                                -1.2345e-7,
+                                12345.678,
+                                1e300,
+                                -1e300,
+                                5e-324,
+                                1e-310,
+                                0.00105,
+                                0.00115,
+                                1.25e-3,
+                                9.995,
+                                1e15,
+                                123456789012345678.0,
+                                std::numeric_limits<double>::infinity(),
+                                std::numeric_limits<double>::quiet_NaN(),
+                                std::numeric_limits<double>::max()};
+  std::vector<double> uncertainties = {0.0,
+                                       -1.0,
+                                       1e-320,
+                                       1e-300,
+                                       1e-12,
+                                       3.4e-4,
+                                       0.000995,
+                                       0.00099,
+                                       0.05,
+                                       0.5,
+                                       0.95,
+                                       1.0,
+                                       9.95,
+                                       234.0,
+                                       1e15,
+                                       1e300,
+                                       std::numeric_limits<double>::infinity(),
+                                       std::numeric_limits<double>::quiet_NaN()};
+  // And pseudo-random ones over 60 decades (a fixed generator: the same cases every run).
+  std::uint64_t state = 42;
+  const auto next = [&] {
+    state = state * 6364136223846793005ULL + 1442695040888963407ULL;
+    return double(state >> 11) / double(1ULL << 53);
+  };
+  for (int i = 0; i < 2000; ++i) {
+    values.push_back((next() - 0.5) * std::pow(10.0, std::floor(next() * 60 - 30)));
+    uncertainties.push_back(next() * std::pow(10.0, std::floor(next() * 60 - 32)));
+  }
+  int compared = 0;
+  for (std::size_t i = 0; i < values.size(); ++i)
+    for (std::size_t j = 0; j < uncertainties.size(); ++j) {
+      if (i >= 23 && j >= 18 && i != j) continue;  // the random ones in pairs
+      const RoundedResult ours = round_gum(values[i], uncertainties[j]);
+      const RoundedResult oracle = by_printf(values[i], uncertainties[j]);
+      ASSERT_EQ(ours.value, oracle.value) << values[i] << " +/- " << uncertainties[j];
+      ASSERT_EQ(ours.uncertainty, oracle.uncertainty) << values[i] << " +/- " << uncertainties[j];
+      ++compared;
+    }
+  EXPECT_GT(compared, 2000);
 }
 
 TEST(TypeB, Hp34401aTablesAndNormalGravity) {

@@ -53,7 +53,7 @@ add_executable(test_http_records test_http_records.cpp
                ${PROJECT_SOURCE_DIR}/daemon/server/http_messages.cpp)
 target_include_directories(test_http_records PRIVATE ${PROJECT_SOURCE_DIR}/daemon/server)
 target_link_libraries(test_http_records PRIVATE calbench_store calbench_calibration calbench_jsonio
-                      calbench_asio GTest::gtest_main calbench_warnings)
+                      calbench_tables calbench_asio GTest::gtest_main calbench_warnings)
 gtest_discover_tests(test_http_records)
 
 # What recording a run into the record store costs the engine: the engine with and without the
@@ -63,17 +63,13 @@ target_link_libraries(bench_store_sink PRIVATE calbench_engine calbench_test_pos
                       calbench_warnings)
 target_compile_definitions(bench_store_sink PRIVATE CALBENCH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
-# `calbench history`'s table (daemon/cli/records_history.cpp) from the API's history
-# (daemon/server/dut_history.cpp): as kept (tests/daemon/data/history-tables.txt), and the same
-# from the API's text as from its tree.
+# The table of a DUT's history (daemon/tables/history_table.cpp) from the API's history
+# (daemon/server/dut_history.cpp): as kept (tests/daemon/data/history-tables.txt), and calbenchd's
+# text/plain table the same as the table of its JSON.
 add_executable(test_records_history test_records_history.cpp
-               ${PROJECT_SOURCE_DIR}/daemon/cli/records_history.cpp
-               ${PROJECT_SOURCE_DIR}/daemon/cli/records_client.cpp
-               ${PROJECT_SOURCE_DIR}/daemon/cli/history_view.cpp
                ${PROJECT_SOURCE_DIR}/daemon/server/dut_history.cpp)
-target_include_directories(test_records_history PRIVATE ${PROJECT_SOURCE_DIR}/daemon/server
-                           ${PROJECT_SOURCE_DIR}/daemon/cli)
-target_link_libraries(test_records_history PRIVATE calbench_client calbench_store
-                      calbench_calibration calbench_jsonio GTest::gtest_main calbench_warnings)
+target_include_directories(test_records_history PRIVATE ${PROJECT_SOURCE_DIR}/daemon/server)
+target_link_libraries(test_records_history PRIVATE calbench_tables calbench_store
+                      calbench_calibration GTest::gtest_main calbench_warnings)
 target_compile_definitions(test_records_history PRIVATE CALBENCH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 gtest_discover_tests(test_records_history)

@@ -1,7 +1,8 @@
-// `calbench history`'s table (daemon/cli/records_history.cpp) from the history the API answers
-// (daemon/server/dut_history.cpp): the table of each kind of history byte for byte as kept in
-// tests/daemon/data/history-tables.txt, and the same table whether read from the API's text
-// (read_history_view, daemon/cli/history_view.cpp) or from its tree, for any document.
+// The table of a DUT's history (daemon/tables/history_table.cpp) from the history the API
+// answers (daemon/server/dut_history.cpp): the table of each kind of history byte for byte as
+// kept in tests/daemon/data/history-tables.txt; the table calbenchd answers as text/plain
+// (dut_history_table) the same text as the table of its JSON answer; any JSON document laid out
+// without a fault.
 //   CALBENCH_WRITE_HISTORY_TABLES=1 test_records_history   writes the kept tables anew
 #include <gtest/gtest.h>
 
@@ -11,11 +12,11 @@
 #include <optional>
 #include <sstream>
 
-#include "calbench/jsonio/parse.hpp"
+#include <limits>
+
 #include "calbench/store/record_store.hpp"
 #include "dut_history.hpp"
-#include "history_view.hpp"
-#include "records_history.hpp"
+#include "history_table.hpp"
 
 namespace {
 
@@ -100,7 +101,7 @@ std::string tables_of_histories() {
   std::string out;
   for (const History& h : histories()) {
     out += "=== " + h.name + "\n";
-    out += calbench::cli::history_table(calbench::daemon::dut_history_json(h.dut, h.runs));
+    out += calbench::tables::history_table(calbench::daemon::dut_history_json(h.dut, h.runs));
   }
   return out;
 }
@@ -113,31 +114,45 @@ TEST(HistoryTable, EachKindOfHistoryLaidOutAsKept) {
   std::stringstream kept;
   kept << in.rdbuf();
   EXPECT_EQ(tables, kept.str());
+  std::string daemons_tables;
+  for (const History& h : histories())
+    daemons_tables += "=== " + h.name + "\n" + calbench::daemon::dut_history_table(h.dut, h.runs);
+  EXPECT_EQ(daemons_tables, kept.str());
 }
 
-std::string table_of_text(const std::string& text) {
-  const std::optional<calbench::cli::HistoryView> view = calbench::cli::read_history_view(text);
-  return view ? calbench::cli::history_table(*view) : "(not read)";
-}
-
-TEST(HistoryTable, TheSameFromTheAPIsTextAsFromItsTree) {
-  for (const History& h : histories()) {
-    const std::string text = calbench::daemon::dut_history_text(h.dut, h.runs);
-    EXPECT_EQ(table_of_text(text), calbench::cli::history_table(json::parse(text))) << h.name;
-  }
+// What `calbench history` prints: calbenchd's table, and the table calbench made from the API's
+// JSON before calbenchd laid it out (and still makes from a daemon that answers JSON).
+TEST(HistoryTable, TheDaemonsTableIsTheTableOfItsJson) {
+  std::vector<History> all = histories();
   // A DUT's 1,000 calibrations.
   std::vector<store::RunHeadlines> runs;
   for (int i = 0; i < 1000; ++i) runs.push_back(completed(i, day(i), every_axis(i, 1e-6)));
-  const store::Dut dut{"SN-1000", "Acme", "ACC-3", "", "", "", ""};
-  const std::string text = calbench::daemon::dut_history_text(dut, runs);
-  const std::string table = table_of_text(text);
-  EXPECT_EQ(table, calbench::cli::history_table(json::parse(text)));
-  EXPECT_NE(table.find(": 1000 calibrations\n"), std::string::npos);
+  all.push_back({"1,000", {"SN-1000", "Acme", "ACC-3", "", "", "", ""}, runs});
+  // Numbers that are no finite double (the API's text writes them null).
+  constexpr double nan = std::numeric_limits<double>::quiet_NaN();
+  constexpr double inf = std::numeric_limits<double>::infinity();
+  all.push_back({"not finite",
+                 {"SN-NAN", "", "", "", "", "", ""},
+                 {completed(1, day(1),
+                            {{"tumble", "X", "bias_v", nan, 2.5e-4, 5e-4, 2.0},
+                             {"tumble", "X", "scale_factor_v_per_g", 1.5, inf, 3e-4, 2.0},
+                             {"tumble", "Y", "bias_v", 8.5, 2.5e-4, nan, 2.0},
+                             {"tumble", "Y", "scale_factor_v_per_g", 1.5, 1e-4, 3e-4, -inf}}),
+                  completed(2, day(5), every_axis(2, 1e-5))}});
+  for (const History& h : all) {
+    const std::string table = calbench::daemon::dut_history_table(h.dut, h.runs);
+    const std::string text = calbench::daemon::dut_history_text(h.dut, h.runs);
+    EXPECT_EQ(table, calbench::tables::history_table(json::parse(text))) << h.name;
+    if (h.name == "1,000") {
+      EXPECT_NE(table.find(": 1000 calibrations\n"), std::string::npos);
+    }
+  }
 }
 
-// Documents that are no history the server writes, read as nlohmann reads them into a tree:
-// members named twice (the last counts), members of the wrong kind, other shapes altogether.
-TEST(HistoryTable, TheSameFromTextAsFromTreeForAnyDocument) {
+// Documents that are no history the server writes (from a daemon that answers JSON, which
+// calbench lays out itself): members named twice, members of the wrong kind, other shapes
+// altogether, each a table without a fault.
+TEST(HistoryTable, AnyDocumentIsLaidOutWithoutAFault) {
   const std::string axes_and_quantities =
       R"("axes": ["X", "Y"], "quantities": [{"quantity": "bias_v", "label": "bias", "unit": "V"},
          {"quantity": "scale", "label": "scale", "unit": "1"}])";
@@ -199,41 +214,11 @@ TEST(HistoryTable, TheSameFromTextAsFromTreeForAnyDocument) {
   for (const std::string& d : twice) named_twice_v.push_back(d + axes_and_quantities + "}");
   const std::vector<std::string>& named_twice = named_twice_v;
   for (const std::vector<std::string>* set : {&documents, &more, &named_twice})
-    for (const std::string& d : *set)
-      EXPECT_EQ(table_of_text(d), calbench::cli::history_table(json::parse(d))) << d;
-}
-
-TEST(HistoryTable, TextIsReadWhereJsonioReadsIt) {
-  const std::vector<std::string> texts = {
-      "",
-      "{\"calibrations\": [}",
-      "{} {}",
-      "{\"calibrations\": [{\"values\": 1e400}]}",
-      "{\"calibrations\": [{\"values\": -1e400}]}",
-      std::string(64, '[') + std::string(64, ']'),
-      std::string(65, '[') + std::string(65, ']'),
-      "{\"calibrations\": [" + std::string(62, '[') + std::string(62, ']') + "]}",
-      "{\"calibrations\": [" + std::string(63, '[') + std::string(63, ']') + "]}",
-      " {\"dut\": {}}\n",
-      "{\"a\": \"\x01\"}",
-      "{\"a\": \"\xff\"}",
-      "{\"a\": \"\\x\"}",
-      "{\"a\": 01}",
-      "{\"a\": 1.}",
-      "{\"a\": .5}",
-      "{\"a\": 1e}",
-      "{\"a\": +1}",
-      "{\"a\": tru}",
-      "{\"a\": true,}",
-      "{\"a\" 1}",
-      "[1 2]",
-      "\xEF\xBB\xBF{}",
-      "{\"a\": 1e-400}",
-  };
-  for (const std::string& t : texts)
-    EXPECT_EQ(calbench::cli::read_history_view(t).has_value(),
-              !calbench::jsonio::parse_or_discarded(t).is_discarded())
-        << t;
+    for (const std::string& d : *set) {
+      std::string table;
+      EXPECT_NO_THROW(table = calbench::tables::history_table(json::parse(d))) << d;
+      EXPECT_EQ(table.rfind("DUT ", 0), 0u) << d;
+    }
 }
 
 }  // namespace

@@ -162,7 +162,8 @@ if(TARGET calbench-sim AND TARGET calbenchd)
   target_include_directories(bench_records_history PRIVATE ${PROJECT_SOURCE_DIR}/daemon/server
                              ${PROJECT_SOURCE_DIR}/store/src)
   target_link_libraries(bench_records_history PRIVATE calbench_client calbench_store
-                        calbench_calibration nlohmann_json::nlohmann_json calbench_warnings)
+                        calbench_calibration calbench_tables nlohmann_json::nlohmann_json
+                        calbench_warnings)
   target_compile_definitions(bench_records_history PRIVATE
                              CALBENCH_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
                              CALBENCH_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")

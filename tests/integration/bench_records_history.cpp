@@ -4,12 +4,14 @@
 // calibrated values (what a quick-check run records) and 5 pieces of equipment. Printed: the
 // load, then median and p90 of 20 calls of each layer: the store's runs_of of the DUT (every
 // value of every run, for comparison), its headlines_of (the values a history shows, what the
-// daemon asks for), the history's JSON from those headlines as a tree (dut_history_json, dumped)
-// and as the text the API answers (dut_history_text), GET /api/v1/duts/SERIAL/history over HTTP
-// (with calbenchd's CPU time per request), the whole `calbench history SERIAL` process (its
-// table to /dev/null) and, for what of it is starting a process, the whole `calbench --help`;
-// beside them the machine's load average and the disk's fdatasync latency during the same
-// calls. It fails when the text does not read back as the tree.
+// daemon asks for), the history's JSON from those headlines as a tree (dut_history_json, dumped),
+// as the text the API answers (dut_history_text) and as its table (dut_history_table, what
+// calbenchd answers to Accept: text/plain), GET /api/v1/duts/SERIAL/history over HTTP as JSON
+// and as text/plain (with calbenchd's CPU time per request), the whole `calbench history SERIAL`
+// process (its table to /dev/null) and, for what of it is starting a process, the whole `calbench
+// --help`; beside them the machine's load average and the disk's fdatasync latency during the same
+// calls. It fails when the text does not read back as the tree, or the API's table is not
+// dut_history_table's.
 //   bench_records_history            (no arguments; docs/performance.md has the figures)
 #include <sys/resource.h>
 #include <sys/wait.h>
@@ -199,6 +201,9 @@ int main() {
       timed([&] { history_text = calbench::daemon::dut_history_text(*dut, headlines); });
   const bool text_is_tree = nlohmann::json::parse(history_text).dump() ==
                             calbench::daemon::dut_history_json(*dut, headlines).dump();
+  std::string history_table;
+  const Spread history_table_spread =
+      timed([&] { history_table = calbench::daemon::dut_history_table(*dut, headlines); });
   const auto client = bench.api();
   int status = 0;
   std::size_t http_bytes = 0;
@@ -210,6 +215,18 @@ int main() {
   });
   const double daemon_cpu_per_request_ms =
       (process_cpu_ms(bench.daemon_pid()) - daemon_cpu_before_ms) / repeats;
+  int table_status = 0;
+  std::size_t table_bytes = 0;
+  bool table_is_the_tables = true;
+  const double daemon_cpu_before_table_ms = process_cpu_ms(bench.daemon_pid());
+  const Spread http_table = timed([&] {
+    const auto r = client.get("/api/v1/duts/" + heavy_serial + "/history", "text/plain");
+    table_status = r.status;
+    table_bytes = r.body.size();
+    table_is_the_tables = table_is_the_tables && r.body == history_table;
+  });
+  const double daemon_cpu_per_table_ms =
+      (process_cpu_ms(bench.daemon_pid()) - daemon_cpu_before_table_ms) / repeats;
   const std::string command = (bin_dir / "calbench").string() + " history " + heavy_serial +
                               " --server " + bench.url() + " --data-dir " +
                               bench.data_dir().string() + " >/dev/null 2>&1";
@@ -230,18 +247,21 @@ int main() {
       true);
   const SyncLatency disk = sync.stop();
   if (runs.size() != dut_calibrations || headlines.size() != dut_calibrations || status != 200 ||
-      exit_code != 0 || help_exit_code != 0 || !text_is_tree) {
+      table_status != 200 || exit_code != 0 || help_exit_code != 0 || !text_is_tree ||
+      !table_is_the_tables) {
     std::fprintf(stderr,
-                 "bench_records_history: %zu runs, HTTP %d, calbench exit %d, --help exit %d, "
-                 "the history's text %s its tree\n",
-                 runs.size(), status, exit_code, help_exit_code,
-                 text_is_tree ? "reads back as" : "DIFFERS FROM");
+                 "bench_records_history: %zu runs, HTTP %d and %d, calbench exit %d, --help exit "
+                 "%d, the history's text %s its tree, the API's table %s dut_history_table's\n",
+                 runs.size(), status, table_status, exit_code, help_exit_code,
+                 text_is_tree ? "reads back as" : "DIFFERS FROM",
+                 table_is_the_tables ? "is" : "DIFFERS FROM");
     return 1;
   }
   std::printf(
       "history of %s (%zu calibrations; its tree dumped %zu bytes, its text %zu, the API's answer"
-      " %zu), median / p90 of %d (wall), median CPU:\n",
-      heavy_serial.c_str(), runs.size(), json_bytes, history_text.size(), http_bytes, repeats);
+      " %zu, its table %zu), median / p90 of %d (wall), median CPU:\n",
+      heavy_serial.c_str(), runs.size(), json_bytes, history_text.size(), http_bytes, table_bytes,
+      repeats);
   const auto line = [](const char* what, const Spread& s, const char* cpu_of) {
     std::printf("  %-32s %8.2f / %8.2f ms, CPU %8.2f ms (%s)\n", what, s.median_ms, s.p90_ms,
                 s.cpu_median_ms, cpu_of);
@@ -250,9 +270,13 @@ int main() {
   line("store headlines_of (SQLite)", headlines_of, "in process");
   line("dut_history_json (tree, dump)", history_json, "in process");
   line("dut_history_text (the API's)", history_text_spread, "in process");
+  line("dut_history_table (text/plain)", history_table_spread, "in process");
   line("GET /api/v1/duts/S/history", http, "the client's");
   std::printf("  %-32s %8s   %8s     CPU %8.2f ms (calbenchd's, the mean of the %d requests)\n", "",
               "", "", daemon_cpu_per_request_ms, repeats);
+  line("the same, Accept: text/plain", http_table, "the client's");
+  std::printf("  %-32s %8s   %8s     CPU %8.2f ms (calbenchd's, the mean of the %d requests)\n", "",
+              "", "", daemon_cpu_per_table_ms, repeats);
   line("calbench history (the process)", cli, "the calbench process and its shell");
   line("calbench --help (start-up)", help, "the calbench process and its shell");
   std::printf(

@@ -1,9 +1,12 @@
 #include "calbench/calibration/uncertainty.hpp"
 
 #include <algorithm>
+#include <array>
+#include <charconv>
 #include <cmath>
 #include <cstdio>
 #include <numbers>
+#include <string>
 
 #include "budget_model.hpp"
 #include "calbench/base/enum_names.hpp"
@@ -187,12 +190,30 @@ MeterErrorTerms meter_error_terms(const TypeBInputs& in, double range_v) {
 
 // ---- Rounding ------------------------------------------------------------------------------
 
+namespace {
+
+// What snprintf of "%.*f" (fixed) or "%.*g" (general) into round_gum's 64-byte buffer wrote:
+// std::to_chars with a precision writes printf's text in the "C" locale, without printf's cost.
+std::string printed(double x, std::chars_format format, int precision) {
+  constexpr std::size_t kept = 63;  // what the buffer held besides its terminating zero
+  std::array<char, 1100> text;      // the longest "%.*f" a rounded double needs, and more
+  const std::to_chars_result written =
+      std::to_chars(text.data(), text.data() + text.size(), x, format, precision);
+  if (written.ec != std::errc()) {
+    char buffer[kept + 1];
+    std::snprintf(buffer, sizeof buffer, format == std::chars_format::fixed ? "%.*f" : "%.*g",
+                  precision, x);
+    return buffer;
+  }
+  return std::string(text.data(), std::min(std::size_t(written.ptr - text.data()), kept));
+}
+
+}  // namespace
+
 RoundedResult round_gum(double value, double u, int digits) {
   RoundedResult r;
-  char buffer[64];
   if (!(u > 0) || !std::isfinite(u)) {
-    std::snprintf(buffer, sizeof buffer, "%.6g", value);
-    r.value = buffer;
+    r.value = printed(value, std::chars_format::general, 6);
     r.uncertainty = "0";
     return r;
   }
@@ -205,10 +226,8 @@ RoundedResult round_gum(double value, double u, int digits) {
   const double u_rounded = std::round(u / quantum) * quantum;
   const double v_rounded = std::round(value / quantum) * quantum;
   const int decimals = std::max(0, -exponent);
-  std::snprintf(buffer, sizeof buffer, "%.*f", decimals, v_rounded == 0 ? 0.0 : v_rounded);
-  r.value = buffer;
-  std::snprintf(buffer, sizeof buffer, "%.*f", decimals, u_rounded);
-  r.uncertainty = buffer;
+  r.value = printed(v_rounded == 0 ? 0.0 : v_rounded, std::chars_format::fixed, decimals);
+  r.uncertainty = printed(u_rounded, std::chars_format::fixed, decimals);
   return r;
 }
 

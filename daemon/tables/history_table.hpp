@@ -1,7 +1,7 @@
-// The history of GET /api/v1/duts/{serial}/history as `calbench history` reads it: its
-// calibrations' names and numbers, and its other members as a tree (docs/http-api.md "A DUT's
-// history"). Read from the answer's text once, without a tree of its calibrations, or from a
-// tree; the two views of one history are equal.
+// The table of a DUT's history, what `calbench history SERIAL` prints and what calbenchd answers
+// to GET /api/v1/duts/{serial}/history with Accept: text/plain (docs/http-api.md "A DUT's
+// history"): made from the view below, which calbenchd builds from the store's values and
+// calbench from the API's JSON; the same history gives the same text either way.
 #pragma once
 
 #include <nlohmann/json.hpp>
@@ -11,7 +11,7 @@
 #include <utility>
 #include <vector>
 
-namespace calbench::cli {
+namespace calbench::tables {
 
 // A calibrated value {"value", "u", "U", "k"}: each number absent where the member is absent or
 // no number.
@@ -36,17 +36,20 @@ struct ListedCalibration {
 };
 
 // A history as the table reads it: its calibrations (none unless "calibrations" is an array),
-// and every other member as a tree.
+// and every other member of the history's JSON as a tree.
 struct HistoryView {
   nlohmann::json rest;
   std::vector<ListedCalibration> calibrations;
 };
 
-// The view of a history's tree.
+// The view of a history's JSON tree.
 HistoryView history_view(const nlohmann::json& history);
-// The view of the API's text, read once without a tree of its calibrations; nullopt for
-// anything that jsonio::parse would refuse (not one JSON document, nested too deep, a number
-// beyond a double).
-std::optional<HistoryView> read_history_view(std::string_view text);
 
-}  // namespace calbench::cli
+// The history as people read it: the DUT; one row per calibration and axis (date, run, bench,
+// each headline value +/- U with k, rounded as GUM 7.2.6); the drift per year of each value
+// +/- u (k = 1); the latest calibration's E_n against the previous and whether |E_n| <= 1; the
+// DUT's runs that did not complete.
+std::string history_table(const HistoryView& view);
+std::string history_table(const nlohmann::json& history);
+
+}  // namespace calbench::tables
