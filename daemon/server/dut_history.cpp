@@ -40,15 +40,24 @@ constexpr const char* axes[] = {"X", "Y", "Z"};
 constexpr std::size_t axis_count = std::size(axes);
 constexpr std::size_t quantity_count = std::size(headline_quantities);
 
-// A completed run with its headline values found once (a run holds every model's values).
+// The time a calibration is dated by: its end (the results are of that day), else its start.
+std::optional<double> time_of(const store::RunHeadlines& run) {
+  if (const auto t = unix_seconds_of(run.ended_utc)) return t;
+  return unix_seconds_of(run.started_utc);
+}
+
+// A completed run with its headline values and its time found once (a run holds every model's
+// values).
 struct Calibration {
   const store::RunHeadlines* run = nullptr;
   const store::CalibratedValue* value[axis_count][quantity_count] = {};
+  std::optional<double> time;
 };
 
 Calibration headlines_of(const store::RunHeadlines& run) {
   Calibration c;
   c.run = &run;
+  c.time = time_of(run);
   for (const store::CalibratedValue& v : run.values)
     for (std::size_t a = 0; a < axis_count; ++a) {
       if (v.axis != axes[a]) continue;
@@ -58,12 +67,6 @@ Calibration headlines_of(const store::RunHeadlines& run) {
           c.value[a][q] = &v;
     }
   return c;
-}
-
-// The time a calibration is dated by: its end (the results are of that day), else its start.
-std::optional<double> time_of(const store::RunHeadlines& run) {
-  if (const auto t = unix_seconds_of(run.ended_utc)) return t;
-  return unix_seconds_of(run.started_utc);
 }
 
 std::string date_of(const store::RunHeadlines& run) {
@@ -94,7 +97,7 @@ json drift_json(const std::vector<Calibration>& calibrations, std::size_t a, std
   for (const Calibration& c : calibrations) {
     const store::CalibratedValue* v = c.value[a][q];
     if (!v) continue;  // a calibration without this value (an axis not measured) is no point
-    const auto t = time_of(*c.run);
+    const auto& t = c.time;
     if (!t && missing.empty()) missing = "run " + c.run->run_id + " has no time";
     points.push_back({t.value_or(0), v->value, v->u.value_or(0)});
   }

@@ -120,16 +120,28 @@ const json* number_at(const json& j, const char* key) {
 // value +/- u as GUM 7.2.6 rounds it (u to two significant digits, the value to its place).
 std::string rounded(double value, double u) {
   const calibration::RoundedResult r = calibration::round_gum(value, u);
-  return (r.value.front() == '-' ? "" : "+") + r.value + " +/- " + r.uncertainty;
+  std::string cell;
+  cell.reserve(r.value.size() + r.uncertainty.size() + 24);  // and the " (k = 2.00)" after it
+  if (r.value.front() != '-') cell += '+';
+  cell += r.value;
+  cell += " +/- ";
+  cell += r.uncertainty;
+  return cell;
 }
 
 // A calibrated value {"value", "u", "U", "k"}: +/- U (k) where it has U, else +/- u (k = 1).
 std::string value_cell(const ValueNumbers& v) {
   if (!v.value) return "-";
   const double x = *v.value;
-  if (v.expanded_u && *v.expanded_u > 0)
-    return rounded(x, *v.expanded_u) +
-           (v.k ? " (k = " + number_text(*v.k, std::chars_format::fixed, 2) + ")" : "");
+  if (v.expanded_u && *v.expanded_u > 0) {
+    std::string cell = rounded(x, *v.expanded_u);
+    if (v.k) {
+      cell += " (k = ";
+      cell += number_text(*v.k, std::chars_format::fixed, 2);
+      cell += ')';
+    }
+    return cell;
+  }
   if (v.u && *v.u > 0) return rounded(x, *v.u) + " (u, k = 1)";
   return number_text(x, std::chars_format::general, 6, true);
 }
