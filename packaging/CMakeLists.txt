@@ -15,6 +15,12 @@ foreach(t calbenchd calbench calbench-sim)
   endif()
 endforeach()
 install(TARGETS ${calbench_executables} RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+# The record store's PostgreSQL backend, a module the executables load from bin/../lib/calbench
+# when they open a postgresql: location (store/src/postgres_module.hpp): /usr/lib/calbench in
+# the package, a directory of calbench's own (not the multiarch library directory).
+if(TARGET calbench_store_postgresql)
+  install(TARGETS calbench_store_postgresql LIBRARY DESTINATION lib/calbench)
+endif()
 
 set(CALBENCH_DATA_DIR ${CMAKE_INSTALL_DATADIR}/calbench)
 # Every sequence the daemon offers (daemon/CMakeLists.txt embeds the same files for the
@@ -65,7 +71,7 @@ set(CPACK_DEBIAN_PACKAGE_SECTION science)
 set(CPACK_DEBIAN_PACKAGE_PRIORITY optional)
 # Debian 12's packages of the shared libraries the executables link (the packaging test checks
 # every NEEDED library against this list); adduser-free: useradd is in passwd (required).
-# libsqlite3-0 and libpq5: the record store (store/), once the daemon links it; libssl3: the
+# libsqlite3-0 and libpq5: the record store (store/; libpq5 for its PostgreSQL module); libssl3: the
 # SHA-256 of a run's calibration.json in its record (daemon/run/stored_run.cpp).
 set(CPACK_DEBIAN_PACKAGE_DEPENDS
     "libc6 (>= 2.36), libstdc++6 (>= 12), libgcc-s1, libmodbus5 (>= 3.1), libsystemd0, libspdlog1.10, libfmt9, libsqlite3-0 (>= 3.40), libpq5, libssl3, passwd")

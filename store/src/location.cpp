@@ -1,13 +1,12 @@
 #include "location.hpp"
 
-#include <libpq-fe.h>
-
 #include <algorithm>
 #include <cctype>
 #include <cstdlib>
 #include <memory>
 
 #include "calbench/store/record_store.hpp"
+#include "connections.hpp"
 
 namespace calbench::store {
 
@@ -81,53 +80,18 @@ std::vector<std::string> keyword_passwords(std::string_view text) {
   return found;
 }
 
-struct ConninfoOptions {
-  std::vector<std::pair<std::string, std::string>> set;  // keyword, value; only those given
-};
-
-// libpq's own parse of a connection string: its options, or its message when malformed.
-ConninfoOptions parsed_conninfo(const std::string& conninfo, const Location& location) {
-  char* error = nullptr;
-  PQconninfoOption* options = PQconninfoParse(conninfo.c_str(), &error);
-  if (options == nullptr) {
-    std::string why = error != nullptr ? error : "libpq cannot parse it";
-    PQfreemem(error);
-    while (!why.empty() && (why.back() == '\n' || why.back() == ' ')) why.pop_back();
-    std::vector<std::string> secrets = location.secrets;
-    secrets.push_back(conninfo);
-    throw StoreError(StoreError::Kind::bad_location,
-                     "the store location is not a usable PostgreSQL connection string: " +
-                         without_secrets(why, secrets));
-  }
-  ConninfoOptions parsed;
-  for (const PQconninfoOption* option = options; option->keyword != nullptr; ++option) {
-    if (option->val != nullptr) parsed.set.emplace_back(option->keyword, option->val);
-  }
-  PQconninfoFree(options);
-  return parsed;
-}
-
-Location postgres_location(std::string conninfo) {
+// The secrets found without libpq (so that they are known even where libpq cannot read the
+// string), then libpq's reading of it through the PostgreSQL module: its display and the
+// secrets libpq finds, or its reason why the string is malformed.
+Location postgres_location(std::string conninfo, bool is_uri) {
   Location location;
   location.backend = Location::Backend::postgresql;
   location.secrets = uri_passwords(conninfo);
   for (std::string& secret : keyword_passwords(conninfo)) location.secrets.push_back(secret);
-  const ConninfoOptions options = parsed_conninfo(conninfo, location);
-  // What identifies the database, and nothing that may be secret (password, sslpassword).
-  constexpr std::string_view shown[] = {"service", "host", "hostaddr", "port", "dbname", "user"};
-  std::string display = "postgresql:";
-  for (const std::string_view keyword : shown) {
-    for (const auto& [key, value] : options.set) {
-      if (key != keyword) continue;
-      display += (display.back() == ':' ? "" : " ") + key + "=" + value;
-    }
-  }
-  for (const auto& [key, value] : options.set) {
-    if (key == "password" || key == "sslpassword") location.secrets.push_back(value);
-  }
-  location.display = display.back() == ':' ? display + " (libpq's defaults)" : display;
+  location.display = std::string(is_uri ? "" : kPostgresKeywordPrefix) +
+                     without_secrets(conninfo, location.secrets);
   location.target = std::move(conninfo);
-  return location;
+  return described_postgres_location(location);
 }
 
 Location sqlite_location(std::string_view path) {
@@ -144,27 +108,13 @@ Location sqlite_location(std::string_view path) {
 
 }  // namespace
 
-std::string without_secrets(std::string message, const std::vector<std::string>& secrets) {
-  std::vector<std::string> longest_first = secrets;
-  std::sort(longest_first.begin(), longest_first.end(),
-            [](const std::string& a, const std::string& b) { return a.size() > b.size(); });
-  for (const std::string& secret : longest_first) {
-    if (secret.empty()) continue;
-    for (std::size_t at = message.find(secret); at != std::string::npos;
-         at = message.find(secret, at + 3)) {
-      message.replace(at, secret.size(), "***");
-    }
-  }
-  return message;
-}
-
 Location parse_location(std::string_view text) {
   if (text.empty()) {
     throw StoreError(StoreError::Kind::bad_location,
                      "the store location is empty: give a path, sqlite:PATH or postgresql://...");
   }
   for (const std::string_view prefix : kPostgresPrefixes) {
-    if (starts_with(text, prefix)) return postgres_location(std::string(text));
+    if (starts_with(text, prefix)) return postgres_location(std::string(text), true);
   }
   if (starts_with(text, kPostgresKeywordPrefix)) {
     const std::string_view conninfo = text.substr(kPostgresKeywordPrefix.size());
@@ -173,7 +123,7 @@ Location parse_location(std::string_view text) {
                        "the store location 'postgresql:' names no database: give "
                        "postgresql://HOST/DB, postgresql:service=NAME or key=value settings");
     }
-    return postgres_location(std::string(conninfo));
+    return postgres_location(std::string(conninfo), false);
   }
   if (starts_with(text, kSqlitePrefix)) return sqlite_location(text.substr(kSqlitePrefix.size()));
   const auto scheme_end = text.find("://");

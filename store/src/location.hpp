@@ -16,7 +16,9 @@ struct Location {
   std::vector<std::string> secrets;  // what must never appear in a message (passwords)
 };
 
-// Throws StoreError bad_location naming what cannot be used, without the location's secrets.
+// Throws StoreError bad_location naming what cannot be used, without the location's secrets. A
+// PostgreSQL location is read by libpq in the PostgreSQL module (described_postgres_location,
+// connections.hpp), which this loads the first time.
 Location parse_location(std::string_view text);
 
 // `message` with every secret replaced by "***" (libpq quotes a malformed URI whole).

@@ -1,3 +1,5 @@
+// The store's PostgreSQL backend over libpq: built as the module calbench_store_postgresql.so
+// (postgres_module.hpp), which only a program opening a postgresql: location loads.
 #include <libpq-fe.h>
 
 #include <array>
@@ -5,7 +7,7 @@
 #include <cstring>
 
 #include "calbench/store/record_store.hpp"
-#include "connections.hpp"
+#include "postgres_module.hpp"
 
 namespace calbench::store {
 
@@ -65,6 +67,53 @@ std::string parameter_text(const sql::Value& value) {
     return std::string(buffer, end);
   }
   return {};
+}
+
+struct ConninfoOptions {
+  std::vector<std::pair<std::string, std::string>> set;  // keyword, value; only those given
+};
+
+// libpq's own parse of a connection string: its options, or its message when malformed.
+ConninfoOptions parsed_conninfo(const std::string& conninfo, const Location& location) {
+  char* error = nullptr;
+  PQconninfoOption* options = PQconninfoParse(conninfo.c_str(), &error);
+  if (options == nullptr) {
+    std::string why = error != nullptr ? error : "libpq cannot parse it";
+    PQfreemem(error);
+    while (!why.empty() && (why.back() == '\n' || why.back() == ' ')) why.pop_back();
+    std::vector<std::string> secrets = location.secrets;
+    secrets.push_back(conninfo);
+    throw StoreError(StoreError::Kind::bad_location,
+                     "the store location is not a usable PostgreSQL connection string: " +
+                         without_secrets(why, secrets));
+  }
+  ConninfoOptions parsed;
+  for (const PQconninfoOption* option = options; option->keyword != nullptr; ++option) {
+    if (option->val != nullptr) parsed.set.emplace_back(option->keyword, option->val);
+  }
+  PQconninfoFree(options);
+  return parsed;
+}
+
+// The location as libpq reads its connection string: malformed, a StoreError bad_location with
+// libpq's reason; else named by what identifies the database, and nothing that may be secret
+// (password, sslpassword), and with every secret libpq found among its secrets.
+Location described_location(const Location& given) {
+  Location location = given;
+  const ConninfoOptions options = parsed_conninfo(location.target, location);
+  constexpr std::string_view shown[] = {"service", "host", "hostaddr", "port", "dbname", "user"};
+  std::string display = "postgresql:";
+  for (const std::string_view keyword : shown) {
+    for (const auto& [key, value] : options.set) {
+      if (key != keyword) continue;
+      display += (display.back() == ':' ? "" : " ") + key + "=" + value;
+    }
+  }
+  for (const auto& [key, value] : options.set) {
+    if (key == "password" || key == "sslpassword") location.secrets.push_back(value);
+  }
+  location.display = display.back() == ':' ? display + " (libpq's defaults)" : display;
+  return location;
 }
 
 void ignore_notice(void*, const char*) {}
@@ -215,8 +264,19 @@ class PostgresConnection final : public sql::Connection {
 
 }  // namespace
 
-std::unique_ptr<sql::Connection> open_postgres_connection(const Location& location) {
-  return std::make_unique<PostgresConnection>(location);
+}  // namespace calbench::store
+
+// The module's entry points (postgres_module.hpp); everything else in it is hidden.
+extern "C" __attribute__((visibility("default"))) const char* calbench_store_postgresql_build() {
+  return CALBENCH_STORE_POSTGRESQL_BUILD;
 }
 
-}  // namespace calbench::store
+extern "C" __attribute__((visibility("default"))) void calbench_store_postgresql_describe(
+    const calbench::store::Location& given, calbench::store::Location& described) {
+  described = calbench::store::described_location(given);
+}
+
+extern "C" __attribute__((visibility("default"))) calbench::store::sql::Connection*
+calbench_store_postgresql_connect(const calbench::store::Location& location) {
+  return new calbench::store::PostgresConnection(location);
+}

@@ -37,6 +37,28 @@ for sub in run runs bench status; do
 done
 "$root/usr/bin/calbench-sim" --help >/dev/null || fail "calbench-sim --help exited $?"
 
+# The record store's PostgreSQL module: shipped where the executables look for it, which load it
+# (and libpq) only when they open a postgresql: location. The packaged calbench on a location
+# whose server is not there gets as far as libpq's connection attempt.
+module="$root/usr/lib/calbench/calbench_store_postgresql.so"
+[ -f "$module" ] || fail "/usr/lib/calbench/calbench_store_postgresql.so is not in the package"
+objdump -p "$module" | awk '$1 == "NEEDED" { print $2 }' | grep -q '^libpq\.so' ||
+  fail "the PostgreSQL module does not need libpq"
+for bin in "$root"/usr/bin/*; do
+  if objdump -p "$bin" | awk '$1 == "NEEDED" { print $2 }' | grep -q '^libpq\.so'; then
+    fail "$(basename "$bin") needs libpq at start-up (the PostgreSQL module should)"
+  fi
+done
+mkdir "$scratch/no-runs"
+status=0
+"$root/usr/bin/calbench" records rebuild "$scratch/no-runs" \
+  --store "postgresql:host=$scratch/no-server dbname=records" >"$scratch/rebuild.out" \
+  2>"$scratch/rebuild.err" || status=$?
+[ "$status" = 1 ] || { cat "$scratch/rebuild.err"; fail "records rebuild on a missing server exited $status, not 1"; }
+grep -q "cannot connect to the record store postgresql:host=$scratch/no-server dbname=records" \
+  "$scratch/rebuild.err" || { cat "$scratch/rebuild.err"; fail "records rebuild did not reach libpq"; }
+echo "the packaged calbench loads the PostgreSQL module: $(head -1 "$scratch/rebuild.err" | cut -c1-120)"
+
 # The shipped files.
 for f in usr/share/calbench/sequences/paper-3axis.json usr/share/calbench/sequences/quick-check.json \
          usr/share/calbench/sequences/noise-dwell.json usr/share/calbench/schemas/sequence.schema.json \
@@ -114,9 +136,12 @@ grep -q "/etc/calbench/bench.json" "$scratch/control/postinst" || fail "postinst
 # /usr/lib both, as merged /usr has it under either name.
 needed="$scratch/needed.txt"
 : >"$needed"
-for bin in "$root"/usr/bin/*; do
+for bin in "$root"/usr/bin/* "$module"; do
   for soname in $(objdump -p "$bin" | awk '$1 == "NEEDED" { print $2 }'); do
-    path=$(ldd "$bin" | awk -v s="$soname" '$1 == s { print $3 }')
+    # "soname => path", or the dynamic loader's own line "/lib64/ld-linux-x86-64.so.2 (...)"
+    # (a shared library that uses thread-local storage needs the loader by name).
+    path=$(ldd "$bin" | awk -v s="$soname" '$1 == s { print $3; exit }
+      substr($1, length($1) - length(s)) == "/" s { print $1; exit }')
     [ -n "$path" ] || fail "$(basename "$bin"): $soname is not found"
     echo "$(basename "$bin") $soname $(readlink -f "$path")" >>"$needed"
   done
@@ -131,5 +156,5 @@ while read -r bin soname real; do
   echo "$depends" | tr ',' '\n' | sed 's/^ *//; s/ .*//' | grep -qx "$pkg" ||
     fail "$bin needs $soname from $pkg, which Depends does not name"
 done <"$needed"
-echo "every NEEDED library of $(ls "$root"/usr/bin | tr '\n' ' ')comes from Depends"
+echo "every NEEDED library of $(ls "$root"/usr/bin | tr '\n' ' ')and of the PostgreSQL module comes from Depends"
 echo "ok: the package installs its executables, sequences, schemas, examples and unit"

@@ -25,3 +25,12 @@ set_tests_properties(store.sqlite store.postgresql PROPERTIES TIMEOUT 120)
 add_executable(bench_store bench_store.cpp)
 target_link_libraries(bench_store PRIVATE calbench_store_test_backends Threads::Threads
                       calbench_warnings)
+
+# The PostgreSQL backend as a module: the executables start without libpq, load it beside them
+# for a postgresql: location, and name its path when it is missing or not the module.
+if(TARGET calbench AND TARGET calbenchd)
+  add_test(NAME store.postgresql_module
+           COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/test_postgres_module.sh $<TARGET_FILE:calbench>
+                   $<TARGET_FILE:calbenchd> $<TARGET_FILE:calbench_store_postgresql>)
+  set_tests_properties(store.postgresql_module PROPERTIES TIMEOUT 60)
+endif()
