@@ -89,7 +89,10 @@ HttpResponse ApiClient::request(const std::string& method, const std::string& ta
   stream.expires_after(reply_timeout);
   // A daemon may answer (413) before taking the whole body: read its answer all the same.
   run_one(io, [&](auto handler) { http::async_write(stream, req, handler); });
+  // Beast reads as much as the buffer has room for, at least 512 bytes: with room for 64 KiB a
+  // large answer (a history's table) takes a few reads rather than one per 512 bytes.
   beast::flat_buffer buffer;
+  buffer.reserve(64 * 1024);
   http::response_parser<http::string_body> parser;
   parser.body_limit(256 * 1024 * 1024);
   const beast::error_code ec =

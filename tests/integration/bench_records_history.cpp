@@ -217,13 +217,15 @@ int main() {
       (process_cpu_ms(bench.daemon_pid()) - daemon_cpu_before_ms) / repeats;
   int table_status = 0;
   std::size_t table_bytes = 0;
-  bool table_is_the_tables = true;
+  bool table_is_the_tables = true, table_answered = false;
   const double daemon_cpu_before_table_ms = process_cpu_ms(bench.daemon_pid());
   const Spread http_table = timed([&] {
     const auto r = client.get("/api/v1/duts/" + heavy_serial + "/history", "text/plain");
     table_status = r.status;
     table_bytes = r.body.size();
-    table_is_the_tables = table_is_the_tables && r.body == history_table;
+    // A daemon of a version before the table answers JSON (CALBENCH_BIN_DIR of an older build).
+    table_answered = r.content_type.rfind("text/plain", 0) == 0;
+    table_is_the_tables = table_is_the_tables && (!table_answered || r.body == history_table);
   });
   const double daemon_cpu_per_table_ms =
       (process_cpu_ms(bench.daemon_pid()) - daemon_cpu_before_table_ms) / repeats;
@@ -274,7 +276,8 @@ int main() {
   line("GET /api/v1/duts/S/history", http, "the client's");
   std::printf("  %-32s %8s   %8s     CPU %8.2f ms (calbenchd's, the mean of the %d requests)\n", "",
               "", "", daemon_cpu_per_request_ms, repeats);
-  line("the same, Accept: text/plain", http_table, "the client's");
+  line(table_answered ? "the same, Accept: text/plain" : "Accept: text/plain (JSON answered)",
+       http_table, "the client's");
   std::printf("  %-32s %8s   %8s     CPU %8.2f ms (calbenchd's, the mean of the %d requests)\n", "",
               "", "", daemon_cpu_per_table_ms, repeats);
   line("calbench history (the process)", cli, "the calbench process and its shell");
