@@ -118,32 +118,40 @@ const json* number_at(const json& j, const char* key) {
 }
 
 // value +/- u as GUM 7.2.6 rounds it (u to two significant digits, the value to its place).
+void append_rounded(TextTable& table, double value, double u) {
+  const calibration::RoundedResult r = calibration::round_gum(value, u);
+  if (r.value.front() != '-') table.append("+");
+  table.append(r.value);
+  table.append(" +/- ");
+  table.append(r.uncertainty);
+}
+
 std::string rounded(double value, double u) {
   const calibration::RoundedResult r = calibration::round_gum(value, u);
-  std::string cell;
-  cell.reserve(r.value.size() + r.uncertainty.size() + 24);  // and the " (k = 2.00)" after it
-  if (r.value.front() != '-') cell += '+';
-  cell += r.value;
-  cell += " +/- ";
-  cell += r.uncertainty;
-  return cell;
+  return (r.value.front() == '-' ? "" : "+") + r.value + " +/- " + r.uncertainty;
 }
 
 // A calibrated value {"value", "u", "U", "k"}: +/- U (k) where it has U, else +/- u (k = 1).
-std::string value_cell(const ValueNumbers& v) {
-  if (!v.value) return "-";
+void value_cell(TextTable& table, const ValueNumbers& v) {
+  if (!v.value) {
+    table.cell("-");
+    return;
+  }
   const double x = *v.value;
   if (v.expanded_u && *v.expanded_u > 0) {
-    std::string cell = rounded(x, *v.expanded_u);
+    append_rounded(table, x, *v.expanded_u);
     if (v.k) {
-      cell += " (k = ";
-      cell += number_text(*v.k, std::chars_format::fixed, 2);
-      cell += ')';
+      table.append(" (k = ");
+      table.append(number_text(*v.k, std::chars_format::fixed, 2));
+      table.append(")");
     }
-    return cell;
+  } else if (v.u && *v.u > 0) {
+    append_rounded(table, x, *v.u);
+    table.append(" (u, k = 1)");
+  } else {
+    table.append(number_text(x, std::chars_format::general, 6, true));
   }
-  if (v.u && *v.u > 0) return rounded(x, *v.u) + " (u, k = 1)";
-  return number_text(x, std::chars_format::general, 6, true);
+  table.end_cell();
 }
 
 std::string drift_cell(const json& d) {
@@ -187,25 +195,26 @@ std::string calibrations_table(const std::vector<ListedCalibration>& calibration
                                const std::vector<std::string>& axes) {
   std::vector<std::string> headings = {"date", "run", "bench", "axis"};
   for (const Quantity& q : quantities) headings.push_back(q.label + " (" + q.unit + ")");
-  std::vector<std::vector<std::string>> rows;
-  rows.reserve(calibrations.size() * axes.size());
+  TextTable table(std::move(headings));
   static const ValueNumbers none;
   for (const ListedCalibration& c : calibrations) {
     bool first = true;
     for (const std::string& axis : axes) {
       const ListedAxis* values = c.axis(axis);
       if (!values || !values->has_members) continue;
-      std::vector<std::string> row = {first ? c.ended.substr(0, 10) : "", first ? c.run : "",
-                                      first ? c.bench : "", axis};
+      table.cell(first ? std::string_view(c.ended).substr(0, 10) : "");
+      table.cell(first ? std::string_view(c.run) : "");
+      table.cell(first ? std::string_view(c.bench) : "");
+      table.cell(axis);
       for (const Quantity& q : quantities) {
         const ValueNumbers* v = values->value(q.key);
-        row.push_back(value_cell(v ? *v : none));
+        value_cell(table, v ? *v : none);
       }
-      rows.push_back(std::move(row));
+      table.end_row();
       first = false;
     }
   }
-  return text_table(headings, rows);
+  return table.text();
 }
 
 }  // namespace

@@ -147,8 +147,8 @@ void insert_certificate(sql::Connection& connection, const Certificate& certific
 }
 
 // The runs of one DUT with the values named in `wanted`: the runs' own columns, then the wanted
-// values from run_values_by_dut alone (one range of the index per model and quantity), never
-// the packed value_lines of every model.
+// values from run_values_by_dut alone (one range of the index per name), never the packed
+// value_lines of every model.
 std::vector<RunHeadlines> headlines_where_dut(sql::Connection& db, const std::string& serial,
                                               const std::vector<ValueName>& wanted) {
   std::vector<RunHeadlines> runs;
@@ -168,58 +168,36 @@ std::vector<RunHeadlines> headlines_where_dut(sql::Connection& db, const std::st
         index_of.emplace(runs.back().bench_id + '\n' + runs.back().run_id, runs.size() - 1);
       });
   if (runs.empty() || wanted.empty()) return runs;
-  std::vector<std::string> models, quantities;
-  for (const ValueName& name : wanted) {
-    if (std::find(models.begin(), models.end(), name.model) == models.end())
-      models.push_back(name.model);
-    if (std::find(quantities.begin(), quantities.end(), name.quantity) == quantities.end())
-      quantities.push_back(name.quantity);
-  }
-  Params params = {serial};
-  const auto placeholders = [&](const std::vector<std::string>& texts) {
-    std::string list;
-    for (const std::string& t : texts) {
-      params.push_back(t);
-      list += (list.empty() ? "$" : ", $") + std::to_string(params.size());
-    }
-    return list;
-  };
-  const std::string model_list = placeholders(models);
-  const std::string quantity_list = placeholders(quantities);
   // Each run's values with their position in the run, put in the run's order below.
   std::vector<std::vector<std::pair<std::int64_t, CalibratedValue>>> found(runs.size());
   std::string key;
-  // The index gives a run's rows of one name together (its axes): the run of the row before is
-  // looked at first.
-  std::size_t last_run = runs.size();
-  db.each_row(
-      "SELECT bench_id, run_id, position, model, axis, quantity, value, u, expanded_u, k FROM "
-      "run_values WHERE dut_serial = $1 AND model IN (" +
-          model_list + ") AND quantity IN (" + quantity_list + ")",
-      params, [&](const Row& row) {
-        const std::string_view model = row.text_view(3), quantity = row.text_view(5);
-        const bool asked = std::any_of(wanted.begin(), wanted.end(), [&](const ValueName& name) {
-          return name.model == model && name.quantity == quantity;
+  for (const ValueName& name : wanted) {
+    // The index gives a run's rows of one name together (its axes): the run of the row before
+    // is looked at first.
+    std::size_t last_run = runs.size();
+    db.each_row(
+        "SELECT bench_id, run_id, position, axis, value, u, expanded_u, k FROM run_values WHERE "
+        "dut_serial = $1 AND model = $2 AND quantity = $3",
+        {serial, name.model, name.quantity}, [&](const Row& row) {
+          const std::string_view bench_id = row.text_view(0), run_id = row.text_view(1);
+          if (last_run == runs.size() || runs[last_run].bench_id != bench_id ||
+              runs[last_run].run_id != run_id) {
+            key.assign(bench_id);
+            key += '\n';
+            key += run_id;
+            const auto at = index_of.find(key);
+            if (at == index_of.end())
+              return;  // not possible in one transaction: the run's rows go together
+            last_run = at->second;
+          }
+          auto& values = found[last_run];
+          if (values.empty()) values.reserve(3 * wanted.size());  // each name on every axis
+          values.emplace_back(
+              row.integer(2),
+              CalibratedValue{name.model, row.text(3), name.quantity, row.real(4),
+                              row.optional_real(5), row.optional_real(6), row.optional_real(7)});
         });
-        if (!asked) return;  // a model and a quantity each asked for, but not together
-        const std::string_view bench_id = row.text_view(0), run_id = row.text_view(1);
-        if (last_run == runs.size() || runs[last_run].bench_id != bench_id ||
-            runs[last_run].run_id != run_id) {
-          key.assign(bench_id);
-          key += '\n';
-          key += run_id;
-          const auto at = index_of.find(key);
-          if (at == index_of.end())
-            return;  // not possible in one transaction: the run's rows go together
-          last_run = at->second;
-        }
-        auto& values = found[last_run];
-        if (values.empty()) values.reserve(3 * wanted.size());  // each name on every axis
-        values.emplace_back(
-            row.integer(2),
-            CalibratedValue{std::string(model), row.text(4), std::string(quantity), row.real(6),
-                            row.optional_real(7), row.optional_real(8), row.optional_real(9)});
-      });
+  }
   for (std::size_t i = 0; i < runs.size(); ++i) {
     std::sort(found[i].begin(), found[i].end(),
               [](const auto& a, const auto& b) { return a.first < b.first; });

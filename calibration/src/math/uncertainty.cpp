@@ -208,6 +208,19 @@ std::string printed(double x, std::chars_format format, int precision) {
   return std::string(text.data(), std::min(std::size_t(written.ptr - text.data()), kept));
 }
 
+// 10^n as std::pow(10.0, n) gives it, from a table it filled once (the rounding needs a few
+// for each of thousands of values in a history).
+double power_of_ten(int n) {
+  constexpr int lowest = -400, highest = 400;
+  static const std::array<double, highest - lowest + 1> powers = [] {
+    std::array<double, highest - lowest + 1> filled{};
+    for (int p = lowest; p <= highest; ++p) filled[std::size_t(p - lowest)] = std::pow(10.0, p);
+    return filled;
+  }();
+  if (n < lowest || n > highest) return std::pow(10.0, n);
+  return powers[std::size_t(n - lowest)];
+}
+
 }  // namespace
 
 RoundedResult round_gum(double value, double u, int digits) {
@@ -219,10 +232,10 @@ RoundedResult round_gum(double value, double u, int digits) {
   }
   int exponent = int(std::floor(std::log10(u))) - (digits - 1);
   // Rounding may carry u to one more digit (0.000995 -> 0.0010): use the rounded value's place.
-  const double scaled = std::round(u / std::pow(10.0, exponent));
-  if (scaled >= std::pow(10.0, digits)) ++exponent;
+  const double scaled = std::round(u / power_of_ten(exponent));
+  if (scaled >= power_of_ten(digits)) ++exponent;
   r.decimal_exponent = exponent;
-  const double quantum = std::pow(10.0, exponent);
+  const double quantum = power_of_ten(exponent);
   const double u_rounded = std::round(u / quantum) * quantum;
   const double v_rounded = std::round(value / quantum) * quantum;
   const int decimals = std::max(0, -exponent);
