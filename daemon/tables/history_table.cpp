@@ -196,6 +196,8 @@ std::string calibrations_table(const std::vector<ListedCalibration>& calibration
   std::vector<std::string> headings = {"date", "run", "bench", "axis"};
   for (const Quantity& q : quantities) headings.push_back(q.label + " (" + q.unit + ")");
   TextTable table(std::move(headings));
+  // A row: the date, run and bench of the first axis, the axis, each value +/- U (k = 2.00).
+  table.reserve(calibrations.size() * axes.size(), 40 + 36 * quantities.size());
   static const ValueNumbers none;
   for (const ListedCalibration& c : calibrations) {
     bool first = true;

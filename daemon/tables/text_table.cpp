@@ -20,6 +20,14 @@ TextTable::TextTable(std::vector<std::string> headings) : headings_(std::move(he
   for (const std::string& h : headings_) widths_.push_back(width_of(h));
 }
 
+void TextTable::reserve(std::size_t rows, std::size_t bytes_per_row) {
+  const std::size_t columns = std::max<std::size_t>(headings_.size(), 1);
+  cells_.reserve(rows * bytes_per_row);
+  cell_ends_.reserve(rows * columns);
+  cell_widths_.reserve(rows * columns);
+  row_ends_.reserve(rows);
+}
+
 void TextTable::end_cell() {
   const std::size_t start = cell_ends_.empty() ? 0 : cell_ends_.back();
   const std::size_t width = width_of(std::string_view(cells_).substr(start));

@@ -14,6 +14,9 @@ namespace calbench::tables {
 class TextTable {
  public:
   explicit TextTable(std::vector<std::string> headings);
+  // Room for `rows` rows of `bytes_per_row` bytes of cells, so that the cells are seldom copied
+  // as they grow.
+  void reserve(std::size_t rows, std::size_t bytes_per_row);
   // Appends to the cell being written; end_cell ends it, end_row the row.
   void append(std::string_view text) { cells_ += text; }
   void end_cell();
