@@ -8,11 +8,13 @@
 // as the text the API answers (dut_history_text) and as its table (dut_history_table, what
 // calbenchd answers to Accept: text/plain), GET /api/v1/duts/SERIAL/history over HTTP as JSON
 // and as text/plain (with calbenchd's CPU time per request), the whole `calbench history SERIAL`
-// process (its table to /dev/null) and, for what of it is starting a process, the whole `calbench
-// --help`; beside them the machine's load average and the disk's fdatasync latency during the same
-// calls. It fails when the text does not read back as the tree, or the API's table is not
-// dut_history_table's.
+// process (started without a shell, its table to /dev/null) and, for what of it is starting a
+// process, the whole `calbench --help`; beside them the machine's load average and the disk's
+// fdatasync latency during the same calls. It fails when the text does not read back as the tree,
+// or the API's table is not dut_history_table's.
 //   bench_records_history            (no arguments; docs/performance.md has the figures)
+#include <fcntl.h>
+#include <spawn.h>
 #include <sys/resource.h>
 #include <sys/wait.h>
 #include <time.h>
@@ -165,6 +167,25 @@ double process_cpu_ms(pid_t pid) {
   return ticks * 1e3 / double(::sysconf(_SC_CLK_TCK));
 }
 
+// Runs the program with its arguments, its output and errors to /dev/null, as a shell would
+// start it but without the shell; its exit status, -1 when it could not run or was killed.
+int run_quietly(const std::vector<std::string>& args) {
+  std::vector<char*> argv;
+  for (const std::string& a : args) argv.push_back(const_cast<char*>(a.c_str()));
+  argv.push_back(nullptr);
+  posix_spawn_file_actions_t actions;
+  posix_spawn_file_actions_init(&actions);
+  posix_spawn_file_actions_addopen(&actions, 1, "/dev/null", O_WRONLY, 0);
+  posix_spawn_file_actions_addopen(&actions, 2, "/dev/null", O_WRONLY, 0);
+  pid_t pid = 0;
+  const int spawned = posix_spawn(&pid, argv[0], &actions, nullptr, argv.data(), environ);
+  posix_spawn_file_actions_destroy(&actions);
+  if (spawned != 0) return -1;
+  int status = 0;
+  if (::waitpid(pid, &status, 0) != pid) return -1;
+  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+}
+
 std::string load_average() {
   std::ifstream in("/proc/loadavg");
   std::string one, five, fifteen;
@@ -229,24 +250,16 @@ int main() {
   });
   const double daemon_cpu_per_table_ms =
       (process_cpu_ms(bench.daemon_pid()) - daemon_cpu_before_table_ms) / repeats;
-  const std::string command = (bin_dir / "calbench").string() + " history " + heavy_serial +
-                              " --server " + bench.url() + " --data-dir " +
-                              bench.data_dir().string() + " >/dev/null 2>&1";
+  const std::string calbench = (bin_dir / "calbench").string();
   int exit_code = 0;
   const Spread cli = timed(
       [&] {
-        const int s = std::system(command.c_str());
-        exit_code = WIFEXITED(s) ? WEXITSTATUS(s) : -1;
+        exit_code = run_quietly({calbench, "history", heavy_serial, "--server", bench.url(),
+                                 "--data-dir", bench.data_dir().string()});
       },
       true);
-  const std::string help_command = (bin_dir / "calbench").string() + " --help >/dev/null 2>&1";
   int help_exit_code = 0;
-  const Spread help = timed(
-      [&] {
-        const int s = std::system(help_command.c_str());
-        help_exit_code = WIFEXITED(s) ? WEXITSTATUS(s) : -1;
-      },
-      true);
+  const Spread help = timed([&] { help_exit_code = run_quietly({calbench, "--help"}); }, true);
   const SyncLatency disk = sync.stop();
   if (runs.size() != dut_calibrations || headlines.size() != dut_calibrations || status != 200 ||
       table_status != 200 || exit_code != 0 || help_exit_code != 0 || !text_is_tree ||
@@ -280,8 +293,8 @@ int main() {
        http_table, "the client's");
   std::printf("  %-32s %8s   %8s     CPU %8.2f ms (calbenchd's, the mean of the %d requests)\n", "",
               "", "", daemon_cpu_per_table_ms, repeats);
-  line("calbench history (the process)", cli, "the calbench process and its shell");
-  line("calbench --help (start-up)", help, "the calbench process and its shell");
+  line("calbench history (the process)", cli, "the calbench process");
+  line("calbench --help (start-up)", help, "the calbench process");
   std::printf(
       "load average before / after: %s / %s; fdatasync in the data directory: median "
       "%.2f ms, p90 %.2f ms\n",
