@@ -394,12 +394,31 @@ std::string dut_history_text(const store::Dut& dut, const std::vector<store::Run
   return out;
 }
 
+namespace {
+
+// A text as the API's JSON gives it back: invalid UTF-8 replaced as nlohmann replaces it when it
+// writes the JSON; plain ASCII (nearly every name) as it is.
+std::string as_the_json_gives(const std::string& s) {
+  const bool ascii = std::all_of(s.begin(), s.end(),
+                                 [](const char c) { return static_cast<unsigned char>(c) < 0x80; });
+  if (ascii) return s;
+  return json::parse(json(s).dump(-1, ' ', false, json::error_handler_t::replace))
+      .get<std::string>();
+}
+
+}  // namespace
+
 std::string dut_history_table(const store::Dut& dut, const std::vector<store::RunHeadlines>& runs) {
   HistoryParts parts = history_parts(dut, runs);
   tables::HistoryView view;
-  view.rest = {{"dut", std::move(parts.dut)},         {"quantities", std::move(parts.quantities)},
-               {"axes", std::move(parts.axis_names)}, {"other_runs", std::move(parts.other_runs)},
-               {"drift", std::move(parts.drift)},     {"agreement", std::move(parts.agreement)}};
+  // The members beside the calibrations (a few hundred values) written and read back, so that
+  // each is what a client of the JSON reads: invalid UTF-8 replaced, a number that is not
+  // finite null.
+  const json rest = {
+      {"dut", std::move(parts.dut)},         {"quantities", std::move(parts.quantities)},
+      {"axes", std::move(parts.axis_names)}, {"other_runs", std::move(parts.other_runs)},
+      {"drift", std::move(parts.drift)},     {"agreement", std::move(parts.agreement)}};
+  view.rest = json::parse(rest.dump(-1, ' ', false, json::error_handler_t::replace));
   // As the API's text gives them: a number that is not finite is written null, so absent.
   const auto number = [](double v) -> std::optional<double> {
     if (std::isfinite(v)) return v;
@@ -412,9 +431,9 @@ std::string dut_history_table(const store::Dut& dut, const std::vector<store::Ru
   view.calibrations.reserve(parts.calibrations.size());
   for (const Calibration& c : parts.calibrations) {
     tables::ListedCalibration& listed = view.calibrations.emplace_back();
-    listed.ended = c.run->ended_utc;
-    listed.run = c.run->run_id;
-    listed.bench = c.run->bench_id;
+    listed.ended = as_the_json_gives(c.run->ended_utc);
+    listed.run = as_the_json_gives(c.run->run_id);
+    listed.bench = as_the_json_gives(c.run->bench_id);
     for (const std::size_t a : parts.axes) {
       tables::ListedAxis axis{axes[a], true, {}};
       for (std::size_t q = 0; q < quantity_count; ++q)

@@ -13,6 +13,7 @@
 
 #include "calbench/store/record_store.hpp"
 #include "dut_history.hpp"
+#include "history_table.hpp"
 #include "http_records.hpp"
 
 namespace {
@@ -477,6 +478,69 @@ TEST(DutHistoryText, ReadsBackAsTheHistorysTreeWhateverItHolds) {
     EXPECT_EQ(tree_text(parsed), tree_text(tree)) << n << " runs";
     EXPECT_EQ(text.find('\n'), std::string::npos);
   }
+}
+
+// The table calbenchd answers as text/plain is the table of its JSON answer, for any history:
+// names to escape, bytes beyond ASCII and invalid UTF-8 (replaced in both), numbers that are no
+// finite double.
+TEST(DutHistoryTable, IsTheTableOfTheHistorysJsonWhateverItHolds) {
+  const store::Dut dut{"SN \"1\"\\ ü", "Acme\n", "ACC-3", "", "Lab \x05", "\xC0 bad", ""};
+  const std::vector<store::RunHeadlines> runs = awkward_runs();
+  for (std::size_t n = 0; n <= runs.size(); ++n) {
+    const std::vector<store::RunHeadlines> some(runs.begin(), runs.begin() + long(n));
+    EXPECT_EQ(
+        calbench::daemon::dut_history_table(dut, some),
+        calbench::tables::history_table(json::parse(calbench::daemon::dut_history_text(dut, some))))
+        << n << " runs";
+  }
+}
+
+TEST_F(RecordsApi, AHistoryAskedForAsTextPlainIsItsTable) {
+  add_dut("SN-0001");
+  record("run-1", "SN-0001", "completed", "2025-01-01T00:00:00.000000Z", 2.500, 0.002, 1.0, 0.0004);
+  record("run-2", "SN-0001", "completed", "2026-01-01T06:00:00.000000Z", 2.502, 0.002, 1.0, 0.0004);
+  const auto get = [&](const std::string& target, const char* accept) {
+    HttpRequest req{http::verb::get, target, 11};
+    if (accept != nullptr) req.set(http::field::accept, accept);
+    const auto segments = calbench::daemon::split_path(calbench::daemon::path_of(target));
+    return calbench::daemon::records_request(store_, this_bench, req, *segments);
+  };
+  const HttpResponse as_json = get("/api/v1/duts/SN-0001/history", nullptr);
+  ASSERT_EQ(status_of(as_json), 200);
+  EXPECT_EQ(as_json[http::field::content_type], "application/json");
+  const std::string table = calbench::tables::history_table(body_of(as_json));
+  ASSERT_NE(table.find("run-2"), std::string::npos) << table;
+  // Which Accept headers get the table, and which the JSON.
+  const std::vector<std::pair<const char*, bool>> accepts = {
+      {"text/plain", true},
+      {"TEXT/Plain; charset=utf-8", true},
+      {"text/plain;q=0.5, application/json;q=0.4", true},
+      {"application/json;q=0.1, text/plain", true},
+      {"application/json, text/plain;q=0.5", false},
+      {"text/plain, application/json", false},
+      {"text/plain;q=0", false},
+      {"text/plain;q=bogus", false},
+      {"text/plain;q=1.5", false},
+      {"*/*", false},
+      {"text/*", false},
+      {"text/html", false},
+      {"", false},
+  };
+  for (const auto& [accept, wants_table] : accepts) {
+    const HttpResponse r = get("/api/v1/duts/SN-0001/history", accept);
+    ASSERT_EQ(status_of(r), 200) << accept;
+    if (wants_table) {
+      EXPECT_EQ(r[http::field::content_type], "text/plain; charset=utf-8") << accept;
+      EXPECT_EQ(r.body(), table) << accept;
+    } else {
+      EXPECT_EQ(r[http::field::content_type], "application/json") << accept;
+      EXPECT_EQ(r.body(), as_json.body()) << accept;
+    }
+  }
+  // Errors stay JSON.
+  const HttpResponse unknown = get("/api/v1/duts/SN-9999/history", "text/plain");
+  EXPECT_EQ(status_of(unknown), 404);
+  EXPECT_TRUE(body_of(unknown).contains("error"));
 }
 
 TEST(RecordsApiWithoutStore, AnswersEveryRecordsRequestWith503) {
