@@ -59,6 +59,15 @@ include(CTest)
 # which every folder needs (jsonio/CMakeLists.txt).
 add_subdirectory(base)
 add_subdirectory(jsonio)
+# Where the record store's PostgreSQL module is installed (packaging/CMakeLists.txt) and, relative
+# to the executables' directory, where they look for it (store/CMakeLists.txt); the build tree
+# keeps the same layout.
+include(GNUInstallDirs)
+# lib/calbench, a directory of calbench's own (/usr/lib/calbench in the package, as Debian keeps a
+# package's private modules), not the multiarch library directory.
+set(CALBENCH_MODULE_DIR lib/calbench)
+file(RELATIVE_PATH CALBENCH_MODULE_DIR_FROM_BIN /prefix/${CMAKE_INSTALL_BINDIR}
+     /prefix/${CALBENCH_MODULE_DIR})
 # The record store (store/CMakeLists.txt): SQLite and PostgreSQL behind one interface, on base.
 add_subdirectory(store)
 

@@ -19,7 +19,7 @@ install(TARGETS ${calbench_executables} RUNTIME DESTINATION ${CMAKE_INSTALL_BIND
 # when they open a postgresql: location (store/src/postgres_module.hpp): /usr/lib/calbench in
 # the package, a directory of calbench's own (not the multiarch library directory).
 if(TARGET calbench_store_postgresql)
-  install(TARGETS calbench_store_postgresql LIBRARY DESTINATION lib/calbench)
+  install(TARGETS calbench_store_postgresql LIBRARY DESTINATION ${CALBENCH_MODULE_DIR})
 endif()
 
 set(CALBENCH_DATA_DIR ${CMAKE_INSTALL_DATADIR}/calbench)

@@ -27,7 +27,8 @@ target_include_directories(calbench_store PUBLIC include)
 target_link_libraries(calbench_store PUBLIC nlohmann_json::nlohmann_json
                       PRIVATE calbench_base SQLite::SQLite3 Threads::Threads ${CMAKE_DL_LIBS}
                       calbench_warnings)
-target_compile_definitions(calbench_store PRIVATE CALBENCH_VERSION="${CALBENCH_VERSION}")
+target_compile_definitions(calbench_store PRIVATE CALBENCH_VERSION="${CALBENCH_VERSION}"
+                           CALBENCH_MODULE_DIR_FROM_BIN="${CALBENCH_MODULE_DIR_FROM_BIN}")
 
 # The module: the backend with its own copy of the little of the store it uses (the connection
 # abstraction, the locations' secrets), every symbol hidden but its two entry points.
@@ -43,6 +44,8 @@ set_target_properties(calbench_store_postgresql PROPERTIES
   PREFIX ""
   CXX_VISIBILITY_PRESET hidden
   VISIBILITY_INLINES_HIDDEN ON
-  LIBRARY_OUTPUT_DIRECTORY ${CMAKE_RUNTIME_OUTPUT_DIRECTORY}/../lib/calbench)
+  LIBRARY_OUTPUT_DIRECTORY ${CMAKE_RUNTIME_OUTPUT_DIRECTORY}/${CALBENCH_MODULE_DIR_FROM_BIN})
+# Every symbol the module uses is in the libraries it links: nothing left to the program.
+target_link_options(calbench_store_postgresql PRIVATE LINKER:-z,defs)
 # Whatever links the store gets the module built beside it.
 add_dependencies(calbench_store calbench_store_postgresql)

@@ -420,12 +420,12 @@ std::string dut_history_table(const store::Dut& dut, const std::vector<store::Ru
       {"drift", std::move(parts.drift)},     {"agreement", std::move(parts.agreement)}};
   view.rest = json::parse(rest.dump(-1, ' ', false, json::error_handler_t::replace));
   // As the API's text gives them: a number that is not finite is written null, so absent.
-  const auto number = [](double v) -> std::optional<double> {
+  const auto finite_or_absent = [](double v) -> std::optional<double> {
     if (std::isfinite(v)) return v;
     return std::nullopt;
   };
-  const auto optional = [&](const std::optional<double>& v) -> std::optional<double> {
-    if (v) return number(*v);
+  const auto finite_if_present = [&](const std::optional<double>& v) -> std::optional<double> {
+    if (v) return finite_or_absent(*v);
     return std::nullopt;
   };
   view.calibrations.reserve(parts.calibrations.size());
@@ -438,9 +438,10 @@ std::string dut_history_table(const store::Dut& dut, const std::vector<store::Ru
       tables::ListedAxis axis{axes[a], true, {}};
       for (std::size_t q = 0; q < quantity_count; ++q)
         if (const store::CalibratedValue* v = c.value[a][q])
-          axis.values.emplace_back(std::string(headline_quantities[q].quantity),
-                                   tables::ValueNumbers{number(v->value), optional(v->u),
-                                                        optional(v->expanded_u), optional(v->k)});
+          axis.values.emplace_back(
+              std::string(headline_quantities[q].quantity),
+              tables::ValueNumbers{finite_or_absent(v->value), finite_if_present(v->u),
+                                   finite_if_present(v->expanded_u), finite_if_present(v->k)});
       // An axis without any of the values is no member of the calibration's "values".
       if (!axis.values.empty()) listed.axes.push_back(std::move(axis));
     }

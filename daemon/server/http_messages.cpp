@@ -91,16 +91,30 @@ bool same_text_ignoring_case(std::string_view a, std::string_view b) {
          });
 }
 
-// The quality an Accept header gives the media type `type` by its name ("text/plain;q=0.5"):
-// 1 without a q, 0 for a q that is no number from 0 to 1; nullopt when it does not name it.
+// The quality an Accept header gives the media type `type` ("text/plain"), RFC 9110 12.5.1: that
+// of the most specific range that matches it (the type itself, then "text/*", then "*/*"; the
+// highest where one is named twice), 1 without a q and 0 for a q that is no number from 0 to 1;
+// nullopt when no range matches it.
 std::optional<double> accept_quality(std::string_view accept, std::string_view type) {
-  std::optional<double> found;
+  const std::string_view major = type.substr(0, type.find('/'));
+  int best_specificity = -1;  // 2: the type, 1: "major/*", 0: "*/*"
+  double quality_found = 0;
   while (!accept.empty()) {
     const auto comma = accept.find(',');
-    std::string_view range = accept.substr(0, comma);
+    const std::string_view range = accept.substr(0, comma);
     accept = comma == std::string_view::npos ? std::string_view() : accept.substr(comma + 1);
     const auto semicolon = range.find(';');
-    if (!same_text_ignoring_case(trimmed(range.substr(0, semicolon)), type)) continue;
+    const std::string_view media = trimmed(range.substr(0, semicolon));
+    const auto slash = media.find('/');
+    if (slash == std::string_view::npos) continue;
+    int specificity = -1;
+    if (same_text_ignoring_case(media, type))
+      specificity = 2;
+    else if (media.substr(slash) == "/*" && same_text_ignoring_case(media.substr(0, slash), major))
+      specificity = 1;
+    else if (media == "*/*")
+      specificity = 0;
+    if (specificity < 0 || specificity < best_specificity) continue;
     double quality = 1;
     std::string_view parameters =
         semicolon == std::string_view::npos ? std::string_view() : range.substr(semicolon + 1);
@@ -118,21 +132,26 @@ std::optional<double> accept_quality(std::string_view accept, std::string_view t
       quality =
           ec == std::errc() && end == number.data() + number.size() && q >= 0 && q <= 1 ? q : 0;
     }
-    found = std::max(found.value_or(0), quality);
+    quality_found = specificity > best_specificity ? quality : std::max(quality_found, quality);
+    best_specificity = specificity;
   }
-  return found;
+  if (best_specificity < 0) return std::nullopt;
+  return quality_found;
 }
 
 }  // namespace
 
 bool accepts_plain_text(const HttpRequest& req) {
-  const auto it = req.find(http::field::accept);
-  if (it == req.end()) return false;
-  const std::string_view accept = view(it->value());
-  const std::optional<double> text = accept_quality(accept, "text/plain");
-  if (!text || *text <= 0) return false;
-  const std::optional<double> json_quality = accept_quality(accept, "application/json");
-  return !json_quality || *text > *json_quality;
+  // Every Accept field of the request, as one list (RFC 9110 5.3).
+  std::string accept;
+  for (auto [it, end] = req.equal_range(http::field::accept); it != end; ++it) {
+    if (!accept.empty()) accept += ',';
+    accept += view(it->value());
+  }
+  if (accept.empty()) return false;
+  const double text = accept_quality(accept, "text/plain").value_or(0);
+  const double json_quality = accept_quality(accept, "application/json").value_or(0);
+  return text > 0 && text > json_quality;
 }
 
 bool query_flag(std::string_view target, std::string_view name) {

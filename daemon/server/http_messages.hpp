@@ -37,9 +37,9 @@ std::string_view view(boost::beast::string_view s);
 bool mutating(const HttpRequest& req);
 // The target without its query.
 std::string_view path_of(std::string_view target);
-// Whether the request's Accept header asks for text/plain before application/json: it names
-// text/plain with a quality above 0 and names no application/json of the same or a higher
-// quality (media types without regard to case; wildcards are no choice: JSON stays the answer).
+// Whether the request's Accept fields ask for text/plain before application/json: text/plain's
+// quality (RFC 9110 12.5.1: that of the most specific range naming it, "text/*" or "*/*") above 0
+// and above application/json's. Without an Accept field, or with "*/*", JSON, the default.
 bool accepts_plain_text(const HttpRequest& req);
 // Whether the target's query holds `name` as a key ("?optional", "?a=1&optional=1").
 bool query_flag(std::string_view target, std::string_view name);

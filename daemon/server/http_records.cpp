@@ -173,11 +173,17 @@ HttpResponse duts(store::RecordStore& records, const HttpRequest& req,
   if (s.size() == 5) {
     const std::vector<store::RunHeadlines> runs =
         records.headlines_of(*serial, headline_value_names());
-    if (accepts_plain_text(req))
-      return reply(req, 200, dut_history_table(*dut, runs), "text/plain; charset=utf-8");
-    std::string text = dut_history_text(*dut, runs);
-    text += '\n';
-    return reply(req, 200, std::move(text), "application/json");
+    // The answer depends on the request's Accept: said so, for any cache between.
+    HttpResponse answer;
+    if (accepts_plain_text(req)) {
+      answer = reply(req, 200, dut_history_table(*dut, runs), "text/plain; charset=utf-8");
+    } else {
+      std::string text = dut_history_text(*dut, runs);
+      text += '\n';
+      answer = reply(req, 200, std::move(text), "application/json");
+    }
+    answer.set(http::field::vary, "Accept");
+    return answer;
   }
   json j = dut_json(*dut);
   j["runs"] = json::array();

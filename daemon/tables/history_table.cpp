@@ -92,7 +92,9 @@ std::string number_text(double value, std::chars_format format, int precision, b
     std::snprintf(buffer, sizeof buffer, pattern, precision, value);
     return buffer;
   }
-  return std::string(text.data(), written.ptr);
+  // At most 63 characters, where printf's 64-byte buffer cut it (as round_gum's text).
+  return std::string(text.data(),
+                     std::min<std::size_t>(std::size_t(written.ptr - text.data()), 63));
 }
 
 // A member of an object by reference (a history holds thousands of values: no copies), null
@@ -117,18 +119,21 @@ const json* number_at(const json& j, const char* key) {
   return it != j.end() && it->is_number() ? &*it : nullptr;
 }
 
-// value +/- u as GUM 7.2.6 rounds it (u to two significant digits, the value to its place).
-void append_rounded(TextTable& table, double value, double u) {
+// value +/- u as GUM 7.2.6 rounds it (u to two significant digits, the value to its place),
+// appended to a std::string or to the cell a TextTable is writing.
+template <class Text>
+void append_rounded(Text& out, double value, double u) {
   const calibration::RoundedResult r = calibration::round_gum(value, u);
-  if (r.value.front() != '-') table.append("+");
-  table.append(r.value);
-  table.append(" +/- ");
-  table.append(r.uncertainty);
+  if (r.value.front() != '-') out.append("+");
+  out.append(r.value);
+  out.append(" +/- ");
+  out.append(r.uncertainty);
 }
 
 std::string rounded(double value, double u) {
-  const calibration::RoundedResult r = calibration::round_gum(value, u);
-  return (r.value.front() == '-' ? "" : "+") + r.value + " +/- " + r.uncertainty;
+  std::string cell;
+  append_rounded(cell, value, u);
+  return cell;
 }
 
 // A calibrated value {"value", "u", "U", "k"}: +/- U (k) where it has U, else +/- u (k = 1).

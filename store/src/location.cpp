@@ -83,13 +83,14 @@ std::vector<std::string> keyword_passwords(std::string_view text) {
 // The secrets found without libpq (so that they are known even where libpq cannot read the
 // string), then libpq's reading of it through the PostgreSQL module: its display and the
 // secrets libpq finds, or its reason why the string is malformed.
-Location postgres_location(std::string conninfo, bool is_uri) {
+Location postgres_location(std::string conninfo) {
   Location location;
   location.backend = Location::Backend::postgresql;
   location.secrets = uri_passwords(conninfo);
   for (std::string& secret : keyword_passwords(conninfo)) location.secrets.push_back(secret);
-  location.display = std::string(is_uri ? "" : kPostgresKeywordPrefix) +
-                     without_secrets(conninfo, location.secrets);
+  // Until libpq has read it, the location is named by its kind alone: the string itself may
+  // hold a secret that only libpq would find (a percent-escaped keyword, a quoted password).
+  location.display = "postgresql:";
   location.target = std::move(conninfo);
   return described_postgres_location(location);
 }
@@ -114,7 +115,7 @@ Location parse_location(std::string_view text) {
                      "the store location is empty: give a path, sqlite:PATH or postgresql://...");
   }
   for (const std::string_view prefix : kPostgresPrefixes) {
-    if (starts_with(text, prefix)) return postgres_location(std::string(text), true);
+    if (starts_with(text, prefix)) return postgres_location(std::string(text));
   }
   if (starts_with(text, kPostgresKeywordPrefix)) {
     const std::string_view conninfo = text.substr(kPostgresKeywordPrefix.size());
@@ -123,7 +124,7 @@ Location parse_location(std::string_view text) {
                        "the store location 'postgresql:' names no database: give "
                        "postgresql://HOST/DB, postgresql:service=NAME or key=value settings");
     }
-    return postgres_location(std::string(conninfo), false);
+    return postgres_location(std::string(conninfo));
   }
   if (starts_with(text, kSqlitePrefix)) return sqlite_location(text.substr(kSqlitePrefix.size()));
   const auto scheme_end = text.find("://");

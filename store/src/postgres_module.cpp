@@ -34,14 +34,16 @@ PostgresModule load_module() {
   // bin/../lib/calbench/calbench_store_postgresql.so beside the running program.
   std::error_code ec;
   const fs::path program = fs::read_symlink("/proc/self/exe", ec);
-  const fs::path dir = ec ? fs::path("BIN") : program.parent_path();
-  module.path =
-      (dir / postgres_module_dir_from_bin / postgres_module_file).lexically_normal().string();
   if (ec) {
+    module.path = "BIN/" + std::string(postgres_module_dir_from_bin) + "/" +
+                  std::string(postgres_module_file);
     module.error =
         "the running program's directory is unknown (/proc/self/exe: " + ec.message() + ")";
     return module;
   }
+  module.path = (program.parent_path() / postgres_module_dir_from_bin / postgres_module_file)
+                    .lexically_normal()
+                    .string();
   // Kept loaded for the life of the program: its connections' code is in it.
   void* handle = ::dlopen(module.path.c_str(), RTLD_NOW | RTLD_LOCAL);
   if (handle == nullptr) {
@@ -71,6 +73,8 @@ PostgresModule load_module() {
   return module;
 }
 
+// Loaded, or found unusable, once for the life of the program (a calbenchd started without its
+// module is restarted once the module is installed: the package installs both together).
 const PostgresModule& postgres_module() {
   static const PostgresModule module = load_module();
   return module;

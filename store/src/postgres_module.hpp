@@ -14,9 +14,12 @@ namespace calbench::store {
 
 // The module's file name, and its directory relative to the directory of the running program:
 // bin/../lib/calbench in the build tree and in an installed tree alike (/usr/bin/calbench and
-// /usr/lib/calbench/calbench_store_postgresql.so in the package).
+// /usr/lib/calbench/calbench_store_postgresql.so in the package; the build says where,
+// CMakeLists.txt's CALBENCH_MODULE_DIR).
 inline constexpr std::string_view postgres_module_file = "calbench_store_postgresql.so";
-inline constexpr std::string_view postgres_module_dir_from_bin = "../lib/calbench";
+#ifdef CALBENCH_MODULE_DIR_FROM_BIN
+inline constexpr std::string_view postgres_module_dir_from_bin = CALBENCH_MODULE_DIR_FROM_BIN;
+#endif
 
 }  // namespace calbench::store
 

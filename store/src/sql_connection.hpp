@@ -58,7 +58,8 @@ enum class Access { read, write, migrate };
 
 // Thrown by a connection when its transaction lost a race with another (SQLite busy past its
 // timeout, a PostgreSQL serialization failure or deadlock): the whole transaction may run again.
-class RetryTransaction : public std::runtime_error {
+// Default visibility, as StoreError: the PostgreSQL module throws it.
+class __attribute__((visibility("default"))) RetryTransaction : public std::runtime_error {
  public:
   using std::runtime_error::runtime_error;
 };

@@ -171,7 +171,14 @@ std::vector<RunHeadlines> headlines_where_dut(sql::Connection& db, const std::st
   // Each run's values with their position in the run, put in the run's order below.
   std::vector<std::vector<std::pair<std::int64_t, CalibratedValue>>> found(runs.size());
   std::string key;
-  for (const ValueName& name : wanted) {
+  // Each name once, however often it is asked for.
+  std::vector<ValueName> names;
+  for (const ValueName& name : wanted)
+    if (std::none_of(names.begin(), names.end(), [&](const ValueName& n) {
+          return n.model == name.model && n.quantity == name.quantity;
+        }))
+      names.push_back(name);
+  for (const ValueName& name : names) {
     // The index gives a run's rows of one name together (its axes): the run of the row before
     // is looked at first.
     std::size_t last_run = runs.size();
@@ -191,7 +198,7 @@ std::vector<RunHeadlines> headlines_where_dut(sql::Connection& db, const std::st
             last_run = at->second;
           }
           auto& values = found[last_run];
-          if (values.empty()) values.reserve(3 * wanted.size());  // each name on every axis
+          if (values.empty()) values.reserve(3 * names.size());  // each name on every axis
           values.emplace_back(
               row.integer(2),
               CalibratedValue{name.model, row.text(3), name.quantity, row.real(4),

@@ -516,13 +516,18 @@ TEST_F(RecordsApi, AHistoryAskedForAsTextPlainIsItsTable) {
       {"TEXT/Plain; charset=utf-8", true},
       {"text/plain;q=0.5, application/json;q=0.4", true},
       {"application/json;q=0.1, text/plain", true},
+      {"text/*", true},
+      {"text/plain, */*;q=0.5", true},
+      {"text/*;q=0.1, application/json;q=0", true},
       {"application/json, text/plain;q=0.5", false},
       {"text/plain, application/json", false},
+      {"text/plain;q=0.5, */*", false},
+      {"text/plain;q=0.5, application/*", false},
+      {"application/*, text/plain", false},
       {"text/plain;q=0", false},
       {"text/plain;q=bogus", false},
       {"text/plain;q=1.5", false},
       {"*/*", false},
-      {"text/*", false},
       {"text/html", false},
       {"", false},
   };
@@ -537,6 +542,16 @@ TEST_F(RecordsApi, AHistoryAskedForAsTextPlainIsItsTable) {
       EXPECT_EQ(r.body(), as_json.body()) << accept;
     }
   }
+  // Two Accept fields are one list.
+  HttpRequest two{http::verb::get, "/api/v1/duts/SN-0001/history", 11};
+  two.insert(http::field::accept, "application/json;q=0.2");
+  two.insert(http::field::accept, "text/plain");
+  const auto segments = calbench::daemon::split_path("/api/v1/duts/SN-0001/history");
+  const HttpResponse from_two =
+      calbench::daemon::records_request(store_, this_bench, two, *segments);
+  EXPECT_EQ(from_two[http::field::content_type], "text/plain; charset=utf-8");
+  EXPECT_EQ(from_two[http::field::vary], "Accept");
+  EXPECT_EQ(as_json[http::field::vary], "Accept");
   // Errors stay JSON.
   const HttpResponse unknown = get("/api/v1/duts/SN-9999/history", "text/plain");
   EXPECT_EQ(status_of(unknown), 404);

@@ -238,7 +238,7 @@ int main() {
       (process_cpu_ms(bench.daemon_pid()) - daemon_cpu_before_ms) / repeats;
   int table_status = 0;
   std::size_t table_bytes = 0;
-  bool table_is_the_tables = true, table_answered = false;
+  bool daemons_table_matches = true, table_answered = false;
   const double daemon_cpu_before_table_ms = process_cpu_ms(bench.daemon_pid());
   const Spread http_table = timed([&] {
     const auto r = client.get("/api/v1/duts/" + heavy_serial + "/history", "text/plain");
@@ -246,7 +246,7 @@ int main() {
     table_bytes = r.body.size();
     // A daemon of a version before the table answers JSON (CALBENCH_BIN_DIR of an older build).
     table_answered = r.content_type.rfind("text/plain", 0) == 0;
-    table_is_the_tables = table_is_the_tables && (!table_answered || r.body == history_table);
+    daemons_table_matches = daemons_table_matches && (!table_answered || r.body == history_table);
   });
   const double daemon_cpu_per_table_ms =
       (process_cpu_ms(bench.daemon_pid()) - daemon_cpu_before_table_ms) / repeats;
@@ -263,13 +263,13 @@ int main() {
   const SyncLatency disk = sync.stop();
   if (runs.size() != dut_calibrations || headlines.size() != dut_calibrations || status != 200 ||
       table_status != 200 || exit_code != 0 || help_exit_code != 0 || !text_is_tree ||
-      !table_is_the_tables) {
+      !daemons_table_matches) {
     std::fprintf(stderr,
                  "bench_records_history: %zu runs, HTTP %d and %d, calbench exit %d, --help exit "
                  "%d, the history's text %s its tree, the API's table %s dut_history_table's\n",
                  runs.size(), status, table_status, exit_code, help_exit_code,
                  text_is_tree ? "reads back as" : "DIFFERS FROM",
-                 table_is_the_tables ? "is" : "DIFFERS FROM");
+                 daemons_table_matches ? "is" : "DIFFERS FROM");
     return 1;
   }
   std::printf(

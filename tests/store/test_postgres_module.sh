@@ -4,7 +4,7 @@
 # location. Checked: neither executable needs libpq at start-up, the module does; calbench with
 # the module beside it (bin/../lib/calbench) reaches libpq's connection attempt; a calbench with
 # no module there, or with a library there that is not the module, says so, naming the path,
-# exit 2 (the store location cannot be used).
+# exit 2 (the store location cannot be used), without any of the location's text.
 set -eu
 calbench=$1
 calbenchd=$2
@@ -44,6 +44,21 @@ expected_path="$scratch/alone/lib/calbench/calbench_store_postgresql.so"
 grep -q "needs calbench's PostgreSQL module $expected_path, which cannot be used" "$scratch/err" ||
   { cat "$scratch/err"; fail "without the module: the error does not name $expected_path"; }
 echo "without the module: $(head -1 "$scratch/err" | cut -c1-200)"
+# Unread by libpq, a location is named by its kind alone: nothing of its text, where a secret
+# may hide that only libpq would find (a percent-escaped keyword of a URI's query).
+status=0
+"$scratch/alone/bin/calbench" records rebuild "$scratch/runs" \
+  --store "postgresql://lab@$scratch/records?pass%77ord=hunter2" >"$scratch/out" 2>"$scratch/err" ||
+  status=$?
+[ "$status" = 2 ] || { cat "$scratch/err"; fail "without the module, a URI: exit $status, not 2"; }
+# (calbench's own prefix before it names the --store argument as given, its passwords masked.)
+store_message=$(sed -n "s/.*\(the record store postgresql: needs calbench's PostgreSQL module\)/\1/p" \
+  "$scratch/err")
+[ -n "$store_message" ] ||
+  { cat "$scratch/err"; fail "without the module, a URI: not named as a postgresql: location"; }
+case "$store_message" in
+  *hunter2* | *pass%77ord*) fail "without the module, the store's error shows the location's text: $store_message" ;;
+esac
 
 # Another library in the module's place (libpq itself): loaded, and refused as not the module.
 libpq=$(ldd "$module" | awk '$1 ~ /^libpq\.so/ { print $3 }')

@@ -233,6 +233,10 @@ TYPED_TEST(RecordStoreTest, headlines_of_a_dut_hold_only_the_wanted_values_in_ru
   EXPECT_EQ(found[2].sequence_name, "quick-check");
   // A quantity of another model is not the one asked for.
   EXPECT_TRUE(store->headlines_of("SN-1", {{"paper", "bias_v"}}).at(1).values.empty());
+  // A name asked for twice: its values once.
+  const std::vector<ValueName> twice = {
+      {"tumble", "bias_v"}, {"paper", "norm_rms_g"}, {"tumble", "bias_v"}};
+  EXPECT_EQ(store->headlines_of("SN-1", twice), expected);
   // No name wanted: the runs alone.
   const std::vector<RunHeadlines> keys = store->headlines_of("SN-1", {});
   ASSERT_EQ(keys.size(), 3u);

@@ -25,7 +25,9 @@
 
 namespace calbench::store {
 
-class StoreError : public std::runtime_error {
+// Default visibility: thrown inside the store's PostgreSQL module (built with hidden symbols) and
+// caught by the program, one type on both sides.
+class __attribute__((visibility("default"))) StoreError : public std::runtime_error {
  public:
   enum class Kind {
     bad_location,  // the store URL or path cannot be used (which part, why)
