@@ -8,6 +8,7 @@
 #include <string>
 
 #include "calbench/calibration/drift.hpp"
+#include "history_table.hpp"
 
 namespace calbench::daemon {
 
@@ -39,15 +40,24 @@ constexpr const char* axes[] = {"X", "Y", "Z"};
 constexpr std::size_t axis_count = std::size(axes);
 constexpr std::size_t quantity_count = std::size(headline_quantities);
 
-// A completed run with its headline values found once (a run holds every model's values).
+// The time a calibration is dated by: its end (the results are of that day), else its start.
+std::optional<double> time_of(const store::RunHeadlines& run) {
+  if (const auto t = unix_seconds_of(run.ended_utc)) return t;
+  return unix_seconds_of(run.started_utc);
+}
+
+// A completed run with its headline values and its time found once (a run holds every model's
+// values).
 struct Calibration {
   const store::RunHeadlines* run = nullptr;
   const store::CalibratedValue* value[axis_count][quantity_count] = {};
+  std::optional<double> time;
 };
 
 Calibration headlines_of(const store::RunHeadlines& run) {
   Calibration c;
   c.run = &run;
+  c.time = time_of(run);
   for (const store::CalibratedValue& v : run.values)
     for (std::size_t a = 0; a < axis_count; ++a) {
       if (v.axis != axes[a]) continue;
@@ -57,12 +67,6 @@ Calibration headlines_of(const store::RunHeadlines& run) {
           c.value[a][q] = &v;
     }
   return c;
-}
-
-// The time a calibration is dated by: its end (the results are of that day), else its start.
-std::optional<double> time_of(const store::RunHeadlines& run) {
-  if (const auto t = unix_seconds_of(run.ended_utc)) return t;
-  return unix_seconds_of(run.started_utc);
 }
 
 std::string date_of(const store::RunHeadlines& run) {
@@ -93,7 +97,7 @@ json drift_json(const std::vector<Calibration>& calibrations, std::size_t a, std
   for (const Calibration& c : calibrations) {
     const store::CalibratedValue* v = c.value[a][q];
     if (!v) continue;  // a calibration without this value (an axis not measured) is no point
-    const auto t = time_of(*c.run);
+    const auto& t = c.time;
     if (!t && missing.empty()) missing = "run " + c.run->run_id + " has no time";
     points.push_back({t.value_or(0), v->value, v->u.value_or(0)});
   }
@@ -388,6 +392,61 @@ std::string dut_history_text(const store::Dut& dut, const std::vector<store::Run
   append_json_tree(out, parts.quantities);
   out += '}';
   return out;
+}
+
+namespace {
+
+// A text as the API's JSON gives it back: invalid UTF-8 replaced as nlohmann replaces it when it
+// writes the JSON; plain ASCII (nearly every name) as it is.
+std::string as_the_json_gives(const std::string& s) {
+  const bool ascii = std::all_of(s.begin(), s.end(),
+                                 [](const char c) { return static_cast<unsigned char>(c) < 0x80; });
+  if (ascii) return s;
+  return json::parse(json(s).dump(-1, ' ', false, json::error_handler_t::replace))
+      .get<std::string>();
+}
+
+}  // namespace
+
+std::string dut_history_table(const store::Dut& dut, const std::vector<store::RunHeadlines>& runs) {
+  HistoryParts parts = history_parts(dut, runs);
+  tables::HistoryView view;
+  // The members beside the calibrations (a few hundred values) written and read back, so that
+  // each is what a client of the JSON reads: invalid UTF-8 replaced, a number that is not
+  // finite null.
+  const json rest = {
+      {"dut", std::move(parts.dut)},         {"quantities", std::move(parts.quantities)},
+      {"axes", std::move(parts.axis_names)}, {"other_runs", std::move(parts.other_runs)},
+      {"drift", std::move(parts.drift)},     {"agreement", std::move(parts.agreement)}};
+  view.rest = json::parse(rest.dump(-1, ' ', false, json::error_handler_t::replace));
+  // As the API's text gives them: a number that is not finite is written null, so absent.
+  const auto finite_or_absent = [](double v) -> std::optional<double> {
+    if (std::isfinite(v)) return v;
+    return std::nullopt;
+  };
+  const auto finite_if_present = [&](const std::optional<double>& v) -> std::optional<double> {
+    if (v) return finite_or_absent(*v);
+    return std::nullopt;
+  };
+  view.calibrations.reserve(parts.calibrations.size());
+  for (const Calibration& c : parts.calibrations) {
+    tables::ListedCalibration& listed = view.calibrations.emplace_back();
+    listed.ended = as_the_json_gives(c.run->ended_utc);
+    listed.run = as_the_json_gives(c.run->run_id);
+    listed.bench = as_the_json_gives(c.run->bench_id);
+    for (const std::size_t a : parts.axes) {
+      tables::ListedAxis axis{axes[a], true, {}};
+      for (std::size_t q = 0; q < quantity_count; ++q)
+        if (const store::CalibratedValue* v = c.value[a][q])
+          axis.values.emplace_back(
+              std::string(headline_quantities[q].quantity),
+              tables::ValueNumbers{finite_or_absent(v->value), finite_if_present(v->u),
+                                   finite_if_present(v->expanded_u), finite_if_present(v->k)});
+      // An axis without any of the values is no member of the calibration's "values".
+      if (!axis.values.empty()) listed.axes.push_back(std::move(axis));
+    }
+  }
+  return tables::history_table(view);
 }
 
 }  // namespace calbench::daemon

@@ -1,5 +1,9 @@
 #include "http_messages.hpp"
 
+#include <algorithm>
+#include <cctype>
+#include <charconv>
+#include <optional>
 #include <sstream>
 
 #include "web_session.hpp"
@@ -17,14 +21,13 @@ constexpr std::size_t max_run_id_bytes = 64;
 
 }  // namespace
 
-HttpResponse reply(const HttpRequest& req, int status, const std::string& body,
-                   const std::string& type) {
+HttpResponse reply(const HttpRequest& req, int status, std::string body, const std::string& type) {
   HttpResponse res{static_cast<http::status>(status), req.version()};
   res.set(http::field::server, "calbenchd");
   res.set(http::field::content_type, type);
   res.set(http::field::cache_control, "no-store");
   res.keep_alive(req.keep_alive());
-  res.body() = body;
+  res.body() = std::move(body);
   res.prepare_payload();
   return res;
 }
@@ -71,6 +74,84 @@ bool mutating(const HttpRequest& req) {
 std::string_view path_of(std::string_view target) {
   if (const auto q = target.find('?'); q != std::string_view::npos) target = target.substr(0, q);
   return target;
+}
+
+namespace {
+
+std::string_view trimmed(std::string_view s) {
+  while (!s.empty() && (s.front() == ' ' || s.front() == '\t')) s.remove_prefix(1);
+  while (!s.empty() && (s.back() == ' ' || s.back() == '\t')) s.remove_suffix(1);
+  return s;
+}
+
+bool same_text_ignoring_case(std::string_view a, std::string_view b) {
+  return a.size() == b.size() && std::equal(a.begin(), a.end(), b.begin(), [](char x, char y) {
+           return std::tolower(static_cast<unsigned char>(x)) ==
+                  std::tolower(static_cast<unsigned char>(y));
+         });
+}
+
+// The quality an Accept header gives the media type `type` ("text/plain"), RFC 9110 12.5.1: that
+// of the most specific range that matches it (the type itself, then "text/*", then "*/*"; the
+// highest where one is named twice), 1 without a q and 0 for a q that is no number from 0 to 1;
+// nullopt when no range matches it.
+std::optional<double> accept_quality(std::string_view accept, std::string_view type) {
+  const std::string_view major = type.substr(0, type.find('/'));
+  int best_specificity = -1;  // 2: the type, 1: "major/*", 0: "*/*"
+  double quality_found = 0;
+  while (!accept.empty()) {
+    const auto comma = accept.find(',');
+    const std::string_view range = accept.substr(0, comma);
+    accept = comma == std::string_view::npos ? std::string_view() : accept.substr(comma + 1);
+    const auto semicolon = range.find(';');
+    const std::string_view media = trimmed(range.substr(0, semicolon));
+    const auto slash = media.find('/');
+    if (slash == std::string_view::npos) continue;
+    int specificity = -1;
+    if (same_text_ignoring_case(media, type))
+      specificity = 2;
+    else if (media.substr(slash) == "/*" && same_text_ignoring_case(media.substr(0, slash), major))
+      specificity = 1;
+    else if (media == "*/*")
+      specificity = 0;
+    if (specificity < 0 || specificity < best_specificity) continue;
+    double quality = 1;
+    std::string_view parameters =
+        semicolon == std::string_view::npos ? std::string_view() : range.substr(semicolon + 1);
+    while (!parameters.empty()) {
+      const auto next = parameters.find(';');
+      const std::string_view parameter = trimmed(parameters.substr(0, next));
+      parameters =
+          next == std::string_view::npos ? std::string_view() : parameters.substr(next + 1);
+      if (parameter.size() < 2 || (parameter[0] != 'q' && parameter[0] != 'Q') ||
+          parameter[1] != '=')
+        continue;
+      const std::string_view number = parameter.substr(2);
+      double q = 0;
+      const auto [end, ec] = std::from_chars(number.data(), number.data() + number.size(), q);
+      quality =
+          ec == std::errc() && end == number.data() + number.size() && q >= 0 && q <= 1 ? q : 0;
+    }
+    quality_found = specificity > best_specificity ? quality : std::max(quality_found, quality);
+    best_specificity = specificity;
+  }
+  if (best_specificity < 0) return std::nullopt;
+  return quality_found;
+}
+
+}  // namespace
+
+bool accepts_plain_text(const HttpRequest& req) {
+  // Every Accept field of the request, as one list (RFC 9110 5.3).
+  std::string accept;
+  for (auto [it, end] = req.equal_range(http::field::accept); it != end; ++it) {
+    if (!accept.empty()) accept += ',';
+    accept += view(it->value());
+  }
+  if (accept.empty()) return false;
+  const double text = accept_quality(accept, "text/plain").value_or(0);
+  const double json_quality = accept_quality(accept, "application/json").value_or(0);
+  return text > 0 && text > json_quality;
 }
 
 bool query_flag(std::string_view target, std::string_view name) {

@@ -1,9 +1,12 @@
 #include "calbench/calibration/uncertainty.hpp"
 
 #include <algorithm>
+#include <array>
+#include <charconv>
 #include <cmath>
 #include <cstdio>
 #include <numbers>
+#include <string>
 
 #include "budget_model.hpp"
 #include "calbench/base/enum_names.hpp"
@@ -187,28 +190,57 @@ MeterErrorTerms meter_error_terms(const TypeBInputs& in, double range_v) {
 
 // ---- Rounding ------------------------------------------------------------------------------
 
+namespace {
+
+// What snprintf of "%.*f" (fixed) or "%.*g" (general) into round_gum's 64-byte buffer wrote:
+// std::to_chars with a precision writes printf's text in the "C" locale, without printf's cost.
+std::string printed(double x, std::chars_format format, int precision) {
+  constexpr std::size_t kept = 63;  // what the buffer held besides its terminating zero
+  std::array<char, 1100> text;      // the longest "%.*f" a rounded double needs, and more
+  const std::to_chars_result written =
+      std::to_chars(text.data(), text.data() + text.size(), x, format, precision);
+  if (written.ec != std::errc()) {
+    char buffer[kept + 1];
+    std::snprintf(buffer, sizeof buffer, format == std::chars_format::fixed ? "%.*f" : "%.*g",
+                  precision, x);
+    return buffer;
+  }
+  return std::string(text.data(), std::min(std::size_t(written.ptr - text.data()), kept));
+}
+
+// 10^n as std::pow(10.0, n) gives it, from a table it filled once (the rounding needs a few
+// for each of thousands of values in a history).
+double power_of_ten(int n) {
+  constexpr int lowest = -400, highest = 400;
+  static const std::array<double, highest - lowest + 1> powers = [] {
+    std::array<double, highest - lowest + 1> filled{};
+    for (int p = lowest; p <= highest; ++p) filled[std::size_t(p - lowest)] = std::pow(10.0, p);
+    return filled;
+  }();
+  if (n < lowest || n > highest) return std::pow(10.0, n);
+  return powers[std::size_t(n - lowest)];
+}
+
+}  // namespace
+
 RoundedResult round_gum(double value, double u, int digits) {
   RoundedResult r;
-  char buffer[64];
   if (!(u > 0) || !std::isfinite(u)) {
-    std::snprintf(buffer, sizeof buffer, "%.6g", value);
-    r.value = buffer;
+    r.value = printed(value, std::chars_format::general, 6);
     r.uncertainty = "0";
     return r;
   }
   int exponent = int(std::floor(std::log10(u))) - (digits - 1);
   // Rounding may carry u to one more digit (0.000995 -> 0.0010): use the rounded value's place.
-  const double scaled = std::round(u / std::pow(10.0, exponent));
-  if (scaled >= std::pow(10.0, digits)) ++exponent;
+  const double scaled = std::round(u / power_of_ten(exponent));
+  if (scaled >= power_of_ten(digits)) ++exponent;
   r.decimal_exponent = exponent;
-  const double quantum = std::pow(10.0, exponent);
+  const double quantum = power_of_ten(exponent);
   const double u_rounded = std::round(u / quantum) * quantum;
   const double v_rounded = std::round(value / quantum) * quantum;
   const int decimals = std::max(0, -exponent);
-  std::snprintf(buffer, sizeof buffer, "%.*f", decimals, v_rounded == 0 ? 0.0 : v_rounded);
-  r.value = buffer;
-  std::snprintf(buffer, sizeof buffer, "%.*f", decimals, u_rounded);
-  r.uncertainty = buffer;
+  r.value = printed(v_rounded == 0 ? 0.0 : v_rounded, std::chars_format::fixed, decimals);
+  r.uncertainty = printed(u_rounded, std::chars_format::fixed, decimals);
   return r;
 }
 
