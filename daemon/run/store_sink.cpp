@@ -3,6 +3,7 @@
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
+#include <cctype>
 #include <regex>
 #include <system_error>
 
@@ -135,8 +136,8 @@ bool RunStoreWriter::open_locked(std::unique_lock<std::mutex>& lock) {
   store_ = std::move(opened);
   counts_.connected = true;
   if (away_logged_)
-    log_(LogLevel::info, "record store " + shown_ + " answers again: " +
-                             runs_text(queue_.size()) + " to record");
+    log_(LogLevel::info,
+         "record store " + shown_ + " answers again: " + runs_text(queue_.size()) + " to record");
   away_logged_ = false;
   return true;
 }
@@ -163,16 +164,16 @@ bool RunStoreWriter::record_one(const fs::path& dir, std::unique_lock<std::mutex
   switch (outcome) {
     case Outcome::recorded:
       ++counts_.recorded;
-      log_(LogLevel::debug, "record store " + shown_ + ": run " + dir.filename().string() +
-                                " recorded");
+      log_(LogLevel::debug,
+           "record store " + shown_ + ": run " + dir.filename().string() + " recorded");
       return true;
     case Outcome::unchanged:
       ++counts_.unchanged;
       return true;
     case Outcome::failed:
       ++counts_.failed;
-      log_(LogLevel::error, "record store " + shown_ + ": run " + dir.filename().string() +
-                                " not recorded: " + why);
+      log_(LogLevel::error,
+           "record store " + shown_ + ": run " + dir.filename().string() + " not recorded: " + why);
       return true;
     case Outcome::away:
       // Opened afresh on the next attempt: a connection that broke is not used again.
@@ -191,8 +192,8 @@ void RunStoreWriter::run() {
     changed_.wait_for(lock, std::chrono::duration<double>(backoff_s_), [&] { return stopping_; });
   };
   for (;;) {
-    if (stopping_ && (queue_.empty() || !store_ ||
-                      std::chrono::steady_clock::now() >= drain_until_))
+    if (stopping_ &&
+        (queue_.empty() || !store_ || std::chrono::steady_clock::now() >= drain_until_))
       return;
     if (!store_) {
       if (!open_locked(lock)) {
@@ -235,8 +236,61 @@ std::string store_location_for(std::string_view given, const fs::path& data_dir)
   return (prefixed ? "sqlite:" : "") + (data_dir / path).string();
 }
 
+namespace {
+
+// `text` with each %XX replaced by its byte (a broken escape left as it is).
+std::string percent_decoded_text(std::string_view text) {
+  std::string decoded;
+  for (std::size_t i = 0; i < text.size(); ++i) {
+    const auto hex_value = [](char c) {
+      if (c >= '0' && c <= '9') return c - '0';
+      if (c >= 'a' && c <= 'f') return c - 'a' + 10;
+      if (c >= 'A' && c <= 'F') return c - 'A' + 10;
+      return -1;
+    };
+    if (text[i] == '%' && i + 2 < text.size() && hex_value(text[i + 1]) >= 0 &&
+        hex_value(text[i + 2]) >= 0) {
+      decoded += static_cast<char>(hex_value(text[i + 1]) * 16 + hex_value(text[i + 2]));
+      i += 2;
+    } else {
+      decoded += text[i];
+    }
+  }
+  return decoded;
+}
+
+// A URI's query with the value of each key that libpq reads as password or sslpassword masked:
+// libpq percent-decodes a query's keys as it does its values ("pass%77ord=PW").
+std::string query_secrets_masked(std::string uri) {
+  if (uri.find("://") == std::string::npos) return uri;
+  const auto query = uri.find('?');
+  if (query == std::string::npos) return uri;
+  std::string masked = uri.substr(0, query + 1);
+  std::string_view rest = std::string_view(uri).substr(query + 1);
+  bool first = true;
+  while (true) {
+    const auto amp = rest.find('&');
+    const std::string_view pair = rest.substr(0, amp);
+    const auto equals = pair.find('=');
+    std::string key = percent_decoded_text(pair.substr(0, equals));
+    std::transform(key.begin(), key.end(), key.begin(),
+                   [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+    if (!first) masked += '&';
+    first = false;
+    if (equals != std::string_view::npos && (key == "password" || key == "sslpassword"))
+      masked += std::string(pair.substr(0, equals)) + "=...";
+    else
+      masked += pair;
+    if (amp == std::string_view::npos) break;
+    rest = rest.substr(amp + 1);
+  }
+  return masked;
+}
+
+}  // namespace
+
 std::string store_location_shown(std::string_view location) {
-  std::string shown(location);
+  std::string shown = query_secrets_masked(std::string(location));
   // scheme://user:password@host -> scheme://user@host
   static const std::regex uri_password(R"(^([A-Za-z][A-Za-z0-9+.-]*://[^/@:?#]*):[^/@?#]*@)");
   shown = std::regex_replace(shown, uri_password, "$1@");

@@ -133,7 +133,9 @@ class StoreSink : public RunSink {
 // "sqlite:lab/records.sqlite") is taken under `data_dir`. Any other location is as given.
 std::string store_location_for(std::string_view given, const std::filesystem::path& data_dir);
 // `location` without its secrets, for logs and errors: a URI's password ("postgresql://u:PW@h"
-// -> "postgresql://u@h") and the value of a password key ("password=PW" -> "password=...").
+// -> "postgresql://u@h") and the value of a password key ("password=PW" -> "password=..."), a
+// URI's query keys read percent-decoded as libpq reads them ("pass%77ord=PW" -> "pass%77ord=...",
+// and sslpassword).
 std::string store_location_shown(std::string_view location);
 // The daemon's writer for the store at store_location_for(given, data_dir), opened with
 // store::open_record_store, logging to spdlog's default logger. Throws store::StoreError for a

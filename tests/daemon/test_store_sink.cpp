@@ -146,6 +146,13 @@ TEST(StoreLocation, DefaultRelativeAndSecretsHidden) {
             "postgresql:host=db password=... dbname=r");
   EXPECT_EQ(store_location_shown("postgresql://db/r?password=s3cret&sslmode=require"),
             "postgresql://db/r?password=...&sslmode=require");
+  // A query's keys as libpq reads them: percent-decoded, sslpassword as well.
+  EXPECT_EQ(store_location_shown("postgresql://db/r?sslmode=require&pass%77ord=s3cret"),
+            "postgresql://db/r?sslmode=require&pass%77ord=...");
+  EXPECT_EQ(store_location_shown("postgres://db/r?%50ASSWORD=s3cret&sslpassword=k3y"),
+            "postgres://db/r?%50ASSWORD=...&sslpassword=...");
+  EXPECT_EQ(store_location_shown("postgresql://db/r?passwords=none&x=%zz"),
+            "postgresql://db/r?passwords=none&x=%zz");
 }
 
 // A run directory as calbenchd leaves it.
@@ -201,15 +208,14 @@ TEST_F(RunDirectory, AStoredRunHoldsTheRunItsEquipmentAndItsValuesAndIsTheSameRe
   EXPECT_EQ(run.ended_utc, "2026-12-24T10:05:00.000000Z");
   EXPECT_TRUE(run.equipment_override);
   ASSERT_EQ(run.equipment.size(), 3u);
-  EXPECT_EQ(run.equipment[0], (store::RunEquipment{"sweep", "ST-1", "stage 'sweep'", "2027-03-01",
-                                                   false}));
-  EXPECT_EQ(run.equipment[1], (store::RunEquipment{"dmm-x", "DMM-7",
-                                                   "HEWLETT-PACKARD,34401A,MY123,11-5-2",
-                                                   "2026-12-01", true}));
+  EXPECT_EQ(run.equipment[0],
+            (store::RunEquipment{"sweep", "ST-1", "stage 'sweep'", "2027-03-01", false}));
+  EXPECT_EQ(run.equipment[1],
+            (store::RunEquipment{"dmm-x", "DMM-7", "HEWLETT-PACKARD,34401A,MY123,11-5-2",
+                                 "2026-12-01", true}));
   EXPECT_EQ(run.equipment[2], (store::RunEquipment{"dmm-y", "", "", "", false}));
   EXPECT_EQ(run.values, calibrated_values(small_calibration()));
-  EXPECT_EQ(run.calibration_sha256,
-            sha256_hex(*base::read_file(run_path() / "calibration.json")));
+  EXPECT_EQ(run.calibration_sha256, sha256_hex(*base::read_file(run_path() / "calibration.json")));
   EXPECT_EQ(stored_run_from_directory(run_path(), "host"), run);
 }
 
@@ -413,7 +419,8 @@ TEST_F(Writer, ReconcileRecordsEveryStartedRunAndNoQueuedOne) {
 }
 
 TEST(StoreWriterOpen, AMalformedLocationIsThrownAtOnce) {
-  const fs::path dir = fs::temp_directory_path() / ("calbench-store-bad-" + std::to_string(getpid()));
+  const fs::path dir =
+      fs::temp_directory_path() / ("calbench-store-bad-" + std::to_string(getpid()));
   try {
     open_store_writer("mysql://bench:pw@db/records", dir, "b", 1);
     ADD_FAILURE() << "no error";

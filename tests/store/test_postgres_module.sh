@@ -51,14 +51,13 @@ status=0
   --store "postgresql://lab@$scratch/records?pass%77ord=hunter2" >"$scratch/out" 2>"$scratch/err" ||
   status=$?
 [ "$status" = 2 ] || { cat "$scratch/err"; fail "without the module, a URI: exit $status, not 2"; }
-# (calbench's own prefix before it names the --store argument as given, its passwords masked.)
-store_message=$(sed -n "s/.*\(the record store postgresql: needs calbench's PostgreSQL module\)/\1/p" \
-  "$scratch/err")
-[ -n "$store_message" ] ||
+grep -q "the record store postgresql: needs calbench's PostgreSQL module" "$scratch/err" ||
   { cat "$scratch/err"; fail "without the module, a URI: not named as a postgresql: location"; }
-case "$store_message" in
-  *hunter2* | *pass%77ord*) fail "without the module, the store's error shows the location's text: $store_message" ;;
-esac
+# Nor calbench's own words before it, which name the --store argument with its secrets masked.
+if grep -q "hunter2" "$scratch/err"; then
+  cat "$scratch/err"
+  fail "without the module, the error shows the location's password"
+fi
 
 # Another library in the module's place (libpq itself): loaded, and refused as not the module.
 libpq=$(ldd "$module" | awk '$1 ~ /^libpq\.so/ { print $3 }')
