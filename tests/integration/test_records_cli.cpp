@@ -2,8 +2,11 @@
 // on loopback. A DUT registered, two quick-check calibrations naming it recorded by the daemon's
 // store, a certificate issued and re-issued, the history with both runs and E_n; and the bad
 // input each with its clear error: an unknown DUT, a duplicate serial, a certificate for a run
-// that failed.
+// that failed. The history as calbenchd lays it out, and as calbench lays out a daemon's JSON.
+#include <arpa/inet.h>
 #include <gtest/gtest.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -12,6 +15,8 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <regex>
+#include <stdexcept>
+#include <string>
 #include <thread>
 
 #include "bench_processes.hpp"
@@ -27,18 +32,80 @@ struct CliResult {
   std::string out, err;
 };
 
-// Runs calbench against `bench` (its URL and token file), nothing of the caller's CALBENCH_*.
-CliResult calbench(const BenchProcesses& bench, const std::string& args) {
+// Runs calbench against `bench` (its URL, or `server`, and its token file), nothing of the
+// caller's CALBENCH_*.
+CliResult calbench(const BenchProcesses& bench, const std::string& args,
+                   const std::string& server = "") {
   static int counter = 0;
   const fs::path base = bench.dir() / ("cli-" + std::to_string(++counter));
   const std::string command = "env -u CALBENCH_SERVER -u CALBENCH_DATA_DIR -u CALBENCH_TOKEN " +
                               (bin_dir / "calbench").string() + " " + args + " --server " +
-                              bench.url() + " --data-dir " + bench.data_dir().string() + " >" +
-                              base.string() + ".out 2>" + base.string() + ".err </dev/null";
+                              (server.empty() ? bench.url() : server) + " --data-dir " +
+                              bench.data_dir().string() + " >" + base.string() + ".out 2>" +
+                              base.string() + ".err </dev/null";
   const int status = std::system(command.c_str());
   return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, slurp(base.string() + ".out"),
           slurp(base.string() + ".err")};
 }
+
+// A daemon that answers every request with `body` as JSON, as a calbenchd built before the
+// history's text/plain table does: one connection on a loopback port of its own, the request it
+// read kept.
+class JsonOnlyDaemon {
+ public:
+  explicit JsonOnlyDaemon(std::string body) : body_(std::move(body)) {
+    listener_ = ::socket(AF_INET, SOCK_STREAM | SOCK_CLOEXEC, 0);
+    sockaddr_in address{};
+    address.sin_family = AF_INET;
+    address.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    socklen_t length = sizeof address;
+    if (listener_ < 0 || ::bind(listener_, reinterpret_cast<sockaddr*>(&address), length) != 0 ||
+        ::listen(listener_, 1) != 0 ||
+        ::getsockname(listener_, reinterpret_cast<sockaddr*>(&address), &length) != 0)
+      throw std::runtime_error("the JSON-only daemon cannot listen on loopback");
+    port_ = ntohs(address.sin_port);
+    thread_ = std::thread([this] { answer_one(); });
+  }
+  ~JsonOnlyDaemon() {
+    ::shutdown(listener_, SHUT_RDWR);
+    if (thread_.joinable()) thread_.join();
+    ::close(listener_);
+  }
+  std::string url() const { return "http://127.0.0.1:" + std::to_string(port_); }
+  // The request's head, once it has been answered.
+  std::string request() {
+    if (thread_.joinable()) thread_.join();
+    return request_;
+  }
+
+ private:
+  void answer_one() {
+    const int connection = ::accept4(listener_, nullptr, nullptr, SOCK_CLOEXEC);
+    if (connection < 0) return;
+    char buffer[4096];
+    while (request_.find("\r\n\r\n") == std::string::npos) {
+      const ssize_t n = ::read(connection, buffer, sizeof buffer);
+      if (n <= 0) break;
+      request_.append(buffer, std::size_t(n));
+    }
+    const std::string answer =
+        "HTTP/1.1 200 OK\r\nContent-Type: application/json\r\n"
+        "Content-Length: " +
+        std::to_string(body_.size()) + "\r\nConnection: close\r\n\r\n" + body_;
+    for (std::size_t sent = 0; sent < answer.size();) {
+      const ssize_t n = ::write(connection, answer.data() + sent, answer.size() - sent);
+      if (n <= 0) break;
+      sent += std::size_t(n);
+    }
+    ::close(connection);
+  }
+
+  std::string body_;
+  int listener_ = -1;
+  int port_ = 0;
+  std::thread thread_;
+  std::string request_;
+};
 
 // quick-check.json naming `serial` as its DUT.
 fs::path sequence_naming(const BenchProcesses& bench, const std::string& serial) {
@@ -151,6 +218,18 @@ TEST(RecordsCli, ADutsCalibrationsCertificateAndHistory) {
   EXPECT_NE(history.out.find("latest (" + second), std::string::npos) << history.out;
   EXPECT_TRUE(std::regex_search(history.out, std::regex("\nX +E_n = [+-][0-9.]+: ")))
       << history.out;
+  // From a daemon that answers JSON whatever calbench asks for (one built before the table),
+  // calbench lays the JSON out itself: the same text as calbenchd's table.
+  {
+    const auto answer = bench.api().get("/api/v1/duts/" + serial + "/history");
+    ASSERT_EQ(answer.status, 200);
+    JsonOnlyDaemon old_daemon(answer.body);
+    const CliResult from_json = calbench(bench, "history " + serial, old_daemon.url());
+    ASSERT_EQ(from_json.exit_code, 0) << from_json.err;
+    EXPECT_EQ(from_json.out, history.out);
+    const std::string request = old_daemon.request();
+    EXPECT_NE(request.find("\r\nAccept: text/plain\r\n"), std::string::npos) << request;
+  }
   // The JSON's E_n is the values' own: (x2 - x1) / sqrt(U1^2 + U2^2).
   const CliResult as_json = calbench(bench, "history " + serial + " --json");
   ASSERT_EQ(as_json.exit_code, 0);
