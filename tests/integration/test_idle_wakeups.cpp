@@ -12,6 +12,7 @@
 #include <thread>
 
 #include "bench_processes.hpp"
+#include "test_time.hpp"
 
 namespace calbench::testing {
 namespace {
@@ -45,6 +46,17 @@ Wakeups wakeups_over(const BenchProcesses& bench, std::chrono::milliseconds wind
           voluntary_switches(bench.simulator_pid()) - sim_before};
 }
 
+// What a daemon does after its start or a run (the first probe; a run's files, its record in
+// the store, the sweep calibrator's end) is done off the thread that reported it and, on a loaded
+// machine, may take longer than a moment: the window starts once calbenchd has slept through
+// half a second, or after 10 s (scaled) all the same. A periodic wake-up of half a second or
+// less never lets it, and the window then counts it.
+void wait_until_calbenchd_sleeps(const BenchProcesses& bench) {
+  const auto deadline = std::chrono::steady_clock::now() + test_support::within(10s);
+  while (std::chrono::steady_clock::now() < deadline && wakeups_over(bench, 500ms).daemon > 0) {
+  }
+}
+
 // A polling slice of 1 s in any thread is 3 wake-ups in the window; the bound leaves room for
 // one stray wake-up of each process (a late log flush), not for a periodic one.
 constexpr auto window = 3s;
@@ -52,7 +64,7 @@ constexpr long at_most = 1;
 
 TEST(IdleDaemon, NeitherCalbenchdNorTheSimulatorWakesWhenNothingHappens) {
   BenchProcesses bench("idle-wakeups", 0.0);
-  std::this_thread::sleep_for(500ms);  // the start-up's work (the first probe) is over
+  wait_until_calbenchd_sleeps(bench);  // the start-up's work (the first probe) is over
   const Wakeups idle = wakeups_over(bench, window);
   EXPECT_LE(idle.daemon, at_most) << "calbenchd woke " << idle.daemon << " times in 3 s";
   EXPECT_LE(idle.simulator, at_most) << "calbench-sim woke " << idle.simulator << " times in 3 s";
@@ -65,7 +77,7 @@ TEST(IdleDaemon, SleepsAgainAfterARunAndADashboardSession) {
   // A dashboard session: its expiry is a deadline hours away, not a periodic sweep.
   const auto session = bench.api().post("/api/v1/session", "");
   ASSERT_EQ(session.status, 201) << session.body;
-  std::this_thread::sleep_for(500ms);  // the run's threads have ended, its files are written
+  wait_until_calbenchd_sleeps(bench);  // the run's threads have ended, its files are written
   const Wakeups idle = wakeups_over(bench, window);
   EXPECT_LE(idle.daemon, at_most) << "calbenchd woke " << idle.daemon << " times in 3 s";
   EXPECT_LE(idle.simulator, at_most) << "calbench-sim woke " << idle.simulator << " times in 3 s";
