@@ -15,11 +15,11 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <regex>
-#include <stdexcept>
 #include <string>
 #include <thread>
 
 #include "bench_processes.hpp"
+#include "loopback_listener.hpp"
 #include "test_time.hpp"
 
 namespace calbench::testing {
@@ -54,24 +54,13 @@ CliResult calbench(const BenchProcesses& bench, const std::string& args,
 class JsonOnlyDaemon {
  public:
   explicit JsonOnlyDaemon(std::string body) : body_(std::move(body)) {
-    listener_ = ::socket(AF_INET, SOCK_STREAM | SOCK_CLOEXEC, 0);
-    sockaddr_in address{};
-    address.sin_family = AF_INET;
-    address.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-    socklen_t length = sizeof address;
-    if (listener_ < 0 || ::bind(listener_, reinterpret_cast<sockaddr*>(&address), length) != 0 ||
-        ::listen(listener_, 1) != 0 ||
-        ::getsockname(listener_, reinterpret_cast<sockaddr*>(&address), &length) != 0)
-      throw std::runtime_error("the JSON-only daemon cannot listen on loopback");
-    port_ = ntohs(address.sin_port);
     thread_ = std::thread([this] { answer_one(); });
   }
   ~JsonOnlyDaemon() {
-    ::shutdown(listener_, SHUT_RDWR);
+    listener_.shut_down();
     if (thread_.joinable()) thread_.join();
-    ::close(listener_);
   }
-  std::string url() const { return "http://127.0.0.1:" + std::to_string(port_); }
+  std::string url() const { return listener_.url(); }
   // The request's head, once it has been answered.
   std::string request() {
     if (thread_.joinable()) thread_.join();
@@ -80,7 +69,7 @@ class JsonOnlyDaemon {
 
  private:
   void answer_one() {
-    const int connection = ::accept4(listener_, nullptr, nullptr, SOCK_CLOEXEC);
+    const int connection = listener_.accept();
     if (connection < 0) return;
     char buffer[4096];
     while (request_.find("\r\n\r\n") == std::string::npos) {
@@ -100,9 +89,8 @@ class JsonOnlyDaemon {
     ::close(connection);
   }
 
-  std::string body_;
-  int listener_ = -1;
-  int port_ = 0;
+  const std::string body_;
+  LoopbackListener listener_;
   std::thread thread_;
   std::string request_;
 };

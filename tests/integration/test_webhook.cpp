@@ -2,12 +2,9 @@
 // the end of a run; one that accepts and never answers neither slows nor stops the run, and the
 // daemon logs that it gave up after its retries; a bad webhook URL is refused at start.
 #include <gtest/gtest.h>
-#include <netinet/in.h>
-#include <sys/socket.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
-#include <arpa/inet.h>
 #include <condition_variable>
 #include <cstdlib>
 #include <fstream>
@@ -16,6 +13,7 @@
 #include <thread>
 
 #include "bench_processes.hpp"
+#include "loopback_listener.hpp"
 #include "test_time.hpp"
 
 namespace calbench::testing {
@@ -34,25 +32,14 @@ struct ReceivedRequest {
 class Receiver {
  public:
   explicit Receiver(bool silent) : silent_(silent) {
-    listener_ = ::socket(AF_INET, SOCK_STREAM | SOCK_CLOEXEC, 0);
-    sockaddr_in address{};
-    address.sin_family = AF_INET;
-    address.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-    socklen_t size = sizeof address;
-    if (::bind(listener_, reinterpret_cast<sockaddr*>(&address), size) != 0 ||
-        ::listen(listener_, 16) != 0 ||
-        ::getsockname(listener_, reinterpret_cast<sockaddr*>(&address), &size) != 0)
-      throw std::runtime_error("cannot listen on loopback");
-    port_ = ntohs(address.sin_port);
     thread_ = std::thread([this] { serve(); });
   }
   ~Receiver() {
-    ::shutdown(listener_, SHUT_RDWR);  // ends the accept
+    listener_.shut_down();  // ends the accept
     thread_.join();
-    ::close(listener_);
     for (const int fd : held_) ::close(fd);
   }
-  int port() const { return port_; }
+  int port() const { return listener_.port(); }
   std::size_t connections() const {
     std::lock_guard lock(mutex_);
     return connections_;
@@ -69,7 +56,7 @@ class Receiver {
  private:
   void serve() {
     for (;;) {
-      const int fd = ::accept4(listener_, nullptr, nullptr, SOCK_CLOEXEC);
+      const int fd = listener_.accept();
       if (fd < 0) return;
       {
         std::lock_guard lock(mutex_);
@@ -107,8 +94,7 @@ class Receiver {
   }
 
   const bool silent_;
-  int listener_ = -1;
-  int port_ = 0;
+  LoopbackListener listener_;
   mutable std::mutex mutex_;
   mutable std::condition_variable received_;
   std::vector<ReceivedRequest> requests_;
