@@ -108,6 +108,13 @@ HttpResponse ApiClient::request(const std::string& method, const std::string& ta
   return {int(res.result_int()), std::move(res.body()), std::move(content_type)};
 }
 
+bool HttpResponse::is_media_type(std::string_view type) const {
+  std::string_view media = std::string_view(content_type).substr(0, content_type.find(';'));
+  while (!media.empty() && (media.back() == ' ' || media.back() == '\t')) media.remove_suffix(1);
+  return beast::iequals(beast::string_view(media.data(), media.size()),
+                        beast::string_view(type.data(), type.size()));
+}
+
 HttpResponse ApiClient::get(const std::string& target) const { return request("GET", target, ""); }
 HttpResponse ApiClient::get(const std::string& target, const std::string& accept) const {
   return request("GET", target, "", accept);

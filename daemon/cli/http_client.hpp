@@ -5,6 +5,7 @@
 #include <functional>
 #include <stdexcept>
 #include <string>
+#include <string_view>
 
 namespace calbench::cli {
 
@@ -12,6 +13,9 @@ struct HttpResponse {
   int status = 0;
   std::string body;
   std::string content_type;
+  // Whether content_type's media type is `type` ("text/plain"), without regard to case, whatever
+  // its parameters.
+  bool is_media_type(std::string_view type) const;
 };
 
 // The daemon could not be reached, did not answer in time, or broke the connection; the message

@@ -1,10 +1,7 @@
 // `calbench history SERIAL`: a DUT's calibrations as a table (tables/history_table.hpp).
 #include <CLI/CLI.hpp>
-#include <algorithm>
-#include <cctype>
 #include <iostream>
 #include <memory>
-#include <string_view>
 
 #include "client_options.hpp"
 #include "commands.hpp"
@@ -23,18 +20,6 @@ struct HistoryOptions {
   bool json_output = false;
 };
 
-// Whether a Content-Type is text/plain (its media type without regard to case, any parameters).
-bool is_plain_text(std::string_view content_type) {
-  const std::string_view media = content_type.substr(0, content_type.find(';'));
-  const auto end = media.find_last_not_of(" \t");
-  const std::string_view type = media.substr(0, end == std::string_view::npos ? 0 : end + 1);
-  constexpr std::string_view plain = "text/plain";
-  return type.size() == plain.size() &&
-         std::equal(type.begin(), type.end(), plain.begin(), [](char a, char b) {
-           return std::tolower(static_cast<unsigned char>(a)) == b;
-         });
-}
-
 int history(const HistoryOptions& o) {
   const ApiClient client = connect_client(o.client);
   const std::string target = "/api/v1/duts/" + path_escaped(o.serial) + "/history";
@@ -48,7 +33,7 @@ int history(const HistoryOptions& o) {
   // nor parsed); from a daemon that answers JSON all the same, the table of the JSON.
   const HttpResponse r = client.get(target, "text/plain");
   require_success("history", r);
-  if (is_plain_text(r.content_type))
+  if (r.is_media_type("text/plain"))
     std::cout << r.body;
   else
     std::cout << tables::history_table(records_body(r));

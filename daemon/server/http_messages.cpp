@@ -1,7 +1,6 @@
 #include "http_messages.hpp"
 
 #include <algorithm>
-#include <cctype>
 #include <charconv>
 #include <optional>
 #include <sstream>
@@ -84,11 +83,11 @@ std::string_view trimmed(std::string_view s) {
   return s;
 }
 
-bool same_text_ignoring_case(std::string_view a, std::string_view b) {
-  return a.size() == b.size() && std::equal(a.begin(), a.end(), b.begin(), [](char x, char y) {
-           return std::tolower(static_cast<unsigned char>(x)) ==
-                  std::tolower(static_cast<unsigned char>(y));
-         });
+// The standard view as Beast's (Boost's in 1.74).
+boost::beast::string_view beast_view(std::string_view s) { return {s.data(), s.size()}; }
+
+bool same_ignoring_case(std::string_view a, std::string_view b) {
+  return boost::beast::iequals(beast_view(a), beast_view(b));
 }
 
 // The quality an Accept header gives the media type `type` ("text/plain"), RFC 9110 12.5.1: that
@@ -108,30 +107,23 @@ std::optional<double> accept_quality(std::string_view accept, std::string_view t
     const auto slash = media.find('/');
     if (slash == std::string_view::npos) continue;
     int specificity = -1;
-    if (same_text_ignoring_case(media, type))
+    if (same_ignoring_case(media, type))
       specificity = 2;
-    else if (media.substr(slash) == "/*" && same_text_ignoring_case(media.substr(0, slash), major))
+    else if (media.substr(slash) == "/*" && same_ignoring_case(media.substr(0, slash), major))
       specificity = 1;
     else if (media == "*/*")
       specificity = 0;
     if (specificity < 0 || specificity < best_specificity) continue;
     double quality = 1;
-    std::string_view parameters =
-        semicolon == std::string_view::npos ? std::string_view() : range.substr(semicolon + 1);
-    while (!parameters.empty()) {
-      const auto next = parameters.find(';');
-      const std::string_view parameter = trimmed(parameters.substr(0, next));
-      parameters =
-          next == std::string_view::npos ? std::string_view() : parameters.substr(next + 1);
-      if (parameter.size() < 2 || (parameter[0] != 'q' && parameter[0] != 'Q') ||
-          parameter[1] != '=')
-        continue;
-      const std::string_view number = parameter.substr(2);
-      double q = 0;
-      const auto [end, ec] = std::from_chars(number.data(), number.data() + number.size(), q);
-      quality =
-          ec == std::errc() && end == number.data() + number.size() && q >= 0 && q <= 1 ? q : 0;
-    }
+    if (semicolon != std::string_view::npos)
+      for (const auto& [name, value] : http::param_list(beast_view(range.substr(semicolon)))) {
+        if (!boost::beast::iequals(name, "q")) continue;  // RFC 9110 12.4.2: q or Q
+        const std::string_view number = view(value);
+        double q = 0;
+        const auto [end, ec] = std::from_chars(number.data(), number.data() + number.size(), q);
+        quality =
+            ec == std::errc() && end == number.data() + number.size() && q >= 0 && q <= 1 ? q : 0;
+      }
     quality_found = specificity > best_specificity ? quality : std::max(quality_found, quality);
     best_specificity = specificity;
   }
