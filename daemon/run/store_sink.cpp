@@ -7,6 +7,7 @@
 #include <regex>
 #include <system_error>
 
+#include "calbench/base/percent_escapes.hpp"
 #include "calbench/base/time_text.hpp"
 #include "sink_thread.hpp"
 #include "stored_run.hpp"
@@ -238,27 +239,6 @@ std::string store_location_for(std::string_view given, const fs::path& data_dir)
 
 namespace {
 
-// `text` with each %XX replaced by its byte (a broken escape left as it is).
-std::string percent_decoded_text(std::string_view text) {
-  std::string decoded;
-  for (std::size_t i = 0; i < text.size(); ++i) {
-    const auto hex_value = [](char c) {
-      if (c >= '0' && c <= '9') return c - '0';
-      if (c >= 'a' && c <= 'f') return c - 'a' + 10;
-      if (c >= 'A' && c <= 'F') return c - 'A' + 10;
-      return -1;
-    };
-    if (text[i] == '%' && i + 2 < text.size() && hex_value(text[i + 1]) >= 0 &&
-        hex_value(text[i + 2]) >= 0) {
-      decoded += static_cast<char>(hex_value(text[i + 1]) * 16 + hex_value(text[i + 2]));
-      i += 2;
-    } else {
-      decoded += text[i];
-    }
-  }
-  return decoded;
-}
-
 // A URI's query with the value of each key that libpq reads as password or sslpassword masked:
 // libpq percent-decodes a query's keys as it does its values ("pass%77ord=PW").
 std::string query_secrets_masked(std::string uri) {
@@ -272,7 +252,7 @@ std::string query_secrets_masked(std::string uri) {
     const auto amp = rest.find('&');
     const std::string_view pair = rest.substr(0, amp);
     const auto equals = pair.find('=');
-    std::string key = percent_decoded_text(pair.substr(0, equals));
+    std::string key = percent_decoded(pair.substr(0, equals));
     std::transform(key.begin(), key.end(), key.begin(),
                    [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
     if (!first) masked += '&';

@@ -2,9 +2,9 @@
 
 #include <algorithm>
 #include <cctype>
-#include <cstdlib>
 #include <memory>
 
+#include "calbench/base/percent_escapes.hpp"
 #include "calbench/store/record_store.hpp"
 #include "connections.hpp"
 
@@ -18,24 +18,6 @@ constexpr std::string_view kPostgresKeywordPrefix = "postgresql:";
 
 bool starts_with(std::string_view text, std::string_view prefix) {
   return text.substr(0, prefix.size()) == prefix;
-}
-
-std::string percent_decoded(std::string_view text) {
-  std::string decoded;
-  for (std::size_t i = 0; i < text.size(); ++i) {
-    if (text[i] == '%' && i + 2 < text.size()) {
-      const std::string hex(text.substr(i + 1, 2));
-      char* end = nullptr;
-      const long byte = std::strtol(hex.c_str(), &end, 16);
-      if (hex.size() == 2 && end == hex.c_str() + 2) {
-        decoded += static_cast<char>(byte);
-        i += 2;
-        continue;
-      }
-    }
-    decoded += text[i];
-  }
-  return decoded;
 }
 
 // The password of a URI's user info ("scheme://user:PASSWORD@host"), as written and decoded,

@@ -11,6 +11,7 @@
 #include "calbench/base/child_process.hpp"
 #include "calbench/base/enum_names.hpp"
 #include "calbench/base/files.hpp"
+#include "calbench/base/percent_escapes.hpp"
 #include "calbench/base/time_text.hpp"
 
 namespace fs = std::filesystem;
@@ -93,6 +94,17 @@ TEST_F(TempDir, AFailedAtomicWriteKeepsTheOldFile) {
   EXPECT_EQ(read_file(path), "old\n");
   EXPECT_FALSE(fs::exists(fs::symlink_status(path.string() + ".tmp")));
   EXPECT_THROW(write_file_atomically(dir_ / "no-such-dir" / "f", "x"), std::system_error);
+}
+
+TEST(PercentEscapes, TwoHexDigitsAreAByteAnythingElseStaysAsItIs) {
+  EXPECT_EQ(calbench::percent_decoded("pass%77ord"), "password");
+  EXPECT_EQ(calbench::percent_decoded("%50%41ss%2f%2F"), "PAss//");
+  EXPECT_EQ(calbench::percent_decoded("a%20b%00c"), std::string("a b\0c", 5));
+  EXPECT_EQ(calbench::percent_decoded("100%"), "100%");
+  EXPECT_EQ(calbench::percent_decoded("%4"), "%4");
+  EXPECT_EQ(calbench::percent_decoded("%zz%-1%+1% 1"), "%zz%-1%+1% 1");
+  EXPECT_EQ(calbench::percent_decoded("%%41"), "%A");
+  EXPECT_EQ(calbench::percent_decoded(""), "");
 }
 
 TEST(TimeText, IsoUtcToTheSecondOrItsFraction) {
