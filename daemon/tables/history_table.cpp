@@ -195,6 +195,21 @@ std::vector<std::string> axes_of(const json& history) {
   return out;
 }
 
+// A row per axis: the axis, then each quantity's cell of per_axis[axis][quantity].
+std::string axes_table(const std::vector<std::string>& headings,
+                       const std::vector<std::string>& axes,
+                       const std::vector<Quantity>& quantities, const json& per_axis,
+                       std::string (*cell_of)(const json&)) {
+  std::vector<std::vector<std::string>> rows;
+  for (const std::string& axis : axes) {
+    std::vector<std::string> row = {axis};
+    const json& of_axis = member(per_axis, axis);
+    for (const Quantity& q : quantities) row.push_back(cell_of(member(of_axis, q.key)));
+    rows.push_back(std::move(row));
+  }
+  return text_table(headings, rows);
+}
+
 std::string calibrations_table(const std::vector<ListedCalibration>& calibrations,
                                const std::vector<Quantity>& quantities,
                                const std::vector<std::string>& axes) {
@@ -256,14 +271,7 @@ std::string history_table(const HistoryView& view) {
         "= 1):\n";
     std::vector<std::string> headings = {"axis"};
     for (const Quantity& q : quantities) headings.push_back(q.label + " (" + q.unit + "/year)");
-    std::vector<std::vector<std::string>> rows;
-    for (const std::string& axis : axes) {
-      std::vector<std::string> row = {axis};
-      const json& per_axis = member(drift, axis);
-      for (const Quantity& q : quantities) row.push_back(drift_cell(member(per_axis, q.key)));
-      rows.push_back(std::move(row));
-    }
-    out += text_table(headings, rows);
+    out += axes_table(headings, axes, quantities, drift, drift_cell);
   }
 
   const json& agreement = member(history, "agreement");
@@ -276,15 +284,7 @@ std::string history_table(const HistoryView& view) {
            "): E_n = (x_latest - x_previous) / sqrt(U_latest^2 + U_previous^2)\n";
     std::vector<std::string> headings = {"axis"};
     for (const Quantity& q : quantities) headings.push_back(q.label);
-    std::vector<std::vector<std::string>> rows;
-    const json& per_axis = member(agreement, "axes");
-    for (const std::string& axis : axes) {
-      std::vector<std::string> row = {axis};
-      const json& a = member(per_axis, axis);
-      for (const Quantity& q : quantities) row.push_back(agreement_cell(member(a, q.key)));
-      rows.push_back(std::move(row));
-    }
-    out += text_table(headings, rows);
+    out += axes_table(headings, axes, quantities, member(agreement, "axes"), agreement_cell);
   } else if (!calibrations.empty()) {
     out += "\nno E_n: one calibration, nothing to compare it with\n";
   }
