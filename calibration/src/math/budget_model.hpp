@@ -210,6 +210,10 @@ void add_monte_carlo(TumbleBudget& out, const Refit& refit, const TypeAScatter& 
 // term is not normal) and U; a contribution below 1e-9 of u_c (zero by construction, left by
 // rounding) is exactly 0, its sensitivity too.
 void combine(ParameterBudget& pb);
+// The same, drawing the coverage factor's distribution through `draws` (coverage_draws.hpp):
+// the budgets of one model in turn share what their terms draw alike.
+class CoverageDraws;
+void combine(ParameterBudget& pb, CoverageDraws& draws);
 
 // The Monte Carlo summary of one parameter's draws against its propagated budget.
 MonteCarloSummary summarise(std::vector<double> draws, const ParameterBudget& pb);

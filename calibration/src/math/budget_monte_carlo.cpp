@@ -5,6 +5,7 @@
 #include <cmath>
 #include <numbers>
 #include <optional>
+#include <utility>
 #include <vector>
 
 #include "budget_model.hpp"
@@ -349,7 +350,35 @@ class MonteCarloDraws {
 
 }  // namespace
 
-// The summary of one parameter's draws `v` (sorted here), against its propagated budget.
+namespace {
+
+// Puts v[r] for every rank r in `ranks` where a sort of v would put it (the other elements in
+// some order): the ranks in close runs are placed by selection and a sort of the run alone,
+// which leaves the values a full sort gives at those ranks without the sort's cost.
+void place_order_statistics(std::vector<double>& v, std::vector<std::size_t> ranks) {
+  std::sort(ranks.begin(), ranks.end());
+  ranks.erase(std::unique(ranks.begin(), ranks.end()), ranks.end());
+  const std::size_t close = v.size() / 16 + 2;
+  auto placed = v.begin();  // [begin, placed) holds the smallest values, in order
+  for (std::size_t i = 0; i < ranks.size();) {
+    std::size_t j = i;
+    while (j + 1 < ranks.size() && ranks[j + 1] - ranks[j] <= close) ++j;
+    const auto first = v.begin() + std::ptrdiff_t(ranks[i]);
+    const auto last = v.begin() + std::ptrdiff_t(ranks[j]);
+    std::nth_element(placed, first, v.end());
+    if (last > first) {
+      std::nth_element(first + 1, last, v.end());
+      std::sort(first + 1, last);
+    }
+    placed = last + 1;
+    i = j + 1;
+  }
+}
+
+}  // namespace
+
+// The summary of one parameter's draws `v` (its order statistics placed here), against its
+// propagated budget.
 MonteCarloSummary summarise(std::vector<double> v, const ParameterBudget& pb) {
   // A trial refits the measured data with the inputs' errors drawn once more: it moves the
   // estimate by the errors' effect, and the measurand is the estimate less that effect. The
@@ -362,13 +391,26 @@ MonteCarloSummary summarise(std::vector<double> v, const ParameterBudget& pb) {
   double ss = 0;
   for (double x : v) ss += (x - s.mean) * (x - s.mean);
   s.standard_uncertainty = std::sqrt(ss / double(v.size() - 1));
-  std::sort(v.begin(), v.end());
-  const auto quantile = [&](double q) {
+  const auto quantile_ranks = [&](double q) {
     const double pos = q * double(v.size() - 1);
     const std::size_t lo = std::size_t(std::floor(pos));
-    const std::size_t hi = std::min(v.size() - 1, lo + 1);
-    return v[lo] + (pos - double(lo)) * (v[hi] - v[lo]);
+    return std::pair(lo, std::min(v.size() - 1, lo + 1));
   };
+  const auto quantile = [&](double q) {
+    const auto [lo, hi] = quantile_ranks(q);
+    return v[lo] + (q * double(v.size() - 1) - double(lo)) * (v[hi] - v[lo]);
+  };
+  // The interval's ends and the order statistics on either side of each (end_error below)
+  // are all the draws are read at.
+  const double m = double(v.size());
+  const double k = std::max(10.0, std::sqrt(m));
+  std::vector<std::size_t> ranks;
+  for (const double q : {0.025, 0.975})
+    for (const double at : {q, std::min(1.0, q + k / m), std::max(0.0, q - k / m)}) {
+      const auto [lo, hi] = quantile_ranks(at);
+      ranks.insert(ranks.end(), {lo, hi});
+    }
+  place_order_statistics(v, std::move(ranks));
   s.low_95 = quantile(0.025);
   s.high_95 = quantile(0.975);
   s.tolerance = numerical_tolerance(pb.combined_standard_uncertainty);
@@ -378,8 +420,6 @@ MonteCarloSummary summarise(std::vector<double> v, const ParameterBudget& pb) {
   // own draws: three of those errors are allowed besides, so that agreement is not decided by
   // the luck of the draw.
   const auto end_error = [&](double q) {
-    const double m = double(v.size());
-    const double k = std::max(10.0, std::sqrt(m));
     const double spacing = quantile(std::min(1.0, q + k / m)) - quantile(std::max(0.0, q - k / m));
     const double pdf = spacing > 0 ? (2 * k / m) / spacing : 0;
     return pdf > 0 ? std::sqrt(q * (1 - q) / m) / pdf : 0.0;

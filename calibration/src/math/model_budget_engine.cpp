@@ -6,6 +6,7 @@
 #include <cstdio>
 
 #include "budget_model.hpp"
+#include "coverage_draws.hpp"
 
 namespace calbench::calibration::detail {
 namespace {
@@ -484,7 +485,8 @@ ModelBudget model_budget(const ModelProblem& p, const TypeBInputs& in,
                   "one tilt for the campaign: sin(beta) of gravity along each plane's rotation "
                   "axis through the model's cross-axis terms, cos(beta) in the plane",
                   [&](Draw& d, double v) { d.tilt_rad = v; });
-  for (ParameterBudget& pb : budgets) combine(pb);
+  CoverageDraws draws;
+  for (ParameterBudget& pb : budgets) combine(pb, draws);
   if (mc.trials > 0) add_model_monte_carlo(out, e, p, in, mc, jac, slope);
   return out;
 }

@@ -10,12 +10,14 @@
 
 #include "budget_model.hpp"
 #include "calbench/base/enum_names.hpp"
+#include "coverage_draws.hpp"
 
 namespace calbench::calibration {
 
 using detail::add_monte_carlo;
 using detail::Budgeted;
 using detail::budgeted;
+using detail::CoverageDraws;
 using detail::make_refit;
 using detail::Perturbation;
 using detail::rad_per_deg;
@@ -248,48 +250,8 @@ RoundedResult round_gum(double value, double u, int digits) {
 
 namespace {
 
-// The coverage factor for 95 % from the distribution of the sum of the contributions (each
-// drawn from its own distribution, Type A as a scaled t with its dof): the law of propagation
-// of distributions applied to the linearised model (JCGM 101 5.11, GUM G.6.5). It equals the
-// t quantile when every term is normal, and is smaller when a rectangular term dominates
-// (1.65 for a single one), where k = 2 would cover 99.8 %. A fixed seed keeps it reproducible.
-double distribution_coverage_factor(const std::vector<BudgetContribution>& terms) {
-  double uc2 = 0;
-  for (const BudgetContribution& t : terms)
-    if (t.counted) uc2 += t.contribution * t.contribution;
-  if (!(uc2 > 0)) return 2.0;
-  constexpr int draws = 10000;
-  Random random(95);
-  std::vector<double> sums(draws, 0.0);
-  for (const BudgetContribution& t : terms) {
-    if (!t.counted || !(t.contribution > 0)) continue;
-    for (double& s : sums) {
-      switch (t.distribution) {
-        case Distribution::rectangular:
-          s += random.symmetric(t.contribution * std::sqrt(3.0));
-          break;
-        case Distribution::triangular:
-          s += t.contribution * std::sqrt(6.0) * (random.uniform() - random.uniform());
-          break;
-        case Distribution::normal:
-        case Distribution::student_t:
-          if (std::isinf(t.dof) || t.dof > 1000) {
-            s += t.contribution * random.normal();
-          } else {
-            const double nu = std::max(1.0, std::round(t.dof));
-            s += t.contribution * random.normal() / std::sqrt(random.chi_square(nu) / nu);
-          }
-          break;
-      }
-    }
-  }
-  for (double& s : sums) s = std::fabs(s);
-  std::nth_element(sums.begin(), sums.begin() + std::ptrdiff_t(0.95 * draws), sums.end());
-  return sums[std::size_t(0.95 * draws)] / std::sqrt(uc2);
-}
-
 // Fills combined u, nu_eff, k (from the combined distribution) and U.
-void combine_terms(ParameterBudget& pb) {
+void combine_terms(ParameterBudget& pb, CoverageDraws& draws) {
   std::vector<double> us, dofs;
   double uc2 = 0;
   bool all_normal = true;
@@ -315,8 +277,7 @@ void combine_terms(ParameterBudget& pb) {
   pb.effective_dof = welch_satterthwaite(us.data(), dofs.data(), int(us.size()));
   if (pb.effective_dof > dof_bound) pb.effective_dof = infinite_dof;
   pb.t_coverage_factor = coverage_factor(pb.effective_dof);
-  pb.coverage_factor =
-      all_normal ? pb.t_coverage_factor : distribution_coverage_factor(pb.contributions);
+  pb.coverage_factor = all_normal ? pb.t_coverage_factor : draws.coverage_factor(pb.contributions);
   pb.coverage_basis = all_normal ? "t distribution with the Welch-Satterthwaite dof"
                                  : "distribution of the sum of the contributions";
   pb.expanded_uncertainty = pb.coverage_factor * pb.combined_standard_uncertainty;
@@ -324,7 +285,12 @@ void combine_terms(ParameterBudget& pb) {
 
 }  // namespace
 
-void detail::combine(ParameterBudget& pb) { combine_terms(pb); }
+void detail::combine(ParameterBudget& pb, CoverageDraws& draws) { combine_terms(pb, draws); }
+
+void detail::combine(ParameterBudget& pb) {
+  CoverageDraws draws;
+  combine_terms(pb, draws);
+}
 
 namespace {
 
@@ -668,7 +634,8 @@ void add_temperature(ParameterBudget& pb, const TypeBInputs& in, const TypeBBoun
 }
 
 // The scale factor in SI units: K1 / g_local, with g_local's uncertainty.
-ParameterBudget scale_factor_si(const ParameterBudget& k1b, const TypeBInputs& in) {
+ParameterBudget scale_factor_si(const ParameterBudget& k1b, const TypeBInputs& in,
+                                CoverageDraws& draws) {
   ParameterBudget si;
   si.parameter = "scale_factor_v_per_m_s2";
   si.unit = "V/(m/s^2)";
@@ -684,7 +651,7 @@ ParameterBudget scale_factor_si(const ParameterBudget& k1b, const TypeBInputs& i
        Distribution::normal, in.local_gravity_u_m_s2, "m/s^2", -k1b.value / (g * g),
        k1b.value / (g * g) * in.local_gravity_u_m_s2, infinite_dof, true,
        "the unit g of V/g is this local value"});
-  combine_terms(si);
+  combine_terms(si, draws);
   return si;
 }
 
@@ -697,6 +664,7 @@ TumbleBudget propagated_budget(const Refit& refit, const TypeAScatter& a, const 
   out.local_gravity_m_s2 = in.local_gravity_m_s2;
   out.local_gravity_u_m_s2 = in.local_gravity_u_m_s2;
   out.gravity_source = in.gravity_source;
+  CoverageDraws draws;
   for (const Budgeted& budgeted_parameter : budgeted) {
     const int k = budgeted_parameter.index;
     if (std::isnan(p0(k))) continue;
@@ -708,10 +676,10 @@ TumbleBudget propagated_budget(const Refit& refit, const TypeAScatter& a, const 
     add_meter(pb, s, refit, in, b, fit_type_a, k);
     add_stage(pb, s, in, b, fit_type_a, k);
     add_temperature(pb, in, b, p0(0), k);
-    combine_terms(pb);
+    combine_terms(pb, draws);
     out.parameters.push_back(std::move(pb));
   }
-  out.scale_factor_v_per_m_s2 = scale_factor_si(out.parameters.front(), in);
+  out.scale_factor_v_per_m_s2 = scale_factor_si(out.parameters.front(), in, draws);
   return out;
 }
 
