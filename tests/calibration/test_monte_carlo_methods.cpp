@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "calbench/calibration/calibrate.hpp"
+#include "calbench/calibration/paper_example.hpp"
 #include "calbench/calibration/uncertainty.hpp"
 #include "synthetic.hpp"
 
@@ -119,6 +120,80 @@ TEST(MonteCarloMethods, AutomaticDrawsSmallSweepsPerPositionAndLargeOnesThroughT
       budget(many, coarse_stage(), MonteCarloMethod::through_estimator, 20000);
   expect_same_draws(automatic_few, per_position_few);
   expect_same_draws(automatic_many, through_many);
+}
+
+// The three-axis models' budgets of a campaign of `per_axis` positions a plane (3 readings
+// each, sample means as the daemon's rows), their Monte Carlo of 2000 trials drawn `method`'s
+// way.
+std::vector<const ModelBudget*> model_budgets(const CalibrationResult& r) {
+  return {&*r.matrix_budget, &*r.matrix_extended_budget, &*r.norm_budget};
+}
+
+CalibrationResult campaign(int per_axis, MonteCarloMethod method) {
+  NormalSource noise(17);
+  std::vector<Reading> readings;
+  const SensorModel sensor = testing::k2_sensor();
+  for (Axis axis : all_axes)
+    for (double a : testing::equal_steps_deg(per_axis))
+      for (int s = 0; s < 3; ++s) {
+        Reading r;
+        r.axis_under_test = axis;
+        r.angle_deg = a;
+        r.specific_force_g = paper_example_force_g(axis, a);
+        for (Axis c : all_axes)
+          r.output[index_of(c)] =
+              sensor.noiseless_output_v(c, *r.specific_force_g) + 80e-6 * noise.next();
+        readings.push_back(r);
+      }
+  CalibrationOptions options;
+  options.type_b = coarse_stage();
+  options.monte_carlo.trials = 2000;
+  options.monte_carlo.method = method;
+  return calibrate(group_positions(testing::as_sample_means(readings)), Method::all, options);
+}
+
+TEST(MonteCarloMethods, ModelsRefitSmallCampaignsAndTakeLargeOnesMeterErrorsThroughTheJacobian) {
+  // 36 positions a plane (108 points): every trial refits the model, as per_position does.
+  const CalibrationResult automatic_few = campaign(36, MonteCarloMethod::automatic);
+  const CalibrationResult per_position_few = campaign(36, MonteCarloMethod::per_position);
+  // 120 a plane (360 points): the meters' errors through the Jacobian, as through_estimator
+  // does, and within a tenth of the numerical tolerance of the refits' figures (the same draws).
+  const CalibrationResult automatic_many = campaign(120, MonteCarloMethod::automatic);
+  const CalibrationResult through_many = campaign(120, MonteCarloMethod::through_estimator);
+  const CalibrationResult per_position_many = campaign(120, MonteCarloMethod::per_position);
+  const auto same = [](const CalibrationResult& a, const CalibrationResult& b) {
+    const auto x = model_budgets(a), y = model_budgets(b);
+    for (std::size_t m = 0; m < x.size(); ++m)
+      for (std::size_t k = 0; k < x[m]->parameters.size(); ++k) {
+        const MonteCarloSummary& p = *x[m]->parameters[k].monte_carlo;
+        const MonteCarloSummary& q = *y[m]->parameters[k].monte_carlo;
+        const std::string& key = x[m]->parameters[k].parameter;
+        EXPECT_EQ(p.standard_uncertainty, q.standard_uncertainty) << key;
+        EXPECT_EQ(p.mean, q.mean) << key;
+        EXPECT_EQ(p.low_95, q.low_95) << key;
+        EXPECT_EQ(p.high_95, q.high_95) << key;
+      }
+  };
+  same(automatic_few, per_position_few);
+  same(automatic_many, through_many);
+  const auto x = model_budgets(automatic_many), y = model_budgets(per_position_many);
+  std::size_t moved = 0, compared = 0;
+  for (std::size_t m = 0; m < x.size(); ++m)
+    for (std::size_t k = 0; k < x[m]->parameters.size(); ++k) {
+      const MonteCarloSummary& p = *x[m]->parameters[k].monte_carlo;
+      const MonteCarloSummary& q = *y[m]->parameters[k].monte_carlo;
+      const double allowed = 0.1 * q.tolerance;
+      const std::string& key = x[m]->parameters[k].parameter;
+      EXPECT_NEAR(p.standard_uncertainty, q.standard_uncertainty, allowed) << key;
+      EXPECT_NEAR(p.mean, q.mean, allowed) << key;
+      EXPECT_NEAR(p.low_95, q.low_95, allowed) << key;
+      EXPECT_NEAR(p.high_95, q.high_95, allowed) << key;
+      EXPECT_EQ(p.agrees_with_lpu, q.agrees_with_lpu) << key;
+      moved += p.low_95 != q.low_95 || p.high_95 != q.high_95 ? 1 : 0;
+      ++compared;
+    }
+  EXPECT_GT(compared, 30u);
+  EXPECT_GT(moved, 0u) << "the large campaign's trials refitted every point";
 }
 
 }  // namespace

@@ -89,6 +89,10 @@ class Random {
   double spare_ = 0;
 };
 
+// Up to this many positions in a sweep (points in a campaign), MonteCarloMethod::automatic
+// draws every position (refits every point) in each trial: cheap there, and exact.
+inline constexpr std::size_t per_position_at_most = 256;
+
 // One draw of every input acting on the outputs of a sweep.
 struct Perturbation {
   double gain = 0;      // relative

@@ -181,9 +181,6 @@ class EstimatorSums {
   NormalVector angle_, type_a_, output_;
 };
 
-// Up to this many positions in a sweep, MonteCarloMethod::automatic draws every position.
-constexpr std::size_t per_position_at_most = 256;
-
 // Monte Carlo (JCGM 101): every input drawn from its distribution, systematic ones once per
 // trial for the whole sweep, and the sweep refitted on its design. Holds the draws of each
 // budgeted parameter (and last, the scale factor in SI units) and the u of each block.

@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <optional>
 
 #include "budget_model.hpp"
 #include "coverage_draws.hpp"
@@ -332,6 +333,75 @@ Eigen::MatrixXd normal_factor(const Eigen::MatrixXd& covariance) {
   return eigen.eigenvectors() * root.asDiagonal() * eigen.eigenvectors().transpose();
 }
 
+// The meters' errors of a trial through the model's Jacobian to the outputs: per meter group,
+// the quantities' change per unit gain, offset, P2 and P3 amplitude. A trial then costs the
+// quantities' size per group instead of a refit of every point.
+class MeterResponse {
+ public:
+  MeterResponse(const Engine& e, const ModelProblem& p, const Eigen::MatrixXd& jac) {
+    for (const MeterGroup& g : e.groups()) {
+      std::array<Eigen::VectorXd, 4> per_unit;
+      per_unit.fill(Eigen::VectorXd::Zero(jac.rows()));
+      for (int r : g.points) {
+        const auto column = jac.col(3 * r + g.channel);
+        const double y = p.outputs(r, g.channel), x = (y - g.mid_v) / g.half_v;
+        per_unit[0] += column * y;
+        per_unit[1] += column;
+        per_unit[2] += column * (0.5 * (3 * x * x - 1));
+        per_unit[3] += column * (0.5 * x * (5 * x * x - 3));
+      }
+      per_group_.push_back(std::move(per_unit));
+    }
+  }
+  // The quantities of draw `d`: the nominal ones, its meters' errors' change and its tilt's.
+  Eigen::VectorXd estimate(const Engine& e, const Draw& d) const {
+    Eigen::VectorXd q = e.nominal();
+    for (std::size_t gi = 0; gi < per_group_.size(); ++gi) {
+      const std::array<Eigen::VectorXd, 4>& u = per_group_[gi];
+      q += d.gain[gi] * u[0] + d.offset[gi] * u[1] + d.even[gi] * u[2] + d.odd[gi] * u[3];
+    }
+    if (d.tilt_rad != 0) q += e.tilt_effect_interpolated(d.tilt_rad);
+    return q;
+  }
+
+ private:
+  std::vector<std::array<Eigen::VectorXd, 4>> per_group_;
+};
+
+// Whether the meters' errors may go through the Jacobian: at each error's bound alone and at
+// all bounds at once (the model's curvature and the errors' products), the refit and the
+// Jacobian differ by less than a tenth of the numerical tolerance of every quantity's u.
+bool meter_errors_are_linear(const Engine& e, const MeterResponse& linear,
+                             const std::vector<ParameterBudget>& budgets) {
+  const auto bound = [](const MeterGroup& g, double u) {
+    return g.gain_offset_distribution == Distribution::normal ? 4 * u : std::sqrt(3.0) * u;
+  };
+  std::vector<Draw> draws;
+  Draw all = e.empty();
+  for (std::size_t gi = 0; gi < e.groups().size(); ++gi) {
+    const MeterGroup& g = e.groups()[gi];
+    const double at[4] = {bound(g, g.u_gain), bound(g, g.u_offset) + g.autozero_v,
+                          0.5 * g.linearity_v, 0.5 * g.linearity_v};
+    for (int input = 0; input < 4; ++input) {
+      Draw one = e.empty();
+      std::vector<double>* const of[4] = {&one.gain, &one.offset, &one.even, &one.odd};
+      std::vector<double>* const of_all[4] = {&all.gain, &all.offset, &all.even, &all.odd};
+      (*of[input])[gi] = at[input];
+      (*of_all[input])[gi] = at[input];
+      draws.push_back(std::move(one));
+    }
+  }
+  draws.push_back(std::move(all));
+  for (const Draw& d : draws) {
+    const Eigen::VectorXd refit = e.estimate_interpolated(d), through = linear.estimate(e, d);
+    for (std::size_t k = 0; k < budgets.size(); ++k) {
+      const double allowed = 0.1 * numerical_tolerance(budgets[k].combined_standard_uncertainty);
+      if (!(std::fabs(refit(Eigen::Index(k)) - through(Eigen::Index(k))) <= allowed)) return false;
+    }
+  }
+  return true;
+}
+
 // Monte Carlo (JCGM 101): the systematic inputs (the meters' gain, offset, linearity and
 // autozero errors per channel and range, the tilt) drawn once per trial and the model refitted
 // on the outputs they give; the inputs independent between positions (the Type A noise with
@@ -339,7 +409,10 @@ Eigen::MatrixXd normal_factor(const Eigen::MatrixXd& covariance) {
 // not hold them the resolution and the angles) enter as their sums through the model's Jacobian
 // to the outputs, normal vectors of their exact covariance: exact for the paper's constants and
 // the matrix models, which are linear in the outputs there, and to first order for the norm
-// model. Each trial costs one refit and a few normal vectors of the quantities' size.
+// model. Each trial costs one refit and a few normal vectors of the quantities' size; above
+// per_position_at_most points (MonteCarloMethod::automatic, as the tumble's budget) the meters'
+// errors go through the Jacobian instead of a refit where that is exact to a tenth of the
+// numerical tolerance (meter_errors_are_linear), and always with through_estimator.
 void add_model_monte_carlo(ModelBudget& out, const Engine& e, const ModelProblem& p,
                            const TypeBInputs& in, const MonteCarloOptions& mc,
                            const Eigen::MatrixXd& jac, const std::vector<Eigen::Vector3d>& slope) {
@@ -380,6 +453,13 @@ void add_model_monte_carlo(ModelBudget& out, const Engine& e, const ModelProblem
   std::vector<std::vector<double>> draws(budgets.size());
   const std::size_t trials = std::max<std::size_t>(mc.trials, 100);
   for (auto& v : draws) v.reserve(trials);
+  std::optional<MeterResponse> linear;
+  if (mc.method == MonteCarloMethod::through_estimator ||
+      (mc.method == MonteCarloMethod::automatic && n > per_position_at_most)) {
+    linear.emplace(e, p, jac);
+    if (mc.method == MonteCarloMethod::automatic && !meter_errors_are_linear(e, *linear, budgets))
+      linear.reset();
+  }
   Draw d = e.empty();
   Eigen::VectorXd z(q);
   for (std::size_t t = 0; t < trials; ++t) {
@@ -397,7 +477,7 @@ void add_model_monte_carlo(ModelBudget& out, const Engine& e, const ModelProblem
       d.odd[gi] = random.symmetric(0.5 * g.linearity_v);
     }
     d.tilt_rad = random.symmetric(in.levelling_bound_deg * rad);
-    Eigen::VectorXd value = e.estimate_interpolated(d);
+    Eigen::VectorXd value = linear ? linear->estimate(e, d) : e.estimate_interpolated(d);
     for (int c = 0; c < 3; ++c) {
       const double s = p.type_a_sigma_v[std::size_t(c)], dof = p.type_a_dof[std::size_t(c)];
       if (!(s > 0)) continue;
