@@ -183,6 +183,22 @@ ModelBudget paper_budget(const PaperConstants& paper, const TumbleFit& tumble,
     q(1) = 0.5 * (y.col(a).maxCoeff() - y.col(a).minCoeff());
     return q;
   };
+  // Central differences of the estimate cost a pass over every point per output: above
+  // per_position_at_most points (where a sweep's numbers are the ones they always were) the
+  // derivatives are taken in closed form, 1/n on the mean and +/- 1/2 at the peaks, which at a
+  // dense sweep's flat peak is also what a difference cannot give.
+  if (p.points.size() > detail::per_position_at_most)
+    p.output_jacobian = [a, &p]() {
+      const Eigen::Index n = p.outputs.rows();
+      Eigen::MatrixXd j = Eigen::MatrixXd::Zero(2, 3 * n);
+      for (Eigen::Index r = 0; r < n; ++r) j(0, 3 * r + a) = 1.0 / double(n);
+      Eigen::Index highest = 0, lowest = 0;
+      p.outputs.col(a).maxCoeff(&highest);
+      p.outputs.col(a).minCoeff(&lowest);
+      j(1, 3 * highest + a) += 0.5;
+      j(1, 3 * lowest + a) -= 0.5;
+      return j;
+    };
   p.keys = {{"additive_v", "V"}, {"multiplicative_v_per_g", "V/g"}};
   p.reported = Eigen::Vector2d(paper.additive_v, paper.multiplicative_v_per_g);
   double rss = 0;
