@@ -73,3 +73,8 @@ target_link_libraries(test_records_history PRIVATE calbench_tables calbench_stor
                       calbench_calibration GTest::gtest_main calbench_warnings)
 target_compile_definitions(test_records_history PRIVATE CALBENCH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 gtest_discover_tests(test_records_history)
+
+# What a run's end costs after its last sweep is journaled: the run's files as the sinks write
+# them, on a copy of a kept run directory (a benchmark printing figures).
+add_executable(bench_run_end bench_run_end.cpp)
+target_link_libraries(bench_run_end PRIVATE calbench_engine calbench_warnings)
