@@ -301,7 +301,7 @@ void write_report_html(std::ostream& h, const nlohmann::json& run_json, const Te
     h << "<section class='annex'><h2>Annex A: every figure of calibration.json</h2><p>by JSON "
          "pointer, 10 significant digits</p><table class='annex-table'><tr><th>pointer</th>"
          "<th>value</th></tr>";
-    write_annex_rows(h, *calibration);
+    write_annex_rows(h, *cal_json);
     h << "</table></section>";
   }
   h << "<section class='annex'><h2>Annex " << (calibration ? "B" : "A")

@@ -355,13 +355,14 @@ void write_three_axis_and_norm(std::ostream& h, const CalibrationResult& cal,
   }
 }
 
-void write_annex_rows(std::ostream& h, const CalibrationResult& cal) {
-  // The numbers as calibration.json holds them, in its order: a walk over its text.
-  jsonio::for_each_number(calibration::to_json_text(cal),
-                          [&](const std::string& pointer, double value) {
-                            h << "<tr><td class='l'>" << escape(pointer) << "</td><td>"
-                              << fmt(value, "%.10g") << "</td></tr>";
-                          });
+void write_annex_rows(std::ostream& h, const nlohmann::json& cal_json) {
+  // The numbers as calibration.json holds them, in its order (to_json_text(cal) is
+  // to_json(cal).dump()): a walk over the tree, which the sections before have made already.
+  jsonio::for_each_number_in_tree(cal_json, [&](const std::string& pointer, double value) {
+    h << "<tr><td class='l'>";
+    write_escaped(h, pointer);
+    h << "</td><td>" << fmt(value, "%.10g") << "</td></tr>";
+  });
 }
 
 }  // namespace calbench::daemon::report
