@@ -3,6 +3,8 @@
 // written by report_tables.cpp, report_figures.cpp and report_noise.cpp.
 #include "report.hpp"
 
+#include <charconv>
+#include <cmath>
 #include <cstdio>
 #include <limits>
 #include <ostream>
@@ -54,8 +56,43 @@ void write_escaped(std::ostream& out, std::string_view s) {
   out.write(s.data() + plain, std::streamsize(s.size() - plain));
 }
 
+namespace {
+
+// The std::to_chars form of a pattern "%.Ng", "%.Nf" or "%.Ne", which it writes as printf does
+// in the C locale (the page's numbers never depend on a locale); nullopt for any other pattern.
+struct CharsFormat {
+  std::chars_format format;
+  int precision;
+};
+std::optional<CharsFormat> chars_format_of(std::string_view pattern) {
+  if (pattern.size() < 4 || pattern.size() > 5 || !pattern.starts_with("%.")) return std::nullopt;
+  int precision = 0;
+  for (const char c : pattern.substr(2, pattern.size() - 3)) {
+    if (c < '0' || c > '9') return std::nullopt;
+    precision = precision * 10 + (c - '0');
+  }
+  switch (pattern.back()) {
+    case 'g':
+      return CharsFormat{std::chars_format::general, precision};
+    case 'f':
+      return CharsFormat{std::chars_format::fixed, precision};
+    case 'e':
+      return CharsFormat{std::chars_format::scientific, precision};
+    default:
+      return std::nullopt;
+  }
+}
+
+}  // namespace
+
 std::string fmt(double v, const char* pattern) {
   char b[64];
+  // The NaNs and infinities, any other pattern, and a number longer than the 63 characters
+  // printf keeps of it here: printf itself.
+  if (const std::optional<CharsFormat> f = chars_format_of(pattern); f && std::isfinite(v)) {
+    const auto [end, error] = std::to_chars(b, b + sizeof b - 1, v, f->format, f->precision);
+    if (error == std::errc()) return std::string(b, end);
+  }
   std::snprintf(b, sizeof b, pattern, v);
   return b;
 }

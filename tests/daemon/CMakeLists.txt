@@ -19,6 +19,8 @@ target_sources(test_manager PRIVATE test_bench_check.cpp)
 
 # The report's pages against the kept ones (tests/daemon/data/report-golden/).
 target_sources(test_engine PRIVATE test_report_golden.cpp)
+# The report's number formats: what printf writes.
+target_sources(test_engine PRIVATE test_report_numbers.cpp)
 # Annex A of a 3240-position run: the numbers of the calibration's text.
 target_sources(test_engine PRIVATE test_report_annex.cpp)
 # The report as a certificate, and as a draft (issue 23 item 6).
