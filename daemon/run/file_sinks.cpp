@@ -2,6 +2,7 @@
 
 #include <fstream>
 #include <ostream>
+#include <utility>
 
 #include "calbench/base/files.hpp"
 #include "calbench/jsonio/parse.hpp"
@@ -73,7 +74,22 @@ void RunInfoFile::ended(const RunEnding& ending) {
   }
 }
 
+void ReportFile::record(const JournaledRecord& journaled) {
+  if (const auto* sweep = journaled.get<records::SweepComplete>()) {
+    if (last_position_ && sweep->last_position == *last_position_ && journaled.calibration.result)
+      last_sweep_ = journaled.calibration;
+  } else if (journaled.get<records::Reading>()) {
+    last_sweep_ = {};  // the run's calibration is then another one, computed at the end
+  }
+}
+
 void ReportFile::end(RunEnding& ending) {
+  // The typed value of the run's calibration, when this sink has it: no reading back its text.
+  const RunCalibration kept = std::exchange(last_sweep_, {});
+  const calibration::CalibrationResult* typed =
+      ending.calibration.result                      ? ending.calibration.result.get()
+      : kept && ending.calibration.text == kept.text ? kept.result.get()
+                                                     : nullptr;
   const std::filesystem::path journal = dir_ / "journal.jsonl";
   // The journal is read twice, record by record: once for the report's data, once streaming
   // its readings into the annex; neither is held whole.
@@ -84,7 +100,10 @@ void ReportFile::end(RunEnding& ending) {
   const ReportData report = report_data(std::move(derived));
   const nlohmann::json run = read_run_info(dir_ / "run.json");
   base::write_file_atomically(dir_ / "report.html", [&](std::ostream& out) {
-    write_report_html(out, run, csv, ending.calibration.text.get(), report);
+    if (typed)
+      write_report_html(out, run, csv, typed, report);
+    else
+      write_report_html(out, run, csv, ending.calibration.text.get(), report);
   });
 }
 

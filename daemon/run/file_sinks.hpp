@@ -44,15 +44,22 @@ class RunInfoFile : public RunSink {
 };
 
 // report.html at the end: the run's identity (run.json as written by then), the journal's
-// readings, the run's calibration.
+// readings, the run's calibration. The page is made from the calibration's typed value where the
+// sink has it (the same page as from its text, read back): the one computed at the end, or that
+// of the sweep ending at `last_position` (the plan's last), kept from its record to the end when
+// it is the run's.
 class ReportFile : public RunSink {
  public:
-  explicit ReportFile(std::filesystem::path dir) : dir_(std::move(dir)) {}
-  void record(const JournaledRecord&) override {}
+  explicit ReportFile(std::filesystem::path dir,
+                      std::optional<std::size_t> last_position = std::nullopt)
+      : dir_(std::move(dir)), last_position_(last_position) {}
+  void record(const JournaledRecord& record) override;
   void end(RunEnding& ending) override;
 
  private:
   const std::filesystem::path dir_;
+  const std::optional<std::size_t> last_position_;
+  RunCalibration last_sweep_;  // with its typed value; empty once a reading comes after it
 };
 
 }  // namespace calbench::daemon

@@ -88,7 +88,8 @@ RunRecording record_run(const std::string& id, const std::filesystem::path& dir,
   recorder.add(std::move(held));
   recorder.add(std::make_unique<CalibrationJsonFile>(dir / "calibration.json"));
   recorder.add(std::make_unique<RunInfoFile>(dir / "run.json"));
-  recorder.add(std::make_unique<ReportFile>(dir));
+  recorder.add(std::make_unique<ReportFile>(
+      dir, plan.positions.empty() ? std::nullopt : std::optional(plan.positions.size() - 1)));
   // After RunInfoFile: run.json holds the run's end when the summary is made.
   if (summaries) recorder.add(std::make_unique<RunSummaryKeeper>(*summaries, id, dir / "run.json"));
   // After RunInfoFile: the run's record is made from run.json, on the store writer's thread.

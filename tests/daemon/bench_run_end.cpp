@@ -154,7 +154,13 @@ int main(int argc, char** argv) {
     RunInfoFile run_info(dir / "run.json");
     t.time("sink: RunInfoFile::end (run.json)", [&] { run_info.end(ending); });
     ReportFile report(dir);
-    t.time("sink: ReportFile::end (report.html)", [&] { report.end(ending); });
+    t.time("sink: ReportFile::end (report.html), the text handed over",
+           [&] { report.end(ending); });
+    // As the recorder hands the last sweep over: its typed value with the text.
+    ending.calibration.result = std::make_shared<const calibration::CalibrationResult>(typed);
+    ReportFile report_of_typed(dir);
+    t.time("sink: ReportFile::end (report.html), the typed value handed over",
+           [&] { report_of_typed.end(ending); });
   }
   std::printf("bench_run_end %s: %d repeats, report.html %zu bytes, calibration text %zu bytes\n",
               kept.c_str(), repeat, page_bytes, text.size());

@@ -4,14 +4,19 @@
 
 #include <unistd.h>
 
+#include <algorithm>
+#include <memory>
+#include <optional>
 #include <ostream>
 #include <sstream>
 #include <system_error>
 
 #include "calbench/base/files.hpp"
+#include "calbench/calibration/result_json.hpp"
 #include "calbench/records/journal.hpp"
 #include "engine/run_files.hpp"
 #include "fake_bench.hpp"
+#include "run/file_sinks.hpp"
 
 namespace calbench::daemon::testing {
 namespace {
@@ -93,6 +98,73 @@ TEST(RunFilesStream, TheReportWrittenAtTheEndIsTheOneBuiltInMemoryByteForByte) {
   write_report_html(from_text, run, readings_csv_source(journal, lean), &text,
                     report_data(derive_from_journal(journal)));
   EXPECT_TRUE(from_text.str() == in_memory) << "the report from the text differs";
+}
+
+// The page of ReportFile::end on the run's directory, for the run's calibration `ending`; the
+// sink is handed `handed` first (its records, as the recorder hands them on).
+std::string report_file_page(const fs::path& dir, std::optional<std::size_t> last_position,
+                             const std::vector<JournaledRecord>& handed,
+                             const RunCalibration& ending_calibration) {
+  ReportFile sink(dir, last_position);
+  for (const JournaledRecord& record : handed) sink.record(record);
+  RunEnding ending;
+  ending.calibration = ending_calibration;
+  sink.end(ending);
+  return slurp(dir / "report.html");
+}
+
+TEST(RunFilesStream, TheReportAtTheEndFromTheLastSweepsTypedValueIsThePageOfItsText) {
+  EngineRun r("report-kept");
+  ASSERT_EQ(r.run().state, RunState::completed);
+  const std::vector<records::Record> records =
+      records::read_journal(r.dir / "journal.jsonl").records;
+  const auto sweep_at = std::find_if(records.rbegin(), records.rend(), [](const auto& record) {
+    return record.template get<records::SweepComplete>() != nullptr;
+  });
+  ASSERT_NE(sweep_at, records.rend());
+  const records::SweepComplete& sweep = *sweep_at->get<records::SweepComplete>();
+  ASSERT_EQ(sweep.last_position, r.records_of("reading").size() - 1) << "the plan's last";
+  // The calibration as the calibrator hands it over: its text, and the typed value it was made of.
+  const auto text = std::make_shared<const std::string>(
+      sweep.calibration.dump(-1, ' ', false, json::error_handler_t::replace));
+  const auto typed = std::make_shared<const calibration::CalibrationResult>(
+      calibration::calibration_from_json_text(*text));
+  const RunCalibration handed{typed, text};
+  const JournaledRecord sweep_record{
+      records::Record{records::SweepComplete{sweep.step, sweep.first_position, sweep.last_position,
+                                             nullptr, std::nullopt},
+                      ""},
+      handed};
+  const RunCalibration text_only{nullptr, text};
+
+  const std::string of_text = report_file_page(r.dir, std::nullopt, {}, text_only);
+  ASSERT_NE(of_text.find("/axes/"), std::string::npos);
+  // Kept from the sweep's record (the end hands over the same text, without the typed value).
+  EXPECT_TRUE(report_file_page(r.dir, sweep.last_position, {sweep_record}, text_only) == of_text);
+  // Computed at the end, handed over with its typed value.
+  EXPECT_TRUE(report_file_page(r.dir, std::nullopt, {}, handed) == of_text);
+
+  // Which value the page is made of: one that differs from its text shows.
+  calibration::CalibrationResult marked = *typed;
+  marked.partial = calibration::PartialRun{1, 2};
+  const JournaledRecord marked_record{
+      sweep_record.record,
+      RunCalibration{std::make_shared<const calibration::CalibrationResult>(marked), text}};
+  EXPECT_FALSE(report_file_page(r.dir, sweep.last_position, {marked_record}, text_only) == of_text)
+      << "the sweep's typed value is the page's";
+  // Not kept: a sweep that does not end at the plan's last position, a reading after it, another
+  // calibration at the end.
+  EXPECT_TRUE(report_file_page(r.dir, sweep.last_position + 1, {marked_record}, text_only) ==
+              of_text);
+  const auto reading_at = std::find_if(records.begin(), records.end(), [](const auto& record) {
+    return record.template get<records::Reading>() != nullptr;
+  });
+  ASSERT_NE(reading_at, records.end());
+  const JournaledRecord reading{*reading_at, {}};
+  EXPECT_TRUE(report_file_page(r.dir, sweep.last_position, {marked_record, reading}, text_only) ==
+              of_text);
+  const RunCalibration other_text{nullptr, std::make_shared<const std::string>(*text)};
+  EXPECT_TRUE(report_file_page(r.dir, sweep.last_position, {marked_record}, other_text) == of_text);
 }
 
 TEST(RunFilesStream, ReadingsOutOfPositionOrderStreamAsTheLastOfEachPositionInPositionOrder) {
