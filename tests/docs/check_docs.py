@@ -28,17 +28,18 @@ import subprocess
 import sys
 
 OUR_PROGRAMS = ("calbench", "calbenchd", "calbench-sim")
-# Programs whose flags are the "--flag" literals of their source, under tests/integration/.
+# Programs whose flags are the "--flag" literals of their source (the benchmarks' own).
 BENCH_PROGRAMS = {"bench_engine": "tests/integration/bench_engine.cpp",
                   "bench_campaign": "tests/integration/bench_campaign.cpp",
-                  "bench_budget_coverage": "tests/calibration/bench_budget_coverage.cpp"}
+                  "bench_budget_coverage": "tests/calibration/bench_budget_coverage.cpp",
+                  "bench_run_end": "tests/daemon/bench_run_end.cpp"}
 # Other tools that the documentation shows with their own flags: their flags are not checked.
 FOREIGN_PROGRAMS = {
     "apt", "apt-get", "bash", "cat", "cd", "chmod", "chromium", "clang-format", "cmake", "cp",
     "cpack", "ctest", "curl", "dmesg", "dpkg", "dpkg-deb", "dpkg-query", "echo", "export",
     "git", "grep", "heaptrack", "heaptrack_print", "id", "install", "journalctl", "kill", "ln",
-    "ls", "make", "mkdir", "mktemp", "printf", "ps", "python3", "sed", "sleep", "ssh", "strace",
-    "stty", "systemctl", "tail", "udevadm", "useradd", "usermod", "while",
+    "ls", "make", "mkdir", "mktemp", "perf", "printf", "ps", "python3", "sed", "sleep", "ssh",
+    "strace", "stty", "systemctl", "tail", "udevadm", "useradd", "usermod", "while",
 }
 # Words that stand before a command without being its program.
 COMMAND_PREFIXES = {"sudo", "exec", "time", "do", "then", "nohup", "env"}
