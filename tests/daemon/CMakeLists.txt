@@ -19,6 +19,10 @@ target_sources(test_manager PRIVATE test_bench_check.cpp)
 
 # The report's pages against the kept ones (tests/daemon/data/report-golden/).
 target_sources(test_engine PRIVATE test_report_golden.cpp)
+# The report's number formats: what printf writes.
+target_sources(test_engine PRIVATE test_report_numbers.cpp)
+# Annex A of a 3240-position run: the numbers of the calibration's text.
+target_sources(test_engine PRIVATE test_report_annex.cpp)
 # The report as a certificate, and as a draft (issue 23 item 6).
 target_sources(test_engine PRIVATE test_report_certificate.cpp)
 # The meters' calibration certificates over their data sheets, the block from the store (item 5).
@@ -73,3 +77,8 @@ target_link_libraries(test_records_history PRIVATE calbench_tables calbench_stor
                       calbench_calibration GTest::gtest_main calbench_warnings)
 target_compile_definitions(test_records_history PRIVATE CALBENCH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 gtest_discover_tests(test_records_history)
+
+# What a run's end costs after its last sweep is journaled: the run's files as the sinks write
+# them, on a copy of a kept run directory (a benchmark printing figures).
+add_executable(bench_run_end bench_run_end.cpp)
+target_link_libraries(bench_run_end PRIVATE calbench_engine calbench_warnings)
