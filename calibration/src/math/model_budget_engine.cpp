@@ -414,8 +414,8 @@ bool meter_errors_are_linear(const Engine& e, const MeterResponse& linear,
 // errors go through the Jacobian instead of a refit where that is exact to a tenth of the
 // numerical tolerance (meter_errors_are_linear), and always with through_estimator.
 void add_model_monte_carlo(ModelBudget& out, const Engine& e, const ModelProblem& p,
-                           const TypeBInputs& in, const MonteCarloOptions& mc,
-                           const Eigen::MatrixXd& jac, const std::vector<Eigen::Vector3d>& slope) {
+                           const TypeBInputs& in, const MonteCarloOptions& mc, Eigen::MatrixXd jac,
+                           const std::vector<Eigen::Vector3d>& slope) {
   constexpr double rad = 3.14159265358979323846 / 180.0;
   const std::size_t n = p.points.size();
   const Eigen::Index q = jac.rows();
@@ -448,11 +448,7 @@ void add_model_monte_carlo(ModelBudget& out, const Engine& e, const ModelProblem
       }
   }
   const Eigen::MatrixXd outside_factor = normal_factor(outside);
-  Random random(mc.seed);
   std::vector<ParameterBudget>& budgets = out.parameters;
-  std::vector<std::vector<double>> draws(budgets.size());
-  const std::size_t trials = std::max<std::size_t>(mc.trials, 100);
-  for (auto& v : draws) v.reserve(trials);
   std::optional<MeterResponse> linear;
   if (mc.method == MonteCarloMethod::through_estimator ||
       (mc.method == MonteCarloMethod::automatic && n > per_position_at_most)) {
@@ -460,6 +456,13 @@ void add_model_monte_carlo(ModelBudget& out, const Engine& e, const ModelProblem
     if (mc.method == MonteCarloMethod::automatic && !meter_errors_are_linear(e, *linear, budgets))
       linear.reset();
   }
+  // What the trials need of the Jacobian is taken: its memory, which grows with the campaign,
+  // is not held beside the trials' draws.
+  jac = Eigen::MatrixXd();
+  Random random(mc.seed);
+  std::vector<std::vector<double>> draws(budgets.size());
+  const std::size_t trials = std::max<std::size_t>(mc.trials, 100);
+  for (auto& v : draws) v.reserve(trials);
   Draw d = e.empty();
   Eigen::VectorXd z(q);
   for (std::size_t t = 0; t < trials; ++t) {
@@ -515,7 +518,7 @@ ModelBudget model_budget(const ModelProblem& p, const TypeBInputs& in,
                                                                 : e.nominal()(Eigen::Index(k));
     budgets.push_back(std::move(pb));
   }
-  const Eigen::MatrixXd jac = e.output_jacobian();
+  Eigen::MatrixXd jac = e.output_jacobian();
   const std::size_t n = p.points.size();
   Rows rows(e, budgets);
   for (int c = 0; c < 3; ++c) {
@@ -565,9 +568,11 @@ ModelBudget model_budget(const ModelProblem& p, const TypeBInputs& in,
                   "one tilt for the campaign: sin(beta) of gravity along each plane's rotation "
                   "axis through the model's cross-axis terms, cos(beta) in the plane",
                   [&](Draw& d, double v) { d.tilt_rad = v; });
-  CoverageDraws draws;
-  for (ParameterBudget& pb : budgets) combine(pb, draws);
-  if (mc.trials > 0) add_model_monte_carlo(out, e, p, in, mc, jac, slope);
+  {
+    CoverageDraws draws;  // freed before the Monte Carlo's own draws are made
+    for (ParameterBudget& pb : budgets) combine(pb, draws);
+  }
+  if (mc.trials > 0) add_model_monte_carlo(out, e, p, in, mc, std::move(jac), slope);
   return out;
 }
 
