@@ -5,6 +5,7 @@
 #include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include "budget_model.hpp"
 #include "model_budget_engine.hpp"
@@ -183,20 +184,33 @@ ModelBudget paper_budget(const PaperConstants& paper, const TumbleFit& tumble,
     q(1) = 0.5 * (y.col(a).maxCoeff() - y.col(a).minCoeff());
     return q;
   };
-  // Central differences of the estimate cost a pass over every point per output: above
-  // per_position_at_most points (where a sweep's numbers are the ones they always were) the
-  // derivatives are taken in closed form, 1/n on the mean and +/- 1/2 at the peaks, which at a
-  // dense sweep's flat peak is also what a difference cannot give.
+  // Central differences of the estimate (the engine's, at h = 1e-6 max(1, |y|)) cost a pass over
+  // every point per output: above per_position_at_most points (where a sweep's numbers are the
+  // ones they always were) the same differences are taken in closed form, the mean's 1/n and
+  // the half-range's from the largest and smallest of the other points.
   if (p.points.size() > detail::per_position_at_most)
     p.output_jacobian = [a, &p]() {
-      const Eigen::Index n = p.outputs.rows();
-      Eigen::MatrixXd j = Eigen::MatrixXd::Zero(2, 3 * n);
-      for (Eigen::Index r = 0; r < n; ++r) j(0, 3 * r + a) = 1.0 / double(n);
+      const Eigen::VectorXd y = p.outputs.col(a);
+      const Eigen::Index n = y.size();
       Eigen::Index highest = 0, lowest = 0;
-      p.outputs.col(a).maxCoeff(&highest);
-      p.outputs.col(a).minCoeff(&lowest);
-      j(1, 3 * highest + a) += 0.5;
-      j(1, 3 * lowest + a) -= 0.5;
+      y.maxCoeff(&highest);
+      y.minCoeff(&lowest);
+      double second_highest = -std::numeric_limits<double>::infinity();
+      double second_lowest = std::numeric_limits<double>::infinity();
+      for (Eigen::Index r = 0; r < n; ++r) {
+        if (r != highest) second_highest = std::max(second_highest, y(r));
+        if (r != lowest) second_lowest = std::min(second_lowest, y(r));
+      }
+      Eigen::MatrixXd j = Eigen::MatrixXd::Zero(2, 3 * n);
+      for (Eigen::Index r = 0; r < n; ++r) {
+        const double h = 1e-6 * std::max(1.0, std::fabs(y(r)));
+        const double others_max = r == highest ? second_highest : y(highest);
+        const double others_min = r == lowest ? second_lowest : y(lowest);
+        const double max_change = std::max(y(r) + h, others_max) - std::max(y(r) - h, others_max);
+        const double min_change = std::min(y(r) + h, others_min) - std::min(y(r) - h, others_min);
+        j(0, 3 * r + a) = 1.0 / double(n);
+        j(1, 3 * r + a) = 0.5 * (max_change - min_change) / (2 * h);
+      }
       return j;
     };
   p.keys = {{"additive_v", "V"}, {"multiplicative_v_per_g", "V/g"}};

@@ -333,22 +333,41 @@ Eigen::MatrixXd normal_factor(const Eigen::MatrixXd& covariance) {
   return eigen.eigenvectors() * root.asDiagonal() * eigen.eigenvectors().transpose();
 }
 
-// The meters' errors of a trial through the model's Jacobian to the outputs: per meter group,
-// the quantities' change per unit gain, offset, P2 and P3 amplitude. A trial then costs the
-// quantities' size per group instead of a refit of every point.
+// How far a meter group's errors reach in a draw: gain, offset (with the autozero's), the P2 and
+// P3 amplitudes; four standard uncertainties of a normal one.
+std::array<double, 4> meter_error_bounds(const MeterGroup& g) {
+  const auto bound = [&](double u) {
+    return g.gain_offset_distribution == Distribution::normal ? 4 * u : std::sqrt(3.0) * u;
+  };
+  return {bound(g.u_gain), bound(g.u_offset) + g.autozero_v, 0.5 * g.linearity_v,
+          0.5 * g.linearity_v};
+}
+
+// The draw with one meter error (group gi, input 0-3 as meter_error_bounds) at `value`.
+Draw with_meter_error(const Engine& e, std::size_t gi, int input, double value) {
+  Draw d = e.empty();
+  std::vector<double>* const of[4] = {&d.gain, &d.offset, &d.even, &d.odd};
+  (*of[input])[gi] = value;
+  return d;
+}
+
+// The meters' errors of a trial as the sum of their effects: per meter group, the quantities'
+// change per unit gain, offset, P2 and P3 amplitude, the secant of the refits at the error's two
+// bounds (no derivative of the outputs: the paper constants read a sweep's peaks). A trial then
+// costs the quantities' size per group instead of a refit of every point.
 class MeterResponse {
  public:
-  MeterResponse(const Engine& e, const ModelProblem& p, const Eigen::MatrixXd& jac) {
-    for (const MeterGroup& g : e.groups()) {
+  explicit MeterResponse(const Engine& e) {
+    for (std::size_t gi = 0; gi < e.groups().size(); ++gi) {
+      const std::array<double, 4> bounds = meter_error_bounds(e.groups()[gi]);
       std::array<Eigen::VectorXd, 4> per_unit;
-      per_unit.fill(Eigen::VectorXd::Zero(jac.rows()));
-      for (int r : g.points) {
-        const auto column = jac.col(3 * r + g.channel);
-        const double y = p.outputs(r, g.channel), x = (y - g.mid_v) / g.half_v;
-        per_unit[0] += column * y;
-        per_unit[1] += column;
-        per_unit[2] += column * (0.5 * (3 * x * x - 1));
-        per_unit[3] += column * (0.5 * x * (5 * x * x - 3));
+      for (int input = 0; input < 4; ++input) {
+        const double b = bounds[std::size_t(input)];
+        per_unit[std::size_t(input)] =
+            b > 0 ? Eigen::VectorXd((e.estimate_interpolated(with_meter_error(e, gi, input, b)) -
+                                     e.estimate_interpolated(with_meter_error(e, gi, input, -b))) /
+                                    (2 * b))
+                  : Eigen::VectorXd(Eigen::VectorXd::Zero(e.nominal().size()));
       }
       per_group_.push_back(std::move(per_unit));
     }
@@ -368,27 +387,19 @@ class MeterResponse {
   std::vector<std::array<Eigen::VectorXd, 4>> per_group_;
 };
 
-// Whether the meters' errors may go through the Jacobian: at each error's bound alone and at
-// all bounds at once (the model's curvature and the errors' products), the refit and the
-// Jacobian differ by less than a tenth of the numerical tolerance of every quantity's u.
+// Whether the meters' errors may be summed so: at each error's bound alone and at all bounds at
+// once (the model's curvature and the errors' products), the refit and the sum differ by less
+// than a tenth of the numerical tolerance of every quantity's u.
 bool meter_errors_are_linear(const Engine& e, const MeterResponse& linear,
                              const std::vector<ParameterBudget>& budgets) {
-  const auto bound = [](const MeterGroup& g, double u) {
-    return g.gain_offset_distribution == Distribution::normal ? 4 * u : std::sqrt(3.0) * u;
-  };
   std::vector<Draw> draws;
   Draw all = e.empty();
   for (std::size_t gi = 0; gi < e.groups().size(); ++gi) {
-    const MeterGroup& g = e.groups()[gi];
-    const double at[4] = {bound(g, g.u_gain), bound(g, g.u_offset) + g.autozero_v,
-                          0.5 * g.linearity_v, 0.5 * g.linearity_v};
+    const std::array<double, 4> bounds = meter_error_bounds(e.groups()[gi]);
+    std::vector<double>* const of_all[4] = {&all.gain, &all.offset, &all.even, &all.odd};
     for (int input = 0; input < 4; ++input) {
-      Draw one = e.empty();
-      std::vector<double>* const of[4] = {&one.gain, &one.offset, &one.even, &one.odd};
-      std::vector<double>* const of_all[4] = {&all.gain, &all.offset, &all.even, &all.odd};
-      (*of[input])[gi] = at[input];
-      (*of_all[input])[gi] = at[input];
-      draws.push_back(std::move(one));
+      draws.push_back(with_meter_error(e, gi, input, bounds[std::size_t(input)]));
+      (*of_all[input])[gi] = bounds[std::size_t(input)];
     }
   }
   draws.push_back(std::move(all));
@@ -411,8 +422,9 @@ bool meter_errors_are_linear(const Engine& e, const MeterResponse& linear,
 // the matrix models, which are linear in the outputs there, and to first order for the norm
 // model. Each trial costs one refit and a few normal vectors of the quantities' size; above
 // per_position_at_most points (MonteCarloMethod::automatic, as the tumble's budget) the meters'
-// errors go through the Jacobian instead of a refit where that is exact to a tenth of the
-// numerical tolerance (meter_errors_are_linear), and always with through_estimator.
+// errors are summed through their effects (MeterResponse) instead of a refit where that is
+// exact to a tenth of the numerical tolerance (meter_errors_are_linear), and always with
+// through_estimator.
 void add_model_monte_carlo(ModelBudget& out, const Engine& e, const ModelProblem& p,
                            const TypeBInputs& in, const MonteCarloOptions& mc, Eigen::MatrixXd jac,
                            const std::vector<Eigen::Vector3d>& slope) {
@@ -452,7 +464,7 @@ void add_model_monte_carlo(ModelBudget& out, const Engine& e, const ModelProblem
   std::optional<MeterResponse> linear;
   if (mc.method == MonteCarloMethod::through_estimator ||
       (mc.method == MonteCarloMethod::automatic && n > per_position_at_most)) {
-    linear.emplace(e, p, jac);
+    linear.emplace(e);
     if (mc.method == MonteCarloMethod::automatic && !meter_errors_are_linear(e, *linear, budgets))
       linear.reset();
   }
