@@ -152,12 +152,13 @@ CalibrationResult campaign(int per_axis, MonteCarloMethod method) {
   return calibrate(group_positions(testing::as_sample_means(readings)), Method::all, options);
 }
 
-TEST(MonteCarloMethods, ModelsRefitSmallCampaignsAndTakeLargeOnesMeterErrorsThroughTheJacobian) {
+TEST(MonteCarloMethods, ModelsRefitSmallCampaignsAndSumLargeOnesMeterErrorsThroughTheirEffects) {
   // 36 positions a plane (108 points): every trial refits the model, as per_position does.
   const CalibrationResult automatic_few = campaign(36, MonteCarloMethod::automatic);
   const CalibrationResult per_position_few = campaign(36, MonteCarloMethod::per_position);
-  // 120 a plane (360 points): the meters' errors through the Jacobian, as through_estimator
-  // does, and within a tenth of the numerical tolerance of the refits' figures (the same draws).
+  // 120 a plane (360 points): the meters' errors summed through their effects, as
+  // through_estimator does, and within a tenth of the numerical tolerance of the refits' figures
+  // (the same draws).
   const CalibrationResult automatic_many = campaign(120, MonteCarloMethod::automatic);
   const CalibrationResult through_many = campaign(120, MonteCarloMethod::through_estimator);
   const CalibrationResult per_position_many = campaign(120, MonteCarloMethod::per_position);
