@@ -75,13 +75,14 @@ inline SensorModel k2_sensor() {
   return s;
 }
 
-// Three tumbles in three planes, 36 positions each, `samples` readings per position.
+// Three tumbles in three planes, `per_axis` positions each, `samples` readings per position.
 inline std::vector<Reading> three_plane_readings(const SensorModel& sensor, double noise_v,
-                                                 int samples, std::uint64_t seed) {
+                                                 int samples, std::uint64_t seed,
+                                                 int per_axis = 36) {
   NormalSource noise(seed);
   std::vector<Reading> readings;
   for (Axis axis : all_axes)
-    for (double a : equal_steps_deg(36))
+    for (double a : equal_steps_deg(per_axis))
       for (int s = 0; s < samples; ++s) {
         Reading r;
         r.axis_under_test = axis;

@@ -8,7 +8,6 @@
 #include <vector>
 
 #include "calbench/calibration/calibrate.hpp"
-#include "calbench/calibration/paper_example.hpp"
 #include "calbench/calibration/uncertainty.hpp"
 #include "synthetic.hpp"
 
@@ -130,21 +129,8 @@ std::vector<const ModelBudget*> model_budgets(const CalibrationResult& r) {
 }
 
 CalibrationResult campaign(int per_axis, MonteCarloMethod method) {
-  NormalSource noise(17);
-  std::vector<Reading> readings;
-  const SensorModel sensor = testing::k2_sensor();
-  for (Axis axis : all_axes)
-    for (double a : testing::equal_steps_deg(per_axis))
-      for (int s = 0; s < 3; ++s) {
-        Reading r;
-        r.axis_under_test = axis;
-        r.angle_deg = a;
-        r.specific_force_g = paper_example_force_g(axis, a);
-        for (Axis c : all_axes)
-          r.output[index_of(c)] =
-              sensor.noiseless_output_v(c, *r.specific_force_g) + 80e-6 * noise.next();
-        readings.push_back(r);
-      }
+  const std::vector<Reading> readings =
+      testing::three_plane_readings(testing::k2_sensor(), 80e-6, 3, 17, per_axis);
   CalibrationOptions options;
   options.type_b = coarse_stage();
   options.monte_carlo.trials = 2000;
