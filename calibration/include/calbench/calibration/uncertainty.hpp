@@ -217,6 +217,10 @@ struct ParameterBudget {
 //    through_estimator where the shape it leaves out (the rectangular sums' fourth cumulant)
 //    and the angles' neglected second-order scatter move no parameter's 95 % ends by a tenth
 //    of its numerical tolerance, else per_position. docs/calibration.md.
+// The paper constants' and the three-axis models' budgets take the same rule for their trials'
+// meter errors: refitted every point at 256 points or fewer and under per_position, else summed
+// through their effects where that is within a tenth of the tolerance (always under
+// through_estimator).
 enum class MonteCarloMethod { automatic, per_position, through_estimator };
 
 struct MonteCarloOptions {
