@@ -199,9 +199,9 @@ void SweepCalibrator::calibrate_sweeps() {
     }
     const RunCalibration kept{nullptr, calibration.text};  // the text is what the end reuses
     calibration = {};
-    // A calibration's working memory (and now its typed result) is freed in this thread's own
-    // malloc arena: handed back to the system, so that the process's peak does not stack the
-    // arenas' high-water marks.
+    // A calibration's working memory (and now its typed result, unless the report keeps the
+    // last sweep's to the run's end) is freed in this thread's own malloc arena: handed back to
+    // the system, so that the process's peak does not stack the arenas' high-water marks.
     ::malloc_trim(0);
     lock.lock();
     if (!run_waits_) set_policy(0, background_policy());

@@ -356,7 +356,7 @@ void place_order_statistics(std::vector<double>& v, std::vector<std::size_t> ran
   std::sort(ranks.begin(), ranks.end());
   ranks.erase(std::unique(ranks.begin(), ranks.end()), ranks.end());
   const std::size_t close = v.size() / 16 + 2;
-  auto placed = v.begin();  // [begin, placed) holds the smallest values, in order
+  auto placed = v.begin();  // [begin, placed) holds the smallest values (in no order)
   for (std::size_t i = 0; i < ranks.size();) {
     std::size_t j = i;
     while (j + 1 < ranks.size() && ranks[j + 1] - ranks[j] <= close) ++j;

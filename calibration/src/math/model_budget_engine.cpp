@@ -387,22 +387,29 @@ class MeterResponse {
   std::vector<std::array<Eigen::VectorXd, 4>> per_group_;
 };
 
-// Whether the meters' errors may be summed so: at each error's bound alone and at all bounds at
-// once (the model's curvature and the errors' products), the refit and the sum differ by less
-// than a tenth of the numerical tolerance of every quantity's u.
+// Whether the meters' errors may be summed so: each error alone at both its bounds and half way
+// (the secant hides an odd curvature at the bounds, not between them), and all errors at once at
+// their bounds with one sign, the other and alternating between groups (the errors' products,
+// a kink between two groups): the refit and the sum differ by less than a tenth of the
+// numerical tolerance of every quantity's u.
 bool meter_errors_are_linear(const Engine& e, const MeterResponse& linear,
                              const std::vector<ParameterBudget>& budgets) {
   std::vector<Draw> draws;
-  Draw all = e.empty();
+  std::array<Draw, 3> corners{e.empty(), e.empty(), e.empty()};  // +, -, alternating
   for (std::size_t gi = 0; gi < e.groups().size(); ++gi) {
     const std::array<double, 4> bounds = meter_error_bounds(e.groups()[gi]);
-    std::vector<double>* const of_all[4] = {&all.gain, &all.offset, &all.even, &all.odd};
     for (int input = 0; input < 4; ++input) {
-      draws.push_back(with_meter_error(e, gi, input, bounds[std::size_t(input)]));
-      (*of_all[input])[gi] = bounds[std::size_t(input)];
+      const double b = bounds[std::size_t(input)];
+      for (const double at : {b, -b, 0.5 * b}) draws.push_back(with_meter_error(e, gi, input, at));
+      const double signs[3] = {1.0, -1.0, gi % 2 == 0 ? 1.0 : -1.0};
+      for (std::size_t c = 0; c < corners.size(); ++c) {
+        std::vector<double>* const of[4] = {&corners[c].gain, &corners[c].offset, &corners[c].even,
+                                            &corners[c].odd};
+        (*of[input])[gi] = signs[c] * b;
+      }
     }
   }
-  draws.push_back(std::move(all));
+  for (Draw& corner : corners) draws.push_back(std::move(corner));
   for (const Draw& d : draws) {
     const Eigen::VectorXd refit = e.estimate_interpolated(d), through = linear.estimate(e, d);
     for (std::size_t k = 0; k < budgets.size(); ++k) {
