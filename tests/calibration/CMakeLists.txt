@@ -9,7 +9,7 @@ target_sources(test_calibration PRIVATE test_reproducibility.cpp)
 # The coverage study's misses fixed in the budgets (issue 23, Done when).
 target_sources(test_calibration PRIVATE test_model_budget_tilt.cpp)
 # The budgets' speed-ups against the code they replaced, to the bit (issue 24).
-target_sources(test_calibration PRIVATE test_coverage_draws.cpp)
+target_sources(test_calibration PRIVATE test_coverage_draws.cpp test_paper_jacobian.cpp)
 # test_least_squares.cpp tests the library's internal least-squares core, on Eigen matrices.
 target_link_libraries(test_calibration PRIVATE calbench_calibration_io GTest::gtest_main Eigen3::Eigen
                       Threads::Threads

@@ -184,35 +184,11 @@ ModelBudget paper_budget(const PaperConstants& paper, const TumbleFit& tumble,
     q(1) = 0.5 * (y.col(a).maxCoeff() - y.col(a).minCoeff());
     return q;
   };
-  // Central differences of the estimate (the engine's, at h = 1e-6 max(1, |y|)) cost a pass over
-  // every point per output: above per_position_at_most points (where a sweep's numbers are the
-  // ones they always were) the same differences are taken in closed form, the mean's 1/n and
-  // the half-range's from the largest and smallest of the other points.
+  // Central differences of the estimate cost a pass over every point per output: above
+  // per_position_at_most points (where a sweep's numbers are the ones they always were) the same
+  // differences are taken in closed form.
   if (p.points.size() > detail::per_position_at_most)
-    p.output_jacobian = [a, &p]() {
-      const Eigen::VectorXd y = p.outputs.col(a);
-      const Eigen::Index n = y.size();
-      Eigen::Index highest = 0, lowest = 0;
-      y.maxCoeff(&highest);
-      y.minCoeff(&lowest);
-      double second_highest = -std::numeric_limits<double>::infinity();
-      double second_lowest = std::numeric_limits<double>::infinity();
-      for (Eigen::Index r = 0; r < n; ++r) {
-        if (r != highest) second_highest = std::max(second_highest, y(r));
-        if (r != lowest) second_lowest = std::min(second_lowest, y(r));
-      }
-      Eigen::MatrixXd j = Eigen::MatrixXd::Zero(2, 3 * n);
-      for (Eigen::Index r = 0; r < n; ++r) {
-        const double h = 1e-6 * std::max(1.0, std::fabs(y(r)));
-        const double others_max = r == highest ? second_highest : y(highest);
-        const double others_min = r == lowest ? second_lowest : y(lowest);
-        const double max_change = std::max(y(r) + h, others_max) - std::max(y(r) - h, others_max);
-        const double min_change = std::min(y(r) + h, others_min) - std::min(y(r) - h, others_min);
-        j(0, 3 * r + a) = 1.0 / double(n);
-        j(1, 3 * r + a) = 0.5 * (max_change - min_change) / (2 * h);
-      }
-      return j;
-    };
+    p.output_jacobian = [a, &p]() { return detail::paper_constants_output_jacobian(p.outputs, a); };
   p.keys = {{"additive_v", "V"}, {"multiplicative_v_per_g", "V/g"}};
   p.reported = Eigen::Vector2d(paper.additive_v, paper.multiplicative_v_per_g);
   double rss = 0;
@@ -453,6 +429,32 @@ ModelBudget norm_budget(const NormFit& fit, const MatrixFit& response,
     p.type_a_source = "fit residuals of the matrix model (Type A, nu = N - p)";
   }
   return detail::model_budget(p, in, mc);
+}
+
+Eigen::MatrixXd detail::paper_constants_output_jacobian(const Eigen::MatrixXd& outputs,
+                                                        int channel) {
+  const Eigen::VectorXd y = outputs.col(channel);
+  const Eigen::Index n = y.size();
+  Eigen::Index highest = 0, lowest = 0;
+  y.maxCoeff(&highest);
+  y.minCoeff(&lowest);
+  double second_highest = -std::numeric_limits<double>::infinity();
+  double second_lowest = std::numeric_limits<double>::infinity();
+  for (Eigen::Index r = 0; r < n; ++r) {
+    if (r != highest) second_highest = std::max(second_highest, y(r));
+    if (r != lowest) second_lowest = std::min(second_lowest, y(r));
+  }
+  Eigen::MatrixXd j = Eigen::MatrixXd::Zero(2, 3 * n);
+  for (Eigen::Index r = 0; r < n; ++r) {
+    const double h = 1e-6 * std::max(1.0, std::fabs(y(r)));
+    const double others_max = r == highest ? second_highest : y(highest);
+    const double others_min = r == lowest ? second_lowest : y(lowest);
+    const double max_change = std::max(y(r) + h, others_max) - std::max(y(r) - h, others_max);
+    const double min_change = std::min(y(r) + h, others_min) - std::min(y(r) - h, others_min);
+    j(0, 3 * r + channel) = 1.0 / double(n);
+    j(1, 3 * r + channel) = 0.5 * (max_change - min_change) / (2 * h);
+  }
+  return j;
 }
 
 }  // namespace calbench::calibration

@@ -48,4 +48,9 @@ struct ModelProblem {
 ModelBudget model_budget(const ModelProblem& problem, const TypeBInputs& inputs,
                          const MonteCarloOptions& mc);
 
+// The paper constants' d (mean, half-range of channel `channel`) / d outputs (2 x 3 points,
+// column 3 r + c): the central differences model_budget takes of an estimate (at
+// h = 1e-6 max(1, |y|)), in closed form from the largest and smallest of the other points.
+Eigen::MatrixXd paper_constants_output_jacobian(const Eigen::MatrixXd& outputs, int channel);
+
 }  // namespace calbench::calibration::detail
