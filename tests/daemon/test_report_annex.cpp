@@ -10,11 +10,11 @@
 #include <string>
 #include <vector>
 
-#include "calbench/calibration/paper_example.hpp"
 #include "calbench/calibration/result_json.hpp"
 #include "calbench/jsonio/text.hpp"
 #include "engine/report_parts.hpp"
 #include "engine/run_files.hpp"
+#include "paper_readings.hpp"
 
 namespace calbench::daemon {
 namespace {
@@ -24,33 +24,14 @@ using nlohmann::json;
 // The paper's sensor turned through three sweeps of 1080 positions, three samples each, with
 // a deterministic scatter so that every residual differs.
 std::vector<calibration::Reading> long_run_rows() {
-  const calibration::SensorModel sensor = calibration::paper_example_sensor();
-  std::vector<calibration::Reading> rows;
-  std::size_t position = 0;
   unsigned scatter = 24;
   const auto next_scatter_v = [&] {
     scatter = scatter * 1103515245u + 12345u;
     return (double((scatter >> 8) % 2001) - 1000.0) * 1e-7;
   };
-  for (calibration::Axis axis : calibration::all_axes)
-    for (int k = 0; k < 1080; ++k) {
-      const double angle = double(k) / 3.0;
-      const calibration::Vector3 f = calibration::paper_example_force_g(axis, angle);
-      records::Reading r;
-      r.step = std::size_t(calibration::index_of(axis));
-      r.position = position++;
-      r.axis = axis;
-      r.angle_deg = angle;
-      r.commanded_deg = r.measured_deg = {angle, 0.0};
-      r.f_g = f;
-      for (calibration::Axis c : calibration::all_axes) {
-        const double u = sensor.noiseless_output_v(c, f) + next_scatter_v();
-        r.channels[std::size_t(calibration::index_of(c))] =
-            records::ChannelSamples{"m", {u - 1e-4, u + next_scatter_v(), u + 1e-4}, 0};
-      }
-      r.time_s = 0.5 * double(position);
-      rows.push_back(records::calibration_row(r, rows.size() + 2));
-    }
+  std::vector<calibration::Reading> rows;
+  for (const records::Reading& r : testing::paper_sweep_readings(1080, next_scatter_v))
+    rows.push_back(records::calibration_row(r, rows.size() + 2));
   return rows;
 }
 

@@ -8,6 +8,7 @@
 #include "calbench/calibration/paper_example.hpp"
 #include "calbench/records/journal.hpp"
 #include "engine/run_files.hpp"
+#include "paper_readings.hpp"
 
 namespace calbench::daemon {
 namespace {
@@ -21,28 +22,8 @@ std::string slurp_file(const std::filesystem::path& p) {
 
 // Reading records of a noise-free paper tumble, 3 samples per position, and one dwell.
 std::vector<records::Reading> paper_readings() {
-  const auto sensor = calibration::paper_example_sensor();
-  std::vector<records::Reading> readings;
-  std::size_t position = 0;
-  for (calibration::Axis axis : calibration::all_axes)
-    for (int k = 0; k < 36; ++k) {
-      const double angle = 10.0 * k;
-      const auto f = calibration::paper_example_force_g(axis, angle);
-      records::Reading r;
-      r.step = std::size_t(calibration::index_of(axis));
-      r.position = position++;
-      r.axis = axis;
-      r.angle_deg = angle;
-      r.commanded_deg = r.measured_deg = {angle, 0.0};
-      r.f_g = f;
-      for (calibration::Axis c : calibration::all_axes) {
-        const double u = sensor.noiseless_output_v(c, f);
-        r.channels[std::size_t(calibration::index_of(c))] =
-            records::ChannelSamples{"m", {u - 1e-4, u, u + 1e-4}, 0};
-      }
-      r.time_s = 0.5 * double(position);
-      readings.push_back(r);
-    }
+  std::vector<records::Reading> readings = testing::paper_sweep_readings(36);
+  const std::size_t position = readings.size();
   records::Reading dwell;
   dwell.step = 3;
   dwell.position = position;
