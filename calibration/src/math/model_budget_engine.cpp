@@ -343,11 +343,16 @@ std::array<double, 4> meter_error_bounds(const MeterGroup& g) {
           0.5 * g.linearity_v};
 }
 
-// The draw with one meter error (group gi, input 0-3 as meter_error_bounds) at `value`.
-Draw with_meter_error(const Engine& e, std::size_t gi, int input, double value) {
-  Draw d = e.empty();
+// Sets one meter error of draw `d` (group gi, input 0-3 as meter_error_bounds) to `value`.
+void set_meter_error(Draw& d, std::size_t gi, int input, double value) {
   std::vector<double>* const of[4] = {&d.gain, &d.offset, &d.even, &d.odd};
   (*of[input])[gi] = value;
+}
+
+// The draw with that one meter error alone.
+Draw with_meter_error(const Engine& e, std::size_t gi, int input, double value) {
+  Draw d = e.empty();
+  set_meter_error(d, gi, input, value);
   return d;
 }
 
@@ -402,11 +407,8 @@ bool meter_errors_are_linear(const Engine& e, const MeterResponse& linear,
       const double b = bounds[std::size_t(input)];
       for (const double at : {b, -b, 0.5 * b}) draws.push_back(with_meter_error(e, gi, input, at));
       const double signs[3] = {1.0, -1.0, gi % 2 == 0 ? 1.0 : -1.0};
-      for (std::size_t c = 0; c < corners.size(); ++c) {
-        std::vector<double>* const of[4] = {&corners[c].gain, &corners[c].offset, &corners[c].even,
-                                            &corners[c].odd};
-        (*of[input])[gi] = signs[c] * b;
-      }
+      for (std::size_t c = 0; c < corners.size(); ++c)
+        set_meter_error(corners[c], gi, input, signs[c] * b);
     }
   }
   for (Draw& corner : corners) draws.push_back(std::move(corner));
