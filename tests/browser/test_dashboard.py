@@ -314,15 +314,18 @@ def main():
         wait(lambda: len(points("X")) >= 2, "the first X points")
         check(len(points("X")) < 6, "points appear while the sweep runs (not all at its end)")
         bar_width = el("run-progress").rect["width"]
-        wait(lambda: len(points("X")) == 6 and fit_length("X") > 0, "the X sweep's points and fit")
-        check(fit_length("Y") == 0, "no Y fit before the Y sweep ends")
-        # Residuals live at the sweep's end; an axis not measured yet shows a note, no chart.
-        wait(lambda: len(residuals("X", "tumble")) == 6, "the X residuals at the X sweep's end")
+        # An axis not measured yet shows a note, no chart. Checked while the X sweep runs: the X
+        # sweep's calibration (its residuals, below) runs in the background, and on a loaded
+        # machine it may come when the Z sweep has begun.
         check(not residuals("Z", "tumble") and el("residual-figure-Z").get_attribute("class") == "empty",
               "no Z residuals before the Z sweep")
         check(text_of("points-Z") == "Z: not measured yet" and "not measured yet" in
               d.find_element(By.CSS_SELECTOR, "#figure-Z .empty-note").text,
               "the Z figure says it is not measured yet: %r" % text_of("points-Z"))
+        wait(lambda: len(points("X")) == 6 and fit_length("X") > 0, "the X sweep's points and fit")
+        check(fit_length("Y") == 0, "no Y fit before the Y sweep ends")
+        # Residuals live at the sweep's end.
+        wait(lambda: len(residuals("X", "tumble")) == 6, "the X residuals at the X sweep's end")
         wait(lambda: len(points("Y")) >= 1, "the first Y point")
         el("pause").click()
         wait(lambda: text_of("run-state") == "paused", "the paused state", 30)
