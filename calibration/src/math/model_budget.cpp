@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <memory>
 
 #include "budget_model.hpp"
 #include "model_budget_engine.hpp"
@@ -50,6 +51,7 @@ ModelProblem points_of(const std::vector<const Position*>& used) {
   ModelProblem p;
   const std::vector<Eigen::Vector3d> axes = rotation_axes(used);
   p.outputs = Eigen::MatrixXd::Zero(Eigen::Index(used.size()), 3);
+  p.points.reserve(used.size());
   for (std::size_t r = 0; r < used.size(); ++r) {
     CampaignPoint pt;
     if (used[r]->specific_force_g) {
@@ -210,7 +212,9 @@ ModelBudget matrix_budget(const MatrixFit& fit, std::span<const Position> positi
   for (std::size_t i : fit.position_index) used.push_back(&positions[i]);
   ModelProblem p = points_of(used);
   p.channels = {true, true, true};
-  std::array<Eigen::MatrixXd, 3> projection;
+  // Held once for the estimate and the Jacobian: terms x n per channel.
+  const auto projections = std::make_shared<std::array<Eigen::MatrixXd, 3>>();
+  std::array<Eigen::MatrixXd, 3>& projection = *projections;
   for (int c = 0; c < 3; ++c) {
     const Eigen::MatrixXd x = matrix_design(fit, used, c);
     projection[std::size_t(c)] = (x.transpose() * x).ldlt().solve(x.transpose());
@@ -259,30 +263,30 @@ ModelBudget matrix_budget(const MatrixFit& fit, std::span<const Position> positi
         reported.push_back(fit.k2_g_per_g2[std::size_t(c)].value_or(0));
     p.reported = Eigen::Map<const Eigen::VectorXd>(reported.data(), Eigen::Index(reported.size()));
   }
-  // Linear in the outputs but for K2 = q_cc / S_cc: its row by the quotient rule.
-  p.output_jacobian = [projection, k2_slot, &p]() {
-    const Eigen::Index n = p.outputs.rows();
-    std::array<Eigen::VectorXd, 3> coefficients;
-    for (int c = 0; c < 3; ++c)
-      coefficients[std::size_t(c)] = projection[std::size_t(c)] * p.outputs.col(c);
-    Eigen::MatrixXd j = Eigen::MatrixXd::Zero(Eigen::Index(p.keys.size()), 3 * n);
+  // Linear in the outputs but for K2 = q_cc / S_cc: its row by the quotient rule, at the fit's
+  // coefficients (the outputs are the fit's from here on).
+  std::array<Eigen::VectorXd, 3> at_fit;
+  for (int c = 0; c < 3; ++c)
+    at_fit[std::size_t(c)] = projection[std::size_t(c)] * p.outputs.col(c);
+  const Eigen::Index quantities = Eigen::Index(p.keys.size());
+  p.output_jacobian_at = [projections, at_fit, k2_slot, quantities](std::size_t point,
+                                                                    Eigen::MatrixXd& columns) {
+    const auto r = Eigen::Index(point);
+    columns.setZero(quantities, 3);
     int next = 12;
     for (int c = 0; c < 3; ++c) {
-      const Eigen::MatrixXd& pc = projection[std::size_t(c)];
-      for (Eigen::Index r = 0; r < n; ++r) {
-        j(c, 3 * r + c) = pc(0, r);
-        for (int k = 0; k < 3; ++k) j(3 + 3 * c + k, 3 * r + c) = pc(1 + k, r);
-      }
+      const Eigen::MatrixXd& pc = (*projections)[std::size_t(c)];
+      columns(c, c) = pc(0, r);
+      for (int k = 0; k < 3; ++k) columns(3 + 3 * c + k, c) = pc(1 + k, r);
       const int slot = k2_slot[std::size_t(c)];
       if (slot < 0) continue;
-      const double s = coefficients[std::size_t(c)](1 + c), q = coefficients[std::size_t(c)](slot);
-      for (Eigen::Index r = 0; r < n; ++r)
-        j(next, 3 * r + c) = pc(slot, r) / s - q * pc(1 + c, r) / (s * s);
+      const double s = at_fit[std::size_t(c)](1 + c), q = at_fit[std::size_t(c)](slot);
+      columns(next, c) = pc(slot, r) / s - q * pc(1 + c, r) / (s * s);
       ++next;
     }
-    return j;
   };
-  p.estimate = [projection, k2_slot](const Eigen::MatrixXd& y) {
+  p.estimate = [projections, k2_slot](const Eigen::MatrixXd& y) {
+    const std::array<Eigen::MatrixXd, 3>& projection = *projections;
     std::array<Eigen::VectorXd, 3> coefficients;
     for (int c = 0; c < 3; ++c)
       coefficients[std::size_t(c)] = projection[std::size_t(c)] * y.col(c);
@@ -324,21 +328,18 @@ class NormRefit {
     step_ = (j.transpose() * j).ldlt().solve(j.transpose());
   }
 
-  // d x / d u at the fit (implicit function theorem, x0 a least-squares solution): 9 x 3n,
-  // column 3 i + c.
-  Eigen::MatrixXd jacobian(const Eigen::MatrixXd& u) const {
+  // d x / d u_i at the fit (implicit function theorem, x0 a least-squares solution) into
+  // `columns`: 9 x 3, column c for u_i's channel c.
+  void jacobian_at(const Eigen::MatrixXd& u, Eigen::Index i, Eigen::MatrixXd& columns) const {
     const Eigen::VectorXd& x = x0_;
     Eigen::Matrix3d t;
     t << 1, -x(0), x(1), 0, 1, -x(2), 0, 0, 1;
-    Eigen::MatrixXd j(9, 3 * u.rows());
-    for (Eigen::Index i = 0; i < u.rows(); ++i) {
-      const Eigen::Vector3d k((u(i, 0) - x(6)) / x(3), (u(i, 1) - x(7)) / x(4),
-                              (u(i, 2) - x(8)) / x(5));
-      const Eigen::Vector3d f = t * k;
-      const Eigen::RowVector3d df_dk = f.transpose() * t / f.norm();
-      for (int c = 0; c < 3; ++c) j.col(3 * i + c) = step_.col(i) * (df_dk(c) / x(3 + c));
-    }
-    return j;
+    columns.resize(9, 3);
+    const Eigen::Vector3d k((u(i, 0) - x(6)) / x(3), (u(i, 1) - x(7)) / x(4),
+                            (u(i, 2) - x(8)) / x(5));
+    const Eigen::Vector3d f = t * k;
+    const Eigen::RowVector3d df_dk = f.transpose() * t / f.norm();
+    for (int c = 0; c < 3; ++c) columns.col(c) = step_.col(i) * (df_dk(c) / x(3 + c));
   }
 
   Eigen::VectorXd operator()(const Eigen::MatrixXd& u) const {
@@ -380,16 +381,17 @@ ModelBudget norm_budget(const NormFit& fit, const MatrixFit& response,
   x0 << fit.misalignment_rad.yz, fit.misalignment_rad.zy, fit.misalignment_rad.zx,
       fit.scale_per_g[0], fit.scale_per_g[1], fit.scale_per_g[2], fit.bias[0], fit.bias[1],
       fit.bias[2];
-  const NormRefit refit(x0, p.outputs);
-  p.output_jacobian = [refit, &p]() {
-    const Eigen::MatrixXd jx = refit.jacobian(p.outputs);
-    Eigen::MatrixXd j(9, jx.cols());
+  // Held once for the estimate and the Jacobian: its step is 9 x n.
+  const auto refit = std::make_shared<const NormRefit>(x0, p.outputs);
+  p.output_jacobian_at = [refit, &p](std::size_t point, Eigen::MatrixXd& columns) {
+    refit->jacobian_at(p.outputs, Eigen::Index(point), columns);
+    // The budget's order of the quantities: biases, scales, misalignments.
+    const Eigen::Matrix<double, 9, 3> x_order = columns;
     const int order[] = {6, 7, 8, 3, 4, 5, 0, 1, 2};
-    for (int k = 0; k < 9; ++k) j.row(k) = jx.row(order[k]);
-    return j;
+    for (int k = 0; k < 9; ++k) columns.row(k) = x_order.row(order[k]);
   };
   p.estimate = [refit](const Eigen::MatrixXd& u) {
-    const Eigen::VectorXd x = refit(u);
+    const Eigen::VectorXd x = (*refit)(u);
     Eigen::VectorXd q(9);
     q << x(6), x(7), x(8), x(3), x(4), x(5), x(0), x(1), x(2);
     return q;

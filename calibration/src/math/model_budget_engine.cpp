@@ -226,6 +226,29 @@ class Engine {
   std::array<Eigen::VectorXd, 5> tilt_values_;
 };
 
+// d quantities / d outputs at the fit, one point's three columns at a time: from the model's
+// closed form per point where it has one (nothing held that grows with the campaign), else
+// columns of the whole matrix (the model's own, or the estimate's central differences).
+class OutputJacobian {
+ public:
+  OutputJacobian(const ModelProblem& p, const Engine& e) : p_(p) {
+    if (!p.output_jacobian_at) whole_ = e.output_jacobian();
+  }
+  // Point r's columns (quantities x 3, column c: channel c); valid until the next call.
+  Eigen::Ref<const Eigen::MatrixXd> at(std::size_t r) {
+    if (!p_.output_jacobian_at) return whole_.middleCols(3 * Eigen::Index(r), 3);
+    p_.output_jacobian_at(r, columns_);
+    return columns_;
+  }
+  // Frees the whole matrix, where one is held (before the Monte Carlo's trials).
+  void release() { whole_ = Eigen::MatrixXd(); }
+
+ private:
+  const ModelProblem& p_;
+  Eigen::MatrixXd whole_;
+  Eigen::MatrixXd columns_;
+};
+
 // The rows every quantity gets for one input.
 class Rows {
  public:
@@ -251,22 +274,28 @@ class Rows {
     }
   }
 
-  // An input independent between points: `weight(k, r)` is d quantity k / d input at r per
-  // unit u, `u_at(r)` the input's u there.
-  template <typename Weight, typename UAt>
+  // An input independent between points: `weights(r, w)` sets w(k) to d quantity k / d input at
+  // r per unit u, `u_at(r)` is the input's u there. One pass over the points (each point's
+  // weights are made once), every quantity's sums in the points' order.
+  template <typename Weights, typename UAt>
   void per_point(const std::string& source, const std::string& kind, Distribution d, double u,
                  const std::string& unit, double dof, const std::string& note, bool in_type_a,
-                 std::size_t points, Weight&& weight, UAt&& u_at) {
+                 std::size_t points, Weights&& weights, UAt&& u_at) {
     if (!(u > 0)) return;
-    for (std::size_t k = 0; k < b_.size(); ++k) {
-      double sum = 0, c2 = 0;
-      for (std::size_t r = 0; r < points; ++r) {
-        const double c = weight(k, r);
-        sum += c * c * u_at(r) * u_at(r);
-        c2 += c * c;
+    std::vector<double> sum(b_.size(), 0.0), c2(b_.size(), 0.0);
+    Eigen::VectorXd w(Eigen::Index(b_.size()));
+    for (std::size_t r = 0; r < points; ++r) {
+      weights(r, w);
+      const double u_r = u_at(r);
+      for (std::size_t k = 0; k < b_.size(); ++k) {
+        const double c = w(Eigen::Index(k));
+        sum[k] += c * c * u_r * u_r;
+        c2[k] += c * c;
       }
-      BudgetContribution row{source,        kind,           d,   u,          unit,
-                             std::sqrt(c2), std::sqrt(sum), dof, !in_type_a, note};
+    }
+    for (std::size_t k = 0; k < b_.size(); ++k) {
+      BudgetContribution row{source, kind,       d,   u, unit, std::sqrt(c2[k]), std::sqrt(sum[k]),
+                             dof,    !in_type_a, note};
       if (in_type_a) {
         row.in_type_a = true;
         row.note = "in Type A: " + note;
@@ -281,7 +310,7 @@ class Rows {
 };
 
 void add_meter_rows(Rows& rows, const Engine& e, const ModelProblem& p, const TypeBInputs& in,
-                    const Eigen::MatrixXd& jac) {
+                    OutputJacobian& jac) {
   const std::string interval(name_of(in.meter_interval));
   for (std::size_t gi = 0; gi < e.groups().size(); ++gi) {
     const MeterGroup& g = e.groups()[gi];
@@ -308,8 +337,8 @@ void add_meter_rows(Rows& rows, const Engine& e, const ModelProblem& p, const Ty
                     "0.0002 % of range + 5 uV: stated within 10 minutes of the last zero and at "
                     "Tcal +/- 1 deg C only; beyond, it cannot be stated from the specifications",
                     [&](Draw& d, double v) { d.offset[gi] = v; });
-    const auto in_group = [&](std::size_t k, std::size_t i) {
-      return jac(Eigen::Index(k), 3 * g.points[i] + g.channel);
+    const auto in_group = [&](std::size_t i, Eigen::VectorXd& w) {
+      w = jac.at(std::size_t(g.points[i])).col(g.channel);
     };
     rows.per_point("meter resolution, " + g.label, "B", Distribution::rectangular,
                    0.5 * g.resolution_v / std::sqrt(3.0), "V", infinite_dof,
@@ -435,11 +464,11 @@ bool meter_errors_are_linear(const Engine& e, const MeterResponse& linear,
 // exact to a tenth of the numerical tolerance (meter_errors_are_linear), and always with
 // through_estimator.
 void add_model_monte_carlo(ModelBudget& out, const Engine& e, const ModelProblem& p,
-                           const TypeBInputs& in, const MonteCarloOptions& mc, Eigen::MatrixXd jac,
+                           const TypeBInputs& in, const MonteCarloOptions& mc, OutputJacobian& jac,
                            const std::vector<Eigen::Vector3d>& slope) {
   constexpr double rad = 3.14159265358979323846 / 180.0;
   const std::size_t n = p.points.size();
-  const Eigen::Index q = jac.rows();
+  const Eigen::Index q = e.nominal().size();
   std::array<Eigen::MatrixXd, 3> type_a;
   for (int c = 0; c < 3; ++c) {
     Eigen::MatrixXd cov = Eigen::MatrixXd::Zero(q, q);
@@ -447,7 +476,7 @@ void add_model_monte_carlo(ModelBudget& out, const Engine& e, const ModelProblem
     if (p.channels[std::size_t(c)] && sigma > 0)
       for (std::size_t r = 0; r < n; ++r) {
         const double per = p.type_a_per_reading ? p.points[r].readings[std::size_t(c)] : 1.0;
-        const Eigen::VectorXd col = jac.col(Eigen::Index(3 * r) + c);
+        const Eigen::VectorXd col = jac.at(r).col(c);
         cov += col * col.transpose() * (sigma * sigma / std::max(1.0, per));
       }
     type_a[std::size_t(c)] = normal_factor(cov);
@@ -459,12 +488,13 @@ void add_model_monte_carlo(ModelBudget& out, const Engine& e, const ModelProblem
                             std::pow(in.angle_repeatability_deg * rad, 2);
     for (std::size_t r = 0; r < n; ++r) {
       Eigen::VectorXd w = Eigen::VectorXd::Zero(q);
-      for (int c = 0; c < 3; ++c) w += jac.col(Eigen::Index(3 * r) + c) * slope[r](c);
+      const Eigen::Ref<const Eigen::MatrixXd> columns = jac.at(r);
+      for (int c = 0; c < 3; ++c) w += columns.col(c) * slope[r](c);
       outside += w * w.transpose() * u_angle2;
     }
     for (const MeterGroup& g : e.groups())
       for (int r : g.points) {
-        const Eigen::VectorXd col = jac.col(3 * r + g.channel);
+        const Eigen::VectorXd col = jac.at(std::size_t(r)).col(g.channel);
         outside += col * col.transpose() * (g.resolution_v * g.resolution_v / 12);
       }
   }
@@ -479,7 +509,7 @@ void add_model_monte_carlo(ModelBudget& out, const Engine& e, const ModelProblem
   }
   // What the trials need of the Jacobian is taken: its memory, which grows with the campaign,
   // is not held beside the trials' draws.
-  jac = Eigen::MatrixXd();
+  jac.release();
   Random random(mc.seed);
   std::vector<std::vector<double>> draws(budgets.size());
   const std::size_t trials = std::max<std::size_t>(mc.trials, 100);
@@ -539,7 +569,7 @@ ModelBudget model_budget(const ModelProblem& p, const TypeBInputs& in,
                                                                 : e.nominal()(Eigen::Index(k));
     budgets.push_back(std::move(pb));
   }
-  Eigen::MatrixXd jac = e.output_jacobian();
+  OutputJacobian jac(p, e);
   const std::size_t n = p.points.size();
   Rows rows(e, budgets);
   for (int c = 0; c < 3; ++c) {
@@ -552,8 +582,7 @@ ModelBudget model_budget(const ModelProblem& p, const TypeBInputs& in,
         p.type_a_per_reading ? "V per reading" : "V", dof,
         p.type_a_holds_angles ? "holds the readings' noise, the resolution and the angle scatter"
                               : "the readings' noise",
-        false, n,
-        [&](std::size_t k, std::size_t r) { return jac(Eigen::Index(k), Eigen::Index(3 * r) + c); },
+        false, n, [&](std::size_t r, Eigen::VectorXd& w) { w = jac.at(r).col(c); },
         [&](std::size_t r) {
           return p.type_a_per_reading
                      ? sigma / std::sqrt(std::max(1.0, p.points[r].readings[std::size_t(c)]))
@@ -563,10 +592,10 @@ ModelBudget model_budget(const ModelProblem& p, const TypeBInputs& in,
   add_meter_rows(rows, e, p, in, jac);
   std::vector<Eigen::Vector3d> slope(n);
   for (std::size_t r = 0; r < n; ++r) slope[r] = e.angle_slope(r);
-  const auto angle_weight = [&](std::size_t k, std::size_t r) {
-    double w = 0;
-    for (int c = 0; c < 3; ++c) w += jac(Eigen::Index(k), Eigen::Index(3 * r) + c) * slope[r](c);
-    return w;
+  const auto angle_weight = [&](std::size_t r, Eigen::VectorXd& w) {
+    const Eigen::Ref<const Eigen::MatrixXd> columns = jac.at(r);
+    w.setZero();
+    for (int c = 0; c < 3; ++c) w += columns.col(c) * slope[r](c);
   };
   constexpr double rad = 3.14159265358979323846 / 180.0;
   const double u_encoder = 0.5 * in.encoder_resolution_deg * rad / std::sqrt(3.0);
@@ -593,7 +622,7 @@ ModelBudget model_budget(const ModelProblem& p, const TypeBInputs& in,
     CoverageDraws draws;  // freed before the Monte Carlo's own draws are made
     for (ParameterBudget& pb : budgets) combine(pb, draws);
   }
-  if (mc.trials > 0) add_model_monte_carlo(out, e, p, in, mc, std::move(jac), slope);
+  if (mc.trials > 0) add_model_monte_carlo(out, e, p, in, mc, jac, slope);
   return out;
 }
 

@@ -31,6 +31,10 @@ struct ModelProblem {
   // Optional: d quantities / d outputs at the fit (quantities x 3 points, column 3 r + c), where
   // the model has it in closed form; otherwise central differences of `estimate`.
   std::function<Eigen::MatrixXd()> output_jacobian;
+  // Optional, before output_jacobian: the same one point at a time, d quantities / d outputs of
+  // point r (quantities x 3, column c) into `columns`. The budget then holds no matrix that
+  // grows with the campaign (3 n columns of every quantity).
+  std::function<void(std::size_t r, Eigen::MatrixXd& columns)> output_jacobian_at;
   std::vector<std::pair<std::string, std::string>> keys;  // per quantity: JSON key, unit
   // The values the model's fit reports (the budget's values, to the last digit); empty: the
   // estimate of the outputs.
