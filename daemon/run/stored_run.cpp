@@ -263,7 +263,8 @@ store::StoredRun stored_run_from_directory(const fs::path& dir,
   if (const std::optional<std::string> text = base::read_file(calibration_file)) {
     json calibration;
     try {
-      calibration = jsonio::parse(*text);
+      // The per-position residuals are no values (not_values): a tree of what is read.
+      calibration = jsonio::parse_without_member(*text, "residuals");
     } catch (const jsonio::JsonInputError& e) {
       throw StoredRunError(calibration_file.string() + ":" + e.located());
     }
@@ -293,5 +294,7 @@ std::string sha256_hex(std::string_view bytes) {
   }
   return out;
 }
+
+void prepare_sha256() { sha256_hex({}); }
 
 }  // namespace calbench::daemon

@@ -3,6 +3,7 @@
 #include <istream>
 #include <iterator>
 #include <optional>
+#include <utility>
 #include <vector>
 
 #include "calbench/jsonio/pointer.hpp"
@@ -63,9 +64,10 @@ std::size_t bytes_to_depth(std::string_view text, int limit) {
   return text.size();
 }
 
-// nlohmann's DOM builder behind a handler that counts the depth and keeps the path, so that a
-// refusal can say where it is.
-template <class BasicJson>
+// nlohmann's DOM builder (`Dom`: the plain one, or the one that asks a callback what to keep)
+// behind a handler that counts the depth and keeps the path, so that a refusal can say where it
+// is.
+template <class BasicJson, class Dom = nlohmann::detail::json_sax_dom_parser<BasicJson>>
 class BoundedSax {
  public:
   using number_integer_t = typename BasicJson::number_integer_t;
@@ -74,7 +76,10 @@ class BoundedSax {
   using string_t = typename BasicJson::string_t;
   using binary_t = typename BasicJson::binary_t;
 
-  BoundedSax(BasicJson& result, std::string_view text) : dom_(result, false), text_(text) {}
+  // `dom_arguments`: what Dom takes between the result and allow_exceptions (the callback).
+  template <class... DomArguments>
+  BoundedSax(BasicJson& result, std::string_view text, DomArguments&&... dom_arguments)
+      : dom_(result, std::forward<DomArguments>(dom_arguments)..., false), text_(text) {}
 
   bool null() { return value() && dom_.null(); }
   bool boolean(bool v) { return value() && dom_.boolean(v); }
@@ -161,7 +166,7 @@ class BoundedSax {
                    std::move(pointer));
   }
 
-  nlohmann::detail::json_sax_dom_parser<BasicJson> dom_;
+  Dom dom_;
   std::string_view text_;
   std::vector<Frame> path_;
   std::optional<JsonInputError> error_;
@@ -198,6 +203,17 @@ nlohmann::json parse(std::istream& in) {
 
 nlohmann::ordered_json parse_ordered(std::string_view text) {
   return parse_bounded<nlohmann::ordered_json>(text);
+}
+
+nlohmann::json parse_without_member(std::string_view text, std::string_view key) {
+  using Json = nlohmann::json;
+  const Json::parser_callback_t keep = [key](int, Json::parse_event_t event, Json& parsed) {
+    return !(event == Json::parse_event_t::key && parsed.get_ref<const std::string&>() == key);
+  };
+  Json result;
+  BoundedSax<Json, nlohmann::detail::json_sax_dom_callback_parser<Json>> sax(result, text, keep);
+  if (!Json::sax_parse(text, &sax)) throw *sax.error();
+  return result;
 }
 
 nlohmann::json parse_or_discarded(std::string_view text, std::string* error) {

@@ -34,6 +34,38 @@ TEST(BoundedParse, SameDocumentsAsNlohmann) {
   EXPECT_EQ(ordered.begin().key(), "z");  // the file's order, for files written back
 }
 
+TEST(BoundedParse, WithoutAMemberLeavesItOutAtAnyDepthAndKeepsTheLimits) {
+  const std::string text =
+      R"({"residuals": [1, 2], "axes": {"X": {"tumble": {"bias_v": 0.5, "residuals": [{"a": [3]}]},)"
+      R"( "note": "residuals"}}, "list": [{"residuals": {}}, 4]})";
+  json expected = json::parse(text);
+  expected.erase("residuals");
+  expected["axes"]["X"]["tumble"].erase("residuals");
+  expected["list"][0].erase("residuals");
+  EXPECT_EQ(calbench::jsonio::parse_without_member(text, "residuals"), expected);
+  EXPECT_EQ(calbench::jsonio::parse_without_member(text, "absent"), json::parse(text));
+
+  // The limits and the located errors are parse's, inside a left-out member too.
+  const std::string deep = "{\"residuals\": " + nested_arrays(max_depth + 1) + "}";
+  try {
+    [[maybe_unused]] const json j = calbench::jsonio::parse_without_member(deep, "residuals");
+    ADD_FAILURE() << "parsed";
+  } catch (const JsonInputError& e) {
+    EXPECT_TRUE(e.too_deep());
+    EXPECT_EQ(e.located(), error_of(deep).located());
+  }
+  try {
+    [[maybe_unused]] const json j =
+        calbench::jsonio::parse_without_member("{\"a\": 1,\n \"residuals\": [1e400]}", "residuals");
+    ADD_FAILURE() << "parsed";
+  } catch (const JsonInputError& e) {
+    EXPECT_TRUE(e.number_overflow());
+    EXPECT_EQ(e.line(), 2u);
+  }
+  EXPECT_THROW((void)calbench::jsonio::parse_without_member(R"({"residuals": [1,)", "residuals"),
+               JsonInputError);
+}
+
 TEST(BoundedParse, NestingUpToTheLimitIsAccepted) {
   const json j = calbench::jsonio::parse(nested_arrays(max_depth));
   int depth = 0;

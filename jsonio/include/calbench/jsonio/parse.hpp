@@ -48,6 +48,9 @@ class JsonInputError : public nlohmann::json::parse_error {
 nlohmann::json parse(std::string_view text);
 nlohmann::json parse(std::istream& in);  // reads the stream to its end first
 nlohmann::ordered_json parse_ordered(std::string_view text);
+// parse's limits and errors, with every member named `key`, at any depth, left out: never built
+// (a calibration's per-position "residuals", which a reader of its values does not need).
+nlohmann::json parse_without_member(std::string_view text, std::string_view key);
 
 // Never throw for bad input: a discarded value (is_discarded()) instead, like
 // nlohmann::json::parse(text, nullptr, false); `error`, when given, receives located().
