@@ -35,6 +35,7 @@
 #include "engine/run_files.hpp"
 #include "engine/run_log.hpp"
 #include "run/store_sink.hpp"
+#include "run/stored_run.hpp"
 #include "server/http_server.hpp"
 
 namespace fs = std::filesystem;
@@ -616,6 +617,7 @@ int main(int argc, char** argv) {
     return exit_bad_input;
   }
   calbench::daemon::Manager& manager = *managed;
+  calbench::daemon::prepare_sha256();
   log_auto_resume(manager.auto_resume_report());
   for (const std::string& id : manager.requeued_at_start())
     spdlog::warn("run {} had not begun measuring when calbenchd ended: it waits in the queue again",

@@ -51,5 +51,10 @@ bool recordable_run_directory(const std::filesystem::path& dir);
 
 // Lowercase hex SHA-256 of `bytes`.
 std::string sha256_hex(std::string_view bytes);
+// OpenSSL initialised for sha256_hex: its first digest loads OpenSSL's configuration and
+// provider (some 2 MB of the library's pages, a millisecond). calbenchd calls it at start, so
+// that no run's end pays it and the daemon's peak memory does not depend on whether a status
+// read comes before or after the first stored run's digest.
+void prepare_sha256();
 
 }  // namespace calbench::daemon
