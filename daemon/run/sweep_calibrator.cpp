@@ -2,6 +2,7 @@
 
 #include <malloc.h>
 #include <sched.h>
+#include <sys/resource.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -45,32 +46,38 @@ std::size_t calibration_threads_at_end() {
   return std::max(1u, std::thread::hardware_concurrency());
 }
 
-bool set_policy(pid_t thread_id, int policy) {
+// The thread's policy and nice value (sched(7); a thread's own with setpriority on its id).
+bool set_scheduling(pid_t thread_id, Scheduling scheduling) {
   const sched_param no_priority{};
-  return ::sched_setscheduler(thread_id, policy, &no_priority) == 0;
+  return ::sched_setscheduler(thread_id, scheduling.policy, &no_priority) == 0 &&
+         ::setpriority(PRIO_PROCESS, id_t(thread_id), scheduling.nice) == 0;
 }
 
-// The policy of a sweep's calibration while the run does not wait for it: one it can always
-// leave again for SCHED_OTHER, since the run's end must not wait for a starved thread.
-// SCHED_IDLE (a core nothing else wants; a nice value would still take its share) where this
-// process may leave it (sched(7): CAP_SYS_NICE, or RLIMIT_NICE); else SCHED_BATCH, which an
-// unprivileged thread may always leave; else SCHED_OTHER (a seccomp filter refusing both, as
-// the packaged unit's @resources does). Tried once, on a thread of its own.
-int background_policy() {
-  static const int policy = [] {
-    const auto reversible = [](int tried) {
+constexpr Scheduling usual{SCHED_OTHER, 0};
+}  // namespace
+
+// Nice 10 (weight 110 against a neighbour's 1024: a tenth of a core beside a CPU-bound process,
+// so that a sweep's calibration still ends within the next sweep on a loaded machine, where
+// SCHED_IDLE would starve it until the run's end and pile every sweep's calibration there)
+// where this process may come back to nice 0 (sched(7): CAP_SYS_NICE, or RLIMIT_NICE); else
+// SCHED_BATCH, which an unprivileged thread may always leave; else the usual (a seccomp filter
+// refusing both, as the packaged unit's @resources does). Tried once, on a thread of its own.
+Scheduling background_scheduling() {
+  static const Scheduling scheduling = [] {
+    const auto reversible = [](Scheduling tried) {
       bool left_again = false;
-      std::thread probe([&] { left_again = set_policy(0, tried) && set_policy(0, SCHED_OTHER); });
+      std::thread probe([&] { left_again = set_scheduling(0, tried) && set_scheduling(0, usual); });
       probe.join();
       return left_again;
     };
-    if (reversible(SCHED_IDLE)) return SCHED_IDLE;
-    if (reversible(SCHED_BATCH)) return SCHED_BATCH;
-    return SCHED_OTHER;
+    for (const Scheduling tried : {Scheduling{SCHED_OTHER, 10}, Scheduling{SCHED_BATCH, 0}})
+      if (reversible(tried)) return tried;
+    return usual;
   }();
-  return policy;
+  return scheduling;
 }
-}  // namespace
+
+namespace {}  // namespace
 
 SweepCalibrator::SweepCalibrator(RunRecorder& recorder, std::vector<PlannedSweep> sweeps,
                                  std::size_t planned, calibration::CalibrationOptions options,
@@ -140,7 +147,7 @@ void SweepCalibrator::record(const JournaledRecord& journaled) {
 void SweepCalibrator::run_waits_locked() {
   if (run_waits_) return;
   run_waits_ = true;
-  if (thread_id_ != 0 && background_policy() != SCHED_OTHER) set_policy(thread_id_, SCHED_OTHER);
+  if (thread_id_ != 0 && background_scheduling() != usual) set_scheduling(thread_id_, usual);
 }
 
 void SweepCalibrator::end(RunEnding& ending) {
@@ -170,11 +177,11 @@ void SweepCalibrator::end(RunEnding& ending) {
 }
 
 void SweepCalibrator::calibrate_sweeps() {
-  // Background work: a sweep's Monte Carlo must not take a core from the engine and the
-  // instruments' replies, until the run waits for it (run_waits_locked).
+  // Background work: a sweep's Monte Carlo yields to the engine and the instruments' replies,
+  // until the run waits for it (run_waits_locked).
   std::unique_lock lock(mutex_);
   thread_id_ = ::gettid();
-  if (!run_waits_) set_policy(0, background_policy());
+  if (!run_waits_) set_scheduling(0, background_scheduling());
   for (;;) {
     queued_.wait(lock, [&] { return stopping_ || !jobs_.empty(); });
     if (jobs_.empty()) return;
@@ -188,7 +195,7 @@ void SweepCalibrator::calibrate_sweeps() {
                                                 job.options, job.measured, planned_, &why);
     job.rows.reset();  // the result is what is kept, not its input
     // Journaled at the usual priority: the recorder's lock must not wait for an idle core.
-    set_policy(0, SCHED_OTHER);
+    set_scheduling(0, usual);
     try {
       recorder_.record_sweep(
           records::SweepComplete{job.sweep.step, job.sweep.first_position, job.sweep.last_position,
@@ -204,7 +211,7 @@ void SweepCalibrator::calibrate_sweeps() {
     // the system, so that the process's peak does not stack the arenas' high-water marks.
     ::malloc_trim(0);
     lock.lock();
-    if (!run_waits_) set_policy(0, background_policy());
+    if (!run_waits_) set_scheduling(0, background_scheduling());
     if (kept) {
       last_ = kept;
       last_of_ = std::pair(job.row_count, job.measured);

@@ -38,6 +38,17 @@ RunCalibration calibrate_rows(std::span<const calibration::PackedReading> rows,
                               calibration::CalibrationOptions options, std::size_t measured,
                               std::size_t planned, std::string* why);
 
+// A thread's scheduling: its policy (sched(7); 0 is SCHED_OTHER) and nice value.
+struct Scheduling {
+  int policy = 0;
+  int nice = 0;
+  bool operator==(const Scheduling&) const = default;
+};
+// How the calibration thread runs while the run does not wait for it: background work that
+// the process can always bring back to the usual scheduling, since the run's end must not wait
+// for a starved thread.
+Scheduling background_scheduling();
+
 class SweepCalibrator : public RunSink {
  public:
   // `rows` and `measured`: a resumed run's readings so far (rows in journal order, the

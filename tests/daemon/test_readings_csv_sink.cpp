@@ -1,10 +1,11 @@
 // The readings.csv sink (daemon/run/readings_csv_sink.*): rows appended off the engine's thread
 // in batches, a failed append kept and the rows after it not written, a bounded queue; and the
-// sweep calibrator's thread, which runs under SCHED_IDLE so that its Monte Carlo only takes a
-// core the engine and the instruments' replies leave free, until the run waits for it.
+// sweep calibrator's thread, which runs in the background (nice 10, or SCHED_BATCH) so that its
+// Monte Carlo yields to the engine and the instruments' replies, until the run waits for it.
 #include <fcntl.h>
 #include <gtest/gtest.h>
 #include <sched.h>
+#include <sys/resource.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -36,42 +37,54 @@ std::string first_line(const fs::path& p) {
   return line;
 }
 
-// The scheduling policy of this process's thread named `name` (proc(5): field 41 of stat),
-// waiting (bounded) for the thread to start and set it; -1 when there is none.
-int policy_of_thread(const std::string& name, int wanted) {
-  int policy = -1;
+// The scheduling of this process's thread named `name` (proc(5): fields 19, the nice value,
+// and 41, the policy, of stat), waiting (bounded) for the thread to start and set it; policy -1
+// when there is none.
+Scheduling scheduling_of_thread(const std::string& name, Scheduling wanted) {
+  Scheduling found{-1, 0};
   for (int k = 0; k < 200; ++k) {
     for (const auto& task : fs::directory_iterator("/proc/self/task")) {
       if (first_line(task.path() / "comm") != name) continue;
       const std::string stat = first_line(task.path() / "stat");
       std::istringstream rest(stat.substr(stat.rfind(')') + 2));  // from field 3, the state
       std::string field;
-      for (int f = 3; f <= 41 && rest >> field; ++f)
-        if (f == 41) policy = std::stoi(field);
+      for (int f = 3; f <= 41 && rest >> field; ++f) {
+        if (f == 19) found.nice = std::stoi(field);
+        if (f == 41) found.policy = std::stoi(field);
+      }
     }
-    if (policy == wanted) return policy;
+    if (found == wanted) return found;
     std::this_thread::sleep_for(10ms);
   }
-  return policy;
+  return found;
 }
 
-// SCHED_IDLE where this process may leave it again (root, CAP_SYS_NICE or RLIMIT_NICE), else
+std::string shown(Scheduling s) {
+  return "policy " + std::to_string(s.policy) + ", nice " + std::to_string(s.nice);
+}
+
+// Nice 10 where this process may come back to nice 0 (root, CAP_SYS_NICE or RLIMIT_NICE), else
 // SCHED_BATCH, which any thread may leave: what the calibration thread's background work uses.
-int background_policy_here() {
-  const auto reversible = [](int policy) {
+Scheduling background_here() {
+  const auto reversible = [](Scheduling tried) {
     bool left_again = false;
     std::thread probe([&] {
       const sched_param none{};
-      left_again = ::sched_setscheduler(0, policy, &none) == 0 &&
-                   ::sched_setscheduler(0, SCHED_OTHER, &none) == 0;
+      const pid_t self = ::gettid();
+      left_again = ::sched_setscheduler(0, tried.policy, &none) == 0 &&
+                   ::setpriority(PRIO_PROCESS, id_t(self), tried.nice) == 0 &&
+                   ::sched_setscheduler(0, SCHED_OTHER, &none) == 0 &&
+                   ::setpriority(PRIO_PROCESS, id_t(self), 0) == 0;
     });
     probe.join();
     return left_again;
   };
-  return reversible(SCHED_IDLE) ? SCHED_IDLE : reversible(SCHED_BATCH) ? SCHED_BATCH : SCHED_OTHER;
+  if (reversible({SCHED_OTHER, 10})) return {SCHED_OTHER, 10};
+  if (reversible({SCHED_BATCH, 0})) return {SCHED_BATCH, 0};
+  return {SCHED_OTHER, 0};
 }
 
-TEST(RunSinkThreads, TheCalibrationThreadRunsOnlyOnAnIdleCoreAndTheRowsThreadAsUsual) {
+TEST(RunSinkThreads, TheCalibrationThreadRunsInTheBackgroundAndTheRowsThreadAsUsual) {
   const fs::path dir =
       fs::temp_directory_path() / ("calbench-sink-threads-" + std::to_string(::getpid()));
   fs::create_directories(dir);
@@ -80,9 +93,12 @@ TEST(RunSinkThreads, TheCalibrationThreadRunsOnlyOnAnIdleCoreAndTheRowsThreadAsU
     SweepCalibrator calibrator(recorder, {}, 0, calibration::CalibrationOptions{}, {}, {});
     ReadingsCsvSink rows(std::make_unique<ReadingsCsv>(dir / "readings.csv", ""),
                          dir / "journal.jsonl");
-    const int background = background_policy_here();
-    EXPECT_EQ(policy_of_thread("calbench-calib", background), background);
-    EXPECT_EQ(policy_of_thread("calbench-csv", SCHED_OTHER), SCHED_OTHER);
+    const Scheduling background = background_here();
+    EXPECT_EQ(background_scheduling(), background);
+    EXPECT_EQ(scheduling_of_thread("calbench-calib", background), background)
+        << shown(scheduling_of_thread("calbench-calib", background));
+    EXPECT_EQ(scheduling_of_thread("calbench-csv", {SCHED_OTHER, 0}), Scheduling{})
+        << shown(scheduling_of_thread("calbench-csv", {SCHED_OTHER, 0}));
     rows.drain();
   }
   fs::remove_all(dir);
@@ -160,13 +176,14 @@ TEST(RunSinkThreads, TheCalibrationThreadIsRaisedTheMomentTheRunWaitsForIt) {
     RunRecorder recorder(dir / "journal.jsonl", {});
     SweepCalibrator calibrator(recorder, {PlannedSweep{1, 0, 35}, PlannedSweep{2, 36, 71}}, 72,
                                calibration::CalibrationOptions{}, {}, {});
-    const int background = background_policy_here();
-    ASSERT_EQ(policy_of_thread("calbench-calib", background), background);
+    const Scheduling background = background_here();
+    ASSERT_EQ(scheduling_of_thread("calbench-calib", background), background);
     {
       const CoreHog neighbour;
       for (std::size_t p = 0; p < 36; ++p) calibrator.record(journaled(tumble_reading(p)));
       for (std::size_t p = 36; p < 72; ++p) calibrator.record(journaled(tumble_reading(p)));
-      EXPECT_EQ(policy_of_thread("calbench-calib", SCHED_OTHER), SCHED_OTHER);
+      EXPECT_EQ(scheduling_of_thread("calbench-calib", {SCHED_OTHER, 0}), Scheduling{})
+          << shown(scheduling_of_thread("calbench-calib", {SCHED_OTHER, 0}));
     }
     RunEnding ending;
     calibrator.end(ending);
