@@ -314,6 +314,13 @@ void write_calibration(std::ostream& h, const calibration::CalibrationResult& ca
 void write_report_html(std::ostream& h, const nlohmann::json& run_json, const TextSource& csv,
                        const calibration::CalibrationResult* calibration, const ReportData& data,
                        const CertificateBlock* certificate) {
+  write_report_html(h, run_json, csv, calibration, nullptr, data, certificate);
+}
+
+void write_report_html(std::ostream& h, const nlohmann::json& run_json, const TextSource& csv,
+                       const calibration::CalibrationResult* calibration,
+                       const std::string* calibration_text, const ReportData& data,
+                       const CertificateBlock* certificate) {
   using namespace report;
   const ReportRun run = report_run(run_json);
   write_head(h, run, certificate);
@@ -322,10 +329,10 @@ void write_report_html(std::ostream& h, const nlohmann::json& run_json, const Te
   write_equipment(h, run, certificate);
   write_conditions(h, run, run_json, data);
   write_method(h);
-  std::optional<nlohmann::json> cal_json;
   if (calibration) {
-    cal_json = calibration::to_json(*calibration);
-    write_calibration(h, *calibration, *cal_json);
+    // The sections read the models' values and budgets; the figures take the residuals from
+    // the typed result.
+    write_calibration(h, *calibration, calibration::to_json_without_residuals(*calibration));
   } else if (run.state == "completed" && !data.any_sweep) {
     h << "<p>This run has no sweep: it measured dwell positions only (see Noise).</p>";
   } else {
@@ -338,7 +345,11 @@ void write_report_html(std::ostream& h, const nlohmann::json& run_json, const Te
     h << "<section class='annex'><h2>Annex A: every figure of calibration.json</h2><p>by JSON "
          "pointer, 10 significant digits</p><table class='annex-table'><tr><th>pointer</th>"
          "<th>value</th></tr>";
-    write_annex_rows(h, *cal_json);
+    if (calibration_text) {
+      write_annex_rows(h, *calibration_text);
+    } else {
+      write_annex_rows(h, calibration::to_json_text(*calibration));
+    }
     h << "</table></section>";
   }
   h << "<section class='annex'><h2>Annex " << (calibration ? "B" : "A")
@@ -367,7 +378,7 @@ void write_report_html(std::ostream& h, const nlohmann::json& run, const TextSou
                              certificate);
   const calibration::CalibrationResult typed =
       calibration::calibration_from_json_text(*calibration_text);
-  write_report_html(h, run, csv, &typed, data, certificate);
+  write_report_html(h, run, csv, &typed, calibration_text, data, certificate);
 }
 
 std::string report_html(const nlohmann::json& run, const std::string& csv_text,

@@ -42,6 +42,12 @@ ReportData report_data(JournalDerived&& derived);
 void write_report_html(std::ostream& out, const nlohmann::json& run, const TextSource& csv,
                        const calibration::CalibrationResult* calibration, const ReportData& data,
                        const CertificateBlock* certificate = nullptr);
+// The same with the calibration's to_json_text (`calibration_text`, nullptr: made here), which
+// the caller holds already (a run's calibration.json): Annex A reads its numbers.
+void write_report_html(std::ostream& out, const nlohmann::json& run, const TextSource& csv,
+                       const calibration::CalibrationResult* calibration,
+                       const std::string* calibration_text, const ReportData& data,
+                       const CertificateBlock* certificate = nullptr);
 // The same from the calibration JSON as a tree, or as its text (calibrate_rows_text; read
 // without a tree of its residuals). Both throw calibration::CalibrationJsonError for a
 // calibration that cannot be read.

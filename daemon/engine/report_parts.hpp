@@ -156,10 +156,10 @@ void write_results(std::ostream& h, const calibration::CalibrationResult& cal,
 // The three-axis models with the verdict of which to trust, and the gravity-norm model.
 void write_three_axis_and_norm(std::ostream& h, const calibration::CalibrationResult& cal,
                                const nlohmann::json& cal_json);
-// Every number of the calibration JSON (`cal_json`, to_json of the calibration) by its JSON
-// pointer, %.10g, as table rows: the annex that makes the page a complete record of the
+// Every number of the calibration JSON (`calibration_text`, to_json_text of the calibration) by
+// its JSON pointer, %.10g, as table rows: the annex that makes the page a complete record of the
 // calibration.
-void write_annex_rows(std::ostream& h, const nlohmann::json& cal_json);
+void write_annex_rows(std::ostream& h, std::string_view calibration_text);
 
 // ---- Certificate and budgets (report_certificate.cpp, report_budgets.cpp) -----------------
 

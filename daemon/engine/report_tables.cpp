@@ -355,10 +355,10 @@ void write_three_axis_and_norm(std::ostream& h, const CalibrationResult& cal,
   }
 }
 
-void write_annex_rows(std::ostream& h, const nlohmann::json& cal_json) {
-  // The numbers as calibration.json holds them, in its order (to_json_text(cal) is
-  // to_json(cal).dump()): a walk over the tree, which the sections before have made already.
-  jsonio::for_each_number_in_tree(cal_json, [&](const std::string& pointer, double value) {
+void write_annex_rows(std::ostream& h, std::string_view calibration_text) {
+  // The numbers as calibration.json holds them, in its order: a walk over the text, no tree of
+  // the per-position residuals made.
+  jsonio::for_each_number(calibration_text, [&](const std::string& pointer, double value) {
     h << "<tr><td class='l'>";
     write_escaped(h, pointer);
     h << "</td><td>" << fmt(value, "%.10g") << "</td></tr>";

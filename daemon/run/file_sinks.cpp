@@ -101,7 +101,7 @@ void ReportFile::end(RunEnding& ending) {
   const nlohmann::json run = read_run_info(dir_ / "run.json");
   base::write_file_atomically(dir_ / "report.html", [&](std::ostream& out) {
     if (typed)
-      write_report_html(out, run, csv, typed, report);
+      write_report_html(out, run, csv, typed, ending.calibration.text.get(), report);
     else
       write_report_html(out, run, csv, ending.calibration.text.get(), report);
   });

@@ -159,5 +159,21 @@ TEST(CalibrationJsonText, AxesWithoutATumbleAndEmptyResiduals) {
   EXPECT_SAME_TEXT(to_json_text(CalibrationResult{}), dumped(CalibrationResult{}));
 }
 
+// The tree without the residuals is to_json's with each tumble's "residuals" null, and nothing
+// else changed.
+TEST(CalibrationJsonText, TheTreeWithoutResidualsIsToJsonsWithThemNull) {
+  const CalibrationResult result = large_result(400);
+  json want = to_json(result);
+  int tumbles = 0;
+  for (auto& [axis, models] : want.at("axes").items())
+    if (models.contains("tumble")) {
+      ASSERT_EQ(models["tumble"]["residuals"].size(), 400u) << axis;
+      models["tumble"]["residuals"] = nullptr;
+      ++tumbles;
+    }
+  EXPECT_EQ(tumbles, 3);
+  EXPECT_EQ(to_json_without_residuals(result), want);
+}
+
 }  // namespace
 }  // namespace calbench::calibration

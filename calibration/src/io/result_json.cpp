@@ -307,6 +307,10 @@ json to_json(const CalibrationResult& result) {
   return calibration_tree(result, [](Axis, const TumbleFit& t) { return residuals_json(t); });
 }
 
+json to_json_without_residuals(const CalibrationResult& result) {
+  return calibration_tree(result, [](Axis, const TumbleFit&) { return json(); });
+}
+
 std::string to_json_text(const CalibrationResult& result, const json& top_level_members) {
   // Each tumble's residuals stand in the tree as a string that begins with a control
   // character, which no text of real data holds; dump() writes it as \u0001..., and the

@@ -14,6 +14,9 @@ namespace calbench::calibration {
 inline constexpr const char* calibration_schema = "calbench.calibration/1";
 
 nlohmann::json to_json(const CalibrationResult& result);
+// to_json with each tumble's "residuals" null: the tree of what a reader of the models' values
+// and budgets needs, without the per-position entries that are most of a long run's tree.
+nlohmann::json to_json_without_residuals(const CalibrationResult& result);
 
 // What `j = to_json(result)`, then `j[key] = value` for each of top_level_members, then
 // `j.dump()` gives, byte for byte, without building the per-position residual entries of the
