@@ -282,55 +282,6 @@ void for_each_number(std::string_view json_text,
   nlohmann::json::sax_parse(json_text, &walk);
 }
 
-namespace {
-
-// `pointer` is the value's own; what a member or element appends is cut off again after it.
-void walk_numbers(const nlohmann::json& value, std::string& pointer,
-                  const std::function<void(const std::string& pointer, double value)>& visit) {
-  switch (value.type()) {
-    case nlohmann::json::value_t::object:
-      for (const auto& [key, member] : value.get_ref<const nlohmann::json::object_t&>()) {
-        const std::size_t length = pointer.size();
-        pointer += '/';
-        pointer += key;
-        walk_numbers(member, pointer, visit);
-        pointer.resize(length);
-      }
-      return;
-    case nlohmann::json::value_t::array: {
-      std::size_t index = 0;
-      for (const nlohmann::json& element : value.get_ref<const nlohmann::json::array_t&>()) {
-        const std::size_t length = pointer.size();
-        pointer += '/';
-        pointer += std::to_string(index++);
-        walk_numbers(element, pointer, visit);
-        pointer.resize(length);
-      }
-      return;
-    }
-    case nlohmann::json::value_t::number_integer:
-      return visit(pointer, static_cast<double>(value.get<nlohmann::json::number_integer_t>()));
-    case nlohmann::json::value_t::number_unsigned:
-      return visit(pointer, static_cast<double>(value.get<nlohmann::json::number_unsigned_t>()));
-    case nlohmann::json::value_t::number_float: {
-      const double v = value.get<nlohmann::json::number_float_t>();
-      if (std::isfinite(v)) visit(pointer, v);  // dump() writes null for the others
-      return;
-    }
-    default:
-      return;
-  }
-}
-
-}  // namespace
-
-void for_each_number_in_tree(
-    const nlohmann::json& document,
-    const std::function<void(const std::string& pointer, double value)>& visit) {
-  std::string pointer;
-  walk_numbers(document, pointer, visit);
-}
-
 nlohmann::json parse_without(std::string_view json_text, std::string_view key) {
   return nlohmann::json::parse(
       json_text,

@@ -187,36 +187,6 @@ TEST(ForEachNumber, PointersOfNestedArraysAndUnescapedKeys) {
   EXPECT_TRUE(walked("[[],{},\"1\"]").empty());
 }
 
-std::vector<std::pair<std::string, double>> walked_tree(const json& document) {
-  std::vector<std::pair<std::string, double>> out;
-  calbench::jsonio::for_each_number_in_tree(
-      document, [&](const std::string& pointer, double v) { out.emplace_back(pointer, v); });
-  return out;
-}
-
-// Equal as the annex prints them: the same pointers, the same doubles bit for bit (-0.0 too).
-void expect_same_walk(const std::vector<std::pair<std::string, double>>& got,
-                      const std::vector<std::pair<std::string, double>>& expected) {
-  ASSERT_EQ(got.size(), expected.size());
-  for (std::size_t i = 0; i < got.size(); ++i) {
-    EXPECT_EQ(got[i].first, expected[i].first) << i;
-    EXPECT_EQ(std::bit_cast<std::uint64_t>(got[i].second),
-              std::bit_cast<std::uint64_t>(expected[i].second))
-        << got[i].first;
-  }
-}
-
-TEST(ForEachNumber, OfATreeAsOfItsDump) {
-  // The tree as built, NaN and infinity in it (dump() writes them as null): never parsed.
-  const json awkward = awkward_document();
-  expect_same_walk(walked_tree(awkward), walked(awkward.dump()));
-  const json calibration = legacy_calibration();
-  ASSERT_GT(walked_tree(calibration).size(), 500u);
-  expect_same_walk(walked_tree(calibration), walked(calibration.dump()));
-  EXPECT_EQ(walked_tree(json(12)), (std::vector<std::pair<std::string, double>>{{"", 12}}));
-  EXPECT_TRUE(walked_tree(json::parse("[[],{},\"1\",null]")).empty());
-}
-
 TEST(ForEachNumber, MalformedTextThrows) {
   for (const char* bad : {"", "[1,2", "{\"a\":1", "[1,2]]", "{\"a\" 1}", "[1,]"})
     EXPECT_THROW(walked(bad), std::runtime_error) << bad;

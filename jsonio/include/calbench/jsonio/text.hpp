@@ -24,12 +24,6 @@ void write_indented(std::ostream& out, std::string_view compact_json, int indent
 // is built but the pointer. Throws std::runtime_error for text that is not JSON.
 void for_each_number(std::string_view json_text,
                      const std::function<void(const std::string& pointer, double value)>& visit);
-// The same for a tree, as for_each_number(document.dump()) visits it: the members in the order
-// dump() writes them, a number as the double it reads back as; a NaN or an infinity (which
-// dump() writes as null) is not visited. A name of its own: a string converts to a tree.
-void for_each_number_in_tree(
-    const nlohmann::json& document,
-    const std::function<void(const std::string& pointer, double value)>& visit);
 
 // The document without any member named `key`, at any depth (a calibration's per-position
 // "residuals"): a tree of what is left, the rest never built. Discarded (is_discarded()) for
