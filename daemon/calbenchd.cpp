@@ -617,7 +617,12 @@ int main(int argc, char** argv) {
     return exit_bad_input;
   }
   calbench::daemon::Manager& manager = *managed;
-  calbench::daemon::prepare_sha256();
+  try {
+    calbench::daemon::prepare_sha256();
+  } catch (const std::exception& e) {
+    // Only the store's record of a run needs it; that record says so when it comes.
+    spdlog::warn("OpenSSL's SHA-256 could not be prepared: {}", e.what());
+  }
   log_auto_resume(manager.auto_resume_report());
   for (const std::string& id : manager.requeued_at_start())
     spdlog::warn("run {} had not begun measuring when calbenchd ended: it waits in the queue again",

@@ -378,7 +378,9 @@ void write_report_html(std::ostream& h, const nlohmann::json& run, const TextSou
                              certificate);
   const calibration::CalibrationResult typed =
       calibration::calibration_from_json_text(*calibration_text);
-  write_report_html(h, run, csv, &typed, calibration_text, data, certificate);
+  // Annex A from the typed value's own text, as before: a file may hold members its reader
+  // does not keep.
+  write_report_html(h, run, csv, &typed, data, certificate);
 }
 
 std::string report_html(const nlohmann::json& run, const std::string& csv_text,

@@ -43,7 +43,8 @@ void write_report_html(std::ostream& out, const nlohmann::json& run, const TextS
                        const calibration::CalibrationResult* calibration, const ReportData& data,
                        const CertificateBlock* certificate = nullptr);
 // The same with the calibration's to_json_text (`calibration_text`, nullptr: made here), which
-// the caller holds already (a run's calibration.json): Annex A reads its numbers.
+// the caller holds already (a run's calibration.json as the daemon made it from `calibration`):
+// Annex A reads its numbers.
 void write_report_html(std::ostream& out, const nlohmann::json& run, const TextSource& csv,
                        const calibration::CalibrationResult* calibration,
                        const std::string* calibration_text, const ReportData& data,

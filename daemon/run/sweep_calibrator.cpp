@@ -6,6 +6,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cerrno>
 #include <chrono>
 #include <span>
 #include <thread>
@@ -53,31 +54,40 @@ bool set_scheduling(pid_t thread_id, Scheduling scheduling) {
          ::setpriority(PRIO_PROCESS, id_t(thread_id), scheduling.nice) == 0;
 }
 
-constexpr Scheduling usual{SCHED_OTHER, 0};
 }  // namespace
 
-// Nice 10 (weight 110 against a neighbour's 1024: a tenth of a core beside a CPU-bound process,
-// so that a sweep's calibration still ends within the next sweep on a loaded machine, where
-// SCHED_IDLE would starve it until the run's end and pile every sweep's calibration there)
-// where this process may come back to nice 0 (sched(7): CAP_SYS_NICE, or RLIMIT_NICE); else
-// SCHED_BATCH, which an unprivileged thread may always leave; else the usual (a seccomp filter
-// refusing both, as the packaged unit's @resources does). Tried once, on a thread of its own.
+Scheduling usual_scheduling() {
+  static const Scheduling usual = [] {
+    errno = 0;  // getpriority may return -1 as a nice value
+    const int nice = ::getpriority(PRIO_PROCESS, 0);
+    return Scheduling{SCHED_OTHER, errno == 0 ? nice : 0};
+  }();
+  return usual;
+}
+
+// Ten steps nicer than the usual (weight 110 against 1024 at nice 0: a tenth of a core beside a
+// CPU-bound process at the daemon's own nice and in its group, so that a sweep's calibration
+// still ends within the next sweep on a loaded machine, where SCHED_IDLE would starve it until
+// the run's end and pile every sweep's calibration there) where this process may come back
+// (sched(7): CAP_SYS_NICE, or RLIMIT_NICE); else SCHED_BATCH at the usual nice, which an
+// unprivileged thread may always leave; else the usual (a seccomp filter refusing both, as the
+// packaged unit's @resources does). Tried once, on a thread of its own.
 Scheduling background_scheduling() {
   static const Scheduling scheduling = [] {
-    const auto reversible = [](Scheduling tried) {
+    const Scheduling usual = usual_scheduling();
+    const auto reversible = [&](Scheduling tried) {
       bool left_again = false;
       std::thread probe([&] { left_again = set_scheduling(0, tried) && set_scheduling(0, usual); });
       probe.join();
       return left_again;
     };
-    for (const Scheduling tried : {Scheduling{SCHED_OTHER, 10}, Scheduling{SCHED_BATCH, 0}})
-      if (reversible(tried)) return tried;
+    if (usual.nice < 19 && reversible({SCHED_OTHER, std::min(usual.nice + 10, 19)}))
+      return Scheduling{SCHED_OTHER, std::min(usual.nice + 10, 19)};
+    if (reversible({SCHED_BATCH, usual.nice})) return Scheduling{SCHED_BATCH, usual.nice};
     return usual;
   }();
   return scheduling;
 }
-
-namespace {}  // namespace
 
 SweepCalibrator::SweepCalibrator(RunRecorder& recorder, std::vector<PlannedSweep> sweeps,
                                  std::size_t planned, calibration::CalibrationOptions options,
@@ -147,7 +157,8 @@ void SweepCalibrator::record(const JournaledRecord& journaled) {
 void SweepCalibrator::run_waits_locked() {
   if (run_waits_) return;
   run_waits_ = true;
-  if (thread_id_ != 0 && background_scheduling() != usual) set_scheduling(thread_id_, usual);
+  if (thread_id_ != 0 && background_scheduling() != usual_scheduling())
+    set_scheduling(thread_id_, usual_scheduling());
 }
 
 void SweepCalibrator::end(RunEnding& ending) {
@@ -195,7 +206,7 @@ void SweepCalibrator::calibrate_sweeps() {
                                                 job.options, job.measured, planned_, &why);
     job.rows.reset();  // the result is what is kept, not its input
     // Journaled at the usual priority: the recorder's lock must not wait for an idle core.
-    set_scheduling(0, usual);
+    set_scheduling(0, usual_scheduling());
     try {
       recorder_.record_sweep(
           records::SweepComplete{job.sweep.step, job.sweep.first_position, job.sweep.last_position,

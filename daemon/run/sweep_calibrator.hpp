@@ -44,6 +44,9 @@ struct Scheduling {
   int nice = 0;
   bool operator==(const Scheduling&) const = default;
 };
+// The scheduling the daemon's threads start with: SCHED_OTHER at the process's nice value (0, or
+// what a unit's Nice= or `nice` set), read once.
+Scheduling usual_scheduling();
 // How the calibration thread runs while the run does not wait for it: background work that
 // the process can always bring back to the usual scheduling, since the run's end must not wait
 // for a starved thread.

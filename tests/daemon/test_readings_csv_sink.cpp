@@ -9,7 +9,9 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
+#include <cerrno>
 #include <chrono>
 #include <cmath>
 #include <filesystem>
@@ -63,10 +65,19 @@ std::string shown(Scheduling s) {
   return "policy " + std::to_string(s.policy) + ", nice " + std::to_string(s.nice);
 }
 
-// Nice 10 where this process may come back to nice 0 (root, CAP_SYS_NICE or RLIMIT_NICE), else
-// SCHED_BATCH, which any thread may leave: what the calibration thread's background work uses.
+// This process's own scheduling: SCHED_OTHER at the nice value the tests were started with.
+Scheduling usual_here() {
+  errno = 0;
+  const int nice = ::getpriority(PRIO_PROCESS, 0);
+  return {SCHED_OTHER, errno == 0 ? nice : 0};
+}
+
+// Ten steps nicer than usual where this process may come back (root, CAP_SYS_NICE or
+// RLIMIT_NICE), else SCHED_BATCH at the usual nice, which any thread may leave: what the
+// calibration thread's background work uses.
 Scheduling background_here() {
-  const auto reversible = [](Scheduling tried) {
+  const Scheduling usual = usual_here();
+  const auto reversible = [&](Scheduling tried) {
     bool left_again = false;
     std::thread probe([&] {
       const sched_param none{};
@@ -74,14 +85,15 @@ Scheduling background_here() {
       left_again = ::sched_setscheduler(0, tried.policy, &none) == 0 &&
                    ::setpriority(PRIO_PROCESS, id_t(self), tried.nice) == 0 &&
                    ::sched_setscheduler(0, SCHED_OTHER, &none) == 0 &&
-                   ::setpriority(PRIO_PROCESS, id_t(self), 0) == 0;
+                   ::setpriority(PRIO_PROCESS, id_t(self), usual.nice) == 0;
     });
     probe.join();
     return left_again;
   };
-  if (reversible({SCHED_OTHER, 10})) return {SCHED_OTHER, 10};
-  if (reversible({SCHED_BATCH, 0})) return {SCHED_BATCH, 0};
-  return {SCHED_OTHER, 0};
+  const Scheduling nicer{SCHED_OTHER, std::min(usual.nice + 10, 19)};
+  if (usual.nice < 19 && reversible(nicer)) return nicer;
+  if (reversible({SCHED_BATCH, usual.nice})) return {SCHED_BATCH, usual.nice};
+  return usual;
 }
 
 TEST(RunSinkThreads, TheCalibrationThreadRunsInTheBackgroundAndTheRowsThreadAsUsual) {
@@ -95,10 +107,11 @@ TEST(RunSinkThreads, TheCalibrationThreadRunsInTheBackgroundAndTheRowsThreadAsUs
                          dir / "journal.jsonl");
     const Scheduling background = background_here();
     EXPECT_EQ(background_scheduling(), background);
+    EXPECT_EQ(usual_scheduling(), usual_here());
     EXPECT_EQ(scheduling_of_thread("calbench-calib", background), background)
         << shown(scheduling_of_thread("calbench-calib", background));
-    EXPECT_EQ(scheduling_of_thread("calbench-csv", {SCHED_OTHER, 0}), Scheduling{})
-        << shown(scheduling_of_thread("calbench-csv", {SCHED_OTHER, 0}));
+    EXPECT_EQ(scheduling_of_thread("calbench-csv", usual_here()), usual_here())
+        << shown(scheduling_of_thread("calbench-csv", usual_here()));
     rows.drain();
   }
   fs::remove_all(dir);
@@ -182,8 +195,8 @@ TEST(RunSinkThreads, TheCalibrationThreadIsRaisedTheMomentTheRunWaitsForIt) {
       const CoreHog neighbour;
       for (std::size_t p = 0; p < 36; ++p) calibrator.record(journaled(tumble_reading(p)));
       for (std::size_t p = 36; p < 72; ++p) calibrator.record(journaled(tumble_reading(p)));
-      EXPECT_EQ(scheduling_of_thread("calbench-calib", {SCHED_OTHER, 0}), Scheduling{})
-          << shown(scheduling_of_thread("calbench-calib", {SCHED_OTHER, 0}));
+      EXPECT_EQ(scheduling_of_thread("calbench-calib", usual_here()), usual_here())
+          << shown(scheduling_of_thread("calbench-calib", usual_here()));
     }
     RunEnding ending;
     calibrator.end(ending);
