@@ -1,12 +1,13 @@
 #include "calbench/jsonio/text.hpp"
 
 #include <cctype>
-#include <cmath>
 #include <nlohmann/json.hpp>
 #include <ostream>
 #include <stdexcept>
 #include <string>
 #include <vector>
+
+#include "calbench/jsonio/parse.hpp"
 
 namespace calbench::jsonio {
 namespace {
@@ -283,13 +284,11 @@ void for_each_number(std::string_view json_text,
 }
 
 nlohmann::json parse_without(std::string_view json_text, std::string_view key) {
-  return nlohmann::json::parse(
-      json_text,
-      [key](int, nlohmann::json::parse_event_t event, nlohmann::json& parsed) {
-        return !(event == nlohmann::json::parse_event_t::key &&
-                 parsed.get_ref<const std::string&>() == key);
-      },
-      false);
+  try {
+    return parse_without_member(json_text, key);
+  } catch (const JsonInputError&) {
+    return nlohmann::json(nlohmann::json::value_t::discarded);
+  }
 }
 
 }  // namespace calbench::jsonio

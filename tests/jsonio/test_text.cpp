@@ -2,7 +2,6 @@
 // and the same numbers as nlohmann's tree gives.
 #include <gtest/gtest.h>
 
-#include <bit>
 #include <cstdint>
 #include <fstream>
 #include <limits>
