@@ -141,11 +141,14 @@ class BenchIo {
   // own link), then each reply is read. A lost trigger is detected by the protocol (no reply
   // to READ?: a retryable timeout), never by comparing values; readings are never stale.
   virtual std::vector<ChannelReading> measure(const std::vector<calibration::Axis>& channels) = 0;
-  // measure(), with preload_moves(then_preload) while the meters integrate: after every READ? is
-  // sent and before the first reply is read (the drives and the meters are on links of their
-  // own). This default preloads first, then measures.
+  // measure(), calling `once_started` and then preload_moves(then_preload) while the meters
+  // integrate: after every READ? is sent and before the first reply is read (the drives and the
+  // meters are on links of their own), so that neither delays the meters' start. This default
+  // calls it and preloads first, then measures.
   virtual std::vector<ChannelReading> measure(const std::vector<calibration::Axis>& channels,
-                                              const std::vector<StageTarget>& then_preload) {
+                                              const std::vector<StageTarget>& then_preload,
+                                              const std::function<void()>& once_started) {
+    once_started();
     preload_moves(then_preload);
     return measure(channels);
   }

@@ -174,7 +174,11 @@ std::vector<ChannelReading> Campaign::measure_channels(const PlannedPosition& p)
   // within a sweep reads the same every time): the driver detects a lost trigger by protocol.
   with_retry("configure", &p, [&] { io_.configure_meters(sequence_.meter, p.samples); });
   return with_retry("measure", &p, [&] {
-    std::vector<ChannelReading> r = io_.measure(p.channels.to_vector(), next_first_leg());
+    // "measuring" once the meters integrate, and what waited for a busy bench starts then.
+    std::vector<ChannelReading> r = io_.measure(p.channels.to_vector(), next_first_leg(), [this] {
+      set_state(RunState::measuring);
+      recorder_->bench_busy();
+    });
     // Every reading above range once may be a glitch; three times, the range is too small.
     for (const ChannelReading& c : r)
       if (c.samples_v.empty())
@@ -225,8 +229,6 @@ void Campaign::measure_position(const PlannedPosition& p) {
   beat();
   record_conditions(p, true);
   move_stages(p.stage_deg, &p);
-  set_state(RunState::measuring);
-  recorder_->bench_busy();  // a position without a move: the meters integrate next
   std::vector<ChannelReading> readings = measure_channels(p);
   // A reading is journaled only at the angles commanded: every stage within its tolerance.
   for (const PlannedTarget& t : p.stage_deg) {

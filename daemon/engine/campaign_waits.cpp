@@ -1,5 +1,6 @@
 // The engine's waits: each ends at once on abort and shutdown, and beats the heartbeat.
 #include "bench_io.hpp"
+#include "calbench/instruments/on_time_wait.hpp"
 #include "campaign.hpp"
 #include "campaign_retry.hpp"
 
@@ -17,7 +18,7 @@ void Campaign::wait_beating(std::unique_lock<std::mutex>& lock,
                             std::optional<std::chrono::steady_clock::time_point> until, Done done) {
   if (!options_.heartbeat) {
     if (until)
-      wake_.wait_until(lock, *until, done);
+      instruments::wait_until_on_time(wake_, lock, *until, done);
     else
       wake_.wait(lock, done);
     return;
@@ -28,7 +29,7 @@ void Campaign::wait_beating(std::unique_lock<std::mutex>& lock,
     const auto now = std::chrono::steady_clock::now();
     if (until && now >= *until) return;
     const auto slice = until ? std::min(*until, now + interval) : now + interval;
-    if (wake_.wait_until(lock, slice, done)) return;
+    if (instruments::wait_until_on_time(wake_, lock, slice, done)) return;
     lock.unlock();
     beat();
     lock.lock();

@@ -269,13 +269,14 @@ class HardwareBench final : public BenchIo {
 
   std::vector<ChannelReading> measure(const std::vector<calibration::Axis>& channels) override {
     std::lock_guard io(io_mutex_);
-    return measure_locked(channels, nullptr);
+    return measure_locked(channels, nullptr, nullptr);
   }
 
   std::vector<ChannelReading> measure(const std::vector<calibration::Axis>& channels,
-                                      const std::vector<StageTarget>& next) override {
+                                      const std::vector<StageTarget>& next,
+                                      const std::function<void()>& once_started) override {
     std::lock_guard io(io_mutex_);
-    return measure_locked(channels, &next);
+    return measure_locked(channels, &next, &once_started);
   }
 
   void recover(const std::string& instrument) override {
@@ -407,7 +408,8 @@ class HardwareBench final : public BenchIo {
 
   // With `next`, the moves are preloaded once every READ? is sent.
   std::vector<ChannelReading> measure_locked(const std::vector<calibration::Axis>& channels,
-                                             const std::vector<StageTarget>* next) {
+                                             const std::vector<StageTarget>* next,
+                                             const std::function<void()>* once_started) {
     std::vector<MeterSlot*> slots;
     std::vector<std::pair<calibration::Axis, bool>> read;  // (channel, reference) of each slot
     for (calibration::Axis c : channels) {
@@ -434,6 +436,7 @@ class HardwareBench final : public BenchIo {
         Meter34401A& m = *slots[started]->meter;
         guarded(m.name(), "READ?", [&] { m.start_measurement(); });
       }
+      if (once_started) (*once_started)();
       if (next) preload_moves_locked(*next);
       std::vector<ChannelReading> readings;
       for (std::size_t i = 0; i < slots.size(); ++i) {

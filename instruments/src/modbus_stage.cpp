@@ -6,6 +6,7 @@
 
 #include "calbench/instruments/durations.hpp"
 #include "calbench/instruments/errors.hpp"
+#include "calbench/instruments/on_time_wait.hpp"
 
 namespace calbench::instruments {
 namespace {
@@ -449,7 +450,7 @@ Clock::time_point ModbusStage::next_read_after(Clock::time_point start, double e
 void ModbusStage::wait_for(Clock::time_point until, const std::string& during) {
   {
     std::unique_lock lock(abort_mutex_);
-    abort_cv_.wait_until(lock, until, [&] { return abort_requested_; });
+    wait_until_on_time(abort_cv_, lock, until, [&] { return abort_requested_; });
   }
   check_abort(during);
 }

@@ -1,5 +1,7 @@
 #include "calbench/simulator/event_loop.hpp"
 
+#include "calbench/instruments/on_time_wait.hpp"
+
 #include <poll.h>
 #include <signal.h>
 #include <sys/signalfd.h>
@@ -9,6 +11,7 @@
 #include <spdlog/spdlog.h>
 #include <algorithm>
 #include <cerrno>
+#include <chrono>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
@@ -99,7 +102,13 @@ void EventLoop::run() {
     std::optional<timespec> timeout;  // none: until a descriptor (the timerfd among them)
     itimerspec next{};                // zero: disarmed
     if (!deadlines_.empty()) {
-      next.it_value = poll_timeout(deadlines_.begin()->first - now_s());
+      // A far deadline wakes the loop a little ahead of it first (instruments/on_time_wait.hpp:
+      // a reply due after a long sleep goes out on time); the top of the loop runs it only
+      // when it is due.
+      const double wait_s = deadlines_.begin()->first - now_s();
+      const double ahead_s = std::chrono::duration<double>(instruments::wake_ahead).count();
+      const double far_s = std::chrono::duration<double>(instruments::far_deadline).count();
+      next.it_value = poll_timeout(wait_s > far_s ? wait_s - ahead_s : wait_s);
       if (next.it_value.tv_sec == 0 && next.it_value.tv_nsec == 0) timeout = timespec{0, 0};
     }
     if (timerfd_settime(timer_fd_, 0, &next, nullptr) != 0)

@@ -215,6 +215,22 @@ int main(int argc, char** argv) {
       "beside its directory)\n",
       sync.median_ms, sync.p90_ms);
   attribute(bench.data_dir() / "wire.log", config, sequence, scale, submitted_s, ended_s);
+  // The machine's own part: exchanges in series with an instrument that was quiet, two a move
+  // leg (its command, the status read at its end) and one a position (READ? to its reply),
+  // whatever the daemon does around them.
+  const WakeLatency wake = measure_wake_latency();
+  const std::size_t exchanges = 2 * limit.legs + plan.positions.size();
+  const double exchanges_s = double(exchanges) * wake.round_trip.median_ms / 1000.0;
+  std::printf(
+      "  this machine (after the run): a loopback round trip after 50 ms of silence %.3f ms "
+      "median, %.3f ms p90; a 50 ms sleep ends %.3f ms late (median), %.3f ms p90\n",
+      wake.round_trip.median_ms, wake.round_trip.p90_ms, wake.sleep_late.median_ms,
+      wake.sleep_late.p90_ms);
+  std::printf(
+      "    the exchanges in series (2 a move leg, 1 a position): %zu x %.3f ms = %.3f s, ratio "
+      "%.4f with nothing else\n",
+      exchanges, wake.round_trip.median_ms, exchanges_s,
+      (limit.total_s + exchanges_s) / limit.total_s);
   // CALBENCH_BENCH_KEEP=DIR keeps the run's directory, the wire log and the daemon's log
   // (DIR/campaign): the journal's timestamps say what the run's end took.
   if (const char* keep = std::getenv("CALBENCH_BENCH_KEEP")) {

@@ -3,7 +3,9 @@
 #include <arpa/inet.h>
 #include <fcntl.h>
 #include <netinet/in.h>
+#include <netinet/tcp.h>
 #include <signal.h>
+#include <sys/prctl.h>
 #include <sys/socket.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -73,6 +75,76 @@ SyncLatency SyncProbe::stop() {
   std::error_code ignored;
   fs::remove(file_, ignored);
   return latency_of(ms_);
+}
+
+WakeLatency measure_wake_latency(int rounds, std::chrono::milliseconds silence) {
+  using Clock = std::chrono::steady_clock;
+  const auto ms_since = [](Clock::time_point t0) {
+    return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+  };
+  WakeLatency result;
+  std::vector<double> sleeps;
+  std::thread sleeper([&] {
+    ::prctl(PR_SET_TIMERSLACK, 1UL, 0UL, 0UL, 0UL);
+    for (int i = 0; i < rounds; ++i) {
+      const auto due = Clock::now() + silence;
+      std::this_thread::sleep_until(due);
+      sleeps.push_back(ms_since(due));
+    }
+  });
+  sleeper.join();
+  result.sleep_late = latency_of(sleeps);
+
+  const int listener = ::socket(AF_INET, SOCK_STREAM | SOCK_CLOEXEC, 0);
+  sockaddr_in address{};
+  address.sin_family = AF_INET;
+  address.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  socklen_t length = sizeof address;
+  if (listener < 0 || ::bind(listener, reinterpret_cast<sockaddr*>(&address), length) != 0 ||
+      ::listen(listener, 1) != 0 ||
+      ::getsockname(listener, reinterpret_cast<sockaddr*>(&address), &length) != 0) {
+    if (listener >= 0) ::close(listener);
+    return result;
+  }
+  const int client = ::socket(AF_INET, SOCK_STREAM | SOCK_CLOEXEC, 0);
+  const bool connected =
+      client >= 0 && ::connect(client, reinterpret_cast<sockaddr*>(&address), length) == 0;
+  const int served = connected ? ::accept4(listener, nullptr, nullptr, SOCK_CLOEXEC) : -1;
+  ::close(listener);
+  if (served < 0) {
+    if (client >= 0) ::close(client);
+    return result;
+  }
+  const int one = 1;
+  ::setsockopt(client, IPPROTO_TCP, TCP_NODELAY, &one, sizeof one);
+  ::setsockopt(served, IPPROTO_TCP, TCP_NODELAY, &one, sizeof one);
+  // The echoing side answers each request at once, as an instrument's firmware would.
+  std::thread echo([served] {
+    char b[8];
+    while (::read(served, b, sizeof b) == ssize_t(sizeof b))
+      if (::write(served, b, sizeof b) != ssize_t(sizeof b)) break;
+  });
+  std::vector<double> trips;
+  for (int i = 0; i < rounds; ++i) {
+    std::this_thread::sleep_for(silence);
+    char b[8] = "READ?\n";
+    const auto t0 = Clock::now();
+    if (::write(client, b, sizeof b) != ssize_t(sizeof b)) break;
+    std::size_t got = 0;
+    while (got < sizeof b) {
+      const ssize_t n = ::read(client, b + got, sizeof b - got);
+      if (n <= 0) break;
+      got += std::size_t(n);
+    }
+    if (got < sizeof b) break;
+    trips.push_back(ms_since(t0));
+  }
+  ::shutdown(client, SHUT_RDWR);
+  echo.join();
+  ::close(client);
+  ::close(served);
+  result.round_trip = latency_of(trips);
+  return result;
 }
 
 BenchProcesses::BenchProcesses(const std::string& name, double time_scale, json bench) {

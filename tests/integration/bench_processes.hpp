@@ -50,6 +50,19 @@ class SyncProbe {
   std::thread thread_;
 };
 
+// This machine's cost of waking up, as bench_campaign prints it beside its figures: a loopback
+// TCP round trip (a few bytes each way, TCP_NODELAY) to a thread of this process after
+// `silence` without traffic, which is what each exchange with a quiet instrument costs the
+// simulated bench before any work of the daemon's; and how late a plain sleep of `silence` ends
+// (timer slack 1 ns, as the engine's thread). Measured after the run, `rounds` times (about
+// 2 x rounds x silence). Zeros when the loopback cannot be had.
+struct WakeLatency {
+  SyncLatency round_trip;  // median and p90, ms
+  SyncLatency sleep_late;
+};
+WakeLatency measure_wake_latency(int rounds = 40,
+                                 std::chrono::milliseconds silence = std::chrono::milliseconds(50));
+
 class BenchProcesses {
  public:
   // bench: the simulated bench config (config/sim-bench.json if empty); time_scale for the sim.

@@ -401,35 +401,47 @@ TEST_F(HardwareBenchVsSim, APreparedMoveIsOneCommandAndARestartInBetweenIsRetrya
 // At a position the next move is preloaded while the meters integrate: every READ?
 // is sent before the drive's target is written, and every reply is read after it, so that the
 // preparation's request costs the position no round trip of its own; the move after it is
-// then the command alone.
+// then the command alone. The caller's `once_started` (the engine's "measuring" and what waited
+// for a busy bench) comes after every READ? and before the preparation.
 TEST_F(HardwareBenchVsSim, TheNextMoveIsPreparedWhileTheMetersIntegrate) {
   io_->open();
   io_->home("sweep");
   io_->configure_meters(settings(), 2);
   EXPECT_NEAR(io_->move("sweep", 20.0), 20.0, 0.05);
   (void)log_->take();
+  std::vector<std::string> order;  // "dmm-x >", "sweep > unit 1 FC16 write 0x0000...", ...
+  const auto take_log = [&] {
+    for (const auto& e : log_->take())
+      if (e.direction != ci::WireDirection::event)
+        order.push_back(e.instrument + " " + char(e.direction) +
+                        (e.instrument == "sweep" ? " " + e.text : ""));
+  };
+  int started_calls = 0;
   const auto readings =
       io_->measure({calbench::calibration::Axis::x, calbench::calibration::Axis::y,
                     calbench::calibration::Axis::z},
-                   {{"sweep", 30.0}});
+                   {{"sweep", 30.0}}, [&] {
+                     ++started_calls;
+                     take_log();
+                     order.push_back("once started");
+                   });
+  EXPECT_EQ(started_calls, 1);
   ASSERT_EQ(readings.size(), 3u);
   for (const auto& r : readings) EXPECT_EQ(r.samples_v.size(), 2u) << r.meter;
-  std::vector<std::string> order;  // "dmm-x >", "sweep > unit 1 FC16 write 0x0000...", ...
-  for (const auto& e : log_->take())
-    if (e.direction != ci::WireDirection::event)
-      order.push_back(e.instrument + " " + char(e.direction) +
-                      (e.instrument == "sweep" ? " " + e.text : ""));
+  take_log();
   const auto at = [&](const std::string& line) {
     return std::find(order.begin(), order.end(), line) - order.begin();
   };
   const auto target = at("sweep > unit 1 FC16 write 0x0000-0x0001 (target): 0x0000 0x7530");
+  const auto started = at("once started");
   ASSERT_LT(target, static_cast<long>(order.size())) << ::testing::PrintToString(order);
+  EXPECT_LT(started, target) << ::testing::PrintToString(order);
   const auto size = static_cast<long>(order.size());
   for (const std::string meter : {"dmm-x", "dmm-y", "dmm-z"}) {
     // Both present first: a line missing would sit "after" everything.
     ASSERT_LT(at(meter + " >"), size) << meter << ": " << ::testing::PrintToString(order);
     ASSERT_LT(at(meter + " <"), size) << meter << ": " << ::testing::PrintToString(order);
-    EXPECT_LT(at(meter + " >"), target) << meter << ": " << ::testing::PrintToString(order);
+    EXPECT_LT(at(meter + " >"), started) << meter << ": " << ::testing::PrintToString(order);
     EXPECT_GT(at(meter + " <"), target) << meter << ": " << ::testing::PrintToString(order);
   }
   EXPECT_NEAR(io_->move_together({{"sweep", 30.0}}).at(0), 30.0, 0.05);
