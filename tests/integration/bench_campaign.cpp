@@ -189,10 +189,12 @@ int main(int argc, char** argv) {
   SyncProbe probe(bench.data_dir());
   const std::string id = bench.submit(sequence_file);
   const std::string state = bench.wait_for_end(id);
-  const SyncLatency sync = probe.stop();
+  // The end as the client saw it, before the probe's thread is stopped (it may be in its 20 ms
+  // pause between samples).
   const double wall_s =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   const double ended_s = utc_now_s();
+  const SyncLatency sync = probe.stop();
   double load[3] = {0, 0, 0};
   if (getloadavg(load, 3) < 0) load[0] = load[1] = load[2] = 0;
 
@@ -215,6 +217,17 @@ int main(int argc, char** argv) {
       "beside its directory)\n",
       sync.median_ms, sync.p90_ms);
   attribute(bench.data_dir() / "wire.log", config, sequence, scale, submitted_s, ended_s);
+  {
+    // The journal's last record (the end) to the client's seeing the run's terminal state.
+    std::ifstream journal(bench.run_dir(id) / "journal.jsonl");
+    std::string line, last;
+    while (std::getline(journal, line))
+      if (!line.empty()) last = line;
+    const auto end_record = nlohmann::json::parse(last, nullptr, false);
+    if (end_record.is_object() && end_record.contains("time"))
+      if (const std::optional<double> t = utc_s(end_record["time"].get<std::string>()))
+        std::printf("    %-44s %.3f s\n", "the end record to the client's end", ended_s - *t);
+  }
   // The machine's own part: exchanges in series with an instrument that was quiet, two a move
   // leg (its command, the status read at its end) and one a position (READ? to its reply),
   // whatever the daemon does around them.
