@@ -119,10 +119,7 @@ struct Refit {
   double span_mid_v = 0, span_half_v = 1;  // of the nominal outputs, for the linearity's shape
 
   double model(const Eigen::Vector3d& v) const {
-    double e = 0;
-    for (std::size_t c = 0; c < design.terms.size(); ++c)
-      e += coefficients(Eigen::Index(c)) * detail::regressor_at(design.terms[c], v(0), v(1), v(2));
-    return e;
+    return detail::model_at(design.terms, coefficients, v(0), v(1), v(2));
   }
   // The meter's deviation from a straight line at reading y: Legendre P2 and P3 over the span.
   double linearity(double y, const Perturbation& p) const {

@@ -32,6 +32,28 @@ double regressor_at(const Term& t, double a_i, double a_p, double a_o) {
   return 0;
 }
 
+double model_at(const std::vector<Term>& terms, const Eigen::VectorXd& coefficients, double a_i,
+                double a_p, double a_o) {
+  double e = 0;
+  int power_order = -1;
+  std::complex<double> power;
+  for (std::size_t c = 0; c < terms.size(); ++c) {
+    const Term& t = terms[c];
+    double r = 0;
+    if (t.kind == Term::cosine || t.kind == Term::sine) {
+      if (t.order != power_order) {
+        power = std::pow(std::complex<double>(a_i, a_p), t.order);
+        power_order = t.order;
+      }
+      r = t.kind == Term::cosine ? power.real() : power.imag();
+    } else {
+      r = regressor_at(t, a_i, a_p, a_o);
+    }
+    e += coefficients(Eigen::Index(c)) * r;
+  }
+  return e;
+}
+
 Eigen::MatrixXd design_of(const std::vector<Term>& terms, const TumbleGeometry& g) {
   Eigen::MatrixXd x(static_cast<Eigen::Index>(g.theta_rad.size()),
                     static_cast<Eigen::Index>(terms.size()));
@@ -124,8 +146,7 @@ TumbleDesign tumble_design(std::span<const Position> positions, Axis axis, int h
     trial.push_back(candidates[c]);
     const bool required = c < 2;
     const bool room = trial.size() < n;
-    const bool separable =
-        room && column_conditioning(design_of(trial, g)) > rank_tolerance;
+    const bool separable = room && column_conditioning(design_of(trial, g)) > rank_tolerance;
     if (separable) {
       terms = std::move(trial);
     } else if (required) {

@@ -28,6 +28,11 @@ inline constexpr int parameter_count = 8;
 Eigen::VectorXd parameters_of(const Eigen::VectorXd& coefficients, const Slots& slots);
 
 double regressor_at(const Term& term, double a_i, double a_p, double a_o);
+// sum over c of coefficients(c) x regressor_at(terms[c], a_i, a_p, a_o), summed in the terms'
+// order, with one power (a_i + j a_p)^k for a cosine and a sine of order k that follow each
+// other: the same number as the sum of regressor_at's, to the bit.
+double model_at(const std::vector<Term>& terms, const Eigen::VectorXd& coefficients, double a_i,
+                double a_p, double a_o);
 Eigen::MatrixXd design_of(const std::vector<Term>& terms, const TumbleGeometry& geometry);
 
 struct TumbleDesign {
