@@ -172,12 +172,24 @@ void Campaign::execute() {
 std::vector<ChannelReading> Campaign::measure_channels(const PlannedPosition& p) {
   // Equal samples are no evidence of a lost INIT (a noise-free channel that does not change
   // within a sweep reads the same every time): the driver detects a lost trigger by protocol.
-  with_retry("configure", &p, [&] { io_.configure_meters(sequence_.meter, p.samples); });
-  return with_retry("measure", &p, [&] {
-    // "measuring" once the meters integrate, and what waited for a busy bench starts then.
-    std::vector<ChannelReading> r = io_.measure(p.channels.to_vector(), next_first_leg(), [this] {
+  // "measuring" once the meters integrate, and what waited for a busy bench goes then; a fault
+  // before that (its retries, their backoff) is the measurement's too.
+  const auto measuring = [this](auto&& call) {
+    try {
+      return call();
+    } catch (const BenchFault&) {
       set_state(RunState::measuring);
-      recorder_->bench_busy();
+      throw;
+    }
+  };
+  with_retry("configure", &p,
+             [&] { measuring([&] { io_.configure_meters(sequence_.meter, p.samples); }); });
+  return with_retry("measure", &p, [&] {
+    std::vector<ChannelReading> r = measuring([&] {
+      return io_.measure(p.channels.to_vector(), next_first_leg(), [this] {
+        set_state(RunState::measuring);
+        recorder_->bench_busy();
+      });
     });
     // Every reading above range once may be a glitch; three times, the range is too small.
     for (const ChannelReading& c : r)

@@ -29,7 +29,11 @@ void Campaign::wait_beating(std::unique_lock<std::mutex>& lock,
     const auto now = std::chrono::steady_clock::now();
     if (until && now >= *until) return;
     const auto slice = until ? std::min(*until, now + interval) : now + interval;
-    if (instruments::wait_until_on_time(wake_, lock, slice, done)) return;
+    // Only the wait's own deadline is kept on time: a heartbeat may come a little late.
+    const bool last = until && slice == *until;
+    if (last ? instruments::wait_until_on_time(wake_, lock, slice, done)
+             : wake_.wait_until(lock, slice, done))
+      return;
     lock.unlock();
     beat();
     lock.lock();

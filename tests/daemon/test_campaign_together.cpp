@@ -78,11 +78,12 @@ TEST(EngineTogether, TheStagesMoveAtOnceSettleOnceAndReachEveryPositionFromItsSi
   EXPECT_EQ(within, 105);
 }
 
-// While the meters integrate at a position (BenchIo::measure(channels, then_preload)), and
-// while the stages settle after a plain move, the engine hands the bench the next move's first
-// leg (BenchIo::preload_moves), so that after the reading's journal record only the command is
-// left: every preloaded move is exactly the next move_together's stages and targets. FakeBench
-// keeps BenchIo's default two-argument measure (preload, then measure), so this checks what is
+// While the meters integrate at a position (BenchIo::measure(channels, then_preload,
+// once_started)), and while the stages settle after a plain move, the engine hands the bench the
+// next move's first leg (BenchIo::preload_moves), so that after the reading's journal record only
+// the command is left: every preloaded move is exactly the next move_together's stages and
+// targets. FakeBench keeps BenchIo's default three-argument measure (once_started, preload, then
+// measure), so this checks what is
 // preloaded and when; the order on the wire (every READ? sent, the target written, then the
 // replies) is checked against the simulator: HardwareBenchVsSim.TheNextMoveIsPreparedWhile...
 TEST(EngineTogether, TheNextMoveIsPreparedWhileTheMetersIntegrate) {

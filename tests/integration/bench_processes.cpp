@@ -7,10 +7,12 @@
 #include <signal.h>
 #include <sys/prctl.h>
 #include <sys/socket.h>
+#include <sys/time.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
 #include <algorithm>
+#include <cerrno>
 #include <chrono>
 #include <fstream>
 #include <stdexcept>
@@ -118,25 +120,33 @@ WakeLatency measure_wake_latency(int rounds, std::chrono::milliseconds silence) 
   const int one = 1;
   ::setsockopt(client, IPPROTO_TCP, TCP_NODELAY, &one, sizeof one);
   ::setsockopt(served, IPPROTO_TCP, TCP_NODELAY, &one, sizeof one);
-  // The echoing side answers each request at once, as an instrument's firmware would.
-  std::thread echo([served] {
+  // Never a hang: a reply that does not come within a second ends the probe.
+  const timeval second{1, 0};
+  ::setsockopt(client, SOL_SOCKET, SO_RCVTIMEO, &second, sizeof second);
+  // Reads all of `size` bytes (a short read or EINTR goes on); false on end of file or error.
+  const auto read_all = [](int fd, char* b, std::size_t size) {
+    for (std::size_t got = 0; got < size;) {
+      const ssize_t n = ::read(fd, b + got, size - got);
+      if (n < 0 && errno == EINTR) continue;
+      if (n <= 0) return false;
+      got += std::size_t(n);
+    }
+    return true;
+  };
+  // The echoing side answers each request at once, as an instrument's firmware would; when it
+  // stops, the client's read ends too.
+  std::thread echo([served, read_all] {
     char b[8];
-    while (::read(served, b, sizeof b) == ssize_t(sizeof b))
+    while (read_all(served, b, sizeof b))
       if (::write(served, b, sizeof b) != ssize_t(sizeof b)) break;
+    ::shutdown(served, SHUT_RDWR);
   });
   std::vector<double> trips;
   for (int i = 0; i < rounds; ++i) {
     std::this_thread::sleep_for(silence);
     char b[8] = "READ?\n";
     const auto t0 = Clock::now();
-    if (::write(client, b, sizeof b) != ssize_t(sizeof b)) break;
-    std::size_t got = 0;
-    while (got < sizeof b) {
-      const ssize_t n = ::read(client, b + got, sizeof b - got);
-      if (n <= 0) break;
-      got += std::size_t(n);
-    }
-    if (got < sizeof b) break;
+    if (::write(client, b, sizeof b) != ssize_t(sizeof b) || !read_all(client, b, sizeof b)) break;
     trips.push_back(ms_since(t0));
   }
   ::shutdown(client, SHUT_RDWR);

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <complex>
 #include <numbers>
+#include <optional>
 #include <string>
 
 #include "least_squares.hpp"
@@ -35,7 +36,7 @@ double regressor_at(const Term& t, double a_i, double a_p, double a_o) {
 double model_at(const std::vector<Term>& terms, const Eigen::VectorXd& coefficients, double a_i,
                 double a_p, double a_o) {
   double e = 0;
-  int power_order = -1;
+  std::optional<int> power_order;  // the order `power` holds
   std::complex<double> power;
   for (std::size_t c = 0; c < terms.size(); ++c) {
     const Term& t = terms[c];

@@ -334,6 +334,28 @@ TEST_F(HardwareBenchVsSim, ALostReadTriggerIsARetryableFaultNeverAnOldReading) {
   EXPECT_FALSE(logged("dmm-z > INIT"));
 }
 
+// What the caller does once the meters integrate may fail (a sink's error): the READ?s already
+// sent are aborted, and the next measurement reads its own replies, never the abandoned ones.
+TEST_F(HardwareBenchVsSim, AFailureOnceTheMetersStartedLeavesNoReplyDue) {
+  io_->open();
+  io_->home("sweep");
+  io_->configure_meters(settings(), 4);
+  const std::vector<calbench::calibration::Axis> xz = {calbench::calibration::Axis::x,
+                                                       calbench::calibration::Axis::z};
+  const auto first = io_->measure(xz);
+  ASSERT_EQ(first.size(), 2u);
+  EXPECT_THROW(io_->measure(xz, {}, [] { throw std::runtime_error("a sink failed"); }),
+               std::runtime_error);
+  (void)io_->move("sweep", 90.0);  // u_z goes from +1 g to 0 g: 1.66 V lower
+  const auto again = io_->measure(xz, {}, [] {});
+  ASSERT_EQ(again.size(), 2u);
+  ASSERT_EQ(again[1].samples_v.size(), 4u);
+  double mean_before = 0, mean_after = 0;
+  for (double v : first[1].samples_v) mean_before += v / 4;
+  for (double v : again[1].samples_v) mean_after += v / 4;
+  EXPECT_NEAR(std::fabs(mean_before - mean_after), 1.66, 0.03);  // the new position's reading
+}
+
 // A drive restarted behind a link loss has lost its home, and the bench says so.
 TEST_F(HardwareBenchVsSim, ARestartedSimulatorIsReconnectedAndTheLostHomeIsSeen) {
   io_->open();

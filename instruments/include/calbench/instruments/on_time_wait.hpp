@@ -20,7 +20,10 @@ inline constexpr std::chrono::microseconds far_deadline{2000};
 // is more than far_deadline away, else the deadline itself.
 template <class TimePoint>
 TimePoint first_wake(TimePoint now, TimePoint deadline) {
-  return deadline - now > far_deadline ? deadline - wake_ahead : deadline;
+  // Floored to the time point's own unit: a coarser clock wakes a little earlier still.
+  return deadline - now > far_deadline
+             ? std::chrono::floor<typename TimePoint::duration>(deadline - wake_ahead)
+             : deadline;
 }
 
 // std::condition_variable::wait_until(lock, deadline, done) in those two steps: true as soon as
