@@ -14,11 +14,13 @@
 #include <algorithm>
 #include <cerrno>
 #include <chrono>
+#include <cstdint>
 #include <fstream>
 #include <stdexcept>
 #include <string_view>
 #include <vector>
 
+#include "loopback_listener.hpp"
 #include "test_time.hpp"
 
 namespace calbench::testing {
@@ -97,22 +99,19 @@ WakeLatency measure_wake_latency(int rounds, std::chrono::milliseconds silence) 
   sleeper.join();
   result.sleep_late = latency_of(sleeps);
 
-  const int listener = ::socket(AF_INET, SOCK_STREAM | SOCK_CLOEXEC, 0);
-  sockaddr_in address{};
-  address.sin_family = AF_INET;
-  address.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  socklen_t length = sizeof address;
-  if (listener < 0 || ::bind(listener, reinterpret_cast<sockaddr*>(&address), length) != 0 ||
-      ::listen(listener, 1) != 0 ||
-      ::getsockname(listener, reinterpret_cast<sockaddr*>(&address), &length) != 0) {
-    if (listener >= 0) ::close(listener);
-    return result;
+  int client = -1, served = -1;
+  try {
+    const LoopbackListener listener;
+    sockaddr_in address{};
+    address.sin_family = AF_INET;
+    address.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    address.sin_port = htons(std::uint16_t(listener.port()));
+    client = ::socket(AF_INET, SOCK_STREAM | SOCK_CLOEXEC, 0);
+    if (client >= 0 &&
+        ::connect(client, reinterpret_cast<sockaddr*>(&address), sizeof address) == 0)
+      served = listener.accept();
+  } catch (const std::runtime_error&) {
   }
-  const int client = ::socket(AF_INET, SOCK_STREAM | SOCK_CLOEXEC, 0);
-  const bool connected =
-      client >= 0 && ::connect(client, reinterpret_cast<sockaddr*>(&address), length) == 0;
-  const int served = connected ? ::accept4(listener, nullptr, nullptr, SOCK_CLOEXEC) : -1;
-  ::close(listener);
   if (served < 0) {
     if (client >= 0) ::close(client);
     return result;
