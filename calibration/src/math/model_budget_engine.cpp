@@ -40,8 +40,7 @@ struct MeterGroup {
 struct Draw {
   std::vector<double> gain, offset, even, odd;  // per group
   double tilt_rad = 0;
-  std::vector<double> angle_rad;  // per point; empty: none
-  Eigen::MatrixXd extra_v;        // points x 3; empty: none
+  Eigen::MatrixXd extra_v;  // points x 3; empty: none
 };
 
 std::string text(const char* pattern, double a, double b = 0, const char* s = "") {
@@ -151,20 +150,10 @@ class Engine {
     return y;
   }
 
-  // The measured outputs with the draw's meter, angle and extra errors (its tilt: tilt_effect).
+  // The measured outputs with the draw's meter and extra errors (its tilt: tilt_effect; the
+  // angles' errors enter through the output Jacobian, add_model_monte_carlo).
   Eigen::MatrixXd outputs(const Draw& d) const {
     Eigen::MatrixXd y = p_.outputs;
-    if (!d.angle_rad.empty()) {
-      for (std::size_t r = 0; r < p_.points.size(); ++r) {
-        const CampaignPoint& pt = p_.points[r];
-        if (pt.force.squaredNorm() == 0) continue;  // no force known: no response to model
-        if (d.angle_rad[r] == 0) continue;
-        const Eigen::Vector3d f = Eigen::AngleAxisd(d.angle_rad[r], pt.axis) * pt.force;
-        const Eigen::Vector3d change = p_.response(f) - p_.response(pt.force);
-        for (int c = 0; c < 3; ++c)
-          if (p_.channels[std::size_t(c)]) y(Eigen::Index(r), c) += change(c);
-      }
-    }
     for (std::size_t gi = 0; gi < groups_.size(); ++gi) {
       const MeterGroup& g = groups_[gi];
       for (int r : g.points) {
