@@ -201,6 +201,9 @@ void SweepCalibrator::calibrate_sweeps() {
     calibrating_ = true;
     if (run_waits_) job.options.threads = calibration_threads_at_end();
     lock.unlock();
+    // What the other threads freed since the last calibration goes back to the system before
+    // this one takes its working memory: resident free pages under it would add to the peak.
+    ::malloc_trim(0);
     std::string why;
     RunCalibration calibration = calibrate_rows(std::span(job.rows->data(), job.row_count),
                                                 job.options, job.measured, planned_, &why);
