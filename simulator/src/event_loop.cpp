@@ -1,7 +1,5 @@
 #include "calbench/simulator/event_loop.hpp"
 
-#include "calbench/instruments/on_time_wait.hpp"
-
 #include <poll.h>
 #include <signal.h>
 #include <sys/signalfd.h>
@@ -18,6 +16,8 @@
 #include <optional>
 #include <stdexcept>
 #include <vector>
+
+#include "calbench/instruments/on_time_wait.hpp"
 
 namespace calbench::simulator {
 
@@ -105,9 +105,9 @@ void EventLoop::run() {
       // A far deadline wakes the loop a little ahead of it first (instruments/on_time_wait.hpp:
       // a reply due after a long sleep goes out on time); the top of the loop runs it only
       // when it is due.
+      constexpr double ahead_s = std::chrono::duration<double>(instruments::wake_ahead).count();
+      constexpr double far_s = std::chrono::duration<double>(instruments::far_deadline).count();
       const double wait_s = deadlines_.begin()->first - now_s();
-      const double ahead_s = std::chrono::duration<double>(instruments::wake_ahead).count();
-      const double far_s = std::chrono::duration<double>(instruments::far_deadline).count();
       next.it_value = poll_timeout(wait_s > far_s ? wait_s - ahead_s : wait_s);
       if (next.it_value.tv_sec == 0 && next.it_value.tv_nsec == 0) timeout = timespec{0, 0};
     }

@@ -83,9 +83,9 @@ TEST(EngineTogether, TheStagesMoveAtOnceSettleOnceAndReachEveryPositionFromItsSi
 // next move's first leg (BenchIo::preload_moves), so that after the reading's journal record only
 // the command is left: every preloaded move is exactly the next move_together's stages and
 // targets. FakeBench keeps BenchIo's default three-argument measure (once_started, preload, then
-// measure), so this checks what is
-// preloaded and when; the order on the wire (every READ? sent, the target written, then the
-// replies) is checked against the simulator: HardwareBenchVsSim.TheNextMoveIsPreparedWhile...
+// measure), so this checks what is preloaded and when; the order on the wire (every READ? sent,
+// the target written, then the replies) is checked against the simulator:
+// HardwareBenchVsSim.TheNextMoveIsPreparedWhile...
 TEST(EngineTogether, TheNextMoveIsPreparedWhileTheMetersIntegrate) {
   EngineRun r("prepared", "paper-3axis.json");
   ASSERT_EQ(r.run().state, RunState::completed);
