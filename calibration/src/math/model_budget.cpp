@@ -7,6 +7,7 @@
 #include <cmath>
 #include <limits>
 #include <memory>
+#include <utility>
 
 #include "budget_model.hpp"
 #include "model_budget_engine.hpp"
@@ -203,7 +204,7 @@ ModelBudget paper_budget(const PaperConstants& paper, const TumbleFit& tumble,
   // eq. 6 reads two positions, the peaks, where an angle error moves the output by second order
   // only: the residuals' angle scatter (from every position) does not reach it.
   use_within_positions(p, refit.design.used);
-  return detail::model_budget(p, in, mc);
+  return detail::model_budget(std::move(p), in, mc);
 }
 
 ModelBudget matrix_budget(const MatrixFit& fit, std::span<const Position> positions,
@@ -212,8 +213,9 @@ ModelBudget matrix_budget(const MatrixFit& fit, std::span<const Position> positi
   for (std::size_t i : fit.position_index) used.push_back(&positions[i]);
   ModelProblem p = points_of(used);
   p.channels = {true, true, true};
-  // Held once for the estimate and the Jacobian: terms x n per channel.
-  const auto projections = std::make_shared<std::array<Eigen::MatrixXd, 3>>();
+  // Held once for the estimate and the Jacobian, by them alone (model_budget frees them before
+  // the trials where those do not refit): terms x n per channel.
+  auto projections = std::make_shared<std::array<Eigen::MatrixXd, 3>>();
   std::array<Eigen::MatrixXd, 3>& projection = *projections;
   for (int c = 0; c < 3; ++c) {
     const Eigen::MatrixXd x = matrix_design(fit, used, c);
@@ -285,7 +287,7 @@ ModelBudget matrix_budget(const MatrixFit& fit, std::span<const Position> positi
       ++next;
     }
   };
-  p.estimate = [projections, k2_slot](const Eigen::MatrixXd& y) {
+  p.estimate = [projections = std::move(projections), k2_slot](const Eigen::MatrixXd& y) {
     const std::array<Eigen::MatrixXd, 3>& projection = *projections;
     std::array<Eigen::VectorXd, 3> coefficients;
     for (int c = 0; c < 3; ++c)
@@ -303,7 +305,7 @@ ModelBudget matrix_budget(const MatrixFit& fit, std::span<const Position> positi
                     coefficients[std::size_t(c)](1 + c);
     return q;
   };
-  return detail::model_budget(p, in, mc);
+  return detail::model_budget(std::move(p), in, mc);
 }
 
 namespace {
@@ -381,8 +383,8 @@ ModelBudget norm_budget(const NormFit& fit, const MatrixFit& response,
   x0 << fit.misalignment_rad.yz, fit.misalignment_rad.zy, fit.misalignment_rad.zx,
       fit.scale_per_g[0], fit.scale_per_g[1], fit.scale_per_g[2], fit.bias[0], fit.bias[1],
       fit.bias[2];
-  // Held once for the estimate and the Jacobian: its step is 9 x n.
-  const auto refit = std::make_shared<const NormRefit>(x0, p.outputs);
+  // Held once for the estimate and the Jacobian, by them alone: its step is 9 x n.
+  auto refit = std::make_shared<const NormRefit>(x0, p.outputs);
   p.output_jacobian_at = [refit, &p](std::size_t point, Eigen::MatrixXd& columns) {
     refit->jacobian_at(p.outputs, Eigen::Index(point), columns);
     // The budget's order of the quantities: biases, scales, misalignments.
@@ -390,7 +392,7 @@ ModelBudget norm_budget(const NormFit& fit, const MatrixFit& response,
     const int order[] = {6, 7, 8, 3, 4, 5, 0, 1, 2};
     for (int k = 0; k < 9; ++k) columns.row(k) = x_order.row(order[k]);
   };
-  p.estimate = [refit](const Eigen::MatrixXd& u) {
+  p.estimate = [refit = std::move(refit)](const Eigen::MatrixXd& u) {
     const Eigen::VectorXd x = (*refit)(u);
     Eigen::VectorXd q(9);
     q << x(6), x(7), x(8), x(3), x(4), x(5), x(0), x(1), x(2);
@@ -430,7 +432,7 @@ ModelBudget norm_budget(const NormFit& fit, const MatrixFit& response,
     }
     p.type_a_source = "fit residuals of the matrix model (Type A, nu = N - p)";
   }
-  return detail::model_budget(p, in, mc);
+  return detail::model_budget(std::move(p), in, mc);
 }
 
 Eigen::MatrixXd detail::paper_constants_output_jacobian(const Eigen::MatrixXd& outputs,

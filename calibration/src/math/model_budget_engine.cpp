@@ -452,9 +452,9 @@ bool meter_errors_are_linear(const Engine& e, const MeterResponse& linear,
 // errors are summed through their effects (MeterResponse) instead of a refit where that is
 // exact to a tenth of the numerical tolerance (meter_errors_are_linear), and always with
 // through_estimator.
-void add_model_monte_carlo(ModelBudget& out, const Engine& e, const ModelProblem& p,
+void add_model_monte_carlo(ModelBudget& out, const Engine& e, ModelProblem& p,
                            const TypeBInputs& in, const MonteCarloOptions& mc, OutputJacobian& jac,
-                           const std::vector<Eigen::Vector3d>& slope) {
+                           std::vector<Eigen::Vector3d>& slope) {
   constexpr double rad = 3.14159265358979323846 / 180.0;
   const std::size_t n = p.points.size();
   const Eigen::Index q = e.nominal().size();
@@ -499,6 +499,18 @@ void add_model_monte_carlo(ModelBudget& out, const Engine& e, const ModelProblem
   // What the trials need of the Jacobian is taken: its memory, which grows with the campaign,
   // is not held beside the trials' draws.
   jac.release();
+  // A trial reads the factors above, the tilt's nodes and either the outputs and the estimate
+  // (a refit) or the meters' responses: the rest of the points goes, and without a refit the
+  // outputs and what the estimate holds go too.
+  slope = {};
+  p.points = {};
+  p.response = nullptr;
+  p.output_jacobian = nullptr;
+  p.output_jacobian_at = nullptr;
+  if (linear) {
+    p.outputs = Eigen::MatrixXd();
+    p.estimate = nullptr;
+  }
   Random random(mc.seed);
   std::vector<std::vector<double>> draws(budgets.size());
   const std::size_t trials = std::max<std::size_t>(mc.trials, 100);
@@ -542,8 +554,7 @@ void add_model_monte_carlo(ModelBudget& out, const Engine& e, const ModelProblem
 
 }  // namespace
 
-ModelBudget model_budget(const ModelProblem& p, const TypeBInputs& in,
-                         const MonteCarloOptions& mc) {
+ModelBudget model_budget(ModelProblem&& p, const TypeBInputs& in, const MonteCarloOptions& mc) {
   const Engine e(p, in);
   ModelBudget out;
   out.local_gravity_m_s2 = in.local_gravity_m_s2;

@@ -49,7 +49,11 @@ struct ModelProblem {
   bool type_a_holds_angles = true;
 };
 
-ModelBudget model_budget(const ModelProblem& problem, const TypeBInputs& inputs,
+// Consumes the problem: where the trials sum the meters' errors through their effects (above
+// per_position_at_most points), what grows with the campaign (its points, outputs and the
+// estimate's captures) is freed before the trials' draws are made. A lambda of the problem may
+// still refer to the problem itself.
+ModelBudget model_budget(ModelProblem&& problem, const TypeBInputs& inputs,
                          const MonteCarloOptions& mc);
 
 // The paper constants' d (mean, half-range of channel `channel`) / d outputs (2 x 3 points,
