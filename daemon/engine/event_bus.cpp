@@ -2,6 +2,7 @@
 
 #include <thread>
 
+#include "calbench/jsonio/parse.hpp"
 #include "calbench/jsonio/text.hpp"
 
 namespace calbench::daemon {
@@ -34,11 +35,16 @@ nlohmann::json Event::data() const {
   return nlohmann::json::parse(calibration ? joined() : *text, nullptr, false);
 }
 
-nlohmann::json Event::summary() const {
+nlohmann::json Event::summary(
+    std::span<const std::vector<std::string_view>> calibration_members) const {
   if (!text) return nlohmann::json();
-  if (!calibration) return jsonio::parse_without(*text, "residuals");
   nlohmann::json data = nlohmann::json::parse(*text, nullptr, false);
-  if (data.is_object()) data["calibration"] = jsonio::parse_without(*calibration, "residuals");
+  if (!calibration || !data.is_object()) return data;
+  try {
+    data["calibration"] = jsonio::parse_members(*calibration, calibration_members);
+  } catch (const jsonio::JsonInputError&) {
+    data["calibration"] = nlohmann::json(nlohmann::json::value_t::discarded);
+  }
   return data;
 }
 

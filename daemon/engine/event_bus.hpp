@@ -10,6 +10,7 @@
 #include <memory>
 #include <mutex>
 #include <nlohmann/json.hpp>
+#include <span>
 #include <stop_token>
 #include <string>
 #include <string_view>
@@ -34,9 +35,10 @@ struct Event {
   std::vector<std::string_view> pieces() const;  // the data's text, in order
   std::string joined() const;                    // the data's text in one string
   nlohmann::json data() const;                   // parsed (subscribers in the daemon)
-  // Parsed without the per-position arrays (a calibration's "residuals"), for a subscriber
-  // that reads a calibration's summary: a tree of a few kB whatever the run's size.
-  nlohmann::json summary() const;
+  // Parsed with the calibration (where there is one) cut to the members `calibration_members`
+  // lists for each depth (jsonio::parse_members), for a subscriber that reads a few of its
+  // values: a tree of a few kB whatever the calibration's size, its budgets never built.
+  nlohmann::json summary(std::span<const std::vector<std::string_view>> calibration_members) const;
 };
 
 // A subscriber's reader of the bus that takes events in batches: once it has taken a batch, it

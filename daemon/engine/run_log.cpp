@@ -93,6 +93,14 @@ std::string headline(const json& calibration, const std::string& axis) {
   return out.empty() ? "no constants for " + axis : out;
 }
 
+// What headline() and the positions used read of a calibration: nothing else is built.
+const std::vector<std::vector<std::string_view>> headline_members = {
+    {"axes", "partial", "positions_used"},
+    {},  // every axis
+    {"paper", "tumble"},
+    {"additive_v", "multiplicative_v_per_g", "scale_factor_v_per_g", "bias_v", "bias_g",
+     "residual_rms_v", "uncertainty"}};
+
 bool is_engine_event(const std::string& type) {
   for (const char* t : {"progress", "reading", "state", "calibration", "prompt", "fault"})
     if (type == t) return true;
@@ -258,7 +266,7 @@ std::vector<LogLine> RunLogFormatter::engine_event_lines(const Event& e) {
   std::vector<LogLine> out;
   records::EventBody event;
   try {
-    event = records::event_from_json(e.type, e.summary());
+    event = records::event_from_json(e.type, e.summary(headline_members));
   } catch (const std::exception& error) {  // RecordError, or text that is not JSON
     out.push_back({LogLevel::warning,
                    "a " + e.type + " event of the wrong shape is not logged: " + error.what()});

@@ -1,5 +1,6 @@
 #include "calbench/jsonio/parse.hpp"
 
+#include <algorithm>
 #include <istream>
 #include <iterator>
 #include <optional>
@@ -209,6 +210,23 @@ nlohmann::json parse_without_member(std::string_view text, std::string_view key)
   using Json = nlohmann::json;
   const Json::parser_callback_t keep = [key](int, Json::parse_event_t event, Json& parsed) {
     return !(event == Json::parse_event_t::key && parsed.get_ref<const std::string&>() == key);
+  };
+  Json result;
+  BoundedSax<Json, nlohmann::detail::json_sax_dom_callback_parser<Json>> sax(result, text, keep);
+  if (!Json::sax_parse(text, &sax)) throw *sax.error();
+  return result;
+}
+
+nlohmann::json parse_members(std::string_view text,
+                             std::span<const std::vector<std::string_view>> kept) {
+  using Json = nlohmann::json;
+  // A key event's depth counts the containers it is in: 1 for the document's own members.
+  const Json::parser_callback_t keep = [kept](int depth, Json::parse_event_t event, Json& parsed) {
+    if (event != Json::parse_event_t::key || depth < 1) return true;
+    const auto level = std::size_t(depth - 1);
+    if (level >= kept.size() || kept[level].empty()) return true;
+    const std::string& key = parsed.get_ref<const std::string&>();
+    return std::find(kept[level].begin(), kept[level].end(), key) != kept[level].end();
   };
   Json result;
   BoundedSax<Json, nlohmann::detail::json_sax_dom_callback_parser<Json>> sax(result, text, keep);

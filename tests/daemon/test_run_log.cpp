@@ -22,7 +22,8 @@ std::vector<LogLine> feed(RunLogFormatter& f, const records::EventBody& event) {
 }
 
 // A calibration event published from the calibration's text carries that text itself (no
-// copy) and reads as the event the records library makes; its summary leaves the residuals.
+// copy) and reads as the event the records library makes; its summary keeps the members asked
+// for.
 TEST(EventBus, ACalibrationEventSharesItsTextAndReadsAsTheRecordsEvent) {
   const json calibration = {
       {"axes",
@@ -43,7 +44,10 @@ TEST(EventBus, ACalibrationEventSharesItsTextAndReadsAsTheRecordsEvent) {
   EXPECT_EQ(events[0].data(), records::to_json(expected));
   json summary = calibration;
   summary["axes"]["X"]["tumble"].erase("residuals");
-  EXPECT_EQ(events[0].summary()["calibration"], summary);
+  const std::vector<std::vector<std::string_view>> members = {{}, {}, {}, {"bias_v"}};
+  EXPECT_EQ(events[0].summary(members)["calibration"], summary);
+  const std::vector<std::vector<std::string_view>> axes_only = {{"axes"}};
+  EXPECT_EQ(events[0].summary(axes_only)["calibration"], json({{"axes", calibration["axes"]}}));
   const records::EventBody none = records::CalibrationEvent{"R1", 3, nullptr};
   EXPECT_EQ(events[1].joined(), records::to_json(none).dump());
   EXPECT_FALSE(events[1].calibration);
@@ -111,13 +115,31 @@ TEST(RunLogFormatter, EveryStageOfARunIsOneLineWithWhatAnOperatorNeeds) {
             {"bias_v", 8.58121},
             {"residual_rms_v", 0.00012},
             {"uncertainty", {{"scale_factor_v_per_g", 2.1234e-05}, {"bias_v", 0.000131}}}}}}}}}};
+  const std::string headline =
+      "run R1 sweep complete (step 2, axis X, 36/108 positions): paper additive 8.58012 V, "
+      "multiplicative 1.58003 V/g; tumble K1 1.58001 +/- 2.1e-05 V/g, bias 8.58121 +/- "
+      "0.00013 V, residual rms 0.00012 V";
+  {
+    // As the daemon publishes it: sharing the calibration's text, budgets and all, of which the
+    // line reads only its few values.
+    json with_budgets = calibration;
+    with_budgets["axes"]["X"]["tumble"]["uncertainty_budget"] = {{"rows", {1, 2, 3}}};
+    with_budgets["matrix"] = {{"offset_x_v", 8.5}};
+    EventBus bus;
+    bus.publish_calibration("R1", 2, std::make_shared<const std::string>(with_budgets.dump()));
+    const auto events = bus.wait_after(0, 0ms);
+    ASSERT_EQ(events.size(), 1u);
+    RunLogFormatter g;
+    feed(g, reading(35, 2, calibration::Axis::x, 350.0));
+    feed(g, records::ProgressEvent{"R1", 36, 108, 2, 71.6});
+    lines = g.lines_for(events[0]);
+    ASSERT_EQ(lines.size(), 1u);
+    EXPECT_EQ(lines[0].text, headline);
+  }
   lines = feed(f, records::CalibrationEvent{"R1", 2, calibration});
   ASSERT_EQ(lines.size(), 1u);
   EXPECT_EQ(lines[0].level, LogLevel::info);
-  EXPECT_EQ(lines[0].text,
-            "run R1 sweep complete (step 2, axis X, 36/108 positions): paper additive 8.58012 V, "
-            "multiplicative 1.58003 V/g; tumble K1 1.58001 +/- 2.1e-05 V/g, bias 8.58121 +/- "
-            "0.00013 V, residual rms 0.00012 V");
+  EXPECT_EQ(lines[0].text, headline);
 
   lines = feed(f, records::StateEvent{"R1", "paused", 3, std::nullopt});
   ASSERT_EQ(lines.size(), 1u);

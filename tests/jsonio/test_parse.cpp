@@ -34,6 +34,34 @@ TEST(BoundedParse, SameDocumentsAsNlohmann) {
   EXPECT_EQ(ordered.begin().key(), "z");  // the file's order, for files written back
 }
 
+TEST(BoundedParse, MembersKeepsOnlyTheListedKeysOfEachDepth) {
+  const std::string text =
+      R"({"axes": {"X": {"tumble": {"bias_v": 0.5, "residuals": [1], "uncertainty": {"bias_v": 1e-4}},)"
+      R"( "paper": {"additive_v": 8.6, "uncertainty_budget": {"rows": [1, 2]}}, "positions": 36},)"
+      R"( "Y": {"tumble": {"bias_v": 0.4}}}, "matrix": {"offset_x_v": 1}, "partial": true,)"
+      R"( "list": [{"a": 1, "b": 2}]})";
+  const std::vector<std::vector<std::string_view>> kept = {{"axes", "partial", "list"},
+                                                           {},
+                                                           {"tumble", "paper", "a"},
+                                                           {"bias_v", "additive_v", "uncertainty"}};
+  const json expected = json::parse(
+      R"({"axes": {"X": {"tumble": {"bias_v": 0.5, "uncertainty": {"bias_v": 1e-4}},)"
+      R"( "paper": {"additive_v": 8.6}}, "Y": {"tumble": {"bias_v": 0.4}}}, "partial": true,)"
+      R"( "list": [{"a": 1}]})");
+  EXPECT_EQ(calbench::jsonio::parse_members(text, kept), expected);
+  EXPECT_EQ(calbench::jsonio::parse_members(text, {}), json::parse(text));
+
+  // The limits and the located errors are parse's, inside a left-out member too.
+  const std::string deep = "{\"matrix\": " + nested_arrays(max_depth + 1) + "}";
+  try {
+    [[maybe_unused]] const json j = calbench::jsonio::parse_members(deep, kept);
+    ADD_FAILURE() << "parsed";
+  } catch (const JsonInputError& e) {
+    EXPECT_TRUE(e.too_deep());
+    EXPECT_EQ(e.located(), error_of(deep).located());
+  }
+}
+
 TEST(BoundedParse, WithoutAMemberLeavesItOutAtAnyDepthAndKeepsTheLimits) {
   const std::string text =
       R"({"residuals": [1, 2], "axes": {"X": {"tumble": {"bias_v": 0.5, "residuals": [{"a": [3]}]},)"

@@ -11,8 +11,10 @@
 #include <cstddef>
 #include <iosfwd>
 #include <nlohmann/json.hpp>
+#include <span>
 #include <string>
 #include <string_view>
+#include <vector>
 
 namespace calbench::jsonio {
 
@@ -51,6 +53,12 @@ nlohmann::ordered_json parse_ordered(std::string_view text);
 // parse's limits and errors, with every member named `key`, at any depth, left out: never built
 // (a calibration's per-position "residuals", which a reader of its values does not need).
 nlohmann::json parse_without_member(std::string_view text, std::string_view key);
+// parse's limits and errors, keeping of every object only the members `kept` lists for its depth:
+// kept[0] for the document's own members, kept[1] for theirs, and so on (an array counts as a
+// level, as an object does). An empty list, or a depth past the lists, keeps every member. What
+// is left out is never built: a few of a calibration's values without the tree of its budgets.
+nlohmann::json parse_members(std::string_view text,
+                             std::span<const std::vector<std::string_view>> kept);
 
 // Never throw for bad input: a discarded value (is_discarded()) instead, like
 // nlohmann::json::parse(text, nullptr, false); `error`, when given, receives located().
