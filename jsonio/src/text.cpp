@@ -7,7 +7,6 @@
 #include <string>
 #include <vector>
 
-#include "calbench/jsonio/parse.hpp"
 
 namespace calbench::jsonio {
 namespace {
@@ -281,14 +280,6 @@ void for_each_number(std::string_view json_text,
                      const std::function<void(const std::string& pointer, double value)>& visit) {
   NumberWalk walk(visit);
   nlohmann::json::sax_parse(json_text, &walk);
-}
-
-nlohmann::json parse_without(std::string_view json_text, std::string_view key) {
-  try {
-    return parse_without_member(json_text, key);
-  } catch (const JsonInputError&) {
-    return nlohmann::json(nlohmann::json::value_t::discarded);
-  }
 }
 
 }  // namespace calbench::jsonio

@@ -192,24 +192,3 @@ TEST(ForEachNumber, MalformedTextThrows) {
 }
 
 }  // namespace
-
-namespace calbench::jsonio {
-namespace {
-
-TEST(ParseWithout, DropsTheMemberAtEveryDepthAndKeepsTheRest) {
-  const nlohmann::json doc = {
-      {"axes",
-       {{"X", {{"tumble", {{"bias_v", 8.58}, {"residuals", {1, 2, 3}}}}}},
-        {"Y", {{"residuals", {{{"residual_v", 1e-5}}}}, {"k", {"residuals"}}}}}},
-      {"residuals", 4},
-      {"residuals_v", 5}};
-  const nlohmann::json expected = {
-      {"axes", {{"X", {{"tumble", {{"bias_v", 8.58}}}}}, {"Y", {{"k", {"residuals"}}}}}},
-      {"residuals_v", 5}};
-  EXPECT_EQ(parse_without(doc.dump(), "residuals"), expected);
-  EXPECT_EQ(parse_without(doc.dump(), "absent"), doc);
-  EXPECT_TRUE(parse_without("{\"a\":", "residuals").is_discarded());
-}
-
-}  // namespace
-}  // namespace calbench::jsonio

@@ -25,9 +25,4 @@ void write_indented(std::ostream& out, std::string_view compact_json, int indent
 void for_each_number(std::string_view json_text,
                      const std::function<void(const std::string& pointer, double value)>& visit);
 
-// parse_without_member (parse.hpp) that never throws: the document without any member named
-// `key`, at any depth (a calibration's per-position "residuals"), the rest never built;
-// discarded (is_discarded()) for text that is not JSON or is beyond parse's limits.
-nlohmann::json parse_without(std::string_view json_text, std::string_view key);
-
 }  // namespace calbench::jsonio
