@@ -65,7 +65,7 @@ RunRecording record_run(const std::string& id, const std::filesystem::path& dir,
       calibration_options_for(bench, sequence.meter, equipment_of_run(dir)),
       derived.calibration_rows, derived.summary.measured,
       MeasuredConditions{bench.environment, derived.summary.conditions}));
-  derived.calibration_rows = {};
+  derived.calibration_rows = std::vector<calibration::Reading>();  // freed: `= {}` would not
   // The live status, which the recorder shares with the status answers: before the event
   // stream, so that a client told of a state (or of the run's end) finds it in the status.
   auto status = std::make_shared<LiveStatus>(std::move(initial), std::move(step_types));
@@ -84,7 +84,7 @@ RunRecording record_run(const std::string& id, const std::filesystem::path& dir,
   // A file that differs from the journal's readings is written anew first.
   held->add(std::make_unique<ReadingsCsvSink>(
       std::make_unique<ReadingsCsv>(dir / "readings.csv", derived.readings_csv), journal));
-  derived.readings_csv = {};
+  derived.readings_csv = std::string();
   recorder.add(std::move(held));
   recorder.add(std::make_unique<CalibrationJsonFile>(dir / "calibration.json"));
   recorder.add(std::make_unique<RunInfoFile>(dir / "run.json"));

@@ -502,8 +502,8 @@ void add_model_monte_carlo(ModelBudget& out, const Engine& e, ModelProblem& p,
   // A trial reads the factors above, the tilt's nodes and either the outputs and the estimate
   // (a refit) or the meters' responses: the rest of the points goes, and without a refit the
   // outputs and what the estimate holds go too.
-  slope = {};
-  p.points = {};
+  slope = std::vector<Eigen::Vector3d>();  // not `= {}`, which keeps the capacity
+  p.points = std::vector<CampaignPoint>();
   p.response = nullptr;
   p.output_jacobian = nullptr;
   p.output_jacobian_at = nullptr;
