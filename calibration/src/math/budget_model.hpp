@@ -215,6 +215,10 @@ void combine(ParameterBudget& pb);
 // the budgets of one model in turn share what their terms draw alike.
 class CoverageDraws;
 void combine(ParameterBudget& pb, CoverageDraws& draws);
+// The same in two halves, to the same bits: u_c, nu_eff and the t factor first, then k and U
+// (a model's budget takes what its Monte Carlo needs between them).
+void combine_standard(ParameterBudget& pb);
+void combine_coverage(ParameterBudget& pb, CoverageDraws& draws);
 
 // The Monte Carlo summary of one parameter's draws against its propagated budget.
 MonteCarloSummary summarise(std::vector<double> draws, const ParameterBudget& pb);

@@ -452,13 +452,24 @@ bool meter_errors_are_linear(const Engine& e, const MeterResponse& linear,
 // errors are summed through their effects (MeterResponse) instead of a refit where that is
 // exact to a tenth of the numerical tolerance (meter_errors_are_linear), and always with
 // through_estimator.
-void add_model_monte_carlo(ModelBudget& out, const Engine& e, ModelProblem& p,
-                           const TypeBInputs& in, const MonteCarloOptions& mc, OutputJacobian& jac,
-                           std::vector<Eigen::Vector3d>& slope) {
+//
+// In two halves: what the trials read is made first (it needs the budgets' u, not their k), so
+// that the points, the Jacobian and, without a refit, the estimate's matrices are freed before
+// the coverage factors' draws and the trials' own are made.
+struct ModelMonteCarlo {
+  std::array<Eigen::MatrixXd, 3> type_a;  // per channel: the Type A sums' normal factor
+  Eigen::MatrixXd outside;                // the resolution's and the angles' sums', or empty
+  std::optional<MeterResponse> linear;    // the meters' errors through their effects
+};
+
+ModelMonteCarlo prepare_model_monte_carlo(const Engine& e, ModelProblem& p, const TypeBInputs& in,
+                                          const MonteCarloOptions& mc, OutputJacobian& jac,
+                                          std::vector<Eigen::Vector3d>& slope,
+                                          const std::vector<ParameterBudget>& budgets) {
   constexpr double rad = 3.14159265358979323846 / 180.0;
   const std::size_t n = p.points.size();
   const Eigen::Index q = e.nominal().size();
-  std::array<Eigen::MatrixXd, 3> type_a;
+  ModelMonteCarlo m;
   for (int c = 0; c < 3; ++c) {
     Eigen::MatrixXd cov = Eigen::MatrixXd::Zero(q, q);
     const double sigma = p.type_a_sigma_v[std::size_t(c)];
@@ -468,7 +479,7 @@ void add_model_monte_carlo(ModelBudget& out, const Engine& e, ModelProblem& p,
         const Eigen::VectorXd col = jac.at(r).col(c);
         cov += col * col.transpose() * (sigma * sigma / std::max(1.0, per));
       }
-    type_a[std::size_t(c)] = normal_factor(cov);
+    m.type_a[std::size_t(c)] = normal_factor(cov);
   }
   Eigen::MatrixXd outside = Eigen::MatrixXd::Zero(q, q);
   if (!p.type_a_holds_angles) {
@@ -487,30 +498,36 @@ void add_model_monte_carlo(ModelBudget& out, const Engine& e, ModelProblem& p,
         outside += col * col.transpose() * (g.resolution_v * g.resolution_v / 12);
       }
   }
-  const Eigen::MatrixXd outside_factor = normal_factor(outside);
-  std::vector<ParameterBudget>& budgets = out.parameters;
-  std::optional<MeterResponse> linear;
+  m.outside = normal_factor(outside);
   if (mc.method == MonteCarloMethod::through_estimator ||
       (mc.method == MonteCarloMethod::automatic && n > per_position_at_most)) {
-    linear.emplace(e);
-    if (mc.method == MonteCarloMethod::automatic && !meter_errors_are_linear(e, *linear, budgets))
-      linear.reset();
+    m.linear.emplace(e);
+    if (mc.method == MonteCarloMethod::automatic && !meter_errors_are_linear(e, *m.linear, budgets))
+      m.linear.reset();
   }
-  // What the trials need of the Jacobian is taken: its memory, which grows with the campaign,
-  // is not held beside the trials' draws.
-  jac.release();
   // A trial reads the factors above, the tilt's nodes and either the outputs and the estimate
-  // (a refit) or the meters' responses: the rest of the points goes, and without a refit the
-  // outputs and what the estimate holds go too.
-  slope = std::vector<Eigen::Vector3d>();  // not `= {}`, which keeps the capacity
+  // (a refit) or the meters' responses: the Jacobian and the rest of the points go (a new empty
+  // vector: `= {}` keeps the capacity), and without a refit the outputs and what the estimate
+  // holds go too.
+  jac.release();
+  slope = std::vector<Eigen::Vector3d>();
   p.points = std::vector<CampaignPoint>();
   p.response = nullptr;
   p.output_jacobian = nullptr;
   p.output_jacobian_at = nullptr;
-  if (linear) {
+  if (m.linear) {
     p.outputs = Eigen::MatrixXd();
     p.estimate = nullptr;
   }
+  return m;
+}
+
+void add_model_monte_carlo(ModelBudget& out, const Engine& e, const ModelProblem& p,
+                           const TypeBInputs& in, const MonteCarloOptions& mc,
+                           const ModelMonteCarlo& m) {
+  constexpr double rad = 3.14159265358979323846 / 180.0;
+  const Eigen::Index q = e.nominal().size();
+  std::vector<ParameterBudget>& budgets = out.parameters;
   Random random(mc.seed);
   std::vector<std::vector<double>> draws(budgets.size());
   const std::size_t trials = std::max<std::size_t>(mc.trials, 100);
@@ -532,17 +549,17 @@ void add_model_monte_carlo(ModelBudget& out, const Engine& e, ModelProblem& p,
       d.odd[gi] = random.symmetric(0.5 * g.linearity_v);
     }
     d.tilt_rad = random.symmetric(in.levelling_bound_deg * rad);
-    Eigen::VectorXd value = linear ? linear->estimate(e, d) : e.estimate_interpolated(d);
+    Eigen::VectorXd value = m.linear ? m.linear->estimate(e, d) : e.estimate_interpolated(d);
     for (int c = 0; c < 3; ++c) {
       const double s = p.type_a_sigma_v[std::size_t(c)], dof = p.type_a_dof[std::size_t(c)];
       if (!(s > 0)) continue;
       const double scale = dof > 0 ? std::sqrt(dof / random.chi_square(dof)) : 1.0;
       for (Eigen::Index i = 0; i < q; ++i) z(i) = random.normal();
-      value += scale * (type_a[std::size_t(c)] * z);
+      value += scale * (m.type_a[std::size_t(c)] * z);
     }
     if (!p.type_a_holds_angles) {
       for (Eigen::Index i = 0; i < q; ++i) z(i) = random.normal();
-      value += outside_factor * z;
+      value += m.outside * z;
     }
     for (std::size_t k = 0; k < budgets.size(); ++k) draws[k].push_back(value(Eigen::Index(k)));
   }
@@ -618,11 +635,14 @@ ModelBudget model_budget(ModelProblem&& p, const TypeBInputs& in, const MonteCar
                   "one tilt for the campaign: sin(beta) of gravity along each plane's rotation "
                   "axis through the model's cross-axis terms, cos(beta) in the plane",
                   [&](Draw& d, double v) { d.tilt_rad = v; });
+  for (ParameterBudget& pb : budgets) combine_standard(pb);
+  std::optional<ModelMonteCarlo> monte_carlo;
+  if (mc.trials > 0) monte_carlo = prepare_model_monte_carlo(e, p, in, mc, jac, slope, budgets);
   {
     CoverageDraws draws;  // freed before the Monte Carlo's own draws are made
-    for (ParameterBudget& pb : budgets) combine(pb, draws);
+    for (ParameterBudget& pb : budgets) combine_coverage(pb, draws);
   }
-  if (mc.trials > 0) add_model_monte_carlo(out, e, p, in, mc, jac, slope);
+  if (monte_carlo) add_model_monte_carlo(out, e, p, in, mc, *monte_carlo);
   return out;
 }
 

@@ -250,11 +250,10 @@ RoundedResult round_gum(double value, double u, int digits) {
 
 namespace {
 
-// Fills combined u, nu_eff, k (from the combined distribution) and U.
-void combine_terms(ParameterBudget& pb, CoverageDraws& draws) {
+// Combined u, nu_eff and the t distribution's k.
+void combine_standard_terms(ParameterBudget& pb) {
   std::vector<double> us, dofs;
   double uc2 = 0;
-  bool all_normal = true;
   double total2 = 0;
   for (const BudgetContribution& bc : pb.contributions)
     if (bc.counted) total2 += bc.contribution * bc.contribution;
@@ -269,23 +268,41 @@ void combine_terms(ParameterBudget& pb, CoverageDraws& draws) {
     us.push_back(bc.contribution);
     dofs.push_back(bc.dof);
     uc2 += bc.contribution * bc.contribution;
-    if (bc.contribution > 0 && bc.distribution != Distribution::normal &&
-        bc.distribution != Distribution::student_t)
-      all_normal = false;
   }
   pb.combined_standard_uncertainty = std::sqrt(uc2);
   pb.effective_dof = welch_satterthwaite(us.data(), dofs.data(), int(us.size()));
   if (pb.effective_dof > dof_bound) pb.effective_dof = infinite_dof;
   pb.t_coverage_factor = coverage_factor(pb.effective_dof);
+}
+
+// k (from the combined distribution where a counted term is not normal) and U.
+void combine_coverage_terms(ParameterBudget& pb, CoverageDraws& draws) {
+  bool all_normal = true;
+  for (const BudgetContribution& bc : pb.contributions)
+    if (bc.counted && bc.contribution > 0 && bc.distribution != Distribution::normal &&
+        bc.distribution != Distribution::student_t)
+      all_normal = false;
   pb.coverage_factor = all_normal ? pb.t_coverage_factor : draws.coverage_factor(pb.contributions);
   pb.coverage_basis = all_normal ? "t distribution with the Welch-Satterthwaite dof"
                                  : "distribution of the sum of the contributions";
   pb.expanded_uncertainty = pb.coverage_factor * pb.combined_standard_uncertainty;
 }
 
+// Fills combined u, nu_eff, k (from the combined distribution) and U.
+void combine_terms(ParameterBudget& pb, CoverageDraws& draws) {
+  combine_standard_terms(pb);
+  combine_coverage_terms(pb, draws);
+}
+
 }  // namespace
 
 void detail::combine(ParameterBudget& pb, CoverageDraws& draws) { combine_terms(pb, draws); }
+
+void detail::combine_standard(ParameterBudget& pb) { combine_standard_terms(pb); }
+
+void detail::combine_coverage(ParameterBudget& pb, CoverageDraws& draws) {
+  combine_coverage_terms(pb, draws);
+}
 
 void detail::combine(ParameterBudget& pb) {
   CoverageDraws draws;
