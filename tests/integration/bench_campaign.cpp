@@ -5,17 +5,24 @@
 // integration with every meter integrating at once). Their ratio is what the engine, the
 // drivers and the protocols cost on top of physics; the daemon's wire log (microsecond
 // timestamps of every exchange) says where that goes. CALBENCH_BENCH_KEEP=DIR keeps the run's
-// files and logs in DIR/campaign.
+// files and logs in DIR/campaign. CALBENCH_BENCH_NICE=N runs the simulator and the daemon at
+// nice N: the packaged unit's -5 (config/calbenchd.service) measures the daemon as deployed,
+// with the simulated instruments, which on a real bench take none of its CPU, beside it.
 #include <algorithm>
+#include <cerrno>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <ctime>
 #include <fstream>
 #include <map>
 #include <optional>
 #include <set>
+#include <string>
+
+#include <sys/resource.h>
 
 #include "bench_processes.hpp"
 #include "calbench/instruments/bench_config.hpp"
@@ -172,6 +179,24 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "usage: bench_campaign [TIME_SCALE > 0] [SEQUENCE.json]\n");
     return 2;
   }
+  int nice = 0;
+  if (const char* wanted = std::getenv("CALBENCH_BENCH_NICE")) {
+    char* end = nullptr;
+    const long n = std::strtol(wanted, &end, 10);
+    if (end == wanted || *end != '\0' || n < -20 || n > 19) {
+      std::fprintf(stderr,
+                   "bench_campaign: CALBENCH_BENCH_NICE=%s is not a nice value (-20 to 19)\n",
+                   wanted);
+      return 2;
+    }
+    // This thread's, which the simulator's and the daemon's processes inherit.
+    if (::setpriority(PRIO_PROCESS, 0, int(n)) != 0) {
+      std::fprintf(stderr, "bench_campaign: cannot run at nice %ld (%s)\n", n,
+                   std::strerror(errno));
+      return 2;
+    }
+    nice = int(n);
+  }
   BenchProcesses bench("bench-campaign", scale);
   // The bench as calbenchd has it (the simulator's ready file: its ports and time scale).
   const instruments::BenchConfig config =
@@ -198,9 +223,10 @@ int main(int argc, char** argv) {
   double load[3] = {0, 0, 0};
   if (getloadavg(load, 3) < 0) load[0] = load[1] = load[2] = 0;
 
-  std::printf("%s at time scale %g: run %s %s, %zu positions (load average %.2f %.2f %.2f)\n",
+  std::printf("%s at time scale %g: run %s %s, %zu positions (load average %.2f %.2f %.2f)%s\n",
               sequence_file.filename().c_str(), scale, id.c_str(), state.c_str(),
-              plan.positions.size(), load[0], load[1], load[2]);
+              plan.positions.size(), load[0], load[1], load[2],
+              nice != 0 ? (", simulator and daemon at nice " + std::to_string(nice)).c_str() : "");
   std::printf("  wall time       %8.2f s   (submit to end; %.1f s at time scale 1)\n", wall_s,
               wall_s / scale);
   std::printf("  physical limit  %8.2f s   (%.1f s at time scale 1)\n", limit.total_s,

@@ -122,6 +122,13 @@ program=${exec_line%% *}
 case "$exec_line" in *"--config /etc/calbench/bench.json"*) ;; *) fail "ExecStart: $exec_line" ;; esac
 grep -q "^WatchdogSec=" "$unit" || fail "the unit has no WatchdogSec="
 grep -q "^MemoryMax=" "$unit" || fail "the unit has no MemoryMax="
+# The sweeps' calibrations go nicer and come back to the daemon's own nice value: RLIMIT_NICE
+# must allow that value, and the syscall filter the calls.
+nice=$(sed -n 's/^Nice=//p' "$unit")
+limit=$(sed -n 's/^LimitNICE=//p' "$unit")
+[ -n "$nice" ] && [ "$limit" = "$nice" ] || fail "LimitNICE=$limit is not the unit's Nice=$nice"
+grep -q "^SystemCallFilter=setpriority sched_setscheduler$" "$unit" ||
+  fail "the unit's syscall filter refuses setpriority or sched_setscheduler"
 dpkg-deb -e "$deb" "$scratch/control"
 for s in postinst prerm postrm; do
   [ -x "$scratch/control/$s" ] || fail "no executable $s in the package"
