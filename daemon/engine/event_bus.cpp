@@ -3,7 +3,6 @@
 #include <thread>
 
 #include "calbench/jsonio/parse.hpp"
-#include "calbench/jsonio/text.hpp"
 
 namespace calbench::daemon {
 
@@ -38,7 +37,7 @@ nlohmann::json Event::data() const {
 nlohmann::json Event::summary(
     std::span<const std::vector<std::string_view>> calibration_members) const {
   if (!text) return nlohmann::json();
-  nlohmann::json data = nlohmann::json::parse(*text, nullptr, false);
+  nlohmann::json data = jsonio::parse_or_discarded(*text);
   if (!calibration || !data.is_object()) return data;
   try {
     data["calibration"] = jsonio::parse_members(*calibration, calibration_members);

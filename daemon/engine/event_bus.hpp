@@ -35,9 +35,10 @@ struct Event {
   std::vector<std::string_view> pieces() const;  // the data's text, in order
   std::string joined() const;                    // the data's text in one string
   nlohmann::json data() const;                   // parsed (subscribers in the daemon)
-  // Parsed with the calibration (where there is one) cut to the members `calibration_members`
-  // lists for each depth (jsonio::parse_members), for a subscriber that reads a few of its
-  // values: a tree of a few kB whatever the calibration's size, its budgets never built.
+  // Parsed (jsonio's limits) with the calibration this event shares (`calibration`) cut to the
+  // members `calibration_members` lists for each depth (jsonio::parse_members), for a
+  // subscriber that reads a few of its values: a tree of a few kB whatever the calibration's
+  // size, its budgets never built. A calibration inside `text` itself is parsed whole.
   nlohmann::json summary(std::span<const std::vector<std::string_view>> calibration_members) const;
 };
 

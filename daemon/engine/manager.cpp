@@ -43,8 +43,8 @@ Manager::Manager(instruments::BenchConfig bench, ManagerOptions options,
   const fs::path runs = options_.data_dir / "runs";
   fs::create_directories(runs);
   fs::permissions(runs, manager_detail::run_dir_perms);
-  store_writer_ = open_store_writer(options_.store_location, options_.data_dir,
-                                    bench_id_of(bench_), options_.store_retry_max_s);
+  store_writer_ = open_store_writer(options_.store_location, options_.data_dir, bench_id_of(bench_),
+                                    options_.store_retry_max_s);
   // Every run a kill -9 left unrecorded (or recorded as it was before) is recorded again.
   store_writer_->reconcile(runs);
   reload_queue();
@@ -75,9 +75,7 @@ fs::path Manager::run_dir(const std::string& id) const { return options_.data_di
 
 std::size_t Manager::summaries_computed() const { return summaries_.computed(); }
 
-std::shared_ptr<store::RecordStore> Manager::record_store() const {
-  return store_writer_->store();
-}
+std::shared_ptr<store::RecordStore> Manager::record_store() const { return store_writer_->store(); }
 
 // --- the campaign slot ----------------------------------------------------------------------
 
@@ -365,7 +363,7 @@ std::optional<std::string> Manager::run_file(const std::string& id, const std::s
           dir / "journal.jsonl", DeriveOptions{.readings_csv = false, .calibration = false});
       const auto calibration = calibrate_rows(
           derived.calibration_rows, calibration_options_for_run(info, derived.summary.conditions));
-      derived.calibration_rows = {};
+      derived.calibration_rows = std::vector<calibration::Reading>();  // freed: `= {}` would not
       const TextSource csv = readings_csv_source(dir / "journal.jsonl", derived);
       std::ostringstream page;
       write_report_html(page, run, csv, calibration ? &*calibration : nullptr,

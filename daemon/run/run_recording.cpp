@@ -84,7 +84,7 @@ RunRecording record_run(const std::string& id, const std::filesystem::path& dir,
   // A file that differs from the journal's readings is written anew first.
   held->add(std::make_unique<ReadingsCsvSink>(
       std::make_unique<ReadingsCsv>(dir / "readings.csv", derived.readings_csv), journal));
-  derived.readings_csv = std::string();
+  std::string().swap(derived.readings_csv);  // freed: a move from an empty one keeps the buffer
   recorder.add(std::move(held));
   recorder.add(std::make_unique<CalibrationJsonFile>(dir / "calibration.json"));
   recorder.add(std::make_unique<RunInfoFile>(dir / "run.json"));

@@ -70,8 +70,9 @@ Scheduling usual_scheduling() {
 // still ends within the next sweep on a loaded machine, where SCHED_IDLE would starve it until
 // the run's end and pile every sweep's calibration there) where this process may come back
 // (sched(7): CAP_SYS_NICE, or RLIMIT_NICE); else SCHED_BATCH at the usual nice, which an
-// unprivileged thread may always leave; else the usual (a seccomp filter refusing both, as the
-// packaged unit's @resources does). Tried once, on a thread of its own.
+// unprivileged thread may always leave; else the usual (a seccomp filter refusing both, as
+// @resources does; the packaged unit allows the two calls again and sets LimitNICE to its Nice).
+// Tried once, on a thread of its own.
 Scheduling background_scheduling() {
   static const Scheduling scheduling = [] {
     const Scheduling usual = usual_scheduling();

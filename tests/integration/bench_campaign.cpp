@@ -6,8 +6,10 @@
 // drivers and the protocols cost on top of physics; the daemon's wire log (microsecond
 // timestamps of every exchange) says where that goes. CALBENCH_BENCH_KEEP=DIR keeps the run's
 // files and logs in DIR/campaign. CALBENCH_BENCH_NICE=N runs the simulator and the daemon at
-// nice N: the packaged unit's -5 (config/calbenchd.service) measures the daemon as deployed,
-// with the simulated instruments, which on a real bench take none of its CPU, beside it.
+// nice N: the packaged unit's -5 (config/calbenchd.service) measures the daemon at its deployed
+// priority, with the simulated instruments, which on a real bench take none of its CPU, beside
+// it. Below 0 it needs root (or a raised RLIMIT_NICE); as root the daemon may also set any
+// nice value, where the unit's LimitNICE and syscall filter bound it.
 #include <algorithm>
 #include <cerrno>
 #include <chrono>
@@ -179,7 +181,7 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "usage: bench_campaign [TIME_SCALE > 0] [SEQUENCE.json]\n");
     return 2;
   }
-  int nice = 0;
+  int nice_value = 0;
   if (const char* wanted = std::getenv("CALBENCH_BENCH_NICE")) {
     char* end = nullptr;
     const long n = std::strtol(wanted, &end, 10);
@@ -195,7 +197,7 @@ int main(int argc, char** argv) {
                    std::strerror(errno));
       return 2;
     }
-    nice = int(n);
+    nice_value = int(n);
   }
   BenchProcesses bench("bench-campaign", scale);
   // The bench as calbenchd has it (the simulator's ready file: its ports and time scale).
@@ -226,7 +228,9 @@ int main(int argc, char** argv) {
   std::printf("%s at time scale %g: run %s %s, %zu positions (load average %.2f %.2f %.2f)%s\n",
               sequence_file.filename().c_str(), scale, id.c_str(), state.c_str(),
               plan.positions.size(), load[0], load[1], load[2],
-              nice != 0 ? (", simulator and daemon at nice " + std::to_string(nice)).c_str() : "");
+              nice_value != 0
+                  ? (", simulator and daemon at nice " + std::to_string(nice_value)).c_str()
+                  : "");
   std::printf("  wall time       %8.2f s   (submit to end; %.1f s at time scale 1)\n", wall_s,
               wall_s / scale);
   std::printf("  physical limit  %8.2f s   (%.1f s at time scale 1)\n", limit.total_s,

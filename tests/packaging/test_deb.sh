@@ -124,10 +124,15 @@ grep -q "^WatchdogSec=" "$unit" || fail "the unit has no WatchdogSec="
 grep -q "^MemoryMax=" "$unit" || fail "the unit has no MemoryMax="
 # The sweeps' calibrations go nicer and come back to the daemon's own nice value: RLIMIT_NICE
 # must allow that value, and the syscall filter the calls.
+# LimitNICE= is read as a nice value only with its sign (systemd.exec(5)).
 nice=$(sed -n 's/^Nice=//p' "$unit")
 limit=$(sed -n 's/^LimitNICE=//p' "$unit")
-[ -n "$nice" ] && [ "$limit" = "$nice" ] || fail "LimitNICE=$limit is not the unit's Nice=$nice"
-grep -q "^SystemCallFilter=setpriority sched_setscheduler$" "$unit" ||
+case "$nice" in -*) signed="$nice" ;; +*) signed="$nice" ;; *) signed="+$nice" ;; esac
+[ -n "$nice" ] && [ "$limit" = "$signed" ] || fail "LimitNICE=$limit is not the unit's Nice=$nice"
+# After the line that refuses @resources, which an allow line before it would not undo.
+refused=$(grep -n "^SystemCallFilter=~.*@resources" "$unit" | cut -d: -f1)
+allowed=$(grep -n "^SystemCallFilter=setpriority sched_setscheduler$" "$unit" | cut -d: -f1)
+[ -n "$refused" ] && [ -n "$allowed" ] && [ "$allowed" -gt "$refused" ] ||
   fail "the unit's syscall filter refuses setpriority or sched_setscheduler"
 dpkg-deb -e "$deb" "$scratch/control"
 for s in postinst prerm postrm; do

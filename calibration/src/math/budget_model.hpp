@@ -211,12 +211,11 @@ void add_monte_carlo(TumbleBudget& out, const Refit& refit, const TypeAScatter& 
 // term is not normal) and U; a contribution below 1e-9 of u_c (zero by construction, left by
 // rounding) is exactly 0, its sensitivity too.
 void combine(ParameterBudget& pb);
-// The same, drawing the coverage factor's distribution through `draws` (coverage_draws.hpp):
-// the budgets of one model in turn share what their terms draw alike.
+// The same in two halves, to the same bits: u_c, nu_eff and the t factor first, then k and U,
+// drawing the coverage factor's distribution through `draws` (coverage_draws.hpp: the budgets
+// of one model in turn share what their terms draw alike). A model's budget takes what its
+// Monte Carlo needs between them.
 class CoverageDraws;
-void combine(ParameterBudget& pb, CoverageDraws& draws);
-// The same in two halves, to the same bits: u_c, nu_eff and the t factor first, then k and U
-// (a model's budget takes what its Monte Carlo needs between them).
 void combine_standard(ParameterBudget& pb);
 void combine_coverage(ParameterBudget& pb, CoverageDraws& draws);
 

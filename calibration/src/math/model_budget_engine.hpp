@@ -49,10 +49,11 @@ struct ModelProblem {
   bool type_a_holds_angles = true;
 };
 
-// Consumes the problem: where the trials sum the meters' errors through their effects (above
-// per_position_at_most points), what grows with the campaign (its points, outputs and the
-// estimate's captures) is freed before the trials' draws are made. A lambda of the problem may
-// still refer to the problem itself.
+// Consumes the problem: before the Monte Carlo's draws are made (trials > 0), its points, the
+// response and the Jacobian's functions are freed, and where the trials sum the meters' errors
+// through their effects (above per_position_at_most points, or through_estimator) its outputs
+// and the estimate with what it holds too. A lambda of the problem may still refer to the
+// problem itself.
 ModelBudget model_budget(ModelProblem&& problem, const TypeBInputs& inputs,
                          const MonteCarloOptions& mc);
 

@@ -250,7 +250,8 @@ RoundedResult round_gum(double value, double u, int digits) {
 
 namespace {
 
-// Combined u, nu_eff and the t distribution's k.
+// Combined u, nu_eff and the t distribution's k; a contribution below 1e-9 of u_c (zero by
+// construction, left by rounding) is exactly 0, its sensitivity too.
 void combine_standard_terms(ParameterBudget& pb) {
   std::vector<double> us, dofs;
   double uc2 = 0;
@@ -295,8 +296,6 @@ void combine_terms(ParameterBudget& pb, CoverageDraws& draws) {
 }
 
 }  // namespace
-
-void detail::combine(ParameterBudget& pb, CoverageDraws& draws) { combine_terms(pb, draws); }
 
 void detail::combine_standard(ParameterBudget& pb) { combine_standard_terms(pb); }
 
