@@ -22,6 +22,8 @@
 #include <cstring>
 #include <fstream>
 #include <sstream>
+#include <string>
+#include <vector>
 
 #include "bench_processes.hpp"
 #include "calbench/instruments/bench_config.hpp"
@@ -239,11 +241,23 @@ int main(int argc, char** argv) {
         f.positions, f.status_first_ms, status_reads, f.status_median_ms, f.status_peak_rss_mb,
         f.status_rss_mb);
   }
-  if (all.size() >= 2)
+  // The largest plan's peak less the smallest's: with --repeat, the medians of each size's runs
+  // (a daemon's peak moves by a megabyte from run to run with what its threads hold at once).
+  if (sizes.size() >= 2) {
+    const auto median_peak_mb = [&](std::size_t positions) {
+      std::vector<double> peaks;
+      for (const Figures& f : all)
+        if (f.positions == positions) peaks.push_back(f.peak_rss_mb);
+      std::sort(peaks.begin(), peaks.end());
+      const std::size_t m = peaks.size() / 2;
+      return peaks.size() % 2 ? peaks[m] : 0.5 * (peaks[m - 1] + peaks[m]);
+    };
+    const auto [smallest, largest] = std::minmax_element(sizes.begin(), sizes.end());
     std::printf(
         "peak RSS %zu positions - %zu positions, status reads included: %+.1f MB (target "
-        "within 2 MB)\n",
-        all.back().positions, all.front().positions,
-        all.back().peak_rss_mb - all.front().peak_rss_mb);
+        "within 2 MB)%s\n",
+        *largest, *smallest, median_peak_mb(*largest) - median_peak_mb(*smallest),
+        repeat > 1 ? (" (medians of " + std::to_string(repeat) + " runs each)").c_str() : "");
+  }
   return ok ? 0 : 1;
 }
