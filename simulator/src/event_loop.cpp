@@ -104,11 +104,12 @@ void EventLoop::run() {
     if (!deadlines_.empty()) {
       // A far deadline wakes the loop a little ahead of it first (instruments/on_time_wait.hpp:
       // a reply due after a long sleep goes out on time); the top of the loop runs it only
-      // when it is due.
-      constexpr double ahead_s = std::chrono::duration<double>(instruments::wake_ahead).count();
-      constexpr double far_s = std::chrono::duration<double>(instruments::far_deadline).count();
-      const double wait_s = deadlines_.begin()->first - now_s();
-      next.it_value = poll_timeout(wait_s > far_s ? wait_s - ahead_s : wait_s);
+      // when it is due. The loop's seconds as a time point, for first_wake.
+      using LoopTime =
+          std::chrono::time_point<std::chrono::steady_clock, std::chrono::duration<double>>;
+      const LoopTime due{std::chrono::duration<double>(deadlines_.begin()->first - now_s())};
+      next.it_value =
+          poll_timeout(instruments::first_wake(LoopTime{}, due).time_since_epoch().count());
       if (next.it_value.tv_sec == 0 && next.it_value.tv_nsec == 0) timeout = timespec{0, 0};
     }
     if (timerfd_settime(timer_fd_, 0, &next, nullptr) != 0)

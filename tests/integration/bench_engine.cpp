@@ -248,9 +248,7 @@ int main(int argc, char** argv) {
       std::vector<double> peaks;
       for (const Figures& f : all)
         if (f.positions == positions) peaks.push_back(f.peak_rss_mb);
-      std::sort(peaks.begin(), peaks.end());
-      const std::size_t m = peaks.size() / 2;
-      return peaks.size() % 2 ? peaks[m] : 0.5 * (peaks[m - 1] + peaks[m]);
+      return quantile(std::move(peaks), 0.5);
     };
     const auto [smallest, largest] = std::minmax_element(sizes.begin(), sizes.end());
     std::printf(
